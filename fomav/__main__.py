@@ -1,0 +1,5 @@
+import sys
+
+from fomav.cli import main
+
+sys.exit(main())

@@ -1,0 +1,1 @@
+"""fomav.commands: one module per CLI command, each with ``register(subparsers)``."""

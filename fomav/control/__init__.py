@@ -1,0 +1,1 @@
+"""Controllers: FORITSM and the baselines, one interface (:mod:`fomav.control.base`)."""

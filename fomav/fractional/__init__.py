@@ -1,0 +1,1 @@
+"""Caputo fractional operators, online, O(1) work and memory per step."""

@@ -1,0 +1,1 @@
+"""Scenarios: loading, references, the in-process loop, metrics."""

@@ -1,0 +1,1 @@
+"""Shared by both sides, and kept tiny: frames, MAVLink scalings, the hot-message codec."""

@@ -1,0 +1,232 @@
+"""The paper's quadrotor, eq. (49), integrated by fixed-step RK4 in plain floats.
+
+Frames: world NWU (z up), body FLU, ZYX Euler ``(φ, θ, ψ)`` (mavshared/frames.py).
+State: ``x y z ẋ ẏ ż φ θ ψ φ̇ θ̇ ψ̇``; rotor speeds ``ω_1..ω_n`` are kept apart
+because their lag is linear with a held command and is solved exactly within a
+step (sim/rotors.py), so RK4 sees the thrust and torques as known functions of
+time at its stage times t0, t0 + h/2, t0 + h. Eq. (49) as printed, with:
+
+* translational drag linear, ``−ϑ_x/m ẋ``;
+* rotational drag ``−ϑ_φ/J_xx φ̇|φ̇|`` (form ``abs``, default) or ``−ϑ_φ/J_xx φ̇²``
+  (form ``square``, as printed; anti-dissipative for negative rates);
+* ``Ω_r = Σ −spin_i ω_i`` (vehicle-file definition);
+* ``D_x..D_ψ`` accelerations added as eq. (49) adds them, held over the step.
+
+ψ is not wrapped (eq. 49 has no angle dependence in its rotational part).
+docs/model.md gives the equations, the choices and the measured accuracy.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+from mavshared.frames import euler_rates_to_body_rates
+from sim.rotors import hover_speeds, lag_factor, make_wrench
+from sim.vehicle import VehicleParams
+
+Vec3 = tuple[float, float, float]
+_ZERO6 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+MAX_DT = 1e-3  # s: the 100 rad/s scenario disturbances need a step of 1 ms or less
+
+
+class Quadrotor:
+    """Rigid body of eq. (49) with rotors and motors; ``step`` advances it by ``dt``."""
+
+    def __init__(
+        self,
+        params: VehicleParams,
+        pos: Sequence[float] = (0.0, 0.0, 0.0),
+        vel: Sequence[float] = (0.0, 0.0, 0.0),
+        euler: Sequence[float] = (0.0, 0.0, 0.0),
+        euler_rate: Sequence[float] = (0.0, 0.0, 0.0),
+        rotor_speeds: Sequence[float] | None = None,
+    ) -> None:
+        self.params = params
+        p = params
+        self.t = 0.0
+        self.state: list[float] = [float(v) for v in (*pos, *vel, *euler, *euler_rate)]
+        if len(self.state) != 12:
+            raise ValueError("pos, vel, euler and euler_rate take 3 values each")
+        n = len(p.rotors)
+        speeds = hover_speeds(p) if rotor_speeds is None else [float(w) for w in rotor_speeds]
+        if len(speeds) != n:
+            raise ValueError(f"rotor_speeds takes {n} values, got {len(speeds)}")
+        self.rotor_speeds: list[float] = [min(max(p.omega_min, w), p.omega_max) for w in speeds]
+        span = p.omega_max - p.omega_min
+        self.motor_cmd: list[float] = [(w - p.omega_min) / span for w in self.rotor_speeds]
+        self.disturbance: tuple[float, ...] = _ZERO6
+        self.nan_commands = 0  # NaN motor commands seen (each read as 0, motor off)
+        self._wrench = make_wrench(p)
+        self._span = span
+        self._n = n
+        self._dt = -1.0
+        self._e_half = self._e_full = 0.0
+        self._c = _constants(p)
+
+    # --- integration ------------------------------------------------------------
+
+    def step(self, dt: float, motor_cmd: Sequence[float], disturbance: Sequence[float]) -> None:
+        """Advance by ``dt`` (≤ 1 ms) with motor commands in [0, 1] and ``D_x..D_ψ`` held."""
+        if dt != self._dt:
+            self._set_dt(dt)
+        cu = [min(max(0.0, u), 1.0) for u in motor_cmd]  # rotors.clip_command, inlined
+        if len(cu) != self._n:
+            raise ValueError(f"motor_cmd takes {self._n} values, got {len(cu)}")
+        if cu != list(motor_cmd):
+            self.nan_commands += sum(1 for u in motor_cmd if u != u)
+        wmin, span = self.params.omega_min, self._span
+        wc = [wmin + u * span for u in cu]
+        w0 = self.rotor_speeds
+        eh, ef = self._e_half, self._e_full
+        wh = [c + (w - c) * eh for w, c in zip(w0, wc, strict=True)]
+        we = [c + (w - c) * ef for w, c in zip(w0, wc, strict=True)]
+        wrench = self._wrench
+        u0 = wrench(w0 if self.params.time_constant > 0.0 else wc)
+        uh = wrench(wh)
+        ue = wrench(we)
+        dist = tuple(disturbance)
+        self.state = _rk4(self.state, dt, u0, uh, ue, dist, self._c)
+        self.rotor_speeds = we
+        self.motor_cmd = cu
+        self.disturbance = dist
+        self.t += dt
+
+    def _set_dt(self, dt: float) -> None:
+        if not 0.0 < dt <= MAX_DT * (1 + 1e-9):
+            raise ValueError(f"dt must be in (0, {MAX_DT}] s, got {dt!r}")
+        tau = self.params.time_constant
+        self._dt = dt
+        self._e_half = lag_factor(0.5 * dt, tau)
+        self._e_full = lag_factor(dt, tau)
+
+    # --- outputs at the current state and inputs --------------------------------
+
+    def thrust_torques(self) -> tuple[float, Vec3, float]:
+        """``T``, ``(τφ, τθ, τψ)`` and ``Ω_r`` from the actual rotor speeds."""
+        t, tp, tt, ts, om = self._wrench(self.rotor_speeds)
+        return t, (tp, tt, ts), om
+
+    def _acc6(self) -> tuple[float, ...]:
+        s = self.state
+        return _acc(s[3], s[4], s[5], s[6], s[7], s[8], s[9], s[10], s[11],
+                    self._wrench(self.rotor_speeds), self.disturbance, self._c)
+
+    def accel(self) -> Vec3:
+        """World linear acceleration ``(ẍ, ÿ, z̈)`` of eq. (49), m/s²."""
+        a = self._acc6()
+        return a[0], a[1], a[2]
+
+    def euler_acc(self) -> Vec3:
+        """``(φ̈, θ̈, ψ̈)`` of eq. (49), rad/s²."""
+        a = self._acc6()
+        return a[3], a[4], a[5]
+
+    def specific_force_body(self) -> Vec3:
+        """Ideal accelerometer, body FLU: ``Rᵀ (a + (0, 0, g))``; (0, 0, +g) at hover."""
+        ax, ay, az = self.accel()
+        az += self.params.g
+        phi, theta, psi = self.state[6], self.state[7], self.state[8]
+        cf, sf = math.cos(phi), math.sin(phi)
+        ct, st = math.cos(theta), math.sin(theta)
+        cs, ss = math.cos(psi), math.sin(psi)
+        # Rᵀ a with R = Rz(ψ) Ry(θ) Rx(φ) (columns of R as rows), same as frames.world_to_body.
+        return (
+            ct * cs * ax + ct * ss * ay - st * az,
+            (sf * st * cs - cf * ss) * ax + (sf * st * ss + cf * cs) * ay + sf * ct * az,
+            (cf * st * cs + sf * ss) * ax + (cf * st * ss - sf * cs) * ay + cf * ct * az,
+        )
+
+    def body_rates(self) -> Vec3:
+        """Body FLU rates ``(p, q, r)`` from the Euler rates (ZYX kinematics)."""
+        s = self.state
+        return euler_rates_to_body_rates(s[6], s[7], (s[9], s[10], s[11]))
+
+    # --- convenience ------------------------------------------------------------
+
+    @property
+    def pos(self) -> Vec3:
+        s = self.state
+        return s[0], s[1], s[2]
+
+    @property
+    def vel(self) -> Vec3:
+        s = self.state
+        return s[3], s[4], s[5]
+
+    @property
+    def euler(self) -> Vec3:
+        s = self.state
+        return s[6], s[7], s[8]
+
+    @property
+    def euler_rate(self) -> Vec3:
+        s = self.state
+        return s[9], s[10], s[11]
+
+
+def _constants(p: VehicleParams) -> tuple[float, ...]:
+    """Coefficients of eq. (49), computed once per vehicle."""
+    return (
+        (p.Jyy - p.Jzz) / p.Jxx, (p.Jzz - p.Jxx) / p.Jyy, (p.Jxx - p.Jyy) / p.Jzz,
+        p.Irr / p.Jxx, p.Irr / p.Jyy,
+        p.drag_rot[0] / p.Jxx, p.drag_rot[1] / p.Jyy, p.drag_rot[2] / p.Jzz,
+        1.0 / p.Jxx, 1.0 / p.Jyy, 1.0 / p.Jzz,
+        p.drag_xyz[0] / p.mass, p.drag_xyz[1] / p.mass, p.drag_xyz[2] / p.mass,
+        1.0 / p.mass, p.g, 1.0 if p.drag_rot_form == "abs" else 0.0,
+    )
+
+
+def _acc(vx: float, vy: float, vz: float, phi: float, th: float, psi: float,
+         dphi: float, dth: float, dpsi: float, u: Sequence[float], d: Sequence[float],
+         c: Sequence[float]) -> tuple[float, float, float, float, float, float]:
+    """Eq. (49): ``(ẍ, ÿ, z̈, φ̈, θ̈, ψ̈)`` for wrench ``u = (T, τφ, τθ, τψ, Ω_r)``."""
+    (ax, ay, az, gx, gy, kf, kt, ks, ijx, ijy, ijz, kx, ky, kz, im, g, use_abs) = c
+    thrust, tphi, tth, tpsi, om = u
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(th), math.sin(th)
+    cs, ss = math.cos(psi), math.sin(psi)
+    tm = thrust * im
+    if use_abs:
+        rf, rt, rs = abs(dphi), abs(dth), abs(dpsi)
+    else:
+        rf, rt, rs = dphi, dth, dpsi
+    return (
+        -kx * vx + (cf * st * cs + sf * ss) * tm + d[0],
+        -ky * vy + (cf * st * ss - sf * cs) * tm + d[1],
+        -kz * vz - g + cf * ct * tm + d[2],
+        dth * dpsi * ax - gx * om * dth - kf * dphi * rf + ijx * tphi + d[3],
+        dphi * dpsi * ay + gy * om * dphi - kt * dth * rt + ijy * tth + d[4],
+        dphi * dth * az - ks * dpsi * rs + ijz * tpsi + d[5],
+    )
+
+
+def _rk4(s: list[float], h: float, u0: Sequence[float], uh: Sequence[float],
+         ue: Sequence[float], d: Sequence[float], c: Sequence[float]) -> list[float]:
+    """One classical RK4 step of eq. (49); wrench at t0, t0 + h/2 (stages 2, 3), t0 + h."""
+    x, y, z, vx, vy, vz, f, t, p, df, dt, dp = s
+    h2 = 0.5 * h
+    a1 = _acc(vx, vy, vz, f, t, p, df, dt, dp, u0, d, c)
+    v2 = (vx + h2 * a1[0], vy + h2 * a1[1], vz + h2 * a1[2],
+          df + h2 * a1[3], dt + h2 * a1[4], dp + h2 * a1[5])
+    a2 = _acc(v2[0], v2[1], v2[2], f + h2 * df, t + h2 * dt, p + h2 * dp,
+              v2[3], v2[4], v2[5], uh, d, c)
+    v3 = (vx + h2 * a2[0], vy + h2 * a2[1], vz + h2 * a2[2],
+          df + h2 * a2[3], dt + h2 * a2[4], dp + h2 * a2[5])
+    a3 = _acc(v3[0], v3[1], v3[2], f + h2 * v2[3], t + h2 * v2[4], p + h2 * v2[5],
+              v3[3], v3[4], v3[5], uh, d, c)
+    v4 = (vx + h * a3[0], vy + h * a3[1], vz + h * a3[2],
+          df + h * a3[3], dt + h * a3[4], dp + h * a3[5])
+    a4 = _acc(v4[0], v4[1], v4[2], f + h * v3[3], t + h * v3[4], p + h * v3[5],
+              v4[3], v4[4], v4[5], ue, d, c)
+    h6 = h / 6.0
+    v = (vx, vy, vz, df, dt, dp)
+    # Positions/angles: their derivatives at the four stages are v, v2, v3, v4.
+    q = [v[i] + v2[i] * 2.0 + v3[i] * 2.0 + v4[i] for i in range(6)]
+    r = [a1[i] + a2[i] * 2.0 + a3[i] * 2.0 + a4[i] for i in range(6)]
+    return [
+        x + h6 * q[0], y + h6 * q[1], z + h6 * q[2],
+        vx + h6 * r[0], vy + h6 * r[1], vz + h6 * r[2],
+        f + h6 * q[3], t + h6 * q[4], p + h6 * q[5],
+        df + h6 * r[3], dt + h6 * r[4], dp + h6 * r[5],
+    ]

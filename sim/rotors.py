@@ -1,0 +1,128 @@
+"""Rotors and motors: command mapping, first-order lag, saturation, mixing to (T, τ, Ω_r).
+
+THE command mapping (the flight controller's mixer inverts exactly this)::
+
+    ω_c = ω_min + u (ω_max − ω_min),   u in [0, 1] (clipped; NaN reads as 0)
+
+Motor lag ``ω̇ = (ω_c − ω)/τ_m``. With ``ω_c`` held over a step its exact
+solution is ``ω(t0+h) = ω_c + (ω(t0) − ω_c) e^(−h/τ_m)``; since ``ω_c`` and
+``ω(t0)`` both lie in ``[ω_min, ω_max]`` so does every ``ω(t)``: that is the
+rotor-speed saturation.
+
+Mixing from the layout geometry (body FLU, rotors in the z = 0 plane, thrust
+``F_i = b ω_i²`` along +z body): the torque ``r_i × F_i = (y_i F_i, −x_i F_i, 0)``
+plus the reaction torque ``−spin_i d ω_i²`` about z, so ::
+
+    T = Σ b ω_i²,  τ_φ = Σ b y_i ω_i²,  τ_θ = −Σ b x_i ω_i²,  τ_ψ = −Σ spin_i d ω_i²
+    Ω_r = Σ −spin_i ω_i        (eq. 49's gyroscopic term, vehicle-file definition)
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from sim.vehicle import VehicleParams
+
+Wrench = tuple[float, float, float, float, float]  # T, τφ, τθ, τψ, Ω_r
+
+
+def clip_command(u: float) -> float:
+    """Clip a normalised motor command to [0, 1]; NaN reads as 0 (motor off)."""
+    return min(max(0.0, u), 1.0)  # max(0.0, nan) is 0.0
+
+
+def command_to_omega(u: float, p: VehicleParams) -> float:
+    """Commanded rotor speed ``ω_c = ω_min + u (ω_max − ω_min)``, rad/s (u clipped)."""
+    return p.omega_min + clip_command(u) * (p.omega_max - p.omega_min)
+
+
+def omega_to_command(omega: float, p: VehicleParams) -> float:
+    """Inverse of :func:`command_to_omega` (what a mixer sends for a wanted ω), clipped."""
+    return clip_command((omega - p.omega_min) / (p.omega_max - p.omega_min))
+
+
+def hover_command(p: VehicleParams) -> float:
+    """The equal command of every motor that carries the weight."""
+    return omega_to_command(p.hover_omega, p)
+
+
+def lag_factor(h: float, tau: float) -> float:
+    """``e^(−h/τ_m)``: fraction of the speed error left after ``h`` s (0 when τ_m = 0)."""
+    return math.exp(-h / tau) if tau > 0.0 else 0.0
+
+
+def allocation_matrix(p: VehicleParams) -> np.ndarray:
+    """``M`` with ``(T, τφ, τθ, τψ) = M (ω_1², ..., ω_n²)`` (4 x n)."""
+    return np.array([
+        [p.b for _ in p.rotors],
+        [p.b * r.y for r in p.rotors],
+        [-p.b * r.x for r in p.rotors],
+        [-p.d * r.spin for r in p.rotors],
+    ])
+
+
+def allocate(p: VehicleParams, thrust: float, torques: Sequence[float]) -> list[float]:
+    """Squared rotor speeds that produce ``(T, τ)``: exact for 4 rotors, least-norm beyond.
+
+    Not clipped: a value outside ``[ω_min², ω_max²]`` means the wrench is not reachable.
+    """
+    m = allocation_matrix(p)
+    w2 = np.linalg.pinv(m) @ np.array([thrust, *torques], dtype=float)
+    return [float(v) for v in w2]
+
+
+def hover_speeds(p: VehicleParams) -> list[float]:
+    """Rotor speeds for ``T = m g`` and zero torque (equal speeds for a symmetric layout)."""
+    equal = [p.hover_omega] * len(p.rotors)
+    _, tp, tt, ts, _ = make_wrench(p)(equal)
+    if max(abs(tp), abs(tt), abs(ts)) <= 1e-12 * p.mass * p.g:
+        return equal  # symmetric layout: exact, no round-off from the pseudo-inverse
+    w2 = allocate(p, p.mass * p.g, (0.0, 0.0, 0.0))
+    if min(w2) < p.omega_min**2 or max(w2) > p.omega_max**2:
+        raise ValueError(f"vehicle {p.name!r} cannot hover within its rotor limits")
+    return [math.sqrt(v) for v in w2]
+
+
+def make_wrench(p: VehicleParams) -> Callable[[Sequence[float]], Wrench]:
+    """A fast function rotor speeds -> ``(T, τφ, τθ, τψ, Ω_r)`` for this layout.
+
+    Plain floats: it runs three times per RK4 step. Four rotors are unrolled.
+    """
+    b, d = p.b, p.d
+    cy = [b * r.y for r in p.rotors]
+    cx = [-b * r.x for r in p.rotors]
+    cz = [-d * r.spin for r in p.rotors]
+    cg = [float(-r.spin) for r in p.rotors]
+    if len(p.rotors) == 4:
+        y1, y2, y3, y4 = cy
+        x1, x2, x3, x4 = cx
+        z1, z2, z3, z4 = cz
+        g1, g2, g3, g4 = cg
+
+        def wrench4(w: Sequence[float]) -> Wrench:
+            w1, w2, w3, w4 = w
+            a1, a2, a3, a4 = w1 * w1, w2 * w2, w3 * w3, w4 * w4
+            return (
+                b * (a1 + a2 + a3 + a4),
+                y1 * a1 + y2 * a2 + y3 * a3 + y4 * a4,
+                x1 * a1 + x2 * a2 + x3 * a3 + x4 * a4,
+                z1 * a1 + z2 * a2 + z3 * a3 + z4 * a4,
+                g1 * w1 + g2 * w2 + g3 * w3 + g4 * w4,
+            )
+
+        return wrench4
+
+    def wrench_n(w: Sequence[float]) -> Wrench:
+        sq = [v * v for v in w]
+        return (
+            b * sum(sq),
+            sum(c * a for c, a in zip(cy, sq, strict=True)),
+            sum(c * a for c, a in zip(cx, sq, strict=True)),
+            sum(c * a for c, a in zip(cz, sq, strict=True)),
+            sum(c * v for c, v in zip(cg, w, strict=True)),
+        )
+
+    return wrench_n

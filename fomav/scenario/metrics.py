@@ -1,0 +1,181 @@
+"""Scores of a flight: ISE, IAE, ITAE per axis, IADU, RMS/max error, settling, max |σ|.
+
+Definitions (``docs/metrics.md`` is the reference): errors are ``e = y - y_d``
+sampled at the control steps ``t_k``; for ``φ, θ`` the targets are the outer
+loop's ``φ_d, θ_d``, for ``ψ`` the reference ``ψ_d`` (wrapped to ``[-π, π)``).
+Integrals use the trapezoid rule over the samples; IADU sums absolute
+differences between consecutive control steps. Works on any :class:`RunResult`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from fomav.scenario.result import RunResult
+from fomav.scenario.schema import AXES, Criteria
+
+SETTLING_BAND = 0.05  # m: |p - p_d| must stay within this for the rest of the run
+SIGMA_SKIP = 1.0  # s: max |σ| and attitude error are taken after this (initial transient)
+
+
+def trapezoid(y: np.ndarray, t: np.ndarray) -> float:
+    """∫ y dt by the trapezoid rule (0 for fewer than two samples)."""
+    if len(t) < 2:
+        return 0.0
+    return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
+
+
+def ise(t: np.ndarray, e: np.ndarray) -> float:
+    """Integral of the squared error, ``∫ e² dt``."""
+    return trapezoid(e * e, t)
+
+
+def iae(t: np.ndarray, e: np.ndarray) -> float:
+    """Integral of the absolute error, ``∫ |e| dt``."""
+    return trapezoid(np.abs(e), t)
+
+
+def itae(t: np.ndarray, e: np.ndarray) -> float:
+    """Integral of time times absolute error, ``∫ t |e| dt``."""
+    return trapezoid(t * np.abs(e), t)
+
+
+def iadu(u: np.ndarray) -> float:
+    """``Σ_k Σ_j |u_j,k - u_j,k-1|`` over control steps (and columns, if 2-D)."""
+    if len(u) < 2:
+        return 0.0
+    return float(np.sum(np.abs(np.diff(u, axis=0))))
+
+
+def settling_time(t: np.ndarray, err: np.ndarray, band: float = SETTLING_BAND) -> float | None:
+    """First time after which ``err <= band`` for the rest of the run; None if never."""
+    outside = np.flatnonzero(~(err <= band))  # NaN counts as outside
+    if len(outside) == 0:
+        return float(t[0]) if len(t) else None
+    last = outside[-1]
+    return None if last + 1 >= len(t) else float(t[last + 1])
+
+
+def tracking_errors(r: RunResult) -> np.ndarray:
+    """(N, 6) errors ``x, y, z, φ, θ, ψ`` as defined in the module docstring."""
+    e = np.empty((len(r), 6))
+    e[:, :3] = r.pos - r.ref_pos
+    e[:, 3:5] = r.euler[:, :2] - r.att_target[:, :2]
+    e[:, 5] = (r.euler[:, 2] - r.ref_yaw + math.pi) % (2 * math.pi) - math.pi
+    return e
+
+
+def sigma_channels(r: RunResult) -> dict[str, np.ndarray]:
+    """The controller's sliding variables: internals named ``sigma_*``."""
+    return {k: v for k, v in r.internals.items() if k.startswith("sigma_")}
+
+
+@dataclass
+class Metrics:
+    """All scores of one run; ``to_dict`` is what ``--json`` prints."""
+
+    ise: dict[str, float]
+    iae: dict[str, float]
+    itae: dict[str, float]
+    iadu_thrust: float
+    iadu_torque: float
+    iadu_torque_axes: dict[str, float]
+    position_rms: float
+    position_max: float
+    attitude_max_after_1s: float
+    settling_time: float | None
+    settling_band: float
+    sigma_max_after_1s: float | None
+    sigma_max_per_channel: dict[str, float] = field(default_factory=dict)
+    duration_flown: float = 0.0
+    diverged: bool = False
+    diverged_at: float | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        return _finite_or_none(asdict(self))
+
+
+def _finite_or_none(value: Any) -> Any:
+    """JSON has no NaN/inf: replace them with None, recursively."""
+    if isinstance(value, dict):
+        return {k: _finite_or_none(v) for k, v in value.items()}
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def _nanmax(a: np.ndarray) -> float:
+    if a.size == 0 or np.all(np.isnan(a)):
+        return float("nan")
+    return float(np.nanmax(a))
+
+
+def compute_metrics(r: RunResult, settling_band: float = SETTLING_BAND) -> Metrics:
+    """Score a run (see the module docstring and ``docs/metrics.md``)."""
+    t = r.t
+    e = tracking_errors(r)
+    pos_err = np.sqrt(np.sum(e[:, :3] ** 2, axis=1))
+    late = t >= SIGMA_SKIP
+    sigmas = sigma_channels(r)
+    sigma_max = {k: _nanmax(np.abs(v[late])) for k, v in sigmas.items()}
+    return Metrics(
+        ise={a: ise(t, e[:, i]) for i, a in enumerate(AXES)},
+        iae={a: iae(t, e[:, i]) for i, a in enumerate(AXES)},
+        itae={a: itae(t, e[:, i]) for i, a in enumerate(AXES)},
+        iadu_thrust=iadu(r.thrust),
+        iadu_torque=iadu(r.torque),
+        iadu_torque_axes={a: iadu(r.torque[:, i]) for i, a in enumerate(AXES[3:])},
+        position_rms=float(np.sqrt(np.mean(pos_err**2))) if len(t) else float("nan"),
+        position_max=_nanmax(pos_err),
+        attitude_max_after_1s=_nanmax(np.abs(e[late, 3:])),
+        settling_time=settling_time(t, pos_err, settling_band),
+        settling_band=settling_band,
+        sigma_max_after_1s=max(sigma_max.values()) if sigma_max else None,
+        sigma_max_per_channel=sigma_max,
+        duration_flown=float(t[-1] + r.dt) if len(t) > 1 else 0.0,
+        diverged=r.diverged_at is not None,
+        diverged_at=r.diverged_at,
+    )
+
+
+# --- criteria -----------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class CriterionResult:
+    name: str
+    value: float | None
+    limit: float
+    passed: bool
+
+
+_LIMIT_METRIC = {
+    "max_position_rms": "position_rms",
+    "max_position_error": "position_max",
+    "max_settling_time": "settling_time",
+    "max_attitude_error": "attitude_max_after_1s",
+    "max_iadu_thrust": "iadu_thrust",
+    "max_iadu_torque": "iadu_torque",
+    "max_sigma": "sigma_max_after_1s",
+}
+
+
+def check_criteria(m: Metrics, criteria: Criteria) -> list[CriterionResult]:
+    """Each limit of the scenario against the metrics; a lost vehicle always fails.
+
+    A missing value (no σ, never settled, NaN) fails its limit.
+    """
+    results = [CriterionResult("no_divergence", m.diverged_at, 0.0, not m.diverged)]
+    for name, limit in criteria.limits.items():
+        value = getattr(m, _LIMIT_METRIC[name])
+        ok = value is not None and math.isfinite(value) and value <= limit
+        results.append(CriterionResult(name, value, limit, ok))
+    for kind, axes in criteria.per_axis.items():
+        for axis, limit in axes.items():
+            value = getattr(m, kind)[axis]
+            ok = math.isfinite(value) and value <= limit
+            results.append(CriterionResult(f"{kind}.{axis}", value, limit, ok))
+    return results

@@ -1,0 +1,79 @@
+"""The flight controller's estimator: Mahony attitude + per-axis Kalman position.
+
+Inputs are already in the paper's frames and SI units (the flight-controller
+process converts HIL_SENSOR / HIL_GPS with :mod:`mavshared.frames`); this module
+knows nothing of MAVLink. One :meth:`Estimator.sensor` call per sensor frame,
+one :meth:`Estimator.gps` call per fix, then :meth:`Estimator.state`.
+"""
+
+from __future__ import annotations
+
+from fomav.control.base import VehicleState
+from fomav.estimator.attitude import MahonyFilter, MahonyGains
+from fomav.estimator.position import KalmanNoise, PositionFilter
+from fomav.estimator.state import make_state, world_acc
+
+Vec3 = tuple[float, float, float]
+
+
+class Estimator:
+    """Attitude, position, velocity and world acceleration from the sensor frames.
+
+    ``kin_tau`` is the time constant (s) of the low-pass on the GPS-velocity
+    derivative handed to the attitude filter as the kinematic acceleration.
+    """
+
+    def __init__(self, g: float, gains: MahonyGains | None = None,
+                 noise: KalmanNoise | None = None, declination: float = 0.0,
+                 kin_tau: float = 0.05):
+        self.g = g
+        self.attitude = MahonyFilter(g, gains, declination)
+        self.position = PositionFilter(noise)
+        self.kin_tau = kin_tau
+        self.t: float | None = None
+        self._omega: Vec3 = (0.0, 0.0, 0.0)
+        self._acc: Vec3 = (0.0, 0.0, 0.0)
+        self._gps_prev: tuple[float, Vec3] | None = None
+        self._a_kin: Vec3 = (0.0, 0.0, 0.0)
+
+    @property
+    def ready(self) -> bool:
+        """True once attitude and position are initialised (a GPS fix has arrived)."""
+        return self.attitude.initialised and self.position.initialised
+
+    def sensor(self, t: float, gyro: Vec3, f_body: Vec3, mag: Vec3 | None,
+               baro_alt: float | None, dt_nominal: float) -> None:
+        """One IMU frame at time ``t``: attitude step, then Kalman prediction and baro."""
+        dt = dt_nominal if self.t is None else t - self.t
+        if not 0.0 < dt < 1.0:
+            dt = dt_nominal
+        self.t = t
+        q = self.attitude.update(dt, gyro, f_body, mag)
+        self._omega = self.attitude.rates(gyro)
+        acc = world_acc(q, f_body, self.g)
+        b = self.position.bias()
+        self._acc = (acc[0] - b[0], acc[1] - b[1], acc[2] - b[2])
+        if self.position.initialised:
+            self.position.predict(acc, dt)
+        if baro_alt is not None:
+            self.position.baro(baro_alt)
+
+    def gps(self, t: float, pos: Vec3, vel: Vec3, eph: float, epv: float) -> None:
+        """One GPS fix (paper world frame, 1-σ accuracies in metres)."""
+        self.position.gps(pos, vel, eph, epv)
+        prev = self._gps_prev
+        self._gps_prev = (t, vel)
+        if prev is None or not 0.0 < t - prev[0] < 1.0:
+            return
+        dt = t - prev[0]
+        k = dt / (self.kin_tau + dt)
+        ak = self._a_kin
+        self._a_kin = tuple(  # type: ignore[assignment]
+            a + k * ((v - vp) / dt - a) for a, v, vp in zip(ak, vel, prev[1], strict=True)
+        )
+        self.attitude.set_kinematic_acc(self._a_kin)
+
+    def state(self) -> VehicleState:
+        """The current estimate as the controller's state."""
+        return make_state(self.t or 0.0, self.attitude.q, self.position.position(),
+                          self.position.velocity(), self._omega, self._acc)

@@ -1,0 +1,126 @@
+"""Reading fomav logs, complete or cut short by a crash.
+
+Every tool (info, export, plot, recover, replay) opens a log through
+:func:`open_log`, which turns each kind of bad input into one
+:class:`fomav.errors.UserError` line: missing, empty, not MCAP, MCAP written by
+something other than fomav, or cut before the first complete chunk. Messages are
+read record by record (:func:`fomav.log.mcapio.scan_records`), so a file whose
+writer was killed reads up to its last complete chunk.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import orjson
+from mcap.records import Channel, Message, Metadata, Schema
+
+from fomav.errors import UserError
+from fomav.log import topics as T
+from fomav.log.mcapio import NotMcapError, ScanResult, scan_records
+
+
+@dataclass
+class LogMessage:
+    """One message: topic, log time (ns, sim clock), raw JSON bytes."""
+
+    topic: str
+    t_ns: int
+    data: bytes
+    schema: str
+
+    def obj(self) -> Any:
+        """The decoded JSON object."""
+        return orjson.loads(self.data)
+
+
+@dataclass
+class FomavLog:
+    """An opened, validated fomav log. Each iteration re-reads the file from the start."""
+
+    path: Path
+    library: str
+    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    complete: bool = False
+    stop_reason: str = ""
+
+    def messages(self, topics: Iterable[str] | None = None) -> Iterator[LogMessage]:
+        """Messages in file order (per topic in time order), optionally only ``topics``."""
+        wanted = set(topics) if topics is not None else None
+        schemas: dict[int, str] = {}
+        channels: dict[int, tuple[str, str]] = {}
+        result = ScanResult()
+        with open(self.path, "rb") as f:
+            for rec in scan_records(f, result):
+                if isinstance(rec, Message):
+                    ch = channels.get(rec.channel_id)
+                    if ch is not None and (wanted is None or ch[0] in wanted):
+                        yield LogMessage(ch[0], rec.log_time, rec.data, ch[1])
+                elif isinstance(rec, Channel):
+                    channels[rec.id] = (rec.topic, schemas.get(rec.schema_id, ""))
+                elif isinstance(rec, Schema):
+                    schemas[rec.id] = rec.name
+        self.complete = result.complete
+        self.stop_reason = result.stop_reason
+
+    def records(self) -> Iterator[Any]:
+        """Schema, channel, message and metadata records in file order (for recovery)."""
+        result = ScanResult()
+        with open(self.path, "rb") as f:
+            yield from scan_records(f, result)
+        self.complete = result.complete
+        self.stop_reason = result.stop_reason
+
+    def decoded(self, topics: Iterable[str] | None = None) -> Iterator[tuple[str, int, Any]]:
+        """``(topic, t_ns, object)`` for every message (undecodable JSON is skipped)."""
+        for m in self.messages(topics):
+            try:
+                yield m.topic, m.t_ns, orjson.loads(m.data)
+            except orjson.JSONDecodeError:
+                continue
+
+
+def _check_file(path: Path) -> None:
+    if not path.exists():
+        raise UserError(f"{path}: no such log file")
+    if path.is_dir():
+        raise UserError(f"{path}: is a directory; expected an MCAP log file")
+    if path.stat().st_size == 0:
+        raise UserError(f"{path}: empty file; expected an MCAP log written by fomav")
+    if not os.access(path, os.R_OK):
+        raise UserError(f"{path}: not readable")
+
+
+def open_log(path: str | os.PathLike[str]) -> FomavLog:
+    """Open and validate a fomav log; raise :class:`UserError` (one line) if it is not one."""
+    p = Path(path)
+    _check_file(p)
+    result = ScanResult()
+    metadata: dict[str, dict[str, str]] = {}
+    any_message = False
+    try:
+        with open(p, "rb") as f:
+            for rec in scan_records(f, result):
+                if isinstance(rec, Metadata):
+                    metadata[rec.name] = dict(rec.metadata)
+                elif isinstance(rec, Message):
+                    any_message = True
+    except NotMcapError:
+        raise UserError(
+            f"{p}: not an MCAP file (bad magic); expected a log written by fomav"
+        ) from None
+    library = result.header.library if result.header else ""
+    if result.header is None:
+        raise UserError(f"{p}: MCAP file cut before its header ({result.stop_reason}); "
+                        "nothing to read")
+    if not library.startswith(T.LIBRARY_PREFIX) and T.FOMAV_METADATA not in metadata:
+        raise UserError(f"{p}: MCAP file written by {library or 'an unknown writer'!r}, "
+                        "not by fomav; expected a fomav flight log")
+    if not any_message and not result.complete:
+        raise UserError(f"{p}: fomav log {result.stop_reason} before its first complete chunk; "
+                        "no messages to read")
+    return FomavLog(p, library, metadata, result.complete, result.stop_reason)

@@ -1,0 +1,47 @@
+"""Topic names of a fomav log: the writer, the tools and replay all use these.
+
+Documented for users in ``docs/log.md``.
+"""
+
+from __future__ import annotations
+
+LINKS = ("sim", "gcs", "offboard")
+DIRECTIONS = ("in", "out")
+
+REFERENCE = "/fc/reference"  # fomav.Reference
+STATE = "/fc/state"  # fomav.VehicleState (estimator output)
+CONTROL = "/fc/control"  # fomav.Control (+ Command.internals)
+MOTORS = "/fc/motors"  # fomav.Motors
+TIMING = "/fc/timing"  # fomav.LoopTiming
+PARAMS = "/fc/params"  # fomav.ParamChange
+TRUTH = "/sim/truth"  # fomav.Truth
+DISTURBANCE = "/sim/disturbance"  # fomav.Disturbance
+POSE_ESTIMATED = "/pose/estimated"  # foxglove.PoseInFrame
+POSE_TRUTH = "/pose/truth"  # foxglove.PoseInFrame
+TF = "/tf"  # foxglove.FrameTransform
+GPS = "/gps"  # foxglove.LocationFix
+EVENTS = "/events"  # foxglove.Log
+
+WORLD_FRAME = "world"  # the paper's world frame: NWU, z up (Foxglove's 3D panel is z-up)
+BODY_FRAME = "base_link"  # body FLU
+
+FOMAV_METADATA = "fomav"  # metadata record every fomav log starts with
+LIBRARY_PREFIX = "fomav "  # MCAP header 'library' of a fomav log
+
+
+def mavlink_topic(link: str, direction: str, msgname: str) -> str:
+    """Decoded messages: ``/mavlink/{link}/{in|out}/{MSGNAME}``."""
+    return f"/mavlink/{link}/{direction}/{msgname}"
+
+
+def raw_topic(link: str, direction: str) -> str:
+    """Raw frames of one link and direction: ``/mavlink/{link}/{in|out}/raw``."""
+    return f"/mavlink/{link}/{direction}/raw"
+
+
+def parse_mavlink_topic(topic: str) -> tuple[str, str, str] | None:
+    """``(link, direction, name)`` of a ``/mavlink/...`` topic (name ``raw`` for raw), else None."""
+    parts = topic.split("/")
+    if len(parts) != 5 or parts[0] != "" or parts[1] != "mavlink" or parts[3] not in DIRECTIONS:
+        return None
+    return parts[2], parts[3], parts[4]

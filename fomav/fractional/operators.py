@@ -1,0 +1,372 @@
+"""Online fractional operators with O(1) work and memory per step (SOE history).
+
+All three operators sample their input on a uniform grid ``t_n = n dt`` (the first
+``step`` is ``t = 0``) and split the memory integral at ``t_(n-1)``:
+
+* the *local* part over ``[t_(n-1), t_n]`` is integrated exactly with the exact
+  power kernel;
+* the *history* part over ``[0, t_(n-1)]`` uses the SOE kernel of ``soe.py``
+  (arguments ``t_n - s >= dt``), so it is a sum of exponentially weighted states,
+  each advanced by one exact recurrence per step.
+
+Formulas (``z_j = s_j dt``, ``phi1(z) = (1-e^-z)/z``, ``psi(z) = (1-e^-z(1+z))/z^2``):
+
+Caputo, fast L1 (Jiang et al. 2017), ``u`` piecewise linear::
+
+    D^a u(t_n) ~ (u_n - u_(n-1)) dt^-a / Gamma(2-a) + sum_j w_j H_j(n) / Gamma(1-a)
+    H_j(n+1) = e^-z_j H_j(n) + (u_n - u_(n-1)) e^-z_j phi1(z_j),   H_j(1) = 0
+
+Riemann-Liouville integral, product trapezoid, ``f`` piecewise linear::
+
+    I^v f(t_n) ~ dt^v/Gamma(v+2) (v f_(n-1) + f_n) + sum_j w_j H_j(n) / Gamma(v)
+    H_j(n+1) = e^-z_j H_j(n) + dt e^-z_j (psi f_(n-1) + (phi1 - psi) f_n)
+
+with kernel ``t^(v-1)``; for ``v = 1`` the kernel is exactly one term (s = 0, w = 1)
+and the scheme is the plain trapezoid rule.
+
+Fractional filter (paper eq. 22/27/48), ``D^l U + T U = D^(l-1) e``, zero initial
+state. Applying ``I^l`` gives the second-kind Volterra equation
+``U + T I^l U = I^1 e``, solved implicitly each step with the product trapezoid
+above (``I^1 e`` by the trapezoid rule). For ``l = 1`` this is exactly the Tustin
+(trapezoidal) discretisation of ``U' + T U = e``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from .soe import soe_kernel
+
+DEFAULT_TOL = 1e-9
+DEFAULT_T_MAX = 1e4
+
+
+def _phi1_psi(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``phi1(z) = int_0^1 e^(-z v) dv`` and ``psi(z) = int_0^1 v e^(-z v) dv``, stable at 0."""
+    z = np.asarray(z, dtype=float)
+    small = z < 0.1
+    zs = np.where(small, 0.0, z)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        phi1 = np.where(small, 0.0, -np.expm1(-zs) / zs)
+        psi = np.where(small, 0.0, (1.0 - np.exp(-zs) * (1.0 + zs)) / zs**2)
+    zz = np.where(small, z, 0.0)
+    term = np.ones_like(zz)
+    ser_phi = np.zeros_like(zz)
+    ser_psi = np.zeros_like(zz)
+    for k in range(18):  # sum (-z)^k / k! * (1/(k+1), 1/(k+2))
+        ser_phi += term / (k + 1)
+        ser_psi += term / (k + 2)
+        term = term * (-zz) / (k + 1)
+    return np.where(small, ser_phi, phi1), np.where(small, ser_psi, psi)
+
+
+def _per_channel(name: str, value: float | Sequence[float], channels: int) -> np.ndarray:
+    """Broadcast a scalar or per-channel sequence to shape (channels,), or ValueError."""
+    if isinstance(channels, bool) or not isinstance(channels, int | np.integer) or channels < 1:
+        raise ValueError(f"channels must be a positive integer, got {channels!r}")
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        msg = f"{name} must be a number or a sequence of numbers, got {value!r}"
+        raise ValueError(msg) from None
+    if arr.ndim == 0:
+        arr = np.full(channels, float(arr))
+    elif arr.shape != (channels,):
+        raise ValueError(
+            f"{name} has shape {arr.shape} but channels={channels}: "
+            f"give one value or exactly {channels} values"
+        )
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return arr
+
+
+def _check_range(name: str, arr: np.ndarray, lo: float, hi: float, hi_closed: bool) -> None:
+    bad = (arr <= lo) | ((arr > hi) if hi_closed else (arr >= hi))
+    if np.any(bad):
+        interval = f"({lo:g}, {hi:g}{']' if hi_closed else ')'}"
+        raise ValueError(f"{name} must be in {interval}, got {arr[bad][0]:g}")
+
+
+def _check_dt(dt: float, t_max: float, tol: float) -> tuple[float, float, float]:
+    for name, v in (("dt", dt), ("t_max", t_max), ("tol", tol)):
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
+            raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
+    if t_max <= dt:
+        raise ValueError(f"t_max must exceed dt, got t_max={t_max!r} <= dt={dt!r}")
+    if tol >= 1e-2:
+        raise ValueError(f"tol must be < 1e-2, got {tol!r}")
+    return float(dt), float(t_max), float(tol)
+
+
+def _soe_bank(betas: np.ndarray, dt: float, t_max: float, tol: float):
+    """Per-channel SOE rates and weights, padded to a common length with inert terms."""
+    kernels = [soe_kernel(float(b), dt, t_max, tol) for b in betas]
+    k_max = max(len(s) for s, _ in kernels)
+    rates = np.full((len(betas), k_max), 1e3 / dt)  # padding: e^-z = 0, weight 0
+    weights = np.zeros((len(betas), k_max))
+    for c, (s, w) in enumerate(kernels):
+        rates[c, : len(s)] = s
+        weights[c, : len(w)] = w
+    return rates, weights
+
+
+class _Operator:
+    """Shared input handling: scalar <-> float, array <-> (channels,) ndarray."""
+
+    channels: int
+    _n: int
+
+    def _input(self, x: float | Sequence[float] | np.ndarray) -> tuple[np.ndarray, bool]:
+        a = np.asarray(x, dtype=float)
+        if a.ndim == 0:
+            if self.channels != 1:
+                raise ValueError(f"expected {self.channels} input values, got a scalar")
+            a = a.reshape(1)
+            scalar = True
+        elif a.shape != (self.channels,):
+            raise ValueError(f"expected input of shape ({self.channels},), got shape {a.shape}")
+        else:
+            scalar = False
+        if not np.isfinite(a).all():
+            raise ValueError(f"input must be finite, got {a.tolist()}")
+        return a, scalar
+
+    @staticmethod
+    def _output(y: np.ndarray, scalar: bool) -> float | np.ndarray:
+        return float(y[0]) if scalar else y.copy()
+
+    @property
+    def steps(self) -> int:
+        """Number of samples taken since construction or ``reset()``."""
+        return self._n
+
+
+class CaputoDerivative(_Operator):
+    """Caputo derivative ``D^order`` of a sampled signal, order in (0, 1), fast L1 scheme.
+
+    ``step(x)`` takes ``u(t_n)`` and returns ``D^order u(t_n)`` (0 at ``t = 0``).
+    History is exact up to the kernel tolerance ``tol`` for lags in ``[dt, t_max]``;
+    for lags beyond ``t_max`` the kernel decays faster than ``t^-order`` (very old
+    history is gradually forgotten; see docs/fractional.md).
+    """
+
+    def __init__(
+        self,
+        order: float | Sequence[float],
+        dt: float,
+        channels: int = 1,
+        *,
+        tol: float = DEFAULT_TOL,
+        t_max: float = DEFAULT_T_MAX,
+    ) -> None:
+        self.order = _per_channel("order", order, channels)
+        _check_range("order", self.order, 0.0, 1.0, hi_closed=False)
+        self.dt, self.t_max, self.tol = _check_dt(dt, t_max, tol)
+        self.channels = channels
+        a = self.order
+        rates, weights = _soe_bank(a, self.dt, self.t_max, self.tol)
+        z = rates * self.dt
+        phi1, _ = _phi1_psi(z)
+        self._decay = np.exp(-z)
+        gam = np.array([math.gamma(1.0 - v) for v in a])[:, None]
+        self._gain_hist = weights / gam * self._decay * phi1  # folded w_j/Gamma(1-a) e^-z phi1
+        self._gain_local = np.array([self.dt**-v / math.gamma(2.0 - v) for v in a])
+        self.n_exp = int((weights > 0).sum(axis=1).max())
+        self._state = np.zeros_like(rates)
+        self._tmp = np.zeros_like(rates)
+        self._hist = np.zeros(channels)
+        self._prev = np.zeros(channels)
+        self._du = np.zeros(channels)
+        self._out = np.zeros(channels)
+        self._n = 0
+
+    def reset(self) -> None:
+        """Forget all history (the next ``step`` is t = 0 again)."""
+        self._state.fill(0.0)
+        self._hist.fill(0.0)
+        self._prev.fill(0.0)
+        self._n = 0
+
+    def affine(self) -> tuple[float | np.ndarray, float | np.ndarray]:
+        """``(gain, offset)`` such that the next ``step(x)`` returns ``gain * x + offset``.
+
+        Why: lets a caller solve implicit equations such as ``D^a y = f(y)`` exactly
+        in the newest sample without a trial step.
+        """
+        if self._n == 0:
+            gain = np.zeros(self.channels)
+            offset = np.zeros(self.channels)
+        else:
+            gain = self._gain_local.copy()
+            offset = self._hist - self._gain_local * self._prev
+        if self.channels == 1:
+            return float(gain[0]), float(offset[0])
+        return gain, offset
+
+    def step(self, x: float | Sequence[float] | np.ndarray) -> float | np.ndarray:
+        """Take ``u(t_n)``, return ``D^order u(t_n)``."""
+        u, scalar = self._input(x)
+        out = self._out
+        if self._n == 0:
+            out.fill(0.0)  # Caputo derivative of a signal with finite slope is 0 at t = 0
+        else:
+            du = np.subtract(u, self._prev, out=self._du)
+            np.multiply(self._gain_local, du, out=out)
+            out += self._hist
+            # advance the history to t_(n+1): interval [t_(n-1), t_n] joins it
+            st = self._state
+            np.multiply(st, self._decay, out=st)
+            np.multiply(self._gain_hist, du[:, None], out=self._tmp)
+            st += self._tmp
+            st.sum(axis=1, out=self._hist)
+        self._prev[:] = u
+        self._n += 1
+        return self._output(out, scalar)
+
+
+class FractionalIntegral(_Operator):
+    """Riemann-Liouville integral ``I^order`` from t = 0, order in (0, 1], product trapezoid.
+
+    ``step(x)`` takes ``f(t_n)`` and returns ``I^order f(t_n)`` (0 at ``t = 0``).
+    ``order = 1`` is the plain trapezoid integral (exact kernel, no memory limit).
+    """
+
+    def __init__(
+        self,
+        order: float | Sequence[float],
+        dt: float,
+        channels: int = 1,
+        *,
+        tol: float = DEFAULT_TOL,
+        t_max: float = DEFAULT_T_MAX,
+    ) -> None:
+        self.order = _per_channel("order", order, channels)
+        _check_range("order", self.order, 0.0, 1.0, hi_closed=True)
+        self.dt, self.t_max, self.tol = _check_dt(dt, t_max, tol)
+        self.channels = channels
+        v = self.order
+        rates, weights = _soe_bank(1.0 - v, self.dt, self.t_max, self.tol)
+        z = rates * self.dt
+        phi1, psi = _phi1_psi(z)
+        decay = np.exp(-z)
+        w = weights / np.array([math.gamma(x) for x in v])[:, None]
+        self._decay = decay
+        self._g_prev = w * self.dt * decay * psi  # weight of f_(n-1) in the new history
+        self._g_new = w * self.dt * decay * (phi1 - psi)  # weight of f_n
+        c = np.array([self.dt**x / math.gamma(x + 2.0) for x in v])
+        self._c_prev = v * c  # local part: c (v f_(n-1) + f_n)
+        self._c_new = c
+        self.n_exp = int((weights > 0).sum(axis=1).max())
+        self._state = np.zeros_like(rates)
+        self._tmp = np.zeros_like(rates)
+        self._hist = np.zeros(channels)
+        self._prev = np.zeros(channels)
+        self._out = np.zeros(channels)
+        self._n = 0
+
+    def reset(self) -> None:
+        """Forget all history (the next ``step`` is t = 0 again)."""
+        self._state.fill(0.0)
+        self._hist.fill(0.0)
+        self._prev.fill(0.0)
+        self._n = 0
+
+    def _affine_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._n == 0:
+            return np.zeros(self.channels), np.zeros(self.channels)
+        return self._c_new, self._c_prev * self._prev + self._hist
+
+    def affine(self) -> tuple[float | np.ndarray, float | np.ndarray]:
+        """``(gain, offset)`` such that the next ``step(x)`` returns ``gain * x + offset``."""
+        gain, offset = self._affine_arrays()
+        if self.channels == 1:
+            return float(gain[0]), float(offset[0])
+        return gain.copy(), offset.copy()
+
+    def _step_array(self, f: np.ndarray) -> np.ndarray:
+        """Core step on a validated (channels,) array; returns the internal output buffer."""
+        out = self._out
+        if self._n == 0:
+            out.fill(0.0)
+        else:
+            np.multiply(self._c_new, f, out=out)
+            out += self._c_prev * self._prev
+            out += self._hist
+            st = self._state
+            np.multiply(st, self._decay, out=st)
+            np.multiply(self._g_prev, self._prev[:, None], out=self._tmp)
+            st += self._tmp
+            np.multiply(self._g_new, f[:, None], out=self._tmp)
+            st += self._tmp
+            st.sum(axis=1, out=self._hist)
+        self._prev[:] = f
+        self._n += 1
+        return out
+
+    def step(self, x: float | Sequence[float] | np.ndarray) -> float | np.ndarray:
+        """Take ``f(t_n)``, return ``I^order f(t_n)``."""
+        f, scalar = self._input(x)
+        return self._output(self._step_array(f), scalar)
+
+
+class FractionalFilter(_Operator):
+    """The paper's fractional filter ``s^(lam-1) / (s^lam + T)`` (eq. 22/27/48).
+
+    Output ``U`` of ``D^lam U + T U = D^(lam-1) e`` with zero initial state, input ``e``;
+    lam in (0, 1], T >= 0. ``lam = 1`` is the first-order lag ``U' + T U = e``
+    discretised by the trapezoid (Tustin) rule, which is how FORITSM reduces to
+    Feng et al. 2014.
+    """
+
+    def __init__(
+        self,
+        lam: float | Sequence[float],
+        T: float | Sequence[float],
+        dt: float,
+        channels: int = 1,
+        *,
+        tol: float = DEFAULT_TOL,
+        t_max: float = DEFAULT_T_MAX,
+    ) -> None:
+        self.lam = _per_channel("lam", lam, channels)
+        _check_range("lam", self.lam, 0.0, 1.0, hi_closed=True)
+        self.T = _per_channel("T", T, channels)
+        if np.any(self.T < 0):
+            raise ValueError(f"T must be >= 0, got {self.T[self.T < 0][0]:g}")
+        self.dt, self.t_max, self.tol = _check_dt(dt, t_max, tol)
+        self.channels = channels
+        self._integral = FractionalIntegral(
+            self.lam, self.dt, channels, tol=self.tol, t_max=self.t_max
+        )
+        self.n_exp = self._integral.n_exp
+        self._j = np.zeros(channels)  # trapezoid I^1 e
+        self._e_prev = np.zeros(channels)
+        self._u = np.zeros(channels)
+        self._n = 0
+
+    def reset(self) -> None:
+        """Forget all history (the next ``step`` is t = 0 again)."""
+        self._integral.reset()
+        self._j.fill(0.0)
+        self._e_prev.fill(0.0)
+        self._n = 0
+
+    def step(self, x: float | Sequence[float] | np.ndarray) -> float | np.ndarray:
+        """Take ``e(t_n)``, return ``U(t_n)``."""
+        e, scalar = self._input(x)
+        if self._n > 0:
+            self._j += 0.5 * self.dt * (self._e_prev + e)
+        gain, offset = self._integral._affine_arrays()
+        # U_n + T (gain U_n + offset) = J_n
+        u = self._u
+        np.multiply(self.T, offset, out=u)
+        np.subtract(self._j, u, out=u)
+        u /= 1.0 + self.T * gain
+        self._integral._step_array(u)
+        self._e_prev[:] = e
+        self._n += 1
+        return self._output(u, scalar)

@@ -1,0 +1,123 @@
+"""Sum-of-exponentials (SOE) approximation of the power kernel ``t^(-beta)``.
+
+Why: a fractional operator's memory integral with the exact kernel costs O(n) per
+step. Replacing the kernel on ``[delta, t_max]`` by ``sum_j w_j exp(-s_j t)`` with a
+uniform *relative* error ``tol`` turns the memory into ``len(s)`` exponentially
+decaying states, each updated by one recurrence per step (O(1) work and memory).
+
+Construction (ours, in the spirit of Jiang, Zhang, Zhang & Zhang, Commun. Comput.
+Phys. 21(3), 2017, who use Gauss-Jacobi plus dyadic Gauss-Legendre instead):
+
+1. ``t^(-beta) = 1/Gamma(beta) * int_R exp(beta x - t e^x) dx`` (substitute
+   ``s = e^x`` in the Gamma integral). The trapezoid rule with step ``h`` in ``x``
+   has a relative error independent of ``t`` (Poisson summation):
+   ``2 sum_k |Gamma(beta + 2 pi i k/h)| / Gamma(beta)``; ``h`` is chosen to make it
+   ``<= tol/4``.
+2. The grid is cut on the left where the omitted mass is ``<= tol/4 * t_max^(-beta)``
+   and on the right where the omitted nodes sum to ``<= tol/4 * delta^(-beta)`` at
+   ``t = delta`` (they only decay faster for larger ``t``).
+3. The many slow nodes (``s_j < c/t_max``), which all look alike on ``[delta, t_max]``,
+   are compressed into a few nodes: the Gauss rule of their discrete measure
+   (Lanczos on ``diag(s_j)`` started from ``sqrt(w_j)``), exact for polynomials of
+   degree ``2m-1`` in ``s``. The number ``m`` grows until the measured error is met.
+4. The result is checked on a dense log grid of ``[delta, t_max]``; ``ValueError``
+   if ``tol`` is not met (e.g. ``tol`` below what float64 can reach).
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import numpy as np
+from scipy.special import gammaln, loggamma
+
+_SLOW = 4.0  # nodes with s * t_max < _SLOW are compressed into a Gauss rule
+
+
+def _trapezoid_step(beta: float, tol: float) -> float:
+    """Largest log-grid step ``h`` whose aliasing error (relative, uniform in t) is <= tol/4."""
+    lg0 = gammaln(beta)
+    h = 1.0
+    while h > 1e-3:
+        k = np.arange(1, 6)
+        alias = 2.0 * np.exp(loggamma(beta + 2j * np.pi * k / h).real - lg0).sum()
+        if alias <= tol / 4.0:
+            return h
+        h *= 0.97
+    raise ValueError(f"SOE: cannot reach tol={tol:g} for beta={beta:g}")
+
+
+def _gauss_compress(s: np.ndarray, w: np.ndarray, m: int) -> tuple[np.ndarray, np.ndarray]:
+    """m-point Gauss rule of the discrete measure sum w_j delta(s_j) (Lanczos, full reorth.)."""
+    scale = s.max()
+    a = s / scale
+    mass = w.sum()
+    q = np.sqrt(w / mass)
+    basis = [q]
+    alpha: list[float] = []
+    betas: list[float] = []
+    q_prev = np.zeros_like(q)
+    b_prev = 0.0
+    for i in range(m):
+        v = a * basis[-1] - b_prev * q_prev
+        al = float(basis[-1] @ v)
+        v -= al * basis[-1]
+        for u in basis:  # full reorthogonalisation: the measure spans many decades
+            v -= (u @ v) * u
+        alpha.append(al)
+        if i == m - 1:
+            break
+        b = float(np.linalg.norm(v))
+        if b < 1e-300:
+            break
+        betas.append(b)
+        q_prev, b_prev = basis[-1], b
+        basis.append(v / b)
+    jac = np.diag(alpha) + np.diag(betas, 1) + np.diag(betas, -1)
+    theta, vecs = np.linalg.eigh(jac)
+    return theta * scale, mass * vecs[0] ** 2
+
+
+def soe_error(s: np.ndarray, w: np.ndarray, beta: float, t: np.ndarray) -> float:
+    """Max relative error of the SOE against ``t^(-beta)`` at the points ``t``."""
+    approx = np.exp(-np.outer(t, s)) @ w
+    return float(np.max(np.abs(approx * t**beta - 1.0)))
+
+
+@lru_cache(maxsize=64)
+def _soe_cached(beta: float, delta: float, t_max: float, tol: float) -> tuple[tuple, tuple]:
+    h = _trapezoid_step(beta, tol)
+    lg = gammaln(beta)
+    x_lo = (math.log(tol / 4.0) + gammaln(1.0 + beta)) / beta - math.log(t_max)
+    x_hi = math.log(-math.log(tol * 1e-3) / delta) + 3.0
+    x = np.arange(math.floor(x_lo / h), math.ceil(x_hi / h) + 1) * h
+    s = np.exp(x)
+    w = h * np.exp(beta * x - lg)
+    # right cut: drop fast nodes whose total at t = delta is below tol/4 * delta^-beta
+    at_delta = w * np.exp(-s * delta)
+    tail = np.cumsum(at_delta[::-1])[::-1]
+    keep = tail > tol / 4.0 * delta**-beta
+    s, w = s[keep], w[keep]
+    slow = s * t_max < _SLOW
+    t_chk = np.geomspace(delta, t_max, 4000)
+    for m in range(2, 40):
+        gs, gw = _gauss_compress(s[slow], w[slow], m) if slow.sum() > m else (s[slow], w[slow])
+        s_all = np.concatenate([gs, s[~slow]])
+        w_all = np.concatenate([gw, w[~slow]])
+        if soe_error(s_all, w_all, beta, t_chk) <= tol:
+            return tuple(s_all), tuple(w_all)
+    raise ValueError(f"SOE: tol={tol:g} not reached for beta={beta:g} on [{delta:g}, {t_max:g}]")
+
+
+def soe_kernel(
+    beta: float, delta: float, t_max: float, tol: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Rates ``s`` and weights ``w`` with ``|sum w e^(-s t) - t^-beta| <= tol t^-beta`` on
+    ``[delta, t_max]``; ``beta = 0`` gives the exact single term (s = 0, w = 1)."""
+    if not 0.0 <= beta < 1.0:
+        raise ValueError(f"SOE: beta must be in [0, 1), got {beta!r}")
+    if beta == 0.0:
+        return np.zeros(1), np.ones(1)
+    s, w = _soe_cached(float(beta), float(delta), float(t_max), float(tol))
+    return np.array(s), np.array(w)

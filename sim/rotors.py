@@ -126,3 +126,28 @@ def make_wrench(p: VehicleParams) -> Callable[[Sequence[float]], Wrench]:
         )
 
     return wrench_n
+
+
+def headroom(p: VehicleParams, thrust: np.ndarray, torques: np.ndarray) -> np.ndarray:
+    """Per wrench sample, how far the needed ``ω_i²`` stay inside ``[ω_min², ω_max²]``.
+
+    The smallest distance to either limit over the rotors, as a fraction of
+    ``ω_max²``: ``< 0`` means the wrench cannot be produced. ``thrust`` (n,),
+    ``torques`` (n, 3).
+    """
+    wrench = np.column_stack([np.asarray(thrust, dtype=float), np.asarray(torques, dtype=float)])
+    w2 = wrench @ np.linalg.pinv(allocation_matrix(p)).T
+    lo, hi = p.omega_min**2, p.omega_max**2
+    return np.minimum(w2 - lo, hi - w2).min(axis=1) / hi
+
+
+def rejection_headroom(p: VehicleParams, dist: np.ndarray) -> np.ndarray:
+    """:func:`headroom` of the wrench that holds the vehicle still against ``D`` (n, 6).
+
+    At rest (no drag) eq. (49) needs the thrust vector ``m (−D_x, −D_y, g − D_z)``
+    and the torques ``−J D_η``; a reference trajectory needs more on top.
+    """
+    d = np.asarray(dist, dtype=float)
+    thrust = p.mass * np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2 + (p.g - d[:, 2]) ** 2)
+    torques = -d[:, 3:6] * np.array([p.Jxx, p.Jyy, p.Jzz])
+    return headroom(p, thrust, torques)

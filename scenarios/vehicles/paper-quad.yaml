@@ -16,7 +16,7 @@ drag:
   rotational_form: abs       # "abs": ϑ·η̇|η̇| (dissipative, default); "square": ϑ·η̇² as printed
 rotors:
   thrust_coefficient: 2.9842e-5   # b, N s^2 (Table 1's b_N = 2.9842e-3 is off by 100: source model's value)
-  drag_coefficient: 7.5e-7        # d, N m s^2 (choice: source 3.2320e-7 gives too little yaw authority; docs/model.md)
+  drag_coefficient: 1.0e-6        # d, N m s^2 (choice: source 3.2320e-7, and 7.5e-7, cannot hold scenario 2; docs/model.md)
   omega_max: 346.0                # rad/s: thrust-to-weight 3.0
   omega_min: 0.0                  # rad/s
   time_constant: 0.015            # s, first-order motor lag on rotor speed

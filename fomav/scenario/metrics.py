@@ -96,13 +96,15 @@ class Metrics:
     diverged_at: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        return _finite_or_none(asdict(self))
+        return json_safe(asdict(self))
 
 
-def _finite_or_none(value: Any) -> Any:
+def json_safe(value: Any) -> Any:
     """JSON has no NaN/inf: replace them with None, recursively."""
     if isinstance(value, dict):
-        return {k: _finite_or_none(v) for k, v in value.items()}
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_safe(v) for v in value]
     if isinstance(value, float) and not math.isfinite(value):
         return None
     return value

@@ -1,0 +1,153 @@
+"""The in-process closed loop: the paper's model and the flight stack, no network.
+
+Orchestration (it may import both ``sim`` and ``fomav``): physics at
+``rates.physics`` with the model's RK4, one :class:`ControlStack` update every
+``physics/control`` steps with the motor commands held in between, the
+scenario's disturbances evaluated at every physics step, and ideal sensors:
+true position, velocity, Euler angles and rates, and ``acc`` from the
+accelerometer path the SITL pair uses (specific force rotated to the world plus
+gravity). Returns a transport-neutral :class:`RunResult`.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from fomav.control import load_controller
+from fomav.control.airframe import Airframe, load_airframe
+from fomav.control.base import Controller, VehicleState
+from fomav.control.stack import ControlStack
+from fomav.errors import UserError
+from fomav.scenario.result import RunRecorder, RunResult
+from fomav.scenario.schema import Scenario
+from mavshared.frames import body_to_world, euler_to_matrix
+from sim.disturbances import DisturbanceSet, parse_disturbances
+from sim.errors import SimConfigError
+from sim.model import Quadrotor
+from sim.vehicle import VehicleParams, load_vehicle
+
+# The vehicle counts as lost (run stopped, ``diverged_at`` set) beyond these.
+LOST_POSITION_ERROR = 50.0  # m
+LOST_TILT = 1.5  # rad, |φ| or |θ|: flipped
+PROGRESS_EVERY = 0.5  # s of simulated time between progress-bar updates
+
+
+def sim_inputs(scenario: Scenario) -> tuple[VehicleParams, DisturbanceSet]:
+    """The simulator's view of the scenario, validated before anything flies.
+
+    ``SimConfigError`` becomes a one-line :class:`UserError` (exit 2 at the CLI).
+    """
+    try:
+        params = load_vehicle(scenario.vehicle)
+        dist = parse_disturbances(scenario.disturbances, str(scenario.source), params)
+    except SimConfigError as exc:
+        raise UserError(str(exc)) from None
+    return params, dist
+
+
+def build_controller(scenario: Scenario, airframe: Airframe, dt: float,
+                     controller: str | None = None,
+                     gains: str | Path | Mapping[str, Any] | None = None) -> Controller:
+    """The controller to fly: CLI/caller choices override the scenario's ``controller``.
+
+    ``gains`` is a gains file or mapping (merged over the controller's stored
+    defaults); without it the scenario's gains file or inline gains apply when
+    the scenario's controller is the one flown.
+    """
+    name = controller or scenario.controller.name
+    if gains is None and name == scenario.controller.name:
+        spec = scenario.controller
+        gains = spec.gains_file if spec.gains_file is not None else (spec.gains_overrides or None)
+    return load_controller(name, airframe, dt, gains=gains)
+
+
+def _progress_bar(duration: float, enabled: bool):
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=round(duration, 3), unit="s", file=sys.stderr, leave=False,
+                bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} s sim [{elapsed}{postfix}]")
+
+
+def run_in_process(scenario: Scenario, controller: str | None = None,
+                   gains: str | Path | Mapping[str, Any] | None = None,
+                   progress: bool = False, duration: float | None = None) -> RunResult:
+    """Fly ``scenario`` in process and record it.
+
+    ``controller`` is ``foritsm|feng2014|pid|pkg.mod:Class`` (default: the
+    scenario's), ``gains`` a gains file or mapping, ``duration`` overrides the
+    scenario's (tuning uses a shorter horizon). The run stops early, with
+    ``diverged_at`` set, if the vehicle is lost.
+    """
+    params, dist = sim_inputs(scenario)
+    airframe = load_airframe(scenario.vehicle)
+    rates = scenario.rates
+    dt_phys = 1.0 / rates.physics
+    n_sub = rates.substeps
+    dt_ctrl = n_sub * dt_phys
+    ctrl = build_controller(scenario, airframe, dt_ctrl, controller, gains)
+    stack = ControlStack(ctrl, airframe, dt_ctrl)
+    init = scenario.initial_state
+    quad = Quadrotor(params, init.position, init.velocity, init.euler, init.euler_rate)
+    reference = scenario.reference
+    horizon = scenario.duration if duration is None else duration
+    n_steps = max(1, round(horizon * rates.control))
+    recorder = RunRecorder()
+    bar = _progress_bar(n_steps * dt_ctrl, progress)
+    every = max(1, round(PROGRESS_EVERY * rates.control))
+    g = params.g
+    lost_e2 = LOST_POSITION_ERROR**2
+    diverged_at = None
+    wall0 = time.perf_counter()
+    dist_value = dist.value
+    step = quad.step
+    for k in range(n_steps):
+        t = k * dt_ctrl
+        s = quad.state
+        pos, vel = (s[0], s[1], s[2]), (s[3], s[4], s[5])
+        euler, euler_rate = (s[6], s[7], s[8]), (s[9], s[10], s[11])
+        ref = reference.sample(t)
+        ex, ey, ez = pos[0] - ref.pos[0], pos[1] - ref.pos[1], pos[2] - ref.pos[2]
+        if not (ex * ex + ey * ey + ez * ez < lost_e2
+                and abs(s[6]) < LOST_TILT and abs(s[7]) < LOST_TILT):
+            diverged_at = t  # NaN fails every comparison above and lands here too
+            break
+        fb = quad.specific_force_body()
+        aw = body_to_world(euler_to_matrix(s[6], s[7], s[8]), fb)
+        state = VehicleState(t=t, pos=pos, vel=vel, acc=(aw[0], aw[1], aw[2] - g),
+                             euler=euler, euler_rate=euler_rate)
+        motors, cmd = stack.update(state, ref)
+        d0 = dist_value(t)
+        step(dt_phys, motors, d0)
+        for j in range(1, n_sub):
+            step(dt_phys, motors, dist_value(t + j * dt_phys))
+        recorder.add(t, pos, vel, euler, euler_rate, ref, cmd.attitude_target, cmd.thrust,
+                     cmd.torque, motors, d0, cmd.internals)
+        if bar is not None and (k + 1) % every == 0:
+            wall = time.perf_counter() - wall0
+            bar.update(round((k + 1) * dt_ctrl - bar.n, 6))
+            bar.set_postfix_str(f"{(k + 1) * dt_ctrl / max(wall, 1e-9):.1f}x real time",
+                                refresh=False)
+    wall = time.perf_counter() - wall0
+    if bar is not None:
+        bar.close()
+    flown = (len(recorder.rows)) * dt_ctrl
+    meta = {
+        "scenario": scenario.name,
+        "source": str(scenario.source),
+        "controller": getattr(ctrl, "name", type(ctrl).__name__),
+        "transport": "in-process",
+        "rates": {"physics": rates.physics, "control": rates.control},
+        "duration": n_steps * dt_ctrl,
+        "seed": scenario.seed,
+        "wall_time": wall,
+        "real_time_factor": flown / wall if wall > 0 else math.inf,
+        "nan_motor_commands": quad.nan_commands,
+    }
+    return recorder.build(meta, diverged_at)

@@ -1,0 +1,78 @@
+"""Turning a scored run into the JSON object and the text table the CLI prints."""
+
+from __future__ import annotations
+
+from dataclasses import asdict
+from typing import Any
+
+from fomav.scenario.metrics import CriterionResult, check_criteria, compute_metrics, json_safe
+from fomav.scenario.result import RunResult
+from fomav.scenario.schema import AXES, Scenario
+
+AXIS_LABELS = {"x": "x", "y": "y", "z": "z", "phi": "φ", "theta": "θ", "psi": "ψ"}
+
+
+def summarize(result: RunResult, scenario: Scenario) -> dict[str, Any]:
+    """The one JSON object of ``fomav scenario run --json``: metrics, criteria, run facts."""
+    metrics = compute_metrics(result)
+    criteria = check_criteria(metrics, scenario.criteria)
+    return {
+        "scenario": scenario.name,
+        "controller": result.meta.get("controller"),
+        "transport": result.meta.get("transport"),
+        "passed": all(c.passed for c in criteria),
+        "metrics": metrics.to_dict(),
+        "criteria": [json_safe(asdict(c)) for c in criteria],
+        "run": {k: v for k, v in result.meta.items() if k not in ("controller", "transport")},
+    }
+
+
+def failed(summary: dict[str, Any]) -> list[dict[str, Any]]:
+    """The criteria of a summary that did not pass."""
+    return [c for c in summary["criteria"] if not c["passed"]]
+
+
+def _num(v: float | None, unit: str = "") -> str:
+    return "—" if v is None else f"{v:.4g}{unit}"
+
+
+def format_table(summary: dict[str, Any]) -> str:
+    """Human-readable table of a summary (what ``fomav scenario run`` prints)."""
+    m, run = summary["metrics"], summary["run"]
+    lines = [
+        f"scenario {summary['scenario']}   controller {summary['controller']}   "
+        f"transport {summary['transport']}",
+        f"{_num(run.get('duration'), ' s')} simulated in {_num(run.get('wall_time'), ' s')} "
+        f"({_num(run.get('real_time_factor'))}x real time)",
+        "",
+        f"{'axis':<6}{'ISE':>12}{'IAE':>12}{'ITAE':>12}",
+    ]
+    for a in AXES:
+        lines.append(f"{AXIS_LABELS[a]:<6}{_num(m['ise'][a]):>12}{_num(m['iae'][a]):>12}"
+                     f"{_num(m['itae'][a]):>12}")
+    sigma = m["sigma_max_after_1s"]
+    lines += [
+        "",
+        f"IADU thrust {_num(m['iadu_thrust'], ' N')}   IADU torques "
+        f"{_num(m['iadu_torque'], ' N m')}",
+        f"position error RMS {_num(m['position_rms'], ' m')}, max "
+        f"{_num(m['position_max'], ' m')}; settling time ({m['settling_band']:g} m band) "
+        f"{_num(m['settling_time'], ' s')}",
+        f"max attitude error after 1 s {_num(m['attitude_max_after_1s'], ' rad')}; "
+        f"max |σ| after 1 s {_num(sigma) if sigma is not None else 'n/a (no σ)'}",
+    ]
+    if m["diverged"]:
+        lines.append(f"VEHICLE LOST at t = {m['diverged_at']:.3f} s")
+    lines += ["", "criteria:"]
+    lines += [f"  {_criterion_line(c)}" for c in summary["criteria"]]
+    lines.append("PASSED" if summary["passed"] else
+                 "FAILED: " + ", ".join(c["name"] for c in failed(summary)))
+    return "\n".join(lines)
+
+
+def _criterion_line(c: dict[str, Any] | CriterionResult) -> str:
+    c = c if isinstance(c, dict) else asdict(c)
+    mark = "ok  " if c["passed"] else "FAIL"
+    if c["name"] == "no_divergence":
+        return f"{mark} no_divergence"
+    return f"{mark} {c['name']}: {_num(c['value'])} <= {c['limit']:g}"

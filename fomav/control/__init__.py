@@ -1,1 +1,177 @@
-"""Controllers: FORITSM and the baselines, one interface (:mod:`fomav.control.base`)."""
+"""Controllers: FORITSM and the baselines, one interface (:mod:`fomav.control.base`).
+
+``load_controller("foritsm" | "feng2014" | "pid" | "package.module:Class", airframe, dt)``
+builds one; gains come from ``gains/<name>.yaml`` unless given (a mapping or a
+YAML path; a user file may hold only the keys it changes, the rest keep their
+defaults). Every problem with a gains file or an import path is a
+:class:`fomav.errors.UserError` naming the file, the key path and what is
+expected. Optimisers use ``Class.tunable()`` (``"a.b.c" -> (lo, hi)``) and
+:func:`apply_overrides`.
+"""
+
+from __future__ import annotations
+
+import copy
+import importlib
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from fomav.control.airframe import Airframe
+from fomav.errors import UserError
+
+GAINS_DIR = Path(__file__).resolve().parent / "gains"
+BUILTIN: dict[str, str] = {
+    "foritsm": "fomav.control.foritsm:Foritsm",
+    "feng2014": "fomav.control.feng2014:Feng2014",
+    "pid": "fomav.control.pid:CascadedPid",
+}
+
+__all__ = [
+    "BUILTIN", "GAINS_DIR", "apply_overrides", "controller_class", "default_gains",
+    "load_controller", "load_gains", "validate_gains",
+]
+
+
+def controller_class(spec: str) -> type:
+    """``foritsm``/``feng2014``/``pid`` or ``package.module:Class`` -> the class."""
+    target = BUILTIN.get(spec, spec)
+    module_name, sep, attr = target.partition(":")
+    if not sep or not module_name or not attr:
+        raise UserError(
+            f"controller '{spec}': expected one of {sorted(BUILTIN)} or 'package.module:Class'"
+        )
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as exc:
+        raise UserError(
+            f"controller '{spec}': cannot import module '{module_name}' ({exc})"
+        ) from None
+    cls = getattr(module, attr, None)
+    if not isinstance(cls, type):
+        raise UserError(f"controller '{spec}': module '{module_name}' has no class '{attr}'")
+    for method in ("reset", "update"):
+        if not callable(getattr(cls, method, None)):
+            raise UserError(f"controller '{spec}': class '{attr}' has no method '{method}()'")
+    return cls
+
+
+def load_gains(path: str | Path) -> dict[str, Any]:
+    """Read a gains YAML file as a mapping (no schema check; see :func:`validate_gains`)."""
+    source = Path(path)
+    try:
+        tree = yaml.safe_load(source.read_text())
+    except FileNotFoundError:
+        raise UserError(f"{source}: gains file not found") from None
+    except IsADirectoryError:
+        raise UserError(f"{source}: gains path is a directory, expected a YAML file") from None
+    except yaml.YAMLError as exc:
+        raise UserError(f"{source}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    if not isinstance(tree, dict):
+        raise UserError(f"{source}: expected a mapping of gains, got {type(tree).__name__}")
+    return _plain(tree)
+
+
+def _plain(node: Any) -> Any:
+    """Fresh dicts and lists: YAML anchors (``y: *pos``) must not alias each other."""
+    if isinstance(node, dict):
+        return {k: _plain(v) for k, v in node.items()}
+    if isinstance(node, list):
+        return [_plain(v) for v in node]
+    return node
+
+
+def validate_gains(tree: Any, schema: Mapping[str, Any], source: str, path: str = "") -> None:
+    """Check ``tree`` against ``schema`` (nested dicts; leaves ``(lo, hi)`` closed ranges)."""
+    where = path or "<top>"
+    if not isinstance(tree, Mapping):
+        raise UserError(f"{source}: key '{where}' must be a mapping, got {tree!r}")
+    for key in tree:
+        if key not in schema:
+            raise UserError(
+                f"{source}: unknown key '{_join(path, key)}' (expected one of {sorted(schema)})"
+            )
+    for key, spec in schema.items():
+        kp = _join(path, key)
+        if key not in tree:
+            raise UserError(f"{source}: missing key '{kp}'")
+        value = tree[key]
+        if isinstance(spec, Mapping):
+            validate_gains(value, spec, source, kp)
+            continue
+        lo, hi = spec
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise UserError(f"{source}: key '{kp}' must be a number in [{lo}, {hi}], got {value!r}")
+        if not lo <= value <= hi:
+            raise UserError(f"{source}: key '{kp}' = {value!r} is out of range [{lo}, {hi}]")
+
+
+def _join(path: str, key: Any) -> str:
+    return f"{path}.{key}" if path else str(key)
+
+
+def _merge(base: dict[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    out = copy.deepcopy(base)
+    for key, value in over.items():
+        if isinstance(value, Mapping) and isinstance(out.get(key), dict):
+            out[key] = _merge(out[key], value)
+        else:
+            out[key] = copy.deepcopy(value)
+    return out
+
+
+def default_gains(cls_or_name: type | str) -> dict[str, Any]:
+    """The default gains of a built-in controller (``gains/<name>.yaml``), else ``{}``."""
+    name = cls_or_name if isinstance(cls_or_name, str) else getattr(cls_or_name, "name", "")
+    path = GAINS_DIR / f"{name}.yaml"
+    return load_gains(path) if name in BUILTIN and path.exists() else {}
+
+
+def apply_overrides(gains: Mapping[str, Any], overrides: Mapping[str, float]) -> dict[str, Any]:
+    """Copy of ``gains`` with ``{"axes.x.kappa1": 2.0, ...}`` set; unknown paths are errors."""
+    out = copy.deepcopy(dict(gains))
+    for dotted, value in overrides.items():
+        node: Any = out
+        keys = dotted.split(".")
+        for key in keys[:-1]:
+            if not isinstance(node, dict) or key not in node:
+                raise UserError(f"gains override: unknown key path '{dotted}'")
+            node = node[key]
+        if not isinstance(node, dict) or keys[-1] not in node:
+            raise UserError(f"gains override: unknown key path '{dotted}'")
+        node[keys[-1]] = value
+    return out
+
+
+def resolve_gains(
+    cls: type, gains: Mapping[str, Any] | str | Path | None
+) -> dict[str, Any]:
+    """Defaults merged with ``gains`` (mapping or YAML path), checked against ``cls.schema()``."""
+    base = default_gains(cls)
+    if gains is None:
+        tree, source = base, str(GAINS_DIR / f"{getattr(cls, 'name', '?')}.yaml")
+    elif isinstance(gains, str | Path):
+        tree, source = _merge(base, load_gains(gains)), str(gains)
+    else:
+        tree, source = _merge(base, gains), "<gains>"
+    schema = getattr(cls, "schema", None)
+    if callable(schema):
+        validate_gains(tree, schema(), source)
+    return tree
+
+
+def load_controller(
+    spec: str, airframe: Airframe, dt: float,
+    gains: Mapping[str, Any] | str | Path | None = None,
+) -> Any:
+    """Build the controller named by ``spec`` with its (validated) gains."""
+    cls = controller_class(spec)
+    tree = resolve_gains(cls, gains)
+    try:
+        return cls(airframe, tree, dt)
+    except UserError:
+        raise
+    except (KeyError, TypeError, ValueError) as exc:
+        raise UserError(f"controller '{spec}': rejected its gains ({exc!r})") from None

@@ -1,0 +1,136 @@
+"""FORITSM: fractional-order recursive integral terminal sliding mode (Labbadi et al. 2023).
+
+Eqs. (57)-(84) on all six channels through :class:`CascadedSlidingMode`; this
+module adds the two fractional parts, read self-consistently (docs/foritsm.md):
+
+* the integral term ``Λ D^(β-1) S_I`` with ``D^β S_I = sig(S)^α`` (eqs. 16-18,
+  63-66): ``S_I = I^β sig(S)^α`` and ``D^(β-1) S_I = I^(1-β) S_I`` with the real
+  fractional integrals (NOTES 1 and 7: in exact arithmetic this is
+  ``∫ sig(S)^α dt``; we compute it as the paper writes it);
+* the switching part ``U1`` of eq. (22)/(27)/(48): ``U1 = s^(λ-1)/(s^λ+T) ε``,
+  ``ε = -((Υ_d + Υ_T + ζ_0) sign(σ) + K_f σ)`` (the ``+K_f σ`` inside the bracket
+  is the sign that gives ``-K_f σ²`` in eqs. 37-39).
+
+One vectorised bank per operator across the six channels (orders per channel).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any, ClassVar
+
+import numpy as np
+
+from fomav.control.airframe import Airframe
+from fomav.control.sliding import AXES, CascadedSlidingMode, sig, sign
+from fomav.fractional import FractionalFilter, FractionalIntegral
+
+_AXIS_BOUNDS: dict[str, tuple[float, float]] = {
+    "kappa1": (0.0, 1e4),
+    "kappa2": (0.0, 1e4),
+    "mu": (0.05, 1.0),
+    "sig_eps": (0.0, 10.0),
+    "alpha": (0.05, 1.0),
+    "beta": (0.05, 0.95),
+    "Lambda": (0.0, 1e3),
+    "lam": (0.05, 1.0),
+    "T": (0.0, 1e3),
+    "Upsilon_d": (0.0, 1e3),
+    "Upsilon_T": (0.0, 1e3),
+    "zeta0": (0.0, 1e3),
+    "K_f": (0.0, 1e3),
+}
+
+LIMIT_BOUNDS: dict[str, tuple[float, float]] = {
+    "tilt_max": (0.05, 1.4),  # rad
+    "thrust_min": (0.0, 0.5),  # fraction of the airframe's maximum thrust
+    "thrust_max": (0.2, 1.0),
+}
+FILTER_BOUNDS: dict[str, tuple[float, float]] = {"omega": (1.0, 1e3), "zeta": (0.3, 3.0)}
+
+# Gains an optimiser may move (the rest are structure or limits); per axis.
+_TUNED = ("kappa1", "kappa2", "mu", "alpha", "Lambda", "lam", "T", "Upsilon_d", "K_f")
+
+
+def sliding_schema(axis_bounds: Mapping[str, tuple[float, float]]) -> dict[str, Any]:
+    """Schema of a sliding-mode gains file: limits, command filter, per-axis gains."""
+    return {
+        "limits": dict(LIMIT_BOUNDS),
+        "command_filter": dict(FILTER_BOUNDS),
+        "axes": {a: dict(axis_bounds) for a in AXES},
+    }
+
+
+def tunable_paths(
+    axis_bounds: Mapping[str, tuple[float, float]], keys: tuple[str, ...]
+) -> dict[str, tuple[float, float]]:
+    """``"axes.<axis>.<key>" -> (lo, hi)`` for the optimiser."""
+    return {f"axes.{a}.{k}": axis_bounds[k] for a in AXES for k in keys if k in axis_bounds}
+
+
+class Foritsm(CascadedSlidingMode):
+    """FORITSM on x, y, z, φ, θ, ψ; gains in ``gains/foritsm.yaml``."""
+
+    name: ClassVar[str] = "foritsm"
+
+    def __init__(self, airframe: Airframe, gains: Mapping[str, Any], dt: float) -> None:
+        ax = [gains["axes"][a] for a in AXES]
+        self.alpha = [float(g["alpha"]) for g in ax]
+        self.beta = [float(g["beta"]) for g in ax]
+        self.lam_ = [float(g["Lambda"]) for g in ax]
+        self.lam = [float(g["lam"]) for g in ax]
+        self.T = [float(g["T"]) for g in ax]
+        self.gain_sw = [float(g["Upsilon_d"]) + float(g["Upsilon_T"]) + float(g["zeta0"])
+                        for g in ax]
+        self.kf = [float(g["K_f"]) for g in ax]
+        self._i_beta = FractionalIntegral(self.beta, dt, channels=6)
+        self._i_rest = FractionalIntegral([1.0 - b for b in self.beta], dt, channels=6)
+        self._filter = FractionalFilter(self.lam, self.T, dt, channels=6)
+        self._s_i = [0.0] * 6
+        super().__init__(airframe, gains, dt)
+
+    @classmethod
+    def schema(cls) -> dict[str, Any]:
+        return sliding_schema(_AXIS_BOUNDS)
+
+    @classmethod
+    def tunable(cls) -> dict[str, tuple[float, float]]:
+        return tunable_paths(_AXIS_BOUNDS, _TUNED)
+
+    def _reset_operators(self) -> None:
+        self._i_beta.reset()
+        self._i_rest.reset()
+        self._filter.reset()
+        self._s_i = [0.0] * 6
+
+    def _integral(self, s: list[float], sat: list[int]) -> list[float]:
+        """``Λ I^(1-β) S_I`` with ``S_I = I^β sig(S)^α`` (eqs. 17, 65-66; NOTES 1, 7).
+
+        Anti-windup: an input that would push a saturated channel further
+        (it enters U0 with a minus sign) is replaced by 0.
+        """
+        x = [0.0] * 6
+        for i in range(6):
+            v = sig(s[i], self.alpha[i], self.eps[i])
+            if v * sat[i] >= 0.0:
+                x[i] = v
+        s_i = self._i_beta.step(np.array(x))
+        j = self._i_rest.step(s_i)
+        self._s_i = s_i.tolist()
+        lam_ = self.lam_
+        return [lam_[i] * float(j[i]) for i in range(6)]
+
+    def _switching(self, sigma: list[float], sat: list[int]) -> list[float]:
+        """``U1 = s^(λ-1)/(s^λ+T) ε``, ``ε = -((Υ_d+Υ_T+ζ_0) sign σ + K_f σ)`` (eqs. 22, 48)."""
+        x = [0.0] * 6
+        for i in range(6):
+            v = -(self.gain_sw[i] * sign(sigma[i]) + self.kf[i] * sigma[i])
+            if v * sat[i] <= 0.0:
+                x[i] = v
+        return self._filter.step(np.array(x)).tolist()
+
+    def _internals(self, e, de, s, sigma, u0, u1, u, sat) -> dict[str, float]:
+        out = super()._internals(e, de, s, sigma, u0, u1, u, sat)
+        for i, a in enumerate(AXES):
+            out["SI_" + a] = self._s_i[i]
+        return out

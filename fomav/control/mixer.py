@@ -1,0 +1,130 @@
+"""Control allocation: ``(T, τφ, τθ, τψ)`` -> normalised motor commands ``u ∈ [0, 1]``.
+
+The geometry is the simulator's, read from the same vehicle file: rotor ``i``
+at body FLU ``(x_i, y_i)`` with spin ``s_i`` gives thrust ``f_i = b ω_i²`` along
+body z, torque ``r_i × f_i e_z = (y_i f_i, −x_i f_i, 0)`` and reaction torque
+``−s_i d ω_i² = −s_i (d/b) f_i`` about z. The allocation matrix ``A`` maps
+``f`` to ``(T, τφ, τθ, τψ)``; its (pseudo-)inverse gives ``f``, then
+``ω_i = sqrt(f_i/b)`` and ``u_i = (ω_i − ω_min)/(ω_max − ω_min)``, the exact
+inverse of the simulator's ``ω_c = ω_min + u (ω_max − ω_min)``.
+
+Saturation by priority, as PX4's allocator does without air-mode: roll/pitch
+first (scaled down together only if no collective thrust can fit them), then
+thrust (clamped to what is left), then yaw (scaled to what is left). The
+result says what was achieved and which parts were cut.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from fomav.control.airframe import Airframe
+
+
+@dataclass(slots=True)
+class MixResult:
+    """Motor commands and what they achieve; ``direction`` is sign(wanted − achieved)."""
+
+    motors: list[float]
+    omega: list[float]  # commanded rotor speeds ω_c, rad/s
+    achieved: tuple[float, float, float, float]  # T, τφ, τθ, τψ
+    direction: tuple[int, int, int, int]
+    sat_roll_pitch: bool
+    sat_thrust: bool
+    sat_yaw: bool
+
+
+def allocation_matrix(af: Airframe) -> np.ndarray:
+    """``A`` (4 × n): rotor thrusts ``f`` -> ``(T, τφ, τθ, τψ)``."""
+    k = af.d / af.b
+    return np.array([
+        [1.0 for _ in af.rotors],
+        [r.y for r in af.rotors],
+        [-r.x for r in af.rotors],
+        [-r.spin * k for r in af.rotors],
+    ])
+
+
+def _interval(base: list[float], v: list[float], lo: float, hi: float) -> tuple[float, float]:
+    """Range of ``c`` with ``lo <= base_i + c v_i <= hi`` for all i (may be empty: cmin > cmax)."""
+    cmin, cmax = -math.inf, math.inf
+    for b, w in zip(base, v, strict=True):
+        if w > 1e-15:
+            cmin = max(cmin, (lo - b) / w)
+            cmax = min(cmax, (hi - b) / w)
+        elif w < -1e-15:
+            cmin = max(cmin, (hi - b) / w)
+            cmax = min(cmax, (lo - b) / w)
+        elif not lo <= b <= hi:
+            return math.inf, -math.inf
+    return cmin, cmax
+
+
+def _sign(wanted: float, achieved: float, scale: float) -> int:
+    tol = 1e-9 * (abs(wanted) + scale)
+    return 1 if wanted - achieved > tol else (-1 if achieved - wanted > tol else 0)
+
+
+class Mixer:
+    """Allocator for one airframe; :meth:`mix` per step, :meth:`forward` for checks."""
+
+    def __init__(self, airframe: Airframe) -> None:
+        self.af = airframe
+        self.n = len(airframe.rotors)
+        a = allocation_matrix(airframe)
+        self._a = a.tolist()
+        pinv = np.linalg.pinv(a)  # n × 4, exact inverse for 4 rotors
+        self._cols = [pinv[:, j].tolist() for j in range(4)]
+        self.f_min = airframe.b * airframe.omega_min**2
+        self.f_max = airframe.b * airframe.omega_max**2
+        self._scale = (self.n * self.f_max, *(sum(abs(c) for c in row) * self.f_max
+                                              for row in self._a[1:]))
+
+    def forward(self, motors: list[float]) -> tuple[float, float, float, float]:
+        """``u`` -> ``(T, τφ, τθ, τψ)`` at steady rotor speed (the simulator's map)."""
+        af = self.af
+        span = af.omega_max - af.omega_min
+        f = [af.b * (af.omega_min + u * span) ** 2 for u in motors]
+        return tuple(sum(row[i] * f[i] for i in range(self.n)) for row in self._a)  # type: ignore[return-value]
+
+    def _roll_pitch_scale(self, r: list[float], t: list[float]) -> float:
+        """Largest ``s <= 1`` for which some thrust fits ``s r + c t`` in ``[f_min, f_max]``."""
+        lo, hi, s = self.f_min, self.f_max, 1.0
+        for i in range(self.n):
+            for j in range(self.n):
+                d = r[j] / t[j] - r[i] / t[i]
+                if d > 1e-15:
+                    s = min(s, (hi / t[j] - lo / t[i]) / d)
+        return max(s, 0.0)
+
+    def mix(self, thrust: float, torque: tuple[float, float, float]) -> MixResult:
+        """Allocate with priority roll/pitch > thrust > yaw."""
+        c_t, c_r, c_p, c_y = self._cols
+        n, lo, hi = self.n, self.f_min, self.f_max
+        r = [torque[0] * c_r[i] + torque[1] * c_p[i] for i in range(n)]
+        s = self._roll_pitch_scale(r, c_t)
+        if s < 1.0:
+            r = [s * x for x in r]
+        cmin, cmax = _interval(r, c_t, lo, hi)
+        t_ach = min(max(thrust, cmin), cmax) if cmin <= cmax else 0.5 * (cmin + cmax)
+        base = [r[i] + t_ach * c_t[i] for i in range(n)]
+        yaw_dir = [torque[2] * c_y[i] for i in range(n)]
+        kmin, kmax = _interval(base, yaw_dir, lo, hi)
+        k = min(max(1.0, kmin), kmax) if kmin <= kmax else 0.0
+        k = max(0.0, min(1.0, k))
+        f = [base[i] + k * yaw_dir[i] for i in range(n)]
+        af = self.af
+        span = af.omega_max - af.omega_min
+        omega = [math.sqrt(min(max(fi, lo), hi) / af.b) for fi in f]
+        motors = [min(max((w - af.omega_min) / span, 0.0), 1.0) for w in omega]
+        fc = [af.b * w * w for w in omega]
+        ach = tuple(sum(row[i] * fc[i] for i in range(n)) for row in self._a)
+        wanted = (thrust, torque[0], torque[1], torque[2])
+        direction = tuple(_sign(wanted[j], ach[j], self._scale[j]) for j in range(4))
+        return MixResult(
+            motors, omega, ach, direction,  # type: ignore[arg-type]
+            sat_roll_pitch=s < 1.0, sat_thrust=direction[0] != 0, sat_yaw=k < 1.0,
+        )

@@ -1,0 +1,77 @@
+"""The one per-step control path: estimator extras -> controller -> mixer.
+
+Both the in-process loop (``fomav/scenario/``) and the SITL flight-controller
+process call :meth:`ControlStack.update` once per control step, so they fly
+identically. Per step it
+
+1. fills ``state.euler_acc`` with a filtered derivative of ``state.euler_rate``
+   (:class:`fomav.estimator.rate_derivative.RateDerivative`) and
+   ``state.omega_r`` (Ω_r of eq. 49) from its own first-order model of the
+   rotor speeds it commanded (the controller cannot see the real ones);
+2. calls the controller;
+3. mixes ``(T, τ)`` into motor commands with priority saturation and hands the
+   mixer's saturation directions back to the controller (if it has
+   ``set_actuator_feedback``) for anti-windup at the next step.
+"""
+
+from __future__ import annotations
+
+import math
+
+from fomav.control.airframe import Airframe
+from fomav.control.base import Command, Controller, Reference, VehicleState
+from fomav.control.mixer import Mixer, MixResult
+from fomav.estimator.rate_derivative import DEFAULT_CUTOFF_HZ, RateDerivative
+
+
+class ControlStack:
+    """``update(state, ref) -> (motor commands in [0, 1], Command)``."""
+
+    def __init__(
+        self, controller: Controller, airframe: Airframe, dt: float,
+        rate_derivative_hz: float = DEFAULT_CUTOFF_HZ,
+    ) -> None:
+        self.controller, self.af, self.dt = controller, airframe, dt
+        self.mixer = Mixer(airframe)
+        self.derivative = RateDerivative(dt, rate_derivative_hz, 3)
+        tau = airframe.motor_time_constant
+        self._lag = 1.0 - math.exp(-dt / tau) if tau > 0 else 1.0
+        self._spin = [-r.spin for r in airframe.rotors]  # Ω_r = Σ −spin_i ω_i
+        self._feedback = getattr(controller, "set_actuator_feedback", None)
+        self.last_mix: MixResult | None = None
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget filters and the rotor model (rotors assumed at hover speed)."""
+        self.controller.reset()
+        self.derivative.reset()
+        af = self.af
+        hover = math.sqrt(af.hover_thrust / (len(af.rotors) * af.b))
+        self._omega = [hover] * len(af.rotors)
+        self.last_mix = None
+
+    @property
+    def omega_r(self) -> float:
+        """Ω_r from the modelled rotor speeds, rad/s."""
+        return sum(s * w for s, w in zip(self._spin, self._omega, strict=True))
+
+    def update(self, state: VehicleState, ref: Reference) -> tuple[list[float], Command]:
+        state.euler_acc = self.derivative.step(state.euler_rate)  # type: ignore[assignment]
+        state.omega_r = self.omega_r
+        cmd = self.controller.update(state, ref)
+        mix = self.mixer.mix(cmd.thrust, cmd.torque)
+        if self._feedback is not None:
+            self._feedback(mix.direction)
+        lag = self._lag
+        self._omega = [w + lag * (wc - w) for w, wc in zip(self._omega, mix.omega, strict=True)]
+        self.last_mix = mix
+        internals = cmd.internals
+        internals["mix_thrust"] = mix.achieved[0]
+        internals["mix_tau_phi"] = mix.achieved[1]
+        internals["mix_tau_theta"] = mix.achieved[2]
+        internals["mix_tau_psi"] = mix.achieved[3]
+        internals["mix_sat_rp"] = float(mix.sat_roll_pitch)
+        internals["mix_sat_thrust"] = float(mix.sat_thrust)
+        internals["mix_sat_yaw"] = float(mix.sat_yaw)
+        internals["omega_r"] = state.omega_r
+        return mix.motors, cmd

@@ -1,0 +1,1 @@
+"""State estimation: attitude (Mahony), the gyro-derivative filter, and friends."""

@@ -42,7 +42,6 @@ from mcap.records import (
     Header,
     McapRecord,
     Message,
-    MessageIndex,
     Metadata,
     MetadataIndex,
     Schema,
@@ -61,6 +60,14 @@ def _record_bytes(record: McapRecord) -> bytes:
     b = RecordBuilder()
     record.write(b)
     return b.end()
+
+
+def _message_index_bytes(channel_id: int, records: list[tuple[int, int]]) -> bytes:
+    """A MessageIndex record packed in one call (mcap's class loops in Python per entry)."""
+    n = len(records)
+    flat = [v for pair in records for v in pair]
+    return (struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 2 + 4 + 16 * n, channel_id, 16 * n)
+            + struct.pack(f"<{2 * n}Q", *flat))
 
 
 @dataclass
@@ -245,7 +252,7 @@ class McapWriter:
         parts = []
         pos = index_start
         for cid, records in c.index.items():
-            rec = _record_bytes(MessageIndex(channel_id=cid, records=records))
+            rec = _message_index_bytes(cid, records)
             offsets[cid] = pos
             pos += len(rec)
             parts.append(rec)

@@ -42,6 +42,17 @@ _B64 = base64.b64encode
 _DUMPS = orjson.dumps
 _OPTS = orjson.OPT_SERIALIZE_NUMPY | orjson.OPT_NON_STR_KEYS
 
+DEFAULT_RATES: dict[str, float | None] = {
+    "/mavlink/sim/*": 50.0,  # decoded sim-link messages; raw frames are never decimated
+    "/fc/control": None,  # every step: sliding variables and control parts chatter
+    "/fc/*": 100.0,
+    "/sim/*": 100.0,
+    "/pose/*": 50.0,
+    "/tf": 50.0,
+}
+"""Maximum rate (Hz) per topic pattern unless ``rates`` is given; ``None`` = every message.
+Chosen so that logging stays within ~10 % of a lockstep step (``python -m bench log``)."""
+
 LOG_LEVELS = {"unknown": 0, "debug": 1, "info": 2, "warning": 3, "error": 4, "fatal": 5}
 
 
@@ -97,8 +108,9 @@ class FlightLog:
 
     ``metadata``: named string maps stored as MCAP metadata (scenario, vehicle,
     gains...). ``rates``: maximum rate in Hz per topic (exact name or
-    ``fnmatch`` pattern, first match wins; ``None`` or absent = every message);
-    raw MAVLink frames are never decimated, so replay stays byte-exact.
+    ``fnmatch`` pattern, first match wins; ``None`` or absent = every message;
+    default :data:`DEFAULT_RATES`, ``{}`` logs everything); raw MAVLink frames
+    are never decimated, so replay stays byte-exact.
     ``chunk_size`` (bytes) and ``flush_interval`` (s, log or wall time) bound
     what a crash can lose. ``decode_mavlink=False`` logs raw frames only.
     Thread-safe (one lock); bad frames are counted in :attr:`stats`, not raised.
@@ -111,7 +123,7 @@ class FlightLog:
         metadata: Mapping[str, Mapping[str, Any]] | None = None,
         chunk_size: int = 256 * 1024,
         flush_interval: float | None = 0.5,
-        rates: Mapping[str, float | None] | None = None,
+        rates: Mapping[str, float | None] | None = DEFAULT_RATES,
         decode_mavlink: bool = True,
         compression_level: int = 3,
         background: bool = True,
@@ -168,10 +180,19 @@ class FlightLog:
         return sid
 
     def _period_ns(self, topic: str) -> int:
+        if topic.endswith("/raw"):
+            return 0
         for pattern, hz in self._rates.items():
             if topic == pattern or fnmatch.fnmatchcase(topic, pattern):
                 return int(1e9 / hz) if hz else 0
         return 0
+
+    def wants(self, topic: str, t_ns: int) -> bool:
+        """Whether a record on ``topic`` at ``t_ns`` would be kept (skip building it if not)."""
+        ch = self._channels.get(topic)
+        if ch is None:
+            return True
+        return not ch.period_ns or t_ns - ch.last_ns >= ch.period_ns
 
     def _channel(self, topic: str, schema_name: str, schema: dict[str, Any]) -> _Chan:
         ch = self._channels.get(topic)
@@ -319,19 +340,28 @@ class FlightLog:
     def control_step(self, t_ns: int, state: Any, reference: Any, command: Any) -> None:
         """One control step from :mod:`fomav.control.base` objects (``VehicleState``,
         ``Reference``, ``Command``) to ``/fc/state``, ``/fc/reference``, ``/fc/control``."""
+        if self.wants(T.STATE, t_ns):
+            self._state(t_ns, state)
+        if self.wants(T.REFERENCE, t_ns):
+            self._reference(t_ns, reference)
+        if self.wants(T.CONTROL, t_ns):
+            control = {"thrust": command.thrust, "torque": command.torque,
+                       "attitude_target": command.attitude_target}
+            control.update(command.internals)
+            self.record(T.CONTROL, t_ns, control, "fomav.Control")
+
+    def _state(self, t_ns: int, state: Any) -> None:
         self.record(T.STATE, t_ns, {
             "pos": state.pos, "vel": state.vel, "acc": state.acc, "euler": state.euler,
             "euler_rate": state.euler_rate, "euler_acc": state.euler_acc,
             "omega_r": state.omega_r,
         }, "fomav.VehicleState")
+
+    def _reference(self, t_ns: int, reference: Any) -> None:
         self.record(T.REFERENCE, t_ns, {
             "pos": reference.pos, "vel": reference.vel, "acc": reference.acc,
             "yaw": reference.yaw, "yaw_rate": reference.yaw_rate, "yaw_acc": reference.yaw_acc,
         }, "fomav.Reference")
-        control = {"thrust": command.thrust, "torque": command.torque,
-                   "attitude_target": command.attitude_target}
-        control.update(command.internals)
-        self.record(T.CONTROL, t_ns, control, "fomav.Control")
 
     def param(self, t_ns: int, name: str, value: float, mav_type: int) -> None:
         """A parameter value (log every parameter at start, then each change)."""

@@ -1,0 +1,233 @@
+"""What logging costs the lockstep loop: per step, and side by side in a real UDP lockstep.
+
+Two measurements, each alternating variants in blocks so drift and other
+load hit all of them alike:
+
+1. In process: the cost of one control step's worth of logging (3 MAVLink
+   frames raw + decoded, estimator, reference, controller with 20 internals,
+   motors, timing, truth, two poses, a transform) for several writer settings.
+2. Lockstep over real UDP with a stand-in simulator process (a float RK4 of
+   a 12-state rigid body, HIL_SENSOR + HIL_STATE_QUATERNION out, waits for
+   HIL_ACTUATOR_CONTROLS): mean step time without and with the FC-side logging.
+
+The issue's budget: logging adds at most 10 % to a lockstep step.
+"""
+
+from __future__ import annotations
+
+import math
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from fomav.control.base import Command, Reference, VehicleState
+from fomav.log import FlightLog
+from mavshared.codec import Decoder, Encoder
+
+STEP_NS = 2_000_000  # 500 Hz
+INTERNALS = [f"{k}_{c}" for k in ("e", "S", "sigma", "U0", "U1") for c in "xyzp"]
+
+
+def _frames(enc: Encoder, k: int) -> tuple[bytes, bytes, bytes]:
+    t = k * 2000
+    sensor = enc.hil_sensor(t, 0.1, 0.2, -9.8, 0.01, 0.02, 0.03, 0.2, 0.0, 0.4,
+                            1013.0, 0.0, -10.0, 25.0, 0x1FFF, 0)
+    state = enc.hil_state_quaternion(t, (1.0, 0.0, 0.0, 0.0), 0.0, 0.0, 0.0, 473977000,
+                                     85455000, 488000, 0, 0, 0, 0, 0, 0, 0, -1000)
+    act = enc.hil_actuator_controls(t, [0.5] * 4 + [0.0] * 12, 129, 1)
+    return sensor, state, act
+
+
+def log_step(log: FlightLog, t_ns: int, frames: tuple[bytes, bytes, bytes],
+             msgs: tuple | None = None) -> None:
+    """Everything the flight controller logs in one 500 Hz step (records it would
+    decimate are not built: ``log.wants``)."""
+    sensor, state, act = frames
+    m = msgs or (None, None, None)
+    log.mavlink("sim", "in", t_ns, sensor, m[0])
+    log.mavlink("sim", "in", t_ns, state, m[1])
+    log.mavlink("sim", "out", t_ns, act, m[2])
+    log.control_step(t_ns, STATE, REF, CMD)
+    v3 = (0.1, 0.2, 1.0)
+    if log.wants("/fc/motors", t_ns):
+        log.record("/fc/motors", t_ns, {"commands": (0.5, 0.5, 0.5, 0.5),
+                                        "saturated": (False,) * 4}, "fomav.Motors")
+    if log.wants("/fc/timing", t_ns):
+        log.record("/fc/timing", t_ns, {"period": 0.002, "jitter": 1e-6, "compute": 1e-4,
+                                        "deadline_misses": 0}, "fomav.LoopTiming")
+    if log.wants("/sim/truth", t_ns):
+        log.record("/sim/truth", t_ns, {"pos": v3, "vel": v3, "euler": v3, "rates": v3},
+                   "fomav.Truth")
+    q = (1.0, 0.0, 0.0, 0.0)
+    if log.wants("/pose/truth", t_ns):
+        log.pose("/pose/estimated", t_ns, "world", v3, q)
+        log.pose("/pose/truth", t_ns, "world", v3, q)
+        log.transform(t_ns, "world", "base_link", v3, q)
+
+
+STATE = VehicleState(0.0, (0.1, 0.2, 1.0), (0.0, 0.0, 0.1), (0.0, 0.0, 0.0),
+                     (0.01, 0.02, 0.3), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0)
+REF = Reference((0.0, 0.0, 1.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0, 0.0, 0.0)
+CMD = Command(4.76, (0.001, 0.002, 0.0), (0.01, 0.02, 0.3),
+              {name: 0.01 * i for i, name in enumerate(INTERNALS)})
+
+VARIANTS = {
+    "defaults (DEFAULT_RATES), background compression": {},
+    "defaults, compression inline": {"background": False},
+    "everything at 500 Hz (rates={})": {"rates": {}},
+    "defaults, decoded MAVLink off": {"decode_mavlink": False},
+}
+
+
+def bench_in_process(tmp: Path, steps: int = 5000,
+                     rounds: int = 3) -> dict[str, tuple[float, int]]:
+    """µs of logging per control step and file bytes per step, per variant (best of rounds)."""
+    enc = Encoder()
+    dec = Decoder()
+    frames = [_frames(enc, k) for k in range(200)]
+    msgs = [tuple(dec.feed(f)[0] for f in fr) for fr in frames]
+    best = {name: (math.inf, 0) for name in VARIANTS}
+    for r in range(rounds):
+        for i, (name, kw) in enumerate(VARIANTS.items()):
+            path = tmp / f"b{r}_{i}.mcap"
+            with FlightLog(path, **kw) as log:
+                t0 = time.perf_counter()
+                for k in range(steps):
+                    log_step(log, k * STEP_NS, frames[k % 200], msgs[k % 200])
+                dt = time.perf_counter() - t0
+            best[name] = (min(best[name][0], dt / steps * 1e6), path.stat().st_size // steps)
+    return best
+
+
+# --- lockstep over UDP with a stand-in simulator ------------------------------------------
+
+def _rk4_step(x: list[float], u: list[float], h: float) -> list[float]:
+    """Stand-in 12-state rigid body (the cost, not the physics, matters here)."""
+    def f(s: list[float]) -> list[float]:
+        return [s[3], s[4], s[5], -0.1 * s[3] + u[0], -0.1 * s[4] + u[1], -0.1 * s[5] + u[2] - 9.81,
+                s[9], s[10], s[11], -0.2 * s[9] + u[3], -0.2 * s[10] + u[0], -0.2 * s[11] + u[1]]
+    k1 = f(x)
+    k2 = f([a + 0.5 * h * b for a, b in zip(x, k1, strict=True)])
+    k3 = f([a + 0.5 * h * b for a, b in zip(x, k2, strict=True)])
+    k4 = f([a + h * b for a, b in zip(x, k3, strict=True)])
+    return [a + h / 6 * (b + 2 * c + 2 * d + e)
+            for a, b, c, d, e in zip(x, k1, k2, k3, k4, strict=True)]
+
+
+def sim_main(port: int) -> None:
+    """The stand-in simulator: lockstep, 2 physics steps of 1 ms per sensor frame."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", port))
+    enc, dec = Encoder(1, 25), Decoder()
+    x = [0.0] * 12
+    u = [0.0, 0.0, 9.81, 0.0]
+    data, peer = sock.recvfrom(2048)  # the controller says hello
+    k = 0
+    while True:
+        sensor, state, _ = _frames(enc, k)
+        sock.sendto(sensor, peer)
+        sock.sendto(state, peer)
+        data, peer = sock.recvfrom(2048)
+        if data == b"stop":
+            return
+        for m in dec.feed(data):
+            u = [m.controls[0], m.controls[1], 9.81 + m.controls[2], m.controls[3]]
+        x = _rk4_step(_rk4_step(x, u, 0.001), u, 0.001)
+        k += 1
+
+
+def _controller_standin(msgs: list, k: int) -> list[float]:
+    """Float math of roughly a FORITSM step's size (four channels, fractional sums)."""
+    acc = sum(float(m.time_usec) for m in msgs)
+    out = []
+    for c in range(4):
+        e = 0.01 * math.sin(k * 1e-3 + c) + acc * 1e-6
+        s = e
+        for j in range(40):  # a short memory sum
+            s += 0.98**j * e
+        out.append(math.copysign(abs(s) ** 0.8, s) * 0.01)
+    return out + [0.0] * 12
+
+
+def lockstep(port: int, steps: int, log: FlightLog | None) -> float:
+    """Mean µs per lockstep step against the running stand-in sim."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.connect(("127.0.0.1", port))
+    enc, dec = Encoder(), Decoder()
+    sock.send(b"hello")
+    t0 = time.perf_counter()
+    for k in range(steps):
+        f1 = sock.recv(2048)
+        f2 = sock.recv(2048)
+        m1, m2 = dec.feed(f1)[0], dec.feed(f2)[0]
+        controls = _controller_standin([m1, m2], k)
+        act = enc.hil_actuator_controls(m1.time_usec, controls, 129, 1)
+        sock.send(act)
+        if log is not None:
+            log_step(log, m1.time_usec * 1000, (f1, f2, act), (m1, m2, None))
+    dt = time.perf_counter() - t0
+    sock.recv(2048)
+    sock.recv(2048)
+    sock.send(b"stop")
+    sock.close()
+    return dt / steps * 1e6
+
+
+def _start_sim(port: int) -> subprocess.Popen:
+    root = Path(__file__).resolve().parent.parent
+    code = f"from bench.bench_log import sim_main; sim_main({port})"
+    return subprocess.Popen([sys.executable, "-c", code], cwd=root)
+
+
+def _free_port() -> int:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+def bench_lockstep(tmp: Path, steps: int = 4000, rounds: int = 3) -> dict[str, list[float]]:
+    """Alternate no-log / log blocks; each block a fresh sim process."""
+    out: dict[str, list[float]] = {"no log": [], "log (defaults)": [], "log (rates={})": []}
+    for r in range(rounds):
+        for name in out:
+            port = _free_port()
+            sim = _start_sim(port)
+            time.sleep(0.3)
+            try:
+                if name == "no log":
+                    out[name].append(lockstep(port, steps, None))
+                else:
+                    kw = {"rates": {}} if "rates" in name else {}
+                    with FlightLog(tmp / f"l{r}.mcap", **kw) as log:
+                        out[name].append(lockstep(port, steps, log))
+            finally:
+                try:
+                    sim.wait(timeout=10)
+                except subprocess.TimeoutExpired:
+                    sim.kill()
+    return out
+
+
+def main() -> None:
+    with tempfile.TemporaryDirectory() as d:
+        tmp = Path(d)
+        print("logging cost per 500 Hz control step, in process (best of 3, 5000 steps):")
+        for name, (us, size) in bench_in_process(tmp).items():
+            print(f"  {name:52s} {us:6.1f} µs/step  {size:5d} B/step "
+                  f"({size * 500 * 60 / 1e6:.1f} MB per minute at 500 Hz)")
+        print("lockstep over UDP with a stand-in sim process (mean µs/step, 4000 steps, 3 rounds):")
+        res = bench_lockstep(tmp)
+        base = min(res["no log"])
+        for name, vals in res.items():
+            best = min(vals)
+            print(f"  {name:20s} best {best:6.1f}  all {[round(v) for v in vals]}  "
+                  f"ratio {best / base:5.3f}")
+
+
+if __name__ == "__main__":
+    main()

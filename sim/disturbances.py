@@ -202,7 +202,10 @@ class Sinusoids(Entry):
 
     def shape(self, t: float) -> float:
         sin = math.sin
-        return sum(a * sin(w * t + ph) for a, w, ph in self.terms)
+        v = 0.0
+        for a, w, ph in self.terms:  # a loop, not sum(generator): 3x cheaper for 2 terms
+            v += a * sin(w * t + ph)
+        return v
 
     def shape_array(self, t: np.ndarray) -> np.ndarray:
         return sum(a * np.sin(w * t + ph) for a, w, ph in self.terms)
@@ -268,18 +271,27 @@ class DisturbanceSet:
 
     def __init__(self, entries: Sequence[Entry] = ()) -> None:
         self.entries = list(entries)
-        self._fast = [(e.window.axis, e.window.start, e.window.end, e.window.scale, e.shape)
-                      for e in self.entries]
+        self._edges = sorted({v for e in self.entries for v in (e.window.start, e.window.end)})
+        self._lo, self._hi = math.inf, -math.inf  # empty: the first call refreshes
+        self._active: list[tuple[int, float, Callable[[float], float]]] = []
 
     def __len__(self) -> int:
         return len(self.entries)
 
+    def _refresh(self, t: float) -> None:
+        """Active entries for the span between the window edges around ``t``."""
+        self._active = [(e.window.axis, e.window.scale, e.shape) for e in self.entries
+                        if e.window.start <= t < e.window.end]
+        self._lo = max((v for v in self._edges if v <= t), default=-math.inf)
+        self._hi = min((v for v in self._edges if v > t), default=math.inf)
+
     def value(self, t: float) -> tuple[float, float, float, float, float, float]:
         """Sum of the active entries at ``t`` (window ``[start, end)``), m/s² and rad/s²."""
+        if not self._lo <= t < self._hi:
+            self._refresh(t)
         out = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-        for axis, start, end, scale, shape in self._fast:
-            if start <= t < end:
-                out[axis] += scale * shape(t)
+        for axis, scale, shape in self._active:
+            out[axis] += scale * shape(t)
         return out[0], out[1], out[2], out[3], out[4], out[5]
 
     def sample(self, t: np.ndarray) -> np.ndarray:

@@ -61,6 +61,7 @@ class Quadrotor:
         self._span = span
         self._n = n
         self._dt = -1.0
+        self._t_ref, self._k = 0.0, 0
         self._e_half = self._e_full = 0.0
         self._c = _constants(p)
 
@@ -70,17 +71,22 @@ class Quadrotor:
         """Advance by ``dt`` (≤ 1 ms) with motor commands in [0, 1] and ``D_x..D_ψ`` held."""
         if dt != self._dt:
             self._set_dt(dt)
-        cu = [min(max(0.0, u), 1.0) for u in motor_cmd]  # rotors.clip_command, inlined
-        if len(cu) != self._n:
-            raise ValueError(f"motor_cmd takes {self._n} values, got {len(cu)}")
-        if cu != list(motor_cmd):
-            self.nan_commands += sum(1 for u in motor_cmd if u != u)
+        if len(motor_cmd) != self._n:
+            raise ValueError(f"motor_cmd takes {self._n} values, got {len(motor_cmd)}")
         wmin, span = self.params.omega_min, self._span
-        wc = [wmin + u * span for u in cu]
-        w0 = self.rotor_speeds
         eh, ef = self._e_half, self._e_full
-        wh = [c + (w - c) * eh for w, c in zip(w0, wc, strict=True)]
-        we = [c + (w - c) * ef for w, c in zip(w0, wc, strict=True)]
+        cu, wc, wh, we = [], [], [], []
+        for u, w in zip(motor_cmd, self.rotor_speeds):  # noqa: B905 (length checked)
+            if not 0.0 <= u <= 1.0:  # rotors.clip_command, inlined; NaN reads as 0
+                if u != u:
+                    self.nan_commands += 1
+                u = 1.0 if u > 1.0 else 0.0
+            c = wmin + u * span
+            cu.append(u)
+            wc.append(c)
+            wh.append(c + (w - c) * eh)
+            we.append(c + (w - c) * ef)
+        w0 = self.rotor_speeds
         wrench = self._wrench
         u0 = wrench(w0 if self.params.time_constant > 0.0 else wc)
         uh = wrench(wh)
@@ -90,13 +96,15 @@ class Quadrotor:
         self.rotor_speeds = we
         self.motor_cmd = cu
         self.disturbance = dist
-        self.t += dt
+        self._k += 1
+        self.t = self._t_ref + self._k * dt  # no drift from summing dt 80,000 times
 
     def _set_dt(self, dt: float) -> None:
         if not 0.0 < dt <= MAX_DT * (1 + 1e-9):
             raise ValueError(f"dt must be in (0, {MAX_DT}] s, got {dt!r}")
         tau = self.params.time_constant
         self._dt = dt
+        self._t_ref, self._k = self.t, 0
         self._e_half = lag_factor(0.5 * dt, tau)
         self._e_full = lag_factor(dt, tau)
 
@@ -220,13 +228,18 @@ def _rk4(s: list[float], h: float, u0: Sequence[float], uh: Sequence[float],
     a4 = _acc(v4[0], v4[1], v4[2], f + h * v3[3], t + h * v3[4], p + h * v3[5],
               v4[3], v4[4], v4[5], ue, d, c)
     h6 = h / 6.0
-    v = (vx, vy, vz, df, dt, dp)
-    # Positions/angles: their derivatives at the four stages are v, v2, v3, v4.
-    q = [v[i] + v2[i] * 2.0 + v3[i] * 2.0 + v4[i] for i in range(6)]
-    r = [a1[i] + a2[i] * 2.0 + a3[i] * 2.0 + a4[i] for i in range(6)]
+    # Positions/angles: their derivatives at the four stages are the stage velocities/rates.
     return [
-        x + h6 * q[0], y + h6 * q[1], z + h6 * q[2],
-        vx + h6 * r[0], vy + h6 * r[1], vz + h6 * r[2],
-        f + h6 * q[3], t + h6 * q[4], p + h6 * q[5],
-        df + h6 * r[3], dt + h6 * r[4], dp + h6 * r[5],
+        x + h6 * (vx + 2.0 * (v2[0] + v3[0]) + v4[0]),
+        y + h6 * (vy + 2.0 * (v2[1] + v3[1]) + v4[1]),
+        z + h6 * (vz + 2.0 * (v2[2] + v3[2]) + v4[2]),
+        vx + h6 * (a1[0] + 2.0 * (a2[0] + a3[0]) + a4[0]),
+        vy + h6 * (a1[1] + 2.0 * (a2[1] + a3[1]) + a4[1]),
+        vz + h6 * (a1[2] + 2.0 * (a2[2] + a3[2]) + a4[2]),
+        f + h6 * (df + 2.0 * (v2[3] + v3[3]) + v4[3]),
+        t + h6 * (dt + 2.0 * (v2[4] + v3[4]) + v4[4]),
+        p + h6 * (dp + 2.0 * (v2[5] + v3[5]) + v4[5]),
+        df + h6 * (a1[3] + 2.0 * (a2[3] + a3[3]) + a4[3]),
+        dt + h6 * (a1[4] + 2.0 * (a2[4] + a3[4]) + a4[4]),
+        dp + h6 * (a1[5] + 2.0 * (a2[5] + a3[5]) + a4[5]),
     ]

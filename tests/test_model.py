@@ -162,6 +162,15 @@ def test_hover_command_keeps_it_still():
     assert q.rotor_speeds == pytest.approx([P.hover_omega] * 4, rel=1e-12)
 
 
+def test_time_does_not_drift():
+    q = Quadrotor(P)
+    for _ in range(20000):
+        q.step(1e-3, q.motor_cmd, ZERO6)
+    assert q.t == 20.0
+    q.step(5e-4, q.motor_cmd, ZERO6)
+    assert q.t == 20.0005
+
+
 def test_specific_force_at_hover_and_tilted():
     q = Quadrotor(P)
     assert q.specific_force_body() == pytest.approx((0.0, 0.0, P.g), abs=1e-12)

@@ -24,7 +24,8 @@ DRAG_FORMS = ("abs", "square")
 
 # Every key the file may hold (a typo is an error, not a silently ignored key).
 _KEYS: dict[str, tuple[str, ...]] = {
-    "": ("name", "g", "mass", "inertia", "rotor_inertia", "drag", "rotors"),
+    "": ("name", "g", "mass", "inertia", "rotor_inertia", "drag", "rotors",
+         "sensors"),  # sensors: read and validated by sim/sensors.py (sim/world.py)
     "inertia": ("Jxx", "Jyy", "Jzz"),
     "drag": ("translational", "rotational", "rotational_form"),
     "drag.translational": ("x", "y", "z"),

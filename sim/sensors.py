@@ -1,0 +1,379 @@
+"""Sensor models: the model's true state -> HIL_SENSOR, HIL_GPS, HIL_STATE_QUATERNION fields.
+
+Frames on the wire are MAVLink's (world NED, body FRD): every conversion from
+the model's NWU/FLU goes through :mod:`mavshared.frames`; every unit scaling
+through :mod:`mavshared.scaling`; the atmosphere and the map projection through
+:mod:`mavshared.units`, so the estimator inverts exactly what is done here.
+
+Noise model, per axis (docs/sim.md, "Sensors"): ``y = x + b0 + b_k + σ n_k``
+with ``n_k`` standard normal, ``b0`` a constant bias and ``b_k`` a random walk
+``b_{k+1} = b_k + w √Δt n'_k`` (bias drift). Draws come from a numpy Generator
+seeded with the scenario seed, in blocks (one numpy call per 1024 samples
+instead of twenty per step), with separate streams for the IMU/baro and the GPS
+so that changing one sensor's rate does not change the other's noise.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from mavshared import frames, scaling, units
+from sim.errors import SimConfigError
+
+Vec3 = tuple[float, float, float]
+
+# HIL_SENSOR.fields_updated bits (HIL_SENSOR_UPDATED_FLAGS)
+ACCEL_BITS = 0b111
+GYRO_BITS = 0b111 << 3
+MAG_BITS = 0b111 << 6
+ABS_PRESSURE_BIT = 1 << 9
+DIFF_PRESSURE_BIT = 1 << 10
+PRESSURE_ALT_BIT = 1 << 11
+TEMPERATURE_BIT = 1 << 12
+BARO_BITS = ABS_PRESSURE_BIT | DIFF_PRESSURE_BIT | PRESSURE_ALT_BIT | TEMPERATURE_BIT
+ALL_BITS = ACCEL_BITS | GYRO_BITS | MAG_BITS | BARO_BITS  # 0x1FFF
+
+# Earth field at PX4's default home (Zurich, 47.3977 N 8.5456 E), WMM2020 for
+# 2024: declination ≈ +3.0°, inclination ≈ +63.6°, intensity ≈ 0.479 G. NED, gauss.
+DEFAULT_EARTH_FIELD: Vec3 = (0.2126, 0.0111, 0.4291)
+
+GPS_FIX_3D = 3
+_BLOCK = 1024
+
+
+@dataclass(frozen=True, slots=True)
+class Noise:
+    """One sensor's error model: white noise σ, constant bias, bias random-walk density."""
+
+    noise: float = 0.0  # per-sample standard deviation, sensor unit
+    bias: Vec3 = (0.0, 0.0, 0.0)  # constant, sensor unit (baro: first value)
+    bias_walk: float = 0.0  # sensor unit / √s
+
+
+@dataclass(frozen=True, slots=True)
+class GpsConfig:
+    rate: float = 10.0  # Hz
+    noise_h: float = 0.0  # m, per-sample σ, north and east
+    noise_v: float = 0.0  # m, down
+    vel_noise: float = 0.0  # m/s, each NED axis
+    bias_walk: float = 0.0  # m/√s on position (slow wander), each axis
+    eph: float = 0.3  # m, reported horizontal accuracy (cm on the wire, as PX4 reads it)
+    epv: float = 0.4  # m, reported vertical accuracy
+    satellites: int = 10
+    fix_type: int = GPS_FIX_3D
+
+
+@dataclass(frozen=True, slots=True)
+class SensorConfig:
+    """The ``sensors:`` section of a scenario or vehicle file, validated."""
+
+    gyro: Noise = Noise()  # rad/s
+    accel: Noise = Noise()  # m/s²
+    mag: Noise = Noise()  # gauss
+    baro: Noise = Noise()  # m of pressure altitude
+    gps: GpsConfig = GpsConfig()
+    earth_field: Vec3 = DEFAULT_EARTH_FIELD  # NED, gauss
+    mag_rate: float | None = None  # Hz; None = every sensor step
+    baro_rate: float | None = None
+    temperature_offset: float = 0.0  # K added to the ISA temperature
+
+    def ideal(self) -> SensorConfig:
+        """The same sensors without noise, bias or drift (``--ideal-sensors``)."""
+        return replace(
+            self, gyro=Noise(), accel=Noise(), mag=Noise(), baro=Noise(),
+            gps=replace(self.gps, noise_h=0.0, noise_v=0.0, vel_noise=0.0, bias_walk=0.0),
+        )
+
+
+# Defaults when a file has no ``sensors:`` section: small, PX4-SITL-like errors.
+DEFAULT_SENSORS = SensorConfig(
+    gyro=Noise(noise=0.005, bias_walk=4e-5),
+    accel=Noise(noise=0.05, bias_walk=6e-4),
+    mag=Noise(noise=0.002),
+    baro=Noise(noise=0.1, bias_walk=0.005),
+    gps=GpsConfig(noise_h=0.1, noise_v=0.15, vel_noise=0.05),
+)
+
+
+@dataclass(frozen=True, slots=True)
+class Home:
+    """Where the world origin is: WGS-84 latitude, longitude (deg), altitude AMSL (m)."""
+
+    lat: float = 47.397742
+    lon: float = 8.545594
+    alt: float = 488.0
+
+
+# --- parsing the sensors section -------------------------------------------------------
+
+_NOISE_KEYS = ("noise", "bias", "bias_walk", "rate")
+_GPS_KEYS = tuple(f for f in GpsConfig.__dataclass_fields__)
+_TOP_KEYS = ("gyro", "accel", "mag", "baro", "gps", "earth_field", "temperature_offset")
+
+
+def _num(value: Any, where: str, lo: float = 0.0, lo_open: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise SimConfigError(f"{where}: must be a finite number, got {value!r}")
+    if value < lo or (lo_open and value == lo):
+        raise SimConfigError(f"{where}: must be {'>' if lo_open else '>='} {lo:g}, got {value!r}")
+    return float(value)
+
+
+def _vec3(value: Any, where: str, scalar_ok: bool) -> Vec3:
+    if scalar_ok and isinstance(value, int | float) and not isinstance(value, bool):
+        v = _num(value, where, -math.inf)
+        return (v, v, v)
+    if not isinstance(value, list) or len(value) != 3:
+        expected = "a number or a list of 3 numbers" if scalar_ok else "a list of 3 numbers"
+        raise SimConfigError(f"{where}: must be {expected}, got {value!r}")
+    x, y, z = (_num(v, f"{where}[{i}]", -math.inf) for i, v in enumerate(value))
+    return (x, y, z)
+
+
+def _mapping(value: Any, where: str, keys: tuple[str, ...]) -> Mapping[str, Any]:
+    if value is None:
+        return {}
+    if not isinstance(value, dict):
+        raise SimConfigError(f"{where}: must be a mapping with keys {', '.join(keys)}")
+    unknown = sorted(set(value) - set(keys))
+    if unknown:
+        raise SimConfigError(f"{where}.{unknown[0]}: unknown key (expected one of "
+                             f"{', '.join(keys)})")
+    return value
+
+
+def _noise(value: Any, where: str, default: Noise) -> tuple[Noise, float | None]:
+    spec = _mapping(value, where, _NOISE_KEYS)
+    noise = Noise(
+        noise=_num(spec.get("noise", default.noise), f"{where}.noise"),
+        bias=_vec3(spec["bias"], f"{where}.bias", True) if "bias" in spec else default.bias,
+        bias_walk=_num(spec.get("bias_walk", default.bias_walk), f"{where}.bias_walk"),
+    )
+    rate = spec.get("rate")
+    return noise, None if rate is None else _num(rate, f"{where}.rate", 0.0, lo_open=True)
+
+
+def parse_sensors(value: Any, source: str, path: str = "sensors",
+                  default: SensorConfig = DEFAULT_SENSORS) -> SensorConfig:
+    """Validate a ``sensors:`` mapping (``None`` = defaults); errors name file and key path."""
+    where = f"{source}: {path}"
+    spec = _mapping(value, where, _TOP_KEYS)
+    gyro, gyro_rate = _noise(spec.get("gyro"), f"{where}.gyro", default.gyro)
+    accel, accel_rate = _noise(spec.get("accel"), f"{where}.accel", default.accel)
+    for name, rate in (("gyro", gyro_rate), ("accel", accel_rate)):
+        if rate is not None:
+            raise SimConfigError(f"{where}.{name}.rate: the IMU runs at the sensor rate "
+                                 "(--rate); remove this key")
+    mag, mag_rate = _noise(spec.get("mag"), f"{where}.mag", default.mag)
+    baro, baro_rate = _noise(spec.get("baro"), f"{where}.baro", default.baro)
+    g = _mapping(spec.get("gps"), f"{where}.gps", _GPS_KEYS)
+    d = default.gps
+    sats = g.get("satellites", d.satellites)
+    fix = g.get("fix_type", d.fix_type)
+    for key, v, hi in (("satellites", sats, 255), ("fix_type", fix, 8)):
+        if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= hi:
+            raise SimConfigError(f"{where}.gps.{key}: must be an integer 0..{hi}, got {v!r}")
+    gps = GpsConfig(
+        rate=_num(g.get("rate", d.rate), f"{where}.gps.rate", 0.0, lo_open=True),
+        noise_h=_num(g.get("noise_h", d.noise_h), f"{where}.gps.noise_h"),
+        noise_v=_num(g.get("noise_v", d.noise_v), f"{where}.gps.noise_v"),
+        vel_noise=_num(g.get("vel_noise", d.vel_noise), f"{where}.gps.vel_noise"),
+        bias_walk=_num(g.get("bias_walk", d.bias_walk), f"{where}.gps.bias_walk"),
+        eph=_num(g.get("eph", d.eph), f"{where}.gps.eph"),
+        epv=_num(g.get("epv", d.epv), f"{where}.gps.epv"),
+        satellites=sats,
+        fix_type=fix,
+    )
+    field_ = (_vec3(spec["earth_field"], f"{where}.earth_field", False)
+              if "earth_field" in spec else default.earth_field)
+    return SensorConfig(
+        gyro=gyro, accel=accel, mag=mag, baro=baro, gps=gps, earth_field=field_,
+        mag_rate=mag_rate if "mag" in spec else default.mag_rate,
+        baro_rate=baro_rate if "baro" in spec else default.baro_rate,
+        temperature_offset=_num(spec.get("temperature_offset", default.temperature_offset),
+                                f"{where}.temperature_offset", -math.inf),
+    )
+
+
+# --- noise streams -----------------------------------------------------------------------
+
+class _Normals:
+    """Standard normals drawn ``width`` at a time from a seeded Generator, in blocks."""
+
+    __slots__ = ("_rng", "_width", "_rows", "_i")
+
+    def __init__(self, rng: np.random.Generator, width: int) -> None:
+        self._rng = rng
+        self._width = width
+        self._rows: list[list[float]] = []
+        self._i = 0
+
+    def next(self) -> list[float]:
+        if self._i >= len(self._rows):
+            self._rows = self._rng.standard_normal((_BLOCK, self._width)).tolist()
+            self._i = 0
+        row = self._rows[self._i]
+        self._i += 1
+        return row
+
+
+@dataclass(slots=True)
+class _Channel:
+    """Bias state of one 3-axis sensor."""
+
+    spec: Noise
+    dt: float
+    walk: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+
+    def apply(self, x: Vec3, n: list[float], j: int) -> Vec3:
+        """Add bias, drift and noise using normals ``n[j:j+6]``; advance the drift."""
+        s = self.spec
+        w = self.walk
+        out = (
+            x[0] + s.bias[0] + w[0] + s.noise * n[j],
+            x[1] + s.bias[1] + w[1] + s.noise * n[j + 1],
+            x[2] + s.bias[2] + w[2] + s.noise * n[j + 2],
+        )
+        if s.bias_walk:
+            k = s.bias_walk * math.sqrt(self.dt)
+            w[0] += k * n[j + 3]
+            w[1] += k * n[j + 4]
+            w[2] += k * n[j + 5]
+        return out
+
+
+# --- the sensor suite ----------------------------------------------------------------------
+
+class Sensors:
+    """Makes the sim link's sensor and truth messages from the model's state.
+
+    ``rate`` is the sensor (control) rate in Hz; each ``*_fields`` method
+    returns the positional arguments of the codec's encoder method, in
+    pymavlink's order, ``time_usec`` first.
+    """
+
+    def __init__(self, cfg: SensorConfig, home: Home, rate: float, seed: int, g: float) -> None:
+        self.cfg = cfg
+        self.home = home
+        self.rate = rate
+        self.g = g
+        self.proj = units.MapProjection(home.lat, home.lon)
+        dt = 1.0 / rate
+        imu_seq, gps_seq = np.random.SeedSequence(seed).spawn(2)
+        self._imu_n = _Normals(np.random.default_rng(imu_seq), 20)
+        self._gps_n = _Normals(np.random.default_rng(gps_seq), 9)
+        self._gyro = _Channel(cfg.gyro, dt)
+        self._accel = _Channel(cfg.accel, dt)
+        self._mag = _Channel(cfg.mag, dt)
+        self._baro_walk = 0.0
+        self._gps_walk = [0.0, 0.0, 0.0]
+        self._dt = dt
+        self._mag_every = self._every(cfg.mag_rate)
+        self._baro_every = self._every(cfg.baro_rate)
+        self._last_mag: Vec3 = (0.0, 0.0, 0.0)
+        self._last_baro = (0.0, 0.0, 0.0, 0.0)  # abs hPa, diff hPa, alt m, temp °C
+
+    def _every(self, hz: float | None) -> int:
+        """Sensor steps between updates of a slower sensor (1 = every step)."""
+        if hz is None or hz >= self.rate:
+            return 1
+        return max(1, round(self.rate / hz))
+
+    # --- HIL_SENSOR ----------------------------------------------------------
+
+    def hil_sensor_fields(self, k: int, time_usec: int, model: Any) -> tuple:
+        """HIL_SENSOR at sensor step ``k``: accel = specific force FRD (≈ (0, 0, −g) at hover)."""
+        n = self._imu_n.next()
+        acc = self._accel.apply(frames.flu_to_frd(model.specific_force_body()), n, 0)
+        gyro = self._gyro.apply(frames.flu_to_frd(model.body_rates()), n, 6)
+        bits = ACCEL_BITS | GYRO_BITS
+        if k % self._mag_every == 0:
+            self._last_mag = self._mag.apply(self._true_mag(model), n, 12)
+            bits |= MAG_BITS
+        if k % self._baro_every == 0:
+            self._last_baro = self._baro(model.state[2], n[18], n[19])
+            bits |= BARO_BITS
+        m = self._last_mag
+        abs_p, diff_p, p_alt, temp = self._last_baro
+        return (time_usec, acc[0], acc[1], acc[2], gyro[0], gyro[1], gyro[2],
+                m[0], m[1], m[2], abs_p, diff_p, p_alt, temp, bits, 0)
+
+    def _true_mag(self, model: Any) -> Vec3:
+        """Earth field in body FRD: ``C Rᵀ C B_ned`` via the paper-frame rotation."""
+        s = model.state
+        r = frames.euler_to_matrix(s[6], s[7], s[8])
+        b_flu = frames.world_to_body(r, frames.ned_to_paper(self.cfg.earth_field))
+        return frames.flu_to_frd(b_flu)
+
+    def _baro(self, z: float, n0: float, n1: float) -> tuple[float, float, float, float]:
+        """(abs hPa, diff hPa, pressure altitude m, temperature °C) from the model's height."""
+        spec = self.cfg.baro
+        alt_true = self.home.alt + z
+        alt = alt_true + spec.bias[0] + self._baro_walk + spec.noise * n0
+        if spec.bias_walk:
+            self._baro_walk += spec.bias_walk * math.sqrt(self._dt * self._baro_every) * n1
+        temp = scaling.kelvin_to_celsius(units.isa_temperature(alt_true)
+                                         + self.cfg.temperature_offset)
+        return scaling.pa_to_hpa(units.isa_pressure(alt)), 0.0, alt, temp
+
+    # --- HIL_GPS ---------------------------------------------------------------
+
+    def hil_gps_fields(self, time_usec: int, model: Any) -> tuple:
+        """HIL_GPS: lat/lon degE7, alt mm AMSL, NED velocity cm/s, ground speed, course."""
+        g = self.cfg.gps
+        n = self._gps_n.next()
+        s = model.state
+        ned = frames.paper_to_ned((s[0], s[1], s[2]))
+        vel = frames.paper_to_ned((s[3], s[4], s[5]))
+        w = self._gps_walk
+        north = ned[0] + w[0] + g.noise_h * n[0]
+        east = ned[1] + w[1] + g.noise_h * n[1]
+        down = ned[2] + w[2] + g.noise_v * n[2]
+        if g.bias_walk:
+            k = g.bias_walk * math.sqrt(1.0 / g.rate)
+            w[0] += k * n[3]
+            w[1] += k * n[4]
+            w[2] += k * n[5]
+        vn = vel[0] + g.vel_noise * n[6]
+        ve = vel[1] + g.vel_noise * n[7]
+        vd = vel[2] + g.vel_noise * n[8]
+        lat, lon = self.proj.reproject(north, east)
+        return (
+            time_usec, g.fix_type,
+            scaling.deg_to_degE7(lat), scaling.deg_to_degE7(lon),
+            scaling.m_to_mm(self.home.alt - down),
+            scaling.m_to_cm_u16(g.eph), scaling.m_to_cm_u16(g.epv),
+            scaling.mps_to_cmps_u16(math.hypot(vn, ve)),
+            scaling.mps_to_cmps_i16(vn), scaling.mps_to_cmps_i16(ve),
+            scaling.mps_to_cmps_i16(vd),
+            scaling.rad_to_cdeg_heading(math.atan2(ve, vn)),
+            g.satellites, 0, scaling.UNKNOWN_YAW,
+        )
+
+    # --- HIL_STATE_QUATERNION (truth) -----------------------------------------------
+
+    def truth_fields(self, time_usec: int, model: Any) -> tuple:
+        """Exact state: attitude NED/FRD, FRD rates, lat/lon/alt, NED velocity, FRD accel (mG)."""
+        s = model.state
+        roll, pitch, yaw = frames.euler_paper_to_mav(s[6], s[7], s[8])
+        q = frames.euler_to_quat(roll, pitch, yaw)
+        p, qr, r = frames.flu_to_frd(model.body_rates())
+        ned = frames.paper_to_ned((s[0], s[1], s[2]))
+        vel = frames.paper_to_ned((s[3], s[4], s[5]))
+        f = frames.flu_to_frd(model.specific_force_body())
+        lat, lon = self.proj.reproject(ned[0], ned[1])
+        speed = scaling.mps_to_cmps_u16(math.sqrt(vel[0] ** 2 + vel[1] ** 2 + vel[2] ** 2))
+        return (
+            time_usec, q, p, qr, r,
+            scaling.deg_to_degE7(lat), scaling.deg_to_degE7(lon),
+            scaling.m_to_mm(self.home.alt - ned[2]),
+            scaling.mps_to_cmps_i16(vel[0]), scaling.mps_to_cmps_i16(vel[1]),
+            scaling.mps_to_cmps_i16(vel[2]),
+            speed, speed,
+            scaling.mps2_to_mG(f[0]), scaling.mps2_to_mG(f[1]), scaling.mps2_to_mG(f[2]),
+        )

@@ -1,0 +1,468 @@
+"""The simulator process's loop: the sim link over UDP, in lockstep or in real time.
+
+Lockstep (default; docs/sim.md, "Lockstep protocol"): send HIL_SENSOR (+
+HIL_STATE_QUATERNION truth, + HIL_GPS when due) stamped ``time_usec = t_k`` in
+one datagram, wait for the HIL_ACTUATOR_CONTROLS with ``flags`` bit 0 set and
+``time_usec == t_k``, apply its ``controls[0..n-1]`` (zero unless ``mode`` has
+the armed bit), integrate to ``t_k+1``. Waiting is a bounded spin (an answer
+usually comes within ~100 µs, and a blocking wake-up from the other core costs
+~80 µs: ARCHITECTURE.md) and then a blocking poll with a timeout; a real-time
+watchdog re-sends the last datagram after ``resend_timeout`` and gives up after
+``loss_timeout`` (exit, or free-run in real time). Never a silent hang, never an
+unbounded busy loop.
+
+Real time (``realtime=True``): releases at ``t_start + k T / speed`` from the
+monotonic clock (no drift), stepping with the latest actuator frame; late
+releases and steps without a fresh actuator frame are counted.
+
+Everything malformed on the link is counted (codec stats) and dropped.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import select
+import socket
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mavshared import codec
+from sim.errors import SimConfigError
+from sim.model import Quadrotor
+from sim.sensors import Sensors
+from sim.world import World
+
+EXIT_OK = 0
+EXIT_CONFIG = 2  # bad option or file, port in use, bad address
+EXIT_LOST = 3  # the controller went silent after it had answered
+EXIT_NO_PEER = 4  # the controller never appeared within --wait-peer
+
+# HEARTBEAT of the simulator component (docs/mavlink.md)
+_HB = (codec._mav.MAV_TYPE_GENERIC, codec._mav.MAV_AUTOPILOT_INVALID, 0, 0,
+       codec._mav.MAV_STATE_ACTIVE)
+
+
+@dataclass(slots=True)
+class ServerOptions:
+    """Command-line options of the simulator (docs/sim.md lists them)."""
+
+    bind: tuple[str, int] = ("127.0.0.1", 4560)
+    target: tuple[str, int] | None = None
+    rate: int = 500  # sensor/control rate, Hz
+    physics_rate: int = 1000  # RK4 rate, Hz; a multiple of rate
+    realtime: bool = False
+    speed: float = 1.0
+    duration: float | None = None  # sim seconds
+    resend_timeout: float = 0.25  # s of wall time
+    loss_timeout: float = 5.0
+    wait_peer: float = 30.0
+    on_loss: str = "exit"  # or "free-run"
+    spin_us: float = 200.0
+    record: Path | None = None
+    accept_sysids: tuple[int, ...] = (codec.AUTOPILOT_SYSID,)
+    send_truth: bool = True
+    heartbeat_period: float = 1.0
+    quiet: bool = False
+
+    def check(self) -> None:
+        """Raise :class:`SimConfigError` on values the loop cannot honour."""
+        if self.rate <= 0 or 1_000_000 % self.rate:
+            raise SimConfigError(f"--rate: must divide 1000000 (an integer period in µs), "
+                                 f"got {self.rate}")
+        if self.physics_rate < 1000 or self.physics_rate % self.rate:
+            raise SimConfigError(f"--physics-rate: must be >= 1000 and a multiple of --rate "
+                                 f"({self.rate}), got {self.physics_rate}")
+        if not (self.speed > 0 and math.isfinite(self.speed)):
+            raise SimConfigError(f"--speed: must be > 0, got {self.speed}")
+        for name in ("resend_timeout", "loss_timeout", "wait_peer"):
+            if not getattr(self, name) > 0:
+                raise SimConfigError(f"--{name.replace('_', '-')}: must be > 0")
+        if self.duration is not None and not self.duration > 0:
+            raise SimConfigError(f"--duration: must be > 0, got {self.duration}")
+        if self.on_loss not in ("exit", "free-run"):
+            raise SimConfigError(f"--on-loss: must be exit or free-run, got {self.on_loss!r}")
+
+
+@dataclass(slots=True)
+class LoopStats:
+    """What the loop counted; printed as one JSON line at exit."""
+
+    steps: int = 0
+    sent: int = 0
+    resends: int = 0
+    actuator_frames: int = 0
+    answered: int = 0
+    stale_actuator: int = 0  # wrong time_usec (e.g. an answer to a re-sent frame)
+    not_lockstep: int = 0  # lockstep flag clear while in lockstep
+    foreign_addr: int = 0  # valid frames from an address other than the controller's
+    late: int = 0  # real time: a release started more than one period late
+    missing: int = 0  # real time: stepped without a fresh actuator frame
+    recv_errors: int = 0
+    max_wait_ms: float = 0.0
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+class Recorder:
+    """Exact ground truth at each sensor step, written as ``.npz`` at exit."""
+
+    def __init__(self) -> None:
+        self.rows: list[list[float]] = []
+
+    def add(self, t: float, model: Quadrotor, dist: tuple[float, ...],
+            motors: list[float]) -> None:
+        self.rows.append([t, *model.state, *model.rotor_speeds, *dist, *motors])
+
+    def write(self, path: Path, model: Quadrotor, meta: dict[str, Any]) -> None:
+        n = len(model.rotor_speeds)
+        a = np.array(self.rows, dtype=float).reshape(-1, 1 + 12 + n + 6 + n)
+        tmp = path.with_name(path.name + ".tmp")
+        with open(tmp, "wb") as fh:
+            np.savez(
+                fh, t=a[:, 0], state=a[:, 1:13], rotor_speeds=a[:, 13:13 + n],
+                disturbance=a[:, 13 + n:19 + n], motor_cmd=a[:, 19 + n:],
+                final_t=np.float64(model.t), final_state=np.array(model.state),
+                final_rotor_speeds=np.array(model.rotor_speeds),
+                meta=np.array(json.dumps(meta)),
+            )
+        os.replace(tmp, path)
+
+
+class SimServer:
+    """One simulator: model, sensors, socket, loop. ``run()`` returns the exit code."""
+
+    def __init__(self, world: World, opts: ServerOptions, ideal_sensors: bool = False) -> None:
+        opts.check()
+        self.world = world
+        self.opts = opts
+        self.model = Quadrotor(world.params, world.position, world.velocity, world.euler,
+                               world.euler_rate)
+        cfg = world.sensors.ideal() if ideal_sensors else world.sensors
+        self.sensors = Sensors(cfg, world.home, opts.rate, world.seed, world.params.g)
+        self.enc = codec.Encoder(codec.SIM_SYSID, codec.SIM_COMPID)
+        self.dec = codec.Decoder(accept_sysids=opts.accept_sysids)
+        self.stats = LoopStats()
+        self.recorder = Recorder() if opts.record else None
+        self.stop_requested = False
+        self.n_motors = len(world.params.rotors)
+        self.period_us = 1_000_000 // opts.rate
+        self.substeps = opts.physics_rate // opts.rate
+        self.dt = 1.0 / opts.physics_rate
+        self.gps_period_us = round(1e6 / cfg.gps.rate)
+        self._next_gps_us = 0
+        self._next_hb = 0.0
+        self.peer: tuple[str, int] | None = None  # where actuator frames come from
+        self.target = opts.target  # where frames go
+        self.latest: Any = None  # latest actuator frame from the peer
+        self._answer: Any = None
+        self._expect_us = -1
+        self._fresh = False
+        self._last_actuator_wall = 0.0
+        self._warned_not_lockstep = False
+        self._peer_new = False  # the peer was just learned: send what it missed
+        self.sock = self._bind(opts.bind)
+        self._poll = select.poll()
+        self._poll.register(self.sock.fileno(), select.POLLIN)
+
+    # --- socket ------------------------------------------------------------------
+
+    @staticmethod
+    def _bind(addr: tuple[str, int]) -> socket.socket:
+        host, port = addr
+        try:
+            infos = socket.getaddrinfo(host, port, type=socket.SOCK_DGRAM)
+        except socket.gaierror as exc:
+            raise SimConfigError(f"--bind: bad address {host}:{port} ({exc.strerror})") from None
+        family, _, _, _, sockaddr = infos[0]
+        sock = socket.socket(family, socket.SOCK_DGRAM)
+        try:
+            sock.bind(sockaddr)
+        except OSError as exc:
+            sock.close()
+            raise SimConfigError(f"--bind: cannot bind UDP {host}:{port}: "
+                                 f"{exc.strerror or exc}") from None
+        sock.setblocking(False)
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+        return sock
+
+    @property
+    def address(self) -> tuple[str, int]:
+        return self.sock.getsockname()[:2]
+
+    def close(self) -> None:
+        self.sock.close()
+
+    def _send(self, data: bytes) -> None:
+        if self.target is None:
+            return
+        try:
+            self.sock.sendto(data, self.target)
+            self.stats.sent += 1
+        except OSError:
+            self.stats.recv_errors += 1
+
+    def _recv_nowait(self) -> bool:
+        """Handle one waiting datagram; ``False`` when none is waiting."""
+        try:
+            data, addr = self.sock.recvfrom(65536)
+        except BlockingIOError:
+            return False
+        except OSError:  # e.g. ICMP port unreachable reported on the socket
+            self.stats.recv_errors += 1
+            return True
+        self._handle(data, addr[:2])
+        return True
+
+    def _handle(self, data: bytes, addr: tuple[str, int]) -> None:
+        msgs = self.dec.feed(data)
+        if not msgs:
+            return
+        if self.peer is None:
+            self.peer = addr
+            if self.target is None:
+                self.target = addr
+            self._peer_new = True
+            self._say(f"sim: controller connected from {addr[0]}:{addr[1]}")
+        elif addr != self.peer:
+            self.stats.foreign_addr += len(msgs)
+            return
+        for m in msgs:
+            if getattr(m, "msgid", None) == codec.MSG_HIL_ACTUATOR_CONTROLS:
+                self._on_actuator(m)
+
+    def _on_actuator(self, m: Any) -> None:
+        st = self.stats
+        st.actuator_frames += 1
+        self.latest = m
+        self._fresh = True
+        self._last_actuator_wall = time.monotonic()
+        if self.opts.realtime:
+            self._answer = m  # any frame answers (used to detect the first contact)
+            return
+        if not m.flags & codec.LOCKSTEP_FLAG:
+            st.not_lockstep += 1
+            if not self._warned_not_lockstep:
+                self._warned_not_lockstep = True
+                print("sim: warning: actuator frames without the lockstep flag while in "
+                      "lockstep (is the controller in real-time mode?)", file=sys.stderr)
+        elif m.time_usec == self._expect_us:
+            self._answer = m
+        else:
+            st.stale_actuator += 1
+
+    def _say(self, line: str) -> None:
+        if not self.opts.quiet or line.startswith("sim: ready"):
+            print(line, flush=True)
+
+    # --- frames --------------------------------------------------------------------
+
+    def _frames(self, k: int) -> bytes:
+        """The datagram for sensor step ``k``: HIL_SENSOR, truth, HIL_GPS when due."""
+        t_us = k * self.period_us
+        enc, sen, model = self.enc, self.sensors, self.model
+        out = enc.hil_sensor(*sen.hil_sensor_fields(k, t_us, model))
+        if self.opts.send_truth:
+            out += enc.hil_state_quaternion(*sen.truth_fields(t_us, model))
+        if t_us >= self._next_gps_us:
+            out += enc.hil_gps(*sen.hil_gps_fields(t_us, model))
+            self._next_gps_us += self.gps_period_us
+        return out
+
+    def _heartbeat(self) -> None:
+        now = time.monotonic()
+        if now >= self._next_hb:
+            self._next_hb = now + self.opts.heartbeat_period
+            self._send(self.enc.heartbeat(*_HB))
+
+    def _advance(self, k: int, motors: list[float]) -> None:
+        """Integrate ``t_k -> t_k+1`` with ``motors`` held; record the step first."""
+        model = self.model
+        dist = self.world.disturbances
+        base = k * self.substeps
+        d0 = dist.value(base * self.dt) if len(dist) else (0.0,) * 6
+        if self.recorder is not None:
+            self.recorder.add(k * self.period_us * 1e-6, model, d0, motors)
+        for j in range(self.substeps):
+            d = d0 if j == 0 else (dist.value((base + j) * self.dt) if len(dist) else d0)
+            model.step(self.dt, motors, d)
+        model.t = (k + 1) * self.period_us * 1e-6  # exact clock, no float accumulation
+        self.stats.steps += 1
+
+    def _motors(self, m: Any) -> list[float]:
+        """``controls[0..n-1]`` if armed, else zeros (and zeros before any frame)."""
+        if m is None or not m.mode & codec.ARMED_FLAG:
+            return [0.0] * self.n_motors
+        return list(m.controls[: self.n_motors])
+
+    def _steps_total(self) -> int | None:
+        d = self.opts.duration
+        return None if d is None else round(d * self.opts.rate)
+
+    # --- the loops -------------------------------------------------------------------
+
+    def run(self) -> int:
+        """Serve until the duration, a stop request, or controller loss; return the exit code."""
+        host, port = self.address
+        self._say(f"sim: ready on {host}:{port}")
+        code = EXIT_OK
+        try:
+            code = self._run_realtime(0) if self.opts.realtime else self._run_lockstep()
+        finally:
+            self._finish(code)
+        return code
+
+    def _run_lockstep(self) -> int:
+        total = self._steps_total()
+        k = 0
+        while not self.stop_requested and (total is None or k < total):
+            datagram = self._frames(k)
+            self._expect_us = k * self.period_us
+            self._answer = None
+            self._heartbeat()
+            self._send(datagram)
+            outcome = self._await_answer(datagram)
+            if outcome == "stop":
+                break
+            if outcome in ("lost", "no-peer"):
+                if outcome == "lost" and self.opts.on_loss == "free-run":
+                    print("sim: controller lost; free-running in real time", file=sys.stderr)
+                    return self._run_realtime(k, from_lockstep=True)
+                return self._report_loss(outcome)
+            self.stats.answered += 1
+            self._advance(k, self._motors(self._answer))
+            k += 1
+        return EXIT_OK
+
+    def _report_loss(self, outcome: str) -> int:
+        if outcome == "no-peer":
+            print(f"sim: error: no controller answered within --wait-peer "
+                  f"{self.opts.wait_peer:g} s", file=sys.stderr)
+            return EXIT_NO_PEER
+        print(f"sim: error: controller lost (no answer for {self.opts.loss_timeout:g} s)",
+              file=sys.stderr)
+        return EXIT_LOST
+
+    def _await_answer(self, datagram: bytes) -> str:
+        """Wait for the answer to ``datagram``: bounded spin, then poll; re-send; give up."""
+        start = time.monotonic()
+        first = self.stats.answered == 0
+        limit = start + (self.opts.wait_peer if first else self.opts.loss_timeout)
+        resend_at = start + self.opts.resend_timeout
+        spin_end = time.perf_counter() + self.opts.spin_us * 1e-6
+        recv = self._recv_nowait
+        while True:
+            while recv():
+                if self._answer is not None:
+                    self._note_wait(start)
+                    return "ok"
+                if self._peer_new:
+                    self._peer_new = False
+                    self._send(datagram)
+            if time.perf_counter() < spin_end:
+                continue
+            now = time.monotonic()
+            if self.stop_requested:
+                return "stop"
+            self._heartbeat()
+            if now >= limit:
+                return "no-peer" if first else "lost"
+            if now >= resend_at:
+                self._send(datagram)
+                self.stats.resends += 1
+                resend_at = now + self.opts.resend_timeout
+            wait = min(resend_at, limit, now + 0.1) - now  # 0.1 s: notice signals
+            self._poll.poll(max(wait, 0.0) * 1000.0)
+
+    def _note_wait(self, start: float) -> None:
+        ms = (time.monotonic() - start) * 1000.0
+        if ms > self.stats.max_wait_ms:
+            self.stats.max_wait_ms = ms
+
+    def _run_realtime(self, k0: int, from_lockstep: bool = False) -> int:
+        """Paced to ``t_start + (k - k0) T / speed`` on the monotonic clock.
+
+        The frames of ``t_k0`` go out first and the clock starts when the first
+        actuator frame arrives (bounded by ``wait_peer``), so a run starts at the
+        same state whenever the controller comes up. Iteration ``k`` integrates
+        ``t_k-1 -> t_k`` with the latest actuator frame, then sends the frames of
+        ``t_k``. Entered from a lost lockstep run, the frames of ``k0`` are out.
+        """
+        total = self._steps_total()
+        wall_period = self.period_us * 1e-6 / self.opts.speed
+        spin = self.opts.spin_us * 1e-6
+        lost = from_lockstep
+        if not from_lockstep:
+            datagram = self._frames(k0)
+            self._expect_us = k0 * self.period_us
+            self._answer = None
+            self._send(datagram)
+            outcome = self._await_answer(datagram)
+            if outcome == "stop":
+                return EXIT_OK
+            if outcome != "ok":
+                return self._report_loss(outcome)
+        t_start = time.monotonic()
+        k = k0 + 1
+        while not self.stop_requested:
+            release = t_start + (k - k0) * wall_period
+            self._wait_until(release, spin)
+            if self.stop_requested:
+                break
+            if time.monotonic() - release > wall_period:
+                self.stats.late += 1
+            if not self._fresh:
+                self.stats.missing += 1
+            self._fresh = False
+            self._advance(k - 1, self._motors(self.latest))
+            if total is not None and k >= total:
+                break
+            self._heartbeat()
+            self._send(self._frames(k))
+            if not lost and time.monotonic() - self._last_actuator_wall > self.opts.loss_timeout:
+                if self.opts.on_loss != "free-run":
+                    return self._report_loss("lost")
+                print("sim: controller lost; free-running", file=sys.stderr)
+                lost = True
+            k += 1
+        return EXIT_OK
+
+    def _wait_until(self, release: float, spin: float) -> None:
+        """Receive until ``release``: poll with a timeout, then spin the last ``spin`` s."""
+        recv = self._recv_nowait
+        while True:
+            while recv():
+                pass
+            now = time.monotonic()
+            left = release - now
+            if left <= 0 or self.stop_requested:
+                return
+            if left > spin:
+                self._poll.poll(min(left - spin, 0.1) * 1000.0)
+
+    # --- exit ---------------------------------------------------------------------------
+
+    def _finish(self, code: int) -> None:
+        self.close()
+        st = self.stats
+        st.extra = {"codec": self.dec.stats.as_dict(), "exit_code": code,
+                    "sim_time": round(self.model.t, 9),
+                    "nan_commands": self.model.nan_commands}
+        print("sim: stats " + json.dumps(_stats_dict(st)), file=sys.stderr, flush=True)
+        if self.recorder is not None and self.opts.record is not None:
+            meta = {"rate": self.opts.rate, "physics_rate": self.opts.physics_rate,
+                    "seed": self.world.seed, "vehicle": str(self.world.vehicle_path),
+                    "realtime": self.opts.realtime, "exit_code": code}
+            self.recorder.write(self.opts.record, self.model, meta)
+
+
+def _stats_dict(st: LoopStats) -> dict[str, Any]:
+    out = {name: getattr(st, name) for name in st.__slots__ if name != "extra"}
+    out["max_wait_ms"] = round(st.max_wait_ms, 3)
+    out.update(st.extra)
+    return out

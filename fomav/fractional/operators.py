@@ -16,6 +16,13 @@ Caputo, fast L1 (Jiang et al. 2017), ``u`` piecewise linear::
     D^a u(t_n) ~ (u_n - u_(n-1)) dt^-a / Gamma(2-a) + sum_j w_j H_j(n) / Gamma(1-a)
     H_j(n+1) = e^-z_j H_j(n) + (u_n - u_(n-1)) e^-z_j phi1(z_j),   H_j(1) = 0
 
+Caputo, fast L1-2 (``scheme="l1-2"``; Gao, Sun & Zhang, J. Comput. Phys. 259, 2014):
+on every interval but the first, ``u`` is the quadratic through the last three
+samples, so with ``d_n = u_n - u_(n-1)`` and ``dd_n = d_n - d_(n-1)`` (n >= 2)::
+
+    local  = dt^-a / Gamma(2-a) (d_n + dd_n a / (2 (2-a)))
+    H_j(n+1) = e^-z_j H_j(n) + e^-z_j (d_n phi1(z_j) + dd_n (phi1(z_j)/2 - psi(z_j)))
+
 Riemann-Liouville integral, product trapezoid, ``f`` piecewise linear::
 
     I^v f(t_n) ~ dt^v/Gamma(v+2) (v f_(n-1) + f_n) + sum_j w_j H_j(n) / Gamma(v)
@@ -146,7 +153,11 @@ class _Operator:
 
 
 class CaputoDerivative(_Operator):
-    """Caputo derivative ``D^order`` of a sampled signal, order in (0, 1), fast L1 scheme.
+    """Caputo derivative ``D^order`` of a sampled signal, order in (0, 1), SOE history.
+
+    ``scheme="l1-2"`` (default): quadratic interpolation (order 3 - a on smooth signals),
+    needed to meet 1e-4 on ``D^a sin t`` at 250 Hz for a near 1; ``scheme="l1"``: the
+    plain fast L1 scheme (order 2 - a, one fewer K-wide update per step).
 
     ``step(x)`` takes ``u(t_n)`` and returns ``D^order u(t_n)`` (0 at ``t = 0``).
     History is exact up to the kernel tolerance ``tol`` for lags in ``[dt, t_max]``;
@@ -162,25 +173,33 @@ class CaputoDerivative(_Operator):
         *,
         tol: float = DEFAULT_TOL,
         t_max: float = DEFAULT_T_MAX,
+        scheme: str = "l1-2",
     ) -> None:
         self.order = _per_channel("order", order, channels)
         _check_range("order", self.order, 0.0, 1.0, hi_closed=False)
         self.dt, self.t_max, self.tol = _check_dt(dt, t_max, tol)
+        if scheme not in ("l1", "l1-2"):
+            raise ValueError(f"scheme must be 'l1' or 'l1-2', got {scheme!r}")
+        self.scheme = scheme
         self.channels = channels
         a = self.order
         rates, weights = _soe_bank(a, self.dt, self.t_max, self.tol)
         z = rates * self.dt
-        phi1, _ = _phi1_psi(z)
+        phi1, psi = _phi1_psi(z)
         self._decay = np.exp(-z)
-        gam = np.array([math.gamma(1.0 - v) for v in a])[:, None]
-        self._gain_hist = weights / gam * self._decay * phi1  # folded w_j/Gamma(1-a) e^-z phi1
-        self._gain_local = np.array([self.dt**-v / math.gamma(2.0 - v) for v in a])
+        w = weights / np.array([math.gamma(1.0 - v) for v in a])[:, None]
+        self._g_d = w * self._decay * phi1  # folded w_j/Gamma(1-a) e^-z phi1: weight of d_n
+        self._g_dd = w * self._decay * (0.5 * phi1 - psi)  # L1-2: weight of dd_n
+        self._gain_l1 = np.array([self.dt**-v / math.gamma(2.0 - v) for v in a])
+        self._q = a / (2.0 * (2.0 - a)) if scheme == "l1-2" else np.zeros(channels)
         self.n_exp = int((weights > 0).sum(axis=1).max())
         self._state = np.zeros_like(rates)
         self._tmp = np.zeros_like(rates)
         self._hist = np.zeros(channels)
         self._prev = np.zeros(channels)
+        self._d_prev = np.zeros(channels)
         self._du = np.zeros(channels)
+        self._dd = np.zeros(channels)
         self._out = np.zeros(channels)
         self._n = 0
 
@@ -189,7 +208,12 @@ class CaputoDerivative(_Operator):
         self._state.fill(0.0)
         self._hist.fill(0.0)
         self._prev.fill(0.0)
+        self._d_prev.fill(0.0)
         self._n = 0
+
+    def _l12(self) -> bool:
+        """True when the next step uses the quadratic (L1-2) local interval."""
+        return self.scheme == "l1-2" and self._n >= 2
 
     def affine(self) -> tuple[float | np.ndarray, float | np.ndarray]:
         """``(gain, offset)`` such that the next ``step(x)`` returns ``gain * x + offset``.
@@ -200,9 +224,13 @@ class CaputoDerivative(_Operator):
         if self._n == 0:
             gain = np.zeros(self.channels)
             offset = np.zeros(self.channels)
+        elif self._l12():
+            # local = g ((1+q) d_n - q d_(n-1)),  d_n = x - prev
+            gain = self._gain_l1 * (1.0 + self._q)
+            offset = self._hist - gain * self._prev - self._gain_l1 * self._q * self._d_prev
         else:
-            gain = self._gain_local.copy()
-            offset = self._hist - self._gain_local * self._prev
+            gain = self._gain_l1.copy()
+            offset = self._hist - self._gain_l1 * self._prev
         if self.channels == 1:
             return float(gain[0]), float(offset[0])
         return gain, offset
@@ -215,14 +243,19 @@ class CaputoDerivative(_Operator):
             out.fill(0.0)  # Caputo derivative of a signal with finite slope is 0 at t = 0
         else:
             du = np.subtract(u, self._prev, out=self._du)
-            np.multiply(self._gain_local, du, out=out)
-            out += self._hist
-            # advance the history to t_(n+1): interval [t_(n-1), t_n] joins it
+            np.multiply(self._gain_l1, du, out=out)
             st = self._state
-            np.multiply(st, self._decay, out=st)
-            np.multiply(self._gain_hist, du[:, None], out=self._tmp)
+            np.multiply(st, self._decay, out=st)  # advance the history to t_(n+1)
+            np.multiply(self._g_d, du[:, None], out=self._tmp)
             st += self._tmp
-            st.sum(axis=1, out=self._hist)
+            if self._l12():
+                dd = np.subtract(du, self._d_prev, out=self._dd)
+                out += self._gain_l1 * self._q * dd
+                np.multiply(self._g_dd, dd[:, None], out=self._tmp)
+                st += self._tmp
+            out += self._hist
+            st.sum(axis=1, out=self._hist)  # interval [t_(n-1), t_n] has joined the history
+            self._d_prev[:] = du
         self._prev[:] = u
         self._n += 1
         return self._output(out, scalar)

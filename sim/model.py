@@ -44,7 +44,7 @@ class Quadrotor:
     ) -> None:
         self.params = params
         p = params
-        self.t = 0.0
+        self._t = 0.0
         self.state: list[float] = [float(v) for v in (*pos, *vel, *euler, *euler_rate)]
         if len(self.state) != 12:
             raise ValueError("pos, vel, euler and euler_rate take 3 values each")
@@ -92,21 +92,33 @@ class Quadrotor:
         uh = wrench(wh)
         ue = wrench(we)
         dist = tuple(disturbance)
+        if len(dist) != 6:
+            raise ValueError(f"disturbance takes 6 values D_x..D_ψ, got {len(dist)}")
         self.state = _rk4(self.state, dt, u0, uh, ue, dist, self._c)
         self.rotor_speeds = we
         self.motor_cmd = cu
         self.disturbance = dist
         self._k += 1
-        self.t = self._t_ref + self._k * dt  # no drift from summing dt 80,000 times
+        self._t = self._t_ref + self._k * dt  # no drift from summing dt 80,000 times
 
     def _set_dt(self, dt: float) -> None:
         if not 0.0 < dt <= MAX_DT * (1 + 1e-9):
             raise ValueError(f"dt must be in (0, {MAX_DT}] s, got {dt!r}")
         tau = self.params.time_constant
         self._dt = dt
-        self._t_ref, self._k = self.t, 0
+        self._t_ref, self._k = self._t, 0
         self._e_half = lag_factor(0.5 * dt, tau)
         self._e_full = lag_factor(dt, tau)
+
+    @property
+    def t(self) -> float:
+        """Simulated time, s."""
+        return self._t
+
+    @t.setter
+    def t(self, value: float) -> None:
+        self._t = self._t_ref = float(value)
+        self._k = 0
 
     # --- outputs at the current state and inputs --------------------------------
 

@@ -169,6 +169,9 @@ def test_time_does_not_drift():
     assert q.t == 20.0
     q.step(5e-4, q.motor_cmd, ZERO6)
     assert q.t == 20.0005
+    q.t = 3.0  # a reset of the clock holds
+    q.step(5e-4, q.motor_cmd, ZERO6)
+    assert q.t == 3.0005
 
 
 def test_specific_force_at_hover_and_tilted():
@@ -250,6 +253,8 @@ def test_bad_step_arguments():
         q.step(0.0, hover_cmd(), ZERO6)
     with pytest.raises(ValueError, match="motor_cmd takes 4"):
         q.step(1e-3, [0.5] * 3, ZERO6)
+    with pytest.raises(ValueError, match="disturbance takes 6"):
+        q.step(1e-3, hover_cmd(), (0.0,) * 3)
     with pytest.raises(ValueError, match="rotor_speeds takes 4"):
         Quadrotor(P, rotor_speeds=[1.0])
 

@@ -44,6 +44,7 @@ _OPTS = orjson.OPT_SERIALIZE_NUMPY | orjson.OPT_NON_STR_KEYS
 
 DEFAULT_RATES: dict[str, float | None] = {
     "/mavlink/sim/*": 50.0,  # decoded sim-link messages; raw frames are never decimated
+    "/fc/params": None,  # every change: replay answers parameter requests from these
     "/fc/control": None,  # every step: sliding variables and control parts chatter
     "/fc/*": 100.0,
     "/sim/*": 100.0,

@@ -9,7 +9,8 @@ pymavlink packs (tests/test_codec.py checks this), and any other valid MAVLink 2
 message is decoded by pymavlink so nothing valid is lost.
 
 Hot messages: HEARTBEAT (0), HIL_ACTUATOR_CONTROLS (93), HIL_SENSOR (107),
-HIL_GPS (113), HIL_STATE_QUATERNION (115).
+HIL_GPS (113), HIL_STATE_QUATERNION (115), ODOMETRY (331: the same truth in float
+fields, which ``fomav fc --truth`` flies on; docs/sitl.md).
 
 * :class:`Encoder` ``(sysid, compid)``: one method per hot message taking the
   fields in pymavlink's ``*_encode`` argument order (keywords work too), each
@@ -59,6 +60,7 @@ MSG_HIL_ACTUATOR_CONTROLS = _mav.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS
 MSG_HIL_SENSOR = _mav.MAVLINK_MSG_ID_HIL_SENSOR
 MSG_HIL_GPS = _mav.MAVLINK_MSG_ID_HIL_GPS
 MSG_HIL_STATE_QUATERNION = _mav.MAVLINK_MSG_ID_HIL_STATE_QUATERNION
+MSG_ODOMETRY = _mav.MAVLINK_MSG_ID_ODOMETRY
 
 LOCKSTEP_FLAG = _mav.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP  # flags bit 0
 ARMED_FLAG = _mav.MAV_MODE_FLAG_SAFETY_ARMED  # mode / base_mode bit 7
@@ -142,6 +144,7 @@ _HOT_CLASSES = (
     _mav.MAVLink_hil_sensor_message,
     _mav.MAVLink_hil_gps_message,
     _mav.MAVLink_hil_state_quaternion_message,
+    _mav.MAVLink_odometry_message,
 )
 HOT_SPECS: dict[int, MsgSpec] = {c.id: spec_of(c) for c in _HOT_CLASSES}
 
@@ -257,6 +260,7 @@ HilActuatorControls = HOT_TYPES[MSG_HIL_ACTUATOR_CONTROLS]
 HilSensor = HOT_TYPES[MSG_HIL_SENSOR]
 HilGps = HOT_TYPES[MSG_HIL_GPS]
 HilStateQuaternion = HOT_TYPES[MSG_HIL_STATE_QUATERNION]
+Odometry = HOT_TYPES[MSG_ODOMETRY]
 
 # msgid -> (decoder, full payload length)
 _HOT_DECODERS: dict[int, tuple[Any, int]] = {

@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from mavshared import codec
+from mavshared import frames as codec_frames
 from sim.errors import SimConfigError
 from sim.model import Quadrotor
 from sim.sensors import Sensors
@@ -269,6 +270,7 @@ class SimServer:
         out = enc.hil_sensor(*sen.hil_sensor_fields(k, t_us, model))
         if self.opts.send_truth:
             out += enc.hil_state_quaternion(*sen.truth_fields(t_us, model))
+            out += enc.odometry(*odometry_fields(t_us, model))
         if t_us >= self._next_gps_us:
             out += enc.hil_gps(*sen.hil_gps_fields(t_us, model))
             self._next_gps_us += self.gps_period_us
@@ -276,7 +278,7 @@ class SimServer:
 
     def _heartbeat(self) -> None:
         now = time.monotonic()
-        if now >= self._next_hb:
+        if now >= self._next_hb and self.target is not None:
             self._next_hb = now + self.opts.heartbeat_period
             self._send(self.enc.heartbeat(*_HB))
 
@@ -363,6 +365,7 @@ class SimServer:
                     return "ok"
                 if self._peer_new:
                     self._peer_new = False
+                    self._heartbeat()
                     self._send(datagram)
             if time.perf_counter() < spin_end:
                 continue
@@ -459,6 +462,27 @@ class SimServer:
                     "seed": self.world.seed, "vehicle": str(self.world.vehicle_path),
                     "realtime": self.opts.realtime, "exit_code": code}
             self.recorder.write(self.opts.record, self.model, meta)
+
+
+_NAN_COV = (math.nan,) + (0.0,) * 20  # "covariance unknown" (MAVLink: NaN first element)
+
+
+def odometry_fields(time_usec: int, model: Quadrotor) -> tuple:
+    """ODOMETRY: the truth of HIL_STATE_QUATERNION in float fields (no degE7/mm/cm-s).
+
+    Position and velocity in MAV_FRAME_LOCAL_NED about home (``child_frame_id``
+    LOCAL_NED: the velocity is NED too), attitude NED/FRD, body rates FRD.
+    ``fomav fc --truth`` flies on it so that a lockstep truth run matches the
+    in-process loop to float32 precision (added by the FC engineer; docs/sitl.md).
+    """
+    s = model.state
+    q = codec_frames.euler_to_quat(*codec_frames.euler_paper_to_mav(s[6], s[7], s[8]))
+    p, qr, r = codec_frames.flu_to_frd(model.body_rates())
+    x, y, z = codec_frames.paper_to_ned((s[0], s[1], s[2]))
+    vx, vy, vz = codec_frames.paper_to_ned((s[3], s[4], s[5]))
+    local_ned = codec._mav.MAV_FRAME_LOCAL_NED
+    return (time_usec, local_ned, local_ned, x, y, z, q, vx, vy, vz, p, qr, r,
+            _NAN_COV, _NAN_COV, 0, codec._mav.MAV_ESTIMATOR_TYPE_NAIVE, 100)
 
 
 def _stats_dict(st: LoopStats) -> dict[str, Any]:

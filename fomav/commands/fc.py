@@ -1,0 +1,101 @@
+"""``fomav fc``: the flight-controller process on its own (split hosts, debugging).
+
+Exit codes: 0 stopped normally (duration reached, SIGINT/SIGTERM), 2 bad
+input (file, option, address in use), 3 simulator lost (after the failsafe),
+4 no simulator seen within ``--wait-sim``. See docs/fc.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from fomav.errors import UserError
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("fc", help="run the flight-controller process",
+                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_fc_arguments(p)
+    p.set_defaults(func=run)
+
+
+def add_fc_arguments(p: argparse.ArgumentParser) -> None:
+    """The options of ``fomav fc`` (``fomav sitl`` passes them through)."""
+    p.add_argument("--sim", default="127.0.0.1:4560", metavar="HOST:PORT",
+                   help="the simulator's sim-link address (default 127.0.0.1:4560)")
+    p.add_argument("--bind", default="127.0.0.1:0", metavar="HOST:PORT",
+                   help="the FC's own sim-link address (default 127.0.0.1, any port)")
+    p.add_argument("--rate", type=float, default=None, metavar="HZ",
+                   help="control rate (default: the scenario's, else 500)")
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("--lockstep", dest="realtime", action="store_false",
+                      help="sensor timestamps are the clock (default)")
+    mode.add_argument("--realtime", dest="realtime", action="store_true",
+                      help="fixed-rate loop on the monotonic clock")
+    p.set_defaults(realtime=False)
+    p.add_argument("--speed", type=float, default=1.0,
+                   help="real-time speed factor (with --realtime)")
+    p.add_argument("--truth", action="store_true",
+                   help="fly on HIL_STATE_QUATERNION ground truth instead of the estimator")
+    p.add_argument("--scenario", type=Path, default=None, metavar="FILE",
+                   help="fly this scenario (reference, controller, gains); else wait disarmed")
+    p.add_argument("--controller", default=None,
+                   help="foritsm|feng2014|pid|pkg.mod:Class (default: the scenario's)")
+    p.add_argument("--gains", default=None, metavar="FILE", help="gains YAML file")
+    p.add_argument("--vehicle", type=Path, default=None, metavar="FILE",
+                   help="vehicle file (default: the scenario's, else paper-quad)")
+    p.add_argument("--record", type=Path, default=None, metavar="PATH.npz",
+                   help="write the FC-side series at exit")
+    p.add_argument("--duration", type=float, default=None, metavar="S",
+                   help="stop after this much sim time (default: the scenario's; none idle)")
+    p.add_argument("--sim-timeout", type=float, default=1.0, metavar="S",
+                   help="no sensor frame for this long -> failsafe (default 1)")
+    p.add_argument("--lost-exit", type=float, default=2.0, metavar="S",
+                   help="seconds in failsafe before exiting with code 3 (default 2)")
+    p.add_argument("--wait-sim", type=float, default=15.0, metavar="S",
+                   help="give up (exit 4) if no sensor frame arrives in this time (default 15)")
+    p.add_argument("--spin-us", type=float, default=0.0, metavar="US",
+                   help="lockstep: spin this long before blocking on the socket (default 0)")
+    p.add_argument("--home", default=None, metavar="LAT,LON,ALT",
+                   help="local origin (default: the scenario's home, else PX4 SITL's)")
+    p.add_argument("--declination", type=float, default=None, metavar="DEG",
+                   help="magnetic declination, east positive (default from the scenario/WMM)")
+    p.add_argument("--quiet", action="store_true", help="only errors on the terminal")
+
+
+def options_from_args(args: argparse.Namespace):
+    """Validated :class:`~fomav.fc.process.FcOptions` from parsed arguments."""
+    from fomav.fc.process import FcOptions
+    from fomav.link.udp import parse_address
+    from fomav.scenario.schema import load_scenario
+
+    for name in ("rate", "speed", "sim_timeout", "lost_exit", "wait_sim"):
+        value = getattr(args, name)
+        if value is not None and not value > 0:
+            raise UserError(f"--{name.replace('_', '-')} {value:g}: must be > 0")
+    if args.rate is not None and args.rate > 5000:
+        raise UserError(f"--rate {args.rate:g}: at most 5000 Hz")
+    home = None
+    if args.home:
+        try:
+            home = tuple(float(v) for v in args.home.split(","))
+            assert len(home) == 3
+        except (ValueError, AssertionError):
+            raise UserError(f"--home {args.home!r}: expected LAT,LON,ALT in degrees and m") \
+                from None
+    scenario = load_scenario(args.scenario) if args.scenario is not None else None
+    return FcOptions(
+        sim=parse_address(args.sim, "--sim"), bind=parse_address(args.bind, "--bind"),
+        rate=args.rate, realtime=args.realtime, speed=args.speed, truth=args.truth,
+        scenario=scenario, controller=args.controller, gains=args.gains, vehicle=args.vehicle,
+        record=args.record, duration=args.duration, sim_timeout=args.sim_timeout,
+        lost_exit=args.lost_exit, wait_sim=args.wait_sim, spin_us=max(0.0, args.spin_us),
+        home=home, declination_deg=args.declination, quiet=args.quiet,
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    from fomav.fc.process import FlightController
+
+    return FlightController(options_from_args(args)).run()

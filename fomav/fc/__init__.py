@@ -1,0 +1,1 @@
+"""The flight-controller process (``fomav fc``): sim link, estimator, ControlStack, clock."""

@@ -1,0 +1,440 @@
+"""The flight-controller process: sim link in, estimator + ControlStack, actuators out.
+
+Lockstep (default): the sensor timestamps are the clock. Each HIL_SENSOR
+``t_k`` gets exactly one control update, answered by HIL_ACTUATOR_CONTROLS
+stamped ``t_k`` with the lockstep flag. With ``--truth`` the update waits (a
+bounded time) for the HIL_STATE_QUATERNION of the same ``t_k``. GPS fixes are
+applied at the first control step whose sensor time is not earlier than the
+fix, whatever order the datagrams came in, so a run is deterministic.
+
+Real time (``--realtime``): a fixed-rate loop on the monotonic clock
+(:class:`~fomav.fc.clock.RealtimeClock`) runs the controller on the latest
+estimate; sensor frames are consumed as they arrive while it waits.
+
+Sim lost: no sensor frame for ``sim_timeout`` wall seconds → failsafe (motors
+to zero, disarmed), one line on stderr, exit :data:`EXIT_SIM_LOST` after
+``lost_exit`` more seconds. A sim that never sends anything → exit
+:data:`EXIT_NO_SIM` after ``wait_sim`` seconds.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from pymavlink.dialects.v20 import common as mav
+
+from fomav.control import load_controller
+from fomav.control.airframe import DEFAULT_VEHICLE, Airframe, load_airframe
+from fomav.control.base import Command, Controller, VehicleState
+from fomav.control.stack import ControlStack
+from fomav.fc.clock import RealtimeClock
+from fomav.fc.program import FlightProgram
+from fomav.fc.record import FcRecorder
+from fomav.fc.sources import EstimatedSource, Home, TruthSource, truth_pose
+from fomav.link.udp import Address, SimLink
+from fomav.scenario.schema import Scenario
+from mavshared import frames as fr
+from mavshared.codec import (
+    LOCKSTEP_FLAG,
+    MSG_HEARTBEAT,
+    MSG_HIL_GPS,
+    MSG_HIL_SENSOR,
+    MSG_HIL_STATE_QUATERNION,
+    MSG_ODOMETRY,
+)
+
+EXIT_OK = 0
+EXIT_SIM_LOST = 3
+EXIT_NO_SIM = 4
+
+PX4_HOME = (47.397742, 8.545594, 488.0)
+# WMM declination at PX4's default home (the sim's default earth field, docs/fc.md).
+DEFAULT_DECLINATION_DEG = 3.0
+HEARTBEAT_PERIOD = 1.0  # s, wall clock
+TRUTH_WAIT = 0.2  # s, longest wait for the truth frame of a sensor step in --truth
+
+
+@dataclass
+class FcOptions:
+    """Everything ``fomav fc`` can be told (CLI flags map one to one)."""
+
+    sim: Address = ("127.0.0.1", 4560)
+    bind: Address = ("127.0.0.1", 0)
+    rate: float | None = None  # Hz; default: the scenario's control rate, else 500
+    realtime: bool = False
+    speed: float = 1.0
+    truth: bool = False
+    scenario: Scenario | None = None
+    controller: str | None = None
+    gains: str | None = None
+    vehicle: Path | None = None
+    record: Path | None = None
+    duration: float | None = None  # sim seconds; default: the scenario's
+    sim_timeout: float = 1.0
+    lost_exit: float = 2.0
+    wait_sim: float = 15.0
+    spin_us: float = 0.0
+    rt_spin_us: float = 700.0
+    home: tuple[float, float, float] | None = None
+    declination_deg: float | None = None
+    quiet: bool = False
+    extra_meta: dict[str, Any] = field(default_factory=dict)
+
+
+def build_controller(scenario: Scenario | None, airframe: Airframe, dt: float,
+                     controller: str | None, gains: str | None) -> Controller:
+    """The controller to fly: as :func:`fomav.scenario.inprocess.build_controller` chooses.
+
+    Repeated here (three lines) because that module imports ``sim`` and the
+    flight controller must not.
+    """
+    name = controller or (scenario.controller.name if scenario else "foritsm")
+    g: Any = gains
+    if g is None and scenario is not None and name == scenario.controller.name:
+        spec = scenario.controller
+        g = spec.gains_file if spec.gains_file is not None else (spec.gains_overrides or None)
+    return load_controller(name, airframe, dt, gains=g)
+
+
+def _declination(opts: FcOptions) -> float:
+    """The FC's magnetic declination (rad): option, else the scenario's field, else WMM."""
+    if opts.declination_deg is not None:
+        return math.radians(opts.declination_deg)
+    sc = opts.scenario
+    field_ned = sc.sensors.get("earth_field") if sc is not None else None
+    if isinstance(field_ned, list | tuple) and len(field_ned) == 3:
+        try:
+            return math.atan2(float(field_ned[1]), float(field_ned[0]))
+        except (TypeError, ValueError):
+            pass
+    return math.radians(DEFAULT_DECLINATION_DEG)
+
+
+class FlightController:
+    """One FC process run: :meth:`run` returns the exit code."""
+
+    def __init__(self, opts: FcOptions):
+        self.opts = opts
+        sc = opts.scenario
+        self.rate = opts.rate or (sc.rates.control if sc else 500.0)
+        self.dt = 1.0 / self.rate
+        self.airframe = load_airframe(opts.vehicle or (sc.vehicle if sc else DEFAULT_VEHICLE))
+        self.controller = build_controller(sc, self.airframe, self.dt, opts.controller,
+                                           opts.gains)
+        self.stack = ControlStack(self.controller, self.airframe, self.dt)
+        self.program = FlightProgram(sc)
+        h = opts.home or ((sc.home.lat, sc.home.lon, sc.home.alt) if sc else PX4_HOME)
+        self.home = Home(*h)
+        g = self.airframe.g
+        self.estimated = EstimatedSource(g, self.home, self.dt, _declination(opts))
+        self.truth_src = TruthSource(g, self.home)
+        self.source: EstimatedSource | TruthSource = (
+            self.truth_src if opts.truth else self.estimated)
+        self.duration = opts.duration if opts.duration is not None else (
+            sc.duration if sc else None)
+        # The last control step is k = N - 1 with N = round(duration * rate), as in
+        # the in-process loop and the sim's lockstep loop.
+        period_us = round(1e6 / self.rate)
+        self.end_usec = None if self.duration is None else \
+            (max(1, round(self.duration * self.rate)) - 1) * period_us
+        self.link = SimLink(opts.sim, opts.bind, spin_s=opts.spin_us * 1e-6)
+        self.recorder = FcRecorder() if opts.record else None
+        self.stop_reason: str | None = None
+        self.failsafe = False
+        self.counters = {"steps": 0, "stale_sensor": 0, "not_ready": 0, "truth_late": 0,
+                         "heartbeats_in": 0, "gps": 0}
+        self.est_err: dict[str, list[float]] = {"pos": [], "vel": [], "att": []}
+        self.last_sensor_usec = -1
+        self.last_sensor_wall: float | None = None
+        self._pending_gps: list[Any] = []
+        self._truth_by_usec: dict[int, Any] = {}
+        self._pending_sensor: Any = None
+        self._truth_seen = False
+        self._pending_since = 0.0
+        self._hb_next = 0.0
+        self._n_steps = 0
+        self._step_time = 0.0
+        self._hover = self.stack.mixer.mix(self.airframe.hover_thrust, (0.0, 0.0, 0.0)).motors
+
+    # --- output ---------------------------------------------------------------
+
+    def say(self, text: str, err: bool = False, always: bool = False) -> None:
+        if err:
+            print(f"fc: {text}", file=sys.stderr, flush=True)
+        elif always or not self.opts.quiet:
+            print(f"fc: {text}", flush=True)
+
+    def _heartbeat(self, now: float) -> None:
+        if now < self._hb_next:
+            return
+        self._hb_next = now + HEARTBEAT_PERIOD
+        status = mav.MAV_STATE_CRITICAL if self.failsafe else (
+            mav.MAV_STATE_ACTIVE if self.program.armed else mav.MAV_STATE_STANDBY)
+        self.link.send(self.link.encoder.heartbeat(
+            mav.MAV_TYPE_QUADROTOR, mav.MAV_AUTOPILOT_PX4, self.program.base_mode(),
+            self.program.custom_mode(), status))
+
+    def _actuators(self, time_usec: int, motors: list[float], armed: bool) -> None:
+        flags = 0 if self.opts.realtime else LOCKSTEP_FLAG
+        mode = self.program.base_mode() if armed else (
+            self.program.base_mode() & ~mav.MAV_MODE_FLAG_SAFETY_ARMED)
+        controls = (*motors, *(0.0,) * (16 - len(motors))) if armed else (0.0,) * 16
+        self.link.send(self.link.encoder.hil_actuator_controls(time_usec, controls, mode, flags))
+
+    # --- input ----------------------------------------------------------------
+
+    def _dispatch(self, msgs: list[Any]) -> None:
+        """Route messages; sensors become pending control steps (lockstep) or estimates."""
+        for m in msgs:
+            mid = m.msgid
+            if mid == MSG_HIL_SENSOR:
+                self._on_sensor(m)
+            elif mid == MSG_ODOMETRY:
+                self._on_truth(m)
+            elif mid == MSG_HIL_STATE_QUATERNION:
+                if m.time_usec not in self._truth_by_usec:  # ODOMETRY, if sent, wins
+                    self._on_truth(m)
+            elif mid == MSG_HIL_GPS:
+                self.counters["gps"] += 1
+                self._pending_gps.append(m)
+            elif mid == MSG_HEARTBEAT:
+                self.counters["heartbeats_in"] += 1
+
+    def _on_sensor(self, m: Any) -> None:
+        if m.time_usec <= self.last_sensor_usec:
+            self.counters["stale_sensor"] += 1
+            return
+        if self.last_sensor_wall is None:
+            self.say("sim link up", always=True)  # fomav sitl waits for this line
+        self.last_sensor_usec = m.time_usec
+        self.last_sensor_wall = time.monotonic()
+        if self.opts.realtime:
+            self._consume_sensor(m)
+        else:
+            if self._pending_sensor is not None:  # superseded before it was answered
+                self.counters["stale_sensor"] += 1
+            self._pending_sensor = m
+            self._pending_since = time.monotonic()
+
+    def _on_truth(self, m: Any) -> None:
+        self._truth_seen = True
+        if self.opts.realtime:
+            self.truth_src.on_truth(m)
+        tb = self._truth_by_usec
+        tb[m.time_usec] = m
+        if len(tb) > 64:
+            for k in sorted(tb)[:-32]:
+                del tb[k]
+
+    def _consume_sensor(self, m: Any) -> None:
+        """Estimator/truth update for one sensor frame, GPS due at its time first."""
+        usec = m.time_usec
+        if self._pending_gps:
+            due = [g for g in self._pending_gps if g.time_usec <= usec]
+            if due:
+                self._pending_gps = [g for g in self._pending_gps if g.time_usec > usec]
+        else:
+            due = []
+        self.estimated.sensor(m)
+        for g in due:
+            self.estimated.gps(g)
+        if self.opts.truth:
+            self.truth_src.sensor(m)
+            tr = self._truth_by_usec.get(usec)
+            if tr is not None:
+                self.truth_src.on_truth(tr)
+
+    # --- control --------------------------------------------------------------
+
+    def _control(self, time_usec: int, lateness_us: float = 0.0) -> None:
+        """One control update at sensor time ``time_usec`` and the answer to the sim."""
+        w0 = time.perf_counter()
+        t = time_usec * 1e-6
+        src = self.source
+        armed = self.program.armed and not self.failsafe
+        ref = self.program.reference(t)
+        cmd: Command | None = None
+        if armed and src.ready:
+            state = src.state(t)
+            motors, cmd = self.stack.update(state, ref)
+        else:
+            state = src.state(t) if src.ready else VehicleState(t=t)
+            motors = list(self._hover) if armed else [0.0] * len(self.airframe.rotors)
+            if armed:
+                self.counters["not_ready"] += 1
+        self._actuators(time_usec, motors, armed)
+        step_us = (time.perf_counter() - w0) * 1e6
+        self.counters["steps"] += 1
+        truth = self._truth_for(time_usec, state)
+        if self.recorder is not None:
+            self.recorder.add(time_usec, armed, ref, state, truth, cmd, motors, step_us,
+                              lateness_us)
+
+    def _truth_for(self, time_usec: int, state: VehicleState) -> tuple | None:
+        """Truth (pos, vel, euler) at ``time_usec`` if known; estimation errors kept."""
+        m = self._truth_by_usec.get(time_usec)
+        if m is None:
+            return None
+        q, pos, vel, _ = truth_pose(m, self.home)
+        euler = fr.quat_to_euler(q)  # type: ignore[arg-type]
+        if not self.opts.truth and self.estimated.ready:
+            self.est_err["pos"].append(math.dist(pos, state.pos))
+            self.est_err["vel"].append(math.dist(vel, state.vel))
+            self.est_err["att"].append(max(abs(fr.wrap_pi(a - b))
+                                           for a, b in zip(euler, state.euler, strict=True)))
+        return pos, vel, euler
+
+    def _lockstep_ready(self) -> bool:
+        """The pending sensor step may run (its truth frame is here, or waited long enough)."""
+        m = self._pending_sensor
+        if m is None:
+            return False
+        if not self._truth_seen or m.time_usec in self._truth_by_usec:
+            return True
+        if time.monotonic() - self._pending_since > TRUTH_WAIT:
+            self.counters["truth_late"] += 1
+            return True
+        return False
+
+    def _finished(self, time_usec: int) -> bool:
+        return self.end_usec is not None and time_usec >= self.end_usec
+
+    # --- supervision ------------------------------------------------------------
+
+    def _supervise(self, now: float) -> int | None:
+        """Sim-lost and never-seen checks; returns an exit code when it is time to stop."""
+        o = self.opts
+        if self.last_sensor_wall is None:
+            if now - self._t_start > o.wait_sim:
+                self.say(f"no sensor data from the simulator at {o.sim[0]}:{o.sim[1]} "
+                         f"within {o.wait_sim:g} s", err=True)
+                return EXIT_NO_SIM
+            return None
+        silent = now - self.last_sensor_wall
+        if silent > o.sim_timeout and not self.failsafe:
+            self.failsafe = True
+            self.program.disarm()
+            self.say(f"sim lost: no sensor data for {o.sim_timeout:g} s; failsafe: motors off",
+                     err=True)
+            self._actuators(max(self.last_sensor_usec, 0), [0.0] * 4, False)
+        if self.failsafe and silent > o.sim_timeout + o.lost_exit:
+            return EXIT_SIM_LOST
+        return None
+
+    def _stop(self, signum: int, _frame: Any) -> None:
+        self.stop_reason = signal.Signals(signum).name
+
+    # --- loops ---------------------------------------------------------------------
+
+    def run(self) -> int:
+        """Fly until the duration, a signal or a lost sim; then report, record, exit code."""
+        old = {s: signal.signal(s, self._stop) for s in (signal.SIGINT, signal.SIGTERM)}
+        self._t_start = time.monotonic()
+        self._w_start = time.perf_counter()
+        code = EXIT_OK
+        try:
+            self.say(f"sim link {self.link.address[0]}:{self.link.address[1]} -> "
+                     f"{self.opts.sim[0]}:{self.opts.sim[1]}, "
+                     f"{'real time' if self.opts.realtime else 'lockstep'} at {self.rate:g} Hz, "
+                     f"{'truth' if self.opts.truth else 'estimator'}, "
+                     f"{'scenario ' + self.opts.scenario.name if self.opts.scenario else 'idle'}")
+            code = self._run_realtime() if self.opts.realtime else self._run_lockstep()
+        finally:
+            for s, h in old.items():
+                signal.signal(s, h)
+            self._report(code)
+            self.link.close()
+        return code
+
+    def _run_lockstep(self) -> int:
+        link = self.link
+        while self.stop_reason is None:
+            now = time.monotonic()
+            self._heartbeat(now)
+            code = self._supervise(now)
+            if code is not None:
+                return code
+            self._dispatch(link.receive(0.05))
+            if self._lockstep_ready():
+                m = self._pending_sensor
+                self._pending_sensor = None
+                self._consume_sensor(m)
+                self._control(m.time_usec)
+                if self._finished(m.time_usec):
+                    self.stop_reason = "duration"
+        return EXIT_OK
+
+    def _run_realtime(self) -> int:
+        link = self.link
+        clock = RealtimeClock(self.dt / self.opts.speed, self.opts.rt_spin_us * 1e-6)
+        self.clock = clock
+
+        def block(seconds: float) -> None:
+            self._dispatch(link.receive(min(seconds, 0.05)))
+
+        while self.stop_reason is None:
+            now = time.monotonic()
+            self._heartbeat(now)
+            code = self._supervise(now)
+            if code is not None:
+                return code
+            late = clock.wait(block)
+            self._dispatch(link.drain())
+            if self.last_sensor_usec >= 0:
+                self._control(self.last_sensor_usec, late * 1e6)
+                if self._finished(self.last_sensor_usec):
+                    self.stop_reason = "duration"
+            clock.done()
+        return EXIT_OK
+
+    # --- exit -------------------------------------------------------------------------
+
+    def summary(self) -> dict[str, Any]:
+        """Counters, link statistics, estimator errors and timing of this run."""
+        out: dict[str, Any] = dict(self.counters)
+        out["link"] = self.link.stats()
+        out["estimated_rejected"] = self.estimated.rejected
+        for k, v in self.est_err.items():
+            if v:
+                out[f"est_{k}_rms"] = math.sqrt(sum(e * e for e in v) / len(v))
+                out[f"est_{k}_max"] = max(v)
+        wall = time.perf_counter() - self._w_start
+        out["wall_time"] = wall
+        if self.last_sensor_usec > 0:
+            out["real_time_factor"] = self.last_sensor_usec * 1e-6 / max(wall, 1e-9)
+        clock = getattr(self, "clock", None)
+        if clock is not None:
+            out["clock"] = clock.summary()
+        out["stop"] = self.stop_reason
+        return out
+
+    def _report(self, code: int) -> None:
+        s = self.summary()
+        link = s["link"]
+        dropped = {k: link[k] for k in ("bad_crc", "truncated", "garbage_bytes", "mavlink1",
+                                        "unknown_id", "foreign_sysid", "signed", "bad_flags",
+                                        "decode_errors", "foreign_addr") if link.get(k)}
+        self.say(f"stopped ({s['stop'] or 'exit ' + str(code)}): {s['steps']} control steps, "
+                 f"{link['datagrams']} datagrams in, dropped {dropped or 'none'}, "
+                 f"stale sensor frames {s['stale_sensor']}")
+        if "clock" in s:
+            c = s["clock"]
+            self.say(f"real-time clock: {int(c['misses'])} deadline misses in "
+                     f"{int(c['steps'])} steps, jitter p99 {c['jitter_p99_us']:.0f} us")
+        if "est_pos_rms" in s:
+            self.say(f"estimator error vs truth: position rms {s['est_pos_rms']:.3f} m "
+                     f"(max {s['est_pos_max']:.3f}), attitude rms "
+                     f"{math.degrees(s['est_att_rms']):.2f} deg")
+        if self.recorder is not None and self.opts.record is not None:
+            meta = {"summary": s, "rate": self.rate, "truth": self.opts.truth,
+                    "realtime": self.opts.realtime, "exit_code": code,
+                    "controller": getattr(self.controller, "name", type(self.controller).__name__),
+                    "scenario": self.opts.scenario.name if self.opts.scenario else None,
+                    **self.opts.extra_meta}
+            self.recorder.save(self.opts.record, meta)

@@ -1,0 +1,158 @@
+"""From sim-link messages to the controller's state: the FC's frame boundary.
+
+HIL_SENSOR, HIL_GPS and HIL_STATE_QUATERNION arrive in MAVLink's frames (NED /
+FRD) and scalings; everything past this module is in the paper's frames
+(NWU / FLU) and SI. Every conversion goes through :mod:`mavshared.frames`,
+:mod:`mavshared.scaling` and :mod:`mavshared.units`.
+
+Two sources produce the :class:`~fomav.control.base.VehicleState`, through the
+same :func:`fomav.estimator.state.make_state`:
+
+* :class:`EstimatedSource`: the estimator (Mahony + Kalman) on HIL_SENSOR/HIL_GPS;
+* :class:`TruthSource` (``--truth``): attitude, body rates, position and velocity
+  from HIL_STATE_QUATERNION, the acceleration from HIL_SENSOR's accelerometer
+  rotated by the true attitude (as the in-process loop computes it).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from fomav.control.base import VehicleState
+from fomav.estimator.attitude import quat_to_matrix
+from fomav.estimator.estimator import Estimator
+from fomav.estimator.state import make_state, world_acc
+from mavshared import frames as fr
+from mavshared import scaling as sc
+from mavshared.codec import MSG_ODOMETRY
+from mavshared.units import MapProjection
+
+Vec3 = tuple[float, float, float]
+
+MAV_FRAME_LOCAL_NED = 1
+# HIL_SENSOR.fields_updated bits (MAVLink HIL_SENSOR_UPDATED_FLAGS)
+MAG_BITS = 0b111 << 6
+PRESSURE_ALT_BIT = 1 << 11
+
+
+class Home:
+    """Local frame origin: lat/lon/alt of the paper's world origin (NWU)."""
+
+    def __init__(self, lat: float, lon: float, alt: float):
+        self.lat, self.lon, self.alt = lat, lon, alt
+        self.proj = MapProjection(lat, lon)
+
+    def to_paper(self, lat_e7: int, lon_e7: int, alt_mm: int) -> Vec3:
+        """MAVLink degE7 / mm AMSL -> paper world position (NWU, m)."""
+        n, e = self.proj.project(sc.degE7_to_deg(lat_e7), sc.degE7_to_deg(lon_e7))
+        return fr.ned_to_paper((n, e, -(sc.mm_to_m(alt_mm) - self.alt)))
+
+
+def sensor_vectors(msg: Any) -> tuple[Vec3, Vec3, Vec3]:
+    """HIL_SENSOR -> gyro (rad/s), specific force (m/s²), field (gauss), all body FLU."""
+    gyro = fr.frd_to_flu((msg.xgyro, msg.ygyro, msg.zgyro))
+    f = fr.frd_to_flu((msg.xacc, msg.yacc, msg.zacc))
+    mag = fr.frd_to_flu((msg.xmag, msg.ymag, msg.zmag))
+    return gyro, f, mag
+
+
+def _finite(*vs: Vec3) -> bool:
+    return all(math.isfinite(x) for v in vs for x in v)
+
+
+class EstimatedSource:
+    """The estimator fed from HIL_SENSOR and HIL_GPS."""
+
+    def __init__(self, g: float, home: Home, dt: float, declination: float = 0.0):
+        self.est = Estimator(g, declination=declination)
+        self.home = home
+        self.dt = dt
+        self.rejected = 0
+
+    @property
+    def ready(self) -> bool:
+        return self.est.ready
+
+    def sensor(self, msg: Any) -> None:
+        gyro, f, mag = sensor_vectors(msg)
+        if not _finite(gyro, f):
+            self.rejected += 1
+            return
+        bits = msg.fields_updated
+        m = mag if bits & MAG_BITS and _finite(mag) else None
+        baro = msg.pressure_alt - self.home.alt if bits & PRESSURE_ALT_BIT else None
+        if baro is not None and not math.isfinite(baro):
+            baro = None
+        self.est.sensor(msg.time_usec * 1e-6, gyro, f, m, baro, self.dt)
+
+    def gps(self, msg: Any) -> None:
+        if msg.fix_type < 3:
+            return
+        pos = self.home.to_paper(msg.lat, msg.lon, msg.alt)
+        vel = fr.ned_to_paper((sc.cmps_to_mps(msg.vn), sc.cmps_to_mps(msg.ve),
+                               sc.cmps_to_mps(msg.vd)))
+        eph = msg.eph * 0.01 if msg.eph != 65535 else 5.0
+        epv = msg.epv * 0.01 if msg.epv != 65535 else 5.0
+        self.est.gps(msg.time_usec * 1e-6, pos, vel, eph, epv)
+
+    def state(self, t: float) -> VehicleState:
+        s = self.est.state()
+        s.t = t
+        return s
+
+
+class TruthSource:
+    """Ground truth from HIL_STATE_QUATERNION, acceleration from the accelerometer."""
+
+    def __init__(self, g: float, home: Home):
+        self.g = g
+        self.home = home
+        self.truth: Any = None
+        self.f: Vec3 = (0.0, 0.0, g)
+
+    @property
+    def ready(self) -> bool:
+        return self.truth is not None
+
+    def sensor(self, msg: Any) -> None:
+        f = fr.frd_to_flu((msg.xacc, msg.yacc, msg.zacc))
+        if _finite(f):
+            self.f = f
+
+    def on_truth(self, msg: Any) -> None:
+        self.truth = msg
+
+    def state(self, t: float) -> VehicleState:
+        return truth_state(self.truth, self.home, self.f, self.g, t)
+
+
+def truth_pose(msg: Any, home: Home) -> tuple[tuple[float, ...], Vec3, Vec3, Vec3]:
+    """Truth message -> (q FLU→NWU, position, velocity, body rates FLU).
+
+    ODOMETRY (float fields, preferred) or HIL_STATE_QUATERNION (degE7, mm, cm/s:
+    quantised to ~1 cm and 1 cm/s, enough to make a truth flight differ from the
+    in-process one by far more than float32 rounding; docs/sitl.md).
+    """
+    w, x, y, z = msg.q if msg.msgid == MSG_ODOMETRY else msg.attitude_quaternion
+    k = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)  # float32 on the wire
+    q = fr.quat_mav_to_paper((w * k, x * k, y * k, z * k))
+    omega = fr.frd_to_flu((msg.rollspeed, msg.pitchspeed, msg.yawspeed))
+    if msg.msgid == MSG_ODOMETRY:
+        pos = fr.ned_to_paper((msg.x, msg.y, msg.z))
+        v = (msg.vx, msg.vy, msg.vz)
+        if msg.child_frame_id == MAV_FRAME_LOCAL_NED:
+            vel = fr.ned_to_paper(v)
+        else:  # body FRD twist
+            vel = fr.body_to_world(quat_to_matrix(q), fr.frd_to_flu(v))
+        return q, pos, vel, omega
+    pos = home.to_paper(msg.lat, msg.lon, msg.alt)
+    vel = fr.ned_to_paper((sc.cmps_to_mps(msg.vx), sc.cmps_to_mps(msg.vy),
+                           sc.cmps_to_mps(msg.vz)))
+    return q, pos, vel, omega
+
+
+def truth_state(msg: Any, home: Home, f_body: Vec3, g: float, t: float) -> VehicleState:
+    """The controller's state built from the truth message (same builder as the estimate)."""
+    q, pos, vel, omega = truth_pose(msg, home)
+    return make_state(t, q, pos, vel, omega, world_acc(q, f_body, g))  # type: ignore[arg-type]

@@ -1,0 +1,1 @@
+"""The flight controller's MAVLink UDP endpoints (the sim link now; GCS links later)."""

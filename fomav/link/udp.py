@@ -1,0 +1,160 @@
+"""The flight controller's UDP endpoint towards the simulator (the sim link).
+
+The FC binds its own address (``--bind``, default an ephemeral port on
+127.0.0.1) and sends to the simulator's (``--sim``, default 127.0.0.1:4560);
+the simulator learns the FC's address from its first datagram, so the FC
+speaks first (a heartbeat).
+
+Everything received is decoded (so malformed input is counted by the codec's
+:class:`~mavshared.codec.DecoderStats`), then only messages that came from the
+simulator's address are kept: valid frames from anyone else are counted in
+``foreign_addr`` and dropped, so a stray or hostile sender cannot inject
+sensor frames.
+
+Waiting: a bounded spin on a non-blocking socket, then a blocking ``poll``
+with a timeout. ARCHITECTURE.md measured ~80-90 µs of wake-up latency for a
+blocking receive woken from the other core against ~5 µs spinning; the spin
+is bounded (``spin_s``, well under a millisecond) so that an idle link never
+burns a core. With both processes on one core, spinning only steals the time
+the peer needs: use ``spin_s = 0`` there.
+"""
+
+from __future__ import annotations
+
+import errno
+import select
+import socket
+import time
+from typing import Any
+
+from fomav.errors import UserError
+from mavshared.codec import AUTOPILOT_COMPID, AUTOPILOT_SYSID, SIM_SYSID, Decoder, Encoder
+
+Address = tuple[str, int]
+MAX_DATAGRAM = 65535
+
+
+def parse_address(text: str, option: str, default_host: str = "127.0.0.1") -> Address:
+    """``HOST:PORT`` (or ``:PORT`` / ``PORT``) -> address; a bad one is a :class:`UserError`."""
+    host, sep, port_text = text.rpartition(":")
+    if not sep:
+        host, port_text = "", text
+    host = host.strip("[]") or default_host
+    try:
+        port = int(port_text)
+    except ValueError:
+        raise UserError(f"{option} {text!r}: expected HOST:PORT with an integer port") from None
+    if not 0 <= port <= 65535:
+        raise UserError(f"{option} {text!r}: port must be 0..65535")
+    try:
+        socket.getaddrinfo(host, port, socket.AF_INET, socket.SOCK_DGRAM)
+    except socket.gaierror:
+        raise UserError(f"{option} {text!r}: unknown host {host!r}") from None
+    return host, port
+
+
+def open_udp(bind: Address, option: str = "--bind") -> socket.socket:
+    """A bound, non-blocking UDP socket; address in use / not available is a UserError."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+        sock.bind(bind)
+    except OSError as exc:
+        sock.close()
+        what = {
+            errno.EADDRINUSE: "address already in use",
+            errno.EADDRNOTAVAIL: "address not available on this host",
+            errno.EACCES: "permission denied (ports below 1024 need privileges)",
+        }.get(exc.errno or 0, exc.strerror or str(exc))
+        raise UserError(f"{option} {bind[0]}:{bind[1]}: {what}") from None
+    sock.setblocking(False)
+    return sock
+
+
+class SimLink:
+    """UDP endpoint of the FC on the sim link: framed sends, filtered, counted receives."""
+
+    def __init__(self, sim: Address, bind: Address = ("127.0.0.1", 0), spin_s: float = 0.0,
+                 sysid: int = AUTOPILOT_SYSID, compid: int = AUTOPILOT_COMPID):
+        self.sim = (socket.gethostbyname(sim[0]), sim[1])
+        self.sock = open_udp(bind)
+        self.spin_s = spin_s
+        self.encoder = Encoder(sysid, compid)
+        self.decoder = Decoder(accept_sysids={SIM_SYSID})
+        self.foreign_addr = 0
+        self.send_errors = 0
+        self.sent = 0
+        self._poll = select.poll()
+        self._poll.register(self.sock, select.POLLIN)
+
+    @property
+    def address(self) -> Address:
+        return self.sock.getsockname()
+
+    def send(self, frame: bytes) -> None:
+        """Send one datagram to the sim; a refused/unreachable peer is counted, not raised."""
+        try:
+            self.sock.sendto(frame, self.sim)
+            self.sent += 1
+        except OSError:
+            self.send_errors += 1
+
+    def _take(self, data: bytes, addr: Address, out: list[Any]) -> None:
+        msgs = self.decoder.feed(data)
+        if not msgs:
+            return
+        if addr != self.sim:
+            self.foreign_addr += len(msgs)
+            return
+        out.extend(msgs)
+
+    def drain(self) -> list[Any]:
+        """Every message already waiting, without blocking."""
+        out: list[Any] = []
+        recv = self.sock.recvfrom
+        while True:
+            try:
+                data, addr = recv(MAX_DATAGRAM)
+            except (BlockingIOError, InterruptedError):
+                return out
+            except OSError:  # ICMP port unreachable surfaces here on Linux
+                self.send_errors += 1
+                continue
+            self._take(data, addr, out)
+
+    def receive(self, timeout: float) -> list[Any]:
+        """Messages from the sim: spin up to ``spin_s``, then block up to ``timeout`` seconds.
+
+        Returns as soon as at least one datagram has been read (it may hold no
+        accepted message: the caller loops on its own deadline).
+        """
+        out = self.drain()
+        if out:
+            return out
+        if self.spin_s > 0.0:
+            end = time.perf_counter() + min(self.spin_s, timeout)
+            recv = self.sock.recvfrom
+            while time.perf_counter() < end:
+                try:
+                    data, addr = recv(MAX_DATAGRAM)
+                except (BlockingIOError, InterruptedError):
+                    continue
+                except OSError:
+                    self.send_errors += 1
+                    continue
+                self._take(data, addr, out)
+                return out + self.drain()
+        if timeout > 0.0 and self._poll.poll(timeout * 1000.0):
+            return self.drain()
+        return out
+
+    def stats(self) -> dict[str, int]:
+        """Decoder counters plus this endpoint's own."""
+        d = self.decoder.stats.as_dict()
+        d["foreign_addr"] = self.foreign_addr
+        d["send_errors"] = self.send_errors
+        d["sent"] = self.sent
+        return d
+
+    def close(self) -> None:
+        self.sock.close()

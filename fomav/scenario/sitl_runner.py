@@ -1,0 +1,456 @@
+"""The SITL pair as child processes, and scenario runs through it.
+
+Orchestration (it may start both sides; it imports neither's internals):
+
+* :class:`Pair` starts ``python -m sim`` and ``python -m fomav fc`` in one new
+  process group, each with ``PR_SET_PDEATHSIG`` so that they die with this
+  process even if it is killed, waits (bounded) for their ready lines
+  (``sim: ready on HOST:PORT``, then ``fc: sim link up``), and stops them
+  (SIGINT, then SIGKILL to the group after a grace period).
+* :func:`run_sitl` flies a scenario in lockstep as fast as possible with both
+  ``--record`` files and merges them into the :class:`RunResult` that
+  :func:`fomav.scenario.inprocess.run_in_process` returns: true state and
+  disturbance from the sim's record, reference, command, motors and
+  internals from the FC's, joined on the sensor step.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import os
+import re
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from fomav.errors import UserError
+from fomav.scenario.result import RunResult
+from fomav.scenario.schema import Scenario
+
+READY_RE = re.compile(r"^sim: ready on (\S+):(\d+)")
+FC_UP = "fc: sim link up"
+PR_SET_PDEATHSIG = 1
+
+EXIT_OK = 0
+EXIT_USAGE = 2
+EXIT_CHILD_FAILED = 3
+EXIT_START_TIMEOUT = 4
+EXIT_INTERRUPTED = 130
+
+
+def _die_with_parent() -> None:
+    """Child side, before exec: SIGTERM when the parent dies (Linux ``prctl``)."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    except (OSError, AttributeError):  # not Linux: the parent's cleanup still applies
+        pass
+
+
+class Child:
+    """One child process with its output read by threads (kept, optionally echoed)."""
+
+    def __init__(self, name: str, argv: Sequence[str], pgid: int, echo: bool,
+                 cpu: int | None = None):
+        self.name = name
+        self.lines: list[str] = []
+        self.err_lines: list[str] = []
+        self.echo = echo
+        self._cond = threading.Condition()
+        env = dict(os.environ, PYTHONUNBUFFERED="1")
+
+        def pre() -> None:
+            _die_with_parent()
+            if cpu is not None:
+                try:
+                    os.sched_setaffinity(0, {cpu})
+                except OSError:
+                    pass
+
+        self.proc = subprocess.Popen(
+            list(argv), stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE, text=True, bufsize=1, env=env, process_group=pgid,
+            preexec_fn=pre,
+        )
+        self._threads = [
+            threading.Thread(target=self._pump, args=(self.proc.stdout, self.lines, sys.stdout),
+                             daemon=True),
+            threading.Thread(target=self._pump, args=(self.proc.stderr, self.err_lines,
+                                                      sys.stderr), daemon=True),
+        ]
+        for th in self._threads:
+            th.start()
+
+    def _pump(self, stream: Any, store: list[str], echo_to: Any) -> None:
+        for line in stream:
+            line = line.rstrip("\n")
+            with self._cond:
+                store.append(line)
+                self._cond.notify_all()
+            if self.echo:
+                print(line, file=echo_to, flush=True)
+
+    def wait_line(self, pattern: re.Pattern[str] | str, deadline: float) -> re.Match | str | None:
+        """The first stdout line matching ``pattern`` before ``deadline`` (monotonic), or None."""
+        seen = 0
+        with self._cond:
+            while True:
+                for line in self.lines[seen:]:
+                    if isinstance(pattern, str):
+                        if line.startswith(pattern):
+                            return line
+                    else:
+                        m = pattern.match(line)
+                        if m:
+                            return m
+                seen = len(self.lines)
+                left = deadline - time.monotonic()
+                if left <= 0 or self.proc.poll() is not None:
+                    return None
+                self._cond.wait(min(left, 0.05))
+
+    def join_output(self, timeout: float = 1.0) -> None:
+        for th in self._threads:
+            th.join(timeout)
+
+    def error_line(self) -> str | None:
+        """The child's last error line (``... error: ...``), if any."""
+        for line in reversed(self.err_lines):
+            if "error" in line or "lost" in line:
+                return line
+        return self.err_lines[-1] if self.err_lines else None
+
+
+@dataclass
+class PairConfig:
+    """How to start the two processes (``fomav sitl`` options map onto these)."""
+
+    scenario: Path | None = None
+    realtime: bool = False
+    speed: float = 1.0
+    rate: int | None = None
+    duration: float | None = None
+    controller: str | None = None
+    gains: Path | None = None
+    truth: bool = False
+    ideal_sensors: bool = False
+    sim_bind: str = "127.0.0.1:0"
+    fc_bind: str = "127.0.0.1:0"
+    sim_record: Path | None = None
+    fc_record: Path | None = None
+    one_core: bool = True  # lockstep: both on one core, no spinning (docs/sitl.md)
+    start_timeout: float = 15.0
+    grace: float = 3.0
+    echo: bool = True
+    sim_extra: list[str] = field(default_factory=list)
+    fc_extra: list[str] = field(default_factory=list)
+
+
+def _common_cpu() -> int | None:
+    try:
+        cpus = sorted(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return None
+    return cpus[-1] if cpus else None
+
+
+class Pair:
+    """Both processes of the SITL pair; a context manager that always cleans up."""
+
+    def __init__(self, cfg: PairConfig):
+        self.cfg = cfg
+        self.sim: Child | None = None
+        self.fc: Child | None = None
+        self.sim_address: tuple[str, int] | None = None
+
+    # --- command lines -----------------------------------------------------------
+
+    def sim_argv(self) -> list[str]:
+        c = self.cfg
+        argv = [sys.executable, "-m", "sim", "--bind", c.sim_bind, "--quiet"]
+        if c.scenario is not None:
+            argv += ["--scenario", str(c.scenario)]
+        if c.rate is not None:
+            argv += ["--rate", str(c.rate)]
+        if c.realtime:
+            argv += ["--realtime", "--speed", repr(c.speed)]
+        if c.duration is not None:
+            argv += ["--duration", repr(c.duration)]
+        if c.ideal_sensors:
+            argv.append("--ideal-sensors")
+        if c.sim_record is not None:
+            argv += ["--record", str(c.sim_record)]
+        if self._one_core():
+            argv += ["--spin-us", "0"]
+        return argv + c.sim_extra
+
+    def fc_argv(self, sim_port: int) -> list[str]:
+        c = self.cfg
+        host = c.sim_bind.rpartition(":")[0] or "127.0.0.1"
+        if host in ("0.0.0.0", ""):
+            host = "127.0.0.1"
+        argv = [sys.executable, "-m", "fomav", "fc", "--sim", f"{host}:{sim_port}",
+                "--bind", c.fc_bind]
+        if c.scenario is not None:
+            argv += ["--scenario", str(c.scenario)]
+        if c.rate is not None:
+            argv += ["--rate", str(c.rate)]
+        if c.realtime:
+            argv += ["--realtime", "--speed", repr(c.speed)]
+        if c.duration is not None:
+            argv += ["--duration", repr(c.duration)]
+        if c.controller:
+            argv += ["--controller", c.controller]
+        if c.gains is not None:
+            argv += ["--gains", str(c.gains)]
+        if c.truth:
+            argv.append("--truth")
+        if c.fc_record is not None:
+            argv += ["--record", str(c.fc_record)]
+        return argv + c.fc_extra
+
+    def _one_core(self) -> bool:
+        return self.cfg.one_core and not self.cfg.realtime
+
+    # --- life cycle -------------------------------------------------------------------
+
+    def start(self) -> None:
+        """Start the sim, learn its port, start the FC, wait until they see each other.
+
+        Raises :class:`UserError` (a child's own one-line message when it exits with
+        2, e.g. an address in use) or :class:`PairError` on a timeout; in every
+        case nothing is left running.
+        """
+        c = self.cfg
+        cpu = _common_cpu() if self._one_core() else None
+        deadline = time.monotonic() + c.start_timeout
+        try:
+            self.sim = Child("sim", self.sim_argv(), 0, c.echo, cpu)
+            m = self.sim.wait_line(READY_RE, deadline)
+            if not isinstance(m, re.Match):
+                self._startup_failed(self.sim, "the simulator did not report ready")
+            self.sim_address = (m.group(1), int(m.group(2)))
+            self.fc = Child("fc", self.fc_argv(self.sim_address[1]), self.sim.proc.pid,
+                            c.echo, cpu)
+            if self.fc.wait_line(FC_UP, deadline) is None:
+                self._startup_failed(self.fc, "the flight controller never saw the simulator")
+        except BaseException:
+            self.stop()
+            raise
+
+    def _startup_failed(self, child: Child, what: str) -> None:
+        code = child.proc.poll()
+        if code is None:
+            raise PairError(f"{what} within {self.cfg.start_timeout:g} s", EXIT_START_TIMEOUT)
+        child.join_output()
+        line = child.error_line() or f"{child.name} exited with code {code}"
+        if code == EXIT_USAGE:
+            raise UserError(line.split("error: ", 1)[-1])
+        raise PairError(f"{child.name} failed to start: {line}", EXIT_START_TIMEOUT)
+
+    def children(self) -> list[Child]:
+        return [ch for ch in (self.sim, self.fc) if ch is not None]
+
+    def wait(self, timeout: float | None = None) -> bool:
+        """Wait until both have exited (True) or ``timeout`` passed (False)."""
+        end = None if timeout is None else time.monotonic() + timeout
+        for ch in self.children():
+            left = None if end is None else max(0.0, end - time.monotonic())
+            try:
+                ch.proc.wait(left)
+            except subprocess.TimeoutExpired:
+                return False
+        return True
+
+    def stop(self, sig: int = signal.SIGINT) -> None:
+        """Ask both to stop (``sig``), then kill the group after the grace period."""
+        kids = [ch for ch in self.children() if ch.proc.poll() is None]
+        for ch in kids:
+            try:
+                ch.proc.send_signal(sig)
+            except ProcessLookupError:
+                pass
+        end = time.monotonic() + self.cfg.grace
+        for ch in kids:
+            try:
+                ch.proc.wait(max(0.0, end - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                pass
+        if self.sim is not None:
+            try:
+                os.killpg(self.sim.proc.pid, signal.SIGKILL)
+            except (ProcessLookupError, PermissionError):
+                pass
+        for ch in self.children():
+            try:
+                ch.proc.wait(1.0)
+            except subprocess.TimeoutExpired:
+                pass
+            ch.join_output()
+
+    def __enter__(self) -> Pair:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.stop()
+
+
+class PairError(Exception):
+    """The pair could not start or a process failed; carries the exit code."""
+
+    def __init__(self, message: str, code: int):
+        super().__init__(message)
+        self.code = code
+
+
+# --- scenario runs ---------------------------------------------------------------------
+
+def _gains_file(gains: str | Path | Mapping[str, Any] | None, tmp: Path) -> Path | None:
+    if gains is None:
+        return None
+    if isinstance(gains, Mapping):
+        path = tmp / "gains.yaml"
+        path.write_text(yaml.safe_dump(dict(gains)))
+        return path
+    return Path(gains)
+
+
+def run_sitl(scenario: Scenario, controller: str | None = None,
+             gains: str | Path | Mapping[str, Any] | None = None, truth: bool = False,
+             ideal_sensors: bool = False, progress: bool = False,
+             duration: float | None = None, timeout: float | None = None) -> RunResult:
+    """Fly ``scenario`` through the SITL pair in lockstep, as fast as possible.
+
+    Returns the same :class:`RunResult` as the in-process loop (true state from
+    the sim's record). ``timeout`` bounds the wall time (default: generous).
+    """
+    horizon = scenario.duration if duration is None else duration
+    with tempfile.TemporaryDirectory(prefix="fomav-sitl-") as tmpdir:
+        tmp = Path(tmpdir)
+        cfg = PairConfig(scenario=scenario.source, rate=scenario.rates.control,
+                         duration=horizon, controller=controller,
+                         gains=_gains_file(gains, tmp), truth=truth,
+                         ideal_sensors=ideal_sensors, sim_record=tmp / "sim.npz",
+                         fc_record=tmp / "fc.npz", echo=False,
+                         sim_extra=["--physics-rate", str(scenario.rates.physics)],
+                         fc_extra=["--quiet"])
+        wall0 = time.perf_counter()
+        pair = Pair(cfg)
+        bar = _bar(horizon, progress)
+        try:
+            pair.start()
+            limit = timeout if timeout is not None else 60.0 + 10.0 * horizon
+            _wait_with_progress(pair, limit, bar, horizon, wall0)
+        except PairError as exc:
+            raise UserError(f"scenario {scenario.name}: SITL pair: {exc}") from None
+        finally:
+            if bar is not None:
+                bar.close()
+            pair.stop()
+        wall = time.perf_counter() - wall0
+        _check_exit(pair)
+        return merge_records(tmp / "sim.npz", tmp / "fc.npz", scenario, wall, truth,
+                             ideal_sensors)
+
+
+def _bar(total: float, enabled: bool) -> Any:
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=round(total, 3), unit="s", file=sys.stderr, leave=False,
+                bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} s sim (SITL) [{elapsed}]")
+
+
+def _wait_with_progress(pair: Pair, limit: float, bar: Any, horizon: float,
+                        wall0: float) -> None:
+    end = time.monotonic() + limit
+    while not pair.wait(0.25):
+        if time.monotonic() > end:
+            raise PairError(f"did not finish within {limit:g} s", EXIT_CHILD_FAILED)
+        if bar is not None:  # the FC prints nothing in --quiet; show elapsed wall time
+            bar.set_postfix_str(f"{time.perf_counter() - wall0:.1f} s wall", refresh=True)
+    if bar is not None:
+        bar.update(round(horizon - bar.n, 6))
+
+
+def _check_exit(pair: Pair) -> None:
+    for ch in pair.children():
+        code = ch.proc.returncode
+        if code not in (0, None):
+            line = ch.error_line() or f"exit code {code}"
+            raise UserError(f"SITL {ch.name} process failed (exit {code}): {line}")
+
+
+def merge_records(sim_path: Path, fc_path: Path, scenario: Scenario, wall: float,
+                  truth: bool, ideal_sensors: bool) -> RunResult:
+    """One :class:`RunResult` from the sim's truth record and the FC's record."""
+    from fomav.fc.record import load_record
+    from fomav.scenario.inprocess import LOST_POSITION_ERROR, LOST_TILT
+
+    with np.load(sim_path, allow_pickle=False) as z:
+        sim_t, state, dist = z["t"], z["state"], z["disturbance"]
+    fc, internals, fc_meta = load_record(fc_path)
+    period_us = round(1e6 / scenario.rates.control)
+    k_fc = np.rint(fc["time_usec"] / period_us).astype(np.int64)
+    k_sim = np.rint(sim_t * scenario.rates.control).astype(np.int64)
+    n = int(min(k_fc.max(initial=-1), k_sim.max(initial=-1)) + 1)
+    idx_fc = np.full(n, -1)
+    idx_sim = np.full(n, -1)
+    ok = k_fc < n
+    idx_fc[k_fc[ok]] = np.nonzero(ok)[0]
+    ok = k_sim < n
+    idx_sim[k_sim[ok]] = np.nonzero(ok)[0]
+    missing = np.nonzero((idx_fc < 0) | (idx_sim < 0))[0]
+    if missing.size:
+        n = int(missing[0])  # the series end at the first step either side lacks
+    fi, si = idx_fc[:n], idx_sim[:n]
+    s = state[si]
+    t = fc["t"][fi]
+    ref_pos = fc["ref_pos"][fi]
+    # Same "vehicle lost" rule as the in-process loop, applied after the fact.
+    err = np.linalg.norm(s[:, 0:3] - ref_pos, axis=1)
+    lost = ~((err < LOST_POSITION_ERROR) & (np.abs(s[:, 6]) < LOST_TILT)
+             & (np.abs(s[:, 7]) < LOST_TILT))
+    diverged_at = None
+    if lost.any():
+        cut = int(np.argmax(lost))
+        diverged_at = float(t[cut])
+        n, fi, si, s, t, ref_pos = cut, fi[:cut], si[:cut], s[:cut], t[:cut], ref_pos[:cut]
+    summary = fc_meta.get("summary", {})
+    meta = {
+        "scenario": scenario.name,
+        "source": str(scenario.source),
+        "controller": fc_meta.get("controller"),
+        "transport": "sitl-lockstep",
+        "truth": truth,
+        "ideal_sensors": ideal_sensors,
+        "rates": {"physics": scenario.rates.physics, "control": scenario.rates.control},
+        "duration": n / scenario.rates.control,
+        "seed": scenario.seed,
+        "wall_time": wall,
+        "real_time_factor": (n / scenario.rates.control) / wall if wall > 0 else math.inf,
+        "fc": summary,
+    }
+    est = {f"est_{a}": fc["est_pos"][fi][:, i] for i, a in enumerate("xyz")}
+    ints = {k: v[fi] for k, v in internals.items()}
+    ints.update(est)
+    return RunResult(
+        t=t, pos=s[:, 0:3], vel=s[:, 3:6], euler=s[:, 6:9], euler_rate=s[:, 9:12],
+        ref_pos=ref_pos, ref_vel=fc["ref_vel"][fi], ref_yaw=fc["ref_yaw"][fi],
+        att_target=fc["att_target"][fi], thrust=fc["thrust"][fi], torque=fc["torque"][fi],
+        motor_cmd=fc["motor_cmd"][fi], disturbance=dist[si], internals=ints, meta=meta,
+        diverged_at=diverged_at,
+    )

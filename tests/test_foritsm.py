@@ -1,0 +1,261 @@
+"""FORITSM's identities: σ = U1 + D (eqs. 24, 85-86), σ(0) = 0, the D^(β-1) composition
+(NOTES 7) and the reduction to Feng 2014 (Λ = 0, λ = 1, K_f = 0).
+
+The per-axis plant used here is ``ë = F + G U + D`` for every channel: a point
+mass driven by the virtual input ``P`` that the command's ``(T, φ_d, θ_d)``
+realise (eqs. 50-52 forward, an ideal inner loop) and the attitude part of
+eq. (49) driven by the torques. Its "sensor" reports ``ë`` at the sample, i.e.
+with the input held over the previous step: the controller's σ_k therefore sees
+``U_{k-1}``, and the exact discrete form of eq. (24) is
+``σ_k = U1_{k-1} + D_k + (U0_{k-1} − U0_k)``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from fomav.control import apply_overrides, default_gains, load_controller
+from fomav.control.airframe import load_airframe
+from fomav.control.base import Reference, VehicleState
+from fomav.control.foritsm import Foritsm
+from fomav.control.sliding import AXES, model_drift
+from fomav.fractional import FractionalIntegral
+from mavshared.frames import euler_to_matrix
+
+DT = 0.002
+AF = load_airframe()
+
+
+def dist(t: float) -> tuple[float, ...]:
+    """Smooth disturbances of the paper's kind (eq. 101-102 shape, small amplitude)."""
+    return (0.3 * math.sin(2 * t), 0.2 * math.cos(3 * t), 0.4 * math.sin(t),
+            1.0 * math.sin(5 * t), 0.8 * math.cos(4 * t), 0.5 * math.sin(3 * t))
+
+
+def helix(t: float) -> Reference:
+    w = 0.6
+    return Reference(
+        pos=(0.5 * math.sin(w * t), 0.5 - 0.5 * math.cos(w * t), 0.1 * t),
+        vel=(0.5 * w * math.cos(w * t), 0.5 * w * math.sin(w * t), 0.1),
+        acc=(-0.5 * w * w * math.sin(w * t), 0.5 * w * w * math.cos(w * t), 0.0),
+        yaw=0.2 * math.sin(0.5 * t), yaw_rate=0.1 * math.cos(0.5 * t),
+        yaw_acc=-0.05 * math.sin(0.5 * t),
+    )
+
+
+class AxisPlant:
+    """``ë = F + G U + D`` per channel, ZOH input, 10 semi-implicit Euler substeps."""
+
+    def __init__(self) -> None:
+        self.y = [0.0] * 6
+        self.dy = [0.0] * 6
+        self.u = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # P (hover: 0) and torques
+
+    def acc(self, t: float) -> list[float]:
+        f = model_drift(AF, self.dy[:3], self.dy[3:], 0.0)
+        j = (1.0, 1.0, 1.0, AF.Jxx, AF.Jyy, AF.Jzz)
+        d = dist(t)
+        return [f[i] + self.u[i] / j[i] + d[i] for i in range(6)]
+
+    def state(self, t: float) -> VehicleState:
+        a = self.acc(t)
+        return VehicleState(t=t, pos=tuple(self.y[:3]), vel=tuple(self.dy[:3]),
+                            acc=tuple(a[:3]), euler=tuple(self.y[3:]),
+                            euler_rate=tuple(self.dy[3:]), euler_acc=tuple(a[3:]))
+
+    def apply(self, cmd) -> None:
+        phi, theta, _ = cmd.attitude_target
+        r = euler_to_matrix(phi, theta, self.y[5])
+        k = cmd.thrust / AF.mass
+        p = (r[0][2] * k, r[1][2] * k, r[2][2] * k - AF.g)  # eqs. (50)-(52)
+        self.u = [*p, *cmd.torque]
+
+    def advance(self, t: float) -> None:
+        h = DT / 10
+        for j in range(10):
+            a = self.acc(t + j * h)
+            for i in range(6):
+                self.dy[i] += h * a[i]
+                self.y[i] += h * self.dy[i]
+
+
+def run_axis_plant(ctrl, steps: int) -> list[dict[str, float]]:
+    plant = AxisPlant()
+    out = []
+    for k in range(steps):
+        t = k * DT
+        cmd = ctrl.update(plant.state(t), helix(t))
+        rec = dict(cmd.internals)
+        rec.update({f"D_{a}": dist(t)[i] for i, a in enumerate(AXES)})
+        out.append(rec)
+        plant.apply(cmd)
+        plant.advance(t)
+    return out
+
+
+def test_sigma_equals_u1_plus_d_along_a_run():
+    """Eq. (24)/(85)-(86). Exact in its discrete form; within one step's change of U0
+    and U1 (the one-step delay of a measured ë) in the continuous form."""
+    ctrl = load_controller("foritsm", AF, DT)
+    log = run_axis_plant(ctrl, 3000)  # 6 s
+    assert max(r[f"sat_{a}"] != 0 for r in log for a in AXES) == 0, "test must stay unsaturated"
+    for a in AXES:
+        exact = [abs(log[k][f"sigma_{a}"] - (log[k - 1][f"U1_{a}"] + log[k][f"D_{a}"]
+                                               + log[k - 1][f"U0_{a}"] - log[k][f"U0_{a}"]))
+                 for k in range(1, len(log))]
+        assert max(exact) < 1e-9, a
+        resid = [abs(log[k][f"sigma_{a}"] - log[k][f"U1_{a}"] - log[k][f"D_{a}"])
+                 for k in range(1, len(log))]
+        step_change = [abs(log[k][f"U_{a}"] - log[k - 1][f"U_{a}"]) + abs(
+            log[k][f"U1_{a}"] - log[k - 1][f"U1_{a}"]) for k in range(1, len(log))]
+        assert max(r - c for r, c in zip(resid, step_change, strict=True)) < 1e-9, a
+        # not trivial: σ is driven to ~0 (sliding) because U1 learns -D (eq. 85)
+        u1 = np.array([r[f"U1_{a}"] for r in log[500:]])
+        d = np.array([r[f"D_{a}"] for r in log[500:]])
+        assert np.corrcoef(u1, -d)[0, 1] > 0.95, a
+        assert np.max(np.abs(u1 + d)) < 0.25 * np.max(np.abs(d)), a
+
+
+def test_sigma_identity_breaks_with_the_printed_drag_sign():
+    """The test above can fail: a controller whose drift model disagrees with the plant
+    (the printed ``-ϑ/m ẋ`` in U0, NOTES 2) violates it."""
+    import fomav.control.sliding as sl
+
+    ctrl = load_controller("foritsm", AF, DT)
+    good = sl.model_drift
+    try:
+        sl.model_drift = lambda af, v, r, om: tuple(-x for x in good(af, v, r, om))
+        log = run_axis_plant(ctrl, 1500)
+    finally:
+        sl.model_drift = good
+    worst = max(abs(log[k]["sigma_x"] - (log[k - 1]["U1_x"] + log[k]["D_x"]
+                                         + log[k - 1]["U0_x"] - log[k]["U0_x"]))
+                for k in range(1, len(log)))
+    assert worst > 1e-3
+
+
+def test_sigma_zero_at_start_without_error_or_disturbance():
+    """σ(0) = 0 (eq. 18 / Remark 1) at rest on the reference; with D(0) ≠ 0, σ(0) = D(0)."""
+    ctrl = load_controller("foritsm", AF, DT)
+    cmd = ctrl.update(VehicleState(t=0.0), Reference())
+    for a in AXES:
+        assert cmd.internals[f"sigma_{a}"] == 0.0
+        assert cmd.internals[f"e_{a}"] == 0.0
+    ctrl.reset()
+    d = dist(0.4)
+    cmd = ctrl.update(VehicleState(t=0.0, acc=d[:3], euler_acc=d[3:]), Reference())
+    for i, a in enumerate(AXES):
+        assert cmd.internals[f"sigma_{a}"] == pytest.approx(d[i], abs=1e-12)
+
+
+def test_sigma_zero_at_start_on_the_sim_model():
+    """Same on the paper's model: rotors at hover speed, vehicle at rest on the reference."""
+    from sim.model import Quadrotor
+    from sim.vehicle import load_vehicle
+
+    q = Quadrotor(load_vehicle())
+    ctrl = load_controller("foritsm", AF, DT)
+    st = VehicleState(t=0.0, pos=q.pos, vel=q.vel, acc=q.accel(), euler=q.euler,
+                      euler_rate=q.euler_rate, euler_acc=q.euler_acc())
+    cmd = ctrl.update(st, Reference())
+    assert max(abs(cmd.internals[f"sigma_{a}"]) for a in AXES) < 1e-12
+
+
+def test_d_beta_minus_one_composition_is_the_plain_integral():
+    """NOTES 7: I^(1-β) I^β x = I^1 x (β cancels), with the controller's own operators."""
+    n = 5000  # 10 s
+    t = np.arange(n) * DT
+    x = np.sign(np.sin(1.3 * t)) * np.abs(np.sin(1.3 * t)) ** 0.2  # sig(S)^α with α = 0.2
+    plain = FractionalIntegral(1.0, DT)
+    for beta in (0.2, 0.5, 0.8):
+        gains = apply_overrides(default_gains("foritsm"),
+                                {f"axes.{a}.beta": beta for a in AXES})
+        ctrl = Foritsm(AF, gains, DT)
+        plain.reset()
+        err = 0.0
+        for k in range(n):
+            ref = plain.step(float(x[k]))
+            s_i = ctrl._i_beta.step(np.full(6, x[k]))
+            comp = ctrl._i_rest.step(s_i)
+            err = max(err, float(np.max(np.abs(comp - ref))))
+        # product-trapezoid error of a kinked input, plus the SOE kernel tolerance
+        assert err < 2e-3, (beta, err)
+
+
+def test_beta_barely_changes_the_closed_loop():
+    """Consequence of NOTES 7: only the discretisation sees β."""
+    runs = {}
+    for beta in (0.3, 0.7):
+        gains = apply_overrides(default_gains("foritsm"),
+                                {f"axes.{a}.beta": beta for a in AXES})
+        log = run_axis_plant(Foritsm(AF, gains, DT), 1500)
+        runs[beta] = np.array([[r[f"e_{a}"] for a in AXES] for r in log])
+    diff = np.max(np.abs(runs[0.3] - runs[0.7]))
+    scale = np.max(np.abs(runs[0.3]))
+    assert diff < 0.01 * scale, (diff, scale)
+
+
+def feng_like_gains() -> dict:
+    over = {}
+    for a in AXES:
+        over.update({f"axes.{a}.Lambda": 0.0, f"axes.{a}.lam": 1.0, f"axes.{a}.K_f": 0.0})
+    return apply_overrides(default_gains("foritsm"), over)
+
+
+def replay(ctrl, states, refs) -> list[dict[str, float]]:
+    return [ctrl.update(st, rf).internals for st, rf in zip(states, refs, strict=True)]
+
+
+def test_foritsm_reduces_to_feng2014_step_by_step():
+    """Λ = 0, λ = 1, K_f = 0: on the same measured states, FORITSM's U1 (the fractional
+    filter at λ = 1 is the Tustin lag) and Feng's (exact lag, input at the step's end)
+    differ only by the discretisation: at most one step of the switching gain
+    (Υ_d + Υ_T + ζ_0) dt plus the lag's T dt share. The default FORITSM is far from it.
+    Channels x, y, z, ψ only: φ_d, θ_d come from each controller's own outer loop, so
+    replayed states do not fix the inner surfaces (their U1 would random-walk apart)."""
+    plant_ctrl = load_controller("feng2014", AF, DT)
+    plant = AxisPlant()
+    states, refs = [], []
+    for k in range(2000):
+        t = k * DT
+        st, rf = plant.state(t), helix(t)
+        states.append(st)
+        refs.append(rf)
+        plant.apply(plant_ctrl.update(st, rf))
+        plant.advance(t)
+    feng = replay(load_controller("feng2014", AF, DT), states, refs)
+    reduced = replay(Foritsm(AF, feng_like_gains(), DT), states, refs)
+    full = replay(load_controller("foritsm", AF, DT), states, refs)
+    g = default_gains("foritsm")["axes"]
+    for a in ("x", "y", "z", "psi"):
+        bound = (g[a]["Upsilon_d"] + g[a]["Upsilon_T"] + g[a]["zeta0"]) * DT * 1.05
+        d_red = max(abs(x[f"U1_{a}"] - y[f"U1_{a}"]) for x, y in zip(reduced, feng, strict=True))
+        d_full = max(abs(x[f"U_{a}"] - y[f"U_{a}"]) for x, y in zip(full, feng, strict=True))
+        assert d_red <= bound, (a, d_red, bound)
+        assert d_full > 3 * bound, (a, d_full, bound)
+
+
+def test_foritsm_reduces_to_feng2014_on_the_axis_plant():
+    """Closed loop on the per-axis plant: same tracking errors up to the chattering
+    level the switching leaves (attitude errors here are below 1e-3 rad)."""
+    a = run_axis_plant(Foritsm(AF, feng_like_gains(), DT), 2500)
+    b = run_axis_plant(load_controller("feng2014", AF, DT), 2500)
+    for i, ax in enumerate(AXES):
+        ea = np.array([r[f"e_{ax}"] for r in a])
+        eb = np.array([r[f"e_{ax}"] for r in b])
+        floor = 1e-4 if i < 3 else 2e-3
+        assert np.max(np.abs(ea - eb)) < 0.02 * np.max(np.abs(eb)) + floor, ax
+
+
+def test_foritsm_reduces_to_feng2014_on_the_sim_model():
+    """Same comparison in closed loop with the paper's model and the full stack."""
+    from test_control_flight import fly
+
+    ra = fly("foritsm", helix, 5.0, gains=feng_like_gains())
+    rb = fly("feng2014", helix, 5.0)
+    diff = np.max(np.abs(ra.pos - rb.pos))
+    err = np.max(np.abs(ra.pos - ra.ref))
+    assert diff < 0.05 * err + 2e-4, (diff, err)

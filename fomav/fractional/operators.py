@@ -49,6 +49,15 @@ from .soe import soe_kernel
 
 DEFAULT_TOL = 1e-9
 DEFAULT_T_MAX = 1e4
+# History states of a quiet input decay geometrically; float64 arithmetic on subnormal
+# numbers (< 2.2e-308) is ~100x slower, so tiny states are zeroed every few steps.
+_FLUSH_EVERY = 64
+_TINY = 1e-200
+
+
+def _flush_tiny(state: np.ndarray) -> None:
+    """Zero states below 1e-200 in magnitude (no effect on accuracy, avoids subnormals)."""
+    state[np.abs(state) < _TINY] = 0.0
 
 
 def _phi1_psi(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -194,6 +203,7 @@ class CaputoDerivative(_Operator):
         self._q = a / (2.0 * (2.0 - a)) if scheme == "l1-2" else np.zeros(channels)
         self.n_exp = int((weights > 0).sum(axis=1).max())
         self._state = np.zeros_like(rates)
+        self._ones = np.ones(rates.shape[1])
         self._tmp = np.zeros_like(rates)
         self._hist = np.zeros(channels)
         self._prev = np.zeros(channels)
@@ -254,7 +264,9 @@ class CaputoDerivative(_Operator):
                 np.multiply(self._g_dd, dd[:, None], out=self._tmp)
                 st += self._tmp
             out += self._hist
-            st.sum(axis=1, out=self._hist)  # interval [t_(n-1), t_n] has joined the history
+            np.dot(st, self._ones, out=self._hist)  # [t_(n-1), t_n] has joined the history
+            if self._n % _FLUSH_EVERY == 0:
+                _flush_tiny(st)
             self._d_prev[:] = du
         self._prev[:] = u
         self._n += 1
@@ -295,6 +307,7 @@ class FractionalIntegral(_Operator):
         self._c_new = c
         self.n_exp = int((weights > 0).sum(axis=1).max())
         self._state = np.zeros_like(rates)
+        self._ones = np.ones(rates.shape[1])
         self._tmp = np.zeros_like(rates)
         self._hist = np.zeros(channels)
         self._prev = np.zeros(channels)
@@ -335,7 +348,9 @@ class FractionalIntegral(_Operator):
             st += self._tmp
             np.multiply(self._g_new, f[:, None], out=self._tmp)
             st += self._tmp
-            st.sum(axis=1, out=self._hist)
+            np.dot(st, self._ones, out=self._hist)
+            if self._n % _FLUSH_EVERY == 0:
+                _flush_tiny(st)
         self._prev[:] = f
         self._n += 1
         return out

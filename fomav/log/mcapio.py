@@ -144,6 +144,10 @@ class McapWriter:
     def add_message(self, channel_id: int, t_ns: int, data: bytes) -> None:
         """Append one message to the open chunk: the hot path, kept to a few operations."""
         c = self._chunk
+        if c.n and (t_ns - c.t_min >= self._interval_ns
+                    or time.monotonic() - c.wall_start >= self._interval_wall):
+            self.flush()
+            c = self._chunk
         buf = c.buf
         idx = c.index.get(channel_id)
         if idx is None:
@@ -157,11 +161,7 @@ class McapWriter:
         if t_ns > c.t_max:
             c.t_max = t_ns
         self._counts[channel_id] += 1
-        if (
-            len(buf) > self._chunk_size
-            or c.t_max - c.t_min > self._interval_ns
-            or time.monotonic() - c.wall_start > self._interval_wall
-        ):
+        if len(buf) > self._chunk_size:
             self.flush()
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:

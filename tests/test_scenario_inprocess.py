@@ -104,3 +104,17 @@ def test_duration_override_and_reference_recorded(tmp_path):
     assert r.ref_pos[k] == pytest.approx(ref.pos) and r.ref_yaw[k] == pytest.approx(ref.yaw)
     assert r.pos[0] == pytest.approx(s.initial_state.position)
     assert math.isfinite(r.meta["real_time_factor"])
+
+
+class SilentController(FlipController):
+    """No internals at all (a minimal user controller)."""
+
+    def update(self, state, ref) -> Command:
+        return Command(thrust=self.thrust, torque=(0.0, 0.0, 0.0))
+
+
+def test_controller_without_internals(tmp_path):
+    s = load_scenario(scenario_file(tmp_path, HOVER.replace("duration: 2", "duration: 0.2")))
+    r = run_in_process(s, controller="test_scenario_inprocess:SilentController")
+    assert r.diverged_at is None and compute_metrics(r).sigma_max_after_1s is None
+    assert set(r.internals) <= {k for k in r.internals if k.startswith(("mix_", "omega_r"))}

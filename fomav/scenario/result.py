@@ -8,6 +8,7 @@ until ``t_{k+1}``). Paper frame (NWU, z up), SI, rad.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -60,19 +61,25 @@ class RunRecorder:
 
     def __init__(self) -> None:
         self.rows: list[tuple] = []
-        self.internals: dict[str, list[float]] = {}
-        self._internal_names: tuple[str, ...] | None = None
+        self.internal_rows: list[tuple[float, ...]] = []
+        self.internal_names: list[str] | None = None
 
     def add(self, t: float, pos, vel, euler, euler_rate, ref, att_target, thrust: float,
             torque, motor_cmd, disturbance, internals: dict[str, float]) -> None:
-        """Record control step ``t``; tuples of floats, ``ref`` a control Reference."""
+        """Record control step ``t``; tuples of floats, ``ref`` a control Reference.
+
+        ``internals`` keeps the names of the first step; a step whose names differ
+        is looked up by name (missing ones are NaN, new ones dropped).
+        """
         self.rows.append((t, *pos, *vel, *euler, *euler_rate, *ref.pos, *ref.vel, ref.yaw,
                           *att_target, thrust, *torque, *motor_cmd, *disturbance))
-        if self._internal_names is None:
-            self._internal_names = tuple(internals)
-            self.internals = {k: [] for k in self._internal_names}
-        for name, series in self.internals.items():
-            series.append(internals.get(name, float("nan")))
+        names = self.internal_names
+        if names is None:
+            names = self.internal_names = list(internals)
+        if list(internals) == names:
+            self.internal_rows.append(tuple(internals.values()))
+        else:
+            self.internal_rows.append(tuple(internals.get(n, math.nan) for n in names))
 
     def build(self, meta: dict[str, Any], diverged_at: float | None = None) -> RunResult:
         """The :class:`RunResult` of the recorded rows."""
@@ -83,5 +90,8 @@ class RunRecorder:
         for name, n in ROW_LAYOUT:
             series[name] = a[:, col].copy() if n == 1 else a[:, col:col + n].copy()
             col += n
-        internals = {k: np.asarray(v, dtype=float) for k, v in self.internals.items()}
+        internals: dict[str, np.ndarray] = {}
+        if self.internal_names:
+            table = np.asarray(self.internal_rows, dtype=float)
+            internals = {n: table[:, i].copy() for i, n in enumerate(self.internal_names)}
         return RunResult(**series, internals=internals, meta=meta, diverged_at=diverged_at)

@@ -1,0 +1,251 @@
+"""``fomav results --out docs/results.md``: the paper's comparison, measured here.
+
+Flies FORITSM, Feng 2014 and PID with their stored (tuned) gains on the paper's
+three scenarios in process, and writes the ISE and IADU tables beside the
+paper's Tables 2 and 3, with the paper's claims checked one by one against the
+measured numbers (the verdicts are computed, not written by hand).
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from fomav.scenario.report import summarize
+from fomav.scenario.schema import load_scenario
+
+ROOT = Path(__file__).resolve().parents[2]
+SCENARIOS = ("paper-nominal", "paper-increasing-amplitude", "paper-increasing-frequency")
+CONTROLLERS = ("foritsm", "feng2014", "pid")
+LABELS = {"foritsm": "FORITSM", "feng2014": "Feng 2014", "pid": "PID"}
+PAPER_AXES = ("x", "y", "z", "psi", "theta", "phi")  # Table 2's row order
+SYMBOL = {"x": "x", "y": "y", "z": "z", "psi": "ψ", "theta": "θ", "phi": "φ"}
+# Labbadi et al. 2023, Table 2 (ISE, scenario 2) and Table 3 (IADU, scenario 2):
+# proposed method (FORITSM) and the control of ref. 12 (Feng et al. 2014).
+PAPER_ISE = {
+    "x": (0.1824, 0.7673), "y": (0.002, 0.2617), "z": (0.2718, 0.4283),
+    "psi": (0.1111, 0.2822), "theta": (0.0348, 0.0373), "phi": (0.0234, 0.0344),
+}
+PAPER_IADU = {"torque": (0.0954, 0.1033), "thrust": (6.3070, 7.476)}
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser("results", help="fly the paper's comparison and write the tables")
+    p.add_argument("--out", default=str(ROOT / "docs" / "results.md"), metavar="FILE",
+                   help="markdown file to write (default docs/results.md)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars on stderr")
+    p.set_defaults(func=cmd_results)
+
+
+def fly_all(progress: bool) -> dict[str, dict[str, dict[str, Any]]]:
+    """``{scenario: {controller: summary}}`` for the nine flights."""
+    from fomav.scenario.inprocess import run_in_process
+
+    out: dict[str, dict[str, dict[str, Any]]] = {}
+    for name in SCENARIOS:
+        scenario = load_scenario(ROOT / "scenarios" / f"{name}.yaml")
+        out[name] = {}
+        for c in CONTROLLERS:
+            result = run_in_process(scenario, controller=c, progress=progress)
+            out[name][c] = summarize(result, scenario)
+            m = out[name][c]["metrics"]
+            print(f"{name} {c}: position RMS {m['position_rms']:.4g} m, "
+                  f"{result.meta['real_time_factor']:.1f}x real time", file=sys.stderr)
+    return out
+
+
+def _f(v: float | None) -> str:
+    return "—" if v is None else f"{v:.4g}"
+
+
+def _ratio(a: float, b: float) -> str:
+    return f"{a / b:.2f}" if b else "—"
+
+
+def ise_table(runs: dict[str, dict[str, Any]], with_paper: bool) -> list[str]:
+    head = "| axis | " + " | ".join(LABELS[c] for c in CONTROLLERS) + " | FORITSM / Feng |"
+    sep = "| --- " * (len(CONTROLLERS) + 2) + "|"
+    if with_paper:
+        head += " paper: proposed | paper: ref. 12 | paper ratio |"
+        sep += " ---: | ---: | ---: |"
+    lines = [head, sep]
+    for a in PAPER_AXES:
+        v = {c: runs[c]["metrics"]["ise"][a] for c in CONTROLLERS}
+        row = f"| {SYMBOL[a]} | " + " | ".join(_f(v[c]) for c in CONTROLLERS)
+        row += f" | {_ratio(v['foritsm'], v['feng2014'])} |"
+        if with_paper:
+            p, q = PAPER_ISE[a]
+            row += f" {p:g} | {q:g} | {_ratio(p, q)} |"
+        lines.append(row)
+    return lines
+
+
+def iadu_table(runs: dict[str, dict[str, Any]], with_paper: bool) -> list[str]:
+    head = "| signal | " + " | ".join(LABELS[c] for c in CONTROLLERS) + " | FORITSM / Feng |"
+    sep = "| --- " * (len(CONTROLLERS) + 2) + "|"
+    if with_paper:
+        head += " paper: proposed | paper: ref. 12 |"
+        sep += " ---: | ---: |"
+    lines = [head, sep]
+    for key, label in (("torque", "total torques (N m)"), ("thrust", "total thrust (N)")):
+        v = {c: runs[c]["metrics"][f"iadu_{key}"] for c in CONTROLLERS}
+        row = f"| {label} | " + " | ".join(_f(v[c]) for c in CONTROLLERS)
+        row += f" | {_ratio(v['foritsm'], v['feng2014'])} |"
+        if with_paper:
+            p, q = PAPER_IADU[key]
+            row += f" {p:g} | {q:g} |"
+        lines.append(row)
+    return lines
+
+
+def other_table(runs: dict[str, dict[str, Any]]) -> list[str]:
+    lines = ["| | " + " | ".join(LABELS[c] for c in CONTROLLERS) + " |",
+             "| --- " * (len(CONTROLLERS) + 1) + "|"]
+    rows = (("position RMS (m)", "position_rms"), ("position max (m)", "position_max"),
+            ("settling time, 0.05 m (s)", "settling_time"),
+            ("attitude max after 1 s (rad)", "attitude_max_after_1s"),
+            ("max abs(σ) after 1 s", "sigma_max_after_1s"))
+    for label, key in rows:
+        lines.append(f"| {label} | " + " | ".join(_f(runs[c]["metrics"][key])
+                                                  for c in CONTROLLERS) + " |")
+    lines.append("| vehicle lost | " + " | ".join(
+        "yes" if runs[c]["metrics"]["diverged"] else "no" for c in CONTROLLERS) + " |")
+    lines.append("| real-time factor | " + " | ".join(
+        f"{runs[c]['run']['real_time_factor']:.1f}x" for c in CONTROLLERS) + " |")
+    return lines
+
+
+def _pos_ise(s: dict[str, Any]) -> float:
+    return sum(s["metrics"]["ise"][a] for a in ("x", "y", "z"))
+
+
+def _att_ise(s: dict[str, Any]) -> float:
+    return sum(s["metrics"]["ise"][a] for a in ("phi", "theta", "psi"))
+
+
+def claims(res: dict[str, dict[str, dict[str, Any]]]) -> list[str]:
+    """The paper's claims with a computed verdict each."""
+    s2, s3, s1 = (res["paper-increasing-amplitude"], res["paper-increasing-frequency"],
+                  res["paper-nominal"])
+    fo, fe = s2["foritsm"]["metrics"], s2["feng2014"]["metrics"]
+    better = [a for a in PAPER_AXES if fo["ise"][a] < fe["ise"][a]]
+    worse = [a for a in PAPER_AXES if a not in better]
+    out = []
+
+    def verdict(ok: bool) -> str:
+        return "**holds here**" if ok else "**does not hold here**"
+
+    out.append(
+        f"* Table 2, *FORITSM has a lower ISE than Feng 2014 on every axis in scenario 2*: "
+        f"{verdict(not worse)}. Lower on {', '.join(SYMBOL[a] for a in better) or 'none'}"
+        + (f"; higher on {', '.join(SYMBOL[a] for a in worse)}." if worse else ".")
+        + " The paper's ratios FORITSM/Feng are "
+        + ", ".join(f"{SYMBOL[a]} {_ratio(*PAPER_ISE[a])}" for a in PAPER_AXES) + "; measured "
+        + ", ".join(f"{SYMBOL[a]} {_ratio(fo['ise'][a], fe['ise'][a])}" for a in PAPER_AXES)
+        + ".")
+    for key, label in (("torque", "torques"), ("thrust", "thrust")):
+        a, b = fo[f"iadu_{key}"], fe[f"iadu_{key}"]
+        out.append(f"* Table 3, *FORITSM's {label} are smoother (lower IADU) than Feng 2014's in "
+                   f"scenario 2*: {verdict(a < b)} ({_f(a)} against {_f(b)}, ratio "
+                   f"{_ratio(a, b)}; paper {_ratio(*PAPER_IADU[key])}).")
+    a, b = _pos_ise(s3["foritsm"]), _pos_ise(s3["feng2014"])
+    c, d = _att_ise(s3["foritsm"]), _att_ise(s3["feng2014"])
+    out.append(f"* Section 5.4, *FORITSM outperforms Feng 2014 under increasing frequencies*: "
+               f"position ISE (x+y+z) {_f(a)} against {_f(b)} ({verdict(a < b)} for position), "
+               f"attitude ISE (φ+θ+ψ) {_f(c)} against {_f(d)} ({verdict(c < d)} for attitude).")
+    n_fo, n_fe = s1["foritsm"]["metrics"], s1["feng2014"]["metrics"]
+    out.append(f"* Section 5.2, *nominal: FORITSM tracks fast and precisely while Feng 2014 "
+               f"overshoots*: position RMS {_f(n_fo['position_rms'])} m against "
+               f"{_f(n_fe['position_rms'])} m, settling {_f(n_fo['settling_time'])} s against "
+               f"{_f(n_fe['settling_time'])} s: "
+               f"{verdict(n_fo['position_rms'] < 0.9 * n_fe['position_rms'])} as a clear "
+               "difference (we call a clear difference 10 % or more in RMS).")
+    pid_wins = [n for n, r in res.items() if _pos_ise(r["pid"]) < _pos_ise(r["foritsm"])]
+    out.append(f"* Not in the paper: the cascaded PID has a lower position ISE than FORITSM on "
+               f"{len(pid_wins)} of 3 scenarios"
+               + (f" ({', '.join(pid_wins)})." if pid_wins else "."))
+    lost = [f"{c} on {n}" for n, r in res.items() for c in CONTROLLERS
+            if r[c]["metrics"]["diverged"]]
+    out.append("* Every controller keeps the vehicle flying on all three scenarios: "
+               + (verdict(True) + "." if not lost else "**no**: lost " + ", ".join(lost) + "."))
+    return out
+
+
+def _commit() -> str:
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
+                              text=True, cwd=ROOT, timeout=10).stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def _gains_headers() -> list[str]:
+    from fomav.control import GAINS_DIR
+
+    lines = []
+    for c in CONTROLLERS:
+        head = [ln[2:] for ln in (GAINS_DIR / f"{c}.yaml").read_text().splitlines()[:6]
+                if ln.startswith("# ")]
+        lines.append(f"* `{c}.yaml`: " + " ".join(head))
+    return lines
+
+
+def render(res: dict[str, dict[str, dict[str, Any]]], wall: float) -> str:
+    s2 = res["paper-increasing-amplitude"]
+    lines = [
+        "# Results: the paper's comparison, measured",
+        "",
+        f"Generated by `fomav results --out docs/results.md` (`make results`) at commit "
+        f"`{_commit()}`, {time.strftime('%Y-%m-%d')}, in {wall:.0f} s. In-process loop "
+        "(physics 1 kHz RK4, control 500 Hz, ideal sensors), the paper's three scenarios "
+        "(`scenarios/paper-*.yaml`, choices in `docs/scenarios.md`), metrics as defined in "
+        "`docs/metrics.md`. Gains: each controller tuned on the nominal scenario by the same "
+        "optimiser, cost and budget (`fomav tune`, `fomav/tuning.py`), used unchanged on the "
+        "disturbed scenarios:",
+        "",
+        *_gains_headers(),
+        "",
+        "The paper's absolute numbers are not comparable with ours: its trajectory, initial "
+        "state, duration, rotor model and gains are not given (the figures are lost), and "
+        "our ISE integrates over the whole run including the initial transient from a 0.35 m "
+        "error. Compare the **ratios** FORITSM / Feng 2014 instead. The paper compares with "
+        "two further controllers (its refs. 48, 49) that are not implemented here; the PID "
+        "column is our own baseline, not the paper's.",
+        "",
+        "## What holds and what does not",
+        "",
+        *claims(res),
+        "",
+        "## Scenario 2, increasing amplitudes (eqs. 101-102): ISE beside Table 2",
+        "",
+        *ise_table(s2, with_paper=True),
+        "",
+        "## Scenario 2: IADU beside Table 3",
+        "",
+        *iadu_table(s2, with_paper=True),
+        "",
+    ]
+    for name, title in (("paper-nominal", "Nominal"),
+                        ("paper-increasing-frequency",
+                         "Scenario 3, increasing frequencies (eqs. 103-104)")):
+        lines += [f"## {title}: ISE", "", *ise_table(res[name], with_paper=False), "",
+                  f"## {title}: IADU", "", *iadu_table(res[name], with_paper=False), ""]
+    lines += ["## Other metrics", ""]
+    for name in SCENARIOS:
+        lines += [f"### {name}", "", *other_table(res[name]), ""]
+    return "\n".join(lines)
+
+
+def cmd_results(args: argparse.Namespace) -> int:
+    t0 = time.perf_counter()
+    res = fly_all(progress=not args.no_progress)
+    text = render(res, time.perf_counter() - t0)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(text)
+    print(f"wrote {out}")
+    return 0

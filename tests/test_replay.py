@@ -177,3 +177,54 @@ def test_bad_replay_options(tmp_path: Path, args: list[str],
     assert cli(["replay", str(made.path), *args]) == 2
     err = capsys.readouterr().err
     assert err.startswith("fomav: error: ") and err.count("\n") == 1
+
+
+def test_terminal_keys_parse_bursts() -> None:
+    from fomav.replay.terminal import parse_keys
+
+    assert parse_keys("\x1b[C\x1b[C x\x1b[Dq") == ["seek:5.0", "seek:5.0", "pause", "seek:-5.0",
+                                                    "quit"]
+
+
+def test_interactive_pause_seek_quit_on_a_pty(tmp_path: Path) -> None:
+    import os
+    import pty
+
+    made = make_flight_log(tmp_path / "f.mcap", seconds=30.0, rate_hz=20.0, gcs_rate_hz=5.0)
+    master, slave = pty.openpty()
+    proc = subprocess.Popen([PY, "-m", "fomav", "replay", str(made.path), "--to",
+                             "udp:127.0.0.1:9"], cwd=REPO, stdin=slave, stderr=slave,
+                            stdout=subprocess.DEVNULL)
+    os.close(slave)
+    screen = b""
+
+    def read_for(seconds: float) -> None:
+        nonlocal screen
+        import select
+
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            if select.select([master], [], [], 0.05)[0]:
+                try:
+                    screen += os.read(master, 4096)
+                except OSError:
+                    return
+
+    try:
+        read_for(4.0)
+        assert b"playing" in screen
+        os.write(master, b" ")
+        read_for(0.5)
+        os.write(master, b"\x1b[C\x1b[C")
+        read_for(0.5)
+        tail = screen.decode(errors="replace").split("\r")[-1]
+        assert "paused" in tail
+        clock = float(tail.split("log clock")[1].split("s")[0])
+        assert 10.0 <= clock <= 18.0  # a few seconds played, then +10 s of seeks
+        os.write(master, b"q")
+        assert proc.wait(timeout=10) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        os.close(master)

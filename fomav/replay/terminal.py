@@ -28,6 +28,7 @@ class TerminalControls:
     def __init__(self, fd: int | None = None) -> None:
         self.fd = sys.stdin.fileno() if fd is None else fd
         self._saved: list | None = None
+        self._pending: list[str] = []
 
     def __enter__(self) -> TerminalControls:
         self._saved = termios.tcgetattr(self.fd)
@@ -40,10 +41,22 @@ class TerminalControls:
         sys.stderr.write("\n")
 
     def __call__(self) -> str | None:
-        if not select.select([self.fd], [], [], 0)[0]:
-            return None
-        data = os.read(self.fd, 16).decode("latin-1")
-        return _KEYS.get(data) or _KEYS.get(data[:1]) or _KEYS.get(data[:3])
+        if not self._pending and select.select([self.fd], [], [], 0)[0]:
+            self._pending = parse_keys(os.read(self.fd, 64).decode("latin-1"))
+        return self._pending.pop(0) if self._pending else None
+
+
+def parse_keys(data: str) -> list[str]:
+    """Commands in a burst of key bytes (escape sequences are 3 bytes); unknown keys ignored."""
+    out = []
+    i = 0
+    while i < len(data):
+        n = 3 if data.startswith("\x1b[", i) else 1
+        cmd = _KEYS.get(data[i:i + n])
+        if cmd:
+            out.append(cmd)
+        i += n
+    return out
 
 
 def status_line(t: float, end: float, paused: bool, speed: float) -> None:

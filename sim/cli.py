@@ -69,6 +69,9 @@ def build_parser() -> argparse.ArgumentParser:
       "(default 200)")
     a("--accept-sysid", type=int, action="append", default=None,
       help="system id(s) accepted from the controller (default 1)")
+    a("--ground", action=argparse.BooleanOptionalAction, default=None,
+      help="flat ground at home altitude (z = 0) the vehicle rests on, takes off from and "
+      "lands on (default: on without --scenario, where the vehicle starts landed)")
     a("--quiet", action="store_true", help="print only the ready line and errors")
     return p
 
@@ -93,6 +96,7 @@ def options_from_args(args: argparse.Namespace, world: World) -> ServerOptions:
         record=args.record,
         accept_sysids=tuple(args.accept_sysid or (1,)),
         send_truth=args.send_truth,
+        ground=args.ground if args.ground is not None else args.scenario is None,
         quiet=args.quiet,
     )
 

@@ -57,6 +57,9 @@ class Quadrotor:
         self.motor_cmd: list[float] = [(w - p.omega_min) / span for w in self.rotor_speeds]
         self.disturbance: tuple[float, ...] = _ZERO6
         self.nan_commands = 0  # NaN motor commands seen (each read as 0, motor off)
+        # Flat ground at world z = ground_z (None: eq. 49 free flight, the paper's model).
+        self.ground_z: float | None = None
+        self.on_ground = False
         self._wrench = make_wrench(p)
         self._span = span
         self._n = n
@@ -98,8 +101,29 @@ class Quadrotor:
         self.rotor_speeds = we
         self.motor_cmd = cu
         self.disturbance = dist
+        if self.ground_z is not None:
+            self._contact(self.ground_z)
         self._k += 1
         self._t = self._t_ref + self._k * dt  # no drift from summing dt 80,000 times
+
+    def _contact(self, z0: float) -> None:
+        """Ground contact (not in eq. 49): no sinking below ``z0``; resting flat when pressed.
+
+        A SITL vehicle must sit on the ground while disarmed, take off and land.
+        Touching down stops the descent; while the thrust cannot lift the
+        vehicle it rests level (friction stops it, the landing gear levels it,
+        ψ kept) and :meth:`accel` reports the ground's reaction (zero acceleration).
+        """
+        s = self.state
+        if s[2] > z0:
+            self.on_ground = False
+            return
+        s[2] = z0
+        s[5] = max(s[5], 0.0)
+        self.on_ground = False
+        if self._free_acc6()[2] <= 0.0:
+            self.on_ground = True
+            s[3] = s[4] = s[5] = s[6] = s[7] = s[9] = s[10] = s[11] = 0.0
 
     def _set_dt(self, dt: float) -> None:
         if not 0.0 < dt <= MAX_DT * (1 + 1e-9):
@@ -128,6 +152,11 @@ class Quadrotor:
         return t, (tp, tt, ts), om
 
     def _acc6(self) -> tuple[float, ...]:
+        if self.on_ground:  # the ground's reaction balances every force (see _contact)
+            return _ZERO6
+        return self._free_acc6()
+
+    def _free_acc6(self) -> tuple[float, ...]:
         s = self.state
         return _acc(s[3], s[4], s[5], s[6], s[7], s[8], s[9], s[10], s[11],
                     self._wrench(self.rotor_speeds), self.disturbance, self._c)

@@ -69,6 +69,7 @@ class ServerOptions:
     record: Path | None = None
     accept_sysids: tuple[int, ...] = (codec.AUTOPILOT_SYSID,)
     send_truth: bool = True
+    ground: bool = False  # flat ground at home altitude (z = 0): rest, take off, land
     heartbeat_period: float = 1.0
     quiet: bool = False
 
@@ -144,6 +145,8 @@ class SimServer:
         self.opts = opts
         self.model = Quadrotor(world.params, world.position, world.velocity, world.euler,
                                world.euler_rate)
+        if opts.ground:
+            self.model.ground_z = 0.0
         cfg = world.sensors.ideal() if ideal_sensors else world.sensors
         self.sensors = Sensors(cfg, world.home, opts.rate, world.seed, world.params.g)
         self.enc = codec.Encoder(codec.SIM_SYSID, codec.SIM_COMPID)

@@ -178,11 +178,35 @@ def test_d_beta_minus_one_composition_is_the_plain_integral():
         err = 0.0
         for k in range(n):
             ref = plain.step(float(x[k]))
-            s_i = ctrl._i_beta.step(np.full(6, x[k]))
-            comp = ctrl._i_rest.step(s_i)
+            _, comp = ctrl._ops.integrals(np.full(6, x[k]))
+            ctrl._ops.filter(np.zeros(6))
             err = max(err, float(np.max(np.abs(comp - ref))))
         # product-trapezoid error of a kinked input, plus the SOE kernel tolerance
         assert err < 2e-3, (beta, err)
+
+
+def test_fused_bank_is_the_three_library_operators_in_series():
+    """FractionalBank == FractionalIntegral(β) -> FractionalIntegral(1-β), and
+    FractionalFilter(λ, T), each from fomav.fractional, on the same inputs."""
+    from fomav.control.foritsm import FractionalBank
+    from fomav.fractional import FractionalFilter
+
+    beta = [0.2, 0.35, 0.5, 0.6, 0.75, 0.9]
+    lam = [0.5, 0.7, 0.9, 1.0, 0.8, 0.6]
+    t_ = [0.0, 0.2, 1.0, 3.0, 0.5, 10.0]
+    bank = FractionalBank(beta, lam, t_, DT)
+    i1 = FractionalIntegral(beta, DT, channels=6)
+    i2 = FractionalIntegral([1 - b for b in beta], DT, channels=6)
+    flt = FractionalFilter(lam, t_, DT, channels=6)
+    rng = np.random.default_rng(3)
+    for _ in range(3000):
+        x, e = rng.normal(size=6), np.sign(rng.normal(size=6))
+        s_i, inner = bank.integrals(x)
+        u = bank.filter(e)
+        ref_si = i1.step(x).copy()
+        assert np.allclose(s_i, ref_si, rtol=1e-12, atol=1e-12)
+        assert np.allclose(inner, i2.step(ref_si), rtol=1e-12, atol=1e-12)
+        assert np.allclose(u, flt.step(e), rtol=1e-12, atol=1e-12)
 
 
 def test_beta_barely_changes_the_closed_loop():

@@ -11,7 +11,13 @@ module adds the two fractional parts, read self-consistently (docs/foritsm.md):
   ``ε = -((Υ_d + Υ_T + ζ_0) sign(σ) + K_f σ)`` (the ``+K_f σ`` inside the bracket
   is the sign that gives ``-K_f σ²`` in eqs. 37-39).
 
-One vectorised bank per operator across the six channels (orders per channel).
+Speed: the three operators (``I^β``, ``I^(1-β)`` and the filter's ``I^λ``) run as
+ONE 18-channel :class:`FractionalIntegral` bank (:class:`FractionalBank`). Each
+step uses the bank's affine form (the output is ``gain·x + offset`` in the new
+input) to chain them within the step, then advances all 18 memories at once.
+This is the same arithmetic as two ``FractionalIntegral`` and one
+``FractionalFilter`` in series (tests/test_foritsm.py checks it to 1e-12) at
+about a third of the cost.
 """
 
 from __future__ import annotations
@@ -23,7 +29,7 @@ import numpy as np
 
 from fomav.control.airframe import Airframe
 from fomav.control.sliding import AXES, CascadedSlidingMode, sig, sign
-from fomav.fractional import FractionalFilter, FractionalIntegral
+from fomav.fractional import FractionalIntegral
 
 _AXIS_BOUNDS: dict[str, tuple[float, float]] = {
     "kappa1": (0.0, 1e4),
@@ -68,6 +74,51 @@ def tunable_paths(
     return {f"axes.{a}.{k}": axis_bounds[k] for a in AXES for k in keys if k in axis_bounds}
 
 
+class FractionalBank:
+    """``S_I = I^β x``, ``I^(1-β) S_I`` and ``U1 = s^(λ-1)/(s^λ+T) ε`` for six channels.
+
+    The filter is solved as :class:`fomav.fractional.FractionalFilter` does: applying
+    ``I^λ`` to ``D^λ U + T U = D^(λ-1) ε`` gives ``U + T I^λ U = I^1 ε``, implicit
+    in ``U_n`` and linear, with ``I^1 ε`` by the trapezoid rule.
+    Call :meth:`integrals` then :meth:`filter` once per step, in that order.
+    """
+
+    def __init__(self, beta: list[float], lam: list[float], T: list[float], dt: float) -> None:
+        self.dt = dt
+        self.bank = FractionalIntegral([*beta, *(1.0 - b for b in beta), *lam], dt, channels=18)
+        self.T = np.array(T, dtype=float)
+        self.reset()
+
+    def reset(self) -> None:
+        self.bank.reset()
+        self._j = np.zeros(6)  # trapezoid I^1 ε
+        self._e_prev = np.zeros(6)
+        self._in = np.zeros(18)
+        self._n = 0
+
+    def integrals(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(S_I, I^(1-β) S_I)`` at this step for the input ``x = sig(S)^α``."""
+        g, o = self.bank.affine()
+        self._g, self._o = g, o
+        s_i = g[:6] * x + o[:6]
+        inner = g[6:12] * s_i + o[6:12]
+        self._in[:6] = x
+        self._in[6:12] = s_i
+        return s_i, inner
+
+    def filter(self, eps: np.ndarray) -> np.ndarray:
+        """``U1`` at this step for the filter input ``ε``; advances the bank."""
+        if self._n > 0:
+            self._j += 0.5 * self.dt * (self._e_prev + eps)
+        t = self.T
+        u = (self._j - t * self._o[12:]) / (1.0 + t * self._g[12:])
+        self._in[12:] = u
+        self.bank.step(self._in)
+        self._e_prev[:] = eps
+        self._n += 1
+        return u
+
+
 class Foritsm(CascadedSlidingMode):
     """FORITSM on x, y, z, φ, θ, ψ; gains in ``gains/foritsm.yaml``."""
 
@@ -83,10 +134,10 @@ class Foritsm(CascadedSlidingMode):
         self.gain_sw = [float(g["Upsilon_d"]) + float(g["Upsilon_T"]) + float(g["zeta0"])
                         for g in ax]
         self.kf = [float(g["K_f"]) for g in ax]
-        self._i_beta = FractionalIntegral(self.beta, dt, channels=6)
-        self._i_rest = FractionalIntegral([1.0 - b for b in self.beta], dt, channels=6)
-        self._filter = FractionalFilter(self.lam, self.T, dt, channels=6)
+        self._ops = FractionalBank(self.beta, self.lam, self.T, dt)
         self._s_i = [0.0] * 6
+        self._x = np.zeros(6)  # input buffer, reused every step
+        self._lam_arr = np.array(self.lam_)
         super().__init__(airframe, gains, dt)
 
     @classmethod
@@ -98,9 +149,7 @@ class Foritsm(CascadedSlidingMode):
         return tunable_paths(_AXIS_BOUNDS, _TUNED)
 
     def _reset_operators(self) -> None:
-        self._i_beta.reset()
-        self._i_rest.reset()
-        self._filter.reset()
+        self._ops.reset()
         self._s_i = [0.0] * 6
 
     def _integral(self, s: list[float], sat: list[int]) -> list[float]:
@@ -109,25 +158,21 @@ class Foritsm(CascadedSlidingMode):
         Anti-windup: an input that would push a saturated channel further
         (it enters U0 with a minus sign) is replaced by 0.
         """
-        x = [0.0] * 6
+        x = self._x
         for i in range(6):
             v = sig(s[i], self.alpha[i], self.eps[i])
-            if v * sat[i] >= 0.0:
-                x[i] = v
-        s_i = self._i_beta.step(np.array(x))
-        j = self._i_rest.step(s_i)
+            x[i] = v if v * sat[i] >= 0.0 else 0.0
+        s_i, j = self._ops.integrals(x)
         self._s_i = s_i.tolist()
-        lam_ = self.lam_
-        return [lam_[i] * float(j[i]) for i in range(6)]
+        return (self._lam_arr * j).tolist()
 
     def _switching(self, sigma: list[float], sat: list[int]) -> list[float]:
         """``U1 = s^(λ-1)/(s^λ+T) ε``, ``ε = -((Υ_d+Υ_T+ζ_0) sign σ + K_f σ)`` (eqs. 22, 48)."""
-        x = [0.0] * 6
+        x = self._x
         for i in range(6):
             v = -(self.gain_sw[i] * sign(sigma[i]) + self.kf[i] * sigma[i])
-            if v * sat[i] <= 0.0:
-                x[i] = v
-        return self._filter.step(np.array(x)).tolist()
+            x[i] = v if v * sat[i] <= 0.0 else 0.0
+        return self._ops.filter(x).tolist()
 
     def _internals(self, e, de, s, sigma, u0, u1, u, sat) -> dict[str, float]:
         out = super()._internals(e, de, s, sigma, u0, u1, u, sat)

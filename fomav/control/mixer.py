@@ -104,6 +104,21 @@ class Mixer:
         """Allocate with priority roll/pitch > thrust > yaw."""
         c_t, c_r, c_p, c_y = self._cols
         n, lo, hi = self.n, self.f_min, self.f_max
+        tp, tt, ty = torque
+        f = [thrust * c_t[i] + tp * c_r[i] + tt * c_p[i] + ty * c_y[i] for i in range(n)]
+        if lo <= min(f) and max(f) <= hi:  # the common case: reachable as asked
+            af = self.af
+            wmin, inv_span, inv_b = af.omega_min, 1.0 / (af.omega_max - af.omega_min), 1.0 / af.b
+            omega = [math.sqrt(fi * inv_b) for fi in f]
+            motors = [min(max((w - wmin) * inv_span, 0.0), 1.0) for w in omega]
+            return MixResult(motors, omega, (thrust, tp, tt, ty), (0, 0, 0, 0),
+                             sat_roll_pitch=False, sat_thrust=False, sat_yaw=False)
+        return self._mix_saturated(thrust, torque)
+
+    def _mix_saturated(self, thrust: float, torque: tuple[float, float, float]) -> MixResult:
+        """The priority allocation when the plain inverse leaves ``[f_min, f_max]``."""
+        c_t, c_r, c_p, c_y = self._cols
+        n, lo, hi = self.n, self.f_min, self.f_max
         r = [torque[0] * c_r[i] + torque[1] * c_p[i] for i in range(n)]
         s = self._roll_pitch_scale(r, c_t)
         if s < 1.0:

@@ -260,6 +260,12 @@ class CascadedSlidingMode(ActuatorFeedback):
         self.mu2 = [float(g["mu"]) for g in ax]
         self.mu1 = [lemma1_mu1(m) for m in self.mu2]
         self.eps = [float(g["sig_eps"]) for g in ax]
+        self._par = [  # per channel: κ1, κ2, μ1, μ2, eps and the two core slopes of sig()
+            (self.k1[i], self.k2[i], self.mu1[i], self.mu2[i], self.eps[i],
+             self.eps[i] ** (self.mu1[i] - 1.0) if self.eps[i] > 0 else 0.0,
+             self.eps[i] ** (self.mu2[i] - 1.0) if self.eps[i] > 0 else 0.0)
+            for i in range(6)
+        ]
         self.tilt_max, self.thrust_min, self.thrust_max = limit_values(gains, airframe)
         self.tau_max = torque_limits(airframe)
         cf = gains["command_filter"]
@@ -308,13 +314,23 @@ class CascadedSlidingMode(ActuatorFeedback):
         ddy = (*state.acc, *state.euler_acc)
         drift = model_drift(self.af, state.vel, state.euler_rate, state.omega_r)
 
-        e = [y[i] - r[i] for i in range(6)]  # (53)-(56)
-        e[5] = wrap_pi(e[5])
-        de = [dy[i] - dr[i] for i in range(6)]
-        k1, k2, mu1, mu2, eps = self.k1, self.k2, self.mu1, self.mu2, self.eps
-        nom = [k2[i] * sig(de[i], mu2[i], eps[i]) + k1[i] * sig(e[i], mu1[i], eps[i])
-               for i in range(6)]
-        s = [ddy[i] - ddr[i] + nom[i] for i in range(6)]  # (57)-(62)
+        e = [0.0] * 6
+        de = [0.0] * 6
+        nom = [0.0] * 6
+        s = [0.0] * 6
+        for i, (k1, k2, mu1, mu2, eps, sl1, sl2) in enumerate(self._par):
+            ei = y[i] - r[i]  # (53)-(56)
+            if i == 5:
+                ei = wrap_pi(ei)
+            dei = dy[i] - dr[i]
+            # κ2 sig(ė)^μ2 + κ1 sig(e)^μ1, sig() inlined (see sig()) for speed
+            a = abs(dei)
+            n2 = a**mu2 if a >= eps else a * sl2
+            a = abs(ei)
+            n1 = a**mu1 if a >= eps else a * sl1
+            ni = (k2 * n2 if dei >= 0.0 else -k2 * n2) + (k1 * n1 if ei >= 0.0 else -k1 * n1)
+            e[i], de[i], nom[i] = ei, dei, ni
+            s[i] = ddy[i] - ddr[i] + ni  # (57)-(62)
         sat = self._sat_directions()
         integ = self._integral(s, sat)
         sigma = [s[i] + integ[i] for i in range(6)]  # (16), (63)-(64)
@@ -341,15 +357,11 @@ class CascadedSlidingMode(ActuatorFeedback):
         return Command(thrust, (torque[0], torque[1], torque[2]),
                        (phi_d, theta_d, ref.yaw), internals)
 
+    _KEYS: ClassVar[tuple[str, ...]] = tuple(
+        f"{p}_{a}" for p in ("e", "de", "S", "sigma", "U0", "U1", "U", "sat") for a in AXES
+    )
+
     def _internals(self, e, de, s, sigma, u0, u1, u, sat) -> dict[str, float]:
-        out: dict[str, float] = {}
-        for i, a in enumerate(AXES):
-            out["e_" + a] = e[i]
-            out["de_" + a] = de[i]
-            out["S_" + a] = s[i]
-            out["sigma_" + a] = sigma[i]
-            out["U0_" + a] = u0[i]
-            out["U1_" + a] = u1[i]
-            out["U_" + a] = u[i]
-            out["sat_" + a] = float(sat[i])
-        return out
+        """Stable names ``e_x ... sat_psi`` for the log (sat as -1/0/+1 floats)."""
+        return dict(zip(self._KEYS, (*e, *de, *s, *sigma, *u0, *u1, *u,
+                                     *(float(v) for v in sat)), strict=True))

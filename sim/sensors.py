@@ -51,7 +51,7 @@ class Noise:
     """One sensor's error model: white noise σ, constant bias, bias random-walk density."""
 
     noise: float = 0.0  # per-sample standard deviation, sensor unit
-    bias: Vec3 = (0.0, 0.0, 0.0)  # constant, sensor unit (baro: first value)
+    bias: Vec3 = (0.0, 0.0, 0.0)  # constant, sensor unit, sensor axes FRD (baro: first value)
     bias_walk: float = 0.0  # sensor unit / √s
 
 

@@ -94,8 +94,8 @@ def mG_to_mps2(v: int) -> float:
 
 # --- GPS accuracy, pressure, temperature ----------------------------------------
 
-def m_to_cm_dop_u16(m: float) -> int:
-    """HIL_GPS eph/epv: the spec's "GPS HDOP/VDOP ... (unitless * 100)"; see docs/mavlink.md."""
+def m_to_cm_u16(m: float) -> int:
+    """Metres -> cm in uint16: HIL_GPS eph/epv, which PX4 reads as cm (docs/mavlink.md)."""
     return clamp_int(m * 100.0, 0, UINT16_MAX - 1)
 
 

@@ -4,7 +4,9 @@ Each axis of the paper's world frame (NWU) carries the state ``[p, v, b]``
 (position, velocity, accelerometer bias along that axis). The accelerometer's
 specific force rotated to the world plus gravity drives the prediction; GPS
 position and velocity (10 Hz) and, on z, the barometric altitude (every
-sensor step) correct it.
+sensor step, less its datum offset: a running mean of baro minus GPS altitude
+over the fixes, so one bad first fix does not bias the height for good)
+correct it.
 
 Why per-axis and closed form: the three axes decouple once the acceleration
 is expressed in the world frame, and a 3-state filter written out by hand is
@@ -93,7 +95,9 @@ class PositionFilter:
         self.noise = noise or KalmanNoise()
         self.axes = (AxisKF(self.noise), AxisKF(self.noise), AxisKF(self.noise))
         self.initialised = False
-        self.baro_offset: float | None = None  # baro altitude minus filter altitude
+        self.baro_offset: float | None = None  # baro datum minus GPS altitude
+        self._baro_last: float | None = None
+        self._offset_n = 0
 
     def reset(self, pos: tuple[float, float, float], vel: tuple[float, float, float]) -> None:
         """Start from a GPS fix."""
@@ -119,20 +123,27 @@ class PositionFilter:
         for ax, p, v, var in zip(self.axes, pos, vel, (vh, vh, vv), strict=True):
             ax.update_position(p, var)
             ax.update_velocity(v, vvel)
+        self._track_baro_offset(pos[2])
 
     def baro(self, altitude: float) -> None:
-        """Barometric altitude (up, metres, any datum): corrects z after its offset is known.
+        """Barometric altitude (up, metres, any datum): corrects z once its offset is known."""
+        self._baro_last = altitude
+        if not self.initialised or self.baro_offset is None:
+            return
+        self.axes[2].update_position(altitude - self.baro_offset, self.noise.baro**2)
 
-        The offset between the barometer's datum and the filter's is taken from
-        the first sample once GPS has initialised the filter, then held.
-        """
-        if not self.initialised:
+    def _track_baro_offset(self, gps_z: float) -> None:
+        """Baro datum minus GPS altitude: a running mean over the first fixes, then a
+        10 s (at 10 Hz) exponential average, so one bad fix cannot bias the height
+        for good and slow baro drift is followed."""
+        if self._baro_last is None:
             return
-        z = self.axes[2]
+        d = self._baro_last - gps_z
+        self._offset_n += 1
         if self.baro_offset is None:
-            self.baro_offset = altitude - z.p
-            return
-        z.update_position(altitude - self.baro_offset, self.noise.baro**2)
+            self.baro_offset = d
+        else:
+            self.baro_offset += max(1.0 / self._offset_n, 0.01) * (d - self.baro_offset)
 
     def position(self) -> tuple[float, float, float]:
         x, y, z = self.axes

@@ -67,6 +67,7 @@ class Child:
         self.lines: list[str] = []
         self.err_lines: list[str] = []
         self.echo = echo
+        self.echo_err = False  # until the pair is up: a start-up error is reported once
         self._cond = threading.Condition()
         env = dict(os.environ, PYTHONUNBUFFERED="1")
 
@@ -84,22 +85,32 @@ class Child:
             preexec_fn=pre,
         )
         self._threads = [
-            threading.Thread(target=self._pump, args=(self.proc.stdout, self.lines, sys.stdout),
+            threading.Thread(target=self._pump, args=(self.proc.stdout, self.lines, False),
                              daemon=True),
-            threading.Thread(target=self._pump, args=(self.proc.stderr, self.err_lines,
-                                                      sys.stderr), daemon=True),
+            threading.Thread(target=self._pump, args=(self.proc.stderr, self.err_lines, True),
+                             daemon=True),
         ]
         for th in self._threads:
             th.start()
 
-    def _pump(self, stream: Any, store: list[str], echo_to: Any) -> None:
+    def _pump(self, stream: Any, store: list[str], is_err: bool) -> None:
         for line in stream:
             line = line.rstrip("\n")
             with self._cond:
                 store.append(line)
                 self._cond.notify_all()
-            if self.echo:
-                print(line, file=echo_to, flush=True)
+                echo = self.echo and (self.echo_err or not is_err)
+            if echo:
+                print(line, file=sys.stderr if is_err else sys.stdout, flush=True)
+
+    def release_stderr(self) -> None:
+        """Start echoing stderr (after start-up), first what was held back."""
+        with self._cond:
+            held = list(self.err_lines)
+            self.echo_err = True
+        if self.echo:
+            for line in held:
+                print(line, file=sys.stderr, flush=True)
 
     def wait_line(self, pattern: re.Pattern[str] | str, deadline: float) -> re.Match | str | None:
         """The first stdout line matching ``pattern`` before ``deadline`` (monotonic), or None."""
@@ -245,6 +256,8 @@ class Pair:
                             c.echo, cpu)
             if self.fc.wait_line(FC_UP, deadline) is None:
                 self._startup_failed(self.fc, "the flight controller never saw the simulator")
+            for ch in self.children():
+                ch.release_stderr()
         except BaseException:
             self.stop()
             raise

@@ -1,0 +1,135 @@
+"""``fomav sitl``: start the simulator and the flight controller, run, stop both cleanly.
+
+Both run as child processes in one new process group and die with this one
+(``PR_SET_PDEATHSIG``). Until the ground-station link exists, ``fomav sitl``
+without ``--scenario`` flies ``scenarios/paper-nominal.yaml`` in real time so
+that something visible happens.
+
+Exit codes: 0 ran to the end, 2 bad input (file, option, address in use),
+3 a process failed or lost its peer while running, 4 the pair did not come up
+within ``--start-timeout``, 130 stopped by Ctrl-C / SIGTERM.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import time
+from pathlib import Path
+
+from fomav.errors import UserError
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+DEMO_SCENARIO = REPO_ROOT / "scenarios" / "paper-nominal.yaml"
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("sitl", help="run the simulator + flight-controller pair",
+                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("--lockstep", dest="realtime", action="store_false", default=None,
+                      help="sensor timestamps are the clock, as fast as possible (default "
+                           "with --scenario)")
+    mode.add_argument("--realtime", dest="realtime", action="store_true", default=None,
+                      help="both paced to the wall clock (default without --scenario)")
+    p.add_argument("--speed", type=float, default=1.0, help="real-time speed factor")
+    p.add_argument("--rate", type=int, default=None, metavar="HZ",
+                   help="sensor and control rate (default: the scenario's, 500)")
+    p.add_argument("--scenario", type=Path, default=None, metavar="FILE",
+                   help="scenario to fly (default: the nominal paper scenario, in real time)")
+    p.add_argument("--controller", default=None, help="foritsm|feng2014|pid|pkg.mod:Class")
+    p.add_argument("--gains", type=Path, default=None, metavar="FILE", help="gains YAML file")
+    p.add_argument("--truth", action="store_true", help="the FC flies on ground truth")
+    p.add_argument("--ideal-sensors", action="store_true", help="no sensor noise or bias")
+    p.add_argument("--duration", type=float, default=None, metavar="S",
+                   help="sim seconds to fly (default: the scenario's)")
+    p.add_argument("--sim-bind", default="127.0.0.1:4560", metavar="HOST:PORT",
+                   help="the simulator's sim-link address (default 127.0.0.1:4560)")
+    p.add_argument("--fc-bind", default="127.0.0.1:0", metavar="HOST:PORT",
+                   help="the flight controller's own sim-link address (default any port)")
+    p.add_argument("--record-dir", type=Path, default=None, metavar="DIR",
+                   help="write sim.npz and fc.npz records there")
+    p.add_argument("--start-timeout", type=float, default=15.0, metavar="S",
+                   help="give up if the pair does not see each other in this time")
+    p.set_defaults(func=run)
+
+
+def _config(args: argparse.Namespace):
+    from fomav.link.udp import parse_address
+    from fomav.scenario.schema import load_scenario
+    from fomav.scenario.sitl_runner import PairConfig
+
+    parse_address(args.sim_bind, "--sim-bind")
+    parse_address(args.fc_bind, "--fc-bind")
+    if not args.speed > 0:
+        raise UserError(f"--speed {args.speed:g}: must be > 0")
+    if args.duration is not None and not args.duration > 0:
+        raise UserError(f"--duration {args.duration:g}: must be > 0")
+    scenario = args.scenario
+    realtime = args.realtime
+    if scenario is None:
+        scenario = DEMO_SCENARIO
+        if realtime is None:
+            realtime = True
+        print(f"fomav sitl: no --scenario: flying {scenario.name} "
+              f"{'in real time' if realtime else 'in lockstep'} (no ground-station link yet)",
+              flush=True)
+    load_scenario(scenario)  # one-line error before anything starts
+    rec = args.record_dir
+    if rec is not None:
+        rec.mkdir(parents=True, exist_ok=True)
+    return PairConfig(
+        scenario=scenario, realtime=bool(realtime), speed=args.speed, rate=args.rate,
+        duration=args.duration, controller=args.controller, gains=args.gains,
+        truth=args.truth, ideal_sensors=args.ideal_sensors, sim_bind=args.sim_bind,
+        fc_bind=args.fc_bind, sim_record=rec / "sim.npz" if rec else None,
+        fc_record=rec / "fc.npz" if rec else None, start_timeout=args.start_timeout,
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    from fomav.scenario.sitl_runner import (
+        EXIT_CHILD_FAILED,
+        EXIT_INTERRUPTED,
+        EXIT_OK,
+        Pair,
+        PairError,
+    )
+
+    cfg = _config(args)
+    pair = Pair(cfg)
+    stop: list[int] = []
+
+    def on_signal(signum: int, _frame: object) -> None:
+        stop.append(signum)
+
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        try:
+            pair.start()
+        except PairError as exc:
+            print(f"fomav: error: sitl: {exc}", file=sys.stderr)
+            return exc.code
+        if stop:
+            return EXIT_INTERRUPTED
+        print("fomav sitl: pair up (Ctrl-C stops both); fly another scenario with "
+              "'fomav sitl --scenario FILE' or 'fomav scenario run FILE'", flush=True)
+        while not stop:
+            codes = [ch.proc.poll() for ch in pair.children()]
+            if any(c not in (None, 0) for c in codes):
+                failed = [ch for ch, c in zip(pair.children(), codes, strict=True)
+                          if c not in (None, 0)]
+                ch = failed[0]
+                time.sleep(0.2)  # let its last lines arrive
+                print(f"fomav: error: sitl: {ch.name} exited with code {ch.proc.returncode}"
+                      f" ({ch.error_line() or 'no message'})", file=sys.stderr)
+                return EXIT_CHILD_FAILED
+            if all(c == 0 for c in codes):
+                return EXIT_OK
+            time.sleep(0.05)
+        return EXIT_INTERRUPTED
+    finally:
+        pair.stop()
+        for s, h in old.items():
+            signal.signal(s, h)

@@ -1,0 +1,299 @@
+"""The SITL pair end to end: real ``python -m sim`` and ``fomav fc`` processes over UDP.
+
+Fidelity against the in-process loop, estimator against truth, bad input
+thrown at the FC's socket during a lockstep flight, and ``fomav sitl``'s
+process life cycle (no orphans, exit codes, port in use).
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from fomav.fc.record import load_record
+from fomav.scenario.inprocess import run_in_process
+from fomav.scenario.report import summarize
+from fomav.scenario.schema import load_scenario
+from fomav.scenario.sitl_runner import Pair, PairConfig, merge_records, run_sitl
+from mavshared import codec
+
+REPO = Path(__file__).resolve().parents[1]
+NOMINAL = REPO / "scenarios" / "paper-nominal.yaml"
+
+
+def short_scenario(tmp_path: Path, duration: float, name: str = "short.yaml") -> Path:
+    """The nominal paper scenario with a shorter duration (vehicle path made absolute)."""
+    tree = yaml.safe_load(NOMINAL.read_text())
+    tree["duration"] = duration
+    tree["vehicle"] = str((NOMINAL.parent / tree["vehicle"]).resolve())
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(tree))
+    return path
+
+
+def flat_metrics(summary: dict) -> dict[str, float]:
+    out: dict[str, float] = {}
+
+    def walk(d: dict, prefix: str) -> None:
+        for k, v in d.items():
+            if isinstance(v, dict):
+                walk(v, prefix + k + ".")
+            elif isinstance(v, int | float) and not isinstance(v, bool):
+                out[prefix + k] = float(v)
+
+    walk(summary["metrics"], "")
+    return out
+
+
+def rel(a: float, b: float) -> float:
+    return abs(a - b) / max(abs(a), 1e-12)
+
+
+TRACKING = ("ise.x", "ise.y", "ise.z", "iae.x", "iae.y", "iae.z", "itae.x", "itae.y",
+            "itae.z", "position_rms", "position_max", "ise.psi", "iae.psi")
+
+
+def test_truth_lockstep_flies_the_in_process_trajectory(tmp_path):
+    """--ideal-sensors --truth: the one difference left is float32 on the wire."""
+    sc = load_scenario(short_scenario(tmp_path, 4.0))
+    a = run_in_process(sc)
+    b = run_sitl(sc, truth=True, ideal_sensors=True)
+    assert len(a) == len(b) == 2000
+    assert np.allclose(a.t, b.t, rtol=0, atol=1e-12)  # k·dt vs time_usec·1e-6
+    # the trajectories: float32 rounding (~1e-7 relative) is all that separates them
+    assert np.abs(a.pos - b.pos).max() < 1e-5
+    assert np.abs(a.euler - b.euler).max() < 1e-5
+    ma, mb = flat_metrics(summarize(a, sc)), flat_metrics(summarize(b, sc))
+    for key in TRACKING:
+        assert rel(ma[key], mb[key]) < 1e-6, (key, ma[key], mb[key])
+    # control-effort and σ maxima see the float32 rounding through sign()/sig^μ: bounded
+    for key, va in ma.items():
+        if key in mb and "duration" not in key:
+            assert rel(va, mb[key]) < 1e-4, (key, va, mb[key])
+
+
+def test_estimator_flight_within_twice_the_truth_flight(tmp_path):
+    """Sensors with noise and the estimator on: position RMS within 2x of the truth run."""
+    sc = load_scenario(short_scenario(tmp_path, 10.0))
+    truth = run_sitl(sc, truth=True)
+    est = run_sitl(sc)
+    rt = flat_metrics(summarize(truth, sc))["position_rms"]
+    re = flat_metrics(summarize(est, sc))["position_rms"]
+    assert re < 2.0 * rt, (re, rt)
+    # The FC's own estimation errors (vs the truth frames), whole flight: they include
+    # the start, where the first GPS fix alone sets the position.
+    fc = est.meta["fc"]
+    assert fc["est_pos_rms"] < 0.15 and fc["est_pos_max"] < 0.8, fc
+    assert fc["est_att_rms"] < np.radians(1.0) and fc["est_vel_rms"] < 0.1, fc
+    # Once the filter has a few seconds of fixes (baro datum averaged): centimetres.
+    e = np.stack([est.internals[f"est_{a}"] for a in "xyz"], axis=1) - est.pos
+    after = est.t >= 3.0
+    assert np.sqrt((e[after] ** 2).sum(axis=1).mean()) < 0.06
+    assert np.abs(e[after]).max() < 0.2
+
+
+def _free_port() -> int:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+def _fuzz_datagrams(n: int, seed: int) -> list[bytes]:
+    """Random and mutated datagrams: garbage, truncated, bad CRC, MAVLink 1, unknown ids,
+    other sysids, valid frames (which must be dropped: wrong sender)."""
+    rng = random.Random(seed)
+    enc = codec.Encoder(codec.SIM_SYSID, codec.SIM_COMPID)
+    other = codec.Encoder(9, 1)
+    good = enc.hil_sensor(123456, 0.0, 0.0, -9.8, 0, 0, 0, 0.2, 0, 0.4, 950, 0, 489, 15,
+                          0x1FFF)
+    from pymavlink.dialects.v10 import common as mav1
+
+    v1_heartbeat = mav1.MAVLink_heartbeat_message(6, 8, 0, 0, 3, 3).pack(
+        mav1.MAVLink(None, 1, 1))
+    out = []
+    for i in range(n):
+        kind = i % 7
+        if kind == 0:
+            d = bytes(rng.randrange(256) for _ in range(rng.randrange(1, 120)))
+        elif kind == 1:
+            d = good[: rng.randrange(1, len(good))]
+        elif kind == 2:
+            b = bytearray(good)
+            b[rng.randrange(10, len(b))] ^= 1 << rng.randrange(8)
+            d = bytes(b)
+        elif kind == 3:
+            d = v1_heartbeat
+        elif kind == 4:
+            b = bytearray(good)
+            b[7:10] = (54321).to_bytes(3, "little")  # unknown message id
+            d = bytes(b)
+        elif kind == 5:
+            d = other.heartbeat(2, 12, 0, 0, 3)
+        else:
+            d = good  # valid, but not from the simulator's address
+        out.append(d)
+    return out
+
+
+def test_fuzzing_the_fc_socket_leaves_the_flight_unchanged(tmp_path):
+    scen = short_scenario(tmp_path, 3.0)
+    sc = load_scenario(scen)
+
+    def fly(tag: str, fuzz: bool):
+        port = _free_port()
+        cfg = PairConfig(scenario=scen, duration=3.0, ideal_sensors=False,
+                         sim_record=tmp_path / f"{tag}-sim.npz",
+                         fc_record=tmp_path / f"{tag}-fc.npz", fc_bind=f"127.0.0.1:{port}",
+                         echo=False, fc_extra=["--quiet"])
+        pair = Pair(cfg)
+        sent = [0]
+        try:
+            pair.start()
+            if fuzz:
+                def throw() -> None:
+                    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                    for d in _fuzz_datagrams(10_000, 11):
+                        s.sendto(d, ("127.0.0.1", port))
+                        sent[0] += 1
+                        if sent[0] % 500 == 0:
+                            time.sleep(0.002)  # a flood, but one the socket buffer holds
+                    s.close()
+                th = threading.Thread(target=throw)
+                th.start()
+                th.join(60)
+            assert pair.wait(120)
+        finally:
+            pair.stop()
+        assert [ch.proc.returncode for ch in pair.children()] == [0, 0]
+        return merge_records(cfg.sim_record, cfg.fc_record, sc, 1.0, False, False), sent[0]
+
+    clean, _ = fly("clean", False)
+    fuzzed, sent = fly("fuzz", True)
+    assert sent == 10_000
+    link = fuzzed.meta["fc"]["link"]
+    assert link["datagrams"] >= 10_000 + len(fuzzed)
+    for key in ("garbage_bytes", "truncated", "bad_crc", "mavlink1", "unknown_id",
+                "foreign_sysid", "foreign_addr"):
+        assert link[key] > 0, (key, link)
+    assert np.array_equal(clean.pos, fuzzed.pos) and np.array_equal(clean.motor_cmd,
+                                                                    fuzzed.motor_cmd)
+    assert flat_metrics(summarize(clean, sc)) == flat_metrics(summarize(fuzzed, sc))
+
+
+def _procs_with(marker: str) -> list[int]:
+    """PIDs whose command line contains ``marker`` (a /proc scan, no psutil)."""
+    pids = []
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit() or int(entry) == os.getpid():
+            continue
+        try:
+            cmd = Path(f"/proc/{entry}/cmdline").read_bytes().replace(b"\0", b" ").decode()
+        except OSError:
+            continue
+        if marker in cmd:
+            pids.append(int(entry))
+    return pids
+
+
+def _sitl(*args: str, **kw) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "fomav", "sitl", *args],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            cwd=REPO, **kw)
+
+
+def test_fomav_sitl_duration_starts_and_stops_both(tmp_path):
+    marker = str(tmp_path / "rec")
+    p = _sitl("--duration", "3", "--sim-bind", "127.0.0.1:0", "--record-dir", marker)
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 0, (out, err)
+    assert "sim: ready on" in out and "fc: sim link up" in out
+    assert "in real time" in out  # no --scenario: the nominal scenario, real time
+    assert _procs_with(marker) == []
+    series, _, meta = load_record(Path(marker) / "fc.npz")
+    assert meta["realtime"] and abs(series["t"][-1] - 2.998) < 1e-9
+
+
+def test_fomav_sitl_ctrl_c_and_a_killed_parent_leave_nothing_running(tmp_path):
+    scen = short_scenario(tmp_path, 60.0)
+    marker = str(tmp_path / "a")
+    p = _sitl("--scenario", str(scen), "--realtime", "--sim-bind", "127.0.0.1:0",
+              "--record-dir", marker)
+    _wait_for_line(p, "pair up")
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=30)
+    assert p.returncode == 130 and _procs_with(marker) == []
+    marker = str(tmp_path / "b")
+    p = _sitl("--scenario", str(scen), "--realtime", "--sim-bind", "127.0.0.1:0",
+              "--record-dir", marker)
+    _wait_for_line(p, "pair up")
+    assert len(_procs_with(marker)) == 3  # fomav sitl, sim, fc
+    p.kill()  # no chance to clean up: the children's PDEATHSIG must
+    p.communicate(timeout=10)
+    end = time.monotonic() + 10
+    while _procs_with(marker) and time.monotonic() < end:
+        time.sleep(0.1)
+    assert _procs_with(marker) == []
+
+
+def _wait_for_line(p: subprocess.Popen, text: str, timeout: float = 30.0) -> None:
+    end = time.monotonic() + timeout
+    for line in p.stdout:  # type: ignore[union-attr]
+        if text in line:
+            return
+        if time.monotonic() > end:
+            break
+    p.kill()
+    raise AssertionError(f"no line {text!r}")
+
+
+def test_fomav_sitl_port_in_use_is_one_line_and_exit_2(tmp_path):
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    marker = str(tmp_path / "x")
+    t0 = time.monotonic()
+    p = _sitl("--scenario", str(NOMINAL), "--sim-bind", f"127.0.0.1:{port}", "--record-dir",
+              marker)
+    out, err = p.communicate(timeout=30)
+    s.close()
+    assert p.returncode == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "in use" in lines[0] and "Traceback" not in err
+    assert time.monotonic() - t0 < 15 and _procs_with(marker) == []
+
+
+def test_scenario_run_goes_through_the_pair(tmp_path):
+    scen = short_scenario(tmp_path, 1.0)
+    p = subprocess.run([sys.executable, "-m", "fomav", "scenario", "run", str(scen),
+                        "--json", "--no-progress"], capture_output=True, text=True, cwd=REPO,
+                       timeout=120)
+    import json
+
+    summary = json.loads(p.stdout)
+    assert p.returncode in (0, 1), p.stderr  # 1: the short run may miss the criteria
+    assert summary["transport"] == "sitl-lockstep", summary
+    assert summary["metrics"]["position_rms"] > 0
+
+
+@pytest.mark.parametrize("rate", [250, 1000])
+def test_other_rates_fly(tmp_path, rate):
+    tree = yaml.safe_load(short_scenario(tmp_path, 1.0).read_text())
+    tree["rates"] = {"physics": 1000, "control": rate}
+    path = tmp_path / f"r{rate}.yaml"
+    path.write_text(yaml.safe_dump(tree))
+    sc = load_scenario(path)
+    r = run_sitl(sc, truth=True, ideal_sensors=True)
+    assert len(r) == rate and np.isfinite(r.pos).all() and r.diverged_at is None

@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -107,6 +107,35 @@ class Home:
     lat: float = 47.397742
     lon: float = 8.545594
     alt: float = 488.0
+
+
+class Snapshot(NamedTuple):
+    """The model's truth at one instant in MAVLink frames, computed once per sensor step.
+
+    Every message of a step reads it, so the specific force and the body rates
+    (which evaluate eq. 49) are computed once, not once per message.
+    """
+
+    ned: Vec3  # position about home, m
+    vel: Vec3  # NED velocity, m/s
+    euler: Vec3  # (φ, θ, ψ) of the paper, rad (for the rotation matrix)
+    quat: tuple[float, float, float, float]  # attitude NED/FRD (w, x, y, z)
+    rates: Vec3  # body rates FRD, rad/s
+    force: Vec3  # specific force FRD, m/s² (≈ (0, 0, -g) at hover)
+
+
+def snapshot(model: Any) -> Snapshot:
+    """Read the model (paper frames NWU/FLU) into MAVLink frames via :mod:`mavshared.frames`."""
+    s = model.state
+    roll, pitch, yaw = frames.euler_paper_to_mav(s[6], s[7], s[8])
+    return Snapshot(
+        ned=frames.paper_to_ned((s[0], s[1], s[2])),
+        vel=frames.paper_to_ned((s[3], s[4], s[5])),
+        euler=(s[6], s[7], s[8]),
+        quat=frames.euler_to_quat(roll, pitch, yaw),
+        rates=frames.flu_to_frd(model.body_rates()),
+        force=frames.flu_to_frd(model.specific_force_body()),
+    )
 
 
 # --- parsing the sensors section -------------------------------------------------------
@@ -286,27 +315,26 @@ class Sensors:
 
     # --- HIL_SENSOR ----------------------------------------------------------
 
-    def hil_sensor_fields(self, k: int, time_usec: int, model: Any) -> tuple:
+    def hil_sensor_fields(self, k: int, time_usec: int, snap: Snapshot) -> tuple:
         """HIL_SENSOR at sensor step ``k``: accel = specific force FRD (≈ (0, 0, −g) at hover)."""
         n = self._imu_n.next()
-        acc = self._accel.apply(frames.flu_to_frd(model.specific_force_body()), n, 0)
-        gyro = self._gyro.apply(frames.flu_to_frd(model.body_rates()), n, 6)
+        acc = self._accel.apply(snap.force, n, 0)
+        gyro = self._gyro.apply(snap.rates, n, 6)
         bits = ACCEL_BITS | GYRO_BITS
         if k % self._mag_every == 0:
-            self._last_mag = self._mag.apply(self._true_mag(model), n, 12)
+            self._last_mag = self._mag.apply(self._true_mag(snap), n, 12)
             bits |= MAG_BITS
         if k % self._baro_every == 0:
-            self._last_baro = self._baro(model.state[2], n[18], n[19])
+            self._last_baro = self._baro(-snap.ned[2], n[18], n[19])
             bits |= BARO_BITS
         m = self._last_mag
         abs_p, diff_p, p_alt, temp = self._last_baro
         return (time_usec, acc[0], acc[1], acc[2], gyro[0], gyro[1], gyro[2],
                 m[0], m[1], m[2], abs_p, diff_p, p_alt, temp, bits, 0)
 
-    def _true_mag(self, model: Any) -> Vec3:
+    def _true_mag(self, snap: Snapshot) -> Vec3:
         """Earth field in body FRD: ``C Rᵀ C B_ned`` via the paper-frame rotation."""
-        s = model.state
-        r = frames.euler_to_matrix(s[6], s[7], s[8])
+        r = frames.euler_to_matrix(*snap.euler)
         b_flu = frames.world_to_body(r, frames.ned_to_paper(self.cfg.earth_field))
         return frames.flu_to_frd(b_flu)
 
@@ -323,13 +351,11 @@ class Sensors:
 
     # --- HIL_GPS ---------------------------------------------------------------
 
-    def hil_gps_fields(self, time_usec: int, model: Any) -> tuple:
+    def hil_gps_fields(self, time_usec: int, snap: Snapshot) -> tuple:
         """HIL_GPS: lat/lon degE7, alt mm AMSL, NED velocity cm/s, ground speed, course."""
         g = self.cfg.gps
         n = self._gps_n.next()
-        s = model.state
-        ned = frames.paper_to_ned((s[0], s[1], s[2]))
-        vel = frames.paper_to_ned((s[3], s[4], s[5]))
+        ned, vel = snap.ned, snap.vel
         w = self._gps_walk
         north = ned[0] + w[0] + g.noise_h * n[0]
         east = ned[1] + w[1] + g.noise_h * n[1]
@@ -357,19 +383,15 @@ class Sensors:
 
     # --- HIL_STATE_QUATERNION (truth) -----------------------------------------------
 
-    def truth_fields(self, time_usec: int, model: Any) -> tuple:
-        """Exact state: attitude NED/FRD, FRD rates, lat/lon/alt, NED velocity, FRD accel (mG)."""
-        s = model.state
-        roll, pitch, yaw = frames.euler_paper_to_mav(s[6], s[7], s[8])
-        q = frames.euler_to_quat(roll, pitch, yaw)
-        p, qr, r = frames.flu_to_frd(model.body_rates())
-        ned = frames.paper_to_ned((s[0], s[1], s[2]))
-        vel = frames.paper_to_ned((s[3], s[4], s[5]))
-        f = frames.flu_to_frd(model.specific_force_body())
+    def truth_fields(self, time_usec: int, snap: Snapshot) -> tuple:
+        """HIL_STATE_QUATERNION: attitude NED/FRD, FRD rates, lat/lon/alt, NED velocity
+        (cm/s) and the specific force FRD (mG), exact up to the wire's integer units."""
+        ned, vel, f = snap.ned, snap.vel, snap.force
         lat, lon = self.proj.reproject(ned[0], ned[1])
         speed = scaling.mps_to_cmps_u16(math.sqrt(vel[0] ** 2 + vel[1] ** 2 + vel[2] ** 2))
+        p, q, r = snap.rates
         return (
-            time_usec, q, p, qr, r,
+            time_usec, snap.quat, p, q, r,
             scaling.deg_to_degE7(lat), scaling.deg_to_degE7(lon),
             scaling.m_to_mm(self.home.alt - ned[2]),
             scaling.mps_to_cmps_i16(vel[0]), scaling.mps_to_cmps_i16(vel[1]),
@@ -377,3 +399,22 @@ class Sensors:
             speed, speed,
             scaling.mps2_to_mG(f[0]), scaling.mps2_to_mG(f[1]), scaling.mps2_to_mG(f[2]),
         )
+
+    def odometry_fields(self, time_usec: int, snap: Snapshot) -> tuple:
+        """ODOMETRY: the same truth in float fields (no degE7/mm/cm-s quantisation).
+
+        Position and velocity in MAV_FRAME_LOCAL_NED about home (``child_frame_id``
+        LOCAL_NED: the velocity is NED too), attitude NED/FRD, body rates FRD.
+        ``fomav fc --truth`` flies on it so that a lockstep truth run matches the
+        in-process loop to float32 precision (docs/sitl.md).
+        """
+        x, y, z = snap.ned
+        vx, vy, vz = snap.vel
+        p, q, r = snap.rates
+        return (time_usec, _LOCAL_NED, _LOCAL_NED, x, y, z, snap.quat, vx, vy, vz, p, q, r,
+                _NAN_COV, _NAN_COV, 0, _ESTIMATOR_NAIVE, 100)
+
+
+_LOCAL_NED = 1  # MAV_FRAME_LOCAL_NED
+_ESTIMATOR_NAIVE = 1  # MAV_ESTIMATOR_TYPE_NAIVE
+_NAN_COV = (math.nan,) + (0.0,) * 20  # "covariance unknown": NaN first element

@@ -34,10 +34,9 @@ from typing import Any
 import numpy as np
 
 from mavshared import codec
-from mavshared import frames as codec_frames
 from sim.errors import SimConfigError
 from sim.model import Quadrotor
-from sim.sensors import Sensors
+from sim.sensors import Sensors, snapshot
 from sim.world import World
 
 EXIT_OK = 0
@@ -267,15 +266,17 @@ class SimServer:
     # --- frames --------------------------------------------------------------------
 
     def _frames(self, k: int) -> bytes:
-        """The datagram for sensor step ``k``: HIL_SENSOR, truth, HIL_GPS when due."""
+        """The datagram for sensor step ``k``: HIL_SENSOR, truth (HIL_STATE_QUATERNION and
+        ODOMETRY), HIL_GPS when due."""
         t_us = k * self.period_us
-        enc, sen, model = self.enc, self.sensors, self.model
-        out = enc.hil_sensor(*sen.hil_sensor_fields(k, t_us, model))
+        enc, sen = self.enc, self.sensors
+        snap = snapshot(self.model)
+        out = enc.hil_sensor(*sen.hil_sensor_fields(k, t_us, snap))
         if self.opts.send_truth:
-            out += enc.hil_state_quaternion(*sen.truth_fields(t_us, model))
-            out += enc.odometry(*odometry_fields(t_us, model))
+            out += enc.hil_state_quaternion(*sen.truth_fields(t_us, snap))
+            out += enc.odometry(*sen.odometry_fields(t_us, snap))
         if t_us >= self._next_gps_us:
-            out += enc.hil_gps(*sen.hil_gps_fields(t_us, model))
+            out += enc.hil_gps(*sen.hil_gps_fields(t_us, snap))
             self._next_gps_us += self.gps_period_us
         return out
 
@@ -465,27 +466,6 @@ class SimServer:
                     "seed": self.world.seed, "vehicle": str(self.world.vehicle_path),
                     "realtime": self.opts.realtime, "exit_code": code}
             self.recorder.write(self.opts.record, self.model, meta)
-
-
-_NAN_COV = (math.nan,) + (0.0,) * 20  # "covariance unknown" (MAVLink: NaN first element)
-
-
-def odometry_fields(time_usec: int, model: Quadrotor) -> tuple:
-    """ODOMETRY: the truth of HIL_STATE_QUATERNION in float fields (no degE7/mm/cm-s).
-
-    Position and velocity in MAV_FRAME_LOCAL_NED about home (``child_frame_id``
-    LOCAL_NED: the velocity is NED too), attitude NED/FRD, body rates FRD.
-    ``fomav fc --truth`` flies on it so that a lockstep truth run matches the
-    in-process loop to float32 precision (added by the FC engineer; docs/sitl.md).
-    """
-    s = model.state
-    q = codec_frames.euler_to_quat(*codec_frames.euler_paper_to_mav(s[6], s[7], s[8]))
-    p, qr, r = codec_frames.flu_to_frd(model.body_rates())
-    x, y, z = codec_frames.paper_to_ned((s[0], s[1], s[2]))
-    vx, vy, vz = codec_frames.paper_to_ned((s[3], s[4], s[5]))
-    local_ned = codec._mav.MAV_FRAME_LOCAL_NED
-    return (time_usec, local_ned, local_ned, x, y, z, q, vx, vy, vz, p, qr, r,
-            _NAN_COV, _NAN_COV, 0, codec._mav.MAV_ESTIMATOR_TYPE_NAIVE, 100)
 
 
 def _stats_dict(st: LoopStats) -> dict[str, Any]:

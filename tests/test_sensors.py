@@ -35,6 +35,10 @@ class Pose:
         return self._w
 
 
+def snap(state=None, **kw) -> S.Snapshot:
+    return S.snapshot(Pose(state, **kw))
+
+
 def ideal(rate: float = 500.0, **kw) -> S.Sensors:
     return S.Sensors(S.DEFAULT_SENSORS.ideal(), HOME, rate, seed=0, g=9.8, **kw)
 
@@ -44,7 +48,7 @@ def test_hovering_model_reads_minus_g_on_frd_z_with_all_fields_updated() -> None
     model = Quadrotor(p)
     for _ in range(50):
         model.step(1e-3, [hover_command(p)] * 4, (0.0,) * 6)
-    f = ideal().hil_sensor_fields(0, 0, model)
+    f = ideal().hil_sensor_fields(0, 0, S.snapshot(model))
     assert f[1:4] == pytest.approx((0.0, 0.0, -p.g), abs=1e-6)
     assert f[4:7] == pytest.approx((0.0, 0.0, 0.0), abs=1e-9)
     assert f[14] == S.ALL_BITS == 0x1FFF and f[15] == 0
@@ -65,19 +69,19 @@ def test_hovering_model_reads_minus_g_on_frd_z_with_all_fields_updated() -> None
 def test_magnetometer_follows_mavlink_attitude(roll, pitch, yaw, expected) -> None:
     phi, theta, psi = frames.euler_mav_to_paper(roll, pitch, yaw)
     state = [0.0] * 6 + [phi, theta, psi] + [0.0] * 3
-    f = ideal().hil_sensor_fields(0, 0, Pose(state))
+    f = ideal().hil_sensor_fields(0, 0, snap(state))
     assert f[7:10] == pytest.approx(expected(S.DEFAULT_EARTH_FIELD), abs=1e-6)
 
 
 def test_gyro_and_accel_are_frd() -> None:
-    f = ideal().hil_sensor_fields(0, 0, Pose(force_flu=(1.0, 2.0, 3.0), rates_flu=(0.1, 0.2, 0.3)))
+    f = ideal().hil_sensor_fields(0, 0, snap(force_flu=(1.0, 2.0, 3.0), rates_flu=(0.1, 0.2, 0.3)))
     assert f[1:4] == (1.0, -2.0, -3.0) and f[4:7] == (0.1, -0.2, -0.3)
 
 
 def test_gps_position_velocity_and_course_in_ned() -> None:
     # paper NWU: 100 m north, 50 m west, 20 m up; moving 1 m/s north, 2 m/s west, 3 m/s up
     state = [100.0, 50.0, 20.0, 1.0, 2.0, 3.0] + [0.0] * 6
-    g = ideal().hil_gps_fields(123, Pose(state))
+    g = ideal().hil_gps_fields(123, snap(state))
     lat, lon = units.MapProjection(HOME.lat, HOME.lon).reproject(100.0, -50.0)
     assert g[0] == 123 and g[1] == 3
     assert g[2:5] == (scaling.deg_to_degE7(lat), scaling.deg_to_degE7(lon), 508000)
@@ -89,7 +93,7 @@ def test_gps_position_velocity_and_course_in_ned() -> None:
 
 def test_truth_attitude_rates_and_velocity() -> None:
     state = [0.0, 0.0, 5.0, 0.5, -0.5, 1.0, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0]
-    t = ideal().truth_fields(7, Pose(state, rates_flu=(0.1, 0.2, 0.3)))
+    t = ideal().truth_fields(7, snap(state, rates_flu=(0.1, 0.2, 0.3)))
     roll, pitch, yaw = frames.quat_to_euler(t[1])
     assert (roll, pitch, yaw) == pytest.approx(frames.euler_paper_to_mav(0.1, 0.2, 0.3))
     assert t[2:5] == (0.1, -0.2, -0.3)
@@ -100,11 +104,21 @@ def test_truth_attitude_rates_and_velocity() -> None:
     assert msg.alt == 493000
 
 
+def test_odometry_is_the_unquantised_truth() -> None:
+    state = [1.25, -2.5, 3.125, 0.5, -0.25, 1.0, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0]
+    o = ideal().odometry_fields(9, snap(state, rates_flu=(0.1, 0.2, 0.3)))
+    (msg,) = codec.Decoder().feed(codec.Encoder(1, 25).odometry(*o))
+    assert (msg.x, msg.y, msg.z) == (1.25, 2.5, -3.125)  # NED, exact in float32
+    assert (msg.vx, msg.vy, msg.vz) == (0.5, 0.25, -1.0)
+    assert msg.frame_id == msg.child_frame_id == 1  # MAV_FRAME_LOCAL_NED
+    assert math.isnan(msg.pose_covariance[0])
+
+
 def test_slower_mag_and_baro_clear_their_bits_between_updates() -> None:
     cfg = S.parse_sensors({"mag": {"rate": 100}, "baro": {"rate": 50}}, "x.yaml",
                           default=S.DEFAULT_SENSORS.ideal())
     sen = S.Sensors(cfg, HOME, 500, 0, 9.8)
-    bits = [sen.hil_sensor_fields(k, k * 2000, Pose())[14] for k in range(10)]
+    bits = [sen.hil_sensor_fields(k, k * 2000, snap())[14] for k in range(10)]
     assert bits[0] == S.ALL_BITS
     assert bits[5] == S.ACCEL_BITS | S.GYRO_BITS | S.MAG_BITS
     assert all(b == S.ACCEL_BITS | S.GYRO_BITS for i, b in enumerate(bits) if i % 5)
@@ -117,7 +131,7 @@ def test_noise_statistics_bias_and_seed() -> None:
         "x.yaml", default=S.DEFAULT_SENSORS.ideal())
     n = 4000
     sen = S.Sensors(cfg, HOME, 500, seed=7, g=9.8)
-    rows = np.array([sen.hil_sensor_fields(k, 0, Pose())[1:7] for k in range(n)])
+    rows = np.array([sen.hil_sensor_fields(k, 0, snap())[1:7] for k in range(n)])
     gyro, acc = rows[:, 3:6], rows[:, 0:3]
     assert gyro.mean(axis=0) == pytest.approx([0.1, 0.0, -0.1], abs=2e-3)  # sensor axes, FRD
     assert gyro.std(axis=0) == pytest.approx([0.01] * 3, rel=0.1)
@@ -125,10 +139,10 @@ def test_noise_statistics_bias_and_seed() -> None:
     inc = np.diff(acc - np.array([0.0, 0.0, -9.8]), axis=0)
     assert inc.std(axis=0) == pytest.approx([0.02 * math.sqrt(1 / 500)] * 3, rel=0.1)
     again = S.Sensors(cfg, HOME, 500, seed=7, g=9.8)
-    assert again.hil_sensor_fields(0, 0, Pose()) == tuple(
-        S.Sensors(cfg, HOME, 500, seed=7, g=9.8).hil_sensor_fields(0, 0, Pose()))
+    assert again.hil_sensor_fields(0, 0, snap()) == tuple(
+        S.Sensors(cfg, HOME, 500, seed=7, g=9.8).hil_sensor_fields(0, 0, snap()))
     other = S.Sensors(cfg, HOME, 500, seed=8, g=9.8)
-    assert other.hil_sensor_fields(0, 0, Pose()) != again.hil_sensor_fields(0, 0, Pose())
+    assert other.hil_sensor_fields(0, 0, snap()) != again.hil_sensor_fields(0, 0, snap())
 
 
 def test_gps_noise_stream_is_independent_of_imu_stream() -> None:
@@ -136,8 +150,8 @@ def test_gps_noise_stream_is_independent_of_imu_stream() -> None:
     a = S.Sensors(cfg, HOME, 500, seed=3, g=9.8)
     b = S.Sensors(cfg, HOME, 500, seed=3, g=9.8)
     for _ in range(10):  # b draws IMU noise, a does not
-        b.hil_sensor_fields(0, 0, Pose())
-    assert a.hil_gps_fields(0, Pose()) == b.hil_gps_fields(0, Pose())
+        b.hil_sensor_fields(0, 0, snap())
+    assert a.hil_gps_fields(0, snap()) == b.hil_gps_fields(0, snap())
 
 
 @pytest.mark.parametrize(

@@ -75,6 +75,7 @@ CRC_LEN = 2
 SIGNATURE_LEN = 13
 IFLAG_SIGNED = 0x01
 
+_BYTE = tuple(bytes((b,)) for b in range(256))  # crc_extra as a 1-byte string, made once
 _HDR = struct.Struct("<BBBBBBHB")  # header after STX: len, incompat, compat, seq, sys, comp, id
 _CRC = struct.Struct("<H")
 
@@ -297,7 +298,7 @@ class Encoder:
             len(body), 0, 0, seq, self.sysid, self.compid, msgid & 0xFFFF, msgid >> 16
         )
         frame += body
-        return b"\xfd" + frame + _CRC.pack(mcrf4xx(frame + bytes((crc_extra,)), 0xFFFF))
+        return b"\xfd" + frame + _CRC.pack(mcrf4xx(frame + _BYTE[crc_extra], 0xFFFF))
 
     def encode(self, msg: _mav.MAVLink_message) -> bytes:
         """Frame any pymavlink message (cold path) with this sender's ids and sequence."""
@@ -363,7 +364,7 @@ class Decoder:
 
     def feed(self, datagram: bytes | bytearray | memoryview) -> list[Any]:
         """All valid, accepted messages in one datagram, in order."""
-        data = bytes(datagram)
+        data = datagram if type(datagram) is bytes else bytes(datagram)
         st = self.stats
         st.datagrams += 1
         out: list[Any] = []
@@ -399,7 +400,7 @@ class Decoder:
             st.unknown_id += 1
             return end
         crc_end = i + HEADER_LEN_V2 + plen
-        if mcrf4xx(data[i + 1 : crc_end] + bytes((crc_extra,)), 0xFFFF) != (
+        if mcrf4xx(data[i + 1 : crc_end] + _BYTE[crc_extra], 0xFFFF) != (
             data[crc_end] | (data[crc_end + 1] << 8)
         ):
             st.bad_crc += 1
@@ -451,5 +452,5 @@ class Decoder:
         crc_extra = CRC_EXTRA.get(data[i + 5])
         if end > n or crc_extra is None:
             return False
-        crc = mcrf4xx(data[i + 1 : end - 2] + bytes((crc_extra,)), 0xFFFF)
+        crc = mcrf4xx(data[i + 1 : end - 2] + _BYTE[crc_extra], 0xFFFF)
         return crc == (data[end - 2] | (data[end - 1] << 8))

@@ -70,8 +70,10 @@ def sliding_schema(axis_bounds: Mapping[str, tuple[float, float]]) -> dict[str, 
 def tunable_paths(
     axis_bounds: Mapping[str, tuple[float, float]], keys: tuple[str, ...]
 ) -> dict[str, tuple[float, float]]:
-    """``"axes.<axis>.<key>" -> (lo, hi)`` for the optimiser."""
-    return {f"axes.{a}.{k}": axis_bounds[k] for a in AXES for k in keys if k in axis_bounds}
+    """``"axes.<axis>.<key>" -> (lo, hi)`` for the optimiser, plus the command filter's ω."""
+    out = {f"axes.{a}.{k}": axis_bounds[k] for a in AXES for k in keys if k in axis_bounds}
+    out["command_filter.omega"] = (5.0, 100.0)  # trades attitude ISE against torque IADU
+    return out
 
 
 class FractionalBank:

@@ -16,7 +16,9 @@ The issue's budget: logging adds at most 10 % to a lockstep step.
 from __future__ import annotations
 
 import math
+import os
 import socket
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -75,10 +77,15 @@ CMD = Command(4.76, (0.001, 0.002, 0.0), (0.01, 0.02, 0.3),
               {name: 0.01 * i for i, name in enumerate(INTERNALS)})
 
 VARIANTS = {
-    "defaults (DEFAULT_RATES), background compression": {},
-    "defaults, compression inline": {"background": False},
-    "everything at 500 Hz (rates={})": {"rates": {}},
-    "defaults, decoded MAVLink off": {"decode_mavlink": False},
+    "FlightLog defaults (DEFAULT_RATES)": (FlightLog, {}),
+    "FlightLog defaults, compression inline": (FlightLog, {"background": False}),
+    "FlightLog everything at 500 Hz (rates={})": (FlightLog, {"rates": {}}),
+    "FlightLog defaults, decoded MAVLink off": (FlightLog, {"decode_mavlink": False}),
+}
+LOCKSTEP_VARIANTS = {
+    "no log": None,
+    "FlightLog defaults": (FlightLog, {}),
+    "FlightLog rates={}": (FlightLog, {"rates": {}}),
 }
 
 
@@ -91,9 +98,9 @@ def bench_in_process(tmp: Path, steps: int = 5000,
     msgs = [tuple(dec.feed(f)[0] for f in fr) for fr in frames]
     best = {name: (math.inf, 0) for name in VARIANTS}
     for r in range(rounds):
-        for i, (name, kw) in enumerate(VARIANTS.items()):
+        for i, (name, (cls, kw)) in enumerate(VARIANTS.items()):
             path = tmp / f"b{r}_{i}.mcap"
-            with FlightLog(path, **kw) as log:
+            with cls(path, **kw) as log:
                 t0 = time.perf_counter()
                 for k in range(steps):
                     log_step(log, k * STEP_NS, frames[k % 200], msgs[k % 200])
@@ -190,26 +197,38 @@ def _free_port() -> int:
     return port
 
 
-def bench_lockstep(tmp: Path, steps: int = 4000, rounds: int = 3) -> dict[str, list[float]]:
-    """Alternate no-log / log blocks; each block a fresh sim process."""
-    out: dict[str, list[float]] = {"no log": [], "log (defaults)": [], "log (rates={})": []}
-    for r in range(rounds):
-        for name in out:
-            port = _free_port()
-            sim = _start_sim(port)
-            time.sleep(0.3)
-            try:
-                if name == "no log":
-                    out[name].append(lockstep(port, steps, None))
-                else:
-                    kw = {"rates": {}} if "rates" in name else {}
-                    with FlightLog(tmp / f"l{r}.mcap", **kw) as log:
-                        out[name].append(lockstep(port, steps, log))
-            finally:
+def bench_lockstep(tmp: Path, steps: int = 3000, rounds: int = 5,
+                   one_core: bool = False) -> dict[str, list[float]]:
+    """Alternate no-log / log blocks; each block a fresh sim process.
+
+    ``one_core``: both processes on CPU 0 (the configuration ARCHITECTURE.md
+    measured fastest); the writer thread then shares that core too.
+    """
+    out: dict[str, list[float]] = {name: [] for name in LOCKSTEP_VARIANTS}
+    saved = os.sched_getaffinity(0)
+    if one_core:
+        os.sched_setaffinity(0, {min(saved)})
+    try:
+        for r in range(rounds):
+            for name in out:
+                port = _free_port()
+                sim = _start_sim(port)  # inherits the affinity
+                time.sleep(0.3)
                 try:
-                    sim.wait(timeout=10)
-                except subprocess.TimeoutExpired:
-                    sim.kill()
+                    variant = LOCKSTEP_VARIANTS[name]
+                    if variant is None:
+                        out[name].append(lockstep(port, steps, None))
+                    else:
+                        cls, kw = variant
+                        with cls(tmp / f"l{r}.mcap", **kw) as log:
+                            out[name].append(lockstep(port, steps, log))
+                finally:
+                    try:
+                        sim.wait(timeout=10)
+                    except subprocess.TimeoutExpired:
+                        sim.kill()
+    finally:
+        os.sched_setaffinity(0, saved)
     return out
 
 
@@ -218,15 +237,18 @@ def main() -> None:
         tmp = Path(d)
         print("logging cost per 500 Hz control step, in process (best of 3, 5000 steps):")
         for name, (us, size) in bench_in_process(tmp).items():
-            print(f"  {name:52s} {us:6.1f} µs/step  {size:5d} B/step "
+            print(f"  {name:46s} {us:6.1f} µs/step  {size:5d} B/step "
                   f"({size * 500 * 60 / 1e6:.1f} MB per minute at 500 Hz)")
-        print("lockstep over UDP with a stand-in sim process (mean µs/step, 4000 steps, 3 rounds):")
-        res = bench_lockstep(tmp)
-        base = min(res["no log"])
-        for name, vals in res.items():
-            best = min(vals)
-            print(f"  {name:20s} best {best:6.1f}  all {[round(v) for v in vals]}  "
-                  f"ratio {best / base:5.3f}")
+        for one_core in (False, True):
+            where = "both on one core" if one_core else "free placement"
+            print(f"lockstep over UDP with a stand-in sim process, {where} "
+                  "(µs/step, 3000 steps, 5 rounds interleaved):")
+            res = bench_lockstep(tmp, one_core=one_core)
+            base = statistics.median(res["no log"])
+            for name, vals in res.items():
+                med = statistics.median(vals)
+                print(f"  {name:26s} median {med:6.1f}  all {[round(v) for v in vals]}  "
+                      f"ratio {med / base:5.3f}")
 
 
 if __name__ == "__main__":

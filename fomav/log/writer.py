@@ -39,6 +39,7 @@ from fomav.log.schemas import (
 from mavshared.codec import Decoder
 
 _B64 = base64.b64encode
+_STX = (0xFD, 0xFE)
 _DUMPS = orjson.dumps
 _OPTS = orjson.OPT_SERIALIZE_NUMPY | orjson.OPT_NON_STR_KEYS
 
@@ -142,7 +143,7 @@ class FlightLog:
         self._channels: dict[str, _Chan] = {}
         self._raw: dict[tuple[str, str], int] = {}
         self._types: dict[tuple[str, str, int], _MavType] = {}
-        self.stats = {"bad_frames": 0, "undecodable": 0, "decimated": 0}
+        self.stats = {"bad_frames": 0, "undecodable": 0}
         cmd = list(command_line) if command_line is not None else sys.argv
         self._w.add_metadata(T.FOMAV_METADATA, {
             "version": __version__,
@@ -205,7 +206,6 @@ class FlightLog:
     def _due(self, ch: _Chan, t_ns: int) -> bool:
         """Decimation: True when ``ch`` may take a message at ``t_ns``."""
         if ch.period_ns and t_ns - ch.last_ns < ch.period_ns:
-            self.stats["decimated"] += 1
             return False
         ch.last_ns = t_ns
         return True
@@ -219,29 +219,35 @@ class FlightLog:
         decoded message (``msg``: a codec named tuple or a pymavlink message;
         decoded here from ``frame`` when None) to ``.../{MSGNAME}``.
         """
-        msgid = frame_msgid(frame)
-        if msgid is None or msgid not in _mav.mavlink_map:
+        if not frame or frame[0] not in _STX:
             self.stats["bad_frames"] += 1
             return
         with self._lock:
             cid = self._raw.get((link, direction))
             if cid is None:
                 cid = self._raw_channel(link, direction)
-            self._w.add_message(cid, t_ns, b'{"frame":"' + _B64(frame) + b'"}')
             if not self._decode:
+                self._w.add_message(cid, t_ns, b'{"frame":"' + _B64(frame) + b'"}')
                 return
+            msgid = frame_msgid(frame)
+            if msgid is None or msgid not in _mav.mavlink_map:
+                self.stats["bad_frames"] += 1
+                return
+            self._w.add_message(cid, t_ns, b'{"frame":"' + _B64(frame) + b'"}')
             mt = self._types.get((link, direction, msgid))
             if mt is None:
                 mt = self._mav_type(link, direction, msgid)
-            if not self._due(mt.chan, t_ns):
+            ch = mt.chan
+            if ch.period_ns and t_ns - ch.last_ns < ch.period_ns:
                 return
+            ch.last_ns = t_ns
             if msg is None:
                 decoded = self._decoder.feed(frame)
                 if not decoded:
                     self.stats["undecodable"] += 1
                     return
                 msg = decoded[0]
-            self._w.add_message(mt.chan.cid, t_ns, dumps(_message_dict(msg, mt.fields)))
+            self._w.add_message(ch.cid, t_ns, dumps(_message_dict(msg, mt.fields)))
 
     def _raw_channel(self, link: str, direction: str) -> int:
         ch = self._channel(T.raw_topic(link, direction), "fomav.MavlinkRaw",
@@ -342,32 +348,37 @@ class FlightLog:
         """One control step from :mod:`fomav.control.base` objects (``VehicleState``,
         ``Reference``, ``Command``) to ``/fc/state``, ``/fc/reference``, ``/fc/control``."""
         if self.wants(T.STATE, t_ns):
-            self._state(t_ns, state)
+            self.record(T.STATE, t_ns, state_dict(state), "fomav.VehicleState")
         if self.wants(T.REFERENCE, t_ns):
-            self._reference(t_ns, reference)
+            self.record(T.REFERENCE, t_ns, reference_dict(reference), "fomav.Reference")
         if self.wants(T.CONTROL, t_ns):
-            control = {"thrust": command.thrust, "torque": command.torque,
-                       "attitude_target": command.attitude_target}
-            control.update(command.internals)
-            self.record(T.CONTROL, t_ns, control, "fomav.Control")
-
-    def _state(self, t_ns: int, state: Any) -> None:
-        self.record(T.STATE, t_ns, {
-            "pos": state.pos, "vel": state.vel, "acc": state.acc, "euler": state.euler,
-            "euler_rate": state.euler_rate, "euler_acc": state.euler_acc,
-            "omega_r": state.omega_r,
-        }, "fomav.VehicleState")
-
-    def _reference(self, t_ns: int, reference: Any) -> None:
-        self.record(T.REFERENCE, t_ns, {
-            "pos": reference.pos, "vel": reference.vel, "acc": reference.acc,
-            "yaw": reference.yaw, "yaw_rate": reference.yaw_rate, "yaw_acc": reference.yaw_acc,
-        }, "fomav.Reference")
+            self.record(T.CONTROL, t_ns, control_dict(command), "fomav.Control")
 
     def param(self, t_ns: int, name: str, value: float, mav_type: int) -> None:
         """A parameter value (log every parameter at start, then each change)."""
         self.record(T.PARAMS, t_ns, {"name": name, "value": value, "type": mav_type},
                     "fomav.ParamChange")
+
+
+def state_dict(state: Any) -> dict[str, Any]:
+    """``fomav.VehicleState`` record of a :class:`fomav.control.base.VehicleState`."""
+    return {"pos": state.pos, "vel": state.vel, "acc": state.acc, "euler": state.euler,
+            "euler_rate": state.euler_rate, "euler_acc": state.euler_acc,
+            "omega_r": state.omega_r}
+
+
+def reference_dict(ref: Any) -> dict[str, Any]:
+    """``fomav.Reference`` record of a :class:`fomav.control.base.Reference`."""
+    return {"pos": ref.pos, "vel": ref.vel, "acc": ref.acc, "yaw": ref.yaw,
+            "yaw_rate": ref.yaw_rate, "yaw_acc": ref.yaw_acc}
+
+
+def control_dict(command: Any) -> dict[str, Any]:
+    """``fomav.Control`` record of a :class:`fomav.control.base.Command` (internals as keys)."""
+    d = {"thrust": command.thrust, "torque": command.torque,
+         "attitude_target": command.attitude_target}
+    d.update(command.internals)
+    return d
 
 
 def _message_dict(msg: Any, fields: tuple[str, ...]) -> dict[str, Any]:

@@ -284,6 +284,20 @@ def test_watchdog_resends_then_reports_controller_lost(start_sim, controller) ->
     assert sim.stats()["resends"] >= 4
 
 
+def test_free_run_on_loss_keeps_flying_to_the_duration(start_sim, controller, tmp_path) -> None:
+    rec = tmp_path / "free.npz"
+    sim = start_sim("--loss-timeout", "0.3", "--resend-timeout", "0.1", "--on-loss", "free-run",
+                    "--duration", "0.4", "--ideal-sensors", "--record", str(rec))
+    c = controller(sim.port)
+    c.hello()
+    assert c.fly(hover, steps=10) == 10
+    assert sim.wait() == 0  # 0.38 s of sim time in real time after the loss
+    assert "controller lost; free-running" in sim.stderr_text()
+    r = np.load(rec)
+    assert len(r["t"]) == 200 and r["final_t"] == pytest.approx(0.4)
+    assert np.all(r["motor_cmd"][10:] == np.float32(HOVER))  # the last command, held
+
+
 def test_peer_that_never_appears_exits_nonzero_within_bound(start_sim) -> None:
     t0 = time.monotonic()
     sim = start_sim("--wait-peer", "0.5")

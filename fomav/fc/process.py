@@ -58,6 +58,7 @@ PX4_HOME = (47.397742, 8.545594, 488.0)
 DEFAULT_DECLINATION_DEG = 3.0
 HEARTBEAT_PERIOD = 1.0  # s, wall clock
 TRUTH_WAIT = 0.2  # s, longest wait for the truth frame of a sensor step in --truth
+TRUTH_EVERY = 5  # estimation errors vs truth every 5th control step (100 Hz at 500 Hz)
 
 
 @dataclass
@@ -241,10 +242,11 @@ class FlightController:
                 self._pending_gps = [g for g in self._pending_gps if g.time_usec > usec]
         else:
             due = []
-        self.estimated.sensor(m)
-        for g in due:
-            self.estimated.gps(g)
-        if self.opts.truth:
+        if not self.opts.truth:  # flying on truth, the estimator is not run
+            self.estimated.sensor(m)
+            for g in due:
+                self.estimated.gps(g)
+        else:
             self.truth_src.sensor(m)
             tr = self._truth_by_usec.get(usec)
             if tr is not None:
@@ -277,13 +279,23 @@ class FlightController:
                               lateness_us)
 
     def _truth_for(self, time_usec: int, state: VehicleState) -> tuple | None:
-        """Truth (pos, vel, euler) at ``time_usec`` if known; estimation errors kept."""
+        """Truth (pos, vel, euler) at ``time_usec``, and the estimation errors.
+
+        Flying on truth, the state *is* the truth. On the estimator, every
+        :data:`TRUTH_EVERY`-th step is compared (the sim's own record has the truth
+        of every step; this keeps the FC's step cheap).
+        """
+        if self.opts.truth:
+            return state.pos, state.vel, state.euler
+        self._n_steps += 1
+        if self._n_steps % TRUTH_EVERY:
+            return None
         m = self._truth_by_usec.get(time_usec)
         if m is None:
             return None
         q, pos, vel, _ = truth_pose(m, self.home)
         euler = fr.quat_to_euler(q)  # type: ignore[arg-type]
-        if not self.opts.truth and self.estimated.ready:
+        if self.estimated.ready:
             self.est_err["pos"].append(math.dist(pos, state.pos))
             self.est_err["vel"].append(math.dist(vel, state.vel))
             self.est_err["att"].append(max(abs(fr.wrap_pi(a - b))

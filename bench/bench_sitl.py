@@ -1,0 +1,202 @@
+"""The SITL pair's cost, side by side in one run (docs/sitl.md quotes it).
+
+1. The bare floor: a UDP round trip between two Python processes on loopback
+   (blocking sockets; on two cores and pinned to one core).
+2. The lockstep step (sim + controller + all messages) and the real-time
+   factor on the nominal scenario at 250, 500 and 1000 Hz, with both processes
+   on one core (the default) and, at 500 Hz, on two cores.
+3. Real time at 500 Hz: the FC clock's deadline misses and start jitter.
+4. Where the step goes: the per-step parts timed in process.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import yaml
+
+REPO = Path(__file__).resolve().parents[1]
+NOMINAL = REPO / "scenarios" / "paper-nominal.yaml"
+
+ECHO = """
+import socket, sys
+s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+s.bind(("127.0.0.1", 0))
+print(s.getsockname()[1], flush=True)
+while True:
+    d, a = s.recvfrom(2048)
+    if d == b"quit":
+        break
+    s.sendto(d, a)
+"""
+
+
+def bare_round_trip(n: int = 5000, one_core: bool = False) -> float:
+    """µs per UDP round trip with a Python echo process (blocking on both sides)."""
+    cpu = sorted(os.sched_getaffinity(0))[-1]
+    pre = (lambda: os.sched_setaffinity(0, {cpu})) if one_core else None
+    p = subprocess.Popen([sys.executable, "-c", ECHO], stdout=subprocess.PIPE, text=True,
+                         preexec_fn=pre)
+    port = int(p.stdout.readline())  # type: ignore[union-attr]
+    old = os.sched_getaffinity(0)
+    if one_core:
+        os.sched_setaffinity(0, {cpu})
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    payload = bytes(150)  # about one HIL_SENSOR + truth datagram
+    for _ in range(200):
+        s.sendto(payload, ("127.0.0.1", port))
+        s.recvfrom(2048)
+    t0 = time.perf_counter()
+    for _ in range(n):
+        s.sendto(payload, ("127.0.0.1", port))
+        s.recvfrom(2048)
+    dt = (time.perf_counter() - t0) / n
+    s.sendto(b"quit", ("127.0.0.1", port))
+    p.wait(5)
+    os.sched_setaffinity(0, old)
+    return dt * 1e6
+
+
+def _scenario(tmp: Path, rate: int, duration: float) -> Path:
+    tree = yaml.safe_load(NOMINAL.read_text())
+    tree["duration"] = duration
+    tree["rates"] = {"physics": max(1000, rate), "control": rate}
+    tree["vehicle"] = str((NOMINAL.parent / tree["vehicle"]).resolve())
+    path = tmp / f"bench-{rate}.yaml"
+    path.write_text(yaml.safe_dump(tree))
+    return path
+
+
+def lockstep(rate: int, duration: float, one_core: bool, tmp: Path) -> dict[str, float]:
+    """Step cost (µs) and real-time factor of a lockstep flight of the pair."""
+    from fomav.fc.record import load_record
+    from fomav.scenario.sitl_runner import Pair, PairConfig
+
+    scen = _scenario(tmp, rate, duration)
+    cfg = PairConfig(scenario=scen, duration=duration, echo=False, one_core=one_core,
+                     fc_record=tmp / "fc.npz", fc_extra=["--quiet"])
+    pair = Pair(cfg)
+    try:
+        pair.start()
+        pair.wait(600)
+    finally:
+        pair.stop()
+    series, _, meta = load_record(tmp / "fc.npz")
+    s = meta["summary"]
+    steps = len(series["t"])
+    # wall time of the flight itself, from the first to the last control step
+    wall = s["wall_time"]
+    return {"step_us": wall / steps * 1e6, "rtf": steps / rate / wall,
+            "fc_compute_us": float(series["step_us"].mean())}
+
+
+def realtime(seconds: float, tmp: Path) -> dict[str, float]:
+    """The FC clock's statistics over a real-time flight at 500 Hz."""
+    from fomav.fc.record import load_record
+
+    scen = _scenario(tmp, 500, seconds)
+    rec = tmp / "rt"
+    p = subprocess.run([sys.executable, "-m", "fomav", "sitl", "--scenario", str(scen),
+                        "--realtime", "--sim-bind", "127.0.0.1:0", "--record-dir", str(rec)],
+                       capture_output=True, text=True, timeout=seconds * 3 + 60)
+    if p.returncode != 0:
+        print(p.stderr)
+    _, _, meta = load_record(rec / "fc.npz")
+    return meta["summary"]["clock"]
+
+
+def parts(n: int = 2000) -> dict[str, float]:
+    """µs per step of each part, timed in process on recorded-like inputs."""
+    from fomav.control.airframe import load_airframe
+    from fomav.control.base import VehicleState
+    from fomav.control.stack import ControlStack
+    from fomav.fc.process import build_controller
+    from fomav.fc.sources import EstimatedSource, Home
+    from fomav.scenario.schema import load_scenario
+    from mavshared import codec
+    from sim.model import Quadrotor
+    from sim.sensors import DEFAULT_SENSORS, Sensors, snapshot
+    from sim.sensors import Home as SimHome
+    from sim.vehicle import load_vehicle
+
+    sc = load_scenario(NOMINAL)
+    af = load_airframe(sc.vehicle)
+    params = load_vehicle(sc.vehicle)
+    quad = Quadrotor(params, (0.8, 0.2, 0.8))
+    sensors = Sensors(DEFAULT_SENSORS, SimHome(), 500, 0, params.g)
+    enc, dec = codec.Encoder(1, 25), codec.Decoder()
+    fc_enc = codec.Encoder(1, 1)
+    stack = ControlStack(build_controller(sc, af, 0.002, None, None), af, 0.002)
+    src = EstimatedSource(af.g, Home(47.397742, 8.545594, 488.0), 0.002)
+    hover = [0.5] * 4
+    out: dict[str, float] = {}
+
+    def timed(name, fn):
+        t0 = time.perf_counter()
+        for k in range(n):
+            fn(k)
+        out[name] = (time.perf_counter() - t0) / n * 1e6
+
+    def frames(k):
+        t = k * 2000
+        snap = snapshot(quad)
+        d = enc.hil_sensor(*sensors.hil_sensor_fields(k, t, snap))
+        d += enc.hil_state_quaternion(*sensors.truth_fields(t, snap))
+        d += enc.odometry(*sensors.odometry_fields(t, snap))
+        return d
+
+    datagram = frames(0)
+    timed("sim: sensor+truth frames", frames)
+    timed("sim: 2 RK4 plant steps (1 kHz)", lambda k: (quad.step(0.001, hover, (0.0,) * 6),
+                                                       quad.step(0.001, hover, (0.0,) * 6)))
+    msgs = dec.feed(datagram)
+    timed("fc: decode datagram", lambda k: dec.feed(datagram))
+    timed("fc: estimator update", lambda k: src.sensor(msgs[0]._replace(time_usec=k * 2000)))
+    ref = sc.reference
+
+    def ctrl(k):
+        s = VehicleState(t=k * 0.002, pos=(0.8, 0.2, 0.8))
+        stack.update(s, ref.sample(k * 0.002))
+
+    timed("fc: ControlStack.update (controller+mixer)", ctrl)
+    timed("fc: encode HIL_ACTUATOR_CONTROLS",
+          lambda k: fc_enc.hil_actuator_controls(k, (0.5,) * 4 + (0.0,) * 12, 129, 1))
+    return out
+
+
+def main() -> None:
+    with tempfile.TemporaryDirectory(prefix="bench-sitl-") as d:
+        tmp = Path(d)
+        floor2 = bare_round_trip(one_core=False)
+        floor1 = bare_round_trip(one_core=True)
+        print(f"bare UDP round trip, 2 Python processes: two cores {floor2:7.1f} us, "
+              f"one core {floor1:7.1f} us")
+        rows = []
+        for rate in (250, 500, 1000):
+            r = lockstep(rate, 8.0, True, tmp)
+            rows.append((rate, "one core", r))
+        rows.append((500, "two cores", lockstep(500, 8.0, False, tmp)))
+        floor = min(floor1, floor2)
+        print("lockstep, nominal scenario 8 s, estimator on:")
+        for rate, where, r in rows:
+            print(f"  {rate:5d} Hz {where:9s}: step {r['step_us']:7.1f} us "
+                  f"({r['step_us'] / floor:4.1f}x the bare round trip), FC compute "
+                  f"{r['fc_compute_us']:6.1f} us, {r['rtf']:5.1f}x real time")
+        c = realtime(10.0, tmp)
+        print(f"real time 500 Hz, 10 s: {int(c['misses'])} deadline misses in "
+              f"{int(c['steps'])} periods ({100 * c['miss_ratio']:.2f} %), start jitter "
+              f"p50 {c['jitter_p50_us']:.0f} us, p99 {c['jitter_p99_us']:.0f} us, "
+              f"p99.9 {c['jitter_p999_us']:.0f} us")
+        print("where a 500 Hz step goes (in process, µs):")
+        for name, us in parts().items():
+            print(f"  {name:45s} {us:7.1f}")
+
+
+if __name__ == "__main__":
+    main()

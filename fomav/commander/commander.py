@@ -1,0 +1,726 @@
+"""The commander: arming, modes, takeoff/land/RTL/goto, missions and offboard setpoints.
+
+It decides what the controller flies: :meth:`Commander.reference` gives the
+:class:`~fomav.control.base.Reference` for the next control step (smooth
+segments from :mod:`fomav.commander.trajectory`), :attr:`idle` says the motors
+should only idle (armed on the ground), and :attr:`attitude_target` carries an
+offboard attitude/thrust setpoint into the inner loop. It knows nothing of
+sockets: :mod:`fomav.gcs` turns MAVLink into calls here, and every command
+returns a MAV_RESULT.
+
+Time is the sensor (simulated) time ``t``, as everything else the flight
+controller does, so lockstep runs are deterministic and timeouts
+(``COM_OF_LOSS_T``, ``COM_DISARM_LAND``) count simulated seconds.
+
+Result codes: a value that can never be right (NaN where a number is needed,
+altitude out of range, unknown mode, unknown arm value) is ``DENIED``; a
+request that may succeed later (pre-arm checks failing, takeoff while
+disarmed, offboard without a setpoint stream, mission mode without a mission)
+is ``TEMPORARILY_REJECTED``; commands fomav does not implement are
+``UNSUPPORTED`` (the caller answers those).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+from typing import Any
+
+from pymavlink.dialects.v20 import common as mav
+
+from fomav.commander.modes import KNOWN_UNSUPPORTED, Mode, decode
+from fomav.commander.trajectory import Descent, Hold, Leg
+from fomav.control.base import Reference, VehicleState
+from fomav.mission import plan
+from fomav.params.store import ParamStore
+from mavshared import frames as fr
+
+Vec3 = tuple[float, float, float]
+ACCEPTED = mav.MAV_RESULT_ACCEPTED
+TEMP_REJECTED = mav.MAV_RESULT_TEMPORARILY_REJECTED
+DENIED = mav.MAV_RESULT_DENIED
+FORCE_MAGIC = 21196  # param2 of COMPONENT_ARM_DISARM: force (PX4, ArduPilot)
+ON_GROUND, IN_AIR = mav.MAV_LANDED_STATE_ON_GROUND, mav.MAV_LANDED_STATE_IN_AIR
+TAKING_OFF, LANDING = mav.MAV_LANDED_STATE_TAKEOFF, mav.MAV_LANDED_STATE_LANDING
+MAX_TILT_OFFBOARD = 0.6  # rad: offboard attitude setpoints are clipped to this
+LAND_DETECT_TIME = 0.5  # s of "landed" conditions before the land detector says so
+YAW_RATE = 1.0  # rad/s for turns within legs
+
+
+@dataclass(slots=True)
+class Health:
+    """What the pre-arm checks look at (filled by the flight controller every step)."""
+
+    estimator_ready: bool = False
+    sensors_ok: bool = False
+    gps_ok: bool = False
+    failsafe: bool = False
+
+
+def _finite(*xs: float) -> bool:
+    return all(isinstance(x, int | float) and math.isfinite(x) for x in xs)
+
+
+class Commander:
+    """State machine of the vehicle; see the module docstring."""
+
+    def __init__(self, params: ParamStore, geo: plan.Geo, hover_thrust: float,
+                 thrust_max: float, attitude_supported: bool = True,
+                 external: Any = None):
+        self.p = params
+        self.geo = geo
+        self.hover_thrust, self.thrust_max = hover_thrust, thrust_max
+        self.attitude_supported = attitude_supported
+        self.external = external  # a scenario reference: armed from the start, OFFBOARD
+        self.armed = external is not None
+        self.mode = Mode.OFFBOARD if external is not None else Mode.READY
+        self.landed = IN_AIR if external is not None else ON_GROUND
+        self.health = Health()
+        self.events: deque[tuple[int, str]] = deque(maxlen=64)
+        self.reset_pending = False  # the FC resets the control stack when flight begins
+        self.attitude_target: tuple[float, float, float] | None = None
+        self.state: VehicleState | None = None
+        self.t = 0.0
+        self.home: Vec3 = (0.0, 0.0, 0.0)
+        self.seg: Any = Hold((0.0, 0.0, 0.0))
+        self.queue: list[Any] = []  # callables (t) -> segment, run when seg ends
+        self.thrust = 0.0
+        self._land_since: float | None = None
+        self._landed_at: float | None = None
+        self._armed_at = 0.0
+        self._takeoff_z: float | None = None
+        self._descending = False
+        # mission
+        self.mission: list[plan.Item] = []
+        self.mission_current = 0
+        self.reached: deque[int] = deque(maxlen=16)
+        self._mi_phase = ""
+        self._mi_until = 0.0
+        self._mi_target: Vec3 | None = None
+        self._mi_last = -1
+        # offboard
+        self._ob_kind = ""
+        self._ob_count = 0
+        self._ob_last = -math.inf
+        self._ob: dict[str, Any] = {}
+        self._ob_t = 0.0
+        self._ob_pos: Vec3 = (0.0, 0.0, 0.0)
+        self._ob_yaw = 0.0
+        self._ob_att: list[float] = [0.0, 0.0, 0.0]
+
+    # --- identity for the heartbeat --------------------------------------------------
+
+    def custom_mode(self) -> int:
+        return self.mode.custom_mode
+
+    def base_mode(self) -> int:
+        """PX4's ``base_mode`` flags for the current mode and arming state."""
+        m = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mav.MAV_MODE_FLAG_STABILIZE_ENABLED | \
+            mav.MAV_MODE_FLAG_GUIDED_ENABLED
+        if self.mode.value[0] == 4:  # AUTO
+            m |= mav.MAV_MODE_FLAG_AUTO_ENABLED
+        if self.armed:
+            m |= mav.MAV_MODE_FLAG_SAFETY_ARMED
+        return m
+
+    def system_status(self) -> int:
+        if self.health.failsafe:
+            return mav.MAV_STATE_CRITICAL
+        return mav.MAV_STATE_ACTIVE if self.armed else mav.MAV_STATE_STANDBY
+
+    def say(self, text: str, severity: int = mav.MAV_SEVERITY_INFO) -> None:
+        """Queue an event for STATUSTEXT."""
+        self.events.append((severity, text))
+
+    # --- per step ------------------------------------------------------------------
+
+    @property
+    def idle(self) -> bool:
+        """Armed on the ground, not taking off: motors at ``FMV_IDLE``, controller not run."""
+        return self.armed and self.landed == ON_GROUND
+
+    def alt(self) -> float:
+        """Altitude above home (m) of the latest state."""
+        return (self.state.pos[2] if self.state else 0.0) - self.home[2]
+
+    def update(self, t: float, state: VehicleState | None, thrust: float = 0.0) -> None:
+        """Advance timers and detectors with the state the controller flies on."""
+        self.t = t
+        if state is not None:
+            self.state = state
+        self.thrust = thrust
+        if self.armed and self.health.failsafe:
+            self.disarm("failsafe: simulator lost")
+        if not self.armed:
+            return
+        if self.external is not None and self.mode == Mode.OFFBOARD:
+            return
+        self._detect_landing(t)
+        if self.landed == TAKING_OFF and self._takeoff_z is not None and state is not None \
+                and state.pos[2] - self._takeoff_z > 0.3:
+            self.landed = IN_AIR
+        if self.landed == ON_GROUND:
+            limit = self.p.value("COM_DISARM_LAND") if self._landed_at is not None else \
+                self.p.value("COM_DISARM_PRFLT")
+            since = self._landed_at if self._landed_at is not None else self._armed_at
+            if limit >= 0 and t - since > limit:
+                self.disarm("landed" if self._landed_at is not None else "no takeoff")
+            return
+        if self.mode == Mode.OFFBOARD and self.external is None and \
+                t - self._ob_last > self.p.value("COM_OF_LOSS_T"):
+            self.say("Offboard setpoints lost: holding position", mav.MAV_SEVERITY_WARNING)
+            self._hold(t)
+        if self.mode == Mode.MISSION:
+            self._mission_step(t)
+
+    def _detect_landing(self, t: float) -> None:
+        """Landed when descending, slow and either near home height or pushing little thrust."""
+        s = self.state
+        if not self._descending or s is None:
+            self._land_since = None
+            return
+        slow = abs(s.vel[2]) < 0.2 and math.hypot(s.vel[0], s.vel[1]) < 0.3
+        low = self.alt() < 0.1 or self.thrust < 0.6 * self.hover_thrust
+        if slow and low:
+            if self._land_since is None:
+                self._land_since = t
+            elif t - self._land_since >= LAND_DETECT_TIME:
+                self._touchdown(t)
+        else:
+            self._land_since = None
+
+    def _touchdown(self, t: float) -> None:
+        self.landed = ON_GROUND
+        self._descending = False
+        self._landed_at = t
+        self.seg, self.queue = Hold(self.state.pos if self.state else self.home), []
+        self.say("Landing detected")
+        if self.mode == Mode.MISSION and self._mi_phase == "land":
+            self._reach(self.mission_current)
+            self._mi_phase = "done"
+
+    def reference(self, t: float) -> Reference:
+        """The reference for the control step at ``t``."""
+        self.attitude_target = None
+        if self.external is not None and self.mode == Mode.OFFBOARD:
+            return self.external.sample(t)
+        if self.mode == Mode.OFFBOARD:
+            return self._offboard_reference(t)
+        while t >= self.seg.t_end and self.queue:
+            nxt = self.queue.pop(0)(max(t, self.seg.t_end))
+            if nxt is not None:
+                self.seg = nxt
+        return self.seg.sample(t)
+
+    # --- segments ----------------------------------------------------------------
+
+    def _here(self) -> tuple[Vec3, float]:
+        """Where the vehicle is: (position, yaw)."""
+        s = self.state
+        return (s.pos, s.euler[2]) if s is not None else (self.home, 0.0)
+
+    def _ref_end(self, t: float) -> tuple[Vec3, float]:
+        """Position and yaw of the current reference at ``t`` (continuity of legs)."""
+        if self.mode == Mode.OFFBOARD or self.landed == ON_GROUND:
+            return self._here()
+        r = self.seg.sample(t)
+        return r.pos, r.yaw
+
+    def _leg(self, t: float, p1: Vec3, yaw1: float | None = None, v: float | None = None,
+             start: tuple[Vec3, float] | None = None) -> Leg:
+        p0, y0 = start or self._ref_end(t)
+        vmax = v if v is not None else self.p.value("MPC_XY_CRUISE")
+        return Leg.plan(p0, p1, t, float(vmax), float(self.p.value("MPC_ACC_HOR")), y0, yaw1,
+                        YAW_RATE)
+
+    def _hold(self, t: float, mode: Mode = Mode.LOITER) -> None:
+        pos, yaw = self._here()
+        self.mode = mode
+        self.seg, self.queue = Hold(pos, yaw, t), []
+        self._descending = False
+
+    # --- arming ---------------------------------------------------------------------
+
+    def prearm_failure(self) -> str | None:
+        """Why arming is refused now (None: all checks pass)."""
+        h = self.health
+        if h.failsafe:
+            return "simulator link lost"
+        if not h.sensors_ok:
+            return "sensors not healthy (no recent IMU frames)"
+        if not h.gps_ok:
+            return "no 3D GPS fix"
+        if not h.estimator_ready:
+            return "estimator not converged"
+        if self.landed != ON_GROUND:
+            return "not landed"
+        return None
+
+    def arm(self, t: float, force: bool = False) -> int:
+        if self.armed:
+            return ACCEPTED
+        why = self.prearm_failure()
+        if why is not None and not (force and why != "simulator link lost"):
+            self.say(f"Preflight Fail: {why}", mav.MAV_SEVERITY_CRITICAL)
+            return TEMP_REJECTED
+        self.armed = True
+        self._armed_at = t
+        self._landed_at = None
+        pos, yaw = self._here()
+        self.home = pos
+        self.seg, self.queue = Hold(pos, yaw, t), []
+        self.say("Armed")
+        if self.mode == Mode.TAKEOFF:
+            self._takeoff(t, float(self.p.value("MIS_TAKEOFF_ALT")))
+        elif self.mode == Mode.MISSION:
+            self._mission_begin(t)
+        return ACCEPTED
+
+    def disarm(self, why: str = "", force: bool = True) -> int:
+        """Disarm (from the GCS only when landed or forced; failsafe and auto-disarm always)."""
+        if not self.armed:
+            return ACCEPTED
+        if not force and self.landed != ON_GROUND:
+            self.say("Disarming denied: not landed", mav.MAV_SEVERITY_WARNING)
+            return DENIED
+        self.armed = False
+        self.landed = ON_GROUND
+        self._descending = False
+        self.say(f"Disarmed{' (' + why + ')' if why else ''}")
+        return ACCEPTED
+
+    # --- flight actions ---------------------------------------------------------------
+
+    def _takeoff(self, t: float, alt_rel: float, yaw: float | None = None) -> None:
+        pos, y0 = self._here()
+        z1 = self.home[2] + alt_rel
+        self.mode = Mode.TAKEOFF
+        if self.landed == ON_GROUND:
+            self.landed = TAKING_OFF
+            self._takeoff_z = pos[2]
+            self.reset_pending = True
+            start = (pos, y0)
+        else:
+            start = self._ref_end(t)
+        self.seg = self._leg(t, (start[0][0], start[0][1], z1), yaw,
+                             float(self.p.value("MPC_TKO_SPEED")), start)
+        self.queue = [self._after_takeoff]
+        self.say(f"Takeoff to {alt_rel:.1f} m")
+
+    def _after_takeoff(self, t: float) -> Any:
+        self.landed = IN_AIR
+        if self.mode == Mode.TAKEOFF:
+            self.mode = Mode.LOITER
+        return None
+
+    def _land(self, t: float, xy: tuple[float, float] | None = None) -> None:
+        self.mode = Mode.LAND
+        pos, yaw = self._ref_end(t)
+        if xy is not None and math.hypot(xy[0] - pos[0], xy[1] - pos[1]) > 0.05:
+            self.seg = self._leg(t, (xy[0], xy[1], pos[2]))
+            self.queue = [self._descend]
+        else:
+            self.seg, self.queue = self._descend(t), []
+        self.say("Landing")
+
+    def _descend(self, t: float) -> Descent:
+        pos, yaw = self._ref_end(t)
+        self._descending = True
+        self.landed = LANDING
+        return Descent(pos, t, float(self.p.value("MPC_LAND_SPEED")), 1.0, yaw)
+
+    def _rtl(self, t: float) -> None:
+        self.mode = Mode.RTL
+        pos, yaw = self._ref_end(t)
+        z = max(pos[2], self.home[2] + float(self.p.value("RTL_RETURN_ALT")))
+        hx, hy = self.home[0], self.home[1]
+        self.seg = self._leg(t, (pos[0], pos[1], z), None, float(self.p.value("MPC_TKO_SPEED")))
+        self.queue = [lambda t1: self._leg(t1, (hx, hy, z)), self._descend]
+        self.say("Returning to launch")
+
+    def goto(self, t: float, pos: Vec3, yaw: float | None = None,
+             speed: float | None = None) -> None:
+        """DO_REPOSITION: fly to ``pos`` and hold there (LOITER, as PX4 does)."""
+        self.mode = Mode.LOITER
+        self._descending = False
+        self.seg, self.queue = self._leg(t, pos, yaw, speed), []
+
+    # --- modes ----------------------------------------------------------------------
+
+    def set_mode(self, t: float, main: float, sub: float) -> int:
+        """DO_SET_MODE / SET_MODE with PX4's main and sub mode."""
+        if not _finite(main, sub) or main != int(main) or sub != int(sub):
+            return DENIED
+        mode = decode(int(main), int(sub))
+        if mode is None:
+            if int(main) in KNOWN_UNSUPPORTED:
+                self.say(f"Mode {int(main)}/{int(sub)} is not available in fomav",
+                         mav.MAV_SEVERITY_WARNING)
+            return DENIED
+        return self.enter(t, mode)
+
+    def enter(self, t: float, mode: Mode) -> int:
+        """Switch to ``mode`` if it can be flown now."""
+        if mode == self.mode and mode != Mode.MISSION:
+            return ACCEPTED
+        flying = self.armed and self.landed != ON_GROUND
+        if mode == Mode.OFFBOARD:
+            if not self._offboard_stream(t):
+                self.say("Offboard: no setpoint stream", mav.MAV_SEVERITY_WARNING)
+                return TEMP_REJECTED
+            self.external = None
+            self._enter_offboard(t)
+            return ACCEPTED
+        if mode == Mode.MISSION and not self.mission:
+            self.say("Mission rejected: no mission", mav.MAV_SEVERITY_WARNING)
+            return TEMP_REJECTED
+        if mode == Mode.RTL and not flying:
+            return TEMP_REJECTED
+        self.external = None
+        if mode in (Mode.POSCTL, Mode.LOITER, Mode.READY):
+            if flying:
+                self._hold(t, mode)
+            else:
+                self.mode = mode
+            return ACCEPTED
+        if mode == Mode.TAKEOFF:
+            if self.armed:
+                self._takeoff(t, float(self.p.value("MIS_TAKEOFF_ALT")))
+            else:
+                self.mode = mode  # takes off when armed, as PX4
+            return ACCEPTED
+        if mode == Mode.LAND:
+            if flying:
+                self._land(t)
+            else:
+                self.mode = mode
+            return ACCEPTED
+        if mode == Mode.RTL:
+            self._rtl(t)
+            return ACCEPTED
+        if mode == Mode.MISSION:
+            self.mode = Mode.MISSION
+            if self.armed:
+                self._mission_begin(t)
+            return ACCEPTED
+        return DENIED
+
+    # --- commands ---------------------------------------------------------------------
+
+    def command(self, t: float, cmd: int, p: list[float], frame: int | None = None) -> int | None:
+        """COMMAND_LONG/INT ``cmd`` with params ``p[0..6]``; None = not the commander's."""
+        if cmd == mav.MAV_CMD_COMPONENT_ARM_DISARM:
+            if p[0] == 1.0:
+                return self.arm(t, force=p[1] == FORCE_MAGIC)
+            if p[0] == 0.0:
+                return self.disarm("command", force=p[1] == FORCE_MAGIC)
+            return DENIED
+        if cmd == mav.MAV_CMD_NAV_TAKEOFF:
+            return self._cmd_takeoff(t, p, frame)
+        if cmd == mav.MAV_CMD_NAV_LAND:
+            return self._cmd_land(t, p, frame)
+        if cmd == mav.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            return self.enter(t, Mode.RTL)
+        if cmd == mav.MAV_CMD_DO_SET_MODE:
+            if not _finite(p[0]) or not int(p[0]) & mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+                return DENIED
+            return self.set_mode(t, p[1], p[2])
+        if cmd == mav.MAV_CMD_DO_REPOSITION:
+            return self._cmd_reposition(t, p, frame)
+        if cmd == mav.MAV_CMD_MISSION_START:
+            return self._cmd_mission_start(t, p)
+        if cmd == mav.MAV_CMD_DO_SET_MISSION_CURRENT:
+            return self.set_mission_current(p[0])
+        if cmd == mav.MAV_CMD_DO_CHANGE_SPEED:
+            if not _finite(p[1]) or not 0.1 <= p[1] <= 10.0:
+                return DENIED if _finite(p[1]) and p[1] != -1 else ACCEPTED
+            self.p.set("MPC_XY_CRUISE", p[1])
+            return ACCEPTED
+        if cmd == mav.MAV_CMD_DO_SET_HOME:
+            if p[0] == 1.0:
+                self.home = self._here()[0]
+                return ACCEPTED
+            target = self._target(p, frame, need_alt=True)
+            if target is None:
+                return DENIED
+            self.home = target
+            return ACCEPTED
+        return None
+
+    def _alt_rel(self, alt: float, frame: int | None) -> float:
+        """Altitude param -> above home: AMSL in COMMAND_LONG (PX4), per frame in COMMAND_INT."""
+        if frame in plan.RELATIVE_FRAMES:
+            return alt
+        if frame in plan.LOCAL_FRAMES:
+            return -alt - self.home[2]
+        return alt - self.geo.alt - self.home[2]
+
+    def _cmd_takeoff(self, t: float, p: list[float], frame: int | None) -> int:
+        alt = p[6]
+        if math.isnan(alt):
+            rel = float(self.p.value("MIS_TAKEOFF_ALT"))
+        elif not math.isfinite(alt):
+            return DENIED
+        else:
+            rel = self._alt_rel(alt, frame)
+        if not 0.2 <= rel <= plan.MAX_ALT:
+            self.say(f"Takeoff denied: altitude {rel:.1f} m above home is out of range "
+                     f"[0.2, {plan.MAX_ALT:g}]", mav.MAV_SEVERITY_WARNING)
+            return DENIED
+        if not self.armed:
+            return TEMP_REJECTED
+        yaw = -math.radians(p[3]) if _finite(p[3]) else None
+        self.external = None
+        self._takeoff(t, rel, yaw)
+        return ACCEPTED
+
+    def _cmd_land(self, t: float, p: list[float], frame: int | None) -> int:
+        xy = None
+        if _finite(p[4], p[5]) and not (p[4] == 0 and p[5] == 0):
+            target = self._target([0, 0, 0, 0, p[4], p[5], math.nan], frame, need_alt=False)
+            if target is None:
+                return DENIED
+            xy = (target[0], target[1])
+        if not self.armed or self.landed == ON_GROUND:
+            return self.enter(t, Mode.LAND)
+        self.external = None
+        self._land(t, xy)
+        return ACCEPTED
+
+    def _target(self, p: list[float], frame: int | None, need_alt: bool) -> Vec3 | None:
+        """Position from params 5-7 (lat, lon, alt or local x, y, z); NaN keeps the current."""
+        cur, _ = self._ref_end(self.t)
+        lat, lon, alt = p[4], p[5], p[6]
+        if frame in plan.LOCAL_FRAMES:
+            n = lat if _finite(lat) else fr.paper_to_ned(cur)[0]
+            e = lon if _finite(lon) else fr.paper_to_ned(cur)[1]
+            d = alt if _finite(alt) else fr.paper_to_ned(cur)[2]
+            pos = fr.ned_to_paper((n, e, d))
+        else:
+            if _finite(lat, lon):
+                if not (-90 <= lat <= 90 and -180 <= lon <= 180):
+                    return None
+                x, y, _ = self.geo.to_local(lat, lon, 0.0)
+            elif math.isnan(lat) and math.isnan(lon):
+                x, y = cur[0], cur[1]
+            else:
+                return None
+            if _finite(alt):
+                z = self.home[2] + self._alt_rel(alt, frame)
+            elif math.isnan(alt) and not need_alt:
+                z = cur[2]
+            else:
+                return None
+            pos = (x, y, z)
+        if math.hypot(pos[0], pos[1]) > plan.MAX_RANGE:
+            return None
+        if not 0.1 <= pos[2] - self.home[2] <= plan.MAX_ALT:
+            return None
+        return pos
+
+    def _cmd_reposition(self, t: float, p: list[float], frame: int | None) -> int:
+        target = self._target(p, frame, need_alt=False)
+        if target is None:
+            self.say("Reposition denied: invalid target", mav.MAV_SEVERITY_WARNING)
+            return DENIED
+        if not self.armed or self.landed == ON_GROUND:
+            return TEMP_REJECTED
+        speed = p[0] if _finite(p[0]) and 0.1 <= p[0] <= 10.0 else None
+        yaw = -math.radians(p[3]) if _finite(p[3]) else None
+        self.external = None
+        self.goto(t, target, yaw, speed)
+        return ACCEPTED
+
+    # --- missions -------------------------------------------------------------------
+
+    def set_mission(self, items: list[plan.Item]) -> None:
+        """A new, validated mission (from the protocol); restarts at item 0."""
+        self.mission = list(items)
+        self.mission_current = 0
+        self._mi_phase = ""
+        if self.mode == Mode.MISSION and self.armed and not items:
+            self._hold(self.t)
+
+    def set_mission_current(self, seq: float) -> int:
+        if not _finite(seq) or seq != int(seq) or not 0 <= seq < max(len(self.mission), 1):
+            return DENIED
+        self.mission_current = int(seq)
+        if self.mode == Mode.MISSION and self.armed:
+            self._mission_begin(self.t)
+        return ACCEPTED
+
+    def _cmd_mission_start(self, t: float, p: list[float]) -> int:
+        if not self.mission:
+            return TEMP_REJECTED
+        first = p[0]
+        if _finite(first) and first == int(first) and 0 <= first < len(self.mission):
+            self.mission_current = int(first)
+        elif _finite(first) and first != 0:
+            return DENIED
+        self.mode = Mode.MISSION
+        self.external = None
+        if self.armed:
+            self._mission_begin(t)
+        return ACCEPTED
+
+    def _mission_begin(self, t: float) -> None:
+        self.mode = Mode.MISSION
+        self._mi_phase = ""
+        self._mission_step(t)
+
+    def _reach(self, seq: int) -> None:
+        if self._mi_last != seq:
+            self._mi_last = seq
+            self.reached.append(seq)
+
+    def _mission_step(self, t: float) -> None:
+        """Advance the mission: start the current item, watch arrival, hold, next item."""
+        ph = self._mi_phase
+        if ph == "":
+            self._mission_start_item(t)
+        elif ph == "travel" and t >= self.seg.t_end:
+            self._mi_phase = "arrive"
+        if self._mi_phase == "arrive" and self._mi_target is not None and self.state is not None:
+            if math.dist(self.state.pos, self._mi_target) <= float(self.p.value("NAV_ACC_RAD")):
+                item = self.mission[self.mission_current]
+                self._reach(item.seq)
+                if item.command == plan.LOITER_UNLIM:
+                    self._mi_phase = "loiter"
+                else:
+                    self._mi_phase = "hold"
+                    self._mi_until = t + item.param1
+        if self._mi_phase == "hold" and t >= self._mi_until:
+            self._mission_next(t)
+        elif self._mi_phase == "takeoff" and self.landed == IN_AIR and t >= self.seg.t_end:
+            self.mode = Mode.MISSION
+            self._mi_phase = "arrive"
+
+    def _mission_next(self, t: float) -> None:
+        self.mission_current += 1
+        self._mi_phase = ""
+        if self.mission_current >= len(self.mission):
+            self.mission_current = len(self.mission) - 1
+            self.say("Mission finished, holding")
+            self._hold(t)
+            self._mi_phase = "done"
+            return
+        self._mission_start_item(t)
+
+    def _mission_start_item(self, t: float) -> None:
+        if not 0 <= self.mission_current < len(self.mission):
+            self._hold(t)
+            return
+        item = self.mission[self.mission_current]
+        cur, _ = self._ref_end(t)
+        x = item.x if item.x is not None else cur[0]
+        y = item.y if item.y is not None else cur[1]
+        z = item.z if item.z is not None else cur[2]
+        if item.command == plan.TAKEOFF:
+            alt = (item.z if item.z is not None else float(self.p.value("MIS_TAKEOFF_ALT")))
+            self._mi_target = (cur[0], cur[1], self.home[2] + alt)
+            if self.landed == ON_GROUND:
+                self._takeoff(t, alt)
+                self.queue = []
+                self.mode = Mode.MISSION
+                self._mi_phase = "takeoff"
+                return
+            self.seg, self.queue = self._leg(t, self._mi_target), []
+            self._mi_phase = "travel"
+        elif item.command == plan.LAND:
+            self._land(t, (x, y))
+            self.mode = Mode.MISSION
+            self._mi_phase = "land"
+        elif item.command == plan.RTL:
+            self._rtl(t)
+            self.mode = Mode.MISSION
+            self._mi_phase = "land"
+        else:
+            self._mi_target = (x, y, z)
+            self.seg, self.queue = self._leg(t, self._mi_target, item.yaw), []
+            self._mi_phase = "travel"
+        self.say(f"Mission item {item.seq + 1}/{len(self.mission)}")
+
+    # --- offboard ---------------------------------------------------------------------
+
+    def _offboard_stream(self, t: float) -> bool:
+        return self._ob_count >= 2 and t - self._ob_last <= float(self.p.value("COM_OF_LOSS_T"))
+
+    def offboard_position(self, t: float, pos: Vec3 | None, vel: Vec3 | None,
+                          acc: Vec3 | None, yaw: float | None, yaw_rate: float | None) -> None:
+        """SET_POSITION_TARGET_LOCAL_NED, already in the paper frame; None = ignored field."""
+        self._ob_setpoint(t, "position", dict(pos=pos, vel=vel, acc=acc, yaw=yaw,
+                                              yaw_rate=yaw_rate))
+
+    def offboard_attitude(self, t: float, euler: Vec3 | None, rates: Vec3 | None,
+                          thrust: float | None) -> bool:
+        """SET_ATTITUDE_TARGET in the paper frame (thrust in N); False if not flyable."""
+        if not self.attitude_supported:
+            return False
+        self._ob_setpoint(t, "attitude", dict(euler=euler, rates=rates, thrust=thrust))
+        return True
+
+    def _ob_setpoint(self, t: float, kind: str, data: dict[str, Any]) -> None:
+        if kind != self._ob_kind:
+            self._ob_count = 0
+            if self.mode == Mode.OFFBOARD:
+                self._enter_offboard(t, kind)
+        self._ob_kind = kind
+        self._ob_count += 1
+        self._ob_last = t
+        self._ob = data
+
+    def _enter_offboard(self, t: float, kind: str | None = None) -> None:
+        pos, yaw = self._here()
+        self.mode = Mode.OFFBOARD
+        self._descending = False
+        self._ob_t = t
+        self._ob_pos, self._ob_yaw = pos, yaw
+        s = self.state
+        self._ob_att = list(s.euler) if s is not None else [0.0, 0.0, yaw]
+        if self.armed and self.landed == ON_GROUND:
+            self.landed = TAKING_OFF
+            self._takeoff_z = pos[2]
+            self.reset_pending = True
+
+    def _offboard_reference(self, t: float) -> Reference:
+        dt = max(0.0, t - self._ob_t)
+        self._ob_t = t
+        d = self._ob
+        s = self.state
+        if self._ob_kind == "attitude":
+            return self._attitude_reference(dt, d, s)
+        vel = d.get("vel")
+        if d.get("pos") is not None:
+            self._ob_pos = d["pos"]
+        elif vel is not None:
+            p = self._ob_pos
+            self._ob_pos = (p[0] + vel[0] * dt, p[1] + vel[1] * dt, p[2] + vel[2] * dt)
+        if d.get("yaw") is not None:
+            self._ob_yaw = d["yaw"]
+        elif d.get("yaw_rate") is not None:
+            self._ob_yaw = fr.wrap_pi(self._ob_yaw + d["yaw_rate"] * dt)
+        return Reference(pos=self._ob_pos, vel=vel or (0.0, 0.0, 0.0),
+                         acc=d.get("acc") or (0.0, 0.0, 0.0), yaw=self._ob_yaw,
+                         yaw_rate=d.get("yaw_rate") or 0.0)
+
+    def _attitude_reference(self, dt: float, d: dict[str, Any],
+                            s: VehicleState | None) -> Reference:
+        """Attitude offboard: the outer loop holds "here" (zero errors), inner loop the target."""
+        att = self._ob_att
+        if d.get("euler") is not None:
+            att[:] = d["euler"]
+        elif d.get("rates") is not None:  # body rates only: integrate them into the target
+            er = fr.body_rates_to_euler_rates(att[0], att[1], d["rates"])
+            att[:] = [att[i] + er[i] * dt for i in range(3)]
+        lim = MAX_TILT_OFFBOARD
+        phi, theta = min(max(att[0], -lim), lim), min(max(att[1], -lim), lim)
+        thrust = d.get("thrust")
+        thrust = self.hover_thrust if thrust is None else min(max(thrust, 0.0), self.thrust_max)
+        self.attitude_target = (phi, theta, thrust)
+        yaw_rate = 0.0
+        if d.get("rates") is not None:
+            yaw_rate = fr.body_rates_to_euler_rates(phi, theta, d["rates"])[2]
+        if s is None:
+            return Reference(yaw=att[2])
+        return Reference(pos=s.pos, vel=s.vel, yaw=fr.wrap_pi(att[2]), yaw_rate=yaw_rate)

@@ -1,0 +1,1 @@
+"""Missions: items (:mod:`.plan`) and the MAVLink mission protocol (:mod:`.protocol`)."""

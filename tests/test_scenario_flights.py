@@ -1,6 +1,6 @@
 """Every controller flies the paper's three scenarios with its stored gains, and follows.
 
-The nine full-length flights (3 x 25 s + 80 s + 25 s simulated) dominate the
+The nine full-length flights (3 controllers x (25 + 80 + 25) s simulated) dominate the
 suite's time for this part (measured: 17 s for the nine, more when the cores are busy). The
 bounds are the worst measured value over the three controllers with a margin of
 about 2x (3x for the tiny late errors; docs/results.md has the numbers), not the

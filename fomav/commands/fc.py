@@ -62,11 +62,15 @@ def add_fc_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--declination", type=float, default=None, metavar="DEG",
                    help="magnetic declination, east positive (default from the scenario/WMM)")
     p.add_argument("--quiet", action="store_true", help="only errors on the terminal")
+    from fomav.gcs.cli import add_gcs_arguments
+
+    add_gcs_arguments(p, default_on=False)
 
 
 def options_from_args(args: argparse.Namespace):
     """Validated :class:`~fomav.fc.process.FcOptions` from parsed arguments."""
     from fomav.fc.process import FcOptions
+    from fomav.gcs.cli import gcs_options_from_args
     from fomav.link.udp import parse_address
     from fomav.scenario.schema import load_scenario
 
@@ -92,6 +96,7 @@ def options_from_args(args: argparse.Namespace):
         record=args.record, duration=args.duration, sim_timeout=args.sim_timeout,
         lost_exit=args.lost_exit, wait_sim=args.wait_sim, spin_us=max(0.0, args.spin_us),
         home=home, declination_deg=args.declination, quiet=args.quiet,
+        gcs=gcs_options_from_args(args),
     )
 
 

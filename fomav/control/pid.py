@@ -70,6 +70,7 @@ class CascadedPid(ActuatorFeedback):
     """PX4-like cascade; gains in ``gains/pid.yaml``."""
 
     name: ClassVar[str] = "pid"
+    attitude_target: tuple[float, float, float] | None = None  # as CascadedSlidingMode's
 
     def __init__(self, airframe: Airframe, gains: Mapping[str, Any], dt: float) -> None:
         self.af, self.dt = airframe, dt
@@ -143,6 +144,8 @@ class CascadedPid(ActuatorFeedback):
             self.tilt_max, self.thrust_min, self.thrust_max,
         )
         own = [sat_dir(p[i], p_ach[i], self.af.g) for i in range(3)] + [0, 0, 0]
+        if self.attitude_target is not None:
+            phi_d, theta_d, thrust = self.attitude_target
         # attitude P -> rate setpoint; rate PID -> angular acceleration -> torque
         att_d = (phi_d, theta_d, ref.yaw)
         torque = [0.0, 0.0, 0.0]

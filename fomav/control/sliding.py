@@ -250,6 +250,9 @@ class CascadedSlidingMode(ActuatorFeedback):
     """
 
     name: ClassVar[str] = "sliding"
+    # Offboard attitude (φ_d, θ_d, T) replacing the outer loop's output; ψ_d stays ref.yaw.
+    # Set through ControlStack.set_attitude_target (fomav.commander's SET_ATTITUDE_TARGET).
+    attitude_target: tuple[float, float, float] | None = None
     AXIS_KEYS: ClassVar[tuple[str, ...]] = ("kappa1", "kappa2", "mu", "sig_eps")
 
     def __init__(self, airframe: Airframe, gains: Mapping[str, Any], dt: float) -> None:
@@ -342,6 +345,8 @@ class CascadedSlidingMode(ActuatorFeedback):
             u[0], u[1], u[2], state.euler[2], self.af.mass, self.af.g,
             self.tilt_max, self.thrust_min, self.thrust_max,
         )
+        if self.attitude_target is not None:
+            phi_d, theta_d, thrust = self.attitude_target
         self.cmd_filter.push((phi_d, theta_d))
         torque = [0.0, 0.0, 0.0]
         own = [0] * 6

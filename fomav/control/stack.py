@@ -50,6 +50,25 @@ class ControlStack:
         self._omega = [hover] * len(af.rotors)
         self.last_mix = None
 
+    def set_controller(self, controller: Controller) -> None:
+        """Fly ``controller`` from the next step (a retune in flight, fomav.params.live)."""
+        self.controller = controller
+        self._feedback = getattr(controller, "set_actuator_feedback", None)
+
+    def set_attitude_target(self, target: tuple[float, float, float] | None) -> bool:
+        """Offboard attitude: ``(φ_d, θ_d, T)`` into the inner loop at the next update.
+
+        The controller's outer loop still runs (its reference should hold the
+        current position so its memories stay calm) but its ``φ_d, θ_d, T`` are
+        replaced; ``ψ_d`` is ``ref.yaw``. ``None`` returns to position control.
+        Controllers opt in with an ``attitude_target`` attribute (the built-in
+        ones do); returns False when the controller has none.
+        """
+        if not hasattr(self.controller, "attitude_target"):
+            return target is None
+        self.controller.attitude_target = target  # type: ignore[attr-defined]
+        return True
+
     @property
     def omega_r(self) -> float:
         """Ω_r from the modelled rotor speeds, rad/s."""

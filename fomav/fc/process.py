@@ -34,9 +34,9 @@ from fomav.control.airframe import DEFAULT_VEHICLE, Airframe, load_airframe
 from fomav.control.base import Command, Controller, VehicleState
 from fomav.control.stack import ControlStack
 from fomav.fc.clock import RealtimeClock
-from fomav.fc.program import FlightProgram
 from fomav.fc.record import FcRecorder
 from fomav.fc.sources import EstimatedSource, Home, TruthSource, truth_pose
+from fomav.gcs.attach import FcGcs, GcsOptions
 from fomav.link.udp import Address, SimLink
 from fomav.scenario.schema import Scenario
 from mavshared import frames as fr
@@ -85,6 +85,7 @@ class FcOptions:
     home: tuple[float, float, float] | None = None
     declination_deg: float | None = None
     quiet: bool = False
+    gcs: GcsOptions | None = None  # GCS/offboard links (fomav.gcs); None: no links
     extra_meta: dict[str, Any] = field(default_factory=dict)
 
 
@@ -95,12 +96,19 @@ def build_controller(scenario: Scenario | None, airframe: Airframe, dt: float,
     Repeated here (three lines) because that module imports ``sim`` and the
     flight controller must not.
     """
+    name, g = controller_choice(scenario, controller, gains)
+    return load_controller(name, airframe, dt, gains=g)
+
+
+def controller_choice(scenario: Scenario | None, controller: str | None,
+                      gains: str | None) -> tuple[str, Any]:
+    """The controller's name and gains (file, overrides or None) for this run."""
     name = controller or (scenario.controller.name if scenario else "foritsm")
     g: Any = gains
     if g is None and scenario is not None and name == scenario.controller.name:
         spec = scenario.controller
         g = spec.gains_file if spec.gains_file is not None else (spec.gains_overrides or None)
-    return load_controller(name, airframe, dt, gains=g)
+    return name, g
 
 
 def _declination(opts: FcOptions) -> float:
@@ -129,9 +137,13 @@ class FlightController:
         self.controller = build_controller(sc, self.airframe, self.dt, opts.controller,
                                            opts.gains)
         self.stack = ControlStack(self.controller, self.airframe, self.dt)
-        self.program = FlightProgram(sc)
         h = opts.home or ((sc.home.lat, sc.home.lon, sc.home.alt) if sc else PX4_HOME)
         self.home = Home(*h)
+        # The commander flies the scenario (armed from the start) or waits landed for a GCS.
+        self.gcs = FcGcs(opts.gcs, self.controller,
+                         *controller_choice(sc, opts.controller, opts.gains), self.airframe,
+                         self.dt, h, sc.reference if sc else None, opts.quiet)
+        self.program = self.gcs.commander
         g = self.airframe.g
         self.estimated = EstimatedSource(g, self.home, self.dt, _declination(opts))
         self.truth_src = TruthSource(g, self.home)
@@ -162,6 +174,7 @@ class FlightController:
         self._n_steps = 0
         self._step_time = 0.0
         self._hover = self.stack.mixer.mix(self.airframe.hover_thrust, (0.0, 0.0, 0.0)).motors
+        self._last_thrust = 0.0
 
     # --- output ---------------------------------------------------------------
 
@@ -259,24 +272,37 @@ class FlightController:
         w0 = time.perf_counter()
         t = time_usec * 1e-6
         src = self.source
+        state = src.state(t) if src.ready else VehicleState(t=t)
+        ref, self.controller = self.gcs.before(t, state if src.ready else None, self.stack,
+                                               self._health(src.ready), self._last_thrust)
         armed = self.program.armed and not self.failsafe
-        ref = self.program.reference(t)
         cmd: Command | None = None
-        if armed and src.ready:
-            state = src.state(t)
+        if armed and src.ready and not self.gcs.idle:
             motors, cmd = self.stack.update(state, ref)
+            self._last_thrust = cmd.thrust
         else:
-            state = src.state(t) if src.ready else VehicleState(t=t)
-            motors = list(self._hover) if armed else [0.0] * len(self.airframe.rotors)
-            if armed:
+            n = len(self.airframe.rotors)
+            motors = ([self.gcs.idle_command] * n if self.gcs.idle else list(self._hover)) \
+                if armed else [0.0] * n
+            self._last_thrust = 0.0
+            if armed and not src.ready:
                 self.counters["not_ready"] += 1
         self._actuators(time_usec, motors, armed)
         step_us = (time.perf_counter() - w0) * 1e6
+        self.gcs.after(t, state if src.ready else None, cmd, step_us * 1e-6 / self.dt,
+                       3 if self.counters["gps"] else 0)
         self.counters["steps"] += 1
         truth = self._truth_for(time_usec, state)
         if self.recorder is not None:
             self.recorder.add(time_usec, armed, ref, state, truth, cmd, motors, step_us,
                               lateness_us)
+
+    def _health(self, ready: bool) -> dict[str, bool]:
+        """What the pre-arm checks see: estimator, sensor frames in the last 0.5 s, GPS."""
+        seen = self.last_sensor_wall
+        return {"ready": ready, "failsafe": self.failsafe,
+                "sensors": seen is not None and time.monotonic() - seen < 0.5,
+                "gps": self.counters["gps"] > 0 or self.opts.truth}
 
     def _truth_for(self, time_usec: int, state: VehicleState) -> tuple | None:
         """Truth (pos, vel, euler) at ``time_usec``, and the estimation errors.
@@ -356,12 +382,15 @@ class FlightController:
                      f"{'real time' if self.opts.realtime else 'lockstep'} at {self.rate:g} Hz, "
                      f"{'truth' if self.opts.truth else 'estimator'}, "
                      f"{'scenario ' + self.opts.scenario.name if self.opts.scenario else 'idle'}")
+            for line in self.gcs.connection_lines():
+                self.say(line)
             code = self._run_realtime() if self.opts.realtime else self._run_lockstep()
         finally:
             for s, h in old.items():
                 signal.signal(s, h)
             self._report(code)
             self.link.close()
+            self.gcs.close()
         return code
 
     def _run_lockstep(self) -> int:
@@ -424,6 +453,7 @@ class FlightController:
         if clock is not None:
             out["clock"] = clock.summary()
         out["stop"] = self.stop_reason
+        out["gcs"] = self.gcs.summary()
         return out
 
     def _report(self, code: int) -> None:

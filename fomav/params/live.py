@@ -27,8 +27,8 @@ from fomav.control import load_controller
 from fomav.control.airframe import Airframe
 
 # Memory attributes of the built-in controllers (sliding.py, foritsm.py, feng2014.py, pid.py).
-MEMORY = ("_k", "sat", "mixer_sat", "_s_i", "_u1", "i_vel", "i_rate", "_i_beta", "_i_rest",
-          "_filter", "cmd_filter")
+MEMORY = ("_k", "sat", "mixer_sat", "_s_i", "_u1", "i_vel", "i_rate", "_ops", "_i_beta",
+          "_i_rest", "_filter", "cmd_filter")
 _CONFIG = ("order", "lam", "T", "dt", "channels", "t_max", "tol", "scheme")
 
 
@@ -43,7 +43,10 @@ def set_path(tree: dict[str, Any], dotted: str, value: float) -> None:
     node[keys[-1]] = value
 
 
-def _same_config(a: Any, b: Any) -> bool:
+def _same_config(a: Any, b: Any, depth: int = 0) -> bool:
+    """Same configuration attributes (recursively for nested operators, e.g. a bank's)."""
+    if type(a) is not type(b):
+        return False
     for name in _CONFIG:
         va, vb = getattr(a, name, None), getattr(b, name, None)
         if isinstance(va, np.ndarray) or isinstance(vb, np.ndarray):
@@ -51,7 +54,15 @@ def _same_config(a: Any, b: Any) -> bool:
                 return False
         elif va != vb:
             return False
+    if depth < 2 and hasattr(a, "__dict__"):
+        for k, v in vars(a).items():
+            if _is_operator(v) and not _same_config(v, getattr(b, k, None), depth + 1):
+                return False
     return True
+
+
+def _is_operator(v: Any) -> bool:
+    return callable(getattr(v, "reset", None)) and not isinstance(v, type)
 
 
 def carry_memory(old: Any, new: Any) -> list[str]:
@@ -63,8 +74,8 @@ def carry_memory(old: Any, new: Any) -> list[str]:
         a, b = getattr(old, name), getattr(new, name)
         if name == "cmd_filter":
             b.x, b.v, b.u = list(a.x), list(a.v), list(a.u)
-        elif hasattr(a, "step") and hasattr(a, "reset"):
-            if type(a) is type(b) and _same_config(a, b):
+        elif _is_operator(a):
+            if _same_config(a, b):
                 setattr(new, name, a)
             else:
                 restarted.append(name)

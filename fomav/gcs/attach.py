@@ -1,0 +1,201 @@
+"""Wiring of the commander, parameters and GCS links into the flight-controller process.
+
+:class:`FcGcs` is what :class:`fomav.fc.process.FlightController` holds instead
+of a fixed flight program. Per control step the FC calls
+
+1. :meth:`FcGcs.before` with the state: parameter changes are applied (gains
+   into the flying controller via :class:`fomav.params.live.LiveGains`,
+   everything else is read from the store where it is used), the commander
+   advances, the stack is reset when a flight begins, the offboard attitude
+   target is handed to the stack; it returns the reference;
+2. the controller runs (unless :attr:`idle`);
+3. :meth:`FcGcs.after` with the command: the GCS links are serviced (bounded
+   receive, telemetry on the simulated clock).
+
+Parameter sets are logged: one line on stdout and :attr:`param_log`; a
+``log_hook(t_ns, name, value, mav_type)`` (the MCAP writer's ``param``) is
+called when the FC sets one.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from pymavlink.dialects.v20 import common as mav
+
+from fomav.commander.commander import Commander
+from fomav.control import controller_class, resolve_gains
+from fomav.control.base import Command, Reference, VehicleState
+from fomav.gcs.link import MavEndpoint, load_key
+from fomav.gcs.server import GcsServer
+from fomav.link.udp import Address
+from fomav.mission.plan import Geo
+from fomav.params.live import LiveGains
+from fomav.params.table import build_store, builtin_trees
+
+GCS_TARGET: Address = ("127.0.0.1", 14550)
+GCS_BIND: Address = ("127.0.0.1", 18570)  # PX4 SITL's own GCS port
+OFFBOARD_TARGET: Address = ("127.0.0.1", 14540)
+OFFBOARD_BIND: Address = ("127.0.0.1", 14580)  # PX4 SITL's own offboard port
+
+
+@dataclass
+class GcsOptions:
+    """Links and files of the ground-station side (``--gcs``, ``--offboard``, ...)."""
+
+    gcs: Address | None = GCS_TARGET
+    gcs_bind: Address = GCS_BIND
+    offboard: Address | None = OFFBOARD_TARGET
+    offboard_bind: Address = OFFBOARD_BIND
+    signing_key: Path | None = None
+    params_file: Path | None = None  # loaded at start if it exists; PREFLIGHT_STORAGE saves
+
+
+class FcGcs:
+    """Commander + parameters + GCS server for one FC run."""
+
+    def __init__(self, opts: GcsOptions | None, controller: Any, controller_name: str,
+                 gains: Any, airframe: Any, dt: float, home: tuple[float, float, float],
+                 external: Any = None, quiet: bool = False):
+        self.dt = dt
+        self.quiet = quiet
+        self.airframe = airframe
+        tree = resolve_gains(controller_class(controller_name), gains)
+        trees = builtin_trees(controller_name, tree) if controller_name in ("foritsm", "feng2014",
+                                                                             "pid") \
+            else {controller_name: (tree, _schema(controller_name)), **builtin_trees(
+                "foritsm", resolve_gains(controller_class("foritsm"), None))}
+        self.params = build_store(trees, 1.0 / dt)
+        self.live = LiveGains(controller_name, tree, airframe, dt)
+        self.prefix = controller_name + ":"
+        self.geo = Geo(*home)
+        self.commander = Commander(self.params, self.geo, airframe.hover_thrust,
+                                   airframe.thrust_max, hasattr(controller, "attitude_target"),
+                                   external)
+        self.param_log: list[tuple[float, str, float]] = []
+        self.log_hook: Any = None
+        self.restarted: list[str] = []
+        opts = opts or GcsOptions(gcs=None, offboard=None)
+        if opts.params_file is not None and opts.params_file.exists():
+            self.params.load_yaml(opts.params_file, strict=False)  # applied at the first step
+        key = load_key(opts.signing_key) if opts.signing_key is not None else None
+        links = []
+        if opts.gcs is not None:
+            links.append(MavEndpoint("gcs", opts.gcs_bind, opts.gcs, key, 0))
+        if opts.offboard is not None:
+            try:
+                links.append(MavEndpoint("offboard", opts.offboard_bind, opts.offboard, key, 1))
+            except Exception:
+                for ln in links:
+                    ln.close()
+                raise
+        self.server = GcsServer(links, self.commander, self.params, self.geo,
+                                airframe.thrust_max, opts.params_file) if links else None
+        self.t = 0.0
+
+    @property
+    def links(self) -> list[MavEndpoint]:
+        return self.server.links if self.server is not None else []
+
+    # --- per step ---------------------------------------------------------------------
+
+    def before(self, t: float, state: VehicleState | None, stack: Any, health: dict[str, bool],
+               thrust: float) -> tuple[Reference, Any]:
+        """Apply parameter changes, advance the commander; the reference (and the controller)."""
+        self.t = t
+        c = self.commander
+        h = c.health
+        h.estimator_ready = health.get("ready", False)
+        h.sensors_ok = health.get("sensors", False)
+        h.gps_ok = health.get("gps", False)
+        h.failsafe = health.get("failsafe", False)
+        self._apply_params(t, stack)
+        c.update(t, state, thrust)
+        ref = c.reference(t)
+        if c.reset_pending:
+            c.reset_pending = False
+            stack.reset()
+        stack.set_attitude_target(c.attitude_target)
+        return ref, stack.controller
+
+    @property
+    def idle(self) -> bool:
+        return self.commander.idle
+
+    @property
+    def idle_command(self) -> float:
+        return float(self.params.value("FMV_IDLE"))
+
+    def after(self, t: float, state: VehicleState | None, cmd: Command | None,
+              load: float, gps_fix: int) -> None:
+        if self.server is not None:
+            self.server.service(t, state, cmd, load, gps_fix, self.dt)
+        else:
+            self.commander.events.clear()
+            self.commander.reached.clear()
+
+    def _apply_params(self, t: float, stack: Any) -> None:
+        changes = self.params.take_changes()
+        if not changes:
+            return
+        gains = {}
+        for p in changes:
+            self.param_log.append((t, p.name, float(p.value)))
+            if not self.quiet:
+                print(f"fc: param {p.name} = {p.value:g} at t = {t:.3f} s", flush=True)
+            if self.log_hook is not None:
+                self.log_hook(int(t * 1e9), p.name, float(p.value), p.kind)
+            if p.target.startswith(self.prefix):
+                gains[p.target[len(self.prefix):]] = float(p.value)
+        if gains:
+            try:
+                new, restarted = self.live.apply(stack.controller, gains)
+            except Exception as exc:  # a combination the controller rejects: keep flying
+                self.commander.say(f"Gains rejected: {exc}"[:50], mav.MAV_SEVERITY_ERROR)
+                print(f"fc: gains rejected: {exc}", file=sys.stderr, flush=True)
+                return
+            if new is not stack.controller:
+                stack.set_controller(new)
+            self.restarted = restarted
+
+    def close(self) -> None:
+        if self.server is not None:
+            self.server.close()
+
+    def summary(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"param_sets": len(self.param_log),
+                               "mode": self.commander.mode.name}
+        if self.server is not None:
+            out["gcs"] = dict(self.server.counters)
+            out["links"] = {ln.name: dict(ln.stats) for ln in self.links}
+            su = sorted(self.server.service_us)
+            if su:
+                out["gcs_service_us_p50"] = su[len(su) // 2]
+                out["gcs_service_us_p99"] = su[min(len(su) - 1, int(len(su) * 0.99))]
+        return out
+
+    def connection_lines(self) -> list[str]:
+        """Where ground stations connect (printed by ``fomav fc``/``fomav sitl``)."""
+        out = []
+        for ln in self.links:
+            h, p = ln.address
+            tgt = ln.target
+            if ln.name == "gcs":
+                out.append(f"GCS link {h}:{p} -> {tgt[0]}:{tgt[1] if tgt else '-'}: "
+                           f"QGroundControl (UDP {tgt[1] if tgt else 14550}, auto-connect), "
+                           f"MAVProxy: mavproxy.py --master=udpin:{tgt[0] if tgt else h}:"
+                           f"{tgt[1] if tgt else 14550}")
+            else:
+                out.append(f"offboard link {h}:{p} -> {tgt[0]}:{tgt[1] if tgt else '-'}: "
+                           f"MAVSDK: udpin://0.0.0.0:{tgt[1] if tgt else 14540} "
+                           f"(or udpout://{h}:{p})")
+        return out
+
+
+def _schema(name: str) -> Any:
+    fn = getattr(controller_class(name), "schema", None)
+    return fn() if callable(fn) else None
+

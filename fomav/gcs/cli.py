@@ -1,0 +1,75 @@
+"""Command-line options of the GCS and offboard links, shared by ``fomav fc`` and ``fomav sitl``.
+
+``fomav fc`` opens no link unless asked (``--gcs``, ``--offboard``), so that
+scenario runs never collide on ports; ``fomav sitl`` opens both by default.
+The autopilot's own ports default to any free port on 127.0.0.1: it speaks
+first (to 14550 / 14540), and clients answer the address they heard.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+GCS_DEFAULT = "127.0.0.1:14550"
+OFFBOARD_DEFAULT = "127.0.0.1:14540"
+
+
+def add_gcs_arguments(p: argparse.ArgumentParser, default_on: bool) -> None:
+    """``--gcs``, ``--offboard``, their bind addresses, ``--signing-key``, ``--params``."""
+    on = " (default on)" if default_on else ""
+    p.add_argument("--gcs", nargs="?", const=GCS_DEFAULT, default=GCS_DEFAULT if default_on
+                   else None, metavar="HOST:PORT",
+                   help=f"GCS link: send to HOST:PORT (default {GCS_DEFAULT}; QGroundControl, "
+                        f"MAVProxy) and answer whoever talks{on}")
+    p.add_argument("--offboard", nargs="?", const=OFFBOARD_DEFAULT,
+                   default=OFFBOARD_DEFAULT if default_on else None, metavar="HOST:PORT",
+                   help=f"offboard link: send to HOST:PORT (default {OFFBOARD_DEFAULT}, "
+                        f"MAVSDK's udpin://0.0.0.0:14540){on}")
+    if default_on:
+        p.add_argument("--no-gcs", dest="gcs", action="store_const", const=None,
+                       help="no GCS link")
+        p.add_argument("--no-offboard", dest="offboard", action="store_const", const=None,
+                       help="no offboard link")
+    p.add_argument("--gcs-bind", default="127.0.0.1:0", metavar="HOST:PORT",
+                   help="the autopilot's own GCS-link address (default 127.0.0.1, any port)")
+    p.add_argument("--offboard-bind", default="127.0.0.1:0", metavar="HOST:PORT",
+                   help="the autopilot's own offboard-link address (default 127.0.0.1, any port)")
+    p.add_argument("--signing-key", type=Path, default=None, metavar="FILE",
+                   help="MAVLink 2 signing on both links: 64 hex digits or a passphrase; "
+                        "unsigned messages are then dropped")
+    p.add_argument("--params", type=Path, default=None, metavar="FILE",
+                   help="parameter YAML: loaded at start if it exists, written by "
+                        "PREFLIGHT_STORAGE (save)")
+
+
+def gcs_argv(args: argparse.Namespace) -> list[str]:
+    """The same options as ``fomav fc`` arguments (``fomav sitl`` passes them on)."""
+    out: list[str] = []
+    if args.gcs:
+        out += ["--gcs", args.gcs, "--gcs-bind", args.gcs_bind]
+    if args.offboard:
+        out += ["--offboard", args.offboard, "--offboard-bind", args.offboard_bind]
+    if args.signing_key is not None:
+        out += ["--signing-key", str(args.signing_key)]
+    if args.params is not None:
+        out += ["--params", str(args.params)]
+    return out
+
+
+def gcs_options_from_args(args: argparse.Namespace) -> Any:
+    """Validated :class:`~fomav.gcs.attach.GcsOptions`, or None when no link is asked for."""
+    from fomav.gcs.attach import GcsOptions
+    from fomav.gcs.link import load_key
+    from fomav.link.udp import parse_address
+
+    gcs = parse_address(args.gcs, "--gcs") if args.gcs else None
+    off = parse_address(args.offboard, "--offboard") if args.offboard else None
+    gb = parse_address(args.gcs_bind, "--gcs-bind")
+    ob = parse_address(args.offboard_bind, "--offboard-bind")
+    if args.signing_key is not None:
+        load_key(args.signing_key)  # one-line error now rather than later
+    if gcs is None and off is None:
+        return None if args.params is None else GcsOptions(None, gb, None, ob, None, args.params)
+    return GcsOptions(gcs, gb, off, ob, args.signing_key, args.params)

@@ -1,9 +1,10 @@
 """``fomav sitl``: start the simulator and the flight controller, run, stop both cleanly.
 
 Both run as child processes in one new process group and die with this one
-(``PR_SET_PDEATHSIG``). Until the ground-station link exists, ``fomav sitl``
-without ``--scenario`` flies ``scenarios/paper-nominal.yaml`` in real time so
-that something visible happens.
+(``PR_SET_PDEATHSIG``). Without ``--scenario`` the vehicle starts landed and
+disarmed at home, in real time, and waits for a ground station on the GCS
+link (UDP 14550: QGroundControl, MAVProxy) or the offboard link (UDP 14540:
+MAVSDK); the connection strings are printed (docs/gcs.md).
 
 Exit codes: 0 ran to the end, 2 bad input (file, option, address in use),
 3 a process failed or lost its peer while running, 4 the pair did not come up
@@ -50,12 +51,16 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="the flight controller's own sim-link address (default any port)")
     p.add_argument("--record-dir", type=Path, default=None, metavar="DIR",
                    help="write sim.npz and fc.npz records there")
+    from fomav.gcs.cli import add_gcs_arguments
+
+    add_gcs_arguments(p, default_on=True)
     p.add_argument("--start-timeout", type=float, default=15.0, metavar="S",
                    help="give up if the pair does not see each other in this time")
     p.set_defaults(func=run)
 
 
 def _config(args: argparse.Namespace):
+    from fomav.gcs.cli import gcs_argv, gcs_options_from_args
     from fomav.link.udp import parse_address
     from fomav.scenario.schema import load_scenario
     from fomav.scenario.sitl_runner import PairConfig
@@ -68,14 +73,15 @@ def _config(args: argparse.Namespace):
         raise UserError(f"--duration {args.duration:g}: must be > 0")
     scenario = args.scenario
     realtime = args.realtime
+    gcs_options_from_args(args)  # one-line errors before anything starts
     if scenario is None:
-        scenario = DEMO_SCENARIO
         if realtime is None:
             realtime = True
-        print(f"fomav sitl: no --scenario: flying {scenario.name} "
-              f"{'in real time' if realtime else 'in lockstep'} (no ground-station link yet)",
-              flush=True)
-    load_scenario(scenario)  # one-line error before anything starts
+        print(f"fomav sitl: no --scenario: landed and disarmed at home "
+              f"{'in real time' if realtime else 'in lockstep'}, waiting for a ground "
+              "station", flush=True)
+    else:
+        load_scenario(scenario)  # one-line error before anything starts
     rec = args.record_dir
     if rec is not None:
         rec.mkdir(parents=True, exist_ok=True)
@@ -85,6 +91,7 @@ def _config(args: argparse.Namespace):
         truth=args.truth, ideal_sensors=args.ideal_sensors, sim_bind=args.sim_bind,
         fc_bind=args.fc_bind, sim_record=rec / "sim.npz" if rec else None,
         fc_record=rec / "fc.npz" if rec else None, start_timeout=args.start_timeout,
+        fc_extra=gcs_argv(args),
     )
 
 
@@ -115,6 +122,10 @@ def run(args: argparse.Namespace) -> int:
             return EXIT_INTERRUPTED
         print("fomav sitl: pair up (Ctrl-C stops both); fly another scenario with "
               "'fomav sitl --scenario FILE' or 'fomav scenario run FILE'", flush=True)
+        from fomav.gcs.cli import connection_help
+
+        for line in connection_help(args):
+            print(f"fomav sitl: {line}", flush=True)
         while not stop:
             codes = [ch.proc.poll() for ch in pair.children()]
             if any(c not in (None, 0) for c in codes):

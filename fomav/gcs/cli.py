@@ -73,3 +73,18 @@ def gcs_options_from_args(args: argparse.Namespace) -> Any:
     if gcs is None and off is None:
         return None if args.params is None else GcsOptions(None, gb, None, ob, None, args.params)
     return GcsOptions(gcs, gb, off, ob, args.signing_key, args.params)
+
+
+def connection_help(args: argparse.Namespace) -> list[str]:
+    """How QGroundControl, MAVProxy and MAVSDK connect to the links ``args`` opened."""
+    out = []
+    if args.gcs:
+        host, _, port = args.gcs.rpartition(":")
+        out.append(f"QGroundControl: UDP port {port} (auto-connects on 14550)")
+        out.append(f"MAVProxy: mavproxy.py --master=udpin:{host or '127.0.0.1'}:{port}")
+    if args.offboard:
+        _, _, port = args.offboard.rpartition(":")
+        out.append(f'MAVSDK: await System().connect("udpin://0.0.0.0:{port}")')
+    if args.signing_key is not None:
+        out.append(f"signing on: clients need the key in {args.signing_key}")
+    return out or ["no GCS or offboard link (--no-gcs --no-offboard)"]

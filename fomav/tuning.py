@@ -206,7 +206,8 @@ def gains_header(result: TuneResult, scenario: Scenario, budget: int) -> str:
         f"{W_IADU_TORQUE:g} IADU_torques",
         f"# (fomav/tuning.py): {result.start_cost:.5g} at the start, {result.best_cost:.5g} "
         "tuned.",
-        "# Searched: this controller's tunable() box; y tied to x, theta to phi, PITCH to ROLL.",
+        "# Started from the stored gains; searched this controller's tunable() box",
+        "# (log-scaled), y tied to x, theta to phi, PITCH to ROLL.",
         TUNED_END,
     ])
 

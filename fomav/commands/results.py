@@ -147,9 +147,9 @@ def claims(res: dict[str, dict[str, dict[str, Any]]]) -> list[str]:
         + ", ".join(f"{SYMBOL[a]} {_ratio(*PAPER_ISE[a])}" for a in PAPER_AXES) + "; measured "
         + ", ".join(f"{SYMBOL[a]} {_ratio(fo['ise'][a], fe['ise'][a])}" for a in PAPER_AXES)
         + ".")
-    for key, label in (("torque", "torques"), ("thrust", "thrust")):
+    for key, label in (("torque", "torques are"), ("thrust", "thrust is")):
         a, b = fo[f"iadu_{key}"], fe[f"iadu_{key}"]
-        out.append(f"* Table 3, *FORITSM's {label} are smoother (lower IADU) than Feng 2014's in "
+        out.append(f"* Table 3, *FORITSM's {label} smoother (lower IADU) than Feng 2014's in "
                    f"scenario 2*: {verdict(a < b)} ({_f(a)} against {_f(b)}, ratio "
                    f"{_ratio(a, b)}; paper {_ratio(*PAPER_IADU[key])}).")
     a, b = _pos_ise(s3["foritsm"]), _pos_ise(s3["feng2014"])
@@ -158,12 +158,14 @@ def claims(res: dict[str, dict[str, dict[str, Any]]]) -> list[str]:
                f"position ISE (x+y+z) {_f(a)} against {_f(b)} ({verdict(a < b)} for position), "
                f"attitude ISE (φ+θ+ψ) {_f(c)} against {_f(d)} ({verdict(c < d)} for attitude).")
     n_fo, n_fe = s1["foritsm"]["metrics"], s1["feng2014"]["metrics"]
+    change = n_fo["position_rms"] / n_fe["position_rms"] - 1.0
     out.append(f"* Section 5.2, *nominal: FORITSM tracks fast and precisely while Feng 2014 "
-               f"overshoots*: position RMS {_f(n_fo['position_rms'])} m against "
-               f"{_f(n_fe['position_rms'])} m, settling {_f(n_fo['settling_time'])} s against "
-               f"{_f(n_fe['settling_time'])} s: "
-               f"{verdict(n_fo['position_rms'] < 0.9 * n_fe['position_rms'])} as a clear "
-               "difference (we call a clear difference 10 % or more in RMS).")
+               f"overshoots*: {verdict(change <= -0.1)}: FORITSM's position RMS is "
+               f"{_f(n_fo['position_rms'])} m against {_f(n_fe['position_rms'])} m "
+               f"({100 * abs(change):.0f} % {'lower' if change < 0 else 'higher'}; we call "
+               f"10 % or more a clear difference), settling {_f(n_fo['settling_time'])} s "
+               f"against {_f(n_fe['settling_time'])} s, max error "
+               f"{_f(n_fo['position_max'])} m against {_f(n_fe['position_max'])} m.")
     pid_wins = [n for n, r in res.items() if _pos_ise(r["pid"]) < _pos_ise(r["foritsm"])]
     out.append(f"* Not in the paper: the cascaded PID has a lower position ISE than FORITSM on "
                f"{len(pid_wins)} of 3 scenarios"
@@ -173,6 +175,46 @@ def claims(res: dict[str, dict[str, dict[str, Any]]]) -> list[str]:
     out.append("* Every controller keeps the vehicle flying on all three scenarios: "
                + (verdict(True) + "." if not lost else "**no**: lost " + ", ".join(lost) + "."))
     return out
+
+
+def caveats(res: dict[str, dict[str, dict[str, Any]]],
+            floor: dict[str, tuple[float, float]]) -> list[str]:
+    """Measured facts that bound how far the comparison can be read."""
+    from fomav.control import controller_class
+    from fomav.tuning import tuning_space
+
+    dims = {c: len(tuning_space(controller_class(c).tunable())) for c in CONTROLLERS}
+    t2, f2 = floor["paper-increasing-amplitude"]
+    return [
+        "* **Same budget, different dimensions.** Every controller got the same optimiser "
+        "and number of flights, but searched "
+        + ", ".join(f"{LABELS[c]} {dims[c]}" for c in CONTROLLERS)
+        + " coordinates: the controller with the most parameters gets the least search per "
+        "parameter (the tuning headers above give each cost reduction).",
+        "* **IADU magnitudes.** Cancelling the scenario-2 disturbances alone needs torques "
+        "and thrust that vary about as much as `J·D_φ,θ,ψ` and `m·D_z`: their IADU over "
+        f"the run is {t2:.3g} N m and {f2:.3g} N (computed from the applied disturbance). "
+        "The paper's Table 3 values (0.0954 N m, 6.307 N) are below that floor, so the paper "
+        "must compute IADU on some other scale or signal; only the ratios compare.",
+        "* **Tuning horizon.** Gains were tuned on the full nominal run (8π s) only; the "
+        "disturbed runs test them unchanged, as the paper does (Remark 5).",
+    ]
+
+
+def disturbance_floor(scenario_name: str) -> tuple[float, float]:
+    """IADU of ``J·D_att`` (summed over axes) and of ``m·D_z``: what rejection must vary."""
+    import numpy as np
+
+    from fomav.control.airframe import load_airframe
+    from fomav.scenario.metrics import iadu
+    from sim.disturbances import parse_disturbances
+
+    s = load_scenario(ROOT / "scenarios" / f"{scenario_name}.yaml")
+    af = load_airframe(s.vehicle)
+    t = np.arange(round(s.duration * s.rates.control)) / s.rates.control
+    d = parse_disturbances(s.disturbances, str(s.source)).sample(t)
+    torque = d[:, 3:] * np.array([af.Jxx, af.Jyy, af.Jzz])
+    return iadu(torque), iadu(af.mass * d[:, 2])
 
 
 def _commit() -> str:
@@ -219,6 +261,10 @@ def render(res: dict[str, dict[str, dict[str, Any]]], wall: float) -> str:
         "## What holds and what does not",
         "",
         *claims(res),
+        "",
+        "Read with these measured caveats:",
+        "",
+        *caveats(res, {n: disturbance_floor(n) for n in SCENARIOS}),
         "",
         "## Scenario 2, increasing amplitudes (eqs. 101-102): ISE beside Table 2",
         "",

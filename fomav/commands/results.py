@@ -227,12 +227,16 @@ def _commit() -> str:
 
 def _gains_headers() -> list[str]:
     from fomav.control import GAINS_DIR
+    from fomav.tuning import TUNED_END
 
     lines = []
     for c in CONTROLLERS:
-        head = [ln[2:] for ln in (GAINS_DIR / f"{c}.yaml").read_text().splitlines()[:6]
-                if ln.startswith("# ")]
-        lines.append(f"* `{c}.yaml`: " + " ".join(head))
+        head = []
+        for ln in (GAINS_DIR / f"{c}.yaml").read_text().splitlines():
+            if not ln.startswith("#") or ln == TUNED_END:
+                break
+            head.append(ln[2:])
+        lines.append(f"* `{c}.yaml`: " + (" ".join(head) or "(no header)"))
     return lines
 
 

@@ -16,7 +16,7 @@ from fomav.scenario.schema import load_scenario
 ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_SCENARIO = ROOT / "scenarios" / "paper-nominal.yaml"
 DEFAULT_CONTROLLERS = ("foritsm", "feng2014", "pid")
-DEFAULT_BUDGET = 200
+DEFAULT_BUDGET = 160  # what the committed gains used (2 passes; docs/results.md)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

@@ -79,8 +79,7 @@ class ParamStore:
             raise ValueError(f"parameter name {p.name!r}: 1..{NAME_LEN} characters")
         if p.name in self._by_name:
             raise ValueError(f"parameter {p.name!r} defined twice")
-        if p.kind == INT32:
-            p.value = int(p.value)
+        p.value = int(p.value) if p.kind == INT32 else f32(float(p.value))
         self._by_name[p.name] = len(self._list)
         self._list.append(p)
 
@@ -109,7 +108,7 @@ class ParamStore:
 
     def check(self, p: Param, value: float) -> str | None:
         """Why ``value`` cannot be stored in ``p`` (None if it can)."""
-        if p.readonly:
+        if p.readonly and value != p.value:
             return f"{p.name} is read-only"
         if not math.isfinite(value):
             return f"{p.name}: {value!r} is not a finite number"

@@ -67,7 +67,8 @@ def gain_name(prefix: str, path: tuple[str, ...]) -> str:
     """``("axes", "x", "kappa1")`` -> ``FOR_X_K1``; top-level PX4 names stay as they are."""
     if prefix == "PID" and len(path) == 1:
         return path[0]
-    parts = [AXIS_NAMES.get(k, KEY_NAMES.get(k, k.upper())) for k in path if k != "axes"]
+    parts = [AXIS_NAMES.get(k, KEY_NAMES.get(k, k.upper())) for k in path
+             if k not in ("axes", "limits")]
     return "_".join([prefix, *parts])
 
 

@@ -1,0 +1,149 @@
+"""The commander on its own: arming checks, result codes, modes, offboard, smooth legs."""
+
+from __future__ import annotations
+
+import math
+
+from pymavlink.dialects.v20 import common as mav
+
+from fomav.commander.commander import Commander
+from fomav.commander.modes import Mode, decode_custom_mode, px4_custom_mode
+from fomav.commander.trajectory import PEAK_V, Descent, Leg
+from fomav.control import controller_class, resolve_gains
+from fomav.control.base import VehicleState
+from fomav.mission.plan import Geo
+from fomav.params.table import build_store, builtin_trees
+
+NAN = math.nan
+ACC, TMP, DEN = mav.MAV_RESULT_ACCEPTED, mav.MAV_RESULT_TEMPORARILY_REJECTED, \
+    mav.MAV_RESULT_DENIED
+GEO = Geo(47.397742, 8.545594, 488.0)
+
+
+def _cmdr(ready: bool = True) -> Commander:
+    store = build_store(builtin_trees("foritsm", resolve_gains(controller_class("foritsm"),
+                                                               None)), 500.0)
+    c = Commander(store, GEO, hover_thrust=4.76, thrust_max=14.3)
+    h = c.health
+    h.estimator_ready = h.sensors_ok = h.gps_ok = ready
+    c.update(0.0, VehicleState(t=0.0))
+    return c
+
+
+def _p(*vals: float) -> list[float]:
+    return [*vals, *([0.0] * (7 - len(vals)))]
+
+
+def test_px4_mode_encoding() -> None:
+    assert Mode.LOITER.custom_mode == px4_custom_mode(4, 3) == (4 << 16) | (3 << 24)
+    assert Mode.OFFBOARD.custom_mode == 6 << 16 and Mode.POSCTL.custom_mode == 3 << 16
+    for m in Mode:
+        assert decode_custom_mode(m.custom_mode) is m
+
+
+def test_arming_needs_the_prearm_checks_and_is_shown_in_base_mode() -> None:
+    c = _cmdr(ready=False)
+    assert c.command(0.1, mav.MAV_CMD_COMPONENT_ARM_DISARM, _p(1)) == TMP
+    assert any("Preflight Fail" in text for _, text in c.events)
+    assert not c.armed and not c.base_mode() & mav.MAV_MODE_FLAG_SAFETY_ARMED
+    c.health.estimator_ready = c.health.sensors_ok = c.health.gps_ok = True
+    assert c.command(0.2, mav.MAV_CMD_COMPONENT_ARM_DISARM, _p(1)) == ACC
+    assert c.armed and c.base_mode() & mav.MAV_MODE_FLAG_SAFETY_ARMED and c.idle
+    assert c.command(0.3, mav.MAV_CMD_COMPONENT_ARM_DISARM, _p(7)) == DEN  # not 0/1
+
+
+def test_takeoff_altitudes_and_bad_parameters() -> None:
+    c = _cmdr()
+    assert c.command(0.0, mav.MAV_CMD_NAV_TAKEOFF, _p(0, 0, 0, NAN, NAN, NAN, NAN)) == TMP
+    c.command(0.0, mav.MAV_CMD_COMPONENT_ARM_DISARM, _p(1))
+    for alt in (math.inf, 488.0 + 500.0 * 3, 488.1):  # inf, 1500 m up, 0.1 m up (AMSL)
+        assert c.command(0.0, mav.MAV_CMD_NAV_TAKEOFF, _p(0, 0, 0, NAN, NAN, NAN, alt)) == DEN
+    c.p.set("MIS_TAKEOFF_ALT", 3.0)
+    assert c.command(1.0, mav.MAV_CMD_NAV_TAKEOFF, _p(0, 0, 0, NAN, NAN, NAN, NAN)) == ACC
+    assert c.mode == Mode.TAKEOFF and not c.idle and c.reset_pending
+    end = c.seg.t_end
+    assert abs(c.reference(end + 0.1).pos[2] - 3.0) < 1e-9  # NaN: MIS_TAKEOFF_ALT
+    assert c.command(2.0, mav.MAV_CMD_NAV_TAKEOFF, _p(0, 0, 0, NAN, NAN, NAN, 490.0)) == ACC
+    assert abs(c.seg.p1[2] - 2.0) < 1e-9  # param7 is AMSL (PX4): 490 - 488
+
+
+def test_modes_unknown_unsupported_and_not_yet_possible() -> None:
+    c = _cmdr()
+    cm = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    assert c.command(0.0, mav.MAV_CMD_DO_SET_MODE, _p(cm, 42, 0)) == DEN  # unknown
+    assert c.command(0.0, mav.MAV_CMD_DO_SET_MODE, _p(cm, 1, 0)) == DEN  # MANUAL: not flown
+    assert c.command(0.0, mav.MAV_CMD_DO_SET_MODE, _p(cm, NAN, 0)) == DEN
+    assert c.command(0.0, mav.MAV_CMD_DO_SET_MODE, _p(0, 4, 3)) == DEN  # no custom flag
+    assert c.command(0.0, mav.MAV_CMD_DO_SET_MODE, _p(cm, 4, 4)) == TMP  # no mission
+    assert c.command(0.0, mav.MAV_CMD_DO_SET_MODE, _p(cm, 6, 0)) == TMP  # no setpoints
+    assert c.command(0.0, mav.MAV_CMD_NAV_RETURN_TO_LAUNCH, _p()) == TMP  # landed
+    assert c.command(0.0, mav.MAV_CMD_DO_SET_MODE, _p(cm, 3, 0)) == ACC
+    assert c.mode == Mode.POSCTL and c.custom_mode() == 3 << 16
+    assert c.command(0.0, 31337, _p()) is None  # the caller answers UNSUPPORTED
+
+
+def _fly_up(c: Commander) -> float:
+    c.command(0.0, mav.MAV_CMD_COMPONENT_ARM_DISARM, _p(1))
+    c.command(0.0, mav.MAV_CMD_NAV_TAKEOFF, _p(0, 0, 0, NAN, NAN, NAN, NAN))
+    t = 0.0
+    while c.mode == Mode.TAKEOFF and t < 30:
+        t += 0.01
+        r = c.reference(t)
+        c.update(t, VehicleState(t=t, pos=r.pos, vel=r.vel))
+    assert c.mode == Mode.LOITER
+    return t
+
+
+def test_offboard_needs_a_stream_and_falls_back_to_hold_when_it_stops() -> None:
+    c = _cmdr()
+    t = _fly_up(c)
+    cm = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    c.offboard_position(t, (1.0, 0.0, 2.0), None, None, 0.0, None)
+    assert c.command(t, mav.MAV_CMD_DO_SET_MODE, _p(cm, 6, 0)) == TMP  # one setpoint only
+    c.offboard_position(t + 0.05, (1.0, 0.0, 2.0), None, None, 0.0, None)
+    assert c.command(t + 0.05, mav.MAV_CMD_DO_SET_MODE, _p(cm, 6, 0)) == ACC
+    assert c.reference(t + 0.06).pos == (1.0, 0.0, 2.0)
+    c.offboard_attitude(t + 0.1, (0.1, -0.05, 0.3), None, 5.0)
+    c.update(t + 0.1, c.state)
+    c.reference(t + 0.1)
+    assert c.attitude_target == (0.1, -0.05, 5.0)
+    timeout = c.p.value("COM_OF_LOSS_T")
+    c.update(t + 0.1 + timeout * 0.9, c.state)
+    assert c.mode == Mode.OFFBOARD
+    c.update(t + 0.2 + timeout, c.state)
+    assert c.mode == Mode.LOITER and c.reference(t + 0.3 + timeout).vel == (0.0, 0.0, 0.0)
+    assert c.attitude_target is None
+    assert any("lost" in text for _, text in c.events)
+
+
+def test_landing_is_detected_and_the_vehicle_disarms() -> None:
+    c = _cmdr()
+    t = _fly_up(c)
+    assert c.command(t, mav.MAV_CMD_NAV_LAND, _p(0, 0, 0, NAN, NAN, NAN, NAN)) == ACC
+    assert c.landed == mav.MAV_LANDED_STATE_LANDING
+    z = c.state.pos[2]
+    while c.armed and t < 60:
+        t += 0.01
+        r = c.reference(t)
+        z = max(0.0, r.pos[2])  # the ground stops the vehicle
+        c.update(t, VehicleState(t=t, pos=(0.0, 0.0, z), vel=(0, 0, r.vel[2] if z > 0 else 0)),
+                 thrust=4.76 if z > 0 else 1.0)
+    assert not c.armed and c.landed == mav.MAV_LANDED_STATE_ON_GROUND
+    assert any("Landing detected" in text for _, text in c.events)
+
+
+def test_legs_respect_speed_and_acceleration_limits_and_are_smooth() -> None:
+    leg = Leg.plan((0, 0, 1), (3, 4, 1), 2.0, v_max=1.0, a_max=0.5, yaw0=3.0, yaw1=-3.0)
+    assert abs(leg.duration - PEAK_V * 5.0) < 1e-9  # speed-limited
+    speeds = []
+    for k in range(0, 1001):
+        r = leg.sample(2.0 + leg.duration * k / 1000)
+        speeds.append(math.hypot(*r.vel))
+        assert math.hypot(*r.acc) <= 0.5 + 1e-9
+    assert max(speeds) <= 1.0 + 1e-9 and speeds[0] == 0.0 and speeds[-1] == 0.0
+    assert leg.sample(leg.t_end).pos == (3.0, 4.0, 1.0)
+    assert abs(leg.yaw1 - leg.yaw0) < math.pi  # the short way round
+    d = Descent((0, 0, 2), 0.0, 0.5, ramp=1.0)
+    a, b = d.sample(0.999999), d.sample(1.000001)
+    assert abs(a.pos[2] - b.pos[2]) < 1e-5 and abs(a.vel[2] - b.vel[2]) < 1e-4
+    assert d.sample(5.0).vel[2] == -0.5

@@ -47,6 +47,10 @@ def add_fc_arguments(p: argparse.ArgumentParser) -> None:
                    help="vehicle file (default: the scenario's, else paper-quad)")
     p.add_argument("--record", type=Path, default=None, metavar="PATH.npz",
                    help="write the FC-side series at exit")
+    log = p.add_mutually_exclusive_group()
+    log.add_argument("--log", type=Path, default=None, metavar="PATH.mcap",
+                     help="MCAP flight log (default: logs/<UTC time>-fc.mcap; docs/log.md)")
+    log.add_argument("--no-log", action="store_true", help="write no flight log")
     p.add_argument("--duration", type=float, default=None, metavar="S",
                    help="stop after this much sim time (default: the scenario's; none idle)")
     p.add_argument("--sim-timeout", type=float, default=1.0, metavar="S",
@@ -90,6 +94,7 @@ def options_from_args(args: argparse.Namespace):
                 from None
     scenario = load_scenario(args.scenario) if args.scenario is not None else None
     return FcOptions(
+        log=log_path(args),
         sim=parse_address(args.sim, "--sim"), bind=parse_address(args.bind, "--bind"),
         rate=args.rate, realtime=args.realtime, speed=args.speed, truth=args.truth,
         scenario=scenario, controller=args.controller, gains=args.gains, vehicle=args.vehicle,
@@ -100,7 +105,25 @@ def options_from_args(args: argparse.Namespace):
     )
 
 
+def log_path(args: argparse.Namespace) -> Path | None:
+    """``--log PATH``, none with ``--no-log``, else a new ``logs/<UTC time>-fc.mcap``."""
+    from fomav.fc.flightlog import default_log_path
+
+    if getattr(args, "no_log", False):
+        return None
+    path = getattr(args, "log", None)
+    if path is None:
+        return default_log_path()
+    if path.is_dir():
+        raise UserError(f"--log {path}: is a directory; expected a file path such as "
+                        f"{path / 'flight.mcap'}")
+    return path
+
+
 def run(args: argparse.Namespace) -> int:
     from fomav.fc.process import FlightController
 
-    return FlightController(options_from_args(args)).run()
+    fc = FlightController(options_from_args(args))
+    if fc.flog is not None and not args.quiet:
+        print(f"fc: flight log {fc.flog.path}", flush=True)
+    return fc.run()

@@ -34,6 +34,7 @@ from fomav.control.airframe import DEFAULT_VEHICLE, Airframe, load_airframe
 from fomav.control.base import Command, Controller, VehicleState
 from fomav.control.stack import ControlStack
 from fomav.fc.clock import RealtimeClock
+from fomav.fc.flightlog import FcLog
 from fomav.fc.record import FcRecorder
 from fomav.fc.sources import EstimatedSource, Home, TruthSource, truth_pose
 from fomav.gcs.attach import FcGcs, GcsOptions
@@ -76,6 +77,7 @@ class FcOptions:
     gains: str | None = None
     vehicle: Path | None = None
     record: Path | None = None
+    log: Path | None = None  # MCAP flight log (fomav.fc.flightlog); None: no log
     duration: float | None = None  # sim seconds; default: the scenario's
     sim_timeout: float = 1.0
     lost_exit: float = 2.0
@@ -175,10 +177,15 @@ class FlightController:
         self._step_time = 0.0
         self._hover = self.stack.mixer.mix(self.airframe.hover_thrust, (0.0, 0.0, 0.0)).motors
         self._last_thrust = 0.0
+        self.flog: FcLog | None = None  # last: nothing after it may fail and leave it open
+        if opts.log is not None:
+            self.flog = FcLog.open(self, opts.log)
 
     # --- output ---------------------------------------------------------------
 
     def say(self, text: str, err: bool = False, always: bool = False) -> None:
+        if self.flog is not None:
+            self.flog.say(text, err)
         if err:
             print(f"fc: {text}", file=sys.stderr, flush=True)
         elif always or not self.opts.quiet:
@@ -296,6 +303,8 @@ class FlightController:
         if self.recorder is not None:
             self.recorder.add(time_usec, armed, ref, state, truth, cmd, motors, step_us,
                               lateness_us)
+        if self.flog is not None:  # after the actuator send: the sim integrates meanwhile
+            self.flog.step(time_usec, armed, state, ref, cmd, motors, step_us, lateness_us)
 
     def _health(self, ready: bool) -> dict[str, bool]:
         """What the pre-arm checks see: estimator, sensor frames in the last 0.5 s, GPS."""
@@ -389,6 +398,8 @@ class FlightController:
             for s, h in old.items():
                 signal.signal(s, h)
             self._report(code)
+            if self.flog is not None:
+                self.flog.close(code, self.summary())
             self.link.close()
             self.gcs.close()
         return code

@@ -25,6 +25,7 @@ import errno
 import select
 import socket
 import time
+from collections.abc import Callable
 from typing import Any
 
 from fomav.errors import UserError
@@ -84,6 +85,8 @@ class SimLink:
         self.foreign_addr = 0
         self.send_errors = 0
         self.sent = 0
+        # (direction 'in'|'out', datagram, messages or None): the flight log's tap
+        self.tap: Callable[[str, bytes, list[Any] | None], None] | None = None
         self._poll = select.poll()
         self._poll.register(self.sock, select.POLLIN)
 
@@ -98,6 +101,8 @@ class SimLink:
             self.sent += 1
         except OSError:
             self.send_errors += 1
+        if self.tap is not None:
+            self.tap("out", frame, None)
 
     def _take(self, data: bytes, addr: Address, out: list[Any]) -> None:
         msgs = self.decoder.feed(data)
@@ -107,6 +112,8 @@ class SimLink:
             self.foreign_addr += len(msgs)
             return
         out.extend(msgs)
+        if self.tap is not None:
+            self.tap("in", data, msgs)
 
     def drain(self) -> list[Any]:
         """Every message already waiting, without blocking."""

@@ -13,6 +13,7 @@ import argparse
 import importlib
 import json
 import sys
+from pathlib import Path
 
 from fomav.errors import UserError
 from fomav.scenario.report import failed, format_table, summarize
@@ -34,6 +35,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     run.add_argument("--gains", metavar="FILE", help="gains YAML file (default: the stored ones)")
     run.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     run.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    log = run.add_mutually_exclusive_group()
+    log.add_argument("--log", type=Path, metavar="PATH.mcap",
+                     help="SITL: the FC's MCAP flight log (default logs/<UTC time>-<scenario>"
+                          ".mcap)")
+    log.add_argument("--no-log", action="store_true", help="SITL: write no flight log")
     run.set_defaults(func=cmd_run)
     parser.set_defaults(func=lambda args: _usage(parser))
 
@@ -58,9 +64,22 @@ def _sitl_runner():
     return module.run_sitl
 
 
+def _log_path(args: argparse.Namespace, name: str) -> Path | None:
+    """The SITL run's flight log: ``--log``, none with ``--no-log``, else under ``logs/``."""
+    from fomav.commands.fc import log_path
+    from fomav.fc.flightlog import default_log_path
+
+    if args.log is None and not args.no_log:
+        return default_log_path(name)
+    return log_path(args)
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.file)
     progress = not args.no_progress
+    if args.in_process and args.log is not None:
+        raise UserError(f"--log {args.log}: the in-process loop writes no flight log "
+                        "(fly through the SITL pair for one)")
     if args.in_process:
         from fomav.scenario.inprocess import run_in_process
 
@@ -69,7 +88,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     else:
         run_sitl = _sitl_runner()
         result = run_sitl(scenario, controller=args.controller, gains=args.gains,
-                          progress=progress)
+                          progress=progress, log=_log_path(args, scenario.name))
+        if result.meta.get("log") and not args.json:
+            print(f"flight log: {result.meta['log']}", file=sys.stderr)
     summary = summarize(result, scenario)
     if args.json:
         print(json.dumps(summary, allow_nan=False))

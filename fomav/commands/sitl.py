@@ -51,6 +51,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="the flight controller's own sim-link address (default any port)")
     p.add_argument("--record-dir", type=Path, default=None, metavar="DIR",
                    help="write sim.npz and fc.npz records there")
+    log = p.add_mutually_exclusive_group()
+    log.add_argument("--log", type=Path, default=None, metavar="PATH.mcap",
+                     help="the FC's MCAP flight log (default: logs/<UTC time>-fc.mcap)")
+    log.add_argument("--no-log", action="store_true", help="write no flight log")
     from fomav.gcs.cli import add_gcs_arguments
 
     add_gcs_arguments(p, default_on=True)
@@ -60,6 +64,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _config(args: argparse.Namespace):
+    from fomav.commands.fc import log_path
     from fomav.gcs.cli import gcs_argv, gcs_options_from_args
     from fomav.link.udp import parse_address
     from fomav.scenario.schema import load_scenario
@@ -91,7 +96,7 @@ def _config(args: argparse.Namespace):
         truth=args.truth, ideal_sensors=args.ideal_sensors, sim_bind=args.sim_bind,
         fc_bind=args.fc_bind, sim_record=rec / "sim.npz" if rec else None,
         fc_record=rec / "fc.npz" if rec else None, start_timeout=args.start_timeout,
-        fc_extra=gcs_argv(args),
+        fc_extra=gcs_argv(args), log=log_path(args),
     )
 
 
@@ -144,3 +149,5 @@ def run(args: argparse.Namespace) -> int:
         pair.stop()
         for s, h in old.items():
             signal.signal(s, h)
+        if cfg.log is not None and cfg.log.exists():
+            print(f"fomav sitl: flight log {cfg.log}", flush=True)

@@ -43,8 +43,6 @@ from mavshared import frames as fr
 from mavshared.codec import MSG_HIL_GPS, MSG_HIL_STATE_QUATERNION, MSG_ODOMETRY
 
 LOG_DIR = Path("logs")
-TRUTH_BODY_FRAME = "base_link_truth"  # /tf/truth child frame: the true vehicle pose
-TF_TRUTH = "/tf/truth"
 MISS_EVENT_PERIOD_NS = 1_000_000_000  # at most one deadline-miss event per sim second
 PENDING_LIMIT = 256  # frames buffered between steps before they are written anyway
 _NAN = float("nan")
@@ -319,7 +317,7 @@ class FcLog:
         log = self.log
         wants = log.wants
         need_truth = wants(T.TRUTH, t_ns)
-        need_pose = wants(T.POSE_TRUTH, t_ns) or wants(TF_TRUTH, t_ns)
+        need_pose = wants(T.POSE_TRUTH, t_ns) or wants(T.TF_TRUTH, t_ns)
         if not (need_truth or need_pose):
             return
         q, pos, vel, omega = truth_pose(self._truth, self.fc.home)
@@ -328,7 +326,7 @@ class FcLog:
                                        "rates": omega}, "fomav.Truth")
         if need_pose:
             log.pose(T.POSE_TRUTH, t_ns, T.WORLD_FRAME, pos, q)
-            log.transform(t_ns, T.WORLD_FRAME, TRUTH_BODY_FRAME, pos, q, topic=TF_TRUTH)
+            log.transform(t_ns, T.WORLD_FRAME, T.TRUTH_BODY_FRAME, pos, q, topic=T.TF_TRUTH)
 
     # --- exit ---------------------------------------------------------------------------
 

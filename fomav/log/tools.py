@@ -102,6 +102,9 @@ def format_info(d: dict[str, Any]) -> str:
     for name, kv in d["metadata"].items():
         lines.append(f"  {name}:")
         for k, v in kv.items():
+            if "\n" in v.strip():  # file texts (scenario, vehicle, gains YAML)
+                first = v.strip().split("\n", 1)[0]
+                v = f"({v.strip().count(chr(10)) + 1} lines) {first[:70]}..."
             v = v if len(v) <= 100 else v[:97] + "..."
             lines.append(f"    {k}: {v}")
     width = max((len(t["topic"]) for t in d["topics"]), default=5)

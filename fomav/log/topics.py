@@ -18,12 +18,14 @@ TRUTH = "/sim/truth"  # fomav.Truth
 DISTURBANCE = "/sim/disturbance"  # fomav.Disturbance
 POSE_ESTIMATED = "/pose/estimated"  # foxglove.PoseInFrame
 POSE_TRUTH = "/pose/truth"  # foxglove.PoseInFrame
-TF = "/tf"  # foxglove.FrameTransform
+TF = "/tf"  # foxglove.FrameTransform world -> base_link (estimated pose)
+TF_TRUTH = "/tf/truth"  # foxglove.FrameTransform world -> base_link_truth (true pose)
 GPS = "/gps"  # foxglove.LocationFix
 EVENTS = "/events"  # foxglove.Log
 
 WORLD_FRAME = "world"  # the paper's world frame: NWU, z up (Foxglove's 3D panel is z-up)
 BODY_FRAME = "base_link"  # body FLU
+TRUTH_BODY_FRAME = "base_link_truth"  # body FLU of the true pose (/tf/truth)
 
 FOMAV_METADATA = "fomav"  # metadata record every fomav log starts with
 LIBRARY_PREFIX = "fomav "  # MCAP header 'library' of a fomav log

@@ -50,7 +50,7 @@ DEFAULT_RATES: dict[str, float | None] = {
     "/fc/*": 100.0,
     "/sim/*": 100.0,
     "/pose/*": 50.0,
-    "/tf": 50.0,
+    "/tf*": 50.0,  # /tf (estimated) and /tf/truth
 }
 """Maximum rate (Hz) per topic pattern unless ``rates`` is given; ``None`` = every message.
 Chosen so that logging stays within ~10 % of a lockstep step (``python -m bench log``)."""

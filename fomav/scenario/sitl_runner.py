@@ -160,6 +160,7 @@ class PairConfig:
     fc_bind: str = "127.0.0.1:0"
     sim_record: Path | None = None
     fc_record: Path | None = None
+    log: Path | None = None  # the FC's MCAP flight log; None: --no-log
     one_core: bool = True  # lockstep: both on one core, no spinning (docs/sitl.md)
     start_timeout: float = 15.0
     grace: float = 3.0
@@ -229,6 +230,7 @@ class Pair:
             argv.append("--truth")
         if c.fc_record is not None:
             argv += ["--record", str(c.fc_record)]
+        argv += ["--log", str(c.log)] if c.log is not None else ["--no-log"]
         return argv + c.fc_extra
 
     def _one_core(self) -> bool:
@@ -343,11 +345,13 @@ def _gains_file(gains: str | Path | Mapping[str, Any] | None, tmp: Path) -> Path
 def run_sitl(scenario: Scenario, controller: str | None = None,
              gains: str | Path | Mapping[str, Any] | None = None, truth: bool = False,
              ideal_sensors: bool = False, progress: bool = False,
-             duration: float | None = None, timeout: float | None = None) -> RunResult:
+             duration: float | None = None, timeout: float | None = None,
+             log: str | Path | None = None) -> RunResult:
     """Fly ``scenario`` through the SITL pair in lockstep, as fast as possible.
 
     Returns the same :class:`RunResult` as the in-process loop (true state from
     the sim's record). ``timeout`` bounds the wall time (default: generous).
+    ``log``: the FC writes its MCAP flight log there (``meta["log"]``); None: no log.
     """
     horizon = scenario.duration if duration is None else duration
     with tempfile.TemporaryDirectory(prefix="fomav-sitl-") as tmpdir:
@@ -358,7 +362,7 @@ def run_sitl(scenario: Scenario, controller: str | None = None,
                          ideal_sensors=ideal_sensors, sim_record=tmp / "sim.npz",
                          fc_record=tmp / "fc.npz", echo=False,
                          sim_extra=["--physics-rate", str(scenario.rates.physics)],
-                         fc_extra=["--quiet"])
+                         fc_extra=["--quiet"], log=Path(log) if log is not None else None)
         wall0 = time.perf_counter()
         pair = Pair(cfg)
         bar = _bar(horizon, progress)
@@ -374,8 +378,10 @@ def run_sitl(scenario: Scenario, controller: str | None = None,
             pair.stop()
         wall = time.perf_counter() - wall0
         _check_exit(pair)
-        return merge_records(tmp / "sim.npz", tmp / "fc.npz", scenario, wall, truth,
-                             ideal_sensors)
+        result = merge_records(tmp / "sim.npz", tmp / "fc.npz", scenario, wall, truth,
+                               ideal_sensors)
+        result.meta["log"] = str(log) if log is not None else None
+        return result
 
 
 def _bar(total: float, enabled: bool) -> Any:

@@ -595,6 +595,9 @@ class Commander:
         elif self._mi_phase == "takeoff" and self.landed == IN_AIR and t >= self.seg.t_end:
             self.mode = Mode.MISSION
             self._mi_phase = "arrive"
+        elif self._mi_phase == "pretakeoff" and self.landed == IN_AIR and t >= self.seg.t_end:
+            self._mi_phase = ""  # airborne: now fly the item itself
+            self._mission_start_item(t)
 
     def _mission_next(self, t: float) -> None:
         self.mission_current += 1
@@ -616,6 +619,14 @@ class Commander:
         x = item.x if item.x is not None else cur[0]
         y = item.y if item.y is not None else cur[1]
         z = item.z if item.z is not None else cur[2]
+        if self.landed == ON_GROUND and item.command in plan.NEEDS_POSITION:
+            # landed: take off first (to the item's altitude, at least MIS_TAKEOFF_ALT), as PX4
+            alt = max(z - self.home[2], float(self.p.value("MIS_TAKEOFF_ALT")))
+            self._takeoff(t, alt)
+            self.queue = []
+            self.mode = Mode.MISSION
+            self._mi_phase = "pretakeoff"
+            return
         if item.command == plan.TAKEOFF:
             alt = (item.z if item.z is not None else float(self.p.value("MIS_TAKEOFF_ALT")))
             self._mi_target = (cur[0], cur[1], self.home[2] + alt)

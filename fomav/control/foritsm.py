@@ -22,13 +22,14 @@ about a third of the cost.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from typing import Any, ClassVar
 
 import numpy as np
 
 from fomav.control.airframe import Airframe
-from fomav.control.sliding import AXES, CascadedSlidingMode, sig, sign
+from fomav.control.sliding import AXES, CascadedSlidingMode
 from fomav.fractional import FractionalIntegral
 
 _AXIS_BOUNDS: dict[str, tuple[float, float]] = {
@@ -83,40 +84,69 @@ class FractionalBank:
     ``I^λ`` to ``D^λ U + T U = D^(λ-1) ε`` gives ``U + T I^λ U = I^1 ε``, implicit
     in ``U_n`` and linear, with ``I^1 ε`` by the trapezoid rule.
     Call :meth:`integrals` then :meth:`filter` once per step, in that order.
+
+    Speed: the per-channel chaining is plain-float arithmetic on lists (numpy on
+    6-element vectors costs ~1 µs per operation); numpy runs only the 18 × K
+    history update of the bank. The arithmetic, operation for operation, is that
+    of the numpy form (same roundings, bit-identical results).
     """
 
     def __init__(self, beta: list[float], lam: list[float], T: list[float], dt: float) -> None:
         self.dt = dt
         self.bank = FractionalIntegral([*beta, *(1.0 - b for b in beta), *lam], dt, channels=18)
         self.T = np.array(T, dtype=float)
+        self._t = self.T.tolist()
+        self._half_dt = 0.5 * dt
+        self._in = np.zeros(18)  # the bank's input, reused every step
         self.reset()
 
     def reset(self) -> None:
         self.bank.reset()
-        self._j = np.zeros(6)  # trapezoid I^1 ε
-        self._e_prev = np.zeros(6)
-        self._in = np.zeros(18)
+        self._j = [0.0] * 6  # trapezoid I^1 ε
+        self._e_prev = [0.0] * 6
+        self._vals = [0.0] * 18  # this step's bank input: x, S_I, U
+        self._g: list[float] = [0.0] * 18
+        self._o: list[float] = [0.0] * 18
         self._n = 0
 
     def integrals(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(S_I, I^(1-β) S_I)`` at this step for the input ``x = sig(S)^α``."""
-        g, o = self.bank.affine()
-        self._g, self._o = g, o
-        s_i = g[:6] * x + o[:6]
-        inner = g[6:12] * s_i + o[6:12]
-        self._in[:6] = x
-        self._in[6:12] = s_i
-        return s_i, inner
+        s_i, inner = self.integrals_list([float(v) for v in x])
+        return np.array(s_i), np.array(inner)
 
     def filter(self, eps: np.ndarray) -> np.ndarray:
         """``U1`` at this step for the filter input ``ε``; advances the bank."""
+        return np.array(self.filter_list([float(v) for v in eps]))
+
+    def integrals_list(self, x: list[float]) -> tuple[list[float], list[float]]:
+        """:meth:`integrals` on and to plain lists (the controller's path)."""
+        g, o = self.bank.affine()  # the next step's output is g·input + o, per channel
+        g, o = self._g, self._o = g.tolist(), o.tolist()
+        s_i = [g[0] * x[0] + o[0], g[1] * x[1] + o[1], g[2] * x[2] + o[2],
+               g[3] * x[3] + o[3], g[4] * x[4] + o[4], g[5] * x[5] + o[5]]
+        inner = [g[6] * s_i[0] + o[6], g[7] * s_i[1] + o[7], g[8] * s_i[2] + o[8],
+                 g[9] * s_i[3] + o[9], g[10] * s_i[4] + o[10], g[11] * s_i[5] + o[11]]
+        v = self._vals
+        v[0:6] = x
+        v[6:12] = s_i
+        return s_i, inner
+
+    def filter_list(self, eps: list[float]) -> list[float]:
+        """:meth:`filter` on and to plain lists; advances the bank."""
+        j, t, g, o = self._j, self._t, self._g, self._o
         if self._n > 0:
-            self._j += 0.5 * self.dt * (self._e_prev + eps)
-        t = self.T
-        u = (self._j - t * self._o[12:]) / (1.0 + t * self._g[12:])
-        self._in[12:] = u
-        self.bank.step(self._in)
-        self._e_prev[:] = eps
+            h, ep = self._half_dt, self._e_prev
+            for i in range(6):
+                j[i] += h * (ep[i] + eps[i])
+        u = [(j[i] - t[i] * o[12 + i]) / (1.0 + t[i] * g[12 + i]) for i in range(6)]
+        v = self._vals
+        v[12:18] = u
+        total = sum(v)
+        if total - total != 0.0 and not all(map(math.isfinite, v)):  # as the bank's step
+            raise ValueError(f"input must be finite, got {v}")
+        self._in[:] = v
+        self.bank._step_array(self._in)  # validated above; the output is not needed
+        self._e_prev = list(eps)
         self._n += 1
         return u
 
@@ -138,9 +168,10 @@ class Foritsm(CascadedSlidingMode):
         self.kf = [float(g["K_f"]) for g in ax]
         self._ops = FractionalBank(self.beta, self.lam, self.T, dt)
         self._s_i = [0.0] * 6
-        self._x = np.zeros(6)  # input buffer, reused every step
-        self._lam_arr = np.array(self.lam_)
         super().__init__(airframe, gains, dt)
+        # per channel: α, the core width of sig() and its slope eps^(α-1) (see sig())
+        self._sig_par = [(a, e, e ** (a - 1.0) if e > 0 else 0.0)
+                         for a, e in zip(self.alpha, self.eps, strict=True)]
 
     @classmethod
     def schema(cls) -> dict[str, Any]:
@@ -160,21 +191,27 @@ class Foritsm(CascadedSlidingMode):
         Anti-windup: an input that would push a saturated channel further
         (it enters U0 with a minus sign) is replaced by 0.
         """
-        x = self._x
-        for i in range(6):
-            v = sig(s[i], self.alpha[i], self.eps[i])
+        x = [0.0] * 6
+        for i, (alpha, eps, slope) in enumerate(self._sig_par):
+            si = s[i]  # sig(S)^α, inlined (see sig())
+            a = abs(si)
+            v = (math.copysign(a**alpha, si) if a >= eps else si * slope)
             x[i] = v if v * sat[i] >= 0.0 else 0.0
-        s_i, j = self._ops.integrals(x)
-        self._s_i = s_i.tolist()
-        return (self._lam_arr * j).tolist()
+        s_i, j = self._ops.integrals_list(x)
+        self._s_i = s_i
+        lam = self.lam_
+        return [lam[0] * j[0], lam[1] * j[1], lam[2] * j[2], lam[3] * j[3], lam[4] * j[4],
+                lam[5] * j[5]]
 
     def _switching(self, sigma: list[float], sat: list[int]) -> list[float]:
         """``U1 = s^(λ-1)/(s^λ+T) ε``, ``ε = -((Υ_d+Υ_T+ζ_0) sign σ + K_f σ)`` (eqs. 22, 48)."""
-        x = self._x
+        x = [0.0] * 6
+        gs, kf = self.gain_sw, self.kf
         for i in range(6):
-            v = -(self.gain_sw[i] * sign(sigma[i]) + self.kf[i] * sigma[i])
+            si = sigma[i]
+            v = -(gs[i] * (1.0 if si > 0.0 else (-1.0 if si < 0.0 else 0.0)) + kf[i] * si)
             x[i] = v if v * sat[i] <= 0.0 else 0.0
-        return self._ops.filter(x).tolist()
+        return self._ops.filter_list(x)
 
     def _internals(self, e, de, s, sigma, u0, u1, u, sat) -> dict[str, float]:
         out = super()._internals(e, de, s, sigma, u0, u1, u, sat)

@@ -40,11 +40,14 @@ above (``I^1 e`` by the trapezoid rule). For ``l = 1`` this is exactly the Tusti
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Sequence
+from functools import lru_cache
 
 import numpy as np
 
+from .correction import N_TABLE, StartCorrection, check_corrections, singular_exponents
 from .soe import soe_kernel
 
 DEFAULT_TOL = 1e-9
@@ -130,6 +133,57 @@ def _soe_bank(betas: np.ndarray, dt: float, t_max: float, tol: float):
     return rates, weights
 
 
+@lru_cache(maxsize=32)
+def _start_table(kind: str, orders: tuple, exps: tuple, dt: float, tol: float, t_max: float,
+                 scheme: str) -> np.ndarray:
+    """``E_r(n)`` (N_TABLE + 1, channels, q): closed form minus the uncorrected operator
+    on ``t^sigma_r``, run as one hidden bank (signal-independent, so computed once)."""
+    sig = np.array(exps)  # (channels, q)
+    ch, q = sig.shape
+    order = np.repeat(np.array(orders), q)
+    flat = sig.ravel()
+    if kind == "caputo":
+        op: CaputoDerivative | FractionalIntegral = CaputoDerivative(
+            order, dt, ch * q, tol=tol, t_max=t_max, scheme=scheme
+        )
+        shift = -order
+    else:
+        op = FractionalIntegral(order, dt, ch * q, tol=tol, t_max=t_max)
+        shift = order
+    # closed form: Q t^s = Gamma(s + 1) / Gamma(s + 1 + shift) t^(s + shift)
+    coef = np.array([math.gamma(s + 1) / math.gamma(s + 1 + k) for s, k in zip(flat, shift,
+                                                                               strict=True)])
+    table = np.zeros((N_TABLE + 1, ch * q))
+    for n in range(N_TABLE + 1):
+        t = n * dt
+        y = op.step(t**flat)
+        if n:
+            table[n] = coef * t ** (flat + shift) - y
+    table = table.reshape(N_TABLE + 1, ch, q)
+    table.setflags(write=False)  # shared through the cache
+    return table
+
+
+def _start_correction(kind: str, orders: np.ndarray, corrections: int,
+                      exponent: float | Sequence[float] | None, dt: float, tol: float,
+                      t_max: float, scheme: str = "") -> StartCorrection | None:
+    """The operator's starting correction, or None for ``corrections == 0`` (old scheme)."""
+    m = check_corrections(corrections)
+    if m == 0:
+        return None
+    gammas = orders if exponent is None else _per_channel("exponent", exponent, len(orders))
+    if kind == "caputo":
+        bounds = (3.0 if scheme == "l1-2" else 2.0) - orders  # the scheme's order
+    else:
+        bounds = np.full(len(orders), 2.0)  # product trapezoid
+    exps = tuple(
+        singular_exponents(float(g), m, float(b)) for g, b in zip(gammas, bounds, strict=True)
+    )
+    table = _start_table(kind, tuple(orders.tolist()), exps, dt, tol, t_max, scheme)
+    tail = -1.0 - orders if kind == "caputo" else orders - 1.0
+    return StartCorrection(np.array(exps), table, tail, dt)
+
+
 class _Operator:
     """Shared input handling: scalar <-> float, array <-> (channels,) ndarray."""
 
@@ -154,6 +208,38 @@ class _Operator:
     @staticmethod
     def _output(y: np.ndarray, scalar: bool) -> float | np.ndarray:
         return float(y[0]) if scalar else y.copy()
+
+    _corr: StartCorrection | None
+
+    def start_system(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(G, h)``: the outputs at steps 1..q with all ``q`` starting corrections are
+        ``G @ [u_1..u_q] + h`` (per channel: G (channels, q, q), h (channels, q); no channel
+        axis when ``channels == 1``). Call right after the first sample (t = 0).
+
+        Why: at steps n < q a causal correction cannot tell the powers apart; a solver of
+        ``D^a y = f(y)`` solves for the first q samples together (Lubich's starting values),
+        then feeds them with ``step`` (the state after step q does not depend on which
+        weights gave the early outputs) and goes on with ``affine()``.
+        """
+        corr = self._corr
+        if corr is None:
+            raise ValueError("start_system() needs corrections > 0")
+        if self._n != 1:
+            raise ValueError(f"start_system() must follow the first sample; {self._n} taken")
+        q, u0 = corr.q, corr.u0.copy()
+        base = copy.deepcopy(self)
+        base._corr = None
+
+        def outputs(k: int) -> np.ndarray:  # (q, channels) for samples u0 + delta_k
+            op = copy.deepcopy(base)
+            return np.array([op._step_array(u0 + (j == k)).copy() for j in range(1, q + 1)])
+
+        b0 = outputs(0)
+        g = np.stack([outputs(k) - b0 for k in range(1, q + 1)], axis=-1)  # (q, ch, q)
+        g += corr.v_full[1:]
+        g = g.transpose(1, 0, 2)  # (channels, n, j)
+        h = b0.T - g.sum(axis=2) * u0[:, None]
+        return (g[0], h[0]) if self.channels == 1 else (g, h)
 
     @property
     def steps(self) -> int:
@@ -183,6 +269,8 @@ class CaputoDerivative(_Operator):
         tol: float = DEFAULT_TOL,
         t_max: float = DEFAULT_T_MAX,
         scheme: str = "l1-2",
+        corrections: int = 0,
+        exponent: float | Sequence[float] | None = None,
     ) -> None:
         self.order = _per_channel("order", order, channels)
         _check_range("order", self.order, 0.0, 1.0, hi_closed=False)
@@ -212,6 +300,10 @@ class CaputoDerivative(_Operator):
         self._dd = np.zeros(channels)
         self._out = np.zeros(channels)
         self._n = 0
+        self.corrections = check_corrections(corrections)
+        self._corr = _start_correction(
+            "caputo", a, corrections, exponent, self.dt, self.tol, self.t_max, scheme
+        )
 
     def reset(self) -> None:
         """Forget all history (the next ``step`` is t = 0 again)."""
@@ -220,6 +312,8 @@ class CaputoDerivative(_Operator):
         self._prev.fill(0.0)
         self._d_prev.fill(0.0)
         self._n = 0
+        if self._corr is not None:
+            self._corr.reset()
 
     def _l12(self) -> bool:
         """True when the next step uses the quadratic (L1-2) local interval."""
@@ -241,6 +335,10 @@ class CaputoDerivative(_Operator):
         else:
             gain = self._gain_l1.copy()
             offset = self._hist - self._gain_l1 * self._prev
+        if self._corr is not None:
+            g_c, o_c = self._corr.affine(self._n)
+            gain = gain + g_c
+            offset = offset + o_c
         if self.channels == 1:
             return float(gain[0]), float(offset[0])
         return gain, offset
@@ -248,6 +346,10 @@ class CaputoDerivative(_Operator):
     def step(self, x: float | Sequence[float] | np.ndarray) -> float | np.ndarray:
         """Take ``u(t_n)``, return ``D^order u(t_n)``."""
         u, scalar = self._input(x)
+        return self._output(self._step_array(u), scalar)
+
+    def _step_array(self, u: np.ndarray) -> np.ndarray:
+        """Core step on a validated (channels,) array; returns the internal output buffer."""
         out = self._out
         if self._n == 0:
             out.fill(0.0)  # Caputo derivative of a signal with finite slope is 0 at t = 0
@@ -268,9 +370,13 @@ class CaputoDerivative(_Operator):
             if self._n % _FLUSH_EVERY == 0:
                 _flush_tiny(st)
             self._d_prev[:] = du
+        if self._corr is not None:
+            g_c, o_c = self._corr.affine(self._n)
+            out += g_c * u + o_c
+            self._corr.record(self._n, u)
         self._prev[:] = u
         self._n += 1
-        return self._output(out, scalar)
+        return out
 
 
 class FractionalIntegral(_Operator):
@@ -288,6 +394,8 @@ class FractionalIntegral(_Operator):
         *,
         tol: float = DEFAULT_TOL,
         t_max: float = DEFAULT_T_MAX,
+        corrections: int = 0,
+        exponent: float | Sequence[float] | None = None,
     ) -> None:
         self.order = _per_channel("order", order, channels)
         _check_range("order", self.order, 0.0, 1.0, hi_closed=True)
@@ -313,6 +421,10 @@ class FractionalIntegral(_Operator):
         self._prev = np.zeros(channels)
         self._out = np.zeros(channels)
         self._n = 0
+        self.corrections = check_corrections(corrections)
+        self._corr = _start_correction(
+            "integral", v, corrections, exponent, self.dt, self.tol, self.t_max
+        )
 
     def reset(self) -> None:
         """Forget all history (the next ``step`` is t = 0 again)."""
@@ -320,10 +432,15 @@ class FractionalIntegral(_Operator):
         self._hist.fill(0.0)
         self._prev.fill(0.0)
         self._n = 0
+        if self._corr is not None:
+            self._corr.reset()
 
     def _affine_arrays(self) -> tuple[np.ndarray, np.ndarray]:
         if self._n == 0:
             return np.zeros(self.channels), np.zeros(self.channels)
+        if self._corr is not None:
+            g_c, o_c = self._corr.affine(self._n)
+            return self._c_new + g_c, self._c_prev * self._prev + self._hist + o_c
         return self._c_new, self._c_prev * self._prev + self._hist
 
     def affine(self) -> tuple[float | np.ndarray, float | np.ndarray]:
@@ -351,6 +468,10 @@ class FractionalIntegral(_Operator):
             np.dot(st, self._ones, out=self._hist)
             if self._n % _FLUSH_EVERY == 0:
                 _flush_tiny(st)
+        if self._corr is not None:
+            g_c, o_c = self._corr.affine(self._n)
+            out += g_c * f + o_c
+            self._corr.record(self._n, f)
         self._prev[:] = f
         self._n += 1
         return out

@@ -70,19 +70,42 @@ def model_drift(
     The controllers subtract this (U0 = -F ..., eqs. 68/71/74/77/80/83) with the
     sign that cancels the model's (NOTES 2).
     """
-    dp, dt_, ds = rates
-    form = af.drag_rot_form
-    jx, jy, jz = af.Jxx, af.Jyy, af.Jzz
+    c = _DRIFT_CONSTANTS.get(id(af))
+    if c is None or c[0] is not af:  # the airframe is frozen: its constants never change
+        c = _DRIFT_CONSTANTS[id(af)] = (af, drift_constants(af))
+    return drift_terms(c[1], vel, rates, omega_r)
+
+
+_DRIFT_CONSTANTS: dict[int, tuple[Airframe, tuple[float, ...]]] = {}
+
+
+def drift_constants(af: Airframe) -> tuple[float, ...]:
+    """The airframe constants of :func:`model_drift`, computed once per airframe."""
     m = af.mass
+    jx, jy, jz = af.Jxx, af.Jyy, af.Jzz
+    return (-af.drag_xyz[0] / m, -af.drag_xyz[1] / m, -af.drag_xyz[2] / m,
+            jx, jy, jz, jy - jz, jz - jx, jx - jy, af.Irr / jx, af.Irr / jy,
+            af.drag_rot[0], af.drag_rot[1], af.drag_rot[2],
+            1.0 if af.drag_rot_form == "abs" else 0.0)
+
+
+def drift_terms(
+    c: tuple[float, ...], vel: Sequence[float], rates: Sequence[float], omega_r: float
+) -> tuple[float, float, float, float, float, float]:
+    """:func:`model_drift` on :func:`drift_constants` (the per-step path; same arithmetic)."""
+    kx, ky, kz, jx, jy, jz, cyz, czx, cxy, gx, gy, cp, ct, cs, use_abs = c
+    dp, dt_, ds = rates
+    if use_abs:  # rot_drag(), inlined
+        rp, rt, rs = cp * dp * abs(dp), ct * dt_ * abs(dt_), cs * ds * abs(ds)
+    else:
+        rp, rt, rs = cp * dp * dp, ct * dt_ * dt_, cs * ds * ds
     return (
-        -af.drag_xyz[0] / m * vel[0],
-        -af.drag_xyz[1] / m * vel[1],
-        -af.drag_xyz[2] / m * vel[2],
-        dt_ * ds * (jy - jz) / jx - af.Irr / jx * omega_r * dt_
-        - rot_drag(dp, af.drag_rot[0], form) / jx,
-        dp * ds * (jz - jx) / jy + af.Irr / jy * omega_r * dp
-        - rot_drag(dt_, af.drag_rot[1], form) / jy,
-        dp * dt_ * (jx - jy) / jz - rot_drag(ds, af.drag_rot[2], form) / jz,
+        kx * vel[0],
+        ky * vel[1],
+        kz * vel[2],
+        dt_ * ds * cyz / jx - gx * omega_r * dt_ - rp / jx,
+        dp * ds * czx / jy + gy * omega_r * dp - rt / jy,
+        dp * dt_ * cxy / jz - rs / jz,
     )
 
 
@@ -305,14 +328,17 @@ class CascadedSlidingMode(ActuatorFeedback):
 
     def update(self, state: VehicleState, ref: Reference) -> Command:
         """One step of eqs. (53)-(84) for all six channels."""
+        cf = self.cmd_filter
+        euler = state.euler
         if self._k == 0:  # start the command filter at the measured attitude: e_φ(0) = 0
-            self.cmd_filter.reset(state.euler[:2])
+            cf.reset(euler[:2])
         self._k += 1
-        fphi, fthe = self.cmd_filter.output(0), self.cmd_filter.output(1)
-        r = (ref.pos[0], ref.pos[1], ref.pos[2], fphi[0], fthe[0], ref.yaw)
-        dr = (ref.vel[0], ref.vel[1], ref.vel[2], fphi[1], fthe[1], ref.yaw_rate)
-        ddr = (ref.acc[0], ref.acc[1], ref.acc[2], fphi[2], fthe[2], ref.yaw_acc)
-        y = (*state.pos, *state.euler)
+        fphi, fthe = cf.output(0), cf.output(1)
+        rp, rv, ra = ref.pos, ref.vel, ref.acc
+        r = (rp[0], rp[1], rp[2], fphi[0], fthe[0], ref.yaw)
+        dr = (rv[0], rv[1], rv[2], fphi[1], fthe[1], ref.yaw_rate)
+        ddr = (ra[0], ra[1], ra[2], fphi[2], fthe[2], ref.yaw_acc)
+        y = (*state.pos, *euler)
         dy = (*state.vel, *state.euler_rate)
         ddy = (*state.acc, *state.euler_acc)
         drift = model_drift(self.af, state.vel, state.euler_rate, state.omega_r)
@@ -336,24 +362,28 @@ class CascadedSlidingMode(ActuatorFeedback):
             s[i] = ddy[i] - ddr[i] + ni  # (57)-(62)
         sat = self._sat_directions()
         integ = self._integral(s, sat)
-        sigma = [s[i] + integ[i] for i in range(6)]  # (16), (63)-(64)
+        sigma = [s[0] + integ[0], s[1] + integ[1], s[2] + integ[2],  # (16), (63)-(64)
+                 s[3] + integ[3], s[4] + integ[4], s[5] + integ[5]]
         u1 = self._switching(sigma, sat)  # (22) / (13)
         u0 = [ddr[i] - drift[i] - nom[i] - integ[i] for i in range(6)]  # (21), NOTES 1-3
-        u = [u0[i] + u1[i] for i in range(6)]
+        u = [u0[0] + u1[0], u0[1] + u1[1], u0[2] + u1[2],
+             u0[3] + u1[3], u0[4] + u1[4], u0[5] + u1[5]]
 
+        g = self.af.g
         thrust, phi_d, theta_d, p_ach = thrust_attitude(
-            u[0], u[1], u[2], state.euler[2], self.af.mass, self.af.g,
+            u[0], u[1], u[2], euler[2], self.af.mass, g,
             self.tilt_max, self.thrust_min, self.thrust_max,
         )
         if self.attitude_target is not None:
             phi_d, theta_d, thrust = self.attitude_target
-        self.cmd_filter.push((phi_d, theta_d))
+        cf.push((phi_d, theta_d))
         torque = [0.0, 0.0, 0.0]
         own = [0] * 6
+        jj, tau_max = self.J, self.tau_max
         for i in range(3):
-            own[i] = sat_dir(u[i], p_ach[i], self.af.g)
-            want = self.J[i] * u[3 + i]
-            lim = self.tau_max[i]
+            own[i] = sat_dir(u[i], p_ach[i], g)
+            want = jj[i] * u[3 + i]
+            lim = tau_max[i]
             torque[i] = min(max(want, -lim), lim)
             own[3 + i] = sat_dir(want, torque[i], lim)
         self.sat = own
@@ -368,5 +398,26 @@ class CascadedSlidingMode(ActuatorFeedback):
 
     def _internals(self, e, de, s, sigma, u0, u1, u, sat) -> dict[str, float]:
         """Stable names ``e_x ... sat_psi`` for the log (sat as -1/0/+1 floats)."""
-        return dict(zip(self._KEYS, (*e, *de, *s, *sigma, *u0, *u1, *u,
-                                     *(float(v) for v in sat)), strict=True))
+        return _internals_dict(e, de, s, sigma, u0, u1, u, sat)
+
+
+def _gen_internals_dict() -> Any:
+    """``(e, de, S, σ, U0, U1, U, sat) -> {"e_x": e[0], ..., "sat_psi": float(sat[5])}``.
+
+    Generated once as one dict display (constant keys): about twice as fast per
+    step as ``dict(zip(keys, values))`` over the 48 values.
+    """
+    groups = ("e", "de", "S", "sigma", "U0", "U1", "U", "sat")
+    args = ("e", "de", "s", "sigma", "u0", "u1", "u", "sat")
+    items = []
+    for g, a in zip(groups, args, strict=True):
+        for i, axis in enumerate(AXES):
+            value = f"float({a}[{i}])" if g == "sat" else f"{a}[{i}]"
+            items.append(f"{(g + '_' + axis)!r}: {value}")
+    src = f"def internals({', '.join(args)}):\n    return {{{', '.join(items)}}}\n"
+    namespace: dict[str, Any] = {}
+    exec(compile(src, "<sliding internals>", "exec"), namespace)
+    return namespace["internals"]
+
+
+_internals_dict = _gen_internals_dict()

@@ -72,11 +72,11 @@ class ControlStack:
     @property
     def omega_r(self) -> float:
         """Ω_r from the modelled rotor speeds, rad/s."""
-        return sum(s * w for s, w in zip(self._spin, self._omega, strict=True))
+        return sum([s * w for s, w in zip(self._spin, self._omega, strict=True)])
 
     def update(self, state: VehicleState, ref: Reference) -> tuple[list[float], Command]:
         state.euler_acc = self.derivative.step(state.euler_rate)  # type: ignore[assignment]
-        state.omega_r = self.omega_r
+        omega_r = state.omega_r = self.omega_r
         cmd = self.controller.update(state, ref)
         mix = self.mixer.mix(cmd.thrust, cmd.torque)
         if self._feedback is not None:
@@ -85,12 +85,13 @@ class ControlStack:
         self._omega = [w + lag * (wc - w) for w, wc in zip(self._omega, mix.omega, strict=True)]
         self.last_mix = mix
         internals = cmd.internals
-        internals["mix_thrust"] = mix.achieved[0]
-        internals["mix_tau_phi"] = mix.achieved[1]
-        internals["mix_tau_theta"] = mix.achieved[2]
-        internals["mix_tau_psi"] = mix.achieved[3]
+        achieved = mix.achieved
+        internals["mix_thrust"] = achieved[0]
+        internals["mix_tau_phi"] = achieved[1]
+        internals["mix_tau_theta"] = achieved[2]
+        internals["mix_tau_psi"] = achieved[3]
         internals["mix_sat_rp"] = float(mix.sat_roll_pitch)
         internals["mix_sat_thrust"] = float(mix.sat_thrust)
         internals["mix_sat_yaw"] = float(mix.sat_yaw)
-        internals["omega_r"] = state.omega_r
+        internals["omega_r"] = omega_r
         return mix.motors, cmd

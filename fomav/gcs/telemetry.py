@@ -212,6 +212,7 @@ def sys_status(s: Snapshot) -> Any:
         mav.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS | mav.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
         | mav.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL)
     b = s.battery
+    health |= mav.MAV_SYS_STATUS_GEOFENCE  # no fence: never breached (MAVProxy reads this bit)
     return mav.MAVLink_sys_status_message(
         SENSORS, enabled | mav.MAV_SYS_STATUS_PREARM_CHECK, health,
         min(1000, int(s.load * 1000)), int(b.cell_v * b.cells * 1000), int(b.current_a * 100),

@@ -1,0 +1,110 @@
+"""MAVProxy, headless and driven through stdin/stdout, flies the real SITL pair in real time.
+
+Heartbeat and vehicle detected, every parameter received (MAVProxy tries MAVLink FTP
+first; the NAK sends it to the parameter protocol), a parameter set and read back, a mode
+change, arm, takeoff, land (and the auto-disarm after it). Bounded; everything is stopped.
+
+Two MAVProxy facts shape the commands: its ``mode NAME`` fails for PX4 autopilots
+(``mavutil.set_mode_px4`` is handed the ``px4_map`` tuple: "required argument is not a
+float"), so the mode change goes through ``long DO_SET_MODE``; and ``takeoff N`` sends N as
+NAV_TAKEOFF's param7, which PX4 (and fomav) read as altitude AMSL: home is 488 m.
+"""
+
+from __future__ import annotations
+
+import os
+import queue
+import re
+import shutil
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+from test_gcs_support import sitl
+
+from fomav.control import controller_class, resolve_gains
+from fomav.params.table import build_store, builtin_trees
+
+MAVPROXY = shutil.which("mavproxy.py", path=str(Path(sys.executable).parent)) or \
+    shutil.which("mavproxy.py")
+pytestmark = pytest.mark.skipif(MAVPROXY is None, reason="MAVProxy is not installed")
+
+
+class Proxy:
+    """mavproxy.py with a line queue on its stdout."""
+
+    def __init__(self, port: int, cwd: Path):
+        env = dict(os.environ, PYTHONUNBUFFERED="1")
+        env.pop("DISPLAY", None)
+        self.p = subprocess.Popen([MAVPROXY, f"--master=udpin:127.0.0.1:{port}", "--no-state"],
+                                  stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                  stderr=subprocess.STDOUT, text=True, cwd=cwd, env=env)
+        self.q: queue.Queue[str] = queue.Queue()
+        self.lines: list[str] = []
+        threading.Thread(target=self._read, daemon=True).start()
+
+    def _read(self) -> None:
+        for line in self.p.stdout:  # type: ignore[union-attr]
+            self.q.put(line)
+
+    def send(self, cmd: str) -> None:
+        self.p.stdin.write(cmd + "\n")  # type: ignore[union-attr]
+        self.p.stdin.flush()  # type: ignore[union-attr]
+
+    def expect(self, pattern: str, timeout: float = 20.0) -> re.Match:
+        rx = re.compile(pattern)
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            try:
+                line = self.q.get(timeout=0.1)
+            except queue.Empty:
+                continue
+            self.lines.append(line)
+            m = rx.search(line)
+            if m:
+                return m
+        raise AssertionError(f"no {pattern!r} in MAVProxy's output:\n" +
+                             "".join(self.lines[-40:]))
+
+    def close(self) -> None:
+        try:
+            self.p.stdin.close()  # type: ignore[union-attr]
+            self.p.wait(5)
+        except (subprocess.TimeoutExpired, OSError, BrokenPipeError):
+            self.p.kill()
+            self.p.wait(5)
+
+
+def test_mavproxy_flies_the_sitl_pair(tmp_path) -> None:
+    tree = resolve_gains(controller_class("foritsm"), None)
+    n_params = len(build_store(builtin_trees("foritsm", tree), 250.0))
+    with sitl(realtime=True, rate=250) as s:
+        mp = Proxy(s.gcs_port, tmp_path)
+        try:
+            mp.expect(r"Detected vehicle 1:1 on link 0")
+            got = int(mp.expect(r"Received (\d+) parameters", 30).group(1))
+            assert got == n_params
+            mp.send("param set FOR_X_K1 0.75")
+            time.sleep(1.0)  # the echo (PARAM_VALUE) updates MAVProxy's table
+            mp.send("param show FOR_X_K1")
+            assert abs(float(mp.expect(r"FOR_X_K1\s+([-\d.e]+)\s*$").group(1)) - 0.75) < 1e-6
+            mp.send("long DO_SET_MODE 1 3 0")  # POSCTL
+            mp.expect(r"DO_SET_MODE: ACCEPTED")
+            mp.expect(r"POSCTL>")
+            mp.send("arm throttle")
+            mp.expect(r"COMPONENT_ARM_DISARM: ACCEPTED")
+            mp.expect(r"ARMED")
+            mp.send("takeoff 490")  # AMSL: 2 m above home
+            mp.expect(r"NAV_TAKEOFF: ACCEPTED")
+            mp.expect(r"Mode TAKEOFF")
+            mp.expect(r"Mode LOITER", 30)  # takeoff done: hold, as PX4
+            mp.send("long NAV_LAND")
+            mp.expect(r"NAV_LAND: ACCEPTED")
+            mp.expect(r"Mode LAND")
+            mp.expect(r"Landing detected", 40)
+            mp.expect(r"DISARMED", 20)
+        finally:
+            mp.close()

@@ -6,7 +6,7 @@ import math
 
 from pymavlink.dialects.v20 import common as mav
 
-from fomav.commander.commander import Commander
+from fomav.commander.commander import ESTIMATOR_SETTLE, Commander
 from fomav.commander.modes import Mode, decode_custom_mode, px4_custom_mode
 from fomav.commander.trajectory import PEAK_V, Descent, Leg
 from fomav.control import controller_class, resolve_gains
@@ -26,6 +26,7 @@ def _cmdr(ready: bool = True) -> Commander:
     c = Commander(store, GEO, hover_thrust=4.76, thrust_max=14.3)
     h = c.health
     h.estimator_ready = h.sensors_ok = h.gps_ok = ready
+    c.update(-5.0, VehicleState(t=-5.0))  # the estimate has settled by t = 0
     c.update(0.0, VehicleState(t=0.0))
     return c
 
@@ -47,6 +48,11 @@ def test_arming_needs_the_prearm_checks_and_is_shown_in_base_mode() -> None:
     assert any("Preflight Fail" in text for _, text in c.events)
     assert not c.armed and not c.base_mode() & mav.MAV_MODE_FLAG_SAFETY_ARMED
     c.health.estimator_ready = c.health.sensors_ok = c.health.gps_ok = True
+    c.update(0.2, VehicleState(t=0.2))
+    assert c.command(0.2, mav.MAV_CMD_COMPONENT_ARM_DISARM, _p(1)) == TMP  # not settled yet
+    c.update(0.2 + ESTIMATOR_SETTLE, VehicleState(t=0.2, vel=(0.5, 0.0, 0.0)))
+    assert c.command(0.3, mav.MAV_CMD_COMPONENT_ARM_DISARM, _p(1)) == TMP  # still moving
+    c.update(0.2 + ESTIMATOR_SETTLE, VehicleState(t=0.2))
     assert c.command(0.2, mav.MAV_CMD_COMPONENT_ARM_DISARM, _p(1)) == ACC
     assert c.armed and c.base_mode() & mav.MAV_MODE_FLAG_SAFETY_ARMED and c.idle
     assert c.command(0.3, mav.MAV_CMD_COMPONENT_ARM_DISARM, _p(7)) == DEN  # not 0/1

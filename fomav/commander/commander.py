@@ -46,6 +46,8 @@ TAKING_OFF, LANDING = mav.MAV_LANDED_STATE_TAKEOFF, mav.MAV_LANDED_STATE_LANDING
 MAX_TILT_OFFBOARD = 0.6  # rad: offboard attitude setpoints are clipped to this
 LAND_DETECT_TIME = 0.5  # s of "landed" conditions before the land detector says so
 YAW_RATE = 1.0  # rad/s for turns within legs
+ESTIMATOR_SETTLE = 3.0  # s the estimate must have been ready before arming (home is set then)
+SETTLED_SPEED = 0.2  # m/s: a landed vehicle whose estimate moves faster is not converged
 
 
 @dataclass(slots=True)
@@ -89,6 +91,7 @@ class Commander:
         self._land_since: float | None = None
         self._landed_at: float | None = None
         self._armed_at = 0.0
+        self._ready_since: float | None = None
         self._takeoff_z: float | None = None
         self._descending = False
         # mission
@@ -150,6 +153,10 @@ class Commander:
         if state is not None:
             self.state = state
         self.thrust = thrust
+        if not self.health.estimator_ready:
+            self._ready_since = None
+        elif self._ready_since is None:
+            self._ready_since = t
         if self.armed and self.health.failsafe:
             self.disarm("failsafe: simulator lost")
         if not self.armed:
@@ -251,8 +258,12 @@ class Commander:
             return "sensors not healthy (no recent IMU frames)"
         if not h.gps_ok:
             return "no 3D GPS fix"
-        if not h.estimator_ready:
+        if not h.estimator_ready or self._ready_since is None or \
+                self.t - self._ready_since < ESTIMATOR_SETTLE:
             return "estimator not converged"
+        s = self.state
+        if s is not None and math.sqrt(sum(v * v for v in s.vel)) > SETTLED_SPEED:
+            return "estimator not converged (velocity)"
         if self.landed != ON_GROUND:
             return "not landed"
         return None

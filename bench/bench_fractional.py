@@ -2,8 +2,11 @@
 
 The SOE history makes the cost independent of run length; this prints the cost at
 t = 1 s and t = 600 s (1 kHz) for 12-channel banks and their ratio (target <= 1.2),
-plus the 6-channel and scalar (channels=1) costs. Timings are the minimum over
-blocks of steps (the machine is shared: quote ratios, not absolute microseconds).
+plus the 6-channel and scalar (channels=1) costs, and the cost of the optional
+starting corrections (``corrections=m``) side by side with the plain operator, in
+the table range (t = 1 s) and on the power tail (t = 600 s), and their one-off build.
+Timings are the minimum over blocks of steps (the machine is shared: quote ratios,
+not absolute microseconds).
 """
 
 from __future__ import annotations
@@ -13,7 +16,7 @@ import time
 
 import numpy as np
 
-from fomav.fractional import CaputoDerivative, FractionalFilter, FractionalIntegral
+from fomav.fractional import CaputoDerivative, FractionalFilter, FractionalIntegral, operators
 
 DT = 1e-3
 BLOCK = 1000
@@ -74,6 +77,39 @@ def _early_late_us(early, late, channels: int) -> tuple[float, float]:
     return e_best, l_best
 
 
+def _corrections() -> None:
+    """Plain vs corrected 12-channel banks: blocks of all variants interleaved (so machine
+    load hits them alike), at t = 1 s (table range) and t = 600 s (power tail)."""
+    orders = np.linspace(0.3, 0.9, 12)
+    makers = {
+        "CaputoDerivative l1-2": lambda m: CaputoDerivative(orders, DT, 12, corrections=m),
+        "FractionalIntegral": lambda m: FractionalIntegral(orders, DT, 12, corrections=m,
+                                                           exponent=1.0 - orders),
+    }
+    build_ms, ops = {}, {}
+    for name, make in makers.items():
+        for m in (0, 1, 2):
+            operators._start_table.cache_clear()
+            t0 = time.perf_counter()
+            make(m)
+            build_ms[name, m] = (time.perf_counter() - t0) * 1e3
+            for start in (1000, 600_000):
+                op = make(m)
+                _advance(op, 12, start)
+                ops[name, m, start] = op
+    best = dict.fromkeys(ops, float("inf"))
+    for _ in range(2 * REPEATS):
+        for key, op in ops.items():
+            best[key] = min(best[key], _block_us(op, _inputs(12, BLOCK, op.steps)))
+    print(f"\nstarting corrections, 12 channels: {'m':>2s} {'t=1s us':>8s} {'x plain':>8s} "
+          f"{'t=600s us':>10s} {'x plain':>8s} {'build ms':>9s}")
+    for name in makers:
+        for m in (0, 1, 2):
+            e, late = best[name, m, 1000], best[name, m, 600_000]
+            print(f"{name:24s} {m:2d} {e:8.2f} {e / best[name, 0, 1000]:8.2f} {late:10.2f} "
+                  f"{late / best[name, 0, 600_000]:8.2f} {build_ms[name, m]:9.1f}")
+
+
 def main() -> None:
     print(f"dt = {DT} s; cost = min over {REPEATS} blocks of {BLOCK} steps")
     print(f"{'operator':24s} {'ch':>3s} {'K':>4s} {'t=1s us':>9s} {'t=600s us':>10s} {'ratio':>6s}")
@@ -90,6 +126,7 @@ def main() -> None:
             op = make()
             _advance(op, channels, 1000)
             print(f"{name:24s} {channels:3d} {op.n_exp:4d} {_cost_us(op, channels):9.2f}")
+    _corrections()
 
 
 if __name__ == "__main__":

@@ -1,8 +1,10 @@
 # Tuned by `fomav tune` (2026-12-14): scipy.optimize Nelder-Mead (adaptive),
 # 160 of 160 flights of paper-nominal.yaml over 25.13 s,
+# Pass 2 of 2; pass 1 (same method and budget) started from the hand-chosen gains: 0.33155 -> 0.22507.
 # cost = ISE(x,y,z) + 1 ISE(phi,theta,psi) + 0.001 IADU_thrust + 0.01 IADU_torques
-# (fomav/tuning.py): 0.33155 at the start, 0.22507 tuned.
-# Searched: this controller's tunable() box; y tied to x, theta to phi, PITCH to ROLL.
+# (fomav/tuning.py): 0.22507 at the start, 0.16132 tuned.
+# Started from the stored gains; searched this controller's tunable() box
+# (log-scaled), y tied to x, theta to phi, PITCH to ROLL.
 # The disturbed scenarios use these gains unchanged.
 # FORITSM gains (Labbadi et al. 2023, eqs. 57-84), per axis; docs/foritsm.md.
 # Hand-chosen stable start (the optimiser, `fomav tune`, may rewrite this file).
@@ -11,22 +13,20 @@
 # vehicle (motor lag, 500 Hz sampling); the position loop here is ~5x slower
 # than the attitude loop. mu is μ2 (on ė); μ1 = μ/(2-μ) follows Lemma 1.
 limits: {tilt_max: 0.6, thrust_min: 0.05, thrust_max: 0.9}
-command_filter: {omega: 30.0, zeta: 1.0}
+command_filter: {omega: 25.5629, zeta: 1.0}
 axes:
-  x: {kappa1: 0.986819, kappa2: 1.01097, mu: 0.563779, sig_eps: 0.05, alpha: 0.211071, beta: 0.5,
-    Lambda: 0.0516991, lam: 0.906161, T: 0.209692, Upsilon_d: 0.452479, Upsilon_T: 0.3, zeta0: 0.1,
-    K_f: 1.79007}
-  y: {kappa1: 0.986819, kappa2: 1.01097, mu: 0.563779, sig_eps: 0.05, alpha: 0.211071, beta: 0.5,
-    Lambda: 0.0516991, lam: 0.906161, T: 0.209692, Upsilon_d: 0.452479, Upsilon_T: 0.3, zeta0: 0.1,
-    K_f: 1.79007}
-  z: {kappa1: 2.86778, kappa2: 2.10811, mu: 0.564646, sig_eps: 0.05, alpha: 0.201873, beta: 0.5, Lambda: 0.0515686,
-    lam: 0.909721, T: 0.210501, Upsilon_d: 1.64776, Upsilon_T: 0.5, zeta0: 0.2, K_f: 5.13741}
-  phi: {kappa1: 25.6309, kappa2: 8.36779, mu: 0.571567, sig_eps: 0.05, alpha: 0.207864, beta: 0.5,
-    Lambda: 0.0594016, lam: 0.912572, T: 0.246486, Upsilon_d: 11.2021, Upsilon_T: 2.4, zeta0: 0.5,
-    K_f: 4.71745}
-  theta: {kappa1: 25.6309, kappa2: 8.36779, mu: 0.571567, sig_eps: 0.05, alpha: 0.207864, beta: 0.5,
-    Lambda: 0.0594016, lam: 0.912572, T: 0.246486, Upsilon_d: 11.2021, Upsilon_T: 2.4, zeta0: 0.5,
-    K_f: 4.71745}
-  psi: {kappa1: 23.4229, kappa2: 5.70686, mu: 0.574886, sig_eps: 0.05, alpha: 0.216864, beta: 0.5,
-    Lambda: 0.0521179, lam: 0.912393, T: 0.205356, Upsilon_d: 10.1466, Upsilon_T: 2.4, zeta0: 0.5,
-    K_f: 5.19653}
+  x: {kappa1: 1.36729, kappa2: 1.28282, mu: 0.565871, sig_eps: 0.05, alpha: 0.222236, beta: 0.5, Lambda: 0.028089,
+    lam: 0.913442, T: 0.224453, Upsilon_d: 0.265968, Upsilon_T: 0.3, zeta0: 0.1, K_f: 1.76515}
+  y: {kappa1: 1.36729, kappa2: 1.28282, mu: 0.565871, sig_eps: 0.05, alpha: 0.222236, beta: 0.5, Lambda: 0.028089,
+    lam: 0.913442, T: 0.224453, Upsilon_d: 0.265968, Upsilon_T: 0.3, zeta0: 0.1, K_f: 1.76515}
+  z: {kappa1: 3.78366, kappa2: 1.95336, mu: 0.570601, sig_eps: 0.05, alpha: 0.210043, beta: 0.5, Lambda: 0.0587641,
+    lam: 0.920158, T: 0.236701, Upsilon_d: 1.33304, Upsilon_T: 0.5, zeta0: 0.2, K_f: 5.58099}
+  phi: {kappa1: 23.6875, kappa2: 7.8492, mu: 0.578851, sig_eps: 0.05, alpha: 0.216808, beta: 0.5,
+    Lambda: 0.067487, lam: 0.921336, T: 0.276005, Upsilon_d: 9.26228, Upsilon_T: 2.4, zeta0: 0.5,
+    K_f: 4.48918}
+  theta: {kappa1: 23.6875, kappa2: 7.8492, mu: 0.578851, sig_eps: 0.05, alpha: 0.216808, beta: 0.5,
+    Lambda: 0.067487, lam: 0.921336, T: 0.276005, Upsilon_d: 9.26228, Upsilon_T: 2.4, zeta0: 0.5,
+    K_f: 4.48918}
+  psi: {kappa1: 24.4948, kappa2: 5.59099, mu: 0.582853, sig_eps: 0.05, alpha: 0.226655, beta: 0.5,
+    Lambda: 0.0586374, lam: 0.919441, T: 0.229394, Upsilon_d: 7.63178, Upsilon_T: 2.4, zeta0: 0.5,
+    K_f: 6.28787}

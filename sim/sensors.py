@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -251,25 +251,29 @@ class _Normals:
         return row
 
 
-@dataclass(slots=True)
 class _Channel:
     """Bias state of one 3-axis sensor."""
 
-    spec: Noise
-    dt: float
-    walk: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    __slots__ = ("spec", "dt", "walk", "_bias", "_noise", "_k")
+
+    def __init__(self, spec: Noise, dt: float) -> None:
+        self.spec = spec
+        self.dt = dt
+        self.walk = [0.0, 0.0, 0.0]
+        self._bias = spec.bias
+        self._noise = spec.noise
+        self._k = spec.bias_walk * math.sqrt(dt)  # drift step per √Δt, computed once
 
     def apply(self, x: Vec3, n: list[float], j: int) -> Vec3:
         """Add bias, drift and noise using normals ``n[j:j+6]``; advance the drift."""
-        s = self.spec
-        w = self.walk
+        b, w, s = self._bias, self.walk, self._noise
         out = (
-            x[0] + s.bias[0] + w[0] + s.noise * n[j],
-            x[1] + s.bias[1] + w[1] + s.noise * n[j + 1],
-            x[2] + s.bias[2] + w[2] + s.noise * n[j + 2],
+            x[0] + b[0] + w[0] + s * n[j],
+            x[1] + b[1] + w[1] + s * n[j + 1],
+            x[2] + b[2] + w[2] + s * n[j + 2],
         )
-        if s.bias_walk:
-            k = s.bias_walk * math.sqrt(self.dt)
+        if self.spec.bias_walk:
+            k = self._k
             w[0] += k * n[j + 3]
             w[1] += k * n[j + 4]
             w[2] += k * n[j + 5]
@@ -306,6 +310,7 @@ class Sensors:
         self._baro_every = self._every(cfg.baro_rate)
         self._last_mag: Vec3 = (0.0, 0.0, 0.0)
         self._last_baro = (0.0, 0.0, 0.0, 0.0)  # abs hPa, diff hPa, alt m, temp °C
+        self._field_paper = frames.ned_to_paper(cfg.earth_field)  # constant: converted once
 
     def _every(self, hz: float | None) -> int:
         """Sensor steps between updates of a slower sensor (1 = every step)."""
@@ -335,7 +340,7 @@ class Sensors:
     def _true_mag(self, snap: Snapshot) -> Vec3:
         """Earth field in body FRD: ``C Rᵀ C B_ned`` via the paper-frame rotation."""
         r = frames.euler_to_matrix(*snap.euler)
-        b_flu = frames.world_to_body(r, frames.ned_to_paper(self.cfg.earth_field))
+        b_flu = frames.world_to_body(r, self._field_paper)
         return frames.flu_to_frd(b_flu)
 
     def _baro(self, z: float, n0: float, n1: float) -> tuple[float, float, float, float]:

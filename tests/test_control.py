@@ -176,7 +176,10 @@ def test_stack_fills_euler_acc_and_omega_r():
 def test_anti_windup_stops_integrating_into_the_tilt_limit(name):
     """Held far from the reference with the tilt cone tight, P_x stays cut; the switching
     part U1_x and the integral term must not grow in the saturated direction."""
-    gains = apply_overrides(default_gains(name), {"limits.tilt_max": 0.05})
+    # A switching gain of our own: the windup rate must not hang on what the tuner chose.
+    gains = apply_overrides(
+        default_gains(name), {"limits.tilt_max": 0.05, "axes.x.Upsilon_d": 2.0}
+    )
 
     def run(anti_windup: bool) -> tuple[float, float]:
         ctrl = load_controller(name, AF, DT, gains)

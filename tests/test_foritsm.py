@@ -223,8 +223,14 @@ def test_beta_barely_changes_the_closed_loop():
 
 
 def feng_like_gains() -> dict:
-    over = {}
+    """FORITSM carrying Feng 2014's own gains, with Λ = 0, λ = 1, K_f = 0: the reduction.
+
+    Built from the Feng gains file so the comparison holds whatever the tuner wrote."""
+    feng = default_gains("feng2014")
+    over = {f"command_filter.{k}": v for k, v in feng["command_filter"].items()}
+    over.update({f"limits.{k}": v for k, v in feng["limits"].items()})
     for a in AXES:
+        over.update({f"axes.{a}.{k}": v for k, v in feng["axes"][a].items()})
         over.update({f"axes.{a}.Lambda": 0.0, f"axes.{a}.lam": 1.0, f"axes.{a}.K_f": 0.0})
     return apply_overrides(default_gains("foritsm"), over)
 
@@ -253,7 +259,7 @@ def test_foritsm_reduces_to_feng2014_step_by_step():
     feng = replay(load_controller("feng2014", AF, DT), states, refs)
     reduced = replay(Foritsm(AF, feng_like_gains(), DT), states, refs)
     full = replay(load_controller("foritsm", AF, DT), states, refs)
-    g = default_gains("foritsm")["axes"]
+    g = feng_like_gains()["axes"]
     for a in ("x", "y", "z", "psi"):
         bound = (g[a]["Upsilon_d"] + g[a]["Upsilon_T"] + g[a]["zeta0"]) * DT * 1.05
         d_red = max(abs(x[f"U1_{a}"] - y[f"U1_{a}"]) for x, y in zip(reduced, feng, strict=True))

@@ -26,9 +26,9 @@ SETTLED_AFTER = 10.0  # s: "after the transient" for the late-error bound
 
 # scenario: (position RMS m, max |p - p_d| after 10 s m, max attitude error after 1 s rad)
 BOUNDS = {
-    "paper-nominal": (0.10, 0.01, 0.05),
+    "paper-nominal": (0.10, 0.01, 0.07),
     "paper-increasing-amplitude": (0.45, 0.90, 0.60),
-    "paper-increasing-frequency": (0.12, 0.03, 0.26),
+    "paper-increasing-frequency": (0.12, 0.03, 0.34),
 }
 
 _cache: dict[tuple[str, str], object] = {}

@@ -196,6 +196,12 @@ def caveats(res: dict[str, dict[str, dict[str, Any]]],
         f"the run is {t2:.3g} N m and {f2:.3g} N (computed from the applied disturbance). "
         "The paper's Table 3 values (0.0954 N m, 6.307 N) are below that floor, so the paper "
         "must compute IADU on some other scale or signal; only the ratios compare.",
+        "* **The verdicts move with the tuning.** With the first-pass gains (commit `b69de86`, "
+        "one 160-flight pass each) FORITSM had the lower scenario-2 ISE on all six axes and "
+        "the lower IADU of both thrust and torques (ratios 0.91 and 0.72); one more pass of "
+        "the same optimiser for every controller flipped ψ and the torque IADU (above). "
+        "Differences of tens of percent between FORITSM and Feng 2014 are within what "
+        "tuning alone changes here.",
         "* **Tuning horizon.** Gains were tuned on the full nominal run (8π s) only; the "
         "disturbed runs test them unchanged, as the paper does (Remark 5).",
     ]

@@ -105,7 +105,8 @@ def test_offboard_needs_a_stream_and_falls_back_to_hold_when_it_stops() -> None:
     t = _fly_up(c)
     cm = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
     c.offboard_position(t, (1.0, 0.0, 2.0), None, None, 0.0, None)
-    assert c.command(t, mav.MAV_CMD_DO_SET_MODE, _p(cm, 6, 0)) == TMP  # one setpoint only
+    late = t + 1.5 * c.p.value("COM_OF_LOSS_T")
+    assert c.command(late, mav.MAV_CMD_DO_SET_MODE, _p(cm, 6, 0)) == TMP  # stream too old
     c.offboard_position(t + 0.05, (1.0, 0.0, 2.0), None, None, 0.0, None)
     assert c.command(t + 0.05, mav.MAV_CMD_DO_SET_MODE, _p(cm, 6, 0)) == ACC
     assert c.reference(t + 0.06).pos == (1.0, 0.0, 2.0)

@@ -666,7 +666,7 @@ class Commander:
     # --- offboard ---------------------------------------------------------------------
 
     def _offboard_stream(self, t: float) -> bool:
-        return self._ob_count >= 2 and t - self._ob_last <= float(self.p.value("COM_OF_LOSS_T"))
+        return self._ob_count >= 1 and t - self._ob_last <= float(self.p.value("COM_OF_LOSS_T"))
 
     def offboard_position(self, t: float, pos: Vec3 | None, vel: Vec3 | None,
                           acc: Vec3 | None, yaw: float | None, yaw_rate: float | None) -> None:

@@ -145,7 +145,7 @@ class FractionalBank:
         if total - total != 0.0 and not all(map(math.isfinite, v)):  # as the bank's step
             raise ValueError(f"input must be finite, got {v}")
         self._in[:] = v
-        self.bank._step_array(self._in)  # validated above; the output is not needed
+        self.bank._advance(self._in)  # validated above; the output came from affine()
         self._e_prev = list(eps)
         self._n += 1
         return u

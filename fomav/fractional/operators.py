@@ -459,6 +459,19 @@ class FractionalIntegral(_Operator):
             np.multiply(self._c_new, f, out=out)
             out += self._c_prev * self._prev
             out += self._hist
+        if self._corr is not None:
+            g_c, o_c = self._corr.affine(self._n)
+            out += g_c * f + o_c
+        self._advance(f)
+        return out
+
+    def _advance(self, f: np.ndarray) -> None:
+        """Take ``f_n`` (validated) into the history without forming the output.
+
+        Why: a caller that already has this step's output from :meth:`affine`
+        (FORITSM's fused bank) saves the four output operations of a step.
+        """
+        if self._n > 0:
             st = self._state
             np.multiply(st, self._decay, out=st)
             np.multiply(self._g_prev, self._prev[:, None], out=self._tmp)
@@ -469,12 +482,9 @@ class FractionalIntegral(_Operator):
             if self._n % _FLUSH_EVERY == 0:
                 _flush_tiny(st)
         if self._corr is not None:
-            g_c, o_c = self._corr.affine(self._n)
-            out += g_c * f + o_c
             self._corr.record(self._n, f)
         self._prev[:] = f
         self._n += 1
-        return out
 
     def step(self, x: float | Sequence[float] | np.ndarray) -> float | np.ndarray:
         """Take ``f(t_n)``, return ``I^order f(t_n)``."""

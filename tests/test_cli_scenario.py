@@ -85,11 +85,18 @@ def test_gains_file_option(tmp_path):
         json.loads(base.stdout)["metrics"]["ise"]["x"]
 
 
-@pytest.mark.skipif((ROOT / "fomav" / "scenario" / "sitl_runner.py").exists(),
-                    reason="the SITL transport exists now")
-def test_without_in_process_says_sitl_is_not_available(tmp_path):
-    p = fomav("scenario", "run", str(write(tmp_path, SHORT)))
-    assert_one_line_error(p, "SITL transport is not available", "--in-process")
+def test_without_in_process_flies_the_sitl_pair(tmp_path):
+    """The default transport is the SITL pair: same metric keys, a flight of the same shape."""
+    path = write(tmp_path, SHORT)
+    common = ("--controller", "pid", "--json", "--no-progress")
+    sitl = fomav("scenario", "run", str(path), *common, "--no-log")
+    assert sitl.returncode == 0, sitl.stderr
+    local = fomav("scenario", "run", str(path), "--in-process", *common)
+    a, b = json.loads(sitl.stdout)["metrics"], json.loads(local.stdout)["metrics"]
+    assert a.keys() == b.keys()
+    # Sensors and estimator on in SITL, from a cold estimator: over 1.5 s the start-up
+    # transient (first GPS fixes) dominates (measured 0.23 m against 0.07 m in process).
+    assert b["position_rms"] < a["position_rms"] < 0.5
 
 
 BAD_SCENARIOS = [

@@ -5,8 +5,11 @@
 2. The lockstep step (sim + controller + all messages) and the real-time
    factor on the nominal scenario at 250, 500 and 1000 Hz, with both processes
    on one core (the default) and, at 500 Hz, on two cores.
-3. Real time at 500 Hz: the FC clock's deadline misses and start jitter.
-4. Where the step goes: the per-step parts timed in process.
+3. Real time at 500 Hz: the FC clock's deadline misses and start jitter, and the
+   clock's waiting policy alone (block then spin, never block, only block) on a
+   stand-in step, interleaved.
+4. Where the step goes: the per-step parts timed in process on a recorded flight,
+   each the mean of the fastest 90 % of its samples (a shared machine preempts us).
 """
 
 from __future__ import annotations
@@ -73,14 +76,20 @@ def _scenario(tmp: Path, rate: int, duration: float) -> Path:
     return path
 
 
-def lockstep(rate: int, duration: float, one_core: bool, tmp: Path) -> dict[str, float]:
-    """Step cost (µs) and real-time factor of a lockstep flight of the pair."""
+def lockstep(rate: int, duration: float, one_core: bool, tmp: Path,
+             fc_spin_us: float = 0.0) -> dict[str, float]:
+    """Step cost (µs) and real-time factor of a lockstep flight of the pair.
+
+    ``fc_spin_us``: the FC's bounded spin before blocking (the sim spins 200 µs
+    unless the pair is pinned to one core).
+    """
     from fomav.fc.record import load_record
     from fomav.scenario.sitl_runner import Pair, PairConfig
 
     scen = _scenario(tmp, rate, duration)
+    extra = ["--quiet", "--log", str(tmp / "fc.mcap"), "--spin-us", repr(fc_spin_us)]
     cfg = PairConfig(scenario=scen, duration=duration, echo=False, one_core=one_core,
-                     fc_record=tmp / "fc.npz", fc_extra=["--quiet"])
+                     fc_record=tmp / "fc.npz", fc_extra=extra)
     pair = Pair(cfg)
     try:
         pair.start()
@@ -111,12 +120,49 @@ def realtime(seconds: float, tmp: Path) -> dict[str, float]:
     return meta["summary"]["clock"]
 
 
-def parts(n: int = 2000) -> dict[str, float]:
-    """µs per step of each part, timed in process on recorded-like inputs."""
+def clock_policies(seconds: float = 4.0, rounds: int = 2) -> dict[str, dict[str, float]]:
+    """The FC's RealtimeClock at 500 Hz on a stand-in step (one FORITSM stack update),
+    for three waiting policies, interleaved: block until ``spin`` before the release
+    and spin the rest (the FC's default 0.7 ms), spin the whole period (never
+    block), block only."""
+    from fomav.control import load_controller
     from fomav.control.airframe import load_airframe
-    from fomav.control.base import VehicleState
+    from fomav.control.base import Reference, VehicleState
+    from fomav.control.stack import ControlStack
+    from fomav.fc.clock import RealtimeClock
+
+    af = load_airframe()
+    stack = ControlStack(load_controller("foritsm", af, 0.002), af, 0.002)
+    policies = {"block, spin last 0.7 ms": 0.0007, "never block": 1.0, "block only": 0.0}
+    out: dict[str, dict[str, float]] = {}
+    for _ in range(rounds):
+        for name, spin in policies.items():
+            clock = RealtimeClock(0.002, spin)
+            for k in range(int(seconds * 500)):
+                clock.wait(time.sleep)
+                stack.update(VehicleState(t=k * 0.002, pos=(0.01, 0.0, 0.0)), Reference())
+                clock.done()
+            c = clock.summary()
+            best = out.get(name)
+            if best is None or c["miss_ratio"] < best["miss_ratio"]:
+                out[name] = c
+    return out
+
+
+def _fast_mean_us(samples: list[float]) -> float:
+    """Mean of the fastest 90 % (µs): drops the samples a shared machine preempted."""
+    samples.sort()
+    keep = samples[: max(1, int(0.9 * len(samples)))]
+    return sum(keep) / len(keep) * 1e6
+
+
+def parts(n: int = 2000) -> dict[str, float]:
+    """µs per step of each part, timed in process on a recorded flight."""
+    from bench.bench_control import _record
+    from fomav.control.airframe import load_airframe
     from fomav.control.stack import ControlStack
     from fomav.fc.process import build_controller
+    from fomav.fc.record import FcRecorder
     from fomav.fc.sources import EstimatedSource, Home
     from fomav.scenario.schema import load_scenario
     from mavshared import codec
@@ -134,14 +180,19 @@ def parts(n: int = 2000) -> dict[str, float]:
     fc_enc = codec.Encoder(1, 1)
     stack = ControlStack(build_controller(sc, af, 0.002, None, None), af, 0.002)
     src = EstimatedSource(af.g, Home(47.397742, 8.545594, 488.0), 0.002)
+    states, refs = _record()  # a flown helix: the controller's branches as in flight
+    rec = FcRecorder()
     hover = [0.5] * 4
     out: dict[str, float] = {}
+    clock = time.perf_counter
 
     def timed(name, fn):
-        t0 = time.perf_counter()
+        samples = []
         for k in range(n):
+            t0 = clock()
             fn(k)
-        out[name] = (time.perf_counter() - t0) / n * 1e6
+            samples.append(clock() - t0)
+        out[name] = _fast_mean_us(samples)
 
     def frames(k):
         t = k * 2000
@@ -158,15 +209,14 @@ def parts(n: int = 2000) -> dict[str, float]:
     msgs = dec.feed(datagram)
     timed("fc: decode datagram", lambda k: dec.feed(datagram))
     timed("fc: estimator update", lambda k: src.sensor(msgs[0]._replace(time_usec=k * 2000)))
-    ref = sc.reference
-
-    def ctrl(k):
-        s = VehicleState(t=k * 0.002, pos=(0.8, 0.2, 0.8))
-        stack.update(s, ref.sample(k * 0.002))
-
-    timed("fc: ControlStack.update (controller+mixer)", ctrl)
+    results = []
+    timed("fc: ControlStack.update (controller+mixer)",
+          lambda k: results.append(stack.update(states[k], refs[k])))
     timed("fc: encode HIL_ACTUATOR_CONTROLS",
           lambda k: fc_enc.hil_actuator_controls(k, (0.5,) * 4 + (0.0,) * 12, 129, 1))
+    timed("fc: record row (--record)",
+          lambda k: rec.add(k * 2000, True, refs[k], states[k], None, results[k][1],
+                            results[k][0], 30.0, 0.0))
     return out
 
 
@@ -182,10 +232,11 @@ def main() -> None:
             r = lockstep(rate, 8.0, True, tmp)
             rows.append((rate, "one core", r))
         rows.append((500, "two cores", lockstep(500, 8.0, False, tmp)))
+        rows.append((500, "two cores, FC spins 300 us", lockstep(500, 8.0, False, tmp, 300.0)))
         floor = min(floor1, floor2)
-        print("lockstep, nominal scenario 8 s, estimator on:")
+        print("lockstep, nominal scenario 8 s, estimator on, MCAP log on:")
         for rate, where, r in rows:
-            print(f"  {rate:5d} Hz {where:9s}: step {r['step_us']:7.1f} us "
+            print(f"  {rate:5d} Hz {where:27s}: step {r['step_us']:7.1f} us "
                   f"({r['step_us'] / floor:4.1f}x the bare round trip), FC compute "
                   f"{r['fc_compute_us']:6.1f} us, {r['rtf']:5.1f}x real time")
         c = realtime(10.0, tmp)
@@ -193,9 +244,15 @@ def main() -> None:
               f"{int(c['steps'])} periods ({100 * c['miss_ratio']:.2f} %), start jitter "
               f"p50 {c['jitter_p50_us']:.0f} us, p99 {c['jitter_p99_us']:.0f} us, "
               f"p99.9 {c['jitter_p999_us']:.0f} us")
-        print("where a 500 Hz step goes (in process, µs):")
+        print("real-time clock alone, 500 Hz, stand-in step, waiting policies interleaved:")
+        for name, c in clock_policies().items():
+            print(f"  {name:24s}: misses {100 * c['miss_ratio']:5.2f} %, start jitter "
+                  f"p50 {c['jitter_p50_us']:5.0f} us, p99 {c['jitter_p99_us']:6.0f} us, "
+                  f"p99.9 {c['jitter_p999_us']:6.0f} us")
+        print("where a 500 Hz step goes (in process, µs, mean of the fastest 90 %):")
         for name, us in parts().items():
             print(f"  {name:45s} {us:7.1f}")
+        print(f"load average during the run: {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
 
 
 if __name__ == "__main__":

@@ -87,7 +87,7 @@ def lockstep(rate: int, duration: float, one_core: bool, tmp: Path,
     from fomav.scenario.sitl_runner import Pair, PairConfig
 
     scen = _scenario(tmp, rate, duration)
-    extra = ["--quiet", "--log", str(tmp / "fc.mcap"), "--spin-us", repr(fc_spin_us)]
+    extra = ["--quiet", "--spin-us", repr(fc_spin_us)]
     cfg = PairConfig(scenario=scen, duration=duration, echo=False, one_core=one_core,
                      fc_record=tmp / "fc.npz", fc_extra=extra)
     pair = Pair(cfg)
@@ -234,7 +234,7 @@ def main() -> None:
         rows.append((500, "two cores", lockstep(500, 8.0, False, tmp)))
         rows.append((500, "two cores, FC spins 300 us", lockstep(500, 8.0, False, tmp, 300.0)))
         floor = min(floor1, floor2)
-        print("lockstep, nominal scenario 8 s, estimator on, MCAP log on:")
+        print("lockstep, nominal scenario 8 s, estimator on (pair defaults):")
         for rate, where, r in rows:
             print(f"  {rate:5d} Hz {where:27s}: step {r['step_us']:7.1f} us "
                   f"({r['step_us'] / floor:4.1f}x the bare round trip), FC compute "

@@ -2,8 +2,8 @@
 
 1. In process, side by side: one control step (ControlStack.update, FORITSM) against the
    GCS service of the same step (bounded receive + dispatch + telemetry on the simulated
-   clock), idle and under a command flood (16 COMMAND_LONGs waiting every step, the
-   default ``FMV_GCS_MAXDG``), with a pymavlink client socket on the other end.
+   clock), idle and under a command flood (16 COMMAND_LONGs arriving every step, twice
+   the default ``FMV_GCS_MAXDG`` of 8), with a client socket on the other end.
 2. Over the real pair in real time (500 Hz, 12 s): the FC's own count of deadline misses,
    without a client and with a client flooding 2000 commands/s.
 """

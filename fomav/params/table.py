@@ -56,7 +56,7 @@ SYSTEM_PARAMS: tuple[tuple[str, float, int, float, float, str], ...] = (
     ("SYS_AUTOSTART", 10016, INT32, 10016, 10016, "PX4 SITL airframe id (fixed, for GCSs)"),
     ("FMV_NVF_RATE", 5.0, REAL32, 0.0, 50.0,
      "rate (Hz) of controller internals as NAMED_VALUE_FLOAT/DEBUG_VECT (0 off)"),
-    ("FMV_GCS_MAXDG", 16, INT32, 1, 1000, "GCS/offboard datagrams processed per control step"),
+    ("FMV_GCS_MAXDG", 8, INT32, 1, 1000, "GCS/offboard datagrams processed per control step"),
     ("FMV_IDLE", 0.05, REAL32, 0.0, 0.3, "motor command while armed on the ground"),
     ("FMV_BAT_CAP", 1500.0, REAL32, 100.0, 20000.0, "simulated battery capacity (mAh)"),
 )

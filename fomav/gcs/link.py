@@ -25,6 +25,7 @@ import hashlib
 import re
 import socket
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -80,6 +81,8 @@ class MavEndpoint:
         self.link_id = link_id
         self.peers: dict[Address, _Peer] = {}
         self.encoder = self._parser()
+        # log hook: tap("in" | "out", datagram bytes), e.g. FcLog.mavlink(link.name, ...)
+        self.tap: Callable[[str, bytes], None] | None = None
         self.stats = {"datagrams": 0, "messages": 0, "bad_data": 0, "unsigned": 0,
                       "sent": 0, "send_errors": 0}
 
@@ -114,6 +117,8 @@ class MavEndpoint:
                 self.stats["send_errors"] += 1
                 continue
             self.stats["datagrams"] += 1
+            if self.tap is not None:
+                self.tap("in", data)
             peer = self.peers.get(addr)
             if peer is None:
                 peer = self.peers[addr] = _Peer(self._parser(), now)
@@ -154,6 +159,8 @@ class MavEndpoint:
     def send(self, msg: Any, to: Address | None = None) -> None:
         """Send ``msg`` to one address, or to every destination."""
         frame = self.pack(msg)
+        if self.tap is not None:
+            self.tap("out", frame)
         for addr in ([to] if to is not None else self.destinations()):
             try:
                 self.sock.sendto(frame, addr)

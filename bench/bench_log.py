@@ -232,9 +232,146 @@ def bench_lockstep(tmp: Path, steps: int = 3000, rounds: int = 5,
     return out
 
 
+# --- the real flight controller: FcLog in process, and the real SITL pair -----------------
+
+REPO = Path(__file__).resolve().parents[1]
+NOMINAL = REPO / "scenarios" / "paper-nominal.yaml"
+
+
+def _sim_datagram(enc: Encoder, k: int) -> bytes:
+    """HIL_SENSOR + HIL_STATE_QUATERNION + ODOMETRY in one datagram, as the sim sends them."""
+    t = k * 2000
+    out = enc.hil_sensor(t, 0.1, 0.2, -9.8, 0.01, 0.02, 0.03, 0.2, 0.0, 0.4,
+                         1013.0, 0.0, -10.0, 25.0, 0x1FFF, 0)
+    out += enc.hil_state_quaternion(t, (1.0, 0.0, 0.0, 0.0), 0.0, 0.0, 0.0, 473977420,
+                                    85455940, 489000, 0, 0, 0, 0, 0, 0, 0, -1000)
+    out += enc.odometry(t, 1, 1, 0.0, 0.0, -1.0, (1.0, 0.0, 0.0, 0.0), 0.0, 0.0, 0.0,
+                        0.0, 0.0, 0.0, [float("nan")] * 21, [float("nan")] * 21, 0, 0, 0)
+    return out
+
+
+def bench_fclog(tmp: Path, steps: int = 3000, rounds: int = 3) -> dict[str, float]:
+    """CPU µs per step on the FC's thread: its logging (``FcLog``: tap + ``step``), with
+    the writer process (the default) and in this process, beside the FC's controller
+    update; a real :class:`FlightController` (no sim), 3-frame sim datagrams.
+
+    ``time.thread_time``: this thread's CPU time only, so other load on the machine
+    (and, in process, the writer's compression thread) does not count."""
+    from fomav.fc.flightlog import FcLog
+    from fomav.fc.process import FcOptions, FlightController
+    from fomav.scenario.schema import load_scenario
+
+    sc = load_scenario(NOMINAL)
+    enc, dec = Encoder(1, 25), Decoder()
+    grams = [_sim_datagram(enc, k) for k in range(200)]
+    msgs = [dec.feed(g) for g in grams]
+    names = ("ControlStack.update", "FcLog, writer process", "FcLog, in process")
+    best = dict.fromkeys(names, math.inf)
+    state = VehicleState(0.0, (0.0, 0.0, 1.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0),
+                         (0.01, 0.02, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0)
+    for r in range(rounds):
+        fc = FlightController(FcOptions(scenario=sc, quiet=True))
+        ref = fc.program.reference(0.0)
+        t0 = time.thread_time()
+        for _ in range(steps):
+            motors, cmd = fc.stack.update(state, ref)
+        best[names[0]] = min(best[names[0]], (time.thread_time() - t0) / steps * 1e6)
+        act = fc.link.encoder.hil_actuator_controls(0, [0.5] * 4 + [0.0] * 12, 129, 1)
+        for name, process in ((names[1], True), (names[2], False)):
+            flog = FcLog.open(fc, tmp / f"fc{r}.mcap", process=process)
+            tap = fc.link.tap
+            assert tap is not None
+            t0 = time.thread_time()
+            for k in range(steps):
+                tap("in", grams[k % 200], msgs[k % 200])
+                tap("out", act, None)
+                flog.step(k * 2000, True, state, ref, cmd, motors, 100.0)
+            best[name] = min(best[name], (time.thread_time() - t0) / steps * 1e6)
+            flog.close(0)
+        fc.link.close()
+        fc.gcs.close()
+    return best
+
+
+def _pair_run(tmp: Path, duration: float, log: Path | None) -> dict[str, float]:
+    """One lockstep flight of the real pair: wall µs per step (the FC's own count) and the
+    CPU seconds of each process (``wait4`` rusage: counts only their own work, so the
+    other sessions' load on this machine does not enter)."""
+    from fomav.fc.record import load_record
+    from fomav.scenario.sitl_runner import Pair, PairConfig
+
+    rec = tmp / "fc.npz"
+    pair = Pair(PairConfig(scenario=NOMINAL, duration=duration, echo=False, fc_record=rec,
+                           fc_extra=["--quiet"], log=log))
+    cpu: dict[str, float] = {}
+    try:
+        pair.start()
+        for ch in pair.children():
+            _, _, ru = os.wait4(ch.proc.pid, 0)  # reaps it; Popen then reports 0
+            cpu[ch.name] = ru.ru_utime + ru.ru_stime
+    finally:
+        pair.stop()
+    series, _, meta = load_record(rec)
+    steps = len(series["t"])
+    return {"step_us": meta["summary"]["wall_time"] / steps * 1e6, "steps": steps, **cpu}
+
+
+def _pair_run_retry(tmp: Path, duration: float, log: Path | None) -> dict[str, float]:
+    """:func:`_pair_run`, once more if the pair did not come up (a loaded machine)."""
+    from fomav.scenario.sitl_runner import PairError
+
+    try:
+        return _pair_run(tmp, duration, log)
+    except PairError as exc:
+        print(f"  (pair did not start: {exc}; retrying)", flush=True)
+        return _pair_run(tmp, duration, log)
+
+
+def bench_pair(tmp: Path, durations: tuple[float, float] = (2.0, 6.0),
+               rounds: int = 5) -> dict[str, dict[str, list[float]]]:
+    """The real SITL pair in lockstep (one core, the default), no log vs the default log,
+    in interleaved rounds (order alternating) so drift and other load hit both alike.
+
+    Per round and variant two flights (``durations``): the CPU time per step of each
+    process is the difference of the two over the difference in steps (start-up
+    cancels); the wall step is the longer flight's."""
+    out: dict[str, dict[str, list[float]]] = {
+        name: {"step_us": [], "fc_cpu_us": [], "sim_cpu_us": []}
+        for name in ("no log", "log (defaults)")}
+    for r in range(rounds):
+        names = list(out) if r % 2 == 0 else list(reversed(out))
+        for name in names:
+            log = tmp / f"pair{r}.mcap" if name != "no log" else None
+            a, b = (_pair_run_retry(tmp, d, log) for d in durations)
+            n = b["steps"] - a["steps"]
+            out[name]["step_us"].append(b["step_us"])
+            out[name]["fc_cpu_us"].append((b["fc"] - a["fc"]) / n * 1e6)
+            out[name]["sim_cpu_us"].append((b["sim"] - a["sim"]) / n * 1e6)
+    return out
+
+
 def main() -> None:
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
+        print("the real SITL pair, lockstep 500 Hz, paper-nominal, both on one core "
+              "(µs per step; medians of 5 interleaved rounds):", flush=True)
+        res = bench_pair(tmp)
+        med = {name: {k: statistics.median(v) for k, v in d.items()} for name, d in res.items()}
+        base = med["no log"]
+        for name, d in res.items():
+            m = med[name]
+            print(f"  {name:16s} wall {m['step_us']:6.1f} {[round(v) for v in d['step_us']]}  "
+                  f"CPU fc {m['fc_cpu_us']:6.1f} {[round(v) for v in d['fc_cpu_us']]}  "
+                  f"sim {m['sim_cpu_us']:6.1f}", flush=True)
+        m = med["log (defaults)"]
+        cpu_step = base["fc_cpu_us"] + base["sim_cpu_us"]
+        print(f"  overhead: wall {100 * (m['step_us'] / base['step_us'] - 1):+.1f} % of the "
+              f"step; FC CPU +{m['fc_cpu_us'] - base['fc_cpu_us']:.1f} µs/step = "
+              f"{100 * (m['fc_cpu_us'] - base['fc_cpu_us']) / cpu_step:+.1f} % of the pair's "
+              f"CPU per step ({cpu_step:.0f} µs)", flush=True)
+        print("the FC's logging in process beside its controller (best of 3, 3000 steps):")
+        for name, us in bench_fclog(tmp).items():
+            print(f"  {name:24s} {us:6.1f} µs/step", flush=True)
         print("logging cost per 500 Hz control step, in process (best of 3, 5000 steps):")
         for name, (us, size) in bench_in_process(tmp).items():
             print(f"  {name:46s} {us:6.1f} µs/step  {size:5d} B/step "

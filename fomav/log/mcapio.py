@@ -22,9 +22,11 @@ import io
 import os
 import queue
 import struct
+import sys
 import threading
 import time
 import zlib
+from array import array
 from collections import defaultdict
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -54,6 +56,8 @@ MAGIC = b"\x89MCAP0\r\n"
 _MSG = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequence, log, publish
 _MSG_FIXED = 2 + 4 + 8 + 8
 _REC_HDR = struct.Struct("<BQ")
+_BIG_ENDIAN = sys.byteorder == "big"
+assert array("Q").itemsize == 8
 
 
 def _record_bytes(record: McapRecord) -> bytes:
@@ -62,12 +66,15 @@ def _record_bytes(record: McapRecord) -> bytes:
     return b.end()
 
 
-def _message_index_bytes(channel_id: int, records: list[tuple[int, int]]) -> bytes:
-    """A MessageIndex record packed in one call (mcap's class loops in Python per entry)."""
-    n = len(records)
-    flat = [v for pair in records for v in pair]
+def _message_index_bytes(channel_id: int, records: array) -> bytes:
+    """A MessageIndex record from the flat ``(log_time, offset)`` pairs, without a Python
+    loop (the writer thread holds the GIL for Python work, which delays the FC's loop)."""
+    n = len(records) // 2
+    if _BIG_ENDIAN:
+        records = array("Q", records)
+        records.byteswap()
     return (struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 2 + 4 + 16 * n, channel_id, 16 * n)
-            + struct.pack(f"<{2 * n}Q", *flat))
+            + records.tobytes())
 
 
 @dataclass
@@ -75,7 +82,7 @@ class _OpenChunk:
     """The chunk being filled on the caller's thread."""
 
     buf: bytearray = field(default_factory=bytearray)
-    index: dict[int, list[tuple[int, int]]] = field(default_factory=dict)
+    index: dict[int, array] = field(default_factory=dict)  # channel: log_time, offset, ...
     t_min: int = 2**64 - 1
     t_max: int = 0
     n: int = 0
@@ -151,8 +158,9 @@ class McapWriter:
         buf = c.buf
         idx = c.index.get(channel_id)
         if idx is None:
-            idx = c.index[channel_id] = []
-        idx.append((t_ns, len(buf)))
+            idx = c.index[channel_id] = array("Q")
+        idx.append(t_ns)
+        idx.append(len(buf))
         buf += _MSG.pack(5, _MSG_FIXED + len(data), channel_id, 0, t_ns, t_ns)
         buf += data
         c.n += 1

@@ -41,7 +41,8 @@ from mavshared.codec import Decoder
 _B64 = base64.b64encode
 _STX = (0xFD, 0xFE)
 _DUMPS = orjson.dumps
-_OPTS = orjson.OPT_SERIALIZE_NUMPY | orjson.OPT_NON_STR_KEYS
+_OPTS = orjson.OPT_SERIALIZE_NUMPY  # OPT_NON_STR_KEYS (slower) only when a record needs it
+_OPTS_ANY_KEYS = _OPTS | orjson.OPT_NON_STR_KEYS
 
 DEFAULT_RATES: dict[str, float | None] = {
     "/mavlink/sim/*": 50.0,  # decoded sim-link messages; raw frames are never decimated
@@ -71,7 +72,23 @@ def _default(obj: Any) -> Any:
 
 def dumps(obj: Any) -> bytes:
     """Encode one message as JSON the way every fomav topic does."""
-    return _DUMPS(obj, default=_default, option=_OPTS)
+    try:
+        return _DUMPS(obj, default=_default, option=_OPTS)
+    except orjson.JSONEncodeError:  # e.g. int keys
+        return _DUMPS(obj, default=_default, option=_OPTS_ANY_KEYS)
+
+
+def control_json(command: Any) -> bytes:
+    """``fomav.Control`` JSON of a :class:`~fomav.control.base.Command`, as
+    ``dumps(control_dict(command))`` but without copying the internals (~60 keys)
+    into a new dict: every control step writes one (``bench/bench_log.py``)."""
+    head = _DUMPS({"thrust": command.thrust, "torque": command.torque,
+                   "attitude_target": command.attitude_target}, default=_default,
+                  option=_OPTS)
+    internals = command.internals
+    if not internals:
+        return head
+    return head[:-1] + b"," + dumps(internals)[1:]
 
 
 def frame_msgid(frame: bytes) -> int | None:
@@ -219,35 +236,43 @@ class FlightLog:
         decoded message (``msg``: a codec named tuple or a pymavlink message;
         decoded here from ``frame`` when None) to ``.../{MSGNAME}``.
         """
-        if not frame or frame[0] not in _STX:
-            self.stats["bad_frames"] += 1
-            return
+        self.mavlink_frames(link, direction, t_ns, (frame,), (msg,))
+
+    def mavlink_frames(self, link: str, direction: str, t_ns: int, frames: Sequence[bytes],
+                       msgs: Sequence[Any] | None = None) -> None:
+        """:meth:`mavlink` for several frames at one time (one datagram), under one lock."""
+        add = self._w.add_message
         with self._lock:
             cid = self._raw.get((link, direction))
             if cid is None:
                 cid = self._raw_channel(link, direction)
-            if not self._decode:
-                self._w.add_message(cid, t_ns, b'{"frame":"' + _B64(frame) + b'"}')
-                return
-            msgid = frame_msgid(frame)
-            if msgid is None or msgid not in _mav.mavlink_map:
-                self.stats["bad_frames"] += 1
-                return
-            self._w.add_message(cid, t_ns, b'{"frame":"' + _B64(frame) + b'"}')
-            mt = self._types.get((link, direction, msgid))
-            if mt is None:
-                mt = self._mav_type(link, direction, msgid)
-            ch = mt.chan
-            if ch.period_ns and t_ns - ch.last_ns < ch.period_ns:
-                return
-            ch.last_ns = t_ns
-            if msg is None:
-                decoded = self._decoder.feed(frame)
-                if not decoded:
-                    self.stats["undecodable"] += 1
-                    return
-                msg = decoded[0]
-            self._w.add_message(ch.cid, t_ns, dumps(_message_dict(msg, mt.fields)))
+            for i, frame in enumerate(frames):
+                if not frame or frame[0] not in _STX:
+                    self.stats["bad_frames"] += 1
+                    continue
+                if not self._decode:
+                    add(cid, t_ns, b'{"frame":"' + _B64(frame) + b'"}')
+                    continue
+                msgid = frame_msgid(frame)
+                if msgid is None or msgid not in _mav.mavlink_map:
+                    self.stats["bad_frames"] += 1
+                    continue
+                add(cid, t_ns, b'{"frame":"' + _B64(frame) + b'"}')
+                mt = self._types.get((link, direction, msgid))
+                if mt is None:
+                    mt = self._mav_type(link, direction, msgid)
+                ch = mt.chan
+                if ch.period_ns and t_ns - ch.last_ns < ch.period_ns:
+                    continue
+                ch.last_ns = t_ns
+                msg = msgs[i] if msgs is not None else None
+                if msg is None:
+                    decoded = self._decoder.feed(frame)
+                    if not decoded:
+                        self.stats["undecodable"] += 1
+                        continue
+                    msg = decoded[0]
+                add(ch.cid, t_ns, dumps(_message_dict(msg, mt.fields)))
 
     def _raw_channel(self, link: str, direction: str) -> int:
         ch = self._channel(T.raw_topic(link, direction), "fomav.MavlinkRaw",
@@ -352,7 +377,16 @@ class FlightLog:
         if self.wants(T.REFERENCE, t_ns):
             self.record(T.REFERENCE, t_ns, reference_dict(reference), "fomav.Reference")
         if self.wants(T.CONTROL, t_ns):
-            self.record(T.CONTROL, t_ns, control_dict(command), "fomav.Control")
+            self.control(t_ns, command)
+
+    def control(self, t_ns: int, command: Any) -> None:
+        """``/fc/control`` of one :class:`~fomav.control.base.Command` (internals as keys)."""
+        with self._lock:
+            ch = self._channels.get(T.CONTROL)
+            if ch is None:
+                ch = self._channel(T.CONTROL, "fomav.Control", FOMAV_SCHEMAS["fomav.Control"])
+            if self._due(ch, t_ns):
+                self._w.add_message(ch.cid, t_ns, control_json(command))
 
     def param(self, t_ns: int, name: str, value: float, mav_type: int) -> None:
         """A parameter value (log every parameter at start, then each change)."""

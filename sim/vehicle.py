@@ -190,8 +190,39 @@ def vehicle_from_mapping(tree: Any, source: str) -> VehicleParams:
     return params
 
 
-def load_vehicle(path: str | Path = DEFAULT_VEHICLE) -> VehicleParams:
-    """Read and validate a vehicle file; bad input is a one-line :class:`SimConfigError`."""
+def apply_overrides(tree: Any, overrides: Any, where: str) -> Any:
+    """A copy of the vehicle ``tree`` with a scenario's ``vehicle_overrides`` merged in.
+
+    Mappings merge key by key (``{inertia: {Jxx: ...}}`` keeps ``Jyy``); any other
+    value replaces the file's (``rotors.layout`` as a whole). Keys must be vehicle
+    keys; ``where`` (``"<scenario>: vehicle_overrides"``) names them in errors.
+    """
+    if overrides is None:
+        return tree
+    if not isinstance(overrides, dict):
+        raise SimConfigError(f"{where}: must be a mapping of vehicle keys (docs/model.md)")
+    out = dict(tree) if isinstance(tree, dict) else {}
+    section = where.partition(": vehicle_overrides")[2].lstrip(".")
+    allowed = _KEYS.get(section)
+    for key, value in overrides.items():
+        if key == "sensors" or (allowed is not None and key not in allowed):
+            keys = [k for k in (allowed or ()) if k != "sensors"]
+            raise SimConfigError(f"{where}.{key}: unknown vehicle key (expected one of "
+                                 f"{', '.join(keys)})")
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = apply_overrides(out[key], value, f"{where}.{key}")
+        else:
+            out[key] = value
+    return out
+
+
+def load_vehicle(path: str | Path = DEFAULT_VEHICLE, overrides: Any = None,
+                 where: str = "") -> VehicleParams:
+    """Read and validate a vehicle file; bad input is a one-line :class:`SimConfigError`.
+
+    ``overrides`` (a scenario's ``vehicle_overrides``, errors named by ``where``)
+    are merged over the file before validation.
+    """
     source = str(path)
     try:
         text = Path(path).read_text()
@@ -204,4 +235,11 @@ def load_vehicle(path: str | Path = DEFAULT_VEHICLE) -> VehicleParams:
     except yaml.YAMLError as exc:
         first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise SimConfigError(f"{source}: not valid YAML ({first})") from None
-    return vehicle_from_mapping(tree, source)
+    params = vehicle_from_mapping(tree, source)
+    if not overrides:
+        return params
+    where = where or f"{source}: vehicle_overrides"
+    try:  # the file itself is valid: a bad value now is an override's
+        return vehicle_from_mapping(apply_overrides(tree, overrides, where), "<overrides>")
+    except SimConfigError as exc:
+        raise SimConfigError(str(exc).replace("<overrides>: ", f"{where}.", 1)) from None

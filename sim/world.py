@@ -2,7 +2,8 @@
 
 A scenario (docs/scenarios.md) also holds the reference, the controller and
 the criteria: those belong to the flight controller and the runner, which
-validate them; the simulator reads only ``vehicle``, ``initial_state``,
+validate them; the simulator reads only ``vehicle`` (and ``vehicle_overrides``,
+merged over it), ``initial_state``,
 ``home``, ``disturbances``, ``sensors``, ``seed``, ``duration`` and ``rates``
 and ignores the other keys. Every error is one :class:`SimConfigError` line
 naming the file and the key path.
@@ -137,7 +138,7 @@ def load_world(scenario: str | Path | None = None, vehicle: str | Path | None = 
         vpath = (base / tree["vehicle"]).resolve()
     else:
         vpath = DEFAULT_VEHICLE
-    params = load_vehicle(vpath)
+    params = load_vehicle(vpath, tree.get("vehicle_overrides"), f"{src}: vehicle_overrides")
     state = _mapping(tree.get("initial_state"), f"{src}: initial_state", _STATE_KEYS)
     vec = {k: _vec3(state[k], f"{src}: initial_state.{k}") if k in state else (0.0, 0.0, 0.0)
            for k in _STATE_KEYS}

@@ -79,6 +79,10 @@ def test_reference_derivatives_are_consistent(kind):
                   "yaw": {"amplitude": 0.5, "omega": 0.5, "offset": 0.1}},
         "figure8": {"type": "figure8", "a": 2, "b": 1, "omega": 0.8,
                     "yaw": {"amplitude": 0.4, "omega": 1.0}},
+        "waypoints": {"type": "waypoints", "points": [
+            {"t": 0, "position": [0, 0, 1], "yaw": 0.5}, {"t": 1.5, "position": [1, 0.5, 1.2]},
+            {"t": 5, "position": [2, 2, 1], "yaw": -0.5}, {"t": 9, "position": [0, 1, 2]}]},
+        "takeoff_land": {"type": "takeoff_land", "start": 0.1, "altitude": 1.0, "hold": 1.0},
     }
     ref = parse_reference(Ctx("x.yaml"), specs[kind])
     h = 1e-4

@@ -25,11 +25,11 @@ from fomav.control.stack import ControlStack
 from fomav.errors import UserError
 from fomav.scenario.result import RunRecorder, RunResult
 from fomav.scenario.schema import Scenario
+from fomav.scenario.simcheck import check_sim_side
 from mavshared.frames import body_to_world, euler_to_matrix
-from sim.disturbances import DisturbanceSet, parse_disturbances
-from sim.errors import SimConfigError
+from sim.disturbances import DisturbanceSet
 from sim.model import Quadrotor
-from sim.vehicle import VehicleParams, load_vehicle
+from sim.vehicle import VehicleParams
 
 # The vehicle counts as lost (run stopped, ``diverged_at`` set) beyond these.
 LOST_POSITION_ERROR = 50.0  # m
@@ -38,16 +38,13 @@ PROGRESS_EVERY = 0.5  # s of simulated time between progress-bar updates
 
 
 def sim_inputs(scenario: Scenario) -> tuple[VehicleParams, DisturbanceSet]:
-    """The simulator's view of the scenario, validated before anything flies.
+    """The simulator's view of the scenario (vehicle with its overrides, disturbances).
 
-    ``SimConfigError`` becomes a one-line :class:`UserError` (exit 2 at the CLI).
+    Validated by the simulator's own loader before anything flies
+    (:func:`fomav.scenario.simcheck.check_sim_side`): a one-line :class:`UserError`.
     """
-    try:
-        params = load_vehicle(scenario.vehicle)
-        dist = parse_disturbances(scenario.disturbances, str(scenario.source), params)
-    except SimConfigError as exc:
-        raise UserError(str(exc)) from None
-    return params, dist
+    world = check_sim_side(scenario)
+    return world.params, world.disturbances
 
 
 def build_controller(scenario: Scenario, airframe: Airframe, dt: float,
@@ -85,6 +82,10 @@ def run_in_process(scenario: Scenario, controller: str | None = None,
     scenario's (tuning uses a shorter horizon). The run stops early, with
     ``diverged_at`` set, if the vehicle is lost.
     """
+    if scenario.mission is not None:
+        raise UserError(f"{scenario.source}: key 'mission': missions are flown by the "
+                        "commander in the SITL pair; run without --in-process (or fly a "
+                        "'waypoints' reference in process)")
     params, dist = sim_inputs(scenario)
     airframe = load_airframe(scenario.vehicle)
     rates = scenario.rates
@@ -95,6 +96,8 @@ def run_in_process(scenario: Scenario, controller: str | None = None,
     stack = ControlStack(ctrl, airframe, dt_ctrl)
     init = scenario.initial_state
     quad = Quadrotor(params, init.position, init.velocity, init.euler, init.euler_rate)
+    if scenario.ground:
+        quad.ground_z = 0.0
     reference = scenario.reference
     horizon = scenario.duration if duration is None else duration
     n_steps = max(1, round(horizon * rates.control))
@@ -149,5 +152,6 @@ def run_in_process(scenario: Scenario, controller: str | None = None,
         "wall_time": wall,
         "real_time_factor": flown / wall if wall > 0 else math.inf,
         "nan_motor_commands": quad.nan_commands,
+        "not_applied": [k for k in ("sensors", "link_faults") if getattr(scenario, k)],
     }
     return recorder.build(meta, diverged_at)

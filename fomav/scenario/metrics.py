@@ -1,4 +1,4 @@
-"""Scores of a flight: ISE, IAE, ITAE per axis, IADU, RMS/max error, settling, max |σ|.
+"""Scores of a flight: ISE, IAE, ITAE, RMS, max per axis, IADU, effort, settling, σ, landing.
 
 Definitions (``docs/metrics.md`` is the reference): errors are ``e = y - y_d``
 sampled at the control steps ``t_k``; for ``φ, θ`` the targets are the outer
@@ -16,10 +16,12 @@ from typing import Any
 import numpy as np
 
 from fomav.scenario.result import RunResult
-from fomav.scenario.schema import AXES, Criteria
+from fomav.scenario.schema import AXES, AirborneSpec, Criteria, LandingSpec
 
 SETTLING_BAND = 0.05  # m: |p - p_d| must stay within this for the rest of the run
 SIGMA_SKIP = 1.0  # s: max |σ| and attitude error are taken after this (initial transient)
+LANDED_Z = 0.05  # m above the ground (z = 0): on the ground
+LANDED_SPEED = 0.2  # m/s: and at rest
 
 
 def trapezoid(y: np.ndarray, t: np.ndarray) -> float:
@@ -60,6 +62,15 @@ def settling_time(t: np.ndarray, err: np.ndarray, band: float = SETTLING_BAND) -
     return None if last + 1 >= len(t) else float(t[last + 1])
 
 
+def landed_at(t: np.ndarray, pos: np.ndarray, vel: np.ndarray) -> float | None:
+    """Start of the final stretch on the ground (z <= 5 cm, |v| <= 0.2 m/s); None if airborne."""
+    on = (pos[:, 2] <= LANDED_Z) & (np.linalg.norm(vel, axis=1) <= LANDED_SPEED)
+    if len(t) == 0 or not on[-1]:
+        return None
+    off = np.flatnonzero(~on)
+    return float(t[off[-1] + 1]) if len(off) else float(t[0])
+
+
 def tracking_errors(r: RunResult) -> np.ndarray:
     """(N, 6) errors ``x, y, z, φ, θ, ψ`` as defined in the module docstring."""
     e = np.empty((len(r), 6))
@@ -81,6 +92,8 @@ class Metrics:
     ise: dict[str, float]
     iae: dict[str, float]
     itae: dict[str, float]
+    rms: dict[str, float]
+    max_error: dict[str, float]
     iadu_thrust: float
     iadu_torque: float
     iadu_torque_axes: dict[str, float]
@@ -91,6 +104,11 @@ class Metrics:
     settling_band: float
     sigma_max_after_1s: float | None
     sigma_max_per_channel: dict[str, float] = field(default_factory=dict)
+    thrust_rms: float = float("nan")
+    torque_rms: float = float("nan")
+    altitude_min: float = float("nan")
+    landed_at: float | None = None
+    landing_xy: tuple[float, float] | None = None
     duration_flown: float = 0.0
     diverged: bool = False
     diverged_at: float | None = None
@@ -116,6 +134,14 @@ def _nanmax(a: np.ndarray) -> float:
     return float(np.nanmax(a))
 
 
+def _nanmin(a: np.ndarray) -> float:
+    return -_nanmax(-a)
+
+
+def _rms(a: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(a * a))) if a.size else float("nan")
+
+
 def compute_metrics(r: RunResult, settling_band: float = SETTLING_BAND) -> Metrics:
     """Score a run (see the module docstring and ``docs/metrics.md``)."""
     t = r.t
@@ -124,10 +150,13 @@ def compute_metrics(r: RunResult, settling_band: float = SETTLING_BAND) -> Metri
     late = t >= SIGMA_SKIP
     sigmas = sigma_channels(r)
     sigma_max = {k: _nanmax(np.abs(v[late])) for k, v in sigmas.items()}
+    landed = landed_at(t, r.pos, r.vel)
     return Metrics(
         ise={a: ise(t, e[:, i]) for i, a in enumerate(AXES)},
         iae={a: iae(t, e[:, i]) for i, a in enumerate(AXES)},
         itae={a: itae(t, e[:, i]) for i, a in enumerate(AXES)},
+        rms={a: _rms(e[:, i]) for i, a in enumerate(AXES)},
+        max_error={a: _nanmax(np.abs(e[:, i])) for i, a in enumerate(AXES)},
         iadu_thrust=iadu(r.thrust),
         iadu_torque=iadu(r.torque),
         iadu_torque_axes={a: iadu(r.torque[:, i]) for i, a in enumerate(AXES[3:])},
@@ -138,6 +167,11 @@ def compute_metrics(r: RunResult, settling_band: float = SETTLING_BAND) -> Metri
         settling_band=settling_band,
         sigma_max_after_1s=max(sigma_max.values()) if sigma_max else None,
         sigma_max_per_channel=sigma_max,
+        thrust_rms=_rms(r.thrust),
+        torque_rms=_rms(np.linalg.norm(r.torque, axis=1)) if len(t) else float("nan"),
+        altitude_min=_nanmin(r.pos[:, 2]),
+        landed_at=landed,
+        landing_xy=(float(r.pos[-1, 0]), float(r.pos[-1, 1])) if landed is not None else None,
         duration_flown=float(t[-1] + r.dt) if len(t) > 1 else 0.0,
         diverged=r.diverged_at is not None,
         diverged_at=r.diverged_at,
@@ -162,13 +196,17 @@ _LIMIT_METRIC = {
     "max_iadu_thrust": "iadu_thrust",
     "max_iadu_torque": "iadu_torque",
     "max_sigma": "sigma_max_after_1s",
+    "max_thrust_rms": "thrust_rms",
+    "max_torque_rms": "torque_rms",
 }
 
 
-def check_criteria(m: Metrics, criteria: Criteria) -> list[CriterionResult]:
+def check_criteria(m: Metrics, criteria: Criteria,
+                   r: RunResult | None = None) -> list[CriterionResult]:
     """Each limit of the scenario against the metrics; a lost vehicle always fails.
 
-    A missing value (no σ, never settled, NaN) fails its limit.
+    A missing value (no σ, never settled, NaN) fails its limit. ``stays_airborne``
+    and ``lands_within`` need the run's series ``r`` (windows, landing point).
     """
     results = [CriterionResult("no_divergence", m.diverged_at, 0.0, not m.diverged)]
     for name, limit in criteria.limits.items():
@@ -180,4 +218,29 @@ def check_criteria(m: Metrics, criteria: Criteria) -> list[CriterionResult]:
             value = getattr(m, kind)[axis]
             ok = math.isfinite(value) and value <= limit
             results.append(CriterionResult(f"{kind}.{axis}", value, limit, ok))
+    if criteria.stays_airborne is not None and r is not None:
+        results.append(_airborne(r, criteria.stays_airborne))
+    if criteria.lands_within is not None and r is not None:
+        results += _landing(m, r, criteria.lands_within)
     return results
+
+
+def _airborne(r: RunResult, spec: AirborneSpec) -> CriterionResult:
+    """Lowest altitude in the window against ``min_altitude`` (a lower limit)."""
+    w = (r.t >= spec.start) & (r.t < spec.end)
+    low = _nanmin(r.pos[w, 2]) if w.any() else float("nan")
+    ok = math.isfinite(low) and low >= spec.min_altitude and r.diverged_at is None
+    return CriterionResult("stays_airborne", low, spec.min_altitude, ok)
+
+
+def _landing(m: Metrics, r: RunResult, spec: LandingSpec) -> list[CriterionResult]:
+    """Landed (and stayed down) by ``time``; within ``distance`` of the landing point."""
+    t = m.landed_at
+    out = [CriterionResult("lands_within.time", t, spec.time, t is not None and t <= spec.time)]
+    if spec.distance is not None:
+        at = spec.at if spec.at is not None else (
+            (float(r.ref_pos[-1, 0]), float(r.ref_pos[-1, 1])) if len(r) else (0.0, 0.0))
+        d = math.dist(m.landing_xy, at) if m.landing_xy is not None else None
+        out.append(CriterionResult("lands_within.distance", d, spec.distance,
+                                   d is not None and d <= spec.distance))
+    return out

@@ -248,3 +248,170 @@ class FigureEight(ReferenceGenerator):
             omega=number(ctx, spec.get("omega", 0.5), path + ("omega",), 0.0, RATE_BOUND),
             yaw=YawProfile.parse(ctx, spec.get("yaw", 0.0), path + ("yaw",)),
         )
+
+
+def _times_or_speed(ctx: Ctx, points: list[dict[str, Any]], positions: list[Vec3],
+                    speed: float | None, path: KeyPath) -> list[float]:
+    """Point times: every point's ``t`` (strictly increasing), or chord lengths / ``speed``."""
+    given = ["t" in p for p in points]
+    if all(given):
+        times = [number(ctx, p["t"], path + ("points", i, "t"), lo=0.0)
+                 for i, p in enumerate(points)]
+        for i in range(1, len(times)):
+            if times[i] <= times[i - 1]:
+                raise ctx.error(path + ("points", i, "t"), f"point times must increase, got "
+                                f"{times[i]:g} after {times[i - 1]:g}")
+        if speed is not None:
+            raise ctx.error(path + ("speed",), "give either 't' on every point or 'speed', "
+                            "not both")
+        return times
+    if any(given):
+        i = given.index(False)
+        raise ctx.error(path + ("points", i), "missing 't' (give 't' on every point, or none "
+                        "and a 'speed')")
+    if speed is None:
+        raise ctx.error(path, "needs 't' on every point or a 'speed' (m/s)")
+    times = [0.0]
+    for a, b in zip(positions, positions[1:], strict=False):
+        # A clamped cubic through rest-to-rest points peaks near 1.5x the mean speed.
+        times.append(times[-1] + max(math.dist(a, b) / speed, 0.1))
+    return times
+
+
+@register
+@dataclass(frozen=True, slots=True)
+class Waypoints(ReferenceGenerator):
+    """A C² path through ``points``: clamped cubic splines of x, y, z and unwrapped ψ.
+
+    The vehicle starts and ends at rest (zero velocity at the first and last
+    point); before the first time it holds the first point, after the last the
+    last. Coefficients are computed once (scipy), ``sample`` is plain floats.
+    """
+
+    times: tuple[float, ...] = (0.0, 1.0)
+    # per segment: 4 channels (x, y, z, ψ) of (c3, c2, c1, c0) in powers of (t - t_i)
+    coeffs: tuple[tuple[tuple[float, float, float, float], ...], ...] = ()
+    type_name: ClassVar[str] = "waypoints"
+    keys: ClassVar[tuple[str, ...]] = ("points", "speed")
+
+    def sample(self, t: float) -> Reference:
+        ts = self.times
+        if t <= ts[0]:
+            i, tau, still = 0, 0.0, True
+        elif t >= ts[-1]:
+            i, still = len(ts) - 2, True
+            tau = ts[-1] - ts[-2]
+        else:
+            i = bisect.bisect_right(ts, t) - 1
+            tau, still = t - ts[i], False
+        out = []
+        for c3, c2, c1, c0 in self.coeffs[i]:
+            p = ((c3 * tau + c2) * tau + c1) * tau + c0
+            v = 0.0 if still else (3.0 * c3 * tau + 2.0 * c2) * tau + c1
+            a = 0.0 if still else 6.0 * c3 * tau + 2.0 * c2
+            out.append((p, v, a))
+        (x, vx, ax), (y, vy, ay), (z, vz, az), (psi, dpsi, ddpsi) = out
+        return Reference(pos=(x, y, z), vel=(vx, vy, vz), acc=(ax, ay, az),
+                         yaw=(psi + math.pi) % (2 * math.pi) - math.pi, yaw_rate=dpsi,
+                         yaw_acc=ddpsi)
+
+    @classmethod
+    def from_spec(cls, ctx: Ctx, spec: dict[str, Any], path: KeyPath) -> Waypoints:
+        from scipy.interpolate import CubicSpline
+
+        raw = sequence(ctx, spec.get("points"), path + ("points",)) if "points" in spec else None
+        if not raw or len(raw) < 2:
+            raise ctx.error(path + ("points",), "must list at least 2 points "
+                            "{t, position, yaw}")
+        pts = [mapping(ctx, p, path + ("points", i), ("t", "position", "yaw"),
+                       required=("position",)) for i, p in enumerate(raw)]
+        positions = [vec3(ctx, p["position"], path + ("points", i, "position"), POSITION_BOUND)
+                     for i, p in enumerate(pts)]
+        speed = (number(ctx, spec["speed"], path + ("speed",), lo=0.0, hi=50.0, lo_open=True)
+                 if "speed" in spec else None)
+        times = _times_or_speed(ctx, pts, positions, speed, path)
+        yaws: list[float] = []
+        for i, p in enumerate(pts):
+            if "yaw" in p:
+                y = number(ctx, p["yaw"], path + ("points", i, "yaw"), -math.pi, math.pi)
+                prev = yaws[-1] if yaws else 0.0
+                y = prev + (y - prev + math.pi) % (2 * math.pi) - math.pi  # the short way
+            else:
+                y = yaws[-1] if yaws else 0.0
+            yaws.append(y)
+        columns = [[p[j] for p in positions] for j in range(3)] + [yaws]
+        segs: list[list[tuple[float, float, float, float]]] = [[] for _ in times[1:]]
+        for col in columns:
+            c = CubicSpline(times, col, bc_type="clamped").c  # (4, n_segments)
+            for i in range(c.shape[1]):
+                segs[i].append(tuple(float(v) for v in c[:, i]))  # type: ignore[arg-type]
+        return cls(tuple(times), tuple(tuple(s) for s in segs))
+
+
+@register
+@dataclass(frozen=True, slots=True)
+class TakeoffLand(ReferenceGenerator):
+    """On the ground at ``position``, take off at ``start`` to ``altitude``, hold, land.
+
+    Minimum-jerk vertical legs (the commander's :class:`~fomav.commander.trajectory.Leg`)
+    at ``speed`` and ``acceleration`` limits; after touchdown the reference stays on
+    the ground (z = 0, the simulator's ground with ``ground: true``).
+    """
+
+    position: tuple[float, float] = (0.0, 0.0)
+    altitude: float = 1.5
+    start: float = 1.0
+    hold: float = 5.0
+    speed: float = 0.5
+    acceleration: float = 1.0
+    yaw: float = 0.0
+    type_name: ClassVar[str] = "takeoff_land"
+    keys: ClassVar[tuple[str, ...]] = ("position", "altitude", "start", "hold", "speed",
+                                       "acceleration", "yaw")
+
+    up: Any = None  # Leg ground -> altitude (built by :meth:`build`)
+    down: Any = None  # Leg altitude -> ground
+
+    @classmethod
+    def build(cls, position: tuple[float, float], altitude: float, start: float, hold: float,
+              speed: float, acceleration: float, yaw: float) -> TakeoffLand:
+        """The sequence with its two legs planned once."""
+        from fomav.commander.trajectory import Leg
+
+        x, y = position
+        ground, top = (x, y, 0.0), (x, y, altitude)
+        up = Leg.plan(ground, top, start, speed, acceleration, yaw)
+        down = Leg.plan(top, ground, up.t_end + hold, speed, acceleration, yaw)
+        return cls(position, altitude, start, hold, speed, acceleration, yaw, up, down)
+
+    @property
+    def landing_time(self) -> float:
+        """When the reference reaches the ground again (s)."""
+        return self.down.t_end
+
+    def sample(self, t: float) -> Reference:
+        up, down = self.up, self.down
+        if t < up.t_end:
+            return up.sample(max(t, up.t0))
+        if t < down.t0:
+            return Reference(pos=up.p1, yaw=self.yaw)
+        return down.sample(min(t, down.t_end))
+
+    @classmethod
+    def from_spec(cls, ctx: Ctx, spec: dict[str, Any], path: KeyPath) -> TakeoffLand:
+        xy = spec.get("position", [0.0, 0.0])
+        if not isinstance(xy, list) or len(xy) != 2:
+            raise ctx.error(path + ("position",), "must be a list of 2 numbers [x, y] (m): the "
+                            "ground point")
+        b = POSITION_BOUND
+        return cls.build(
+            position=tuple(number(ctx, v, path + ("position", i), -b, b)
+                           for i, v in enumerate(xy)),
+            altitude=number(ctx, spec.get("altitude", 1.5), path + ("altitude",), 0.2, 1000.0),
+            start=number(ctx, spec.get("start", 1.0), path + ("start",), lo=0.0),
+            hold=number(ctx, spec.get("hold", 5.0), path + ("hold",), lo=0.0),
+            speed=number(ctx, spec.get("speed", 0.5), path + ("speed",), 0.0, 10.0, lo_open=True),
+            acceleration=number(ctx, spec.get("acceleration", 1.0), path + ("acceleration",),
+                                0.0, 20.0, lo_open=True),
+            yaw=number(ctx, spec.get("yaw", 0.0), path + ("yaw",), -math.pi, math.pi),
+        )

@@ -8,6 +8,11 @@ anything starts. Every violation is one :class:`~fomav.errors.UserError` line
 naming file, line, key path and what is expected. Top-level sections are a
 table (:data:`SECTIONS`) so later entry types (faults, link faults, missions)
 are one parser function each. Reference: ``docs/scenarios.md``.
+
+``vehicle_overrides``, ``sensors`` and ``link_faults`` are the simulator's too
+(kept raw here, validated by ``sim.world.load_world`` in the orchestration
+layer: :func:`fomav.scenario.simcheck.check_sim_side`). ``mission`` items are
+flown by the FC's commander (:mod:`fomav.scenario.mission`).
 """
 
 from __future__ import annotations
@@ -18,11 +23,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from fomav.scenario.reference import Helix, ReferenceGenerator, parse_reference
+from fomav.mission.plan import Item
+from fomav.scenario.mission import parse_mission
+from fomav.scenario.reference import Helix, ReferenceGenerator, TakeoffLand, parse_reference
 from fomav.scenario.validate import (
     Ctx,
     KeyPath,
     Vec3,
+    format_path,
     integer,
     load_yaml,
     mapping,
@@ -37,6 +45,8 @@ DEFAULT_VEHICLE = "vehicles/paper-quad.yaml"
 PX4_HOME = (47.397742, 8.545594, 488.0)  # PX4 SITL's default home (Zurich)
 TILT_BOUND = 1.5  # rad: initial |φ|, |θ| beyond this is not a flyable start
 MAX_DURATION = 1e5  # s
+MODES = ("lockstep", "realtime")
+MAX_SPEED = 100.0  # real-time speed factor
 
 
 @dataclass(frozen=True, slots=True)
@@ -78,11 +88,39 @@ class ControllerSpec:
 
 
 @dataclass(frozen=True, slots=True)
+class AirborneSpec:
+    """``stays_airborne``: altitude above the ground (z = 0) >= ``min_altitude`` in the window."""
+
+    min_altitude: float = 0.1
+    start: float = 0.0
+    end: float = math.inf
+
+
+@dataclass(frozen=True, slots=True)
+class LandingSpec:
+    """``lands_within``: on the ground by ``time`` s, within ``distance`` m of ``at`` (x, y)."""
+
+    time: float = math.inf
+    distance: float | None = None
+    at: tuple[float, float] | None = None  # None: the reference's last x, y
+
+
+@dataclass(frozen=True, slots=True)
 class Criteria:
     """Pass/fail limits (all optional); see :func:`fomav.scenario.metrics.check_criteria`."""
 
     limits: dict[str, float] = field(default_factory=dict)  # e.g. max_position_rms
-    per_axis: dict[str, dict[str, float]] = field(default_factory=dict)  # ise/iae/itae
+    per_axis: dict[str, dict[str, float]] = field(default_factory=dict)  # ise/iae/itae/rms/max
+    stays_airborne: AirborneSpec | None = None
+    lands_within: LandingSpec | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class SweepSpec:
+    """``sweep``: seeds per grid point and the grid (key path -> values)."""
+
+    seeds: int = 1
+    grid: dict[str, list[Any]] = field(default_factory=dict)
 
 
 @dataclass(frozen=True, slots=True)
@@ -95,14 +133,30 @@ class Scenario:
     duration: float = 8 * math.pi
     seed: int = 0
     rates: Rates = Rates()
+    mode: str = "lockstep"
+    speed: float = 1.0
     vehicle: Path = Path(DEFAULT_VEHICLE)
+    vehicle_overrides: dict[str, Any] = field(default_factory=dict)
     home: Home = Home()
     initial_state: InitialState = InitialState()
-    reference: ReferenceGenerator = Helix()
+    ground: bool = False
+    reference: ReferenceGenerator | None = Helix()
+    mission: tuple[Item, ...] | None = None
     controller: ControllerSpec = ControllerSpec()
     disturbances: list[dict[str, Any]] = field(default_factory=list)
     criteria: Criteria = Criteria()
     sensors: dict[str, Any] = field(default_factory=dict)
+    link_faults: list[dict[str, Any]] = field(default_factory=list)
+    sweep: SweepSpec | None = None
+    marks: dict[Any, int] = field(default_factory=dict, compare=False, repr=False)
+
+    @property
+    def realtime(self) -> bool:
+        return self.mode == "realtime"
+
+    def line_of(self, path: str) -> int | None:
+        """Line of a key path written like ``disturbances[3].terms[0]`` (sim's messages)."""
+        return Ctx(self.source, self.marks).line(parse_key_path(path))
 
 
 # --- section parsers: (ctx, value, path, scenario-so-far kwargs) -> value ---------
@@ -167,13 +221,56 @@ def _controller(ctx: Ctx, value: Any, path: KeyPath, _: dict) -> ControllerSpec:
     raise ctx.error(path + ("gains",), "must be a gains file path or a mapping of overrides")
 
 
-def _disturbances(ctx: Ctx, value: Any, path: KeyPath, _: dict) -> list[dict[str, Any]]:
+def _typed_list(ctx: Ctx, value: Any, path: KeyPath, _: dict) -> list[dict[str, Any]]:
+    """A list of ``{type: ..., ...}`` entries, kept raw (the simulator validates the rest)."""
     entries = sequence(ctx, value if value is not None else [], path)
     for i, entry in enumerate(entries):
         if not isinstance(entry, dict) or not isinstance(entry.get("type"), str):
             raise ctx.error(path + (i,), "must be a mapping with a 'type' "
-                            "(see docs/scenarios.md, disturbances)")
+                            f"(see docs/scenarios.md, {path[0]})")
     return entries
+
+
+def _mode(ctx: Ctx, value: Any, path: KeyPath, _: dict) -> str:
+    return string(ctx, value, path, choices=MODES)
+
+
+def _speed(ctx: Ctx, value: Any, path: KeyPath, _: dict) -> float:
+    return number(ctx, value, path, lo=0.0, hi=MAX_SPEED, lo_open=True)
+
+
+def _flag(ctx: Ctx, value: Any, path: KeyPath, _: dict) -> bool:
+    if not isinstance(value, bool):
+        raise ctx.error(path, f"must be true or false, got {value!r}")
+    return value
+
+
+def _vehicle_overrides(ctx: Ctx, value: Any, path: KeyPath, _: dict) -> dict[str, Any]:
+    if value is None:
+        return {}
+    return mapping(ctx, value, path, value.keys() if isinstance(value, dict) else ())
+
+
+def _sweep(ctx: Ctx, value: Any, path: KeyPath, _: dict) -> SweepSpec:
+    spec = mapping(ctx, value, path, ("seeds", "grid"))
+    seeds = integer(ctx, spec.get("seeds", 1), path + ("seeds",), lo=1, hi=100_000)
+    grid_raw = spec.get("grid", {})
+    grid = mapping(ctx, grid_raw, path + ("grid",), grid_raw.keys()
+                   if isinstance(grid_raw, dict) else ())
+    out: dict[str, list[Any]] = {}
+    for key, values in grid.items():
+        p = path + ("grid", key)
+        if not isinstance(key, str) or not key:
+            raise ctx.error(p, "must be a key path such as 'controller' or "
+                            "'disturbances[0].terms[0].amp'")
+        try:
+            parse_key_path(key)
+        except ValueError as exc:
+            raise ctx.error(p, f"not a key path ({exc})") from None
+        if not isinstance(values, list) or not values:
+            raise ctx.error(p, f"must be a non-empty list of values, got {values!r}")
+        out[key] = values
+    return SweepSpec(seeds, out)
 
 
 # criteria: name -> (metric it limits, lower bound of the limit)
@@ -186,11 +283,42 @@ CRITERIA_LIMITS = (
     "max_iadu_torque",       # N m
     "max_sigma",             # max |σ| after the first second
 )
-CRITERIA_PER_AXIS = ("ise", "iae", "itae")
+CRITERIA_LIMITS += (
+    "max_thrust_rms",        # N, control effort: RMS of U1
+    "max_torque_rms",        # N m, control effort: RMS of |(U2, U3, U4)|
+)
+CRITERIA_PER_AXIS = ("ise", "iae", "itae", "rms", "max_error")
+CRITERIA_EVENTS = ("stays_airborne", "lands_within")
+
+
+def _airborne(ctx: Ctx, value: Any, path: KeyPath) -> AirborneSpec | None:
+    if isinstance(value, bool):
+        return AirborneSpec() if value else None
+    spec = mapping(ctx, value, path, ("min_altitude", "start", "end"))
+    start = number(ctx, spec.get("start", 0.0), path + ("start",), lo=0.0)
+    end = number(ctx, spec.get("end", math.inf), path + ("end",), lo=0.0) \
+        if "end" in spec else math.inf
+    if end <= start:
+        raise ctx.error(path + ("end",), f"must be greater than start ({start:g}), got {end:g}")
+    return AirborneSpec(number(ctx, spec.get("min_altitude", 0.1), path + ("min_altitude",),
+                               lo=0.0), start, end)
+
+
+def _landing(ctx: Ctx, value: Any, path: KeyPath) -> LandingSpec:
+    spec = mapping(ctx, value, path, ("time", "distance", "at"), required=("time",))
+    at = spec.get("at")
+    if at is not None:
+        if not isinstance(at, list) or len(at) != 2:
+            raise ctx.error(path + ("at",), "must be a list of 2 numbers [x, y] (m)")
+        at = tuple(number(ctx, v, path + ("at", i)) for i, v in enumerate(at))
+    dist = (number(ctx, spec["distance"], path + ("distance",), lo=0.0, lo_open=True)
+            if "distance" in spec else None)
+    return LandingSpec(number(ctx, spec["time"], path + ("time",), lo=0.0, lo_open=True), dist,
+                       at)
 
 
 def _criteria(ctx: Ctx, value: Any, path: KeyPath, _: dict) -> Criteria:
-    spec = mapping(ctx, value, path, CRITERIA_LIMITS + CRITERIA_PER_AXIS)
+    spec = mapping(ctx, value, path, CRITERIA_LIMITS + CRITERIA_PER_AXIS + CRITERIA_EVENTS)
     limits = {k: number(ctx, spec[k], path + (k,), lo=0.0, lo_open=True)
               for k in CRITERIA_LIMITS if k in spec}
     per_axis: dict[str, dict[str, float]] = {}
@@ -199,7 +327,11 @@ def _criteria(ctx: Ctx, value: Any, path: KeyPath, _: dict) -> Criteria:
             axes = mapping(ctx, spec[kind], path + (kind,), AXES)
             per_axis[kind] = {a: number(ctx, v, path + (kind, a), lo=0.0, lo_open=True)
                               for a, v in axes.items()}
-    return Criteria(limits, per_axis)
+    airborne = (_airborne(ctx, spec["stays_airborne"], path + ("stays_airborne",))
+                if "stays_airborne" in spec else None)
+    landing = (_landing(ctx, spec["lands_within"], path + ("lands_within",))
+               if "lands_within" in spec else None)
+    return Criteria(limits, per_axis, airborne, landing)
 
 
 def _sensors(ctx: Ctx, value: Any, path: KeyPath, _: dict) -> dict[str, Any]:
@@ -223,16 +355,63 @@ SECTIONS: dict[str, SectionParser] = {
     "duration": _duration,
     "seed": lambda c, v, p, _: integer(c, v, p, lo=0, hi=2**32 - 1),
     "rates": _rates,
+    "mode": _mode,
+    "speed": _speed,
     "vehicle": _vehicle,
+    "vehicle_overrides": _vehicle_overrides,
     "home": _home,
     "initial_state": _initial_state,
+    "ground": _flag,
     "reference": lambda c, v, p, _: parse_reference(c, v, p),
+    "mission": lambda c, v, p, _: parse_mission(c, v, p),
     "controller": _controller,
-    "disturbances": _disturbances,
+    "disturbances": _typed_list,
     "criteria": _criteria,
     "sensors": _sensors,
+    "link_faults": _typed_list,
+    "sweep": _sweep,
 }
-REQUIRED = ("name", "duration", "reference")
+REQUIRED = ("name", "duration")
+
+
+def parse_key_path(text: str) -> KeyPath:
+    """``"disturbances[0].terms[1].amp"`` -> ``("disturbances", 0, "terms", 1, "amp")``."""
+    out: list[str | int] = []
+    for part in text.split("."):
+        name, _, rest = part.partition("[")
+        if name:
+            out.append(name)
+        elif not out or not rest:
+            raise ValueError(f"empty name in {text!r}")
+        while rest:
+            index, sep, rest = rest.partition("]")
+            if not sep or not index.isdigit():
+                raise ValueError(f"bad index in {text!r}")
+            out.append(int(index))
+            if rest:
+                if not rest.startswith("["):
+                    raise ValueError(f"expected '[' or '.' after ']' in {text!r}")
+                rest = rest[1:]
+    if format_path(tuple(out)) != text:
+        raise ValueError(f"cannot read {text!r}")
+    return tuple(out)
+
+
+def _cross_checks(ctx: Ctx, top: dict[str, Any], kwargs: dict[str, Any]) -> None:
+    """Rules that tie sections together (one flight, speed only in real time)."""
+    if ("reference" in top) == ("mission" in top):
+        raise ctx.error((), "give exactly one of 'reference' (a trajectory) or 'mission' "
+                        "(items flown by the commander)")
+    if "speed" in top and kwargs.get("mode", "lockstep") != "realtime":
+        raise ctx.error(("speed",), "applies to 'mode: realtime' only (lockstep runs as fast "
+                        "as possible)")
+    if "mission" in top:
+        kwargs["reference"] = None
+        if kwargs.get("ground") is False:
+            raise ctx.error(("ground",), "a mission starts landed: it needs 'ground: true' "
+                            "(the default with a mission)")
+    if "ground" not in top:  # missions and takeoff/land sequences start on the ground
+        kwargs["ground"] = "mission" in top or isinstance(kwargs.get("reference"), TakeoffLand)
 
 
 def parse_scenario(data: Any, ctx: Ctx) -> Scenario:
@@ -244,7 +423,8 @@ def parse_scenario(data: Any, ctx: Ctx) -> Scenario:
     kwargs: dict[str, Any] = {"vehicle": (ctx.source.parent / DEFAULT_VEHICLE).resolve()}
     for key, value in top.items():
         kwargs[key] = SECTIONS[key](ctx, value, (key,), kwargs)
-    return Scenario(source=ctx.source, **kwargs)
+    _cross_checks(ctx, top, kwargs)
+    return Scenario(source=ctx.source, marks=dict(ctx.marks), **kwargs)
 
 
 def load_scenario(path: str | Path) -> Scenario:

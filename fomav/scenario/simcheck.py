@@ -1,0 +1,49 @@
+"""The simulator's half of a scenario, validated before anything starts (orchestration).
+
+The scenario loader (:mod:`fomav.scenario.schema`) must not import ``sim``, so
+the parts the simulator owns (vehicle file and ``vehicle_overrides``,
+``disturbances``, ``sensors`` and their faults, ``link_faults``, initial state,
+home) are checked here by the simulator's own loader, ``sim.world.load_world``,
+exactly as ``python -m sim --scenario FILE`` will read them. Its one-line
+``SimConfigError`` becomes a :class:`UserError` in the scenario loader's format,
+with the line number looked up in the scenario file.
+"""
+
+from __future__ import annotations
+
+import re
+from typing import Any
+
+from fomav.errors import UserError
+from fomav.scenario.schema import Scenario, parse_key_path
+from sim.errors import SimConfigError
+
+_PATH_RE = re.compile(r"^([A-Za-z_][\w]*(?:\[\d+\]|\.[A-Za-z_]\w*)*): (.*)$")
+
+
+def sim_error(scenario: Scenario, exc: SimConfigError) -> UserError:
+    """``src: a[2].b: what`` -> ``src:LINE: key 'a[2].b': what`` (the loader's format)."""
+    text = str(exc)
+    prefix = f"{scenario.source}: "
+    if text.startswith(prefix):
+        m = _PATH_RE.match(text[len(prefix):])
+        if m:
+            path, what = m.groups()
+            try:
+                line = scenario.line_of(path)
+                parse_key_path(path)
+            except ValueError:
+                return UserError(text)
+            where = f"{scenario.source}:{line}" if line else str(scenario.source)
+            return UserError(f"{where}: key '{path}': {what}")
+    return UserError(text)
+
+
+def check_sim_side(scenario: Scenario) -> Any:
+    """``sim.world.World`` of the scenario; any problem is a one-line :class:`UserError`."""
+    from sim.world import load_world
+
+    try:
+        return load_world(scenario.source)
+    except SimConfigError as exc:
+        raise sim_error(scenario, exc) from None

@@ -65,7 +65,7 @@ LOG_DIR = Path("logs")
 MISS_EVENT_PERIOD_NS = 1_000_000_000  # at most one deadline-miss event per sim second
 FLUSH_STEPS = 10  # steps packed before a batch goes to the writer (20 ms of sim at 500 Hz)
 FLUSH_BYTES = 256 * 1024
-MAX_BACKLOG = 64 * 1024 * 1024  # held in the FC while the writer lags; beyond: dropped
+BACKLOG_WAIT = 256 * 1024  # bytes held in the FC while the writer lags; beyond: wait for it
 CLOSE_TIMEOUT = 60.0  # s the FC waits for the writer to finish the file
 PIPE_SIZE = 1 << 20
 _NAN = float("nan")
@@ -358,6 +358,9 @@ class FcLog:
         s["exit_code"] = code
         if self.dropped:
             s["log_dropped_bytes"] = self.dropped
+        waited = getattr(self._sink, "waited", 0.0)
+        if waited:
+            s["log_wait_s"] = round(waited, 6)  # the FC waited this long for its writer
         self._put_json(K_META, self.t_ns, ["summary", {
             k: v if isinstance(v, str | int | float) or v is None
             else yaml.safe_dump(v, default_flow_style=True).strip()
@@ -402,23 +405,35 @@ class _PipeSink:
         self.pid = pid
         self.fd: int | None = wfd
         self.backlog = bytearray()
+        self.waited = 0.0  # s the FC waited for a lagging writer
 
     def write(self, data: bytearray) -> int:
-        """Write what the pipe takes; keep the rest for the next call. Returns bytes dropped."""
-        if self.fd is None:
+        """Write what the pipe takes, keep the rest for the next call; when more than
+        :data:`BACKLOG_WAIT` is held, wait for the writer (what the FC holds is what a
+        ``kill -9`` would lose). Returns the bytes dropped (the writer is gone)."""
+        fd = self.fd
+        if fd is None:
             return len(data)
-        backlog = self.backlog
-        if backlog:
-            if len(backlog) + len(data) > MAX_BACKLOG:
-                return len(data)
-            backlog += data
-            data = backlog
+        if self.backlog:
+            self.backlog += data
+            data = self.backlog
         try:
-            n = os.write(self.fd, data)
-        except BlockingIOError:
-            n = 0
+            try:
+                n = os.write(fd, data)
+            except BlockingIOError:
+                n = 0
+            if len(data) - n > BACKLOG_WAIT:
+                t0 = time.perf_counter()
+                os.set_blocking(fd, True)
+                try:
+                    while len(data) - n > BACKLOG_WAIT // 2:
+                        n += os.write(fd, memoryview(data)[n:])
+                finally:
+                    os.set_blocking(fd, False)
+                    self.waited += time.perf_counter() - t0
         except OSError:  # the writer is gone: nothing more can be logged
             self.fd = None
+            self.backlog = bytearray()
             return len(data)
         self.backlog = bytearray(data[n:]) if n < len(data) else bytearray()
         return 0

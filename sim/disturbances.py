@@ -13,7 +13,19 @@ Types (new ones register with :func:`entry_type`; issue 6 adds more):
   ``Σ amp·fn(freq·t + phase)``, freq in rad/s: eqs. (101)-(104) exactly;
 * ``step``: ``value``, constant inside the window;
 * ``ramp``: ``from`` (default 0) at ``start`` to ``to`` at ``end`` (finite),
-  linear; ``hold: true`` keeps ``to`` after ``end``.
+  linear; ``hold: true`` keeps ``to`` after ``end``;
+* ``impulse``: a rectangular pulse of ``width`` s from ``start``, given by its
+  ``area`` (m/s, N s or N m s) or its ``peak``; ``end`` is ``start + width``;
+* ``noise``: band-limited Gaussian noise, first-order Gauss-Markov with
+  stationary std ``sigma`` and −3 dB ``bandwidth`` (Hz), seeded from the
+  scenario seed and the entry's index (sim/stochastic.py).
+
+The same list holds the world's other time-windowed entries, parsed by their
+own modules and kept on the :class:`DisturbanceSet`: wind (``wind_constant``,
+``wind_gust``, ``dryden``: sim/wind.py) and changes of the vehicle
+(``payload_drop``, ``mass_change``, ``motor``: sim/events.py).
+:meth:`DisturbanceSet.apply` is the one per-physics-step entry point that the
+simulator and the in-process loop both call.
 """
 
 from __future__ import annotations
@@ -74,8 +86,10 @@ def eval_number(text: str) -> float:
 class _Fields:
     """Reads one entry's keys, naming ``source: path.key`` in every error."""
 
-    def __init__(self, raw: Mapping[str, Any], where: str) -> None:
+    def __init__(self, raw: Mapping[str, Any], where: str,
+                 seed: np.random.SeedSequence | None = None) -> None:
         self.raw, self.where = raw, where
+        self.seed = seed  # the entry's own noise stream (stochastic entries)
 
     def fail(self, key: str, expected: str, value: Any = None, show: bool = True,
              got: str | None = None) -> SimConfigError:
@@ -264,19 +278,119 @@ class Ramp(Entry):
         return np.where(t >= self.ramp_end, self.v1, self.v0 + self.slope * (t - self.window.start))
 
 
+@entry_type
+class Impulse(Entry):
+    """A rectangular pulse of ``width`` s from ``start``: ``area/width`` (or ``peak``) inside.
+
+    The plant holds ``D`` over each physics step, so the area is exact when
+    ``start`` and ``width`` are multiples of the physics step.
+    """
+
+    type_name = "impulse"
+    keys = ("area", "peak", "width")
+
+    def __init__(self, window: Window, value: float) -> None:
+        super().__init__(window)
+        self.value = value
+
+    @classmethod
+    def parse(cls, fields: _Fields, window: Window) -> Entry:
+        if "end" in fields.raw:
+            raise fields.fail("end", "is start + width for an impulse; remove it", show=False)
+        width = fields.number("width")
+        if width <= 0.0:
+            raise fields.fail("width", "must be > 0 s", fields.raw.get("width"))
+        if ("area" in fields.raw) == ("peak" in fields.raw):
+            raise fields.fail("area", "give exactly one of area (value × s) or peak",
+                              show=False)
+        value = fields.number("area") / width if "area" in fields.raw else fields.number("peak")
+        window = Window(window.axis, window.start, window.start + width, window.scale,
+                        window.label)
+        return cls(window, value)
+
+    def shape(self, t: float) -> float:
+        return self.value
+
+    def shape_array(self, t: np.ndarray) -> np.ndarray:
+        return np.full_like(t, self.value, dtype=float)
+
+
+@entry_type
+class Noise(Entry):
+    """Band-limited Gaussian noise: ``σ √(2/τ)/(s + 1/τ)`` on white noise, ``τ = 1/(2π f_c)``.
+
+    Stationary std ``sigma``, autocorrelation ``σ² e^{−|Δt|/τ}``, −3 dB at
+    ``bandwidth`` Hz; stationary from ``start``; sampled exactly on a grid of
+    ``min(1 ms, τ/10)`` and interpolated (sim/stochastic.py).
+    """
+
+    type_name = "noise"
+    keys = ("sigma", "bandwidth")
+
+    def __init__(self, window: Window, sigma: float, bandwidth: float,
+                 seed: np.random.SeedSequence) -> None:
+        from sim.stochastic import SampledProcess, first_order
+
+        super().__init__(window)
+        self.sigma, self.bandwidth = sigma, bandwidth
+        self.tau = 1.0 / (2.0 * math.pi * bandwidth)
+        a, b, c = first_order(self.tau, sigma)
+        self.process = SampledProcess(a, b, c, min(1e-3, self.tau / 10.0), window.start, seed)
+
+    @classmethod
+    def parse(cls, fields: _Fields, window: Window) -> Entry:
+        sigma, bandwidth = fields.number("sigma"), fields.number("bandwidth")
+        if sigma < 0.0:
+            raise fields.fail("sigma", "must be >= 0", fields.raw.get("sigma"))
+        if not 0.0 < bandwidth <= 1000.0:
+            raise fields.fail("bandwidth", "must be in (0, 1000] Hz", fields.raw.get("bandwidth"))
+        seed = fields.seed if fields.seed is not None else np.random.SeedSequence(0)
+        return cls(window, sigma, bandwidth, seed)
+
+    def shape(self, t: float) -> float:
+        return self.process.value(t)
+
+
 # --- the set ------------------------------------------------------------------------
 
 class DisturbanceSet:
-    """All entries of a scenario; :meth:`value` gives ``(D_x, D_y, D_z, D_φ, D_θ, D_ψ)``."""
+    """All entries of a scenario; :meth:`value` gives ``(D_x, D_y, D_z, D_φ, D_θ, D_ψ)``.
 
-    def __init__(self, entries: Sequence[Entry] = ()) -> None:
+    ``wind`` (a :class:`sim.wind.WindField`) and ``events`` (a
+    :class:`sim.events.EventSchedule`) hold the list's other entries;
+    :meth:`apply` combines all three for one physics step.
+    """
+
+    def __init__(self, entries: Sequence[Entry] = (), wind: Any = None,
+                 events: Any = None) -> None:
         self.entries = list(entries)
+        self.wind = wind
+        self.events = events
         self._edges = sorted({v for e in self.entries for v in (e.window.start, e.window.end)})
         self._lo, self._hi = math.inf, -math.inf  # empty: the first call refreshes
         self._active: list[tuple[int, float, Callable[[float], float]]] = []
 
     def __len__(self) -> int:
-        return len(self.entries)
+        """Entries of every kind (0: the world does nothing, callers may skip :meth:`apply`)."""
+        return (len(self.entries) + (len(self.wind) if self.wind is not None else 0)
+                + (len(self.events) if self.events is not None else 0))
+
+    def apply(self, model: Any, t: float) -> tuple[float, float, float, float, float, float]:
+        """What the world does over the physics step from ``t``: the one hook of both loops.
+
+        Applies the vehicle changes due by ``t`` to ``model`` (mass, inertia,
+        motors), sets ``model.wind``, and returns ``D`` including the wind's
+        drag ``ϑ/m w`` (eq. 49's drag on the airspeed ``v − w``) for ``model.step``.
+        """
+        if self.events is not None:
+            self.events.apply_due(model, t)
+        d = self.value(t)
+        if self.wind is None:
+            return d
+        w = self.wind.velocity(t)
+        model.wind = w
+        ax, ay, az = model.air_drag(w)
+        return d[0] + ax, d[1] + ay, d[2] + az, d[3], d[4], d[5]
 
     def _refresh(self, t: float) -> None:
         """Active entries for the span between the window edges around ``t``."""
@@ -325,23 +439,30 @@ def _scale(kind: str, axis: int, fields: _Fields, params: VehicleParams | None) 
     return 1.0 / (params.mass if linear else inertia[axis - 3])
 
 
-def parse_entry(raw: Any, where: str, params: VehicleParams | None = None) -> Entry:
-    """One entry; ``where`` is ``"<source>: disturbances[i]"`` for the messages."""
-    if not isinstance(raw, dict):
-        raise SimConfigError(f"{where}: expected a mapping with a 'type' (got {raw!r})")
-    fields = _Fields(raw, where)
-    kind_name = raw.get("type")
-    cls = ENTRY_TYPES.get(kind_name) if isinstance(kind_name, str) else None
-    if cls is None:
-        raise fields.fail("type", f"must be one of {', '.join(sorted(ENTRY_TYPES))}",
-                          raw.get("type"))
-    _check_keys(fields, COMMON_KEYS + cls.keys)
-    axis = AXES.index(fields.choice("axis", AXES))
-    kind = fields.choice("kind", KINDS, "acceleration")
+def window_times(fields: _Fields) -> tuple[float, float]:
+    """``start`` (default 0) and ``end`` (default inf) of an entry, ``end > start``."""
     start = fields.number("start", 0.0)
     end = fields.number("end", math.inf, finite=False)
     if end <= start:
         raise fields.fail("end", "must be greater than start", got=f"end={end:g}, start={start:g}")
+    return start, end
+
+
+def parse_entry(raw: Any, where: str, params: VehicleParams | None = None,
+                seed: np.random.SeedSequence | None = None) -> Entry:
+    """One acceleration entry; ``where`` is ``"<source>: disturbances[i]"`` for the messages."""
+    if not isinstance(raw, dict):
+        raise SimConfigError(f"{where}: expected a mapping with a 'type' (got {raw!r})")
+    fields = _Fields(raw, where, seed)
+    kind_name = raw.get("type")
+    cls = ENTRY_TYPES.get(kind_name) if isinstance(kind_name, str) else None
+    if cls is None:
+        raise fields.fail("type", f"must be one of {', '.join(all_type_names())}",
+                          raw.get("type"))
+    _check_keys(fields, COMMON_KEYS + cls.keys)
+    axis = AXES.index(fields.choice("axis", AXES))
+    kind = fields.choice("kind", KINDS, "acceleration")
+    start, end = window_times(fields)
     label = raw.get("label", "")
     if not isinstance(label, str):
         raise fields.fail("label", "must be a string", label)
@@ -349,16 +470,44 @@ def parse_entry(raw: Any, where: str, params: VehicleParams | None = None) -> En
     return cls.parse(fields, window)
 
 
+def all_type_names() -> list[str]:
+    """Every entry type the ``disturbances:`` list takes, sorted."""
+    from sim import events, wind
+
+    return sorted([*ENTRY_TYPES, *wind.WIND_TYPES, *events.EVENT_TYPES])
+
+
+_SEED_TAG = 0xD157  # spawn key of the disturbance list's noise streams (sensors use others)
+
+
 def parse_disturbances(entries: Any, source: str, params: VehicleParams | None = None,
-                       path: str = "disturbances") -> DisturbanceSet:
+                       path: str = "disturbances", seed: int = 0) -> DisturbanceSet:
     """Validate a list of entries (``None`` = none); errors name ``source`` and the key path.
 
-    ``params`` is needed only for ``kind: force`` / ``torque`` entries.
+    Acceleration entries, wind entries (sim/wind.py) and vehicle changes
+    (sim/events.py) share the list. ``params`` is needed for ``kind: force`` /
+    ``torque`` entries and checks vehicle changes against the vehicle; ``seed``
+    (the scenario's) seeds the stochastic entries, entry ``i`` its own stream.
     """
+    from sim import events, wind
+
     if entries is None:
         return DisturbanceSet()
     if not isinstance(entries, list):
         raise SimConfigError(f"{source}: {path}: must be a list of entries (got {entries!r})")
-    return DisturbanceSet(
-        [parse_entry(raw, f"{source}: {path}[{i}]", params) for i, raw in enumerate(entries)]
-    )
+    forces: list[Entry] = []
+    winds: list[wind.WindEntry] = []
+    changes: list[events.VehicleChange] = []
+    for i, raw in enumerate(entries):
+        where = f"{source}: {path}[{i}]"
+        stream = np.random.SeedSequence(seed, spawn_key=(_SEED_TAG, i))
+        name = raw.get("type") if isinstance(raw, dict) else None
+        if isinstance(name, str) and name in wind.WIND_TYPES:
+            winds.append(wind.parse_wind(raw, where, stream))
+        elif isinstance(name, str) and name in events.EVENT_TYPES:
+            changes.append(events.parse_event(raw, where, params))
+        else:
+            forces.append(parse_entry(raw, where, params, stream))
+    schedule = events.EventSchedule(changes, params, f"{source}: {path}") if changes else None
+    return DisturbanceSet(forces, wind=wind.WindField(winds) if winds else None,
+                          events=schedule)

@@ -10,7 +10,11 @@ time at its stage times t0, t0 + h/2, t0 + h. Eq. (49) as printed, with:
 * rotational drag ``−ϑ_φ/J_xx φ̇|φ̇|`` (form ``abs``, default) or ``−ϑ_φ/J_xx φ̇²``
   (form ``square``, as printed; anti-dissipative for negative rates);
 * ``Ω_r = Σ −spin_i ω_i`` (vehicle-file definition);
-* ``D_x..D_ψ`` accelerations added as eq. (49) adds them, held over the step.
+* ``D_x..D_ψ`` accelerations added as eq. (49) adds them, held over the step;
+* wind, payload and motor changes arrive through ``DisturbanceSet.apply``
+  (sim/disturbances.py): the wind's drag inside ``D`` (:meth:`Quadrotor.air_drag`),
+  mass/inertia (:meth:`set_mass_properties`), motor efficiency
+  (:meth:`set_rotor_efficiency`).
 
 ψ is not wrapped (eq. 49 has no angle dependence in its rotational part).
 docs/model.md gives the equations, the choices and the measured accuracy.
@@ -18,6 +22,7 @@ docs/model.md gives the equations, the choices and the measured accuracy.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 
@@ -56,6 +61,12 @@ class Quadrotor:
         span = p.omega_max - p.omega_min
         self.motor_cmd: list[float] = [(w - p.omega_min) / span for w in self.rotor_speeds]
         self.disturbance: tuple[float, ...] = _ZERO6
+        # The world's changes (sim/disturbances.py DisturbanceSet.apply): the vehicle file's
+        # values, the air's velocity (world NWU; its drag enters D), motor efficiencies.
+        self.nominal = params
+        self.wind: Vec3 = (0.0, 0.0, 0.0)
+        self.efficiency: tuple[float, ...] = (1.0,) * len(params.rotors)
+        self._dead: list[bool] | None = None  # failed motors (efficiency 0): command reads 0
         self.nan_commands = 0  # NaN motor commands seen (each read as 0, motor off)
         # Flat ground at world z = ground_z (None: eq. 49 free flight, the paper's model).
         self.ground_z: float | None = None
@@ -76,6 +87,9 @@ class Quadrotor:
             self._set_dt(dt)
         if len(motor_cmd) != self._n:
             raise ValueError(f"motor_cmd takes {self._n} values, got {len(motor_cmd)}")
+        if self._dead is not None:
+            motor_cmd = [0.0 if dead else u for u, dead in zip(motor_cmd, self._dead,
+                                                                strict=True)]
         wmin, span = self.params.omega_min, self._span
         eh, ef = self._e_half, self._e_full
         cu, wc, wh, we = [], [], [], []
@@ -133,6 +147,33 @@ class Quadrotor:
         self._t_ref, self._k = self._t, 0
         self._e_half = lag_factor(0.5 * dt, tau)
         self._e_full = lag_factor(dt, tau)
+
+    # --- the world's changes (sim/events.py, sim/wind.py) -------------------------
+
+    def set_mass_properties(self, mass: float, inertia: Sequence[float]) -> None:
+        """New mass and ``(J_xx, J_yy, J_zz)`` from now on (payload drop): eq. (49)'s constants."""
+        jxx, jyy, jzz = (float(v) for v in inertia)
+        p = self.params
+        if (mass, jxx, jyy, jzz) == (p.mass, p.Jxx, p.Jyy, p.Jzz):
+            return
+        if mass <= 0.0 or min(jxx, jyy, jzz) <= 0.0:
+            raise ValueError(f"mass and inertia must stay > 0, got {mass}, {(jxx, jyy, jzz)}")
+        self.params = dataclasses.replace(p, mass=float(mass), Jxx=jxx, Jyy=jyy, Jzz=jzz)
+        self._c = _constants(self.params)
+
+    def set_rotor_efficiency(self, efficiency: Sequence[float]) -> None:
+        """Per-rotor thrust/torque factors (motor degradation); 0 = failed, rotor spins down."""
+        eff = tuple(float(e) for e in efficiency)
+        if eff == self.efficiency:
+            return
+        self._wrench = make_wrench(self.params, eff)
+        self.efficiency = eff
+        self._dead = [e == 0.0 for e in eff] if 0.0 in eff else None
+
+    def air_drag(self, wind: Sequence[float]) -> Vec3:
+        """``ϑ/m w``: eq. (49)'s linear drag on the airspeed ``v − w`` is ``−ϑ/m v`` plus this."""
+        c = self._c
+        return c[11] * wind[0], c[12] * wind[1], c[13] * wind[2]
 
     @property
     def t(self) -> float:

@@ -86,16 +86,37 @@ def hover_speeds(p: VehicleParams) -> list[float]:
     return [math.sqrt(v) for v in w2]
 
 
-def make_wrench(p: VehicleParams) -> Callable[[Sequence[float]], Wrench]:
+def make_wrench(p: VehicleParams, efficiency: Sequence[float] | None = None
+                ) -> Callable[[Sequence[float]], Wrench]:
     """A fast function rotor speeds -> ``(T, τφ, τθ, τψ, Ω_r)`` for this layout.
 
     Plain floats: it runs three times per RK4 step. Four rotors are unrolled.
+    ``efficiency`` (sim/events.py, motor degradation) scales rotor i's thrust
+    and reaction torque, ``e_i b ω_i²`` and ``e_i d ω_i²``; ``Ω_r`` is kinematic
+    and stays.
     """
     b, d = p.b, p.d
-    cy = [b * r.y for r in p.rotors]
-    cx = [-b * r.x for r in p.rotors]
-    cz = [-d * r.spin for r in p.rotors]
+    eff = [1.0] * len(p.rotors) if efficiency is None else [float(e) for e in efficiency]
+    if len(eff) != len(p.rotors):
+        raise ValueError(f"efficiency takes {len(p.rotors)} values, got {len(eff)}")
+    cy = [b * e * r.y for r, e in zip(p.rotors, eff, strict=True)]
+    cx = [-b * e * r.x for r, e in zip(p.rotors, eff, strict=True)]
+    cz = [-d * e * r.spin for r, e in zip(p.rotors, eff, strict=True)]
     cg = [float(-r.spin) for r in p.rotors]
+    if any(e != 1.0 for e in eff):
+        cb = [b * e for e in eff]
+
+        def wrench_e(w: Sequence[float]) -> Wrench:
+            sq = [v * v for v in w]
+            return (
+                sum(c * a for c, a in zip(cb, sq, strict=True)),
+                sum(c * a for c, a in zip(cy, sq, strict=True)),
+                sum(c * a for c, a in zip(cx, sq, strict=True)),
+                sum(c * a for c, a in zip(cz, sq, strict=True)),
+                sum(c * v for c, v in zip(cg, w, strict=True)),
+            )
+
+        return wrench_e
     if len(p.rotors) == 4:
         y1, y2, y3, y4 = cy
         x1, x2, x3, x4 = cx

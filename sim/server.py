@@ -291,11 +291,11 @@ class SimServer:
         model = self.model
         dist = self.world.disturbances
         base = k * self.substeps
-        d0 = dist.value(base * self.dt) if len(dist) else (0.0,) * 6
+        d0 = dist.apply(model, base * self.dt) if len(dist) else (0.0,) * 6
         if self.recorder is not None:
             self.recorder.add(k * self.period_us * 1e-6, model, d0, motors)
         for j in range(self.substeps):
-            d = d0 if j == 0 else (dist.value((base + j) * self.dt) if len(dist) else d0)
+            d = d0 if j == 0 else (dist.apply(model, (base + j) * self.dt) if len(dist) else d0)
             model.step(self.dt, motors, d)
         model.t = (k + 1) * self.period_us * 1e-6  # exact clock, no float accumulation
         self.stats.steps += 1

@@ -145,6 +145,7 @@ def load_world(scenario: str | Path | None = None, vehicle: str | Path | None = 
     rates = _mapping(tree.get("rates"), f"{src}: rates", ("physics", "control"))
     duration = tree.get("duration")
     sensors = parse_sensors(tree.get("sensors"), src, default=vehicle_sensors(vpath))
+    seed = _integer(tree.get("seed", 0), f"{src}: seed", 0, 2**32 - 1)
     return World(
         vehicle_path=vpath,
         params=params,
@@ -153,9 +154,9 @@ def load_world(scenario: str | Path | None = None, vehicle: str | Path | None = 
         euler=vec["euler"],
         euler_rate=vec["euler_rate"],
         home=_home(tree.get("home"), src),
-        disturbances=parse_disturbances(tree.get("disturbances"), src, params),
+        disturbances=parse_disturbances(tree.get("disturbances"), src, params, seed=seed),
         sensors=sensors,
-        seed=_integer(tree.get("seed", 0), f"{src}: seed", 0, 2**32 - 1),
+        seed=seed,
         duration=None if duration is None else _number(duration, f"{src}: duration", 0.0, 1e7),
         physics_rate=(_integer(rates["physics"], f"{src}: rates.physics", 1, 100_000)
                       if "physics" in rates else None),

@@ -172,7 +172,7 @@ OK = {"type": "step", "axis": "x", "start": 0, "end": 1, "value": 1.0}
     [
         ({**OK, "start": 5, "end": 3},
          "src.yaml: disturbances[3].end: must be greater than start (got end=3, start=5)"),
-        ({**OK, "type": "gust"}, "src.yaml: disturbances[3].type: must be one of ramp, sinusoids,"),
+        ({**OK, "type": "gust"}, "src.yaml: disturbances[3].type: must be one of dryden, impulse,"),
         ({**OK, "type": ["step"]}, "src.yaml: disturbances[3].type: must be one of"),
         ({**OK, "valu": 1}, "src.yaml: disturbances[3].valu: unknown key (expected one of"),
         ({**OK, "value": "big"}, "src.yaml: disturbances[3].value: must be a number or an "

@@ -108,7 +108,7 @@ def run_in_process(scenario: Scenario, controller: str | None = None,
     lost_e2 = LOST_POSITION_ERROR**2
     diverged_at = None
     wall0 = time.perf_counter()
-    dist_value = dist.value
+    apply = dist.apply  # the simulator's own per-step hook: wind, payload, motors, D
     step = quad.step
     for k in range(n_steps):
         t = k * dt_ctrl
@@ -126,10 +126,10 @@ def run_in_process(scenario: Scenario, controller: str | None = None,
         state = VehicleState(t=t, pos=pos, vel=vel, acc=(aw[0], aw[1], aw[2] - g),
                              euler=euler, euler_rate=euler_rate)
         motors, cmd = stack.update(state, ref)
-        d0 = dist_value(t)
+        d0 = apply(quad, t)
         step(dt_phys, motors, d0)
         for j in range(1, n_sub):
-            step(dt_phys, motors, dist_value(t + j * dt_phys))
+            step(dt_phys, motors, apply(quad, t + j * dt_phys))
         recorder.add(t, pos, vel, euler, euler_rate, ref, cmd.attitude_target, cmd.thrust,
                      cmd.torque, motors, d0, cmd.internals)
         if bar is not None and (k + 1) % every == 0:

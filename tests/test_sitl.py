@@ -149,12 +149,13 @@ def _fuzz_datagrams(n: int, seed: int) -> list[bytes]:
 
 
 def test_fuzzing_the_fc_socket_leaves_the_flight_unchanged(tmp_path):
-    scen = short_scenario(tmp_path, 3.0)
+    scen = short_scenario(tmp_path, 4.0)
     sc = load_scenario(scen)
+    datagrams = _fuzz_datagrams(10_000, 11)  # made before the flight, not during it
 
     def fly(tag: str, fuzz: bool):
         port = _free_port()
-        cfg = PairConfig(scenario=scen, duration=3.0, ideal_sensors=False,
+        cfg = PairConfig(scenario=scen, duration=4.0, ideal_sensors=False,
                          sim_record=tmp_path / f"{tag}-sim.npz",
                          fc_record=tmp_path / f"{tag}-fc.npz", fc_bind=f"127.0.0.1:{port}",
                          echo=False, fc_extra=["--quiet"])
@@ -165,11 +166,14 @@ def test_fuzzing_the_fc_socket_leaves_the_flight_unchanged(tmp_path):
             if fuzz:
                 def throw() -> None:
                     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                    for d in _fuzz_datagrams(10_000, 11):
+                    for d in datagrams:
                         s.sendto(d, ("127.0.0.1", port))
                         sent[0] += 1
-                        if sent[0] % 500 == 0:
-                            time.sleep(0.002)  # a flood, but one the socket buffer holds
+                        if sent[0] % 100 == 0:
+                            # A flood (~50k/s), paced so that the FC's socket buffer holds
+                            # it even when the loaded machine descheduled the FC a while:
+                            # the kernel must not drop what the test means to count.
+                            time.sleep(0.002)
                     s.close()
                 th = threading.Thread(target=throw)
                 th.start()

@@ -243,7 +243,8 @@ def test_fomav_sitl_ctrl_c_and_a_killed_parent_leave_nothing_running(tmp_path):
     p = _sitl("--scenario", str(scen), "--realtime", "--sim-bind", "127.0.0.1:0",
               "--record-dir", marker)
     _wait_for_line(p, "pair up")
-    assert len(_procs_with(marker)) == 3  # fomav sitl, sim, fc
+    # fomav sitl, sim, fc, and the fc's forked MCAP writer (docs/log.md)
+    assert len(_procs_with(marker)) == 4
     p.kill()  # no chance to clean up: the children's PDEATHSIG must
     p.communicate(timeout=10)
     end = time.monotonic() + 10

@@ -112,7 +112,8 @@ def realtime(seconds: float, tmp: Path) -> dict[str, float]:
     scen = _scenario(tmp, 500, seconds)
     rec = tmp / "rt"
     p = subprocess.run([sys.executable, "-m", "fomav", "sitl", "--scenario", str(scen),
-                        "--realtime", "--sim-bind", "127.0.0.1:0", "--record-dir", str(rec)],
+                        "--realtime", "--sim-bind", "127.0.0.1:0", "--record-dir", str(rec),
+                        "--no-log"],
                        capture_output=True, text=True, timeout=seconds * 3 + 60)
     if p.returncode != 0:
         print(p.stderr)

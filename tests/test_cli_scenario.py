@@ -25,9 +25,16 @@ criteria: {{max_position_rms: 10.0}}
 """
 
 
-def fomav(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
+def fomav(*args: str, timeout: float = 120, cwd: Path = ROOT) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "fomav", *args], capture_output=True,
-                          text=True, timeout=timeout, cwd=ROOT)
+                          text=True, timeout=timeout, cwd=cwd)
+
+
+def run(tmp_path: Path, *args: str, plots: bool = False, **kw) -> subprocess.CompletedProcess:
+    """``fomav scenario run ARGS`` with a fresh run folder under ``tmp_path``."""
+    out = tmp_path / f"run{len(list(tmp_path.glob('run*')))}"
+    extra = () if plots else ("--no-plots",)
+    return fomav("scenario", "run", *args, "--out", str(out), *extra, **kw)
 
 
 def write(tmp_path: Path, text: str, name: str = "s.yaml") -> Path:
@@ -47,7 +54,7 @@ def assert_one_line_error(p: subprocess.CompletedProcess, *needles: str) -> None
 
 @pytest.mark.parametrize("controller", ["foritsm", "feng2014", "pid"])
 def test_json_output_has_every_metric(tmp_path, controller):
-    p = fomav("scenario", "run", str(write(tmp_path, SHORT)), "--in-process",
+    p = run(tmp_path, str(write(tmp_path, SHORT)), "--in-process",
               "--controller", controller, "--json")
     assert p.returncode == 0, p.stderr
     out = json.loads(p.stdout)
@@ -66,7 +73,7 @@ def test_json_output_has_every_metric(tmp_path, controller):
 
 def test_text_table_and_failing_criteria_exit_1(tmp_path):
     text = SHORT.replace("max_position_rms: 10.0", "max_position_rms: 1.0e-6")
-    p = fomav("scenario", "run", str(write(tmp_path, text)), "--in-process",
+    p = run(tmp_path, str(write(tmp_path, text)), "--in-process",
               "--controller", "pid", "--no-progress")
     assert p.returncode == 1
     assert "ISE" in p.stdout and "FAIL max_position_rms" in p.stdout
@@ -75,10 +82,10 @@ def test_text_table_and_failing_criteria_exit_1(tmp_path):
 
 def test_gains_file_option(tmp_path):
     gains = write(tmp_path, "MPC_XY_P: 0.5\n", "g.yaml")
-    p = fomav("scenario", "run", str(write(tmp_path, SHORT)), "--in-process",
+    p = run(tmp_path, str(write(tmp_path, SHORT)), "--in-process",
               "--controller", "pid", "--gains", str(gains), "--json", "--no-progress")
     assert p.returncode == 0, p.stderr
-    base = fomav("scenario", "run", str(write(tmp_path, SHORT)), "--in-process",
+    base = run(tmp_path, str(write(tmp_path, SHORT)), "--in-process",
                  "--controller", "pid", "--json", "--no-progress")
     # a different position gain flies a different flight
     assert json.loads(p.stdout)["metrics"]["ise"]["x"] != \
@@ -89,9 +96,9 @@ def test_without_in_process_flies_the_sitl_pair(tmp_path):
     """The default transport is the SITL pair: same metric keys, a flight of the same shape."""
     path = write(tmp_path, SHORT)
     common = ("--controller", "pid", "--json", "--no-progress")
-    sitl = fomav("scenario", "run", str(path), *common, "--no-log")
+    sitl = run(tmp_path, str(path), *common, "--no-log")
     assert sitl.returncode == 0, sitl.stderr
-    local = fomav("scenario", "run", str(path), "--in-process", *common)
+    local = run(tmp_path, str(path), "--in-process", *common)
     a, b = json.loads(sitl.stdout)["metrics"], json.loads(local.stdout)["metrics"]
     assert a.keys() == b.keys()
     # Sensors and estimator on in SITL, from a cold estimator: over 1.5 s the start-up
@@ -114,7 +121,7 @@ BAD_SCENARIOS = [
 @pytest.mark.parametrize("text,needles", BAD_SCENARIOS, ids=[n[-1] for _, n in BAD_SCENARIOS])
 def test_bad_scenario_exit_2_one_line(tmp_path, text, needles):
     path = tmp_path / "nope.yaml" if text is None else write(tmp_path, text)
-    p = fomav("scenario", "run", str(path), "--in-process", "--no-progress")
+    p = run(tmp_path, str(path), "--in-process", "--no-progress")
     assert_one_line_error(p, *needles)
 
 
@@ -145,7 +152,7 @@ def test_bad_gains_exit_2_one_line(tmp_path, case):
     gains = tmp_path / "g.yaml"
     if text != "missing":
         gains.write_text(text)
-    p = fomav("scenario", "run", str(write(tmp_path, SHORT)), "--in-process",
+    p = run(tmp_path, str(write(tmp_path, SHORT)), "--in-process",
               "--controller", "foritsm", "--gains", str(gains), "--no-progress")
     assert_one_line_error(p, *needles)
 

@@ -66,6 +66,9 @@ def add_fc_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--declination", type=float, default=None, metavar="DEG",
                    help="magnetic declination, east positive (default from the scenario/WMM)")
     p.add_argument("--quiet", action="store_true", help="only errors on the terminal")
+    p.add_argument("--progress", type=float, default=None, metavar="S",
+                   help="print 'fc: progress t=...' every S sim seconds, even with --quiet "
+                   "(the scenario runner's progress bar)")
     from fomav.gcs.cli import add_gcs_arguments
 
     add_gcs_arguments(p, default_on=False)
@@ -78,7 +81,7 @@ def options_from_args(args: argparse.Namespace):
     from fomav.link.udp import parse_address
     from fomav.scenario.schema import load_scenario
 
-    for name in ("rate", "speed", "sim_timeout", "lost_exit", "wait_sim"):
+    for name in ("rate", "speed", "sim_timeout", "lost_exit", "wait_sim", "progress"):
         value = getattr(args, name)
         if value is not None and not value > 0:
             raise UserError(f"--{name.replace('_', '-')} {value:g}: must be > 0")
@@ -101,7 +104,7 @@ def options_from_args(args: argparse.Namespace):
         record=args.record, duration=args.duration, sim_timeout=args.sim_timeout,
         lost_exit=args.lost_exit, wait_sim=args.wait_sim, spin_us=max(0.0, args.spin_us),
         home=home, declination_deg=args.declination, quiet=args.quiet,
-        gcs=gcs_options_from_args(args),
+        gcs=gcs_options_from_args(args), progress=args.progress,
     )
 
 

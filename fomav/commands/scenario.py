@@ -1,44 +1,56 @@
-"""``fomav scenario run FILE``: fly a scenario and score it.
+"""``fomav scenario run FILE``: fly a scenario, score it, write its run folder.
 
-In process (``--in-process``: the model and the flight stack in one Python
-process, no network) or, once it exists, through the SITL pair
-(``fomav.scenario.sitl_runner.run_sitl``). Prints a table, or one JSON object
-with ``--json``; exit 0 when the scenario's criteria pass, 1 when one fails
-(named on stderr), 2 on bad input.
+Through the SITL pair by default (lockstep as fast as possible, or real time
+when the file says ``mode: realtime``), or in process (``--in-process``: the
+model and the flight stack in one Python process, no network). The run folder
+(``--out``, default ``runs/<UTC>-<name>/``) gets the MCAP flight log,
+``metrics.json``, the figures and ``report.md``; ``--controller a,b,c`` flies
+the scenario with each and adds a comparison. Prints a table, or one JSON
+object with ``--json``. Exit 0 when the criteria pass, 1 when one fails (named
+on stderr), 2 on bad input (nothing started), 130 when stopped with Ctrl-C
+(what was flown is scored and written).
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
 import json
 import sys
 from pathlib import Path
+from typing import Any
 
 from fomav.errors import UserError
 from fomav.scenario.report import failed, format_table, summarize
-from fomav.scenario.schema import load_scenario
+from fomav.scenario.schema import MODES, Scenario, load_scenario
 
 EXIT_CRITERIA = 1
+EXIT_INTERRUPTED = 130
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("scenario", help="run and score scenario files")
     sub = parser.add_subparsers(dest="scenario_command", metavar="SUBCOMMAND")
-    run = sub.add_parser("run", help="fly a scenario and print its metrics")
+    run = sub.add_parser("run", help="fly a scenario, print its metrics, write its run folder")
     run.add_argument("file", help="scenario YAML file (see docs/scenarios.md)")
     run.add_argument("--in-process", action="store_true",
                      help="fly model and controller in this process (no network)")
-    run.add_argument("--controller", metavar="NAME",
-                     help="foritsm | feng2014 | pid | package.module:Class "
-                          "(default: the scenario's)")
+    run.add_argument("--controller", metavar="NAME[,NAME...]",
+                     help="foritsm | feng2014 | pid | package.module:Class (default: the "
+                          "scenario's); several, comma-separated, fly one after the other "
+                          "and are compared")
     run.add_argument("--gains", metavar="FILE", help="gains YAML file (default: the stored ones)")
+    run.add_argument("--out", type=Path, metavar="DIR",
+                     help="run folder (default runs/<UTC time>-<scenario name>/)")
+    run.add_argument("--mode", choices=MODES, help="SITL: override the scenario's mode")
+    run.add_argument("--speed", type=float, help="real time: speed factor (default: the "
+                     "scenario's, else 1)")
+    run.add_argument("--no-plots", action="store_true", help="write no figures")
     run.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     run.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     log = run.add_mutually_exclusive_group()
     log.add_argument("--log", type=Path, metavar="PATH.mcap",
-                     help="SITL: the FC's MCAP flight log (default logs/<UTC time>-<scenario>"
-                          ".mcap)")
+                     help="SITL: the FC's MCAP flight log (default: flight.mcap in the run "
+                          "folder)")
     log.add_argument("--no-log", action="store_true", help="SITL: write no flight log")
     run.set_defaults(func=cmd_run)
     parser.set_defaults(func=lambda args: _usage(parser))
@@ -49,56 +61,119 @@ def _usage(parser: argparse.ArgumentParser) -> int:
     return 2
 
 
-def _sitl_runner():
-    """``run_sitl`` of the SITL transport, or a one-line error while it does not exist."""
-    name = "fomav.scenario.sitl_runner"
-    try:
-        module = importlib.import_module(name)
-    except ModuleNotFoundError as exc:
-        if exc.name != name:
-            raise
-        module = None
-    if module is None or not hasattr(module, "run_sitl"):
-        raise UserError("the SITL transport is not available yet; use --in-process to fly "
-                        "the scenario in this process")
-    return module.run_sitl
+def controller_list(text: str | None, scenario: Scenario) -> list[str]:
+    """``"foritsm,pid"`` -> names (default: the scenario's); duplicates are an error."""
+    if text is None:
+        return [scenario.controller.name]
+    names = [n.strip() for n in text.split(",")]
+    if not all(names):
+        raise UserError(f"--controller {text!r}: expected NAME or NAME,NAME,... without empty "
+                        "names")
+    if len(set(names)) != len(names):
+        raise UserError(f"--controller {text!r}: each controller once")
+    return names
 
 
-def _log_path(args: argparse.Namespace, name: str) -> Path | None:
-    """The SITL run's flight log: ``--log``, none with ``--no-log``, else under ``logs/``."""
-    from fomav.commands.fc import log_path
-    from fomav.fc.flightlog import default_log_path
+def check_controllers(scenario: Scenario, names: list[str], gains: str | None) -> None:
+    """Build each controller once (cheap) so that a bad name or gains file stops the run early."""
+    from fomav.control.airframe import load_airframe
+    from fomav.scenario.inprocess import build_controller
 
-    if args.log is None and not args.no_log:
-        return default_log_path(name)
-    return log_path(args)
+    airframe = load_airframe(scenario.vehicle)
+    for name in names:
+        build_controller(scenario, airframe, 1.0 / scenario.rates.control, name, gains)
 
 
-def cmd_run(args: argparse.Namespace) -> int:
-    scenario = load_scenario(args.file)
+def _options(args: argparse.Namespace, scenario: Scenario, names: list[str]) -> None:
+    if args.in_process and (args.log is not None or args.mode or args.speed is not None):
+        bad = "--log" if args.log is not None else ("--mode" if args.mode else "--speed")
+        raise UserError(f"{bad}: applies to SITL runs only (the in-process loop has no "
+                        "processes, clock or flight log)")
+    if args.gains is not None and len(names) > 1:
+        raise UserError("--gains: give one controller with a gains file (a gains file "
+                        "belongs to one controller)")
+    if args.log is not None and len(names) > 1:
+        raise UserError("--log: one flight log per controller is written into each "
+                        "controller's folder; leave --log out with several controllers")
+    if args.speed is not None and not 0 < args.speed <= 100:
+        raise UserError(f"--speed {args.speed:g}: must be in (0, 100]")
+    if args.speed is not None and (args.mode or scenario.mode) != "realtime":
+        raise UserError("--speed: applies to real time only (the file's 'mode: realtime' "
+                        "or --mode realtime)")
+
+
+def fly(scenario: Scenario, controller: str, args: argparse.Namespace,
+        out: Path) -> Any:
+    """One flight of ``scenario`` with ``controller``: the :class:`RunResult`."""
     progress = not args.no_progress
-    if args.in_process and args.log is not None:
-        raise UserError(f"--log {args.log}: the in-process loop writes no flight log "
-                        "(fly through the SITL pair for one)")
     if args.in_process:
         from fomav.scenario.inprocess import run_in_process
 
-        result = run_in_process(scenario, controller=args.controller, gains=args.gains,
-                                progress=progress)
-    else:
-        run_sitl = _sitl_runner()
-        result = run_sitl(scenario, controller=args.controller, gains=args.gains,
-                          progress=progress, log=_log_path(args, scenario.name))
-        if result.meta.get("log") and not args.json:
-            print(f"flight log: {result.meta['log']}", file=sys.stderr)
-    summary = summarize(result, scenario)
+        return run_in_process(scenario, controller=controller, gains=args.gains,
+                              progress=progress)
+    from fomav.scenario.runs import LOG_NAME
+    from fomav.scenario.sitl_runner import run_sitl
+
+    log = None if args.no_log else (args.log or out / LOG_NAME)
+    realtime = None if args.mode is None else args.mode == "realtime"
+    return run_sitl(scenario, controller=controller, gains=args.gains, progress=progress,
+                    log=log, realtime=realtime, speed=args.speed)
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from fomav.scenario.runs import default_out_dir, prepare_out_dir, write_comparison, write_run
+    from fomav.scenario.simcheck import check_sim_side
+
+    scenario = load_scenario(args.file)
+    names = controller_list(args.controller, scenario)
+    _options(args, scenario, names)
+    check_sim_side(scenario)
+    check_controllers(scenario, names, args.gains)
+    root = prepare_out_dir(args.out or default_out_dir(scenario.name))
+    summaries: dict[str, dict[str, Any]] = {}
+    results: dict[str, Any] = {}
+    interrupted = False
+    for name in names:
+        out = prepare_out_dir(root / _folder(name)) if len(names) > 1 else root
+        result = fly(scenario, name, args, out)
+        summary = summarize(result, scenario)
+        summary["out"] = str(out)
+        write_run(out, scenario, result, summary, plots=not args.no_plots)
+        summaries[name], results[name] = summary, result
+        if not args.json:
+            print(format_table(summary))
+            print(f"run folder: {out}", file=sys.stderr)
+        if result.meta.get("interrupted"):
+            interrupted = True
+            break
+    if len(summaries) > 1:
+        write_comparison(root, summaries, results, plots=not args.no_plots)
+        if not args.json:
+            print(f"comparison: {root / 'comparison.md'}", file=sys.stderr)
     if args.json:
-        print(json.dumps(summary, allow_nan=False))
-    else:
-        print(format_table(summary))
-    bad = failed(summary)
-    if bad:
-        names = ", ".join(c["name"] for c in bad)
-        print(f"fomav: scenario {scenario.name}: criteria failed: {names}", file=sys.stderr)
-        return EXIT_CRITERIA
-    return 0
+        doc = next(iter(summaries.values())) if len(names) == 1 else {
+            "scenario": scenario.name, "out": str(root), "runs": summaries}
+        print(json.dumps(doc, allow_nan=False))
+    return _exit_code(scenario, summaries, interrupted)
+
+
+def _folder(name: str) -> str:
+    return name.replace(":", "_").replace("/", "_")
+
+
+def _exit_code(scenario: Scenario, summaries: dict[str, dict[str, Any]],
+               interrupted: bool) -> int:
+    for name, summary in summaries.items():
+        for c in summary["run"].get("not_applied", []):
+            print(f"fomav: note: {scenario.name}: '{c}' is not applied by the in-process loop "
+                  "(ideal sensors, no links)", file=sys.stderr)
+        bad = failed(summary)
+        if bad:
+            label = f" ({name})" if len(summaries) > 1 else ""
+            print(f"fomav: scenario {scenario.name}{label}: criteria failed: "
+                  f"{', '.join(c['name'] for c in bad)}", file=sys.stderr)
+    if interrupted:
+        print(f"fomav: scenario {scenario.name}: interrupted; the flown part was scored and "
+              "written", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    return EXIT_CRITERIA if any(failed(s) for s in summaries.values()) else 0

@@ -39,6 +39,7 @@ from fomav.fc.record import FcRecorder
 from fomav.fc.sources import EstimatedSource, Home, TruthSource, truth_pose
 from fomav.gcs.attach import FcGcs, GcsOptions
 from fomav.link.udp import Address, SimLink
+from fomav.scenario.mission import MissionStart
 from fomav.scenario.schema import Scenario
 from mavshared import frames as fr
 from mavshared.codec import (
@@ -88,6 +89,7 @@ class FcOptions:
     declination_deg: float | None = None
     quiet: bool = False
     gcs: GcsOptions | None = None  # GCS/offboard links (fomav.gcs); None: no links
+    progress: float | None = None  # print "fc: progress t=S" every this many sim seconds
     extra_meta: dict[str, Any] = field(default_factory=dict)
 
 
@@ -146,6 +148,9 @@ class FlightController:
                          *controller_choice(sc, opts.controller, opts.gains), self.airframe,
                          self.dt, h, sc.reference if sc else None, opts.quiet)
         self.program = self.gcs.commander
+        # A scenario mission: armed and started by the commander once pre-arm passes.
+        self.mission_start = MissionStart(sc.mission) if sc is not None and sc.mission else None
+        self._progress_next = 0.0
         g = self.airframe.g
         self.estimated = EstimatedSource(g, self.home, self.dt, _declination(opts))
         self.truth_src = TruthSource(g, self.home)
@@ -282,6 +287,8 @@ class FlightController:
         state = src.state(t) if src.ready else VehicleState(t=t)
         ref, self.controller = self.gcs.before(t, state if src.ready else None, self.stack,
                                                self._health(src.ready), self._last_thrust)
+        if self.mission_start is not None:
+            self.mission_start.step(self.program, t)
         armed = self.program.armed and not self.failsafe
         cmd: Command | None = None
         if armed and src.ready and not self.gcs.idle:
@@ -299,6 +306,9 @@ class FlightController:
         self.gcs.after(t, state if src.ready else None, cmd, step_us * 1e-6 / self.dt,
                        3 if self.counters["gps"] else 0)
         self.counters["steps"] += 1
+        if self.opts.progress is not None and t >= self._progress_next:
+            self._progress_next = t + self.opts.progress
+            print(f"fc: progress t={t:.3f}", flush=True)  # the scenario runner's progress bar
         truth = self._truth_for(time_usec, state)
         if self.recorder is not None:
             self.recorder.add(time_usec, armed, ref, state, truth, cmd, motors, step_us,

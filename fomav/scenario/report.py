@@ -15,7 +15,7 @@ AXIS_LABELS = {"x": "x", "y": "y", "z": "z", "phi": "φ", "theta": "θ", "psi": 
 def summarize(result: RunResult, scenario: Scenario) -> dict[str, Any]:
     """The one JSON object of ``fomav scenario run --json``: metrics, criteria, run facts."""
     metrics = compute_metrics(result)
-    criteria = check_criteria(metrics, scenario.criteria)
+    criteria = check_criteria(metrics, scenario.criteria, result)
     return {
         "scenario": scenario.name,
         "controller": result.meta.get("controller"),
@@ -45,11 +45,12 @@ def format_table(summary: dict[str, Any]) -> str:
         f"{_num(run.get('duration'), ' s')} simulated in {_num(run.get('wall_time'), ' s')} "
         f"({_num(run.get('real_time_factor'))}x real time)",
         "",
-        f"{'axis':<6}{'ISE':>12}{'IAE':>12}{'ITAE':>12}",
+        f"{'axis':<6}{'ISE':>12}{'IAE':>12}{'ITAE':>12}{'RMS':>12}{'max':>12}",
     ]
     for a in AXES:
         lines.append(f"{AXIS_LABELS[a]:<6}{_num(m['ise'][a]):>12}{_num(m['iae'][a]):>12}"
-                     f"{_num(m['itae'][a]):>12}")
+                     f"{_num(m['itae'][a]):>12}{_num(m['rms'][a]):>12}"
+                     f"{_num(m['max_error'][a]):>12}")
     sigma = m["sigma_max_after_1s"]
     lines += [
         "",
@@ -61,6 +62,9 @@ def format_table(summary: dict[str, Any]) -> str:
         f"max attitude error after 1 s {_num(m['attitude_max_after_1s'], ' rad')}; "
         f"max |σ| after 1 s {_num(sigma) if sigma is not None else 'n/a (no σ)'}",
     ]
+    lines.append(f"control effort: RMS thrust {_num(m['thrust_rms'], ' N')}, RMS torque "
+                 f"{_num(m['torque_rms'], ' N m')}; lowest altitude "
+                 f"{_num(m['altitude_min'], ' m')}; landed at {_num(m['landed_at'], ' s')}")
     if m["diverged"]:
         lines.append(f"VEHICLE LOST at t = {m['diverged_at']:.3f} s")
     lines += ["", "criteria:"]
@@ -75,4 +79,9 @@ def _criterion_line(c: dict[str, Any] | CriterionResult) -> str:
     mark = "ok  " if c["passed"] else "FAIL"
     if c["name"] == "no_divergence":
         return f"{mark} no_divergence"
-    return f"{mark} {c['name']}: {_num(c['value'])} <= {c['limit']:g}"
+    return f"{mark} {c['name']}: {_num(c['value'])} {limit_sign(c['name'])} {c['limit']:g}"
+
+
+def limit_sign(name: str) -> str:
+    """``>=`` for the lower limits (``stays_airborne``), ``<=`` for every other criterion."""
+    return ">=" if name == "stays_airborne" else "<="

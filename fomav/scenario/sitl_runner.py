@@ -342,34 +342,53 @@ def _gains_file(gains: str | Path | Mapping[str, Any] | None, tmp: Path) -> Path
     return Path(gains)
 
 
+PROGRESS_RE = re.compile(r"^fc: progress t=([0-9.]+)")
+PROGRESS_EVERY = 0.25  # s of simulated time between the FC's progress lines
+
+
 def run_sitl(scenario: Scenario, controller: str | None = None,
              gains: str | Path | Mapping[str, Any] | None = None, truth: bool = False,
              ideal_sensors: bool = False, progress: bool = False,
              duration: float | None = None, timeout: float | None = None,
-             log: str | Path | None = None) -> RunResult:
-    """Fly ``scenario`` through the SITL pair in lockstep, as fast as possible.
+             log: str | Path | None = None, realtime: bool | None = None,
+             speed: float | None = None) -> RunResult:
+    """Fly ``scenario`` through the SITL pair: lockstep as fast as possible, or real time.
 
     Returns the same :class:`RunResult` as the in-process loop (true state from
-    the sim's record). ``timeout`` bounds the wall time (default: generous).
+    the sim's record). ``realtime``/``speed`` default to the scenario's ``mode``
+    and ``speed``. ``timeout`` bounds the wall time (default: generous).
     ``log``: the FC writes its MCAP flight log there (``meta["log"]``); None: no log.
+    Ctrl-C (KeyboardInterrupt) stops both processes cleanly and returns what was
+    recorded so far with ``meta["interrupted"] = True``.
     """
+    from fomav.scenario.simcheck import check_sim_side
+
+    check_sim_side(scenario)  # the simulator's half: one line, nothing started
     horizon = scenario.duration if duration is None else duration
+    rt = scenario.realtime if realtime is None else realtime
+    spd = scenario.speed if speed is None else speed
     with tempfile.TemporaryDirectory(prefix="fomav-sitl-") as tmpdir:
         tmp = Path(tmpdir)
         cfg = PairConfig(scenario=scenario.source, rate=scenario.rates.control,
                          duration=horizon, controller=controller,
-                         gains=_gains_file(gains, tmp), truth=truth,
+                         gains=_gains_file(gains, tmp), truth=truth, realtime=rt, speed=spd,
                          ideal_sensors=ideal_sensors, sim_record=tmp / "sim.npz",
                          fc_record=tmp / "fc.npz", echo=False,
-                         sim_extra=["--physics-rate", str(scenario.rates.physics)],
-                         fc_extra=["--quiet"], log=Path(log) if log is not None else None)
+                         sim_extra=["--physics-rate", str(scenario.rates.physics),
+                                    "--ground" if scenario.ground else "--no-ground"],
+                         fc_extra=["--quiet", "--progress", repr(PROGRESS_EVERY)],
+                         log=Path(log) if log is not None else None)
         wall0 = time.perf_counter()
         pair = Pair(cfg)
         bar = _bar(horizon, progress)
+        interrupted = False
         try:
             pair.start()
-            limit = timeout if timeout is not None else 60.0 + 10.0 * horizon
+            limit = timeout if timeout is not None else 60.0 + 10.0 * horizon / (
+                spd if rt else 1.0)
             _wait_with_progress(pair, limit, bar, horizon, wall0)
+        except KeyboardInterrupt:
+            interrupted = True  # stop below; keep what both have recorded
         except PairError as exc:
             raise UserError(f"scenario {scenario.name}: SITL pair: {exc}") from None
         finally:
@@ -377,10 +396,16 @@ def run_sitl(scenario: Scenario, controller: str | None = None,
                 bar.close()
             pair.stop()
         wall = time.perf_counter() - wall0
-        _check_exit(pair)
+        if not interrupted:
+            _check_exit(pair)
+        elif not ((tmp / "sim.npz").exists() and (tmp / "fc.npz").exists()):
+            raise KeyboardInterrupt  # stopped before either side had recorded anything
         result = merge_records(tmp / "sim.npz", tmp / "fc.npz", scenario, wall, truth,
-                               ideal_sensors)
+                               ideal_sensors, realtime=rt)
         result.meta["log"] = str(log) if log is not None else None
+        result.meta["interrupted"] = interrupted
+        if rt:
+            result.meta["speed"] = spd
         return result
 
 
@@ -390,7 +415,19 @@ def _bar(total: float, enabled: bool) -> Any:
     from tqdm import tqdm
 
     return tqdm(total=round(total, 3), unit="s", file=sys.stderr, leave=False,
-                bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} s sim (SITL) [{elapsed}]")
+                bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} s sim (SITL) "
+                           "[{elapsed}{postfix}]")
+
+
+def _sim_time(child: Child | None) -> float | None:
+    """The latest simulated time the FC reported (``fc: progress t=...``), if any."""
+    if child is None:
+        return None
+    for line in reversed(child.lines[-8:]):
+        m = PROGRESS_RE.match(line)
+        if m:
+            return float(m.group(1))
+    return None
 
 
 def _wait_with_progress(pair: Pair, limit: float, bar: Any, horizon: float,
@@ -399,8 +436,12 @@ def _wait_with_progress(pair: Pair, limit: float, bar: Any, horizon: float,
     while not pair.wait(0.25):
         if time.monotonic() > end:
             raise PairError(f"did not finish within {limit:g} s", EXIT_CHILD_FAILED)
-        if bar is not None:  # the FC prints nothing in --quiet; show elapsed wall time
-            bar.set_postfix_str(f"{time.perf_counter() - wall0:.1f} s wall", refresh=True)
+        if bar is not None:
+            t = _sim_time(pair.fc)
+            wall = time.perf_counter() - wall0
+            if t is not None:
+                bar.update(round(min(t, horizon) - bar.n, 6))
+                bar.set_postfix_str(f"{t / max(wall, 1e-9):.1f}x real time", refresh=True)
     if bar is not None:
         bar.update(round(horizon - bar.n, 6))
 
@@ -413,8 +454,23 @@ def _check_exit(pair: Pair) -> None:
             raise UserError(f"SITL {ch.name} process failed (exit {code}): {line}")
 
 
+def _join_realtime(k_fc: np.ndarray, k_sim: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Real time: FC rows (the last one per sensor step) with the sim row of that step.
+
+    The FC runs on its own clock with the latest sensor frame, so a step may be
+    controlled twice or not at all (link faults, jitter): samples are uneven.
+    """
+    last = len(k_fc) - 1 - np.unique(k_fc[::-1], return_index=True)[1]
+    last = np.sort(last)
+    sim_of = {int(k): i for i, k in enumerate(k_sim)}
+    keep = [(i, sim_of[int(k_fc[i])]) for i in last if int(k_fc[i]) in sim_of]
+    fi = np.array([a for a, _ in keep], dtype=np.int64)
+    si = np.array([b for _, b in keep], dtype=np.int64)
+    return fi, si
+
+
 def merge_records(sim_path: Path, fc_path: Path, scenario: Scenario, wall: float,
-                  truth: bool, ideal_sensors: bool) -> RunResult:
+                  truth: bool, ideal_sensors: bool, realtime: bool = False) -> RunResult:
     """One :class:`RunResult` from the sim's truth record and the FC's record."""
     from fomav.fc.record import load_record
     from fomav.scenario.inprocess import LOST_POSITION_ERROR, LOST_TILT
@@ -425,17 +481,21 @@ def merge_records(sim_path: Path, fc_path: Path, scenario: Scenario, wall: float
     period_us = round(1e6 / scenario.rates.control)
     k_fc = np.rint(fc["time_usec"] / period_us).astype(np.int64)
     k_sim = np.rint(sim_t * scenario.rates.control).astype(np.int64)
-    n = int(min(k_fc.max(initial=-1), k_sim.max(initial=-1)) + 1)
-    idx_fc = np.full(n, -1)
-    idx_sim = np.full(n, -1)
-    ok = k_fc < n
-    idx_fc[k_fc[ok]] = np.nonzero(ok)[0]
-    ok = k_sim < n
-    idx_sim[k_sim[ok]] = np.nonzero(ok)[0]
-    missing = np.nonzero((idx_fc < 0) | (idx_sim < 0))[0]
-    if missing.size:
-        n = int(missing[0])  # the series end at the first step either side lacks
-    fi, si = idx_fc[:n], idx_sim[:n]
+    if realtime:
+        fi, si = _join_realtime(k_fc, k_sim)
+        n = len(fi)
+    else:
+        n = int(min(k_fc.max(initial=-1), k_sim.max(initial=-1)) + 1)
+        idx_fc = np.full(n, -1)
+        idx_sim = np.full(n, -1)
+        ok = k_fc < n
+        idx_fc[k_fc[ok]] = np.nonzero(ok)[0]
+        ok = k_sim < n
+        idx_sim[k_sim[ok]] = np.nonzero(ok)[0]
+        missing = np.nonzero((idx_fc < 0) | (idx_sim < 0))[0]
+        if missing.size:
+            n = int(missing[0])  # the series end at the first step either side lacks
+        fi, si = idx_fc[:n], idx_sim[:n]
     s = state[si]
     t = fc["t"][fi]
     ref_pos = fc["ref_pos"][fi]
@@ -449,18 +509,19 @@ def merge_records(sim_path: Path, fc_path: Path, scenario: Scenario, wall: float
         diverged_at = float(t[cut])
         n, fi, si, s, t, ref_pos = cut, fi[:cut], si[:cut], s[:cut], t[:cut], ref_pos[:cut]
     summary = fc_meta.get("summary", {})
+    flown = float(t[-1] + 1.0 / scenario.rates.control) if n else 0.0
     meta = {
         "scenario": scenario.name,
         "source": str(scenario.source),
         "controller": fc_meta.get("controller"),
-        "transport": "sitl-lockstep",
+        "transport": "sitl-realtime" if realtime else "sitl-lockstep",
         "truth": truth,
         "ideal_sensors": ideal_sensors,
         "rates": {"physics": scenario.rates.physics, "control": scenario.rates.control},
-        "duration": n / scenario.rates.control,
+        "duration": flown,
         "seed": scenario.seed,
         "wall_time": wall,
-        "real_time_factor": (n / scenario.rates.control) / wall if wall > 0 else math.inf,
+        "real_time_factor": flown / wall if wall > 0 else math.inf,
         "fc": summary,
     }
     est = {f"est_{a}": fc["est_pos"][fi][:, i] for i, a in enumerate("xyz")}

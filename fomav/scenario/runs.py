@@ -1,0 +1,243 @@
+"""Output folders of scenario runs: log, ``metrics.json``, PNG figures, ``report.md``.
+
+One folder per run (``runs/<UTC>-<name>/`` by default)::
+
+    flight.mcap      the FC's MCAP flight log (SITL runs; docs/log.md)
+    metrics.json     every metric per axis, criteria results, run facts, versions,
+                     seed, wall time, the command line
+    *.png            figures (fomav.scenario.plots)
+    report.md        a short report that shows them
+
+Several controllers on one scenario (``--controller a,b``): one such folder per
+controller under the run folder, and ``comparison.md`` / ``comparison.csv`` /
+overlay figures beside them. ``docs/runner.md`` describes the files.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import json
+import platform
+import re
+import sys
+from collections.abc import Mapping, Sequence
+from datetime import UTC, datetime
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+from fomav.errors import UserError
+from fomav.scenario.metrics import json_safe
+from fomav.scenario.report import AXIS_LABELS, failed, limit_sign
+from fomav.scenario.result import RunResult
+from fomav.scenario.schema import AXES, Scenario
+
+LOG_NAME = "flight.mcap"
+PACKAGES = ("fomav", "numpy", "scipy", "pymavlink", "mcap", "matplotlib", "pyyaml")
+
+
+def utc_stamp() -> str:
+    return datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
+
+
+def default_out_dir(name: str, root: str | Path = "runs") -> Path:
+    """``runs/<UTC>-<name>/`` (a new folder; ``-2``, ``-3`` ... if that one exists)."""
+    safe = re.sub(r"[^A-Za-z0-9_.-]+", "_", name) or "scenario"
+    base = Path(root) / f"{utc_stamp()}-{safe}"
+    path, n = base, 1
+    while path.exists():
+        n += 1
+        path = base.with_name(f"{base.name}-{n}")
+    return path
+
+
+def prepare_out_dir(path: str | Path) -> Path:
+    """Create ``path`` (and parents); a file there, or an unwritable place, is a one-line error."""
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out {out}: exists and is not a directory")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"--out {out}: cannot create the folder ({exc.strerror})") from None
+    return out
+
+
+def versions() -> dict[str, str]:
+    """Python, platform and the versions of the packages a result depends on."""
+    out = {"python": platform.python_version(), "platform": platform.platform()}
+    for name in PACKAGES:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def _sha256(path: Path) -> str | None:
+    try:
+        return hashlib.sha256(path.read_bytes()).hexdigest()
+    except OSError:
+        return None
+
+
+def run_document(summary: dict[str, Any], scenario: Scenario,
+                 argv: Sequence[str] | None = None) -> dict[str, Any]:
+    """What ``metrics.json`` holds: the summary plus provenance."""
+    run = summary.get("run", {})
+    return json_safe({
+        **summary,
+        "seed": scenario.seed,
+        "wall_time": run.get("wall_time"),
+        "scenario_file": str(scenario.source),
+        "scenario_sha256": _sha256(Path(scenario.source)),
+        "command_line": list(sys.argv if argv is None else argv),
+        "utc": utc_stamp(),
+        "versions": versions(),
+    })
+
+
+def write_run(out: Path, scenario: Scenario, result: RunResult, summary: dict[str, Any],
+              argv: Sequence[str] | None = None, plots: bool = True) -> list[Path]:
+    """Write ``metrics.json``, the figures and ``report.md`` into ``out``; the files written."""
+    from fomav.scenario.plots import plot_run
+
+    out = prepare_out_dir(out)
+    doc = run_document(summary, scenario, argv)
+    metrics_path = out / "metrics.json"
+    metrics_path.write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n")
+    figures = plot_run(result, out) if plots else []
+    report = out / "report.md"
+    report.write_text(report_markdown(doc, figures, out))
+    return [metrics_path, *figures, report]
+
+
+def _fmt(v: Any) -> str:
+    if v is None:
+        return "—"
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return str(v)
+
+
+def report_markdown(doc: dict[str, Any], figures: Sequence[Path], out: Path) -> str:
+    """A short report: verdict, criteria, metrics per axis, run facts, the figures."""
+    m, run = doc["metrics"], doc.get("run", {})
+    verdict = "PASSED" if doc["passed"] else "FAILED: " + ", ".join(
+        c["name"] for c in failed(doc))
+    lines = [
+        f"# {doc['scenario']} — {doc['controller']}",
+        "",
+        f"**{verdict}** · transport {doc['transport']} · seed {doc['seed']} · "
+        f"{_fmt(run.get('duration'))} s simulated in {_fmt(run.get('wall_time'))} s "
+        f"({_fmt(run.get('real_time_factor'))}x real time)"
+        + (" · **interrupted (Ctrl-C): partial flight**" if run.get("interrupted") else ""),
+        "",
+        f"Scenario file `{doc['scenario_file']}`; command `{' '.join(doc['command_line'])}`.",
+        "",
+        "## Criteria",
+        "",
+        "| criterion | value | limit | result |",
+        "| --- | --- | --- | --- |",
+    ]
+    for c in doc["criteria"]:
+        limit = "—" if c["name"] == "no_divergence" else f"{limit_sign(c['name'])} {c['limit']:g}"
+        lines.append(f"| {c['name']} | {_fmt(c['value'])} | {limit} | "
+                     f"{'ok' if c['passed'] else '**FAIL**'} |")
+    lines += ["", "## Metrics", "", "| axis | ISE | IAE | ITAE | RMS | max |",
+              "| --- | --- | --- | --- | --- | --- |"]
+    for a in AXES:
+        lines.append(f"| {AXIS_LABELS[a]} | " + " | ".join(
+            _fmt(m[k][a]) for k in ("ise", "iae", "itae", "rms", "max_error")) + " |")
+    lines += [
+        "",
+        f"Position error RMS {_fmt(m['position_rms'])} m, max {_fmt(m['position_max'])} m; "
+        f"settling ({m['settling_band']:g} m band) {_fmt(m['settling_time'])} s; max attitude "
+        f"error after 1 s {_fmt(m['attitude_max_after_1s'])} rad; max |σ| after 1 s "
+        f"{_fmt(m['sigma_max_after_1s'])}.",
+        f"IADU thrust {_fmt(m['iadu_thrust'])} N, torques {_fmt(m['iadu_torque'])} N m; RMS "
+        f"thrust {_fmt(m['thrust_rms'])} N, torque {_fmt(m['torque_rms'])} N m; lowest "
+        f"altitude {_fmt(m['altitude_min'])} m; "
+        + (f"landed at {_fmt(m['landed_at'])} s." if m["landed_at"] is not None
+           else "not landed at the end."),
+        "",
+        "Definitions: docs/metrics.md.",
+        "",
+    ]
+    if figures:
+        lines += ["## Figures", ""]
+        for f in figures:
+            rel = f.relative_to(out) if f.is_relative_to(out) else f
+            lines += [f"![{f.stem}]({rel.as_posix()})", ""]
+    return "\n".join(lines) + "\n"
+
+
+# --- comparison of several controllers ---------------------------------------------------
+
+COMPARE_ROWS: tuple[tuple[str, str], ...] = (
+    *((f"ise.{a}", f"ISE {AXIS_LABELS[a]}") for a in AXES),
+    *((f"rms.{a}", f"RMS {AXIS_LABELS[a]}") for a in AXES),
+    ("position_rms", "position RMS [m]"),
+    ("position_max", "position max [m]"),
+    ("attitude_max_after_1s", "attitude max after 1 s [rad]"),
+    ("settling_time", "settling time [s]"),
+    ("iadu_thrust", "IADU thrust [N]"),
+    ("iadu_torque", "IADU torques [N m]"),
+    ("thrust_rms", "RMS thrust [N]"),
+    ("torque_rms", "RMS torque [N m]"),
+    ("sigma_max_after_1s", "max |σ| after 1 s"),
+)
+
+
+def metric_value(metrics: Mapping[str, Any], key: str) -> Any:
+    """``"ise.x"`` -> ``metrics["ise"]["x"]``."""
+    value: Any = metrics
+    for part in key.split("."):
+        value = value.get(part) if isinstance(value, Mapping) else None
+    return value
+
+
+def write_comparison(out: Path, summaries: Mapping[str, dict[str, Any]],
+                     results: Mapping[str, RunResult], plots: bool = True) -> list[Path]:
+    """``comparison.md``, ``comparison.csv`` and overlay figures of one scenario's runs."""
+    from fomav.scenario.plots import plot_comparison
+
+    names = list(summaries)
+    csv_path = out / "comparison.csv"
+    with csv_path.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["metric", *names])
+        w.writerow(["passed", *(summaries[n]["passed"] for n in names)])
+        for key, _ in COMPARE_ROWS:
+            w.writerow([key, *(_csv(metric_value(summaries[n]["metrics"], key)) for n in names)])
+    figures = plot_comparison(results, out) if plots else []
+    first = summaries[names[0]]
+    lines = [f"# {first['scenario']}: comparison of {', '.join(names)}", "",
+             f"transport {first['transport']} · seed {first['run'].get('seed')} · same "
+             "scenario file, each controller with its stored (or the scenario's) gains", "",
+             "| metric | " + " | ".join(names) + " |",
+             "| --- |" + " --- |" * len(names),
+             "| verdict | " + " | ".join("pass" if summaries[n]["passed"] else "**FAIL**"
+                                        for n in names) + " |"]
+    for key, label in COMPARE_ROWS:
+        vals = [metric_value(summaries[n]["metrics"], key) for n in names]
+        nums = [v for v in vals if isinstance(v, int | float)]
+        best = min(nums) if nums else None
+        cells = [("**" + _fmt(v) + "**") if v is not None and v == best and len(nums) > 1
+                 else _fmt(v) for v in vals]
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    lines += ["", "Bold: the lowest value of a row. Per-controller folders hold each run's "
+              "report, metrics and figures.", ""]
+    for n in names:
+        lines.append(f"* [{n}]({n}/report.md)")
+    lines.append("")
+    for f in figures:
+        lines += [f"![{f.stem}]({f.name})", ""]
+    md = out / "comparison.md"
+    md.write_text("\n".join(lines) + "\n")
+    return [csv_path, md, *figures]
+
+
+def _csv(v: Any) -> Any:
+    return "" if v is None else (repr(v) if isinstance(v, float) else v)

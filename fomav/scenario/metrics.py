@@ -72,11 +72,17 @@ def landed_at(t: np.ndarray, pos: np.ndarray, vel: np.ndarray) -> float | None:
 
 
 def tracking_errors(r: RunResult) -> np.ndarray:
-    """(N, 6) errors ``x, y, z, φ, θ, ψ`` as defined in the module docstring."""
+    """(N, 6) errors ``x, y, z, φ, θ, ψ`` as defined in the module docstring.
+
+    Rows where the controller did not run (disarmed, idle on the ground, no
+    estimate yet: no attitude target) are NaN: nothing was being tracked there.
+    """
     e = np.empty((len(r), 6))
     e[:, :3] = r.pos - r.ref_pos
     e[:, 3:5] = r.euler[:, :2] - r.att_target[:, :2]
     e[:, 5] = (r.euler[:, 2] - r.ref_yaw + math.pi) % (2 * math.pi) - math.pi
+    idle = ~np.isfinite(r.att_target[:, :2]).all(axis=1)
+    e[idle] = np.nan
     return e
 
 
@@ -139,14 +145,18 @@ def _nanmin(a: np.ndarray) -> float:
 
 
 def _rms(a: np.ndarray) -> float:
+    """RMS over the finite samples (NaN: nothing tracked there); NaN if there are none."""
+    a = a[np.isfinite(a)]
     return float(np.sqrt(np.mean(a * a))) if a.size else float("nan")
 
 
 def compute_metrics(r: RunResult, settling_band: float = SETTLING_BAND) -> Metrics:
     """Score a run (see the module docstring and ``docs/metrics.md``)."""
     t = r.t
-    e = tracking_errors(r)
-    pos_err = np.sqrt(np.sum(e[:, :3] ** 2, axis=1))
+    e_nan = tracking_errors(r)
+    e = np.nan_to_num(e_nan)  # integrals: no error while nothing is tracked
+    pos_err_nan = np.sqrt(np.sum(e_nan[:, :3] ** 2, axis=1))
+    pos_err = np.nan_to_num(pos_err_nan)
     late = t >= SIGMA_SKIP
     sigmas = sigma_channels(r)
     sigma_max = {k: _nanmax(np.abs(v[late])) for k, v in sigmas.items()}
@@ -155,14 +165,14 @@ def compute_metrics(r: RunResult, settling_band: float = SETTLING_BAND) -> Metri
         ise={a: ise(t, e[:, i]) for i, a in enumerate(AXES)},
         iae={a: iae(t, e[:, i]) for i, a in enumerate(AXES)},
         itae={a: itae(t, e[:, i]) for i, a in enumerate(AXES)},
-        rms={a: _rms(e[:, i]) for i, a in enumerate(AXES)},
-        max_error={a: _nanmax(np.abs(e[:, i])) for i, a in enumerate(AXES)},
+        rms={a: _rms(e_nan[:, i]) for i, a in enumerate(AXES)},
+        max_error={a: _nanmax(np.abs(e_nan[:, i])) for i, a in enumerate(AXES)},
         iadu_thrust=iadu(r.thrust),
         iadu_torque=iadu(r.torque),
         iadu_torque_axes={a: iadu(r.torque[:, i]) for i, a in enumerate(AXES[3:])},
-        position_rms=float(np.sqrt(np.mean(pos_err**2))) if len(t) else float("nan"),
-        position_max=_nanmax(pos_err),
-        attitude_max_after_1s=_nanmax(np.abs(e[late, 3:])),
+        position_rms=_rms(pos_err_nan),
+        position_max=_nanmax(pos_err_nan),
+        attitude_max_after_1s=_nanmax(np.abs(e_nan[late, 3:])),
         settling_time=settling_time(t, pos_err, settling_band),
         settling_band=settling_band,
         sigma_max_after_1s=max(sigma_max.values()) if sigma_max else None,

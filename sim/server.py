@@ -35,6 +35,8 @@ import numpy as np
 
 from mavshared import codec
 from sim.errors import SimConfigError
+from sim.faults import SensorFaults
+from sim.linkfaults import LinkFaultModel, RealtimeLink, run_lockstep
 from sim.model import Quadrotor
 from sim.sensors import Sensors, snapshot
 from sim.world import World
@@ -148,6 +150,12 @@ class SimServer:
             self.model.ground_z = 0.0
         cfg = world.sensors.ideal() if ideal_sensors else world.sensors
         self.sensors = Sensors(cfg, world.home, opts.rate, world.seed, world.params.g)
+        # Faults (docs/sim.md): sensor faults on the sensor fields, link faults on the datagrams.
+        self.faults = (SensorFaults(world.sensor_faults, world.seed, self.sensors.proj,
+                                    world.home.alt) if world.sensor_faults else None)
+        self.link_faults = (LinkFaultModel(world.link_faults, world.seed)
+                            if world.link_faults else None)
+        self._rt_link: RealtimeLink | None = None  # real time with link faults
         self.enc = codec.Encoder(codec.SIM_SYSID, codec.SIM_COMPID)
         self.dec = codec.Decoder(accept_sysids=opts.accept_sysids)
         self.stats = LoopStats()
@@ -202,6 +210,23 @@ class SimServer:
         self.sock.close()
 
     def _send(self, data: bytes) -> None:
+        rt = self._rt_link
+        if rt is not None and self.stats.steps > 0:  # link faults, real time (after t_0)
+            for d, _ in rt.route("out", data, None, self.model.t, time.monotonic()):
+                self._sendto(d)
+            return
+        self._sendto(data)
+
+    def _link_due(self) -> None:
+        """Real-time link faults: pass on the delayed datagrams whose time has come."""
+        assert self._rt_link is not None
+        for direction, data, addr in self._rt_link.due(time.monotonic()):
+            if direction == "out":
+                self._sendto(data)
+            else:
+                self._handle(data, addr)
+
+    def _sendto(self, data: bytes) -> None:
         if self.target is None:
             return
         try:
@@ -218,6 +243,11 @@ class SimServer:
             return False
         except OSError:  # e.g. ICMP port unreachable reported on the socket
             self.stats.recv_errors += 1
+            return True
+        rt = self._rt_link
+        if rt is not None and rt.inbound and self.stats.steps > 0:
+            for d, a in rt.route("in", data, addr[:2], self.model.t, time.monotonic()):
+                self._handle(d, a)
             return True
         self._handle(data, addr[:2])
         return True
@@ -271,12 +301,21 @@ class SimServer:
         t_us = k * self.period_us
         enc, sen = self.enc, self.sensors
         snap = snapshot(self.model)
-        out = enc.hil_sensor(*sen.hil_sensor_fields(k, t_us, snap))
+        faults = self.faults
+        if faults is None:
+            out = enc.hil_sensor(*sen.hil_sensor_fields(k, t_us, snap))
+        else:
+            out = enc.hil_sensor(*faults.hil_sensor(sen.hil_sensor_fields(k, t_us, snap),
+                                                     t_us * 1e-6))
         if self.opts.send_truth:
             out += enc.hil_state_quaternion(*sen.truth_fields(t_us, snap))
             out += enc.odometry(*sen.odometry_fields(t_us, snap))
         if t_us >= self._next_gps_us:
-            out += enc.hil_gps(*sen.hil_gps_fields(t_us, snap))
+            gps = sen.hil_gps_fields(t_us, snap)
+            if faults is not None:
+                gps = faults.hil_gps(gps, t_us * 1e-6)
+            if gps is not None:
+                out += enc.hil_gps(*gps)
             self._next_gps_us += self.gps_period_us
         return out
 
@@ -324,6 +363,8 @@ class SimServer:
         return code
 
     def _run_lockstep(self) -> int:
+        if self.link_faults is not None:
+            return run_lockstep(self)  # sim/linkfaults.py: the same exchange, faulted
         total = self._steps_total()
         k = 0
         while not self.stop_requested and (total is None or k < total):
@@ -401,6 +442,8 @@ class SimServer:
         ``t_k``. Entered from a lost lockstep run, the frames of ``k0`` are out.
         """
         total = self._steps_total()
+        if self.link_faults is not None:
+            self._rt_link = RealtimeLink(self.link_faults)
         wall_period = self.period_us * 1e-6 / self.opts.speed
         spin = self.opts.spin_us * 1e-6
         lost = from_lockstep
@@ -442,15 +485,21 @@ class SimServer:
     def _wait_until(self, release: float, spin: float) -> None:
         """Receive until ``release``: poll with a timeout, then spin the last ``spin`` s."""
         recv = self._recv_nowait
+        rt = self._rt_link
         while True:
             while recv():
                 pass
+            if rt is not None:
+                self._link_due()
             now = time.monotonic()
             left = release - now
             if left <= 0 or self.stop_requested:
                 return
             if left > spin:
-                self._poll.poll(min(left - spin, 0.1) * 1000.0)
+                wait = min(left - spin, 0.1)
+                if rt is not None:
+                    wait = max(min(wait, rt.next_due() - now), 0.0)
+                self._poll.poll(wait * 1000.0)
 
     # --- exit ---------------------------------------------------------------------------
 
@@ -460,6 +509,10 @@ class SimServer:
         st.extra = {"codec": self.dec.stats.as_dict(), "exit_code": code,
                     "sim_time": round(self.model.t, 9),
                     "nan_commands": self.model.nan_commands}
+        if self.faults is not None:
+            st.extra["sensor_faults"] = self.faults.counts
+        if self.link_faults is not None:
+            st.extra["link_faults"] = self.link_faults.counts
         print("sim: stats " + json.dumps(_stats_dict(st)), file=sys.stderr, flush=True)
         if self.recorder is not None and self.opts.record is not None:
             meta = {"rate": self.opts.rate, "physics_rate": self.opts.physics_rate,

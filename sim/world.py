@@ -3,9 +3,9 @@
 A scenario (docs/scenarios.md) also holds the reference, the controller and
 the criteria: those belong to the flight controller and the runner, which
 validate them; the simulator reads only ``vehicle`` (and ``vehicle_overrides``,
-merged over it), ``initial_state``,
-``home``, ``disturbances``, ``sensors``, ``seed``, ``duration`` and ``rates``
-and ignores the other keys. Every error is one :class:`SimConfigError` line
+merged over it), ``initial_state``, ``home``, ``disturbances``, ``sensors``
+(with ``sensors.faults``), ``link_faults``, ``seed``, ``duration`` and
+``rates`` and ignores the other keys. Every error is one :class:`SimConfigError` line
 naming the file and the key path.
 
 The vehicle file may hold a ``sensors:`` section too (the vehicle's own
@@ -23,6 +23,8 @@ import yaml
 
 from sim.disturbances import DisturbanceSet, eval_number, parse_disturbances
 from sim.errors import SimConfigError
+from sim.faults import Fault, parse_faults
+from sim.linkfaults import LinkFault, parse_link_faults
 from sim.sensors import DEFAULT_SENSORS, Home, SensorConfig, parse_sensors
 from sim.vehicle import DEFAULT_VEHICLE, VehicleParams, load_vehicle
 
@@ -47,6 +49,16 @@ class World:
     duration: float | None = None  # s; None = until stopped
     physics_rate: int | None = None  # Hz, from ``rates.physics``
     control_rate: int | None = None  # Hz, from ``rates.control``
+    sensor_faults: tuple[Fault, ...] = ()  # ``sensors.faults`` (sim/faults.py)
+    link_faults: tuple[LinkFault, ...] = ()  # ``link_faults`` with ``link: sim`` (applied here)
+    gcs_link_faults: tuple[LinkFault, ...] = ()  # ``link: gcs``: validated, the FC applies them
+
+    @property
+    def sitl_only(self) -> list[str]:
+        """What only the SITL pair has (the in-process loop has ideal sensors and no link)."""
+        return [name for name, v in (("sensors.faults", self.sensor_faults),
+                                     ("link_faults", self.link_faults + self.gcs_link_faults))
+                if v]
 
 
 def _read_yaml(path: Path, what: str) -> Any:
@@ -144,7 +156,13 @@ def load_world(scenario: str | Path | None = None, vehicle: str | Path | None = 
            for k in _STATE_KEYS}
     rates = _mapping(tree.get("rates"), f"{src}: rates", ("physics", "control"))
     duration = tree.get("duration")
-    sensors = parse_sensors(tree.get("sensors"), src, default=vehicle_sensors(vpath))
+    sensors_spec = tree.get("sensors")
+    faults: list[Fault] = []
+    if isinstance(sensors_spec, dict) and "faults" in sensors_spec:
+        sensors_spec = dict(sensors_spec)
+        faults = parse_faults(sensors_spec.pop("faults"), src)
+    sensors = parse_sensors(sensors_spec, src, default=vehicle_sensors(vpath))
+    link = parse_link_faults(tree.get("link_faults"), src)
     seed = _integer(tree.get("seed", 0), f"{src}: seed", 0, 2**32 - 1)
     return World(
         vehicle_path=vpath,
@@ -162,4 +180,7 @@ def load_world(scenario: str | Path | None = None, vehicle: str | Path | None = 
                       if "physics" in rates else None),
         control_rate=(_integer(rates["control"], f"{src}: rates.control", 1, 100_000)
                       if "control" in rates else None),
+        sensor_faults=tuple(faults),
+        link_faults=tuple(f for f in link if f.link == "sim"),
+        gcs_link_faults=tuple(f for f in link if f.link == "gcs"),
     )

@@ -44,6 +44,9 @@ def sim_inputs(scenario: Scenario) -> tuple[VehicleParams, DisturbanceSet]:
     (:func:`fomav.scenario.simcheck.check_sim_side`): a one-line :class:`UserError`.
     """
     world = check_sim_side(scenario)
+    if world.sitl_only:  # docs/scenarios.md: the in-process loop has ideal sensors, no link
+        print(f"fomav: warning: {scenario.source}: {' and '.join(world.sitl_only)} act only in "
+              "the SITL pair; the in-process loop ignores them", file=sys.stderr)
     return world.params, world.disturbances
 
 

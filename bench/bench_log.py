@@ -128,6 +128,7 @@ def sim_main(port: int) -> None:
     """The stand-in simulator: lockstep, 2 physics steps of 1 ms per sensor frame."""
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind(("127.0.0.1", port))
+    print("ready", flush=True)  # _start_sim waits for this line
     enc, dec = Encoder(1, 25), Decoder()
     x = [0.0] * 12
     u = [0.0, 0.0, 9.81, 0.0]
@@ -186,7 +187,10 @@ def lockstep(port: int, steps: int, log: FlightLog | None) -> float:
 def _start_sim(port: int) -> subprocess.Popen:
     root = Path(__file__).resolve().parent.parent
     code = f"from bench.bench_log import sim_main; sim_main({port})"
-    return subprocess.Popen([sys.executable, "-c", code], cwd=root)
+    p = subprocess.Popen([sys.executable, "-c", code], cwd=root, stdout=subprocess.PIPE,
+                         text=True)
+    p.stdout.readline()  # type: ignore[union-attr] - bound and listening
+    return p
 
 
 def _free_port() -> int:
@@ -213,7 +217,6 @@ def bench_lockstep(tmp: Path, steps: int = 3000, rounds: int = 5,
             for name in out:
                 port = _free_port()
                 sim = _start_sim(port)  # inherits the affinity
-                time.sleep(0.3)
                 try:
                     variant = LOCKSTEP_VARIANTS[name]
                     if variant is None:

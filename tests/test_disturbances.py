@@ -244,3 +244,58 @@ def test_yaw_torque_at_hover_thrust_is_capped_by_d_over_b():
         np.arange(2 * math.pi, 8 * math.pi, 1e-4))[:, 5])
     assert 9.5 < peak <= 10.0  # 5 sin 4t + 5 cos 5t
     assert cap / P.Jzz > peak
+
+
+# --- impulse and noise ------------------------------------------------------------------------
+
+def test_impulse_by_area_and_by_peak():
+    ds = parse_disturbances([
+        {"type": "impulse", "axis": "y", "start": 1.0, "width": 0.01, "area": 0.05},
+        {"type": "impulse", "axis": "phi", "kind": "torque", "start": 2.0, "width": 0.002,
+         "peak": P.Jxx * 40.0},
+    ], "src", P)
+    assert ds.value(0.999) == (0.0,) * 6 and ds.value(1.01) == (0.0,) * 6
+    assert ds.value(1.0)[1] == pytest.approx(5.0) and ds.value(1.0099)[1] == pytest.approx(5.0)
+    assert ds.value(2.001)[3] == pytest.approx(40.0) and ds.value(2.002)[3] == 0.0
+    # Held over 1 ms physics steps, the velocity change is the area (aligned start and width).
+    t = np.arange(0.0, 3.0, 1e-3)
+    assert ds.sample(t)[:, 1].sum() * 1e-3 == pytest.approx(0.05, rel=1e-9)
+
+
+def test_noise_is_band_limited_seeded_and_stationary():
+    """First-order Gauss-Markov: σ, and correlation e^{−Δt/τ} with τ = 1/(2π f_c)."""
+    entry = {"type": "noise", "axis": "z", "sigma": 0.8, "bandwidth": 2.0, "start": 1.0,
+             "end": 401.0}
+    a = parse_disturbances([entry], "s", seed=5)
+    t = np.arange(0.0, 402.0, 2e-3)
+    z = a.sample(t)[:, 2]
+    assert np.all(z[t < 1.0] == 0.0) and np.all(z[t >= 401.0] == 0.0)
+    y = z[(t >= 1.0) & (t < 401.0)]
+    tau = 1.0 / (2 * math.pi * 2.0)
+    lag = round(tau / 2e-3)
+    r = float(np.mean((y[:-lag] - y.mean()) * (y[lag:] - y.mean())) / np.var(y))
+    print(f"\nnoise: std {y.std():.3f} (σ 0.8), R(τ) {r:.3f} (e^-1 = {math.exp(-1):.3f})")
+    assert y.std() == pytest.approx(0.8, rel=0.05)
+    assert r == pytest.approx(math.exp(-1.0), abs=0.05)  # T/τ ≈ 5000: s.e. ≈ 0.02
+    assert np.array_equal(parse_disturbances([entry], "s", seed=5).sample(t)[:, 2], z)
+    assert not np.array_equal(parse_disturbances([entry], "s", seed=6).sample(t)[:, 2], z)
+    # Two noise entries in one list draw from their own streams.
+    two = parse_disturbances([entry, {**entry, "axis": "x"}], "s", seed=5).sample(t[:5000])
+    assert np.array_equal(two[:, 2], z[:5000]) and not np.array_equal(two[:, 0], two[:, 2])
+
+
+@pytest.mark.parametrize(("entry", "message"), [
+    ({"type": "impulse", "axis": "x", "width": 0.01}, "disturbances[0].area: give exactly one"),
+    ({"type": "impulse", "axis": "x", "width": 0.01, "area": 1, "peak": 2},
+     "disturbances[0].area: give exactly one"),
+    ({"type": "impulse", "axis": "x", "width": 0, "area": 1}, "width: must be > 0 s"),
+    ({"type": "impulse", "axis": "x", "width": 0.1, "area": 1, "end": 3},
+     "end: is start + width for an impulse"),
+    ({"type": "noise", "axis": "x", "sigma": -1, "bandwidth": 2}, "sigma: must be >= 0"),
+    ({"type": "noise", "axis": "x", "sigma": 1, "bandwidth": 0}, "bandwidth: must be in (0, 1000]"),
+    ({"type": "noise", "axis": "x", "sigma": 1}, "bandwidth: missing"),
+])
+def test_bad_impulse_and_noise_entries(entry, message):
+    with pytest.raises(SimConfigError) as err:
+        parse_disturbances([entry], "src.yaml")
+    assert message in str(err.value) and "\n" not in str(err.value)

@@ -306,14 +306,14 @@ class SimServer:
             out = enc.hil_sensor(*sen.hil_sensor_fields(k, t_us, snap))
         else:
             out = enc.hil_sensor(*faults.hil_sensor(sen.hil_sensor_fields(k, t_us, snap),
-                                                     t_us * 1e-6))
+                                                     t_us / 1e6))
         if self.opts.send_truth:
             out += enc.hil_state_quaternion(*sen.truth_fields(t_us, snap))
             out += enc.odometry(*sen.odometry_fields(t_us, snap))
         if t_us >= self._next_gps_us:
             gps = sen.hil_gps_fields(t_us, snap)
             if faults is not None:
-                gps = faults.hil_gps(gps, t_us * 1e-6)
+                gps = faults.hil_gps(gps, t_us / 1e6)
             if gps is not None:
                 out += enc.hil_gps(*gps)
             self._next_gps_us += self.gps_period_us

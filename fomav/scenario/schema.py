@@ -264,9 +264,11 @@ def _sweep(ctx: Ctx, value: Any, path: KeyPath, _: dict) -> SweepSpec:
             raise ctx.error(p, "must be a key path such as 'controller' or "
                             "'disturbances[0].terms[0].amp'")
         try:
-            parse_key_path(key)
+            first = parse_key_path(key)[0]
         except ValueError as exc:
             raise ctx.error(p, f"not a key path ({exc})") from None
+        if first in ("seed", "sweep", "name"):
+            raise ctx.error(p, "cannot be swept (seeds: sweep.seeds or --seeds)")
         if not isinstance(values, list) or not values:
             raise ctx.error(p, f"must be a non-empty list of values, got {values!r}")
         out[key] = values

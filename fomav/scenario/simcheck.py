@@ -39,11 +39,37 @@ def sim_error(scenario: Scenario, exc: SimConfigError) -> UserError:
     return UserError(text)
 
 
+# Sensor faults that replace a sensor's output: two at once would make the output
+# depend on the list order, so their windows must not overlap on one sensor.
+EXCLUSIVE_FAULTS = ("stuck", "dropout", "gps_loss")
+
+
 def check_sim_side(scenario: Scenario) -> Any:
     """``sim.world.World`` of the scenario; any problem is a one-line :class:`UserError`."""
     from sim.world import load_world
 
     try:
-        return load_world(scenario.source)
+        world = load_world(scenario.source)
     except SimConfigError as exc:
         raise sim_error(scenario, exc) from None
+    _exclusive_windows(scenario, getattr(world, "sensor_faults", ()))
+    return world
+
+
+def _exclusive_windows(scenario: Scenario, faults: Any) -> None:
+    """No two output-replacing faults (:data:`EXCLUSIVE_FAULTS`) overlap on one sensor."""
+    seen: list[tuple[int, Any]] = []
+    for i, f in enumerate(faults):
+        if f.kind not in EXCLUSIVE_FAULTS:
+            continue
+        for j, g in seen:
+            if g.sensor == f.sensor and f.start < g.end and g.start < f.end:
+                path = f"sensors.faults[{i}]"
+                line = scenario.line_of(path)
+                where = f"{scenario.source}:{line}" if line else str(scenario.source)
+                raise UserError(
+                    f"{where}: key '{path}': window [{f.start:g}, {f.end:g}) overlaps "
+                    f"sensors.faults[{j}] [{g.start:g}, {g.end:g}) on sensor {f.sensor} "
+                    f"(expected separate windows: {', '.join(EXCLUSIVE_FAULTS)} each replace "
+                    "the sensor's output)")
+        seen.append((i, f))

@@ -1,0 +1,363 @@
+"""Sweeps: many instances of one scenario (seeds x a parameter grid), in parallel, tabulated.
+
+An instance is the scenario file with grid values written into it (``controller``
+sets ``controller.name``; any other key is a path into the file such as
+``disturbances[0].terms[0].amp`` that must exist) and its own ``seed``
+(``seed, seed+1, ...``). Every instance file is written and validated (both
+halves: the loader and the simulator's) before the first one flies. Instances
+run on local cores (:class:`concurrent.futures.ProcessPoolExecutor`, each worker
+pinned to one core so that a SITL pair's two processes share it, as the
+lockstep runner wants) or on a Dask distributed cluster (``scheduler``); each is
+a lockstep SITL pair or, ``in_process``, the in-process loop. The results are
+one row per instance (``results.csv``) and per grid point the percentiles of
+the main metrics and the failure counts (``summary.csv``, ``summary.md``).
+``docs/runner.md`` describes the files.
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import itertools
+import multiprocessing as mp
+import os
+import sys
+import tempfile
+import time
+import traceback
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from fomav.errors import UserError
+from fomav.scenario.schema import Scenario, load_scenario, parse_key_path
+from fomav.scenario.validate import format_path, load_yaml
+
+# Metrics summarised per grid point (dotted paths into Metrics.to_dict()).
+SUMMARY_METRICS = (
+    "position_rms", "position_max", "attitude_max_after_1s", "settling_time",
+    "ise.x", "ise.y", "ise.z", "ise.phi", "ise.theta", "ise.psi",
+    "iadu_thrust", "iadu_torque", "thrust_rms", "torque_rms",
+)
+PERCENTILES = (5, 50, 95)
+
+
+@dataclass(frozen=True)
+class Instance:
+    """One scenario instance: its grid point, seed and the scenario text to fly."""
+
+    index: int
+    point: tuple[tuple[str, Any], ...]
+    seed: int
+    text: str  # the instance's scenario YAML (absolute vehicle and gains paths)
+    name: str
+
+
+def _absolute_paths(tree: dict[str, Any], base: Path) -> None:
+    """Vehicle and gains paths relative to the scenario file -> absolute (instances move)."""
+    if isinstance(tree.get("vehicle"), str):
+        tree["vehicle"] = str((base / tree["vehicle"]).resolve())
+    else:
+        from fomav.scenario.schema import DEFAULT_VEHICLE
+
+        tree["vehicle"] = str((base / DEFAULT_VEHICLE).resolve())
+    ctrl = tree.get("controller")
+    if isinstance(ctrl, dict) and isinstance(ctrl.get("gains"), str):
+        ctrl["gains"] = str((base / ctrl["gains"]).resolve())
+
+
+def _set(tree: Any, key: str, value: Any, source: Path) -> None:
+    """Write ``value`` at the key path ``key`` (which must exist) of ``tree``."""
+    if key == "controller":
+        ctrl = tree.get("controller")
+        tree["controller"] = {**(ctrl if isinstance(ctrl, dict) else {}), "name": value}
+        return
+    path = parse_key_path(key)
+    node = tree
+    for i, part in enumerate(path):
+        where = format_path(path[:i + 1])
+        last = i == len(path) - 1
+        if isinstance(part, int):
+            if not isinstance(node, list) or not 0 <= part < len(node):
+                raise UserError(f"{source}: key 'sweep.grid.{key}': {where} does not exist in "
+                                "the scenario (a grid key must name an existing value)")
+        elif not isinstance(node, dict) or part not in node:
+            raise UserError(f"{source}: key 'sweep.grid.{key}': {where} does not exist in the "
+                            "scenario (a grid key must name an existing value)")
+        if last:
+            node[part] = value
+        else:
+            node = node[part]
+
+
+def expand(path: str | Path, seeds: int | None = None) -> tuple[Scenario, list[Instance]]:
+    """The base scenario and its instances: grid points x ``seeds`` (default: the file's)."""
+    base = load_scenario(path)
+    tree, _ = load_yaml(path, "scenario")
+    source = Path(path)
+    spec = base.sweep
+    n_seeds = seeds if seeds is not None else (spec.seeds if spec else 1)
+    if n_seeds < 1:
+        raise UserError(f"--seeds {n_seeds}: must be >= 1")
+    grid = spec.grid if spec else {}
+    tree = dict(tree)
+    tree.pop("sweep", None)
+    _absolute_paths(tree, source.resolve().parent)
+    keys = list(grid)
+    out: list[Instance] = []
+    for values in itertools.product(*(grid[k] for k in keys)):
+        point = tuple(zip(keys, values, strict=True))
+        for j in range(n_seeds):
+            inst = copy.deepcopy(tree)
+            for k, v in point:
+                _set(inst, k, v, source)
+            inst["seed"] = (base.seed + j) % 2**32
+            name = f"{len(out):04d}"
+            out.append(Instance(len(out), point, inst["seed"], yaml.safe_dump(inst,
+                                sort_keys=False), name))
+    return base, out
+
+
+def validate(instances: Sequence[Instance], folder: Path, source: Path) -> None:
+    """Write each instance file into ``folder`` and validate it fully (nothing flies yet)."""
+    from fomav.scenario.simcheck import check_sim_side
+
+    folder.mkdir(parents=True, exist_ok=True)
+    for inst in instances:
+        p = folder / f"{inst.name}.yaml"
+        p.write_text(inst.text)
+        try:
+            check_sim_side(load_scenario(p))
+        except UserError as exc:
+            point = ", ".join(f"{k}={v!r}" for k, v in inst.point) or "no grid"
+            raise UserError(f"{source}: sweep instance {inst.name} ({point}, seed "
+                            f"{inst.seed}): {exc}") from None
+
+
+# --- one instance (runs in a worker: a top-level function, plain data in and out) ---------
+
+def run_instance(inst: Instance, in_process: bool) -> dict[str, Any]:
+    """Fly one instance; a row of plain data (an exception becomes ``error``, never raised)."""
+    row: dict[str, Any] = {"index": inst.index, "name": inst.name, "seed": inst.seed,
+                           "point": dict(inst.point), "passed": False, "failed": [],
+                           "error": None, "metrics": None, "wall": 0.0}
+    w0 = time.perf_counter()
+    try:
+        with tempfile.TemporaryDirectory(prefix="fomav-sweep-") as tmp:
+            p = Path(tmp) / f"{inst.name}.yaml"
+            p.write_text(inst.text)
+            scenario = load_scenario(p)
+            if in_process:
+                from fomav.scenario.inprocess import run_in_process
+
+                result = run_in_process(scenario)
+            else:
+                from fomav.scenario.sitl_runner import run_sitl
+
+                result = run_sitl(scenario)
+            from fomav.scenario.report import failed, summarize
+
+            summary = summarize(result, scenario)
+        row.update(passed=summary["passed"], failed=[c["name"] for c in failed(summary)],
+                   metrics=summary["metrics"], controller=summary["controller"])
+    except Exception as exc:  # a failed instance is data for the table, not a crash
+        lines = [ln for ln in traceback.format_exception_only(exc) if ln.strip()]
+        row["error"] = lines[-1].strip() if lines else type(exc).__name__
+    row["wall"] = time.perf_counter() - w0
+    return row
+
+
+# --- executors ------------------------------------------------------------------------------
+
+def _pin(counter: Any, cpus: Sequence[int]) -> None:
+    """Worker initializer: one core per worker (the SITL pair then shares it)."""
+    with counter.get_lock():
+        i = counter.value
+        counter.value += 1
+    try:
+        os.sched_setaffinity(0, {cpus[i % len(cpus)]})
+    except (AttributeError, OSError):
+        pass
+
+
+def local_cpus() -> list[int]:
+    try:
+        return sorted(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return list(range(os.cpu_count() or 1))
+
+
+def run_local(instances: Sequence[Instance], in_process: bool,
+              jobs: int | None = None) -> Iterator[dict[str, Any]]:
+    """Rows as instances finish, on ``jobs`` local worker processes (default: every core)."""
+    cpus = local_cpus()
+    n = max(1, min(jobs or len(cpus), len(instances)))
+    ctx = mp.get_context("spawn")  # no inherited threads or sockets from this process
+    counter = ctx.Value("i", 0)
+    with ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_pin,
+                             initargs=(counter, cpus)) as pool:
+        futures = [pool.submit(run_instance, inst, in_process) for inst in instances]
+        try:
+            for f in as_completed(futures):
+                yield f.result()
+        except BaseException:
+            for f in futures:
+                f.cancel()
+            raise
+
+
+def run_dask(instances: Sequence[Instance], in_process: bool,
+             scheduler: str) -> Iterator[dict[str, Any]]:
+    """Rows as instances finish on the Dask cluster at ``scheduler`` (``tcp://HOST:PORT``).
+
+    Workers need fomav installed and the vehicle (and gains) files at the paths the
+    instances name (the same checkout, or a shared file system).
+    """
+    try:
+        from distributed import Client
+        from distributed import as_completed as dask_completed
+    except ImportError:
+        raise UserError("--scheduler: Dask is not installed; pip install 'fomav[dask]' "
+                        "(dask[distributed])") from None
+    try:
+        client = Client(scheduler, timeout="10s")
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise UserError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+    try:
+        futures = client.map(run_instance, list(instances), in_process=in_process, pure=False)
+        for f in dask_completed(futures):
+            yield f.result()
+    finally:
+        client.close()
+
+
+# --- tables -------------------------------------------------------------------------------
+
+def _metric(row: dict[str, Any], key: str) -> float:
+    value: Any = row.get("metrics") or {}
+    for part in key.split("."):
+        value = value.get(part) if isinstance(value, dict) else None
+    return float(value) if isinstance(value, int | float) else float("nan")
+
+
+def group_rows(rows: Iterable[dict[str, Any]]) -> dict[tuple, list[dict[str, Any]]]:
+    """Rows by grid point (in grid order)."""
+    groups: dict[tuple, list[dict[str, Any]]] = {}
+    for row in sorted(rows, key=lambda r: r["index"]):
+        groups.setdefault(tuple(row["point"].items()), []).append(row)
+    return groups
+
+
+def summary_rows(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per grid point: instance and failure counts, percentiles of :data:`SUMMARY_METRICS`."""
+    out = []
+    for point, group in group_rows(rows).items():
+        s: dict[str, Any] = dict(point)
+        s["instances"] = len(group)
+        s["passed"] = sum(1 for r in group if r["passed"])
+        s["failed"] = sum(1 for r in group if not r["passed"] and r["error"] is None)
+        s["errors"] = sum(1 for r in group if r["error"] is not None)
+        s["diverged"] = sum(1 for r in group if (r.get("metrics") or {}).get("diverged"))
+        for key in SUMMARY_METRICS:
+            vals = np.array([_metric(r, key) for r in group])
+            vals = vals[np.isfinite(vals)]
+            for q in PERCENTILES:
+                s[f"{key} p{q}"] = float(np.percentile(vals, q)) if vals.size else None
+        out.append(s)
+    return out
+
+
+def write_tables(out: Path, rows: Sequence[dict[str, Any]], grid_keys: Sequence[str],
+                 title: str) -> list[Path]:
+    """``results.csv`` (one row per instance), ``summary.csv`` and ``summary.md``."""
+    rows = sorted(rows, key=lambda r: r["index"])
+    res = out / "results.csv"
+    with res.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["instance", *grid_keys, "seed", "passed", "failed", "error", "wall_s",
+                    *SUMMARY_METRICS])
+        for r in rows:
+            w.writerow([r["name"], *(r["point"].get(k) for k in grid_keys), r["seed"],
+                        r["passed"], " ".join(r["failed"]), r["error"] or "",
+                        f"{r['wall']:.3f}", *(_cell(_metric(r, k)) for k in SUMMARY_METRICS)])
+    summ = summary_rows(rows)
+    cols = [*grid_keys, "instances", "passed", "failed", "errors", "diverged",
+            *(f"{k} p{q}" for k in SUMMARY_METRICS for q in PERCENTILES)]
+    scsv = out / "summary.csv"
+    with scsv.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(cols)
+        for s in summ:
+            w.writerow([_cell(s.get(c)) for c in cols])
+    md = out / "summary.md"
+    md.write_text(_markdown(summ, grid_keys, title))
+    return [res, scsv, md]
+
+
+def _cell(v: Any) -> Any:
+    if v is None or (isinstance(v, float) and not np.isfinite(v)):
+        return ""
+    return repr(v) if isinstance(v, float) else v
+
+
+def _fmt(v: Any) -> str:
+    if v is None:
+        return "—"
+    return f"{v:.4g}" if isinstance(v, float) else str(v)
+
+
+def _markdown(summ: Sequence[dict[str, Any]], grid_keys: Sequence[str], title: str) -> str:
+    shown = ("position_rms", "position_max", "attitude_max_after_1s", "iadu_torque")
+    head = [*grid_keys, "n", "pass", "fail", "error", "lost",
+            *(f"{k} p5/p50/p95" for k in shown)]
+    lines = [f"# Sweep: {title}", "", "| " + " | ".join(head) + " |",
+             "|" + " --- |" * len(head)]
+    for s in summ:
+        cells = [_fmt(s.get(k)) for k in grid_keys]
+        cells += [str(s["instances"]), str(s["passed"]), str(s["failed"]), str(s["errors"]),
+                  str(s["diverged"])]
+        cells += [" / ".join(_fmt(s[f"{k} p{q}"]) for q in PERCENTILES) for k in shown]
+        lines.append("| " + " | ".join(cells) + " |")
+    lines += ["", "fail: a criterion failed; error: the instance could not be flown (see "
+              "results.csv); lost: the vehicle was lost. Percentiles over the instances "
+              "of a row (its seeds); every metric in summary.csv, definitions in "
+              "docs/metrics.md.", ""]
+    return "\n".join(lines)
+
+
+def run_sweep(path: str | Path, out: Path, seeds: int | None = None, jobs: int | None = None,
+              scheduler: str | None = None, in_process: bool = False,
+              on_row: Callable[[dict[str, Any]], None] | None = None,
+              on_start: Callable[[int], None] | None = None) -> list[dict[str, Any]]:
+    """Expand, validate, fly every instance, write the tables; the rows (index order).
+
+    ``on_start(n)`` is called once every instance is valid, ``on_row(row)`` as each ends.
+    """
+    base, instances = expand(path, seeds)
+    validate(instances, out / "instances", Path(path))
+    if on_start is not None:
+        on_start(len(instances))
+    rows: list[dict[str, Any]] = []
+    stream = (run_dask(instances, in_process, scheduler) if scheduler
+              else run_local(instances, in_process, jobs))
+    for row in stream:
+        rows.append(row)
+        if on_row is not None:
+            on_row(row)
+    grid_keys = list(base.sweep.grid) if base.sweep else []
+    write_tables(out, rows, grid_keys, f"{base.name} ({len(instances)} instances, "
+                 f"{'in-process' if in_process else 'SITL lockstep'})")
+    return sorted(rows, key=lambda r: r["index"])
+
+
+def progress_bar(total: int, enabled: bool) -> Any:
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="run", file=sys.stderr, leave=False)

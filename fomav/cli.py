@@ -14,6 +14,7 @@ from fomav.errors import EXIT_USAGE, UserError
 # stop the others from working.
 COMMAND_MODULES = (
     "fomav.commands.scenario",
+    "fomav.commands.sweep",
     "fomav.commands.tune",
     "fomav.commands.results",
     "fomav.commands.sitl",

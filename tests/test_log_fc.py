@@ -369,3 +369,51 @@ def test_run_sitl_keeps_the_log_in_its_result(tmp_path: Path) -> None:
     d = info(log)
     assert d["complete"] and d["metadata"]["scenario"]["name"] == "paper-nominal"
     assert {t["topic"]: t["count"] for t in d["topics"]}["/fc/control"] == 250
+
+
+# --- the ground-station link ----------------------------------------------------------------
+
+def test_gcs_link_traffic_is_logged_both_ways_and_replays(tmp_path: Path) -> None:
+    """A GCS asks for the parameter list during a lockstep flight: what it sent and what
+    the autopilot answered are in the log, and ``fomav replay`` (GCS link by default)
+    re-sends the autopilot's frames byte for byte."""
+    from pymavlink import mavutil
+
+    gcs = mavutil.mavlink_connection("udpin:127.0.0.1:0", source_system=255)
+    port = gcs.port.getsockname()[1]
+    path = tmp_path / "gcs.mcap"
+    p = subprocess.Popen(
+        [PY, "-m", "fomav", "sitl", "--scenario", str(NOMINAL), "--duration", "6",
+         "--sim-bind", "127.0.0.1:0", "--gcs", f"127.0.0.1:{port}", "--no-offboard",
+         "--log", str(path)], cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        assert gcs.wait_heartbeat(timeout=30) is not None
+        gcs.mav.param_request_list_send(1, 1)
+        got = gcs.recv_match(type="PARAM_VALUE", blocking=True, timeout=10)
+        assert got is not None
+        assert p.wait(timeout=120) == 0, p.stderr.read().decode()[-2000:]  # type: ignore[union-attr]
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+        gcs.close()
+    msgs = _messages(path)
+    assert msgs["/mavlink/gcs/in/PARAM_REQUEST_LIST"]
+    assert msgs["/mavlink/gcs/out/HEARTBEAT"] and msgs["/mavlink/gcs/out/PARAM_VALUE"]
+    raw_out = [base64.b64decode(m["frame"]) for _, m in msgs["/mavlink/gcs/out/raw"]]
+    assert raw_out
+
+    listener = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    listener.bind(("127.0.0.1", 0))
+    listener.settimeout(5.0)
+    rp = subprocess.Popen([PY, "-m", "fomav", "replay", str(path), "--speed", "50", "--to",
+                           f"udp:127.0.0.1:{listener.getsockname()[1]}"], cwd=REPO,
+                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        first = [listener.recv(65535) for _ in range(5)]
+    finally:
+        rp.kill()
+        rp.wait()
+        listener.close()
+    logged = b"".join(raw_out)
+    assert all(d in logged for d in first)

@@ -46,6 +46,7 @@ import sys
 import time
 import traceback
 from collections.abc import Iterable, Mapping
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -236,6 +237,8 @@ class FcLog:
         gcs = getattr(fc, "gcs", None)
         if gcs is not None and hasattr(gcs, "log_hook"):
             gcs.log_hook = self.param  # parameter changes, as FcGcs applies them
+            for endpoint in gcs.links:  # GCS and offboard traffic, both directions
+                endpoint.tap = partial(self.mavlink, endpoint.name)
         fc.link.tap = self._tap
         return self
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from fomav.errors import UserError
@@ -155,3 +156,185 @@ def test_bad_input_is_one_line_naming_file_and_key(tmp_path, text, needles):
 def test_missing_file(tmp_path):
     with pytest.raises(UserError, match="scenario file not found"):
         load_scenario(tmp_path / "nope.yaml")
+
+
+# --- the runner's schema growth (issue 6) -------------------------------------------------
+
+NEW_SCENARIOS = ("wind-dryden-gusts", "payload-drop", "motor-70pct", "gps-loss-5s",
+                 "link-loss-latency-realtime", "figure8-aggressive", "mission-survey",
+                 "takeoff-land")
+
+
+@pytest.mark.parametrize("name", PAPER + NEW_SCENARIOS)
+def test_every_shipped_scenario_validates_on_both_sides(name):
+    from fomav.scenario.simcheck import check_sim_side
+
+    s = load_scenario(SCENARIOS / f"{name}.yaml")
+    world = check_sim_side(s)
+    assert s.name == name and world.params.mass > 0
+    assert (s.mission is None) != (s.reference is None)
+
+
+def test_new_sections_parse(tmp_path):
+    from fomav.mission import plan
+    from fomav.scenario.simcheck import check_sim_side
+
+    text = """\
+name: t
+duration: 20
+mode: realtime
+speed: 2.5
+vehicle_overrides: {mass: 0.6, inertia: {Jzz: 0.008}}
+mission:
+  - {type: takeoff, altitude: 2}
+  - {type: waypoint, position: [1, 2, 2.5], hold: 1.5, yaw: 0.3}
+  - {type: loiter_time, position: [1, 0, 2], time: 4}
+  - {type: land, position: [0, 0]}
+  - {type: rtl}
+link_faults:
+  - {type: loss, link: sim, probability: 0.1}
+criteria:
+  rms: {x: 0.2}
+  max_error: {psi: 0.3}
+  max_thrust_rms: 10
+  stays_airborne: {min_altitude: 0.5, start: 5, end: 10}
+  lands_within: {time: 20, distance: 0.5}
+sweep: {seeds: 3, grid: {controller: [pid, foritsm], "link_faults[0].probability": [0, 0.2]}}
+"""
+    s = load_scenario(write(tmp_path, text))
+    assert s.realtime and s.speed == 2.5 and s.ground is True and s.reference is None
+    assert [i.command for i in s.mission] == [plan.TAKEOFF, plan.WAYPOINT, plan.LOITER_TIME,
+                                              plan.LAND, plan.RTL]
+    wp = s.mission[1]
+    assert (wp.x, wp.y, wp.z, wp.param1, wp.yaw, wp.seq) == (1.0, 2.0, 2.5, 1.5, 0.3, 1)
+    assert s.mission[0].z == 2.0 and s.mission[3].x == 0.0 and s.mission[3].z is None
+    assert s.criteria.per_axis == {"rms": {"x": 0.2}, "max_error": {"psi": 0.3}}
+    assert s.criteria.stays_airborne.end == 10 and s.criteria.lands_within.distance == 0.5
+    assert s.sweep.seeds == 3 and s.sweep.grid["controller"] == ["pid", "foritsm"]
+    world = check_sim_side(s)
+    assert world.params.mass == 0.6 and world.params.Jzz == 0.008
+    assert world.params.Jxx == pytest.approx(3.8278e-3)  # merged key by key
+
+
+SIM_BAD = [
+    # errors found by the simulator's loader, reported in the loader's format with lines
+    (MINIMAL + "disturbances:\n  - {type: hurricane, axis: x}\n",
+     ["s.yaml:5", "key 'disturbances[0].type'", "dryden", "wind_gust"]),
+    (MINIMAL + "disturbances:\n  - {type: step, axis: x, value: 1, start: 3, end: 1}\n",
+     ["s.yaml:5", "disturbances[0].end", "greater than start"]),
+    (MINIMAL + "disturbances:\n  - {type: dryden, intensity: stormy}\n",
+     ["disturbances[0].intensity", "moderate"]),
+    (MINIMAL + "vehicle_overrides: {mas: 0.6}\n",
+     ["s.yaml:4", "vehicle_overrides.mas", "unknown vehicle key"]),
+    (MINIMAL + "vehicle_overrides: {mass: -1}\n", ["vehicle_overrides.mass", "> 0"]),
+    (MINIMAL + "link_faults:\n  - {type: loss, link: radio, probability: 0.1}\n",
+     ["link_faults[0].link", "gcs"]),
+    (MINIMAL + "sensors:\n  faults:\n    - {type: gps_loss, start: 2, end: 8}\n"
+     "    - {type: dropout, sensor: gps, start: 5, end: 9}\n",
+     ["s.yaml:7", "sensors.faults[1]", "overlaps sensors.faults[0]", "gps"]),
+]
+
+
+@pytest.mark.parametrize("text,needles", SIM_BAD, ids=[n[1] for _, n in SIM_BAD])
+def test_sim_side_errors_are_one_line_with_line_numbers(tmp_path, text, needles):
+    from fomav.scenario.simcheck import check_sim_side
+
+    with pytest.raises(UserError) as info:
+        check_sim_side(load_scenario(write(tmp_path, text)))
+    message = str(info.value)
+    assert "\n" not in message
+    for needle in needles:
+        assert needle in message, message
+
+
+def test_separate_output_replacing_faults_are_fine(tmp_path):
+    from fomav.scenario.simcheck import check_sim_side
+
+    text = (MINIMAL + "sensors:\n  faults:\n    - {type: gps_loss, start: 2, end: 5}\n"
+            "    - {type: dropout, sensor: gps, start: 5, end: 9}\n"
+            "    - {type: stuck, sensor: baro, start: 3, end: 9}\n"
+            "    - {type: noise, sensor: gps, sigma: 1, start: 0, end: 9}\n")
+    check_sim_side(load_scenario(write(tmp_path, text)))  # touching windows, other sensors
+
+
+NEW_BAD = [
+    (MINIMAL.replace("reference: {type: hover, position: [0, 0, 1]}\n", ""),
+     ["exactly one of 'reference'", "'mission'"]),
+    (MINIMAL + "mission: [{type: rtl}]\n", ["exactly one of"]),
+    (MINIMAL + "mode: turbo\n", ["s.yaml:4", "mode", "lockstep, realtime"]),
+    (MINIMAL + "speed: 2\n", ["s.yaml:4", "'speed'", "realtime' only"]),
+    (MINIMAL + "mode: realtime\nspeed: 0\n", ["'speed'", "> 0"]),
+    (MINIMAL + "vehicle_overrides: [mass]\n", ["vehicle_overrides", "mapping"]),
+    (MINIMAL + "ground: maybe\n", ["'ground'", "true or false"]),
+    (MINIMAL.replace("reference: {type: hover, position: [0, 0, 1]}",
+                     "mission: [{type: waypoint, position: [1, 1]}]"),
+     ["mission[0].position", "3 numbers"]),
+    (MINIMAL.replace("reference: {type: hover, position: [0, 0, 1]}",
+                     "mission: [{type: jump}]"), ["mission[0].type", "takeoff"]),
+    (MINIMAL.replace("reference: {type: hover, position: [0, 0, 1]}",
+                     "mission: [{type: waypoint, position: [1, 1, 0]}]"),
+     ["mission[0].position[2]", "altitude"]),
+    (MINIMAL.replace("reference: {type: hover, position: [0, 0, 1]}",
+                     "mission: [{type: rtl}]\nground: false"), ["'ground'", "landed"]),
+    (MINIMAL + "criteria: {stays_airborne: {start: 5, end: 2}}\n",
+     ["criteria.stays_airborne.end", "greater than start"]),
+    (MINIMAL + "criteria: {lands_within: {distance: 1}}\n",
+     ["criteria.lands_within", "missing required key 'time'"]),
+    (MINIMAL + "criteria: {rms: {w: 1}}\n", ["criteria.rms.w", "unknown key"]),
+    (MINIMAL + "sweep: {grid: {controller: pid}}\n", ["sweep.grid.controller", "list"]),
+    (MINIMAL + "sweep: {grid: {seed: [1, 2]}}\n", ["sweep.grid.seed", "cannot be swept"]),
+    (MINIMAL + "sweep: {grid: {'a[x]': [1]}}\n", ["sweep.grid.a[x]", "key path"]),
+    (MINIMAL + "sweep: {seeds: 0}\n", ["sweep.seeds", ">= 1"]),
+    (MINIMAL.replace("type: hover, position: [0, 0, 1]",
+                     "type: waypoints, points: [{t: 0, position: [0, 0, 1]}]"),
+     ["reference.points", "at least 2"]),
+    (MINIMAL.replace("type: hover, position: [0, 0, 1]",
+                     "type: waypoints, points: [{t: 1, position: [0, 0, 1]}, "
+                     "{t: 1, position: [1, 0, 1]}]"), ["reference.points[1].t", "increase"]),
+    (MINIMAL.replace("type: hover, position: [0, 0, 1]",
+                     "type: waypoints, points: [{position: [0, 0, 1]}, {position: [1, 0, 1]}]"),
+     ["reference", "speed"]),
+    (MINIMAL.replace("type: hover, position: [0, 0, 1]", "type: takeoff_land, altitude: 0"),
+     ["reference.altitude", ">= 0.2"]),
+]
+
+
+@pytest.mark.parametrize("text,needles", NEW_BAD, ids=[n[0] for _, n in NEW_BAD])
+def test_new_sections_bad_input_is_one_line(tmp_path, text, needles):
+    with pytest.raises(UserError) as info:
+        load_scenario(write(tmp_path, text))
+    message = str(info.value)
+    assert "\n" not in message
+    for needle in needles:
+        assert needle in message, message
+
+
+def test_waypoints_pass_through_points_at_their_times_and_rest_at_the_ends():
+    spec = {"type": "waypoints", "points": [
+        {"t": 1, "position": [0, 0, 1], "yaw": 3.0}, {"t": 3, "position": [2, 0, 1.5]},
+        {"t": 6, "position": [2, 2, 1], "yaw": -3.0}]}
+    ref = parse_reference(Ctx("x.yaml"), spec)
+    for t, p in ((1, (0, 0, 1)), (3, (2, 0, 1.5)), (6, (2, 2, 1))):
+        assert ref.sample(t).pos == pytest.approx(p, abs=1e-12)
+    for t in (0.0, 1.0, 6.0, 9.0):  # at rest before, at the ends and after
+        assert ref.sample(t).vel == pytest.approx((0, 0, 0), abs=1e-12)
+    assert ref.sample(2.0).vel[0] > 0.5  # moving between points, not stopping at them
+    assert ref.sample(3.0).vel[1] > 0.1
+    # yaw 3.0 -> -3.0 the short way (+0.28 rad through pi), never through 0
+    yaws = [ref.sample(t).yaw for t in np.linspace(1, 6, 200)]
+    assert min(abs(y) for y in yaws) > 2.9
+    speed = parse_reference(Ctx("x.yaml"), {"type": "waypoints", "speed": 1.0, "points": [
+        {"position": [0, 0, 1]}, {"position": [3, 0, 1]}, {"position": [3, 4, 1]}]})
+    assert speed.times == (0.0, 3.0, 7.0)  # chord length / speed
+
+
+def test_takeoff_land_climbs_holds_and_returns_to_the_ground():
+    ref = parse_reference(Ctx("x.yaml"), {"type": "takeoff_land", "position": [1, 2],
+                                          "altitude": 1.5, "start": 2, "hold": 3,
+                                          "speed": 0.5})
+    assert ref.sample(0.0).pos == (1.0, 2.0, 0.0) and ref.sample(1.99).pos[2] == 0.0
+    top = ref.up.t_end
+    assert ref.sample(top + 1.0).pos == (1.0, 2.0, 1.5)
+    assert max(abs(ref.sample(t).vel[2]) for t in np.linspace(2, top, 300)) <= 0.5 + 1e-9
+    assert ref.sample(ref.landing_time + 5).pos == pytest.approx((1.0, 2.0, 0.0), abs=1e-12)
+    assert ref.landing_time == pytest.approx(top + 3 + (top - 2))  # same leg down

@@ -344,6 +344,7 @@ def _gains_file(gains: str | Path | Mapping[str, Any] | None, tmp: Path) -> Path
 
 PROGRESS_RE = re.compile(r"^fc: progress t=([0-9.]+)")
 PROGRESS_EVERY = 0.25  # s of simulated time between the FC's progress lines
+FC_GRACE = 0.3  # s the FC may take to finish after the simulator ended (real time)
 
 
 def run_sitl(scenario: Scenario, controller: str | None = None,
@@ -433,9 +434,17 @@ def _sim_time(child: Child | None) -> float | None:
 def _wait_with_progress(pair: Pair, limit: float, bar: Any, horizon: float,
                         wall0: float) -> None:
     end = time.monotonic() + limit
+    sim_done: float | None = None
     while not pair.wait(0.25):
         if time.monotonic() > end:
             raise PairError(f"did not finish within {limit:g} s", EXIT_CHILD_FAILED)
+        if pair.cfg.realtime and pair.sim is not None and pair.sim.proc.poll() == 0:
+            # Real time: the simulator owns time and has finished; the FC's last sensor
+            # frame may have been lost on a faulty link, so it would wait and fail over.
+            sim_done = sim_done or time.monotonic()
+            if time.monotonic() - sim_done > FC_GRACE and pair.fc is not None \
+                    and pair.fc.proc.poll() is None:
+                pair.fc.proc.send_signal(signal.SIGINT)
         if bar is not None:
             t = _sim_time(pair.fc)
             wall = time.perf_counter() - wall0

@@ -299,3 +299,32 @@ def test_bad_impulse_and_noise_entries(entry, message):
     with pytest.raises(SimConfigError) as err:
         parse_disturbances([entry], "src.yaml")
     assert message in str(err.value) and "\n" not in str(err.value)
+
+
+def test_docs_examples_load(tmp_path):
+    """Every YAML example of the world-side sections of docs/scenarios.md loads in the sim."""
+    import re
+    from pathlib import Path
+
+    from sim.world import load_world
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "scenarios.md").read_text()
+    world_part = doc[doc.index("## Disturbance entries"):doc.index("## Criteria")]
+    blocks = re.findall(r"```yaml\n(.*?)```", world_part, re.S)
+    assert len(blocks) >= 10
+    kinds = set()
+    for i, block in enumerate(blocks):
+        path = tmp_path / f"ex{i}.yaml"
+        path.write_text(block)
+        w = load_world(path)
+        kinds.update(type(e).__name__ for e in w.disturbances.entries)
+        kinds.update(type(e).__name__ for e in (w.disturbances.wind.entries
+                                                if w.disturbances.wind else ()))
+        kinds.update(f"event:{c.motor is not None}" for c in (w.disturbances.events.changes
+                                                              if w.disturbances.events else ()))
+        kinds.update(f"fault:{f.kind}" for f in w.sensor_faults)
+        kinds.update(f"link:{f.kind}" for f in w.link_faults + w.gcs_link_faults)
+    for name in ("Sinusoids", "Step", "Ramp", "Impulse", "Noise", "Constant", "Gust", "Dryden",
+                 "event:True", "event:False", "fault:gps_loss", "fault:baro_drift",
+                 "link:latency", "link:burst", "link:duplicate", "link:reorder"):
+        assert name in kinds, name

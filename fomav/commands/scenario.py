@@ -89,6 +89,9 @@ def _options(args: argparse.Namespace, scenario: Scenario, names: list[str]) -> 
         bad = "--log" if args.log is not None else ("--mode" if args.mode else "--speed")
         raise UserError(f"{bad}: applies to SITL runs only (the in-process loop has no "
                         "processes, clock or flight log)")
+    if args.in_process and scenario.mission is not None:
+        raise UserError(f"{scenario.source}: key 'mission': missions are flown by the "
+                        "commander in the SITL pair; run without --in-process")
     if args.gains is not None and len(names) > 1:
         raise UserError("--gains: give one controller with a gains file (a gains file "
                         "belongs to one controller)")

@@ -174,3 +174,45 @@ def test_realtime_latency_and_loss_measured_over_udp(start_sim, controller, tmp_
     assert abs(np.median(after)) < 0.005
     assert abs(rate - 0.25) < 4 * (0.25 * 0.75 / expected) ** 0.5
     assert stats["link_faults"]["out_lost"] > 0 and stats["link_faults"]["out_delayed"] > 0
+
+
+# --- the whole SITL pair in lockstep: the flight controller reaches its last step -------------
+
+PAIR_SCENARIO = """
+name: faulty-link
+duration: 2
+seed: 2
+vehicle: {vehicle}
+initial_state: {{position: [0, 0, 1]}}
+reference: {{type: hover, position: [0, 0, 1]}}
+controller: {{name: pid}}
+disturbances:
+  - {{type: dryden, intensity: light, altitude: 5, from: 270}}
+  - {{type: motor, motor: 0, efficiency: 0.85, start: 1.0}}
+sensors:
+  faults:
+    - {{type: gps_loss, start: 0.8, end: 1.3}}
+link_faults:
+  - {{type: latency, link: sim, delay: 0.01, start: 0.5, end: 1.5}}
+  - {{type: loss, link: sim, probability: 0.1, start: 0.5}}
+  - {{type: loss, link: sim, direction: in, probability: 0.05, start: 0.5}}
+  - {{type: loss, link: gcs, probability: 0.1}}
+"""
+
+
+def test_sitl_pair_flies_a_faulty_link_in_lockstep_to_the_end(tmp_path):
+    from fomav.scenario.schema import load_scenario
+    from fomav.scenario.sitl_runner import run_sitl
+    from sim.vehicle import DEFAULT_VEHICLE
+
+    path = tmp_path / "faulty.yaml"
+    path.write_text(PAIR_SCENARIO.format(vehicle=DEFAULT_VEHICLE))
+    r = run_sitl(load_scenario(path), timeout=120)
+    fc = r.meta["fc"]
+    print(f"\npair: {len(r)} joined steps, FC steps {fc['steps']}, stop {fc['stop']}, "
+          f"max |z - 1| {np.abs(r.pos[:, 2] - 1).max():.3f} m")
+    assert fc["stop"] == "duration" and r.diverged_at is None
+    assert r.t[-1] == pytest.approx(2.0 - 0.002, abs=0.011)  # the last steps are covered
+    lost = 750 * 0.1  # frames after 0.5 s
+    assert 1000 - 4 * lost < fc["steps"] < 1000 - lost / 4
+    assert np.abs(r.pos[:, 2] - 1.0).max() < 0.5

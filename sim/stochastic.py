@@ -20,7 +20,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy.linalg
 
 _CHUNK = 1024
 
@@ -37,6 +36,8 @@ def dryden_lateral(tau: float, sigma: float) -> tuple[np.ndarray, np.ndarray, np
     ``σ² (1 − |τ'|/(2τ)) e^{−|τ'|/τ}``. Controllable canonical form of
     ``(√3 τ s + 1)/(τ² s² + 2 τ s + 1)``, gain fixed from the Lyapunov solution.
     """
+    import scipy.linalg  # here, not at import: ~0.2 s the sim need not pay without these entries
+
     a = np.array([[0.0, 1.0], [-1.0 / tau**2, -2.0 / tau]])
     b = np.array([[0.0], [1.0]])
     c = np.array([1.0 / tau**2, math.sqrt(3.0) / tau])
@@ -50,6 +51,8 @@ class SampledProcess:
 
     def __init__(self, a: np.ndarray, b: np.ndarray, c: np.ndarray, h: float, t0: float,
                  seed: np.random.SeedSequence) -> None:
+        import scipy.linalg
+
         n = a.shape[0]
         if n not in (1, 2):
             raise ValueError("shaping filters of order 1 or 2 only")

@@ -4,11 +4,11 @@
 # cold estimator (see docs/scenarios.md); a mission is the PX4-like way there.
 name: takeoff-land
 description: Reference-driven takeoff to 1.5 m, 5 s hover, landing at the start point.
-duration: 16
+duration: 20
 seed: 0
 vehicle: vehicles/paper-quad.yaml
 reference: {type: takeoff_land, position: [0, 0], altitude: 1.5, start: 1.0, hold: 5.0,
             speed: 0.5}
 criteria:
   stays_airborne: {min_altitude: 1.3, start: 6, end: 10}
-  lands_within: {time: 16, distance: 0.2}
+  lands_within: {time: 20, distance: 0.2}

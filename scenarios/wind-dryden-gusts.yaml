@@ -1,6 +1,9 @@
 # Wind: a mean wind with MIL-F-8785C Dryden turbulence (moderate) and two
 # discrete "1 - cosine" gusts, acting through eq. (49)'s drag on the airspeed.
 # The nominal helix of the paper's scenarios; seeded (same seed, same gusts).
+# Table 1's translational drag (0.01 N s/m) would make a 4 m/s gust a push of
+# 0.08 m/s^2; this file gives the vehicle the drag of a bluff 0.5 kg quadrotor
+# (0.15 N s/m, vehicle_overrides; the controller keeps the vehicle file's 0.01).
 name: wind-dryden-gusts
 description: >-
   Paper helix in moderate Dryden turbulence (MIL-F-8785C, W20 = 15.4 m/s at 10 m,
@@ -10,6 +13,8 @@ duration: 8*pi
 seed: 7
 rates: {physics: 1000, control: 500}
 vehicle: vehicles/paper-quad.yaml
+vehicle_overrides:
+  drag: {translational: {x: 0.15, y: 0.15, z: 0.15}}
 initial_state: {position: [0.8, 0.2, 0.8]}
 reference:
   type: helix

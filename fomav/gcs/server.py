@@ -321,22 +321,10 @@ class GcsServer:
 
     def _ftp(self, m: Any, reply: Any) -> None:
         """Every FTP request gets a NAK (Reset/Terminate an ACK): no file system here."""
-        payload = bytes(m.payload)
-        if len(payload) < 12:
-            return
-        seq, session, opcode = struct.unpack_from("<HBB", payload, 0)
-        self.counters["ftp_nak"] += 1
-        if opcode in (FTP_TERMINATE, FTP_RESET):
-            code, data = FTP_ACK, b""
-        else:
-            code = FTP_NAK
-            data = bytes([FTP_ERR_FILE_NOT_FOUND if opcode == FTP_OPEN_RO
-                          else FTP_ERR_UNKNOWN_COMMAND])
-        out = struct.pack("<HBBBBBBI", (seq + 1) & 0xFFFF, session, code, len(data), opcode,
-                          0, 0, 0) + data
-        out = out + b"\0" * (251 - len(out))
-        reply(mav.MAVLink_file_transfer_protocol_message(0, m.get_srcSystem(),
-                                                         m.get_srcComponent(), list(out)))
+        answer = ftp_nak(m)
+        if answer is not None:
+            self.counters["ftp_nak"] += 1
+            reply(answer)
 
     # --- outgoing -----------------------------------------------------------------------
 
@@ -362,3 +350,26 @@ class GcsServer:
     def _telemetry(self, link: MavEndpoint, t: float) -> None:
         for msgid in self.schedules[id(link)].due(t):
             link.send(tm.BUILDERS[msgid](self.snap))
+
+
+def ftp_nak(m: Any) -> Any:
+    """The answer to a FILE_TRANSFER_PROTOCOL request from an autopilot without files.
+
+    NAK (OpenFileRO: FileNotFound, others UnknownCommand; Reset/Terminate: ACK), so
+    MAVProxy falls back to the parameter protocol at once. None for a short payload.
+    """
+    payload = bytes(m.payload)
+    if len(payload) < 12:
+        return None
+    seq, session, opcode = struct.unpack_from("<HBB", payload, 0)
+    if opcode in (FTP_TERMINATE, FTP_RESET):
+        code, data = FTP_ACK, b""
+    else:
+        code = FTP_NAK
+        data = bytes([FTP_ERR_FILE_NOT_FOUND if opcode == FTP_OPEN_RO
+                      else FTP_ERR_UNKNOWN_COMMAND])
+    out = struct.pack("<HBBBBBBI", (seq + 1) & 0xFFFF, session, code, len(data), opcode,
+                      0, 0, 0) + data
+    out = out + b"\0" * (251 - len(out))
+    return mav.MAVLink_file_transfer_protocol_message(0, m.get_srcSystem(),
+                                                      m.get_srcComponent(), list(out))

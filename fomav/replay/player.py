@@ -4,8 +4,9 @@ The logged raw frames of one link's outgoing direction (``/mavlink/gcs/out/raw``
 by default) are re-sent byte for byte at their logged times scaled by
 ``speed``. Between them the player keeps the vehicle alive to a GCS: a
 heartbeat whenever none was sent for a second of wall time (also while
-paused), and PARAM_REQUEST_LIST / PARAM_REQUEST_READ answered from the
-parameters in the log as they stood at the replay position.
+paused), PARAM_REQUEST_LIST / PARAM_REQUEST_READ answered from the
+parameters in the log as they stood at the replay position, and MAVLink FTP
+NAK'd as the live autopilot does (so MAVProxy asks for the parameter list at once).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ import orjson
 from pymavlink.dialects.v20 import common as mav
 
 from fomav.errors import UserError
+from fomav.gcs.server import ftp_nak
 from fomav.log import topics as T
 from fomav.log.reader import FomavLog
 from fomav.log.writer import frame_msgid
@@ -271,11 +273,16 @@ class Player:
 
     def _answer(self, msg: Any) -> None:
         name = msg.get_type()
-        if name not in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ"):
+        if name not in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "FILE_TRANSFER_PROTOCOL"):
             return
         if msg.target_system not in (0, self.s.sysid):
             return
         self.stats.requests[name] = self.stats.requests.get(name, 0) + 1
+        if name == "FILE_TRANSFER_PROTOCOL":  # NAK'd as live: MAVProxy then asks for the list
+            nak = ftp_nak(msg)
+            if nak is not None:
+                self.sock.sendto(nak.pack(self._mav), self.dest)
+            return
         table = self.s.params.at(self._pos_ns)
         names = list(table)
         if name == "PARAM_REQUEST_LIST":

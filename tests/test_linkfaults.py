@@ -144,7 +144,9 @@ def test_realtime_latency_and_loss_measured_over_udp(start_sim, controller, tmp_
     scn.write_text(yaml.safe_dump({"seed": 5, "link_faults": [
         {"type": "latency", "link": "sim", "delay": 0.03, "jitter": 0.01, "start": 0.6,
          "end": 1.4},
-        {"type": "loss", "link": "sim", "probability": 0.25, "start": 0.6, "end": 1.4}]}))
+        {"type": "loss", "link": "sim", "probability": 0.25, "start": 0.6, "end": 1.4},
+        {"type": "loss", "link": "sim", "direction": "in", "probability": 0.5, "start": 0.6,
+         "end": 1.4}]}))
     sim = start_sim("--scenario", str(scn), "--duration", "2.0", "--realtime", "--rate", "250",
                     "--ideal-sensors")
     c = controller(sim.port)
@@ -173,7 +175,12 @@ def test_realtime_latency_and_loss_measured_over_udp(start_sim, controller, tmp_
     assert np.percentile(inside, 10) > 0.027 and np.percentile(inside, 90) < 0.055
     assert abs(np.median(after)) < 0.005
     assert abs(rate - 0.25) < 4 * (0.25 * 0.75 / expected) ** 0.5
-    assert stats["link_faults"]["out_lost"] > 0 and stats["link_faults"]["out_delayed"] > 0
+    lf = stats["link_faults"]
+    assert lf["out_lost"] > 0 and lf["out_delayed"] > 0
+    # Inbound: half of the answers sent inside the window never reach the simulator.
+    answered_inside = inside.size
+    assert 0.3 < lf["in_lost"] / answered_inside < 0.7, (lf, answered_inside)
+    assert stats["missing"] > 0.3 * answered_inside
 
 
 # --- the whole SITL pair in lockstep: the flight controller reaches its last step -------------

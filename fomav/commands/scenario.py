@@ -74,16 +74,6 @@ def controller_list(text: str | None, scenario: Scenario) -> list[str]:
     return names
 
 
-def check_controllers(scenario: Scenario, names: list[str], gains: str | None) -> None:
-    """Build each controller once (cheap) so that a bad name or gains file stops the run early."""
-    from fomav.control.airframe import load_airframe
-    from fomav.scenario.inprocess import build_controller
-
-    airframe = load_airframe(scenario.vehicle)
-    for name in names:
-        build_controller(scenario, airframe, 1.0 / scenario.rates.control, name, gains)
-
-
 def _options(args: argparse.Namespace, scenario: Scenario, names: list[str]) -> None:
     if args.in_process and (args.log is not None or args.mode or args.speed is not None):
         bad = "--log" if args.log is not None else ("--mode" if args.mode else "--speed")
@@ -125,7 +115,7 @@ def fly(scenario: Scenario, controller: str, args: argparse.Namespace,
 
 def cmd_run(args: argparse.Namespace) -> int:
     from fomav.scenario.runs import default_out_dir, prepare_out_dir, write_comparison, write_run
-    from fomav.scenario.simcheck import check_sim_side
+    from fomav.scenario.simcheck import check_controllers, check_sim_side
 
     scenario = load_scenario(args.file)
     names = controller_list(args.controller, scenario)

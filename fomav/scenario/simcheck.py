@@ -1,4 +1,4 @@
-"""The simulator's half of a scenario, validated before anything starts (orchestration).
+"""Pre-flight checks: the simulator's half of a scenario and its controllers (orchestration).
 
 The scenario loader (:mod:`fomav.scenario.schema`) must not import ``sim``, so
 the parts the simulator owns (vehicle file and ``vehicle_overrides``,
@@ -6,7 +6,9 @@ the parts the simulator owns (vehicle file and ``vehicle_overrides``,
 home) are checked here by the simulator's own loader, ``sim.world.load_world``,
 exactly as ``python -m sim --scenario FILE`` will read them. Its one-line
 ``SimConfigError`` becomes a :class:`UserError` in the scenario loader's format,
-with the line number looked up in the scenario file.
+with the line number looked up in the scenario file. :func:`check_controllers`
+builds each controller once (cheap), so a bad name or gains file also stops a
+run, a comparison or a sweep before anything flies.
 """
 
 from __future__ import annotations
@@ -73,3 +75,14 @@ def _exclusive_windows(scenario: Scenario, faults: Any) -> None:
                     f"(expected separate windows: {', '.join(EXCLUSIVE_FAULTS)} each replace "
                     "the sensor's output)")
         seen.append((i, f))
+
+
+def check_controllers(scenario: Scenario, names: list[str] | None = None,
+                      gains: str | None = None) -> None:
+    """Build each named controller (default: the scenario's) once; a problem is a UserError."""
+    from fomav.control.airframe import load_airframe
+    from fomav.scenario.inprocess import build_controller
+
+    airframe = load_airframe(scenario.vehicle)
+    for name in names or [scenario.controller.name]:
+        build_controller(scenario, airframe, 1.0 / scenario.rates.control, name, gains)

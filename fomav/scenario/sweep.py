@@ -125,14 +125,16 @@ def expand(path: str | Path, seeds: int | None = None) -> tuple[Scenario, list[I
 
 def validate(instances: Sequence[Instance], folder: Path, source: Path) -> None:
     """Write each instance file into ``folder`` and validate it fully (nothing flies yet)."""
-    from fomav.scenario.simcheck import check_sim_side
+    from fomav.scenario.simcheck import check_controllers, check_sim_side
 
     folder.mkdir(parents=True, exist_ok=True)
     for inst in instances:
         p = folder / f"{inst.name}.yaml"
         p.write_text(inst.text)
         try:
-            check_sim_side(load_scenario(p))
+            scenario = load_scenario(p)
+            check_sim_side(scenario)
+            check_controllers(scenario)
         except UserError as exc:
             point = ", ".join(f"{k}={v!r}" for k, v in inst.point) or "no grid"
             raise UserError(f"{source}: sweep instance {inst.name} ({point}, seed "

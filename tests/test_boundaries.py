@@ -20,6 +20,7 @@ ORCHESTRATION = {
     "fomav/scenario/inprocess.py",
     "fomav/scenario/runner.py",
     "fomav/scenario/sitl_runner.py",
+    "fomav/scenario/simcheck.py",
     "fomav/commands/sim.py",
     "fomav/commands/scenario.py",
     "fomav/commands/results.py",

@@ -160,9 +160,9 @@ def _fast_mean_us(samples: list[float]) -> float:
 def parts(n: int = 2000) -> dict[str, float]:
     """µs per step of each part, timed in process on a recorded flight."""
     from bench.bench_control import _record
+    from fomav.control import build_controller
     from fomav.control.airframe import load_airframe
     from fomav.control.stack import ControlStack
-    from fomav.fc.process import build_controller
     from fomav.fc.record import FcRecorder
     from fomav.fc.sources import EstimatedSource, Home
     from fomav.scenario.schema import load_scenario

@@ -15,12 +15,16 @@ import copy
 import importlib
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
 from fomav.control.airframe import Airframe
 from fomav.errors import UserError
+
+if TYPE_CHECKING:
+    from fomav.control.base import Controller
+    from fomav.scenario.schema import Scenario
 
 GAINS_DIR = Path(__file__).resolve().parent / "gains"
 BUILTIN: dict[str, str] = {
@@ -30,8 +34,8 @@ BUILTIN: dict[str, str] = {
 }
 
 __all__ = [
-    "BUILTIN", "GAINS_DIR", "apply_overrides", "controller_class", "default_gains",
-    "load_controller", "load_gains", "validate_gains",
+    "BUILTIN", "GAINS_DIR", "apply_overrides", "build_controller", "controller_choice",
+    "controller_class", "default_gains", "load_controller", "load_gains", "validate_gains",
 ]
 
 
@@ -175,3 +179,31 @@ def load_controller(
         raise
     except (KeyError, TypeError, ValueError) as exc:
         raise UserError(f"controller '{spec}': rejected its gains ({exc!r})") from None
+
+
+def controller_choice(
+    scenario: Scenario | None, controller: str | None,
+    gains: Mapping[str, Any] | str | Path | None,
+) -> tuple[str, Any]:
+    """The controller's name and gains (file, mapping or None) for a run.
+
+    Caller choices override the scenario's ``controller``; without ``gains`` the
+    scenario's gains file or inline gains apply when the scenario's controller is
+    the one flown. No scenario: FORITSM. Here (not in the in-process loop) so that
+    the flight controller, which must not import ``sim``, chooses the same way.
+    """
+    name = controller or (scenario.controller.name if scenario is not None else "foritsm")
+    g: Any = gains
+    if g is None and scenario is not None and name == scenario.controller.name:
+        spec = scenario.controller
+        g = spec.gains_file if spec.gains_file is not None else (spec.gains_overrides or None)
+    return name, g
+
+
+def build_controller(
+    scenario: Scenario | None, airframe: Airframe, dt: float, controller: str | None = None,
+    gains: Mapping[str, Any] | str | Path | None = None,
+) -> Controller:
+    """The controller to fly, chosen by :func:`controller_choice`, built with its gains."""
+    name, g = controller_choice(scenario, controller, gains)
+    return load_controller(name, airframe, dt, gains=g)

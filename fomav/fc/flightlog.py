@@ -153,8 +153,7 @@ def _flat(tree: Any, prefix: str = "") -> dict[str, Any]:
 
 def fc_metadata(fc: Any) -> dict[str, dict[str, Any]]:
     """Scenario, vehicle, gains and FC options of one run, as MCAP metadata maps."""
-    from fomav.control import controller_class, resolve_gains
-    from fomav.fc.process import controller_choice
+    from fomav.control import controller_choice, controller_class, resolve_gains
 
     o = fc.opts
     sc = o.scenario

@@ -29,9 +29,9 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mav
 
-from fomav.control import load_controller
-from fomav.control.airframe import DEFAULT_VEHICLE, Airframe, load_airframe
-from fomav.control.base import Command, Controller, VehicleState
+from fomav.control import build_controller, controller_choice
+from fomav.control.airframe import DEFAULT_VEHICLE, load_airframe
+from fomav.control.base import Command, VehicleState
 from fomav.control.stack import ControlStack
 from fomav.fc.clock import RealtimeClock
 from fomav.fc.flightlog import FcLog
@@ -91,28 +91,6 @@ class FcOptions:
     gcs: GcsOptions | None = None  # GCS/offboard links (fomav.gcs); None: no links
     progress: float | None = None  # print "fc: progress t=S" every this many sim seconds
     extra_meta: dict[str, Any] = field(default_factory=dict)
-
-
-def build_controller(scenario: Scenario | None, airframe: Airframe, dt: float,
-                     controller: str | None, gains: str | None) -> Controller:
-    """The controller to fly: as :func:`fomav.scenario.inprocess.build_controller` chooses.
-
-    Repeated here (three lines) because that module imports ``sim`` and the
-    flight controller must not.
-    """
-    name, g = controller_choice(scenario, controller, gains)
-    return load_controller(name, airframe, dt, gains=g)
-
-
-def controller_choice(scenario: Scenario | None, controller: str | None,
-                      gains: str | None) -> tuple[str, Any]:
-    """The controller's name and gains (file, overrides or None) for this run."""
-    name = controller or (scenario.controller.name if scenario else "foritsm")
-    g: Any = gains
-    if g is None and scenario is not None and name == scenario.controller.name:
-        spec = scenario.controller
-        g = spec.gains_file if spec.gains_file is not None else (spec.gains_overrides or None)
-    return name, g
 
 
 def _declination(opts: FcOptions) -> float:

@@ -18,9 +18,9 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from fomav.control import load_controller
-from fomav.control.airframe import Airframe, load_airframe
-from fomav.control.base import Controller, VehicleState
+from fomav.control import build_controller
+from fomav.control.airframe import load_airframe
+from fomav.control.base import VehicleState
 from fomav.control.stack import ControlStack
 from fomav.errors import UserError
 from fomav.scenario.result import RunRecorder, RunResult
@@ -48,22 +48,6 @@ def sim_inputs(scenario: Scenario) -> tuple[VehicleParams, DisturbanceSet]:
         print(f"fomav: warning: {scenario.source}: {' and '.join(world.sitl_only)} act only in "
               "the SITL pair; the in-process loop ignores them", file=sys.stderr)
     return world.params, world.disturbances
-
-
-def build_controller(scenario: Scenario, airframe: Airframe, dt: float,
-                     controller: str | None = None,
-                     gains: str | Path | Mapping[str, Any] | None = None) -> Controller:
-    """The controller to fly: CLI/caller choices override the scenario's ``controller``.
-
-    ``gains`` is a gains file or mapping (merged over the controller's stored
-    defaults); without it the scenario's gains file or inline gains apply when
-    the scenario's controller is the one flown.
-    """
-    name = controller or scenario.controller.name
-    if gains is None and name == scenario.controller.name:
-        spec = scenario.controller
-        gains = spec.gains_file if spec.gains_file is not None else (spec.gains_overrides or None)
-    return load_controller(name, airframe, dt, gains=gains)
 
 
 def _progress_bar(duration: float, enabled: bool):

@@ -342,6 +342,12 @@ class FlightController:
 
     # --- supervision ------------------------------------------------------------
 
+    def _turn(self) -> int | None:
+        """Top of every loop turn, either clock: heartbeat, then :meth:`_supervise`."""
+        now = time.monotonic()
+        self._heartbeat(now)
+        return self._supervise(now)
+
     def _supervise(self, now: float) -> int | None:
         """Sim-lost and never-seen checks; returns an exit code when it is time to stop."""
         o = self.opts
@@ -395,9 +401,7 @@ class FlightController:
     def _run_lockstep(self) -> int:
         link = self.link
         while self.stop_reason is None:
-            now = time.monotonic()
-            self._heartbeat(now)
-            code = self._supervise(now)
+            code = self._turn()
             if code is not None:
                 return code
             self._dispatch(link.receive(0.05))
@@ -419,9 +423,7 @@ class FlightController:
             self._dispatch(link.receive(min(seconds, 0.05)))
 
         while self.stop_reason is None:
-            now = time.monotonic()
-            self._heartbeat(now)
-            code = self._supervise(now)
+            code = self._turn()
             if code is not None:
                 return code
             late = clock.wait(block)

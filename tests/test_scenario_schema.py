@@ -338,3 +338,25 @@ def test_takeoff_land_climbs_holds_and_returns_to_the_ground():
     assert max(abs(ref.sample(t).vel[2]) for t in np.linspace(2, top, 300)) <= 0.5 + 1e-9
     assert ref.sample(ref.landing_time + 5).pos == pytest.approx((1.0, 2.0, 0.0), abs=1e-12)
     assert ref.landing_time == pytest.approx(top + 3 + (top - 2))  # same leg down
+
+
+def test_runner_doc_examples_load_on_both_sides(tmp_path):
+    """Every YAML example of the runner's sections of docs/scenarios.md validates."""
+    import re
+
+    import yaml
+
+    from fomav.scenario.simcheck import check_sim_side
+
+    doc = (ROOT / "docs" / "scenarios.md").read_text()
+    runner = doc[:doc.index("## Disturbance entries")] + doc[doc.index("## Criteria"):]
+    blocks = re.findall(r"```yaml\n(.*?)```", runner, re.S)
+    assert len(blocks) >= 10
+    for i, block in enumerate(blocks):
+        part = yaml.safe_load(block)
+        tree = {"name": f"ex{i}", "duration": 5, "reference": {"type": "hover"}}
+        tree.update(part)
+        if "mission" in part:
+            del tree["reference"]
+        path = write(tmp_path, yaml.safe_dump(tree), f"ex{i}.yaml")
+        check_sim_side(load_scenario(path))

@@ -7,27 +7,19 @@ from __future__ import annotations
 
 import contextlib
 import math
-import socket
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
 from pymavlink import mavutil
+from support import free_port
 
 from fomav.scenario.sitl_runner import Pair, PairConfig
 from mavshared.units import MapProjection
 
 HOME = (47.397742, 8.545594, 488.0)  # PX4 SITL's, the FC's default
 PROJ = MapProjection(HOME[0], HOME[1])
-
-
-def free_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
 
 
 @dataclass

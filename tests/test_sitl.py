@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from support import free_port
 
 from fomav.fc.record import load_record
 from fomav.scenario.inprocess import run_in_process
@@ -103,14 +104,6 @@ def test_estimator_flight_within_twice_the_truth_flight(tmp_path):
     assert np.abs(e[after]).max() < 0.2
 
 
-def _free_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
-
-
 def _fuzz_datagrams(n: int, seed: int) -> list[bytes]:
     """Random and mutated datagrams: garbage, truncated, bad CRC, MAVLink 1, unknown ids,
     other sysids, valid frames (which must be dropped: wrong sender)."""
@@ -154,7 +147,7 @@ def test_fuzzing_the_fc_socket_leaves_the_flight_unchanged(tmp_path):
     datagrams = _fuzz_datagrams(10_000, 11)  # made before the flight, not during it
 
     def fly(tag: str, fuzz: bool):
-        port = _free_port()
+        port = free_port()
         cfg = PairConfig(scenario=scen, duration=4.0, ideal_sensors=False,
                          sim_record=tmp_path / f"{tag}-sim.npz",
                          fc_record=tmp_path / f"{tag}-fc.npz", fc_bind=f"127.0.0.1:{port}",

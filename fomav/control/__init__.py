@@ -17,10 +17,9 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import yaml
-
 from fomav.control.airframe import Airframe
 from fomav.errors import UserError
+from fomav.yamlfile import read_yaml
 
 if TYPE_CHECKING:
     from fomav.control.base import Controller
@@ -65,14 +64,7 @@ def controller_class(spec: str) -> type:
 def load_gains(path: str | Path) -> dict[str, Any]:
     """Read a gains YAML file as a mapping (no schema check; see :func:`validate_gains`)."""
     source = Path(path)
-    try:
-        tree = yaml.safe_load(source.read_text())
-    except FileNotFoundError:
-        raise UserError(f"{source}: gains file not found") from None
-    except IsADirectoryError:
-        raise UserError(f"{source}: gains path is a directory, expected a YAML file") from None
-    except yaml.YAMLError as exc:
-        raise UserError(f"{source}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    tree = read_yaml(source, "gains")
     if not isinstance(tree, dict):
         raise UserError(f"{source}: expected a mapping of gains, got {type(tree).__name__}")
     return _plain(tree)

@@ -11,9 +11,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from fomav.errors import UserError
+from fomav.yamlfile import read_yaml
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_VEHICLE = REPO_ROOT / "scenarios" / "vehicles" / "paper-quad.yaml"
@@ -76,12 +75,7 @@ def _number(tree: dict[str, Any], path: str, source: Path, positive: bool = True
 def load_airframe(path: str | Path = DEFAULT_VEHICLE) -> Airframe:
     """Read a vehicle file; a missing file or bad key is a :class:`UserError`."""
     source = Path(path)
-    try:
-        tree = yaml.safe_load(source.read_text())
-    except FileNotFoundError:
-        raise UserError(f"{source}: vehicle file not found") from None
-    except yaml.YAMLError as exc:
-        raise UserError(f"{source}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    tree = read_yaml(source, "vehicle")
     if not isinstance(tree, dict):
         raise UserError(f"{source}: expected a mapping of vehicle keys")
     layout = _get(tree, "rotors.layout", source)

@@ -20,6 +20,7 @@ from typing import Any
 import yaml
 
 from fomav.errors import UserError
+from fomav.yamlfile import read_yaml
 
 REAL32 = 9  # MAV_PARAM_TYPE_REAL32
 INT32 = 6  # MAV_PARAM_TYPE_INT32
@@ -179,12 +180,7 @@ class ParamStore:
         another controller) instead of failing.
         """
         src = Path(path)
-        try:
-            tree = yaml.safe_load(src.read_text())
-        except FileNotFoundError:
-            raise UserError(f"{src}: parameter file not found") from None
-        except yaml.YAMLError as exc:
-            raise UserError(f"{src}: not valid YAML ({str(exc).splitlines()[0]})") from None
+        tree = read_yaml(src, "parameter")
         if tree is None:
             return []
         if not isinstance(tree, dict):

@@ -247,7 +247,47 @@ class _Operator:
         return self._n
 
 
-class CaputoDerivative(_Operator):
+class _SoeOperator(_Operator):
+    """History buffers, reset and step shared by the two SOE operators (Caputo, integral)."""
+
+    order: np.ndarray
+    dt: float
+    tol: float
+    t_max: float
+
+    def _start_history(self, rates: np.ndarray, weights: np.ndarray, kind: str,
+                       corrections: int, exponent: float | Sequence[float] | None,
+                       scheme: str = "") -> None:
+        """Zeroed SOE states for ``rates``/``weights`` (channels, K) and the start correction."""
+        self.n_exp = int((weights > 0).sum(axis=1).max())
+        self._state = np.zeros_like(rates)
+        self._ones = np.ones(rates.shape[1])
+        self._tmp = np.zeros_like(rates)
+        self._hist = np.zeros(self.channels)
+        self._prev = np.zeros(self.channels)
+        self._out = np.zeros(self.channels)
+        self._n = 0
+        self.corrections = check_corrections(corrections)
+        self._corr = _start_correction(
+            kind, self.order, corrections, exponent, self.dt, self.tol, self.t_max, scheme
+        )
+
+    def reset(self) -> None:
+        """Forget all history (the next ``step`` is t = 0 again)."""
+        self._state.fill(0.0)
+        self._hist.fill(0.0)
+        self._prev.fill(0.0)
+        self._n = 0
+        if self._corr is not None:
+            self._corr.reset()
+
+    def step(self, x: float | Sequence[float] | np.ndarray) -> float | np.ndarray:
+        """Take the input at ``t_n``, return the operator's output at ``t_n`` (class doc)."""
+        u, scalar = self._input(x)
+        return self._output(self._step_array(u), scalar)
+
+
+class CaputoDerivative(_SoeOperator):
     """Caputo derivative ``D^order`` of a sampled signal, order in (0, 1), SOE history.
 
     ``scheme="l1-2"`` (default): quadratic interpolation (order 3 - a on smooth signals),
@@ -289,31 +329,15 @@ class CaputoDerivative(_Operator):
         self._g_dd = w * self._decay * (0.5 * phi1 - psi)  # L1-2: weight of dd_n
         self._gain_l1 = np.array([self.dt**-v / math.gamma(2.0 - v) for v in a])
         self._q = a / (2.0 * (2.0 - a)) if scheme == "l1-2" else np.zeros(channels)
-        self.n_exp = int((weights > 0).sum(axis=1).max())
-        self._state = np.zeros_like(rates)
-        self._ones = np.ones(rates.shape[1])
-        self._tmp = np.zeros_like(rates)
-        self._hist = np.zeros(channels)
-        self._prev = np.zeros(channels)
         self._d_prev = np.zeros(channels)
         self._du = np.zeros(channels)
         self._dd = np.zeros(channels)
-        self._out = np.zeros(channels)
-        self._n = 0
-        self.corrections = check_corrections(corrections)
-        self._corr = _start_correction(
-            "caputo", a, corrections, exponent, self.dt, self.tol, self.t_max, scheme
-        )
+        self._start_history(rates, weights, "caputo", corrections, exponent, scheme)
 
     def reset(self) -> None:
         """Forget all history (the next ``step`` is t = 0 again)."""
-        self._state.fill(0.0)
-        self._hist.fill(0.0)
-        self._prev.fill(0.0)
+        super().reset()
         self._d_prev.fill(0.0)
-        self._n = 0
-        if self._corr is not None:
-            self._corr.reset()
 
     def _l12(self) -> bool:
         """True when the next step uses the quadratic (L1-2) local interval."""
@@ -342,11 +366,6 @@ class CaputoDerivative(_Operator):
         if self.channels == 1:
             return float(gain[0]), float(offset[0])
         return gain, offset
-
-    def step(self, x: float | Sequence[float] | np.ndarray) -> float | np.ndarray:
-        """Take ``u(t_n)``, return ``D^order u(t_n)``."""
-        u, scalar = self._input(x)
-        return self._output(self._step_array(u), scalar)
 
     def _step_array(self, u: np.ndarray) -> np.ndarray:
         """Core step on a validated (channels,) array; returns the internal output buffer."""
@@ -379,7 +398,7 @@ class CaputoDerivative(_Operator):
         return out
 
 
-class FractionalIntegral(_Operator):
+class FractionalIntegral(_SoeOperator):
     """Riemann-Liouville integral ``I^order`` from t = 0, order in (0, 1], product trapezoid.
 
     ``step(x)`` takes ``f(t_n)`` and returns ``I^order f(t_n)`` (0 at ``t = 0``).
@@ -413,27 +432,7 @@ class FractionalIntegral(_Operator):
         c = np.array([self.dt**x / math.gamma(x + 2.0) for x in v])
         self._c_prev = v * c  # local part: c (v f_(n-1) + f_n)
         self._c_new = c
-        self.n_exp = int((weights > 0).sum(axis=1).max())
-        self._state = np.zeros_like(rates)
-        self._ones = np.ones(rates.shape[1])
-        self._tmp = np.zeros_like(rates)
-        self._hist = np.zeros(channels)
-        self._prev = np.zeros(channels)
-        self._out = np.zeros(channels)
-        self._n = 0
-        self.corrections = check_corrections(corrections)
-        self._corr = _start_correction(
-            "integral", v, corrections, exponent, self.dt, self.tol, self.t_max
-        )
-
-    def reset(self) -> None:
-        """Forget all history (the next ``step`` is t = 0 again)."""
-        self._state.fill(0.0)
-        self._hist.fill(0.0)
-        self._prev.fill(0.0)
-        self._n = 0
-        if self._corr is not None:
-            self._corr.reset()
+        self._start_history(rates, weights, "integral", corrections, exponent)
 
     def _affine_arrays(self) -> tuple[np.ndarray, np.ndarray]:
         if self._n == 0:
@@ -485,11 +484,6 @@ class FractionalIntegral(_Operator):
             self._corr.record(self._n, f)
         self._prev[:] = f
         self._n += 1
-
-    def step(self, x: float | Sequence[float] | np.ndarray) -> float | np.ndarray:
-        """Take ``f(t_n)``, return ``I^order f(t_n)``."""
-        f, scalar = self._input(x)
-        return self._output(self._step_array(f), scalar)
 
 
 class FractionalFilter(_Operator):

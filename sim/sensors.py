@@ -164,7 +164,8 @@ def _vec3(value: Any, where: str, scalar_ok: bool) -> Vec3:
     return (x, y, z)
 
 
-def _mapping(value: Any, where: str, keys: tuple[str, ...]) -> Mapping[str, Any]:
+def checked_mapping(value: Any, where: str, keys: tuple[str, ...]) -> Mapping[str, Any]:
+    """``value`` as a mapping with only ``keys`` (None: empty); else a one-line error."""
     if value is None:
         return {}
     if not isinstance(value, dict):
@@ -177,7 +178,7 @@ def _mapping(value: Any, where: str, keys: tuple[str, ...]) -> Mapping[str, Any]
 
 
 def _noise(value: Any, where: str, default: Noise) -> tuple[Noise, float | None]:
-    spec = _mapping(value, where, _NOISE_KEYS)
+    spec = checked_mapping(value, where, _NOISE_KEYS)
     noise = Noise(
         noise=_num(spec.get("noise", default.noise), f"{where}.noise"),
         bias=_vec3(spec["bias"], f"{where}.bias", True) if "bias" in spec else default.bias,
@@ -191,7 +192,7 @@ def parse_sensors(value: Any, source: str, path: str = "sensors",
                   default: SensorConfig = DEFAULT_SENSORS) -> SensorConfig:
     """Validate a ``sensors:`` mapping (``None`` = defaults); errors name file and key path."""
     where = f"{source}: {path}"
-    spec = _mapping(value, where, _TOP_KEYS)
+    spec = checked_mapping(value, where, _TOP_KEYS)
     gyro, gyro_rate = _noise(spec.get("gyro"), f"{where}.gyro", default.gyro)
     accel, accel_rate = _noise(spec.get("accel"), f"{where}.accel", default.accel)
     for name, rate in (("gyro", gyro_rate), ("accel", accel_rate)):
@@ -200,7 +201,7 @@ def parse_sensors(value: Any, source: str, path: str = "sensors",
                                  "(--rate); remove this key")
     mag, mag_rate = _noise(spec.get("mag"), f"{where}.mag", default.mag)
     baro, baro_rate = _noise(spec.get("baro"), f"{where}.baro", default.baro)
-    g = _mapping(spec.get("gps"), f"{where}.gps", _GPS_KEYS)
+    g = checked_mapping(spec.get("gps"), f"{where}.gps", _GPS_KEYS)
     d = default.gps
     sats = g.get("satellites", d.satellites)
     fix = g.get("fix_type", d.fix_type)

@@ -25,7 +25,7 @@ from sim.disturbances import DisturbanceSet, eval_number, parse_disturbances
 from sim.errors import SimConfigError
 from sim.faults import Fault, parse_faults
 from sim.linkfaults import LinkFault, parse_link_faults
-from sim.sensors import DEFAULT_SENSORS, Home, SensorConfig, parse_sensors
+from sim.sensors import DEFAULT_SENSORS, Home, SensorConfig, checked_mapping, parse_sensors
 from sim.vehicle import DEFAULT_VEHICLE, VehicleParams, load_vehicle
 
 Vec3 = tuple[float, float, float]
@@ -96,18 +96,6 @@ def _vec3(value: Any, where: str) -> Vec3:
     return (x, y, z)
 
 
-def _mapping(value: Any, where: str, keys: tuple[str, ...]) -> dict[str, Any]:
-    if value is None:
-        return {}
-    if not isinstance(value, dict):
-        raise SimConfigError(f"{where}: must be a mapping with keys {', '.join(keys)}")
-    unknown = sorted(set(value) - set(keys))
-    if unknown:
-        raise SimConfigError(f"{where}.{unknown[0]}: unknown key (expected one of "
-                             f"{', '.join(keys)})")
-    return value
-
-
 def _integer(value: Any, where: str, lo: int, hi: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
         raise SimConfigError(f"{where}: must be an integer in {lo}..{hi}, got {value!r}")
@@ -115,7 +103,7 @@ def _integer(value: Any, where: str, lo: int, hi: int) -> int:
 
 
 def _home(value: Any, src: str) -> Home:
-    spec = _mapping(value, f"{src}: home", ("lat", "lon", "alt"))
+    spec = checked_mapping(value, f"{src}: home", ("lat", "lon", "alt"))
     d = Home()
     return Home(
         lat=_number(spec.get("lat", d.lat), f"{src}: home.lat", -89.0, 89.0),
@@ -151,10 +139,10 @@ def load_world(scenario: str | Path | None = None, vehicle: str | Path | None = 
     else:
         vpath = DEFAULT_VEHICLE
     params = load_vehicle(vpath, tree.get("vehicle_overrides"), f"{src}: vehicle_overrides")
-    state = _mapping(tree.get("initial_state"), f"{src}: initial_state", _STATE_KEYS)
+    state = checked_mapping(tree.get("initial_state"), f"{src}: initial_state", _STATE_KEYS)
     vec = {k: _vec3(state[k], f"{src}: initial_state.{k}") if k in state else (0.0, 0.0, 0.0)
            for k in _STATE_KEYS}
-    rates = _mapping(tree.get("rates"), f"{src}: rates", ("physics", "control"))
+    rates = checked_mapping(tree.get("rates"), f"{src}: rates", ("physics", "control"))
     duration = tree.get("duration")
     sensors_spec = tree.get("sensors")
     faults: list[Fault] = []

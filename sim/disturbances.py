@@ -279,19 +279,16 @@ class Ramp(Entry):
 
 
 @entry_type
-class Impulse(Entry):
+class Impulse(Step):
     """A rectangular pulse of ``width`` s from ``start``: ``area/width`` (or ``peak``) inside.
 
+    A :class:`Step` whose window and value come from ``width`` and ``area``/``peak``.
     The plant holds ``D`` over each physics step, so the area is exact when
     ``start`` and ``width`` are multiples of the physics step.
     """
 
     type_name = "impulse"
     keys = ("area", "peak", "width")
-
-    def __init__(self, window: Window, value: float) -> None:
-        super().__init__(window)
-        self.value = value
 
     @classmethod
     def parse(cls, fields: _Fields, window: Window) -> Entry:
@@ -307,12 +304,6 @@ class Impulse(Entry):
         window = Window(window.axis, window.start, window.start + width, window.scale,
                         window.label)
         return cls(window, value)
-
-    def shape(self, t: float) -> float:
-        return self.value
-
-    def shape_array(self, t: np.ndarray) -> np.ndarray:
-        return np.full_like(t, self.value, dtype=float)
 
 
 @entry_type

@@ -47,10 +47,7 @@ def add_fc_arguments(p: argparse.ArgumentParser) -> None:
                    help="vehicle file (default: the scenario's, else paper-quad)")
     p.add_argument("--record", type=Path, default=None, metavar="PATH.npz",
                    help="write the FC-side series at exit")
-    log = p.add_mutually_exclusive_group()
-    log.add_argument("--log", type=Path, default=None, metavar="PATH.mcap",
-                     help="MCAP flight log (default: logs/<UTC time>-fc.mcap; docs/log.md)")
-    log.add_argument("--no-log", action="store_true", help="write no flight log")
+    add_log_arguments(p)
     p.add_argument("--duration", type=float, default=None, metavar="S",
                    help="stop after this much sim time (default: the scenario's; none idle)")
     p.add_argument("--sim-timeout", type=float, default=1.0, metavar="S",
@@ -106,6 +103,15 @@ def options_from_args(args: argparse.Namespace):
         home=home, declination_deg=args.declination, quiet=args.quiet,
         gcs=gcs_options_from_args(args), progress=args.progress,
     )
+
+
+def add_log_arguments(p: argparse.ArgumentParser) -> None:
+    """``--log PATH.mcap`` or ``--no-log`` (``fomav fc`` and ``fomav sitl``; :func:`log_path`)."""
+    log = p.add_mutually_exclusive_group()
+    log.add_argument("--log", type=Path, default=None, metavar="PATH.mcap",
+                     help="the FC's MCAP flight log (default: logs/<UTC time>-fc.mcap; "
+                          "docs/log.md)")
+    log.add_argument("--no-log", action="store_true", help="write no flight log")
 
 
 def log_path(args: argparse.Namespace) -> Path | None:

@@ -51,12 +51,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="the flight controller's own sim-link address (default any port)")
     p.add_argument("--record-dir", type=Path, default=None, metavar="DIR",
                    help="write sim.npz and fc.npz records there")
-    log = p.add_mutually_exclusive_group()
-    log.add_argument("--log", type=Path, default=None, metavar="PATH.mcap",
-                     help="the FC's MCAP flight log (default: logs/<UTC time>-fc.mcap)")
-    log.add_argument("--no-log", action="store_true", help="write no flight log")
+    from fomav.commands.fc import add_log_arguments
     from fomav.gcs.cli import add_gcs_arguments
 
+    add_log_arguments(p)
     add_gcs_arguments(p, default_on=True)
     p.add_argument("--start-timeout", type=float, default=15.0, metavar="S",
                    help="give up if the pair does not see each other in this time")

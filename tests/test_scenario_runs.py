@@ -131,6 +131,22 @@ def test_ctrl_c_stops_cleanly_and_keeps_what_was_flown(tmp_path):
     assert left.stdout.strip() == ""
 
 
+def test_ctrl_c_in_process_keeps_what_was_flown(tmp_path):
+    out = tmp_path / "run"
+    path = write(tmp_path, SHORT.replace("duration: 1.5", "duration: 600"))
+    proc = subprocess.Popen([sys.executable, "-m", "fomav", "scenario", "run", str(path),
+                             "--in-process", "--out", str(out), "--no-plots", "--json"],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(4.0)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, stderr
+    doc = json.loads(stdout)
+    assert doc["run"]["interrupted"] is True and 0.5 < doc["run"]["duration"] < 500
+    assert json.loads((out / "metrics.json").read_text())["metrics"]["duration_flown"] == \
+        pytest.approx(doc["run"]["duration"], abs=0.01)
+
+
 def test_mission_is_flown_by_the_commander_and_lands(tmp_path):
     s = load_scenario(ROOT / "scenarios" / "mission-survey.yaml")
     r = run_sitl(s)

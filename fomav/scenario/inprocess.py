@@ -97,33 +97,37 @@ def run_in_process(scenario: Scenario, controller: str | None = None,
     wall0 = time.perf_counter()
     apply = dist.apply  # the simulator's own per-step hook: wind, payload, motors, D
     step = quad.step
-    for k in range(n_steps):
-        t = k * dt_ctrl
-        s = quad.state
-        pos, vel = (s[0], s[1], s[2]), (s[3], s[4], s[5])
-        euler, euler_rate = (s[6], s[7], s[8]), (s[9], s[10], s[11])
-        ref = reference.sample(t)
-        ex, ey, ez = pos[0] - ref.pos[0], pos[1] - ref.pos[1], pos[2] - ref.pos[2]
-        if not (ex * ex + ey * ey + ez * ez < lost_e2
-                and abs(s[6]) < LOST_TILT and abs(s[7]) < LOST_TILT):
-            diverged_at = t  # NaN fails every comparison above and lands here too
-            break
-        fb = quad.specific_force_body()
-        aw = body_to_world(euler_to_matrix(s[6], s[7], s[8]), fb)
-        state = VehicleState(t=t, pos=pos, vel=vel, acc=(aw[0], aw[1], aw[2] - g),
-                             euler=euler, euler_rate=euler_rate)
-        motors, cmd = stack.update(state, ref)
-        d0 = apply(quad, t)
-        step(dt_phys, motors, d0)
-        for j in range(1, n_sub):
-            step(dt_phys, motors, apply(quad, t + j * dt_phys))
-        recorder.add(t, pos, vel, euler, euler_rate, ref, cmd.attitude_target, cmd.thrust,
-                     cmd.torque, motors, d0, cmd.internals)
-        if bar is not None and (k + 1) % every == 0:
-            wall = time.perf_counter() - wall0
-            bar.update(round((k + 1) * dt_ctrl - bar.n, 6))
-            bar.set_postfix_str(f"{(k + 1) * dt_ctrl / max(wall, 1e-9):.1f}x real time",
-                                refresh=False)
+    interrupted = False
+    try:  # Ctrl-C: stop here and keep what was flown (the runner scores and writes it)
+        for k in range(n_steps):
+            t = k * dt_ctrl
+            s = quad.state
+            pos, vel = (s[0], s[1], s[2]), (s[3], s[4], s[5])
+            euler, euler_rate = (s[6], s[7], s[8]), (s[9], s[10], s[11])
+            ref = reference.sample(t)
+            ex, ey, ez = pos[0] - ref.pos[0], pos[1] - ref.pos[1], pos[2] - ref.pos[2]
+            if not (ex * ex + ey * ey + ez * ez < lost_e2
+                    and abs(s[6]) < LOST_TILT and abs(s[7]) < LOST_TILT):
+                diverged_at = t  # NaN fails every comparison above and lands here too
+                break
+            fb = quad.specific_force_body()
+            aw = body_to_world(euler_to_matrix(s[6], s[7], s[8]), fb)
+            state = VehicleState(t=t, pos=pos, vel=vel, acc=(aw[0], aw[1], aw[2] - g),
+                                 euler=euler, euler_rate=euler_rate)
+            motors, cmd = stack.update(state, ref)
+            d0 = apply(quad, t)
+            step(dt_phys, motors, d0)
+            for j in range(1, n_sub):
+                step(dt_phys, motors, apply(quad, t + j * dt_phys))
+            recorder.add(t, pos, vel, euler, euler_rate, ref, cmd.attitude_target, cmd.thrust,
+                         cmd.torque, motors, d0, cmd.internals)
+            if bar is not None and (k + 1) % every == 0:
+                wall = time.perf_counter() - wall0
+                bar.update(round((k + 1) * dt_ctrl - bar.n, 6))
+                bar.set_postfix_str(f"{(k + 1) * dt_ctrl / max(wall, 1e-9):.1f}x real time",
+                                    refresh=False)
+    except KeyboardInterrupt:
+        interrupted = True
     wall = time.perf_counter() - wall0
     if bar is not None:
         bar.close()
@@ -134,11 +138,12 @@ def run_in_process(scenario: Scenario, controller: str | None = None,
         "controller": getattr(ctrl, "name", type(ctrl).__name__),
         "transport": "in-process",
         "rates": {"physics": rates.physics, "control": rates.control},
-        "duration": n_steps * dt_ctrl,
+        "duration": flown if interrupted else n_steps * dt_ctrl,
         "seed": scenario.seed,
         "wall_time": wall,
         "real_time_factor": flown / wall if wall > 0 else math.inf,
         "nan_motor_commands": quad.nan_commands,
+        "interrupted": interrupted,
         "not_applied": [k for k in ("sensors", "link_faults") if getattr(scenario, k)],
     }
     return recorder.build(meta, diverged_at)

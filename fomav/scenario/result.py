@@ -84,6 +84,8 @@ class RunRecorder:
     def build(self, meta: dict[str, Any], diverged_at: float | None = None) -> RunResult:
         """The :class:`RunResult` of the recorded rows."""
         width = sum(n for _, n in ROW_LAYOUT)
+        n = min(len(self.rows), len(self.internal_rows))  # an interrupted add() keeps neither
+        del self.rows[n:], self.internal_rows[n:]
         a = np.asarray(self.rows, dtype=float).reshape(-1, width)
         series: dict[str, np.ndarray] = {}
         col = 0

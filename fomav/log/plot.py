@@ -65,31 +65,27 @@ def plot(path: str | os.PathLike[str], out_dir: str | os.PathLike[str]) -> list[
         plt.close(fig)
         written.append(p)
 
-    if actual is not None:
+    def tracking(title: str, name: str, key: str, target: Any, target_key: str,
+                 names: tuple[str, ...], unit: str, scale: Any) -> None:
+        """Three stacked axes: flown ``key`` solid, ``target_key`` of ``target`` dashed."""
         fig, axs = plt.subplots(3, 1, sharex=True, figsize=(8, 7))
         for i, ax in enumerate(axs):
-            ax.plot(actual[0], _col(actual[1], "pos", i), label=label)
-            if ref is not None:
-                ax.plot(ref[0], _col(ref[1], "pos", i), "--", label="reference")
-            ax.set_ylabel(f"{AXES[i]} [m]")
-            ax.grid(True)
-        axs[0].legend()
-        axs[-1].set_xlabel("t [s]")
-        fig.suptitle("Position (world NWU)")
-        save(fig, "position.png")
-
-        fig, axs = plt.subplots(3, 1, sharex=True, figsize=(8, 7))
-        for i, ax in enumerate(axs):
-            ax.plot(actual[0], np.degrees(_col(actual[1], "euler", i)), label=label)
-            if ctrl is not None:
-                ax.plot(ctrl[0], np.degrees(_col(ctrl[1], "attitude_target", i)), "--",
+            ax.plot(actual[0], scale(_col(actual[1], key, i)), label=label)
+            if target is not None:
+                ax.plot(target[0], scale(_col(target[1], target_key, i)), "--",
                         label="reference")
-            ax.set_ylabel(f"{ANGLES[i]} [deg]")
+            ax.set_ylabel(f"{names[i]} [{unit}]")
             ax.grid(True)
         axs[0].legend()
         axs[-1].set_xlabel("t [s]")
-        fig.suptitle("Attitude (ZYX Euler, paper frame)")
-        save(fig, "attitude.png")
+        fig.suptitle(title)
+        save(fig, name)
+
+    if actual is not None:
+        tracking("Position (world NWU)", "position.png", "pos", ref, "pos", AXES, "m",
+                 np.asarray)
+        tracking("Attitude (ZYX Euler, paper frame)", "attitude.png", "euler", ctrl,
+                 "attitude_target", ANGLES, "deg", np.degrees)
 
         if ref is not None:
             fig, axs = plt.subplots(2, 1, sharex=True, figsize=(8, 6))

@@ -115,6 +115,10 @@ BAD_SCENARIOS = [
     (SHORT + "rates: {physics: 1000, control: 3000}\n", ["rates.control", "<= 1000"]),
     (SHORT + "disturbances:\n  - {type: gust, axis: x}\n", ["s.yaml", "disturbances[0].type"]),
     (SHORT + "controller: {name: nosuch.module:Thing}\n", ["nosuch.module"]),
+    (SHORT + "sensors:\n  faults:\n    - {type: stuck, sensor: gyro, start: 1, end: 3}\n"
+     "    - {type: dropout, sensor: gyro, start: 2, end: 4}\n",
+     ["s.yaml:11", "sensors.faults[1]", "overlaps"]),
+    (SHORT + "vehicle_overrides: {mass: heavy}\n", ["s.yaml:8", "vehicle_overrides.mass"]),
 ]
 
 

@@ -66,40 +66,34 @@ def _ratio(a: float, b: float) -> str:
     return f"{a / b:.2f}" if b else "—"
 
 
-def ise_table(runs: dict[str, dict[str, Any]], with_paper: bool) -> list[str]:
-    head = "| axis | " + " | ".join(LABELS[c] for c in CONTROLLERS) + " | FORITSM / Feng |"
+def _comparison_table(first: str, rows: list[tuple[str, dict[str, float], tuple[float, float]]],
+                      with_paper: bool, paper_ratio: bool) -> list[str]:
+    """Each controller's value, FORITSM / Feng, and (``with_paper``) the paper's two values."""
+    head = f"| {first} | " + " | ".join(LABELS[c] for c in CONTROLLERS) + " | FORITSM / Feng |"
     sep = "| --- " * (len(CONTROLLERS) + 2) + "|"
     if with_paper:
-        head += " paper: proposed | paper: ref. 12 | paper ratio |"
-        sep += " ---: | ---: | ---: |"
+        head += " paper: proposed | paper: ref. 12 |" + (" paper ratio |" if paper_ratio else "")
+        sep += " ---: | ---: |" + (" ---: |" if paper_ratio else "")
     lines = [head, sep]
-    for a in PAPER_AXES:
-        v = {c: runs[c]["metrics"]["ise"][a] for c in CONTROLLERS}
-        row = f"| {SYMBOL[a]} | " + " | ".join(_f(v[c]) for c in CONTROLLERS)
-        row += f" | {_ratio(v['foritsm'], v['feng2014'])} |"
-        if with_paper:
-            p, q = PAPER_ISE[a]
-            row += f" {p:g} | {q:g} | {_ratio(p, q)} |"
-        lines.append(row)
-    return lines
-
-
-def iadu_table(runs: dict[str, dict[str, Any]], with_paper: bool) -> list[str]:
-    head = "| signal | " + " | ".join(LABELS[c] for c in CONTROLLERS) + " | FORITSM / Feng |"
-    sep = "| --- " * (len(CONTROLLERS) + 2) + "|"
-    if with_paper:
-        head += " paper: proposed | paper: ref. 12 |"
-        sep += " ---: | ---: |"
-    lines = [head, sep]
-    for key, label in (("torque", "total torques (N m)"), ("thrust", "total thrust (N)")):
-        v = {c: runs[c]["metrics"][f"iadu_{key}"] for c in CONTROLLERS}
+    for label, v, (p, q) in rows:
         row = f"| {label} | " + " | ".join(_f(v[c]) for c in CONTROLLERS)
         row += f" | {_ratio(v['foritsm'], v['feng2014'])} |"
         if with_paper:
-            p, q = PAPER_IADU[key]
-            row += f" {p:g} | {q:g} |"
+            row += f" {p:g} | {q:g} |" + (f" {_ratio(p, q)} |" if paper_ratio else "")
         lines.append(row)
     return lines
+
+
+def ise_table(runs: dict[str, dict[str, Any]], with_paper: bool) -> list[str]:
+    rows = [(SYMBOL[a], {c: runs[c]["metrics"]["ise"][a] for c in CONTROLLERS}, PAPER_ISE[a])
+            for a in PAPER_AXES]
+    return _comparison_table("axis", rows, with_paper, paper_ratio=True)
+
+
+def iadu_table(runs: dict[str, dict[str, Any]], with_paper: bool) -> list[str]:
+    rows = [(label, {c: runs[c]["metrics"][f"iadu_{key}"] for c in CONTROLLERS}, PAPER_IADU[key])
+            for key, label in (("torque", "total torques (N m)"), ("thrust", "total thrust (N)"))]
+    return _comparison_table("signal", rows, with_paper, paper_ratio=False)
 
 
 def other_table(runs: dict[str, dict[str, Any]]) -> list[str]:

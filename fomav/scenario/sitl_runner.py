@@ -161,7 +161,10 @@ class PairConfig:
     sim_record: Path | None = None
     fc_record: Path | None = None
     log: Path | None = None  # the FC's MCAP flight log; None: --no-log
-    one_core: bool = True  # lockstep: both on one core, no spinning (docs/sitl.md)
+    # Lockstep placement (docs/sitl.md): True, both on one core without spinning; False,
+    # one core each with bounded spins (the faster, measured); None, one core only when
+    # this process may use just one (a sweep worker), else one core each.
+    one_core: bool | None = None
     start_timeout: float = 15.0
     grace: float = 3.0
     echo: bool = True
@@ -169,12 +172,14 @@ class PairConfig:
     fc_extra: list[str] = field(default_factory=list)
 
 
-def _common_cpu() -> int | None:
+FC_SPIN_US = 300.0  # the FC's bounded spin before blocking, one core each (the sim's: 200)
+
+
+def _cpus() -> list[int]:
     try:
-        cpus = sorted(os.sched_getaffinity(0))
+        return sorted(os.sched_getaffinity(0))
     except (AttributeError, OSError):
-        return None
-    return cpus[-1] if cpus else None
+        return []
 
 
 class Pair:
@@ -231,10 +236,26 @@ class Pair:
         if c.fc_record is not None:
             argv += ["--record", str(c.fc_record)]
         argv += ["--log", str(c.log)] if c.log is not None else ["--no-log"]
+        if self._two_cores():
+            argv += ["--spin-us", repr(FC_SPIN_US)]
         return argv + c.fc_extra
 
     def _one_core(self) -> bool:
-        return self.cfg.one_core and not self.cfg.realtime
+        if self.cfg.realtime:
+            return False
+        return len(_cpus()) < 2 if self.cfg.one_core is None else self.cfg.one_core
+
+    def _two_cores(self) -> bool:
+        return not self.cfg.realtime and not self._one_core() and len(_cpus()) >= 2
+
+    def _placement(self) -> tuple[int | None, int | None]:
+        """CPUs of (sim, fc): the same one, one each, or none (real time: the OS decides)."""
+        cpus = _cpus()
+        if self._one_core() and cpus:
+            return cpus[-1], cpus[-1]
+        if self._two_cores():
+            return cpus[0], cpus[1]
+        return None, None
 
     # --- life cycle -------------------------------------------------------------------
 
@@ -246,16 +267,16 @@ class Pair:
         case nothing is left running.
         """
         c = self.cfg
-        cpu = _common_cpu() if self._one_core() else None
+        sim_cpu, fc_cpu = self._placement()
         deadline = time.monotonic() + c.start_timeout
         try:
-            self.sim = Child("sim", self.sim_argv(), 0, c.echo, cpu)
+            self.sim = Child("sim", self.sim_argv(), 0, c.echo, sim_cpu)
             m = self.sim.wait_line(READY_RE, deadline)
             if not isinstance(m, re.Match):
                 self._startup_failed(self.sim, "the simulator did not report ready")
             self.sim_address = (m.group(1), int(m.group(2)))
             self.fc = Child("fc", self.fc_argv(self.sim_address[1]), self.sim.proc.pid,
-                            c.echo, cpu)
+                            c.echo, fc_cpu)
             if self.fc.wait_line(FC_UP, deadline) is None:
                 self._startup_failed(self.fc, "the flight controller never saw the simulator")
             for ch in self.children():

@@ -24,7 +24,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 from mavshared.frames import euler_rates_to_body_rates
 from sim.rotors import hover_speeds, lag_factor, make_wrench
@@ -267,61 +268,102 @@ def _constants(p: VehicleParams) -> tuple[float, ...]:
     )
 
 
-def _acc(vx: float, vy: float, vz: float, phi: float, th: float, psi: float,
-         dphi: float, dth: float, dpsi: float, u: Sequence[float], d: Sequence[float],
-         c: Sequence[float]) -> tuple[float, float, float, float, float, float]:
-    """Eq. (49): ``(ẍ, ÿ, z̈, φ̈, θ̈, ψ̈)`` for wrench ``u = (T, τφ, τθ, τψ, Ω_r)``."""
-    (ax, ay, az, gx, gy, kf, kt, ks, ijx, ijy, ijz, kx, ky, kz, im, g, use_abs) = c
-    thrust, tphi, tth, tpsi, om = u
-    cf, sf = math.cos(phi), math.sin(phi)
-    ct, st = math.cos(th), math.sin(th)
-    cs, ss = math.cos(psi), math.sin(psi)
-    tm = thrust * im
+# Eq. (49) for one set of stage values, written once: :func:`_acc` and the unrolled
+# :func:`_rk4` are generated from it (one RK4 step is four of these; a call per
+# stage, with its 12 arguments and result tuple, cost a quarter of the step:
+# 6.7 -> 5.1 µs, bench/bench_model.py).
+# ``{o}`` names the outputs; the other fields name the stage's inputs.
+_EQ49 = """\
+    cf, sf = cos({phi}), sin({phi})
+    ct, st = cos({th}), sin({th})
+    cs, ss = cos({psi}), sin({psi})
+    tm = {thrust} * im
     if use_abs:
-        rf, rt, rs = abs(dphi), abs(dth), abs(dpsi)
+        rf, rt, rs = abs({dphi}), abs({dth}), abs({dpsi})
     else:
-        rf, rt, rs = dphi, dth, dpsi
+        rf, rt, rs = {dphi}, {dth}, {dpsi}
+    {o}0 = -kx * {vx} + (cf * st * cs + sf * ss) * tm + d0
+    {o}1 = -ky * {vy} + (cf * st * ss - sf * cs) * tm + d1
+    {o}2 = -kz * {vz} - g + cf * ct * tm + d2
+    {o}3 = {dth} * {dpsi} * ax - gx * {om} * {dth} - kf * {dphi} * rf + ijx * {tphi} + d3
+    {o}4 = {dphi} * {dpsi} * ay + gy * {om} * {dphi} - kt * {dth} * rt + ijy * {tth} + d4
+    {o}5 = {dphi} * {dth} * az - ks * {dpsi} * rs + ijz * {tpsi} + d5
+"""
+_PROLOGUE = """\
+    (ax, ay, az, gx, gy, kf, kt, ks, ijx, ijy, ijz, kx, ky, kz, im, g, use_abs) = c
+    d0, d1, d2, d3, d4, d5 = d
+"""
+
+
+def _eq49(o: str, vel: str, ang: str, rate: str, wrench: str) -> str:
+    """:data:`_EQ49` for outputs ``o0..o5`` from stage variables ``vel0..2`` etc."""
+    return _EQ49.format(
+        o=o, vx=f"{vel}0", vy=f"{vel}1", vz=f"{vel}2", phi=f"{ang}0", th=f"{ang}1",
+        psi=f"{ang}2", dphi=f"{rate}0", dth=f"{rate}1", dpsi=f"{rate}2", thrust=f"{wrench}t",
+        tphi=f"{wrench}p", tth=f"{wrench}q", tpsi=f"{wrench}r", om=f"{wrench}o")
+
+
+def _gen_acc_src() -> str:
     return (
-        -kx * vx + (cf * st * cs + sf * ss) * tm + d[0],
-        -ky * vy + (cf * st * ss - sf * cs) * tm + d[1],
-        -kz * vz - g + cf * ct * tm + d[2],
-        dth * dpsi * ax - gx * om * dth - kf * dphi * rf + ijx * tphi + d[3],
-        dphi * dpsi * ay + gy * om * dphi - kt * dth * rt + ijy * tth + d[4],
-        dphi * dth * az - ks * dpsi * rs + ijz * tpsi + d[5],
+        "def _acc(vx0, vx1, vx2, an0, an1, an2, ra0, ra1, ra2, u, d, c):\n"
+        + _PROLOGUE
+        + "    wt, wp, wq, wr, wo = u\n"
+        + _eq49("a", "vx", "an", "ra", "w")
+        + "    return a0, a1, a2, a3, a4, a5\n"
     )
 
 
-def _rk4(s: list[float], h: float, u0: Sequence[float], uh: Sequence[float],
-         ue: Sequence[float], d: Sequence[float], c: Sequence[float]) -> list[float]:
-    """One classical RK4 step of eq. (49); wrench at t0, t0 + h/2 (stages 2, 3), t0 + h."""
-    x, y, z, vx, vy, vz, f, t, p, df, dt, dp = s
-    h2 = 0.5 * h
-    a1 = _acc(vx, vy, vz, f, t, p, df, dt, dp, u0, d, c)
-    v2 = (vx + h2 * a1[0], vy + h2 * a1[1], vz + h2 * a1[2],
-          df + h2 * a1[3], dt + h2 * a1[4], dp + h2 * a1[5])
-    a2 = _acc(v2[0], v2[1], v2[2], f + h2 * df, t + h2 * dt, p + h2 * dp,
-              v2[3], v2[4], v2[5], uh, d, c)
-    v3 = (vx + h2 * a2[0], vy + h2 * a2[1], vz + h2 * a2[2],
-          df + h2 * a2[3], dt + h2 * a2[4], dp + h2 * a2[5])
-    a3 = _acc(v3[0], v3[1], v3[2], f + h2 * v2[3], t + h2 * v2[4], p + h2 * v2[5],
-              v3[3], v3[4], v3[5], uh, d, c)
-    v4 = (vx + h * a3[0], vy + h * a3[1], vz + h * a3[2],
-          df + h * a3[3], dt + h * a3[4], dp + h * a3[5])
-    a4 = _acc(v4[0], v4[1], v4[2], f + h * v3[3], t + h * v3[4], p + h * v3[5],
-              v4[3], v4[4], v4[5], ue, d, c)
-    h6 = h / 6.0
-    # Positions/angles: their derivatives at the four stages are the stage velocities/rates.
-    return [
-        x + h6 * (vx + 2.0 * (v2[0] + v3[0]) + v4[0]),
-        y + h6 * (vy + 2.0 * (v2[1] + v3[1]) + v4[1]),
-        z + h6 * (vz + 2.0 * (v2[2] + v3[2]) + v4[2]),
-        vx + h6 * (a1[0] + 2.0 * (a2[0] + a3[0]) + a4[0]),
-        vy + h6 * (a1[1] + 2.0 * (a2[1] + a3[1]) + a4[1]),
-        vz + h6 * (a1[2] + 2.0 * (a2[2] + a3[2]) + a4[2]),
-        f + h6 * (df + 2.0 * (v2[3] + v3[3]) + v4[3]),
-        t + h6 * (dt + 2.0 * (v2[4] + v3[4]) + v4[4]),
-        p + h6 * (dp + 2.0 * (v2[5] + v3[5]) + v4[5]),
-        df + h6 * (a1[3] + 2.0 * (a2[3] + a3[3]) + a4[3]),
-        dt + h6 * (a1[4] + 2.0 * (a2[4] + a3[4]) + a4[4]),
-        dp + h6 * (a1[5] + 2.0 * (a2[5] + a3[5]) + a4[5]),
+def _gen_rk4_src() -> str:
+    """Classical RK4, stages unrolled; stage k's inputs are ``v{k}``, ``e{k}`` (angles), ``r{k}``.
+
+    Same operations in the same order as four :func:`_acc` calls on
+    ``v2 = v + h/2 a1``, ``η2 = η + h/2 η̇``, ... (bit-identical).
+    """
+    lines = [
+        "def _rk4(s, h, u0, uh, ue, d, c):",
+        "    x, y, z, v10, v11, v12, e10, e11, e12, r10, r11, r12 = s",
+        _PROLOGUE.rstrip("\n"),
+        "    u0t, u0p, u0q, u0r, u0o = u0",
+        "    uht, uhp, uhq, uhr, uho = uh",
+        "    uet, uep, ueq, uer, ueo = ue",
+        "    h2 = 0.5 * h",
     ]
+    wrench = {1: "u0", 2: "uh", 3: "uh", 4: "ue"}
+    step = {2: "h2", 3: "h2", 4: "h"}
+    for k in range(1, 5):
+        if k > 1:
+            hk, j = step[k], k - 1
+            for i in range(3):  # v_k = v + h_k a_(k-1), η_k = η + h_k η̇_(k-1), η̇_k = η̇ + ...
+                lines.append(f"    v{k}{i} = v1{i} + {hk} * a{j}{i}")
+            for i in range(3):
+                lines.append(f"    r{k}{i} = r1{i} + {hk} * a{j}{i + 3}")
+            for i in range(3):
+                lines.append(f"    e{k}{i} = e1{i} + {hk} * r{j}{i}")
+        body = _eq49(f"a{k}", f"v{k}", f"e{k}", f"r{k}", wrench[k])
+        lines.append(body.rstrip("\n"))
+    lines.append("    h6 = h / 6.0")
+    out = []
+    for name, i in (("x", 0), ("y", 1), ("z", 2)):  # positions: stage velocities
+        out.append(f"{name} + h6 * (v1{i} + 2.0 * (v2{i} + v3{i}) + v4{i})")
+    for i in range(3):
+        out.append(f"v1{i} + h6 * (a1{i} + 2.0 * (a2{i} + a3{i}) + a4{i})")
+    for i in range(3):  # angles: stage rates
+        out.append(f"e1{i} + h6 * (r1{i} + 2.0 * (r2{i} + r3{i}) + r4{i})")
+    for i in range(3):
+        out.append(f"r1{i} + h6 * (a1{i + 3} + 2.0 * (a2{i + 3} + a3{i + 3}) + a4{i + 3})")
+    lines.append("    return [" + ", ".join(out) + "]")
+    return "\n".join(lines) + "\n"
+
+
+def _compile(src: str, name: str) -> Callable[..., Any]:
+    namespace: dict[str, Any] = {"cos": math.cos, "sin": math.sin}
+    exec(compile(src, f"<sim.model {name}>", "exec"), namespace)
+    return namespace[name]
+
+
+_acc = _compile(_gen_acc_src(), "_acc")
+_acc.__doc__ = """Eq. (49): ``(ẍ, ÿ, z̈, φ̈, θ̈, ψ̈)`` at ``(vx, vy, vz, φ, θ, ψ, φ̇, θ̇, ψ̇)``
+for wrench ``u = (T, τφ, τθ, τψ, Ω_r)``, ``D`` = ``d``, constants ``c`` (:func:`_constants`)."""
+_rk4 = _compile(_gen_rk4_src(), "_rk4")
+_rk4.__doc__ = """``_rk4(s, h, u0, uh, ue, d, c)``: one classical RK4 step of eq. (49) from state
+``s``, wrench at t0, t0 + h/2 (stages 2, 3) and t0 + h, ``D`` held; a new state list."""

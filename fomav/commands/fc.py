@@ -101,7 +101,7 @@ def options_from_args(args: argparse.Namespace):
         record=args.record, duration=args.duration, sim_timeout=args.sim_timeout,
         lost_exit=args.lost_exit, wait_sim=args.wait_sim, spin_us=max(0.0, args.spin_us),
         home=home, declination_deg=args.declination, quiet=args.quiet,
-        gcs=gcs_options_from_args(args), progress=args.progress,
+        gcs=gcs_options_from_args(args, scenario), progress=args.progress,
     )
 
 

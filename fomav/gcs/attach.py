@@ -15,6 +15,11 @@ of a fixed flight program. Per control step the FC calls
 Parameter sets are logged: one line on stdout and :attr:`param_log`; a
 ``log_hook(t_ns, name, value, mav_type)`` (the MCAP writer's ``param``) is
 called when the FC sets one.
+
+A scenario's ``link: gcs`` faults (:attr:`GcsOptions.link_faults`) act on the
+GCS link, not the offboard link, seeded by the scenario seed; their windows
+count on the FC's simulated clock, their delays in wall-clock seconds
+(:mod:`fomav.gcs.link`).
 """
 
 from __future__ import annotations
@@ -35,6 +40,7 @@ from fomav.link.udp import Address
 from fomav.mission.plan import Geo
 from fomav.params.live import LiveGains
 from fomav.params.table import build_store, builtin_trees
+from mavshared.linkfaults import LinkFault, LinkFaultModel
 
 GCS_TARGET: Address = ("127.0.0.1", 14550)
 GCS_BIND: Address = ("127.0.0.1", 18570)  # PX4 SITL's own GCS port
@@ -52,6 +58,8 @@ class GcsOptions:
     offboard_bind: Address = OFFBOARD_BIND
     signing_key: Path | None = None
     params_file: Path | None = None  # loaded at start if it exists; PREFLIGHT_STORAGE saves
+    link_faults: tuple[LinkFault, ...] = ()  # the scenario's ``link: gcs`` ones
+    seed: int = 0  # the scenario seed: the link faults' decisions
 
 
 class FcGcs:
@@ -83,8 +91,11 @@ class FcGcs:
             self.params.load_yaml(opts.params_file, strict=False)  # applied at the first step
         key = load_key(opts.signing_key) if opts.signing_key is not None else None
         links = []
+        self.link_faults = (LinkFaultModel(opts.link_faults, opts.seed, "gcs")
+                            if opts.link_faults else None)
         if opts.gcs is not None:
-            links.append(MavEndpoint("gcs", opts.gcs_bind, opts.gcs, key, 0))
+            links.append(MavEndpoint("gcs", opts.gcs_bind, opts.gcs, key, 0,
+                                     self.link_faults, lambda: self.t))
         if opts.offboard is not None:
             try:
                 links.append(MavEndpoint("offboard", opts.offboard_bind, opts.offboard, key, 1))
@@ -171,6 +182,8 @@ class FcGcs:
         if self.server is not None:
             out["gcs"] = dict(self.server.counters)
             out["links"] = {ln.name: dict(ln.stats) for ln in self.links}
+            if self.link_faults is not None and any(ln.faults is not None for ln in self.links):
+                out["gcs_link_faults"] = dict(self.link_faults.counts)
             su = sorted(self.server.service_us)
             if su:
                 out["gcs_service_us_p50"] = su[len(su) // 2]

@@ -4,6 +4,8 @@
 scenario runs never collide on ports; ``fomav sitl`` opens both by default.
 The autopilot's own ports default to any free port on 127.0.0.1: it speaks
 first (to 14550 / 14540), and clients answer the address they heard.
+With a scenario, its ``link: gcs`` faults go into the options
+(:func:`gcs_link_faults`).
 """
 
 from __future__ import annotations
@@ -58,8 +60,31 @@ def gcs_argv(args: argparse.Namespace) -> list[str]:
     return out
 
 
-def gcs_options_from_args(args: argparse.Namespace) -> Any:
-    """Validated :class:`~fomav.gcs.attach.GcsOptions`, or None when no link is asked for."""
+def gcs_link_faults(scenario: Any) -> tuple[Any, ...]:
+    """The ``link: gcs`` entries of a scenario's ``link_faults``, parsed (one-line errors).
+
+    The other entries are the simulator's to check (it also accepts numbers
+    as expressions such as ``'5/7*pi'``; here they are plain numbers).
+    """
+    from fomav.errors import UserError
+    from mavshared.linkfaults import parse_link_fault
+
+    out = []
+    for i, raw in enumerate(scenario.link_faults or ()):
+        if isinstance(raw, dict) and raw.get("link") == "gcs":
+            try:
+                out.append(parse_link_fault(raw, f"{scenario.source}: link_faults[{i}]"))
+            except ValueError as exc:
+                raise UserError(str(exc)) from None
+    return tuple(out)
+
+
+def gcs_options_from_args(args: argparse.Namespace, scenario: Any = None) -> Any:
+    """Validated :class:`~fomav.gcs.attach.GcsOptions`, or None when no link is asked for.
+
+    With a ``scenario`` (:class:`fomav.scenario.schema.Scenario`), its GCS-link
+    faults and seed come along.
+    """
     from fomav.gcs.attach import GcsOptions
     from fomav.gcs.link import load_key
     from fomav.link.udp import parse_address
@@ -70,9 +95,11 @@ def gcs_options_from_args(args: argparse.Namespace) -> Any:
     ob = parse_address(args.offboard_bind, "--offboard-bind")
     if args.signing_key is not None:
         load_key(args.signing_key)  # one-line error now rather than later
+    faults = gcs_link_faults(scenario) if scenario is not None else ()  # checked, link or not
     if gcs is None and off is None:
         return None if args.params is None else GcsOptions(None, gb, None, ob, None, args.params)
-    return GcsOptions(gcs, gb, off, ob, args.signing_key, args.params)
+    return GcsOptions(gcs, gb, off, ob, args.signing_key, args.params, faults,
+                      scenario.seed if scenario is not None else 0)
 
 
 def connection_help(args: argparse.Namespace) -> list[str]:

@@ -17,6 +17,16 @@ key, every outgoing frame is signed and incoming frames without a valid
 signature are dropped (counted as ``unsigned``/``bad_signature``). The key
 file holds 64 hex digits (the 32-byte key) or a passphrase, whose SHA-256 is
 the key, as MAVProxy's ``signing setup PASSPHRASE`` derives it.
+
+Link faults (a scenario's ``link: gcs`` entries, :mod:`mavshared.linkfaults`):
+with a :class:`~mavshared.linkfaults.LinkFaultModel`, every datagram sent
+(``out``, per destination) and every one received (``in``) is lost, delayed,
+held back or duplicated as the entries say, in wall-clock seconds, inside
+windows on the FC's simulated clock (``clock``). Delayed datagrams wait in a
+queue that :meth:`MavEndpoint.poll` flushes, so they leave or are handled at
+the first poll after their time: the GCS server polls once per control step,
+so at most one step late (2 ms at 500 Hz in real time). The log tap sees
+what the FC sent and what it handled.
 """
 
 from __future__ import annotations
@@ -33,6 +43,7 @@ from pymavlink.dialects.v20 import common as mav
 
 from fomav.errors import UserError
 from fomav.link.udp import MAX_DATAGRAM, Address, open_udp
+from mavshared.linkfaults import LinkFaultModel, RealtimeLink
 
 PEER_TIMEOUT = 10.0  # s (wall) of silence before a peer stops getting telemetry
 SIGNING_EPOCH = 1420070400  # 2015-01-01 UTC, the signing timestamp origin
@@ -73,7 +84,9 @@ class MavEndpoint:
     """One UDP link: bound socket, default target, learned peers, optional signing."""
 
     def __init__(self, name: str, bind: Address, target: Address | None,
-                 key: bytes | None = None, link_id: int = 0):
+                 key: bytes | None = None, link_id: int = 0,
+                 faults: LinkFaultModel | None = None,
+                 clock: Callable[[], float] | None = None):
         self.name = name
         self.sock = open_udp(bind, f"--{name}-bind")
         self.target = (socket.gethostbyname(target[0]), target[1]) if target else None
@@ -85,6 +98,9 @@ class MavEndpoint:
         self.tap: Callable[[str, bytes], None] | None = None
         self.stats = {"datagrams": 0, "messages": 0, "bad_data": 0, "unsigned": 0,
                       "sent": 0, "send_errors": 0}
+        # link faults: the wall-clock queue, and the simulated time their windows count in
+        self.faults = RealtimeLink(faults) if faults is not None and len(faults) else None
+        self.clock = clock or (lambda: 0.0)
 
     @property
     def address(self) -> Address:
@@ -104,9 +120,16 @@ class MavEndpoint:
     # --- receive ------------------------------------------------------------------
 
     def poll(self, limit: int, now: float | None = None) -> list[tuple[Any, Address]]:
-        """Up to ``limit`` datagrams' worth of messages, each with the sender's address."""
+        """Up to ``limit`` datagrams' worth of messages, each with the sender's address.
+
+        With link faults, the delayed datagrams that are due are handled (and
+        sent) first; they were counted against ``limit`` when they were read.
+        """
         out: list[tuple[Any, Address]] = []
         now = time.monotonic() if now is None else now
+        faults = self.faults
+        if faults is not None:
+            self._flush(now, out)
         recv = self.sock.recvfrom
         for _ in range(limit):
             try:
@@ -117,14 +140,30 @@ class MavEndpoint:
                 self.stats["send_errors"] += 1
                 continue
             self.stats["datagrams"] += 1
-            if self.tap is not None:
-                self.tap("in", data)
-            peer = self.peers.get(addr)
-            if peer is None:
-                peer = self.peers[addr] = _Peer(self._parser(), now)
-            peer.seen = now
-            self._parse(peer, data, addr, out)
+            if faults is None:
+                self._handle(data, addr, now, out)
+            else:
+                for d, a in faults.route("in", data, addr, self.clock(), now):
+                    self._handle(d, a, now, out)
         return out
+
+    def _handle(self, data: bytes, addr: Address, now: float, out: list) -> None:
+        if self.tap is not None:
+            self.tap("in", data)
+        peer = self.peers.get(addr)
+        if peer is None:
+            peer = self.peers[addr] = _Peer(self._parser(), now)
+        peer.seen = now
+        self._parse(peer, data, addr, out)
+
+    def _flush(self, now: float, out: list) -> None:
+        """Pass on the delayed datagrams whose wall-clock time has come."""
+        assert self.faults is not None
+        for direction, data, addr in self.faults.due(now):
+            if direction == "out":
+                self._sendto(data, addr)
+            else:
+                self._handle(data, addr, now, out)
 
     def _parse(self, peer: _Peer, data: bytes, addr: Address, out: list) -> None:
         try:
@@ -157,16 +196,27 @@ class MavEndpoint:
         return msg.pack(self.encoder)
 
     def send(self, msg: Any, to: Address | None = None) -> None:
-        """Send ``msg`` to one address, or to every destination."""
+        """Send ``msg`` to one address, or to every destination (through the link faults)."""
         frame = self.pack(msg)
         if self.tap is not None:
             self.tap("out", frame)
-        for addr in ([to] if to is not None else self.destinations()):
-            try:
-                self.sock.sendto(frame, addr)
-                self.stats["sent"] += 1
-            except OSError:
-                self.stats["send_errors"] += 1
+        dests = [to] if to is not None else self.destinations()
+        faults = self.faults
+        if faults is None:
+            for addr in dests:
+                self._sendto(frame, addr)
+            return
+        now, t = time.monotonic(), self.clock()
+        for addr in dests:
+            for data, a in faults.route("out", frame, addr, t, now):
+                self._sendto(data, a)
+
+    def _sendto(self, frame: bytes, addr: Address) -> None:
+        try:
+            self.sock.sendto(frame, addr)
+            self.stats["sent"] += 1
+        except OSError:
+            self.stats["send_errors"] += 1
 
     def close(self) -> None:
         self.sock.close()

@@ -3,8 +3,10 @@
 It decides what the controller flies: :meth:`Commander.reference` gives the
 :class:`~fomav.control.base.Reference` for the next control step (smooth
 segments from :mod:`fomav.commander.trajectory`), :attr:`idle` says the motors
-should only idle (armed on the ground), and :attr:`attitude_target` carries an
-offboard attitude/thrust setpoint into the inner loop. It knows nothing of
+should only idle (armed on the ground), :attr:`ground_hold` that the controller
+must be held at reset (on the ground below hover thrust, docs/fc.md "Ground
+handling"), and :attr:`attitude_target` carries an offboard attitude/thrust
+setpoint into the inner loop. It knows nothing of
 sockets: :mod:`fomav.gcs` turns MAVLink into calls here, and every command
 returns a MAV_RESULT.
 
@@ -48,6 +50,7 @@ LAND_DETECT_TIME = 0.5  # s of "landed" conditions before the land detector says
 YAW_RATE = 1.0  # rad/s for turns within legs
 ESTIMATOR_SETTLE = 3.0  # s the estimate must have been ready before arming (home is set then)
 SETTLED_SPEED = 0.2  # m/s: a landed vehicle whose estimate moves faster is not converged
+GROUND_REF = 0.1  # m above home: a scenario reference this low and not climbing is "landing"
 
 
 @dataclass(slots=True)
@@ -81,6 +84,9 @@ class Commander:
         self.health = Health()
         self.events: deque[tuple[int, str]] = deque(maxlen=64)
         self.reset_pending = False  # the FC resets the control stack when flight begins
+        self.ground_start = False  # a scenario reference flown from the ground (start_on_ground)
+        self._spool = False  # on the ground, thrust not yet at hover: ground_hold
+        self._ext_ref: Reference | None = None  # last scenario reference (its land detector)
         self.attitude_target: tuple[float, float, float] | None = None
         self.state: VehicleState | None = None
         self.t = 0.0
@@ -140,8 +146,41 @@ class Commander:
 
     @property
     def idle(self) -> bool:
-        """Armed on the ground, not taking off: motors at ``FMV_IDLE``, controller not run."""
-        return self.armed and self.landed == ON_GROUND
+        """Armed on the ground, not taking off: motors at ``FMV_IDLE``, controller not run.
+
+        A scenario reference is never idle: its controller runs from the ground
+        (under :attr:`ground_hold` until it asks for hover thrust).
+        """
+        return self.armed and self.landed == ON_GROUND and not self._flying_external
+
+    @property
+    def _flying_external(self) -> bool:
+        return self.external is not None and self.mode == Mode.OFFBOARD
+
+    @property
+    def ground_hold(self) -> bool:
+        """Armed, on the ground and the commanded thrust still below hover (spool-up).
+
+        The FC then runs :meth:`fomav.control.stack.ControlStack.hold` (memories
+        held at reset, level attitude) instead of the controller's own step. It
+        ends at the first step after the commanded thrust reached hover (takeoff)
+        and begins again when the land detector fires.
+        """
+        return self._spool and self.armed and not self.idle
+
+    def start_on_ground(self) -> None:
+        """The scenario reference starts on the simulator's ground: landed and disarmed.
+
+        The commander arms it as soon as the pre-arm checks pass (estimator
+        settled, GPS fix), as it arms a scenario mission and a GCS would: a cold
+        estimate (tens of cm off at the first fix) is never flown on. Until then
+        the motors are off and the controller does not run.
+        """
+        if self.external is None:
+            return
+        self.ground_start = True
+        self.armed = False
+        self.landed = ON_GROUND
 
     def alt(self) -> float:
         """Altitude above home (m) of the latest state."""
@@ -159,10 +198,13 @@ class Commander:
             self._ready_since = t
         if self.armed and self.health.failsafe:
             self.disarm("failsafe: simulator lost")
+        if self._flying_external:
+            if self.ground_start:
+                self._external_ground(t, state)
+            return
         if not self.armed:
             return
-        if self.external is not None and self.mode == Mode.OFFBOARD:
-            return
+        self._spool_up()
         self._detect_landing(t)
         if self.landed == TAKING_OFF and self._takeoff_z is not None and state is not None \
                 and state.pos[2] - self._takeoff_z > 0.3:
@@ -180,6 +222,38 @@ class Commander:
             self._hold(t)
         if self.mode == Mode.MISSION:
             self._mission_step(t)
+
+    def _spool_up(self) -> None:
+        """End the ground hold once the commanded thrust reaches hover."""
+        if self._spool and not self.idle and self.thrust >= self.hover_thrust:
+            self._spool = False
+            self._land_since = None  # the land detector starts over
+            self.say("Takeoff detected")
+
+    def _ref_on_ground(self) -> bool:
+        """The scenario reference is at the ground and not climbing (landing, or landed)."""
+        r = self._ext_ref
+        return r is not None and r.pos[2] - self.home[2] < GROUND_REF and r.vel[2] <= 0.0
+
+    def _external_ground(self, t: float, state: VehicleState | None) -> None:
+        """Pre-arm, takeoff and land detection for a scenario reference from the ground."""
+        if not self.armed:
+            if self.prearm_failure() is None:
+                self.arm(t)
+            return
+        on_ground_ref = self._ref_on_ground()
+        if self.landed == ON_GROUND:
+            if not on_ground_ref:  # takeoff follows the reference (PX4: the setpoint)
+                self._spool_up()
+            if not self._spool:
+                self.landed = TAKING_OFF
+                self._takeoff_z = state.pos[2] if state is not None else self.home[2]
+            return
+        if self.landed == TAKING_OFF and self._takeoff_z is not None and state is not None \
+                and state.pos[2] - self._takeoff_z > 0.3:
+            self.landed = IN_AIR
+        self._descending = on_ground_ref
+        self._detect_landing(t)
 
     def _detect_landing(self, t: float) -> None:
         """Landed when descending, slow and either near home height or pushing little thrust."""
@@ -199,6 +273,7 @@ class Commander:
 
     def _touchdown(self, t: float) -> None:
         self.landed = ON_GROUND
+        self._spool = True
         self._descending = False
         self._landed_at = t
         self.seg, self.queue = Hold(self.state.pos if self.state else self.home), []
@@ -210,8 +285,9 @@ class Commander:
     def reference(self, t: float) -> Reference:
         """The reference for the control step at ``t``."""
         self.attitude_target = None
-        if self.external is not None and self.mode == Mode.OFFBOARD:
-            return self.external.sample(t)
+        if self._flying_external:
+            self._ext_ref = self.external.sample(t)
+            return self._ext_ref
         if self.mode == Mode.OFFBOARD:
             return self._offboard_reference(t)
         while t >= self.seg.t_end and self.queue:
@@ -276,6 +352,7 @@ class Commander:
             self.say(f"Preflight Fail: {why}", mav.MAV_SEVERITY_CRITICAL)
             return TEMP_REJECTED
         self.armed = True
+        self._spool = True
         self._armed_at = t
         self._landed_at = None
         pos, yaw = self._here()
@@ -296,6 +373,7 @@ class Commander:
             self.say("Disarming denied: not landed", mav.MAV_SEVERITY_WARNING)
             return DENIED
         self.armed = False
+        self._spool = False
         self.landed = ON_GROUND
         self._descending = False
         self.say(f"Disarmed{' (' + why + ')' if why else ''}")

@@ -12,6 +12,10 @@ identically. Per step it
 3. mixes ``(T, τ)`` into motor commands with priority saturation and hands the
    mixer's saturation directions back to the controller (if it has
    ``set_actuator_feedback``) for anti-windup at the next step.
+
+On the ground below hover thrust the flight controller calls :meth:`ControlStack.hold`
+instead (ground handling: the controller's memories are held at reset, the
+attitude target is level).
 """
 
 from __future__ import annotations
@@ -39,6 +43,7 @@ class ControlStack:
         self._spin = [-r.spin for r in airframe.rotors]  # Ω_r = Σ −spin_i ω_i
         self._feedback = getattr(controller, "set_actuator_feedback", None)
         self.last_mix: MixResult | None = None
+        self._omega_r = 0.0
         self.reset()
 
     def reset(self) -> None:
@@ -75,9 +80,48 @@ class ControlStack:
         return sum([s * w for s, w in zip(self._spin, self._omega, strict=True)])
 
     def update(self, state: VehicleState, ref: Reference) -> tuple[list[float], Command]:
+        self._prepare(state)
+        return self._output(self.controller.update(state, ref))
+
+    def hold(self, state: VehicleState, ref: Reference) -> tuple[list[float], Command]:
+        """One step on the ground below hover thrust: no memory builds up (docs/fc.md).
+
+        A vehicle resting on the ground cannot follow attitude or position
+        commands, so every integrating state would wind up against the ground
+        contact (as PX4, whose rate and position controllers reset their
+        integrals while landed). Per step: the controller is reset (FORITSM's
+        fractional memories, ``S_I`` and ``U1``; Feng's ``U1``; PID's integrators;
+        the command filter restarts at the measured attitude), run once to learn
+        the thrust it wants now, and run again from reset with a level attitude
+        target ``(0, 0, T cosφ_d cosθ_d)``: only the vertical part of its thrust,
+        as PX4 zeroes horizontal thrust with ground contact. The caller releases
+        the hold once that thrust reaches hover (the vehicle then lifts off).
+        Controllers without ``attitude_target`` are only reset.
+        """
+        self._prepare(state)
+        ctrl = self.controller
+        ctrl.reset()
+        cmd = ctrl.update(state, ref)
+        if hasattr(ctrl, "attitude_target"):
+            att = cmd.attitude_target
+            vertical = cmd.thrust * math.cos(att[0]) * math.cos(att[1])
+            saved = ctrl.attitude_target  # type: ignore[attr-defined]
+            ctrl.reset()
+            ctrl.attitude_target = (0.0, 0.0, vertical)  # type: ignore[attr-defined]
+            try:
+                cmd = ctrl.update(state, ref)
+            finally:
+                ctrl.attitude_target = saved  # type: ignore[attr-defined]
+        cmd.internals["ground_hold"] = 1.0
+        return self._output(cmd)
+
+    def _prepare(self, state: VehicleState) -> None:
+        """Fill the estimator extras of ``state`` (once per step)."""
         state.euler_acc = self.derivative.step(state.euler_rate)  # type: ignore[assignment]
-        omega_r = state.omega_r = self.omega_r
-        cmd = self.controller.update(state, ref)
+        state.omega_r = self._omega_r = self.omega_r
+
+    def _output(self, cmd: Command) -> tuple[list[float], Command]:
+        """Mix, feed the saturation back, advance the rotor model; log the mixer."""
         mix = self.mixer.mix(cmd.thrust, cmd.torque)
         if self._feedback is not None:
             self._feedback(mix.direction)
@@ -93,5 +137,5 @@ class ControlStack:
         internals["mix_sat_rp"] = float(mix.sat_roll_pitch)
         internals["mix_sat_thrust"] = float(mix.sat_thrust)
         internals["mix_sat_yaw"] = float(mix.sat_yaw)
-        internals["omega_r"] = omega_r
+        internals["omega_r"] = self._omega_r
         return mix.motors, cmd

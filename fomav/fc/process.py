@@ -61,6 +61,7 @@ DEFAULT_DECLINATION_DEG = 3.0
 HEARTBEAT_PERIOD = 1.0  # s, wall clock
 TRUTH_WAIT = 0.2  # s, longest wait for the truth frame of a sensor step in --truth
 TRUTH_EVERY = 5  # estimation errors vs truth every 5th control step (100 Hz at 500 Hz)
+GROUND_START_Z = 0.05  # m: a scenario starting this low with ground: true rests on the ground
 
 
 @dataclass
@@ -126,6 +127,9 @@ class FlightController:
                          *controller_choice(sc, opts.controller, opts.gains), self.airframe,
                          self.dt, h, sc.reference if sc else None, opts.quiet)
         self.program = self.gcs.commander
+        if sc is not None and sc.reference is not None and sc.ground \
+                and sc.initial_state.position[2] <= GROUND_START_Z:
+            self.program.start_on_ground()  # armed at pre-arm; ground hold (docs/fc.md)
         # A scenario mission: armed and started by the commander once pre-arm passes.
         self.mission_start = MissionStart(sc.mission) if sc is not None and sc.mission else None
         self._progress_next = 0.0
@@ -270,7 +274,8 @@ class FlightController:
         armed = self.program.armed and not self.failsafe
         cmd: Command | None = None
         if armed and src.ready and not self.gcs.idle:
-            motors, cmd = self.stack.update(state, ref)
+            step = self.stack.hold if self.program.ground_hold else self.stack.update
+            motors, cmd = step(state, ref)
             self._last_thrust = cmd.thrust
         else:
             n = len(self.airframe.rotors)

@@ -43,7 +43,6 @@ class ControlStack:
         self._spin = [-r.spin for r in airframe.rotors]  # Ω_r = Σ −spin_i ω_i
         self._feedback = getattr(controller, "set_actuator_feedback", None)
         self.last_mix: MixResult | None = None
-        self._omega_r = 0.0
         self.reset()
 
     def reset(self) -> None:
@@ -76,12 +75,14 @@ class ControlStack:
 
     @property
     def omega_r(self) -> float:
-        """Ω_r from the modelled rotor speeds, rad/s."""
+        """Ω_r from the modelled rotor speeds, rad/s (``update`` inlines the same sum)."""
         return sum([s * w for s, w in zip(self._spin, self._omega, strict=True)])
 
     def update(self, state: VehicleState, ref: Reference) -> tuple[list[float], Command]:
-        self._prepare(state)
-        return self._output(self.controller.update(state, ref))
+        state.euler_acc = self.derivative.step(state.euler_rate)  # type: ignore[assignment]
+        omega = self._omega
+        omega_r = state.omega_r = sum([s * w for s, w in zip(self._spin, omega)])  # noqa: B905
+        return self._output(self.controller.update(state, ref), omega, omega_r)
 
     def hold(self, state: VehicleState, ref: Reference) -> tuple[list[float], Command]:
         """One step on the ground below hover thrust: no memory builds up (docs/fc.md).
@@ -98,7 +99,9 @@ class ControlStack:
         the hold once that thrust reaches hover (the vehicle then lifts off).
         Controllers without ``attitude_target`` are only reset.
         """
-        self._prepare(state)
+        state.euler_acc = self.derivative.step(state.euler_rate)  # type: ignore[assignment]
+        omega = self._omega
+        omega_r = state.omega_r = self.omega_r
         ctrl = self.controller
         ctrl.reset()
         cmd = ctrl.update(state, ref)
@@ -113,20 +116,16 @@ class ControlStack:
             finally:
                 ctrl.attitude_target = saved  # type: ignore[attr-defined]
         cmd.internals["ground_hold"] = 1.0
-        return self._output(cmd)
+        return self._output(cmd, omega, omega_r)
 
-    def _prepare(self, state: VehicleState) -> None:
-        """Fill the estimator extras of ``state`` (once per step)."""
-        state.euler_acc = self.derivative.step(state.euler_rate)  # type: ignore[assignment]
-        state.omega_r = self._omega_r = self.omega_r
-
-    def _output(self, cmd: Command) -> tuple[list[float], Command]:
+    def _output(self, cmd: Command, omega: list[float],
+                omega_r: float) -> tuple[list[float], Command]:
         """Mix, feed the saturation back, advance the rotor model; log the mixer."""
         mix = self.mixer.mix(cmd.thrust, cmd.torque)
         if self._feedback is not None:
             self._feedback(mix.direction)
         lag = self._lag
-        self._omega = [w + lag * (wc - w) for w, wc in zip(self._omega, mix.omega, strict=True)]
+        self._omega = [w + lag * (wc - w) for w, wc in zip(omega, mix.omega, strict=True)]
         self.last_mix = mix
         internals = cmd.internals
         achieved = mix.achieved
@@ -134,8 +133,8 @@ class ControlStack:
         internals["mix_tau_phi"] = achieved[1]
         internals["mix_tau_theta"] = achieved[2]
         internals["mix_tau_psi"] = achieved[3]
-        internals["mix_sat_rp"] = float(mix.sat_roll_pitch)
-        internals["mix_sat_thrust"] = float(mix.sat_thrust)
-        internals["mix_sat_yaw"] = float(mix.sat_yaw)
-        internals["omega_r"] = self._omega_r
+        internals["mix_sat_rp"] = 1.0 if mix.sat_roll_pitch else 0.0
+        internals["mix_sat_thrust"] = 1.0 if mix.sat_thrust else 0.0
+        internals["mix_sat_yaw"] = 1.0 if mix.sat_yaw else 0.0
+        internals["omega_r"] = omega_r
         return mix.motors, cmd

@@ -13,13 +13,19 @@ unbounded busy loop.
 
 Real time (``realtime=True``): releases at ``t_start + k T / speed`` from the
 monotonic clock (no drift), stepping with the latest actuator frame; late
-releases and steps without a fresh actuator frame are counted.
+releases and steps without a fresh actuator frame are counted. Waits there use
+``select.select`` (µs timeouts; ``poll`` rounds up to whole milliseconds, which
+sent the frames up to 1 ms after their release) with a 1 µs timer slack, and
+the start-up heap is frozen out of the cyclic GC (a generation-2 pass over it
+took tens of ms; docs/sitl.md, "Real time").
 
 Everything malformed on the link is counted (codec stats) and dropped.
 """
 
 from __future__ import annotations
 
+import ctypes
+import gc
 import json
 import math
 import os
@@ -27,6 +33,7 @@ import select
 import socket
 import sys
 import time
+from array import array
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -49,6 +56,19 @@ EXIT_NO_PEER = 4  # the controller never appeared within --wait-peer
 # HEARTBEAT of the simulator component (docs/mavlink.md)
 _HB = (codec._mav.MAV_TYPE_GENERIC, codec._mav.MAV_AUTOPILOT_INVALID, 0, 0,
        codec._mav.MAV_STATE_ACTIVE)
+PR_SET_TIMERSLACK = 29
+
+
+def _precise_timers() -> None:
+    """1 µs timer slack for this thread (Linux; the default adds 50 µs to every wait).
+
+    The same as ``fomav.fc.clock.precise_timers``, which ``sim`` must not import.
+    """
+    if sys.platform.startswith("linux"):
+        try:
+            ctypes.CDLL(None).prctl(PR_SET_TIMERSLACK, 1000, 0, 0, 0)
+        except (OSError, AttributeError):
+            pass
 
 
 @dataclass(slots=True)
@@ -113,14 +133,18 @@ class LoopStats:
 
 
 class Recorder:
-    """Exact ground truth at each sensor step, written as ``.npz`` at exit."""
+    """Exact ground truth at each sensor step, written as ``.npz`` at exit.
+
+    Rows go into one flat ``array('d')``: a list per step was a container the
+    cyclic GC had to walk (and never untracks) in the real-time loop.
+    """
 
     def __init__(self) -> None:
-        self.rows: list[list[float]] = []
+        self.rows = array("d")
 
     def add(self, t: float, model: Quadrotor, dist: tuple[float, ...],
             motors: list[float]) -> None:
-        self.rows.append([t, *model.state, *model.rotor_speeds, *dist, *motors])
+        self.rows.extend((t, *model.state, *model.rotor_speeds, *dist, *motors))
 
     def write(self, path: Path, model: Quadrotor, meta: dict[str, Any]) -> None:
         n = len(model.rotor_speeds)
@@ -444,6 +468,9 @@ class SimServer:
         total = self._steps_total()
         if self.link_faults is not None:
             self._rt_link = RealtimeLink(self.link_faults)
+        _precise_timers()
+        gc.collect()
+        gc.freeze()  # the start-up heap is never garbage: no GC pass walks it again
         wall_period = self.period_us * 1e-6 / self.opts.speed
         spin = self.opts.spin_us * 1e-6
         lost = from_lockstep
@@ -499,7 +526,8 @@ class SimServer:
                 wait = min(left - spin, 0.1)
                 if rt is not None:
                     wait = max(min(wait, rt.next_due() - now), 0.0)
-                self._poll.poll(wait * 1000.0)
+                if wait > 0.0:  # select: µs timeout (poll's is rounded up to whole ms)
+                    select.select((self.sock,), (), (), wait)
 
     # --- exit ---------------------------------------------------------------------------
 

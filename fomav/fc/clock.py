@@ -11,31 +11,130 @@ Per step it records the start lateness (wake-up jitter: start − release) and
 counts a deadline miss when a step finishes after the next release; a step that
 starts more than a whole period late skips the releases it missed (counted as
 misses) instead of bursting to catch up.
+
+Three things made steps late or long now and then (docs/fc.md, "Clock"), and
+live here:
+
+* ``select.poll`` (and socket timeouts) round a timeout *up* to whole
+  milliseconds, so a 1.1 ms block slept 2 ms and the spin started after the
+  release: :func:`wait_readable` waits with ``select.select`` (µs timeout), and
+  :func:`precise_timers` drops the kernel's 50 µs timer slack;
+* Python's cyclic GC ran inside steps, and a generation-2 pass over the
+  start-up heap took 25-40 ms (a dozen missed releases): :func:`freeze_heap`
+  after start-up, and :class:`SlackGc` runs the young collections in the
+  clock's slack (its ``idle`` hook) instead of wherever an allocation tips
+  the threshold.
 """
 
 from __future__ import annotations
 
+import ctypes
+import gc
+import select
+import sys
 import time
+from array import array
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
+
+PR_SET_TIMERSLACK = 29
+TIMER_SLACK_NS = 1000  # 1 µs instead of the default 50 µs
+GC_MIN_SLACK_S = 0.0004  # run a due collection only with this much time left before the spin
+GC_OVERDUE = 4  # ... or anyway once this many thresholds of allocations are pending
+
+
+def precise_timers() -> bool:
+    """Set this thread's timer slack to 1 µs (Linux); True when it was set.
+
+    The default 50 µs slack is added to every timed wait; the real-time loop
+    blocks until shortly before a release and wants to wake up on time.
+    """
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        return ctypes.CDLL(None, use_errno=True).prctl(PR_SET_TIMERSLACK, TIMER_SLACK_NS,
+                                                       0, 0, 0) == 0
+    except (OSError, AttributeError):
+        return False
+
+
+def wait_readable(sock: Any, seconds: float) -> bool:
+    """Block until ``sock`` is readable or ``seconds`` passed (µs resolution, unlike poll)."""
+    if seconds <= 0.0:
+        return False
+    try:
+        return bool(select.select((sock,), (), (), seconds)[0])
+    except InterruptedError:
+        return False
+
+
+def freeze_heap() -> None:
+    """Collect once, then move every object alive after start-up out of the GC's reach.
+
+    Imports, the controller's kernel tables and the parameter store make a heap
+    of a few 10^5 objects that never becomes garbage; a generation-2 collection
+    walked all of it (25-40 ms measured) every few 10^4 surviving allocations.
+    """
+    gc.collect()
+    gc.freeze()
+
+
+class SlackGc:
+    """Python's young-generation collections moved into the clock's slack time.
+
+    As a context manager it disables the automatic GC (restored on exit); called
+    with the slack left before the clock's spin, it runs the collection that is
+    due — the generation CPython would pick from the same counters and
+    thresholds — when the slack is at least :data:`GC_MIN_SLACK_S`, or anyway
+    once :data:`GC_OVERDUE` thresholds of allocations are pending (a loop with
+    no slack must not grow without bound). Returns True when it collected, so
+    the clock re-reads the time.
+    """
+
+    def __init__(self, min_slack_s: float = GC_MIN_SLACK_S):
+        self.min_slack_s = min_slack_s
+        self.collections = [0, 0, 0]
+        self._enabled = False
+
+    def __enter__(self) -> SlackGc:
+        self._enabled = gc.isenabled()
+        gc.disable()
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        if self._enabled:
+            gc.enable()
+
+    def __call__(self, slack_s: float) -> bool:
+        c0, c1, c2 = gc.get_count()
+        t0, t1, t2 = gc.get_threshold()
+        if t0 <= 0 or c0 < t0 or (slack_s < self.min_slack_s and c0 < GC_OVERDUE * t0):
+            return False
+        gen = 2 if c2 >= t2 and c1 >= t1 else 1 if c1 >= t1 else 0
+        gc.collect(gen)
+        self.collections[gen] += 1
+        return True
 
 
 class RealtimeClock:
     """Fixed-rate release times with lateness and deadline-miss accounting."""
 
     def __init__(self, period: float, spin_s: float = 0.0007,
-                 now: Callable[[], float] = time.perf_counter):
+                 now: Callable[[], float] = time.perf_counter,
+                 idle: Callable[[float], bool] | None = None):
         if period <= 0:
             raise ValueError(f"period must be > 0, got {period}")
         self.period = period
         self.spin_s = spin_s
         self.now = now
+        self.idle = idle  # slack-time work (e.g. SlackGc): idle(seconds before the spin)
         self.t0 = now()
         self.k = 0
         self.misses = 0
         self.skipped = 0
-        self.lateness: list[float] = []
+        self.lateness = array("d")  # s, one per step (not a list: the GC walks lists)
         self._started = 0.0
 
     def release(self, k: int | None = None) -> float:
@@ -46,12 +145,17 @@ class RealtimeClock:
         """Wait for the next release; ``block(seconds)`` may sleep or poll a socket.
 
         Returns the lateness of the start (s). ``block`` is called repeatedly
-        while more than ``spin_s`` remains, then the last stretch is spun.
+        while more than ``spin_s`` remains (``idle`` first, if set: when it did
+        some work the time is read again), then the last stretch is spun.
         """
         release = self.release()
         now = self.now
+        idle = self.idle
         t = now()
         while release - t > self.spin_s:
+            if idle is not None and idle(release - t - self.spin_s):
+                t = now()
+                continue
             block(release - t - self.spin_s)
             t = now()
         while t < release:

@@ -23,6 +23,7 @@ import math
 import signal
 import sys
 import time
+from array import array
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -33,7 +34,7 @@ from fomav.control import build_controller, controller_choice
 from fomav.control.airframe import DEFAULT_VEHICLE, load_airframe
 from fomav.control.base import Command, VehicleState
 from fomav.control.stack import ControlStack
-from fomav.fc.clock import RealtimeClock
+from fomav.fc.clock import RealtimeClock, SlackGc, freeze_heap, precise_timers, wait_readable
 from fomav.fc.flightlog import FcLog
 from fomav.fc.record import FcRecorder
 from fomav.fc.sources import EstimatedSource, Home, TruthSource, truth_pose
@@ -151,7 +152,8 @@ class FlightController:
         self.failsafe = False
         self.counters = {"steps": 0, "stale_sensor": 0, "not_ready": 0, "truth_late": 0,
                          "heartbeats_in": 0, "gps": 0}
-        self.est_err: dict[str, list[float]] = {"pos": [], "vel": [], "att": []}
+        # arrays, not lists: the cyclic GC walks every float of a list (docs/fc.md, "Clock")
+        self.est_err = {"pos": array("d"), "vel": array("d"), "att": array("d")}
         self.last_sensor_usec = -1
         self.last_sensor_wall: float | None = None
         self._pending_gps: list[Any] = []
@@ -392,6 +394,7 @@ class FlightController:
                      f"{'scenario ' + self.opts.scenario.name if self.opts.scenario else 'idle'}")
             for line in self.gcs.connection_lines():
                 self.say(line)
+            freeze_heap()  # the start-up heap is never garbage; no GC pass walks it again
             code = self._run_realtime() if self.opts.realtime else self._run_lockstep()
         finally:
             for s, h in old.items():
@@ -420,12 +423,21 @@ class FlightController:
         return EXIT_OK
 
     def _run_realtime(self) -> int:
+        with SlackGc() as slack_gc:  # young GC collections in the slack, not inside steps
+            self.slack_gc = slack_gc
+            return self._realtime_loop(slack_gc)
+
+    def _realtime_loop(self, slack_gc: SlackGc) -> int:
         link = self.link
-        clock = RealtimeClock(self.dt / self.opts.speed, self.opts.rt_spin_us * 1e-6)
+        precise_timers()
+        clock = RealtimeClock(self.dt / self.opts.speed, self.opts.rt_spin_us * 1e-6,
+                              idle=slack_gc)
         self.clock = clock
 
         def block(seconds: float) -> None:
-            self._dispatch(link.receive(min(seconds, 0.05)))
+            # select, not the link's poll: poll rounds 1.1 ms up to 2 ms, past the release
+            if wait_readable(link.sock, min(seconds, 0.05)):
+                self._dispatch(link.drain())
 
         while self.stop_reason is None:
             code = self._turn()
@@ -458,6 +470,9 @@ class FlightController:
         clock = getattr(self, "clock", None)
         if clock is not None:
             out["clock"] = clock.summary()
+            gcs = getattr(self, "slack_gc", None)
+            if gcs is not None:
+                out["clock"]["gc_collections"] = list(gcs.collections)
         out["stop"] = self.stop_reason
         out["gcs"] = self.gcs.summary()
         return out

@@ -2,13 +2,17 @@
 
 One row per control step: sensor time, reference, the state the controller
 was given, ground truth when the sim sent it, the command, the motor
-commands, the controller's internals and loop timing. Rows are plain tuples
-during the run (cheap); numpy arrays are built once at exit.
+commands, the controller's internals and loop timing. Rows go into one flat
+``array('d')`` during the run, and so do the internals (cheap, and invisible
+to the cyclic GC: row tuples and lists of floats made every collection walk
+each float, 0.25-0.8 ms per young collection and 7-10 ms per generation-1
+collection in the real-time loop); numpy arrays are built once at exit.
 """
 
 from __future__ import annotations
 
 import json
+from array import array
 from pathlib import Path
 from typing import Any
 
@@ -32,8 +36,9 @@ class FcRecorder:
     """Collects rows; :meth:`save` writes the ``.npz``."""
 
     def __init__(self) -> None:
-        self.rows: list[tuple[float, ...]] = []
-        self.internals: dict[str, list[float]] = {}
+        self.rows = array("d")  # row after row, COLUMNS order
+        self.n = 0
+        self.internals: dict[str, array] = {}  # name -> one value per row (NaN: absent)
 
     def add(self, time_usec: int, armed: bool, ref: Reference, s: VehicleState,
             truth: tuple[Any, Any, Any] | None, cmd: Command | None, motors: list[float],
@@ -44,14 +49,15 @@ class FcRecorder:
         else:
             thrust, torque, att, internals = cmd.thrust, cmd.torque, cmd.attitude_target, \
                 cmd.internals
-        self.rows.append((time_usec, s.t, float(armed), *ref.pos, *ref.vel, *ref.acc, ref.yaw,
+        self.rows.extend((time_usec, s.t, float(armed), *ref.pos, *ref.vel, *ref.acc, ref.yaw,
                           ref.yaw_rate, *s.pos, *s.vel, *s.acc, *s.euler, *s.euler_rate,
                           *tp, *tv, *te, thrust, *torque, *att, *motors, step_us, lateness_us))
-        n = len(self.rows) - 1
+        n = self.n
+        self.n = n + 1
         for name, value in internals.items():
             series = self.internals.get(name)
             if series is None:
-                series = self.internals[name] = [float("nan")] * n
+                series = self.internals[name] = array("d", NAN3[:1]) * n
             series.append(value)
         for series in self.internals.values():
             if len(series) < n + 1:
@@ -59,7 +65,7 @@ class FcRecorder:
 
     def arrays(self) -> dict[str, np.ndarray]:
         width = sum(w for _, w in COLUMNS)
-        a = np.asarray(self.rows, dtype=float).reshape(-1, width)
+        a = np.array(self.rows, dtype=float).reshape(-1, width)
         out: dict[str, np.ndarray] = {}
         col = 0
         for name, w in COLUMNS:

@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 import struct
 import time
+from array import array
 from collections import deque
 from pathlib import Path
 from typing import Any
@@ -36,6 +37,11 @@ from fomav.params.store import Param, ParamStore
 from mavshared import frames as fr
 
 PARAMS_PER_STEP = 8  # PARAM_VALUEs streamed per control step during a list request
+# Telemetry messages per link and controller-internals messages per control step: at most
+# this many packs (~15 µs each in pymavlink) per step, so that the 1 s grid where every
+# default rate meets, and the 11 internals at once, do not make one step ~1 ms long.
+TELEMETRY_PER_STEP = 2
+INTERNALS_PER_STEP = 2
 FTP_NAK, FTP_ACK = 129, 128
 FTP_ERR_FAIL, FTP_ERR_UNKNOWN_COMMAND, FTP_ERR_FILE_NOT_FOUND = 1, 7, 10
 FTP_OPEN_RO, FTP_TERMINATE, FTP_RESET = 4, 1, 2
@@ -73,9 +79,10 @@ class GcsServer:
         self.schedules = {id(ln): tm.Schedule(ln.name) for ln in links}
         self._param_queue: dict[int, deque[tuple[int, Any]]] = {id(ln): deque() for ln in links}
         self._nvf_next = 0.0
+        self._nvf_queue: deque[Any] = deque()  # internals messages still to send
         self.counters = {"commands": 0, "unsupported": 0, "denied": 0, "param_sets": 0,
                          "ftp_nak": 0, "setpoints": 0, "ignored": 0, "foreign_target": 0}
-        self.service_us: list[float] = []
+        self.service_us = array("d")  # µs per step (an array: the cyclic GC walks lists)
 
     # --- the per-step entry ------------------------------------------------------
 
@@ -98,10 +105,13 @@ class GcsServer:
             self._telemetry(link, t)
             self._stream_params(link)
         rate = float(self.params.value("FMV_NVF_RATE"))
+        q = self._nvf_queue
         if rate > 0 and t >= self._nvf_next:
             self._nvf_next = t + 1.0 / rate
-            for m in tm.internals(s):
-                self.broadcast(m)
+            q.clear()  # a set not sent yet (a rate above a few 10 Hz) gives way
+            q.extend(tm.internals(s))
+        for _ in range(min(INTERNALS_PER_STEP, len(q))):
+            self.broadcast(q.popleft())
         self.service_us.append((time.perf_counter() - w0) * 1e6)
         if len(self.service_us) > 100_000:
             del self.service_us[:50_000]
@@ -348,7 +358,7 @@ class GcsServer:
             self.broadcast(mav.MAVLink_statustext_message(severity, chunk, self._text_id, k))
 
     def _telemetry(self, link: MavEndpoint, t: float) -> None:
-        for msgid in self.schedules[id(link)].due(t):
+        for msgid in self.schedules[id(link)].due(t, TELEMETRY_PER_STEP):
             link.send(tm.BUILDERS[msgid](self.snap))
 
 

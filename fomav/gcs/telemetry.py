@@ -339,12 +339,20 @@ class Schedule:
         s = self.interval.get(msgid)
         return -1 if s is None else int(round(s * 1e6))
 
-    def due(self, t: float) -> list[int]:
-        """Message ids due at ``t``; each is rescheduled one interval on (no bursts)."""
-        out = []
-        for msgid, nxt in self.next.items():
-            if t >= nxt:
-                out.append(msgid)
-                iv = self.interval[msgid]
-                self.next[msgid] = nxt + iv if t - nxt < iv else t + iv
+    def due(self, t: float, limit: int | None = None) -> list[int]:
+        """Message ids due at ``t``, at most ``limit`` (most overdue first: the rest stay
+        due for the next step); each is rescheduled one interval on (no bursts).
+
+        The default rates share one grid, so on whole seconds all 13 messages of a
+        link fell due in one control step (0.3-0.6 ms of pymavlink packing, measured):
+        the limit spreads them over a few steps and keeps each on its grid.
+        """
+        nxt_of = self.next
+        out = [msgid for msgid, nxt in nxt_of.items() if t >= nxt]
+        if limit is not None and len(out) > limit:
+            out.sort(key=nxt_of.__getitem__)
+            del out[limit:]
+        for msgid in out:
+            nxt, iv = nxt_of[msgid], self.interval[msgid]
+            nxt_of[msgid] = nxt + iv if t - nxt < iv else t + iv
         return out

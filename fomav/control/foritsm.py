@@ -29,7 +29,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from fomav.control.airframe import Airframe
-from fomav.control.sliding import AXES, CascadedSlidingMode
+from fomav.control.sliding import AXES, CascadedSlidingMode, _gen_internals_dict
 from fomav.fractional import FractionalIntegral
 
 _AXIS_BOUNDS: dict[str, tuple[float, float]] = {
@@ -120,7 +120,8 @@ class FractionalBank:
 
     def integrals_list(self, x: list[float]) -> tuple[list[float], list[float]]:
         """:meth:`integrals` on and to plain lists (the controller's path)."""
-        g, o = self.bank.affine()  # the next step's output is g·input + o, per channel
+        # the next step's output is g·input + o, per channel (affine() without its copies)
+        g, o = self.bank._affine_arrays()
         g, o = self._g, self._o = g.tolist(), o.tolist()
         s_i = [g[0] * x[0] + o[0], g[1] * x[1] + o[1], g[2] * x[2] + o[2],
                g[3] * x[3] + o[3], g[4] * x[4] + o[4], g[5] * x[5] + o[5]]
@@ -136,9 +137,15 @@ class FractionalBank:
         j, t, g, o = self._j, self._t, self._g, self._o
         if self._n > 0:
             h, ep = self._half_dt, self._e_prev
-            for i in range(6):
-                j[i] += h * (ep[i] + eps[i])
-        u = [(j[i] - t[i] * o[12 + i]) / (1.0 + t[i] * g[12 + i]) for i in range(6)]
+            j = self._j = [j[0] + h * (ep[0] + eps[0]), j[1] + h * (ep[1] + eps[1]),
+                           j[2] + h * (ep[2] + eps[2]), j[3] + h * (ep[3] + eps[3]),
+                           j[4] + h * (ep[4] + eps[4]), j[5] + h * (ep[5] + eps[5])]
+        u = [(j[0] - t[0] * o[12]) / (1.0 + t[0] * g[12]),  # unrolled: a loop costs 1.7x
+             (j[1] - t[1] * o[13]) / (1.0 + t[1] * g[13]),
+             (j[2] - t[2] * o[14]) / (1.0 + t[2] * g[14]),
+             (j[3] - t[3] * o[15]) / (1.0 + t[3] * g[15]),
+             (j[4] - t[4] * o[16]) / (1.0 + t[4] * g[16]),
+             (j[5] - t[5] * o[17]) / (1.0 + t[5] * g[17])]
         v = self._vals
         v[12:18] = u
         total = sum(v)
@@ -214,7 +221,8 @@ class Foritsm(CascadedSlidingMode):
         return self._ops.filter_list(x)
 
     def _internals(self, e, de, s, sigma, u0, u1, u, sat) -> dict[str, float]:
-        out = super()._internals(e, de, s, sigma, u0, u1, u, sat)
-        for i, a in enumerate(AXES):
-            out["SI_" + a] = self._s_i[i]
-        return out
+        """The base names plus ``SI_x ... SI_psi`` (``S_I``), in one generated dict display."""
+        return _internals_si(e, de, s, sigma, u0, u1, u, sat, self._s_i)
+
+
+_internals_si = _gen_internals_dict((("SI", "s_i"),))

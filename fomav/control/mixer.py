@@ -82,6 +82,10 @@ class Mixer:
         self.f_max = airframe.b * airframe.omega_max**2
         self._scale = (self.n * self.f_max, *(sum(abs(c) for c in row) * self.f_max
                                               for row in self._a[1:]))
+        # per rotor (c_t, c_r, c_p, c_y): the pseudo-inverse's row, for mix()'s one pass
+        self._rows = list(zip(*self._cols, strict=True))
+        self._inv_span = 1.0 / (airframe.omega_max - airframe.omega_min)
+        self._inv_b = 1.0 / airframe.b
 
     def forward(self, motors: list[float]) -> tuple[float, float, float, float]:
         """``u`` -> ``(T, τφ, τθ, τψ)`` at steady rotor speed (the simulator's map)."""
@@ -102,17 +106,17 @@ class Mixer:
 
     def mix(self, thrust: float, torque: tuple[float, float, float]) -> MixResult:
         """Allocate with priority roll/pitch > thrust > yaw."""
-        c_t, c_r, c_p, c_y = self._cols
-        n, lo, hi = self.n, self.f_min, self.f_max
         tp, tt, ty = torque
-        f = [thrust * c_t[i] + tp * c_r[i] + tt * c_p[i] + ty * c_y[i] for i in range(n)]
-        if lo <= min(f) and max(f) <= hi:  # the common case: reachable as asked
-            af = self.af
-            wmin, inv_span, inv_b = af.omega_min, 1.0 / (af.omega_max - af.omega_min), 1.0 / af.b
+        f = [thrust * ct + tp * cr + tt * cp + ty * cy for ct, cr, cp, cy in self._rows]
+        if self.f_min <= min(f) and max(f) <= self.f_max:  # the common case: reachable as asked
+            wmin, inv_span, inv_b = self.af.omega_min, self._inv_span, self._inv_b
             omega = [math.sqrt(fi * inv_b) for fi in f]
-            motors = [min(max((w - wmin) * inv_span, 0.0), 1.0) for w in omega]
-            return MixResult(motors, omega, (thrust, tp, tt, ty), (0, 0, 0, 0),
-                             sat_roll_pitch=False, sat_thrust=False, sat_yaw=False)
+            motors = []
+            for w in omega:  # clip to [0, 1] (round-off at the limits; NaN stays NaN)
+                m = (w - wmin) * inv_span
+                motors.append(m if 0.0 <= m <= 1.0 else min(max(m, 0.0), 1.0))
+            return MixResult(motors, omega, (thrust, tp, tt, ty), (0, 0, 0, 0), False, False,
+                             False)
         return self._mix_saturated(thrust, torque)
 
     def _mix_saturated(self, thrust: float, torque: tuple[float, float, float]) -> MixResult:

@@ -335,38 +335,36 @@ class CascadedSlidingMode(ActuatorFeedback):
         self._k += 1
         fphi, fthe = cf.output(0), cf.output(1)
         rp, rv, ra = ref.pos, ref.vel, ref.acc
-        r = (rp[0], rp[1], rp[2], fphi[0], fthe[0], ref.yaw)
-        dr = (rv[0], rv[1], rv[2], fphi[1], fthe[1], ref.yaw_rate)
+        pos, vel, rates, acc, eacc = (state.pos, state.vel, state.euler_rate, state.acc,
+                                      state.euler_acc)
+        e = [pos[0] - rp[0], pos[1] - rp[1], pos[2] - rp[2],  # (53)-(56)
+             euler[0] - fphi[0], euler[1] - fthe[0], wrap_pi(euler[2] - ref.yaw)]
+        de = [vel[0] - rv[0], vel[1] - rv[1], vel[2] - rv[2],
+              rates[0] - fphi[1], rates[1] - fthe[1], rates[2] - ref.yaw_rate]
         ddr = (ra[0], ra[1], ra[2], fphi[2], fthe[2], ref.yaw_acc)
-        y = (*state.pos, *euler)
-        dy = (*state.vel, *state.euler_rate)
-        ddy = (*state.acc, *state.euler_acc)
-        drift = model_drift(self.af, state.vel, state.euler_rate, state.omega_r)
+        dde = (acc[0] - ra[0], acc[1] - ra[1], acc[2] - ra[2],
+               eacc[0] - fphi[2], eacc[1] - fthe[2], eacc[2] - ref.yaw_acc)
+        drift = model_drift(self.af, vel, rates, state.omega_r)
 
-        e = [0.0] * 6
-        de = [0.0] * 6
-        nom = [0.0] * 6
-        s = [0.0] * 6
-        for i, (k1, k2, mu1, mu2, eps, sl1, sl2) in enumerate(self._par):
-            ei = y[i] - r[i]  # (53)-(56)
-            if i == 5:
-                ei = wrap_pi(ei)
-            dei = dy[i] - dr[i]
+        nom: list[float] = []
+        s: list[float] = []
+        for (k1, k2, mu1, mu2, eps, sl1, sl2), ei, dei, ddei in zip(  # noqa: B905 (all 6)
+                self._par, e, de, dde):
             # κ2 sig(ė)^μ2 + κ1 sig(e)^μ1, sig() inlined (see sig()) for speed
             a = abs(dei)
             n2 = a**mu2 if a >= eps else a * sl2
             a = abs(ei)
             n1 = a**mu1 if a >= eps else a * sl1
             ni = (k2 * n2 if dei >= 0.0 else -k2 * n2) + (k1 * n1 if ei >= 0.0 else -k1 * n1)
-            e[i], de[i], nom[i] = ei, dei, ni
-            s[i] = ddy[i] - ddr[i] + ni  # (57)-(62)
+            nom.append(ni)
+            s.append(ddei + ni)  # (57)-(62)
         sat = self._sat_directions()
         integ = self._integral(s, sat)
         sigma = [s[0] + integ[0], s[1] + integ[1], s[2] + integ[2],  # (16), (63)-(64)
                  s[3] + integ[3], s[4] + integ[4], s[5] + integ[5]]
         u1 = self._switching(sigma, sat)  # (22) / (13)
-        u0 = [ddr[i] - drift[i] - nom[i] - integ[i] for i in range(6)]  # (21), NOTES 1-3
-        u = [u0[0] + u1[0], u0[1] + u1[1], u0[2] + u1[2],
+        u0 = [a - b - c - d for a, b, c, d in zip(ddr, drift, nom, integ)]  # noqa: B905
+        u = [u0[0] + u1[0], u0[1] + u1[1], u0[2] + u1[2],  # (21), NOTES 1-3
              u0[3] + u1[3], u0[4] + u1[4], u0[5] + u1[5]]
 
         g = self.af.g
@@ -401,14 +399,18 @@ class CascadedSlidingMode(ActuatorFeedback):
         return _internals_dict(e, de, s, sigma, u0, u1, u, sat)
 
 
-def _gen_internals_dict() -> Any:
-    """``(e, de, S, σ, U0, U1, U, sat) -> {"e_x": e[0], ..., "sat_psi": float(sat[5])}``.
+def _gen_internals_dict(extra: tuple[tuple[str, str], ...] = ()) -> Any:
+    """``(e, de, S, σ, U0, U1, U, sat, *extra) -> {"e_x": e[0], ..., "sat_psi": float(sat[5])}``.
 
     Generated once as one dict display (constant keys): about twice as fast per
-    step as ``dict(zip(keys, values))`` over the 48 values.
+    step as ``dict(zip(keys, values))`` over the 48 values. ``extra`` adds
+    ``(group, argument)`` pairs after ``sat`` (FORITSM's ``SI``), same key order
+    as adding them one by one.
     """
     groups = ("e", "de", "S", "sigma", "U0", "U1", "U", "sat")
     args = ("e", "de", "s", "sigma", "u0", "u1", "u", "sat")
+    groups += tuple(g for g, _ in extra)
+    args += tuple(a for _, a in extra)
     items = []
     for g, a in zip(groups, args, strict=True):
         for i, axis in enumerate(AXES):

@@ -112,8 +112,7 @@ def run_in_process(scenario: Scenario, controller: str | None = None,
                 break
             fb = quad.specific_force_body()
             aw = body_to_world(euler_to_matrix(s[6], s[7], s[8]), fb)
-            state = VehicleState(t=t, pos=pos, vel=vel, acc=(aw[0], aw[1], aw[2] - g),
-                                 euler=euler, euler_rate=euler_rate)
+            state = VehicleState(t, pos, vel, (aw[0], aw[1], aw[2] - g), euler, euler_rate)
             motors, cmd = stack.update(state, ref)
             d0 = apply(quad, t)
             step(dt_phys, motors, d0)
@@ -131,7 +130,7 @@ def run_in_process(scenario: Scenario, controller: str | None = None,
     wall = time.perf_counter() - wall0
     if bar is not None:
         bar.close()
-    flown = (len(recorder.rows)) * dt_ctrl
+    flown = len(recorder) * dt_ctrl
     meta = {
         "scenario": scenario.name,
         "source": str(scenario.source),

@@ -187,11 +187,12 @@ class Helix(ReferenceGenerator):
         c, s = math.cos(a), math.sin(a)
         r, w = self.radius, self.omega
         psi, dpsi, ddpsi = self.yaw.at(t)
-        return Reference(
-            pos=(self.center[0] + r * c, self.center[1] + r * s, self.z0 + self.climb * t),
-            vel=(-r * w * s, r * w * c, self.climb),
-            acc=(-r * w * w * c, -r * w * w * s, 0.0),
-            yaw=psi, yaw_rate=dpsi, yaw_acc=ddpsi,
+        cx, cy = self.center
+        return Reference(  # positional (pos, vel, acc, ψ, ψ̇, ψ̈): it runs every control step
+            (cx + r * c, cy + r * s, self.z0 + self.climb * t),
+            (-r * w * s, r * w * c, self.climb),
+            (-r * w * w * c, -r * w * w * s, 0.0),
+            psi, dpsi, ddpsi,
         )
 
     @classmethod
@@ -231,11 +232,11 @@ class FigureEight(ReferenceGenerator):
         s2, c2 = math.sin(2 * w * t), math.cos(2 * w * t)
         psi, dpsi, ddpsi = self.yaw.at(t)
         cx, cy, cz = self.center
-        return Reference(
-            pos=(cx + self.a * s1, cy + self.b * s2, cz),
-            vel=(self.a * w * c1, 2 * self.b * w * c2, 0.0),
-            acc=(-self.a * w * w * s1, -4 * self.b * w * w * s2, 0.0),
-            yaw=psi, yaw_rate=dpsi, yaw_acc=ddpsi,
+        return Reference(  # positional (pos, vel, acc, ψ, ψ̇, ψ̈)
+            (cx + self.a * s1, cy + self.b * s2, cz),
+            (self.a * w * c1, 2 * self.b * w * c2, 0.0),
+            (-self.a * w * w * s1, -4 * self.b * w * w * s2, 0.0),
+            psi, dpsi, ddpsi,
         )
 
     @classmethod

@@ -9,6 +9,7 @@ until ``t_{k+1}``). Paper frame (NWU, z up), SI, rad.
 from __future__ import annotations
 
 import math
+from array import array
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -57,43 +58,66 @@ class RunResult:
 
 
 class RunRecorder:
-    """Collects rows as plain tuples during a run (cheap), builds the arrays once at the end."""
+    """Collects rows during a run (cheap), builds the arrays once at the end.
+
+    Rows go straight into flat ``array('d')`` buffers (C doubles, the same
+    values ``np.asarray(..., dtype=float)`` would hold): no per-row tuple stays
+    alive for the garbage collector to walk, and :meth:`build` is a reshape
+    instead of a conversion of 80,000 tuples.
+    """
 
     def __init__(self) -> None:
-        self.rows: list[tuple] = []
-        self.internal_rows: list[tuple[float, ...]] = []
+        self._data = array("d")  # ROW_LAYOUT columns, row after row
+        self._internal = array("d")  # internal_names columns, row after row
         self.internal_names: list[str] | None = None
+
+    def __len__(self) -> int:
+        """Rows recorded (an interrupted :meth:`add` counts only if it kept both parts)."""
+        n = len(self._data) // _WIDTH
+        if self.internal_names:
+            n = min(n, len(self._internal) // len(self.internal_names))
+        return n
 
     def add(self, t: float, pos, vel, euler, euler_rate, ref, att_target, thrust: float,
             torque, motor_cmd, disturbance, internals: dict[str, float]) -> None:
-        """Record control step ``t``; tuples of floats, ``ref`` a control Reference.
+        """Record control step ``t``; sequences of floats, ``ref`` a control Reference.
 
         ``internals`` keeps the names of the first step; a step whose names differ
         is looked up by name (missing ones are NaN, new ones dropped).
         """
-        self.rows.append((t, *pos, *vel, *euler, *euler_rate, *ref.pos, *ref.vel, ref.yaw,
-                          *att_target, thrust, *torque, *motor_cmd, *disturbance))
         names = self.internal_names
         if names is None:
             names = self.internal_names = list(internals)
-        if list(internals) == names:
-            self.internal_rows.append(tuple(internals.values()))
-        else:
-            self.internal_rows.append(tuple(internals.get(n, math.nan) for n in names))
+        values = (internals.values() if list(internals) == names
+                  else [internals.get(n, math.nan) for n in names])
+        row = (t, *pos, *vel, *euler, *euler_rate, *ref.pos, *ref.vel, ref.yaw,
+               *att_target, thrust, *torque, *motor_cmd, *disturbance)
+        if len(row) != _WIDTH:
+            raise ValueError(f"a row takes {_WIDTH} values (ROW_LAYOUT), got {len(row)}")
+        kept = len(self._internal)
+        try:
+            self._internal.extend(values)
+        except TypeError:  # not a number (None reads as NaN, as np.asarray(dtype=float) did)
+            del self._internal[kept:]
+            self._internal.extend([math.nan if v is None else float(v) for v in values])
+        self._data.extend(row)  # an interrupt between the two: len() and build() trim it
 
     def build(self, meta: dict[str, Any], diverged_at: float | None = None) -> RunResult:
         """The :class:`RunResult` of the recorded rows."""
-        width = sum(n for _, n in ROW_LAYOUT)
-        n = min(len(self.rows), len(self.internal_rows))  # an interrupted add() keeps neither
-        del self.rows[n:], self.internal_rows[n:]
-        a = np.asarray(self.rows, dtype=float).reshape(-1, width)
+        names = self.internal_names or []
+        n = len(self)
+        a = np.frombuffer(self._data, dtype=float)[:n * _WIDTH].reshape(n, _WIDTH)
         series: dict[str, np.ndarray] = {}
         col = 0
-        for name, n in ROW_LAYOUT:
-            series[name] = a[:, col].copy() if n == 1 else a[:, col:col + n].copy()
-            col += n
+        for name, w in ROW_LAYOUT:
+            series[name] = a[:, col].copy() if w == 1 else a[:, col:col + w].copy()
+            col += w
         internals: dict[str, np.ndarray] = {}
-        if self.internal_names:
-            table = np.asarray(self.internal_rows, dtype=float)
-            internals = {n: table[:, i].copy() for i, n in enumerate(self.internal_names)}
+        if names:
+            table = np.frombuffer(self._internal, dtype=float)[:n * len(names)]
+            table = table.reshape(n, len(names))
+            internals = {name: table[:, i].copy() for i, name in enumerate(names)}
         return RunResult(**series, internals=internals, meta=meta, diverged_at=diverged_at)
+
+
+_WIDTH = sum(w for _, w in ROW_LAYOUT)

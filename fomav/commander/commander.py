@@ -47,6 +47,10 @@ ON_GROUND, IN_AIR = mav.MAV_LANDED_STATE_ON_GROUND, mav.MAV_LANDED_STATE_IN_AIR
 TAKING_OFF, LANDING = mav.MAV_LANDED_STATE_TAKEOFF, mav.MAV_LANDED_STATE_LANDING
 MAX_TILT_OFFBOARD = 0.6  # rad: offboard attitude setpoints are clipped to this
 LAND_DETECT_TIME = 0.5  # s of "landed" conditions before the land detector says so
+# Horizontal speed below which the land detector may fire: PX4's LNDMC_XY_VEL_MAX default.
+# A vehicle that touches down sliding keeps a few tenths of m/s in its estimate for seconds
+# (attitude error after the impact); a lower limit never fires and the controller winds up.
+LAND_XY_SPEED = 1.5  # m/s
 YAW_RATE = 1.0  # rad/s for turns within legs
 ESTIMATOR_SETTLE = 3.0  # s the estimate must have been ready before arming (home is set then)
 SETTLED_SPEED = 0.2  # m/s: a landed vehicle whose estimate moves faster is not converged
@@ -261,7 +265,7 @@ class Commander:
         if not self._descending or s is None:
             self._land_since = None
             return
-        slow = abs(s.vel[2]) < 0.2 and math.hypot(s.vel[0], s.vel[1]) < 0.3
+        slow = abs(s.vel[2]) < 0.2 and math.hypot(s.vel[0], s.vel[1]) < LAND_XY_SPEED
         low = self.alt() < 0.1 or self.thrust < 0.6 * self.hover_thrust
         if slow and low:
             if self._land_since is None:

@@ -4,13 +4,15 @@
    GCS service of the same step (bounded receive + dispatch + telemetry on the simulated
    clock), idle and under a command flood (16 COMMAND_LONGs arriving every step, twice
    the default ``FMV_GCS_MAXDG`` of 8), with a client socket on the other end.
-2. Over the real pair in real time (500 Hz, 12 s): the FC's own count of deadline misses,
-   without a client and with a client flooding 2000 commands/s.
+2. Over the real pair in real time (500 Hz, 12 s): the FC clock's deadline misses and
+   start jitter (from its record), without a client and with a client flooding 2000
+   commands/s, interleaved twice.
 """
 
 from __future__ import annotations
 
-import re
+import os
+import shutil
 import socket
 import statistics
 import threading
@@ -78,15 +80,21 @@ def in_process(steps: int = 5000) -> None:
     sink.close()
 
 
-def _realtime_run(flood_hz: float, seconds: float = 12.0) -> tuple[int, int]:
+def _realtime_run(flood_hz: float, seconds: float = 12.0) -> dict[str, float]:
+    """The FC clock's summary (misses, jitter percentiles) of one real-time run."""
+    import tempfile
+    from pathlib import Path
+
+    from fomav.fc.record import load_record
     from fomav.scenario.sitl_runner import Pair, PairConfig
 
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     s.bind(("127.0.0.1", 0))
     port = s.getsockname()[1]
     s.setblocking(False)
+    tmp = Path(tempfile.mkdtemp(prefix="bench-gcs-"))
     pair = Pair(PairConfig(scenario=None, realtime=True, echo=False, duration=seconds,
-                           fc_extra=["--gcs", f"127.0.0.1:{port}"]))
+                           fc_record=tmp / "fc.npz", fc_extra=["--gcs", f"127.0.0.1:{port}"]))
     pair.start()
     stop = threading.Event()
 
@@ -114,17 +122,27 @@ def _realtime_run(flood_hz: float, seconds: float = 12.0) -> tuple[int, int]:
     stop.set()
     pair.stop()
     s.close()
-    text = "\n".join(pair.fc.lines)
-    m = re.search(r"real-time clock: (\d+) deadline misses in (\d+) steps", text)
-    return (int(m.group(1)), int(m.group(2))) if m else (-1, -1)
+    try:
+        return load_record(tmp / "fc.npz")[2]["summary"]["clock"]
+    except (OSError, KeyError):
+        return {}
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
 
 
-def realtime() -> None:
-    for label, hz in (("no client", 0.0), ("flood 2000/s", 2000.0)):
-        miss, steps = _realtime_run(hz)
-        ratio = miss / steps if steps > 0 else float("nan")
-        print(f"real time, {label:12s}: {miss} deadline misses in {steps} steps "
-              f"({100 * ratio:.2f} %)")
+def realtime(rounds: int = 2) -> None:
+    """Idle and flooded runs, interleaved, ``rounds`` times (a shared machine varies)."""
+    for _ in range(rounds):
+        for label, hz in (("no client", 0.0), ("flood 2000/s", 2000.0)):
+            c = _realtime_run(hz)
+            if not c:
+                print(f"real time, {label:12s}: no FC record")
+                continue
+            print(f"real time, {label:12s}: {int(c['misses'])} deadline misses in "
+                  f"{int(c['steps'])} steps ({100 * c['miss_ratio']:.2f} %), start jitter "
+                  f"p50 {c['jitter_p50_us']:.0f} us, p99 {c['jitter_p99_us']:.0f} us, "
+                  f"p99.9 {c['jitter_p999_us']:.0f} us")
+    print(f"load average: {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
 
 
 def main() -> None:

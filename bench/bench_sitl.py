@@ -5,9 +5,9 @@
 2. The lockstep step (sim + controller + all messages) and the real-time
    factor on the nominal scenario at 250, 500 and 1000 Hz, with both processes
    on one core (the default) and, at 500 Hz, on two cores.
-3. Real time at 500 Hz: the FC clock's deadline misses and start jitter, and the
-   clock's waiting policy alone (block then spin, never block, only block) on a
-   stand-in step, interleaved.
+3. Real time at 500 Hz: the FC clock's deadline misses and start jitter (without and
+   with the flight log, twice, interleaved), and the clock's waiting policy alone
+   (block then spin, never block, only block) on a stand-in step, interleaved.
 4. Where the step goes: the per-step parts timed in process on a recorded flight,
    each the mean of the fastest 90 % of its samples (a shared machine preempts us).
 """
@@ -105,15 +105,18 @@ def lockstep(rate: int, duration: float, one_core: bool, tmp: Path,
             "fc_compute_us": float(series["step_us"].mean())}
 
 
-def realtime(seconds: float, tmp: Path) -> dict[str, float]:
-    """The FC clock's statistics over a real-time flight at 500 Hz."""
+def realtime(seconds: float, tmp: Path, log: bool = False) -> dict[str, float]:
+    """The FC clock's statistics over a real-time flight at 500 Hz (``fomav sitl``
+    defaults: GCS and offboard links on; the MCAP flight log only with ``log``)."""
     from fomav.fc.record import load_record
 
     scen = _scenario(tmp, 500, seconds)
     rec = tmp / "rt"
+    log_args = ["--log", str(tmp / "rt.mcap")] if log else ["--no-log"]
     p = subprocess.run([sys.executable, "-m", "fomav", "sitl", "--scenario", str(scen),
                         "--realtime", "--sim-bind", "127.0.0.1:0", "--record-dir", str(rec),
-                        "--no-log"],
+                        "--gcs-bind", "127.0.0.1:0", "--offboard-bind", "127.0.0.1:0",
+                        *log_args],
                        capture_output=True, text=True, timeout=seconds * 3 + 60)
     if p.returncode != 0:
         print(p.stderr)
@@ -240,11 +243,15 @@ def main() -> None:
             print(f"  {rate:5d} Hz {where:27s}: step {r['step_us']:7.1f} us "
                   f"({r['step_us'] / floor:4.1f}x the bare round trip), FC compute "
                   f"{r['fc_compute_us']:6.1f} us, {r['rtf']:5.1f}x real time")
-        c = realtime(10.0, tmp)
-        print(f"real time 500 Hz, 10 s: {int(c['misses'])} deadline misses in "
-              f"{int(c['steps'])} periods ({100 * c['miss_ratio']:.2f} %), start jitter "
-              f"p50 {c['jitter_p50_us']:.0f} us, p99 {c['jitter_p99_us']:.0f} us, "
-              f"p99.9 {c['jitter_p999_us']:.0f} us")
+        for _ in range(2):  # interleaved: a shared machine's load moves between runs
+            for log in (False, True):
+                c = realtime(10.0, tmp, log)
+                print(f"real time 500 Hz, 10 s, {'flight log' if log else 'no log    '}: "
+                      f"{int(c['misses'])} deadline misses in {int(c['steps'])} periods "
+                      f"({100 * c['miss_ratio']:.2f} %), start jitter p50 "
+                      f"{c['jitter_p50_us']:.0f} us, p99 {c['jitter_p99_us']:.0f} us, "
+                      f"p99.9 {c['jitter_p999_us']:.0f} us, GC collections in slack "
+                      f"{c.get('gc_collections')}")
         print("real-time clock alone, 500 Hz, stand-in step, waiting policies interleaved:")
         for name, c in clock_policies().items():
             print(f"  {name:24s}: misses {100 * c['miss_ratio']:5.2f} %, start jitter "

@@ -479,6 +479,10 @@ def _writer_main(rfd: int, spec: dict[str, Any]) -> None:
                 os.sched_setaffinity(0, cpus)
             except OSError:
                 pass
+        try:  # throughput, not latency: its wake-ups must not preempt the FC's spin
+            os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
+        except (AttributeError, OSError):
+            pass
         rec = LogRecorder.from_spec(spec)
         buf = bytearray()
         while True:

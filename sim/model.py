@@ -215,7 +215,7 @@ class Quadrotor:
 
     def specific_force_body(self) -> Vec3:
         """Ideal accelerometer, body FLU: ``Rᵀ (a + (0, 0, g))``; (0, 0, +g) at hover."""
-        ax, ay, az = self.accel()
+        ax, ay, az = self._acc6()[:3]  # accel(), one call less (every control step)
         az += self.params.g
         phi, theta, psi = self.state[6], self.state[7], self.state[8]
         cf, sf = math.cos(phi), math.sin(phi)

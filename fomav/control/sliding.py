@@ -363,7 +363,9 @@ class CascadedSlidingMode(ActuatorFeedback):
         sigma = [s[0] + integ[0], s[1] + integ[1], s[2] + integ[2],  # (16), (63)-(64)
                  s[3] + integ[3], s[4] + integ[4], s[5] + integ[5]]
         u1 = self._switching(sigma, sat)  # (22) / (13)
-        u0 = [a - b - c - d for a, b, c, d in zip(ddr, drift, nom, integ)]  # noqa: B905
+        u0 = [ddr[0] - drift[0] - nom[0] - integ[0], ddr[1] - drift[1] - nom[1] - integ[1],
+              ddr[2] - drift[2] - nom[2] - integ[2], ddr[3] - drift[3] - nom[3] - integ[3],
+              ddr[4] - drift[4] - nom[4] - integ[4], ddr[5] - drift[5] - nom[5] - integ[5]]
         u = [u0[0] + u1[0], u0[1] + u1[1], u0[2] + u1[2],  # (21), NOTES 1-3
              u0[3] + u1[3], u0[4] + u1[4], u0[5] + u1[5]]
 
@@ -375,20 +377,15 @@ class CascadedSlidingMode(ActuatorFeedback):
         if self.attitude_target is not None:
             phi_d, theta_d, thrust = self.attitude_target
         cf.push((phi_d, theta_d))
-        torque = [0.0, 0.0, 0.0]
-        own = [0] * 6
-        jj, tau_max = self.J, self.tau_max
-        for i in range(3):
-            own[i] = sat_dir(u[i], p_ach[i], g)
-            want = jj[i] * u[3 + i]
-            lim = tau_max[i]
-            torque[i] = min(max(want, -lim), lim)
-            own[3 + i] = sat_dir(want, torque[i], lim)
-        self.sat = own
+        (jx, jy, jz), (lx, ly, lz) = self.J, self.tau_max
+        wx, wy, wz = jx * u[3], jy * u[4], jz * u[5]  # τ = J U (76, 79, 82), then the limits
+        tx, ty, tz = min(max(wx, -lx), lx), min(max(wy, -ly), ly), min(max(wz, -lz), lz)
+        own = self.sat = [sat_dir(u[0], p_ach[0], g), sat_dir(u[1], p_ach[1], g),
+                          sat_dir(u[2], p_ach[2], g), sat_dir(wx, tx, lx), sat_dir(wy, ty, ly),
+                          sat_dir(wz, tz, lz)]
         internals = self._internals(e, de, s, sigma, u0, u1, u, sat)
         internals["sat_thrust"] = float(self.mixer_sat[0] != 0 or own[2] != 0)
-        return Command(thrust, (torque[0], torque[1], torque[2]),
-                       (phi_d, theta_d, ref.yaw), internals)
+        return Command(thrust, (tx, ty, tz), (phi_d, theta_d, ref.yaw), internals)
 
     _KEYS: ClassVar[tuple[str, ...]] = tuple(
         f"{p}_{a}" for p in ("e", "de", "S", "sigma", "U0", "U1", "U", "sat") for a in AXES

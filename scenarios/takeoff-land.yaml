@@ -1,7 +1,7 @@
 # A takeoff/land sequence as a reference: rest on the ground, climb to 1.5 m,
 # hold 5 s, land. Starts on the simulator's ground (ground: true by default).
-# Through the SITL pair the controller runs on the ground from t = 0 with a
-# cold estimator (see docs/scenarios.md); a mission is the PX4-like way there.
+# Through the SITL pair the FC arms it when the pre-arm checks pass and holds the
+# controller while it rests on the ground (docs/fc.md "Ground handling").
 name: takeoff-land
 description: Reference-driven takeoff to 1.5 m, 5 s hover, landing at the start point.
 duration: 20

@@ -4,13 +4,25 @@ Physics at 1 kHz (RK4), control at 500 Hz and at 1000 Hz, for each controller,
 measured side by side in one run (the machine is shared: compare ratios), then
 a cProfile of the FORITSM run at 500 Hz summarised by area (plant, controller,
 fractional operators, mixer/stack, loop and recording) and by function.
+
+Before/after: ``BENCH_BASELINE=REV python -m bench inprocess`` (or
+``python bench/bench_inprocess.py --baseline REV``) exports git revision REV
+and measures it and the working tree alternately, each in a fresh process,
+best of the rounds, and prints both with their ratio.
 """
 
 from __future__ import annotations
 
+import argparse
 import cProfile
 import dataclasses
+import io
+import os
 import pstats
+import subprocess
+import sys
+import tarfile
+import tempfile
 import time
 from pathlib import Path
 
@@ -70,7 +82,70 @@ def profile_summary(controller: str = "foritsm", control: int = 500) -> None:
         print(f"    {100 * v[2] / total:5.1f} %  {v[1]:>8} calls  {fn} ({short}:{line})")
 
 
+# One measurement in a fresh process whose imports come from ``root`` (a tree's top).
+_CHILD = """
+import dataclasses, sys, time
+from fomav.scenario.inprocess import run_in_process
+from fomav.scenario.schema import Rates, load_scenario
+a = sys.argv[1:]
+controller, control, horizon, repeats = a[0], int(a[1]), float(a[2]), int(a[3])
+s = dataclasses.replace(load_scenario("scenarios/paper-nominal.yaml"), rates=Rates(1000, control))
+best = 0.0
+for _ in range(repeats):
+    t0 = time.perf_counter()
+    run_in_process(s, controller=controller, duration=horizon)
+    best = max(best, horizon / (time.perf_counter() - t0))
+print(best)
+"""
+CONFIGS = tuple((c, r) for c in ("foritsm", "feng2014", "pid") for r in (500, 1000))
+ROUNDS = 3  # baseline and working tree alternate, best of the rounds
+
+
+def _export(rev: str, into: Path) -> Path:
+    """The tree of git revision ``rev`` unpacked under ``into``."""
+    tar = subprocess.run(["git", "-C", str(ROOT), "archive", "--format=tar", rev],
+                         check=True, capture_output=True).stdout
+    with tarfile.open(fileobj=io.BytesIO(tar)) as t:
+        if hasattr(tarfile, "data_filter"):  # Python >= 3.11.4
+            t.extractall(into, filter="data")
+        else:
+            t.extractall(into)
+    return into
+
+
+def _child_factor(root: Path, controller: str, control: int) -> float:
+    env = dict(os.environ, PYTHONPATH=str(root))
+    out = subprocess.run([sys.executable, "-c", _CHILD, controller, str(control), str(HORIZON),
+                          str(REPEATS)], cwd=root, env=env, check=True, capture_output=True,
+                         text=True).stdout
+    return float(out.split()[-1])
+
+
+def compare(rev: str) -> None:
+    """Baseline ``rev`` against the working tree, alternating, in fresh processes."""
+    with tempfile.TemporaryDirectory() as tmp:
+        base = _export(rev, Path(tmp))
+        best = {(tree, cfg): 0.0 for tree in ("base", "work") for cfg in CONFIGS}
+        for _ in range(ROUNDS):
+            for cfg in CONFIGS:
+                for tree, root in (("base", base), ("work", ROOT)):
+                    best[tree, cfg] = max(best[tree, cfg], _child_factor(root, *cfg))
+    print(f"side by side, {rev} vs working tree, nominal scenario, physics 1000 Hz, "
+          f"{HORIZON:g} s simulated, best of {ROUNDS} x {REPEATS} alternating runs, each tree "
+          "in a fresh process: simulated s per wall s")
+    for controller in ("foritsm", "feng2014", "pid"):
+        cells = []
+        for control in (500, 1000):
+            b, w = best["base", (controller, control)], best["work", (controller, control)]
+            cells.append(f"control {control:4d} Hz: {b:5.1f}x -> {w:5.1f}x ({w / b:.2f})")
+        print(f"  {controller:<9} " + "   ".join(cells))
+
+
 def main() -> None:
+    rev = os.environ.get("BENCH_BASELINE")
+    if rev:
+        compare(rev)
+        return
     print(f"in-process loop, nominal scenario, physics 1000 Hz, {HORIZON:g} s simulated, "
           f"best of {REPEATS}: simulated s per wall s (target >= 15x)")
     for controller in ("foritsm", "feng2014", "pid"):
@@ -82,4 +157,10 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
+    ap.add_argument("--baseline", metavar="REV", help="compare git revision REV with the "
+                    "working tree, side by side")
+    args = ap.parse_args()
+    if args.baseline:
+        os.environ["BENCH_BASELINE"] = args.baseline
     main()

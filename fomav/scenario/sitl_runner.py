@@ -193,9 +193,10 @@ class Pair:
 
     # --- command lines -----------------------------------------------------------
 
-    def sim_argv(self) -> list[str]:
+    def _shared_args(self) -> list[str]:
+        """The options both processes take alike: scenario, rate, clock, duration."""
         c = self.cfg
-        argv = [sys.executable, "-m", "sim", "--bind", c.sim_bind, "--quiet"]
+        argv: list[str] = []
         if c.scenario is not None:
             argv += ["--scenario", str(c.scenario)]
         if c.rate is not None:
@@ -204,6 +205,11 @@ class Pair:
             argv += ["--realtime", "--speed", repr(c.speed)]
         if c.duration is not None:
             argv += ["--duration", repr(c.duration)]
+        return argv
+
+    def sim_argv(self) -> list[str]:
+        c = self.cfg
+        argv = [sys.executable, "-m", "sim", "--bind", c.sim_bind, "--quiet", *self._shared_args()]
         if c.ideal_sensors:
             argv.append("--ideal-sensors")
         if c.sim_record is not None:
@@ -218,15 +224,7 @@ class Pair:
         if host in ("0.0.0.0", ""):
             host = "127.0.0.1"
         argv = [sys.executable, "-m", "fomav", "fc", "--sim", f"{host}:{sim_port}",
-                "--bind", c.fc_bind]
-        if c.scenario is not None:
-            argv += ["--scenario", str(c.scenario)]
-        if c.rate is not None:
-            argv += ["--rate", str(c.rate)]
-        if c.realtime:
-            argv += ["--realtime", "--speed", repr(c.speed)]
-        if c.duration is not None:
-            argv += ["--duration", repr(c.duration)]
+                "--bind", c.fc_bind, *self._shared_args()]
         if c.controller:
             argv += ["--controller", c.controller]
         if c.gains is not None:

@@ -143,14 +143,19 @@ BAD = [
 ]
 
 
-@pytest.mark.parametrize("text,needles", BAD, ids=[n[-1] for _, n in BAD])
-def test_bad_input_is_one_line_naming_file_and_key(tmp_path, text, needles):
+def assert_one_line_error(tmp_path, text: str, needles: list[str]) -> None:
+    """Loading ``text`` fails with one line that holds every needle."""
     with pytest.raises(UserError) as info:
         load_scenario(write(tmp_path, text))
     message = str(info.value)
     assert "\n" not in message
     for needle in needles:
         assert needle in message, message
+
+
+@pytest.mark.parametrize("text,needles", BAD, ids=[n[-1] for _, n in BAD])
+def test_bad_input_is_one_line_naming_file_and_key(tmp_path, text, needles):
+    assert_one_line_error(tmp_path, text, needles)
 
 
 def test_missing_file(tmp_path):
@@ -301,12 +306,7 @@ NEW_BAD = [
 
 @pytest.mark.parametrize("text,needles", NEW_BAD, ids=[n[0] for _, n in NEW_BAD])
 def test_new_sections_bad_input_is_one_line(tmp_path, text, needles):
-    with pytest.raises(UserError) as info:
-        load_scenario(write(tmp_path, text))
-    message = str(info.value)
-    assert "\n" not in message
-    for needle in needles:
-        assert needle in message, message
+    assert_one_line_error(tmp_path, text, needles)
 
 
 def test_waypoints_pass_through_points_at_their_times_and_rest_at_the_ends():

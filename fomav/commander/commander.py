@@ -55,6 +55,10 @@ YAW_RATE = 1.0  # rad/s for turns within legs
 ESTIMATOR_SETTLE = 3.0  # s the estimate must have been ready before arming (home is set then)
 SETTLED_SPEED = 0.2  # m/s: a landed vehicle whose estimate moves faster is not converged
 GROUND_REF = 0.1  # m above home: a scenario reference this low and not climbing is "landing"
+# NAV_DLL_ACT (PX4): GCS link loss action -> mode; PX4's failsafe severity order decides whether
+# a mode the vehicle is already in (a landing, a return) is kept: hold < return < land.
+DLL_ACTIONS = {1: Mode.LOITER, 2: Mode.RTL, 3: Mode.LAND}
+DLL_SEVERITY = {Mode.LOITER: 1, Mode.RTL: 2, Mode.LAND: 3}
 
 
 @dataclass(slots=True)
@@ -121,6 +125,10 @@ class Commander:
         self._ob_pos: Vec3 = (0.0, 0.0, 0.0)
         self._ob_yaw = 0.0
         self._ob_att: list[float] = [0.0, 0.0, 0.0]
+        # GCS link (PX4's data-link-loss failsafe, NAV_DLL_ACT / COM_DL_LOSS_T)
+        self._gcs_last: float | None = None  # t of the last ground-station HEARTBEAT
+        self.gcs_lost = False
+        self._dll_done = False  # the action of this loss was taken (or had nothing to do)
 
     # --- identity for the heartbeat --------------------------------------------------
 
@@ -202,6 +210,8 @@ class Commander:
             self._ready_since = t
         if self.armed and self.health.failsafe:
             self.disarm("failsafe: simulator lost")
+        if self._gcs_last is not None:
+            self._check_datalink(t)
         if self._flying_external:
             if self.ground_start:
                 self._external_ground(t, state)
@@ -226,6 +236,40 @@ class Commander:
             self._hold(t)
         if self.mode == Mode.MISSION:
             self._mission_step(t)
+
+    # --- GCS link loss -------------------------------------------------------------
+
+    def gcs_heartbeat(self, t: float) -> None:
+        """A HEARTBEAT from a ground station on the GCS link: the data-link-loss clock restarts."""
+        self._gcs_last = t
+        if self.gcs_lost:
+            self.gcs_lost = False
+            self.say("Connection to ground station regained")
+
+    def _check_datalink(self, t: float) -> None:
+        """PX4's data-link-loss failsafe, once a ground station has been seen.
+
+        No GCS heartbeat for ``COM_DL_LOSS_T`` (simulated) seconds: say so, and
+        once per loss, when armed and off the ground, take ``NAV_DLL_ACT`` (0 none,
+        1 hold, 2 return, 3 land) unless the vehicle already flies a mode at least
+        as severe (landing, returning). A mode chosen afterwards (over the
+        offboard link, or by a GCS that sends commands without heartbeats) stands
+        until the link is regained and lost again.
+        """
+        if not self.gcs_lost:
+            if t - self._gcs_last <= float(self.p.value("COM_DL_LOSS_T")):
+                return
+            self.gcs_lost = True
+            self._dll_done = False
+            self.say("Connection to ground station lost", mav.MAV_SEVERITY_CRITICAL)
+        if self._dll_done or not self.armed or self.landed == ON_GROUND:
+            return
+        self._dll_done = True
+        mode = DLL_ACTIONS.get(int(self.p.value("NAV_DLL_ACT")))
+        if mode is None or DLL_SEVERITY.get(self.mode, 0) >= DLL_SEVERITY[mode]:
+            return
+        self.say(f"Failsafe: no ground station, {mode.name}", mav.MAV_SEVERITY_WARNING)
+        self.enter(t, mode)
 
     def _spool_up(self) -> None:
         """End the ground hold once the commanded thrust reaches hover."""

@@ -81,7 +81,8 @@ class GcsServer:
         self._nvf_next = 0.0
         self._nvf_queue: deque[Any] = deque()  # internals messages still to send
         self.counters = {"commands": 0, "unsupported": 0, "denied": 0, "param_sets": 0,
-                         "ftp_nak": 0, "setpoints": 0, "ignored": 0, "foreign_target": 0}
+                         "ftp_nak": 0, "setpoints": 0, "ignored": 0, "foreign_target": 0,
+                         "gcs_heartbeats": 0}
         self.service_us = array("d")  # µs per step (an array: the cyclic GC walks lists)
 
     # --- the per-step entry ------------------------------------------------------
@@ -158,6 +159,21 @@ class GcsServer:
                                                   m.get_srcSystem(), m.get_srcComponent()))
         elif kind == "FILE_TRANSFER_PROTOCOL":
             self._ftp(m, reply)
+        elif kind == "HEARTBEAT":
+            self._heartbeat(link, m, t)
+        else:
+            self.counters["ignored"] += 1
+
+    def _heartbeat(self, link: MavEndpoint, m: Any, t: float) -> None:
+        """A ground station's heartbeat on the GCS link feeds the data-link-loss failsafe.
+
+        As PX4, only senders of type GCS count; unlike PX4 (every MAVLink instance),
+        only on the GCS link: an offboard program (MAVSDK also says it is a GCS) on
+        the offboard link is not the operator's ground station.
+        """
+        if link.name == "gcs" and m.type == mav.MAV_TYPE_GCS:
+            self.counters["gcs_heartbeats"] += 1
+            self.cmdr.gcs_heartbeat(t)
         else:
             self.counters["ignored"] += 1
 

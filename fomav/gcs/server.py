@@ -55,9 +55,19 @@ YAW_IGNORE = 1 << 10
 YAW_RATE_IGNORE = 1 << 11
 
 
+INT32_MAX = 2**31 - 1
+# commands PX4 accepts for any component of its system (mavlink_receiver evaluate_target_ok)
+ANY_COMPONENT = (mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, mav.MAV_CMD_REQUEST_PROTOCOL_VERSION)
+
+
 def _cmd_params(m: Any) -> list[float]:
-    """Params 1-7 of COMMAND_LONG / COMMAND_INT (x, y as degE7 ints -> degrees, or local m)."""
+    """Params 1-7 of COMMAND_LONG / COMMAND_INT (x, y as degE7 ints -> degrees, or local m).
+
+    COMMAND_INT's x = y = INT32_MAX means "not given" (NaN), as PX4 reads it.
+    """
     if m.get_type() == "COMMAND_INT":
+        if m.x == INT32_MAX and m.y == INT32_MAX:
+            return [m.param1, m.param2, m.param3, m.param4, math.nan, math.nan, m.z]
         scale = 1e-4 if m.frame in (mav.MAV_FRAME_LOCAL_NED,) else 1e-7
         return [m.param1, m.param2, m.param3, m.param4, m.x * scale, m.y * scale, m.z]
     return [m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7]
@@ -82,7 +92,7 @@ class GcsServer:
         self._nvf_queue: deque[Any] = deque()  # internals messages still to send
         self.counters = {"commands": 0, "unsupported": 0, "denied": 0, "param_sets": 0,
                          "ftp_nak": 0, "setpoints": 0, "ignored": 0, "foreign_target": 0,
-                         "gcs_heartbeats": 0}
+                         "gcs_heartbeats": 0, "timesync": 0, "system_time": 0}
         self.service_us = array("d")  # µs per step (an array: the cyclic GC walks lists)
 
     # --- the per-step entry ------------------------------------------------------
@@ -134,8 +144,9 @@ class GcsServer:
             self.counters["foreign_target"] += 1
             return
         comp = getattr(m, "target_component", None)
-        if comp not in (None, 0, AUTOPILOT[1]) and kind not in ("MISSION_ITEM_INT",):
-            self.counters["foreign_target"] += 1
+        if comp not in (None, 0, AUTOPILOT[1]) and kind not in ("MISSION_ITEM_INT",) and not (
+                kind in ("COMMAND_LONG", "COMMAND_INT") and m.command in ANY_COMPONENT):
+            self.counters["foreign_target"] += 1  # another component's (a camera...): no ACK
             return
 
         def reply(msg: Any) -> None:
@@ -161,6 +172,10 @@ class GcsServer:
             self._ftp(m, reply)
         elif kind == "HEARTBEAT":
             self._heartbeat(link, m, t)
+        elif kind == "TIMESYNC":
+            self._timesync(m, reply, t)
+        elif kind == "SYSTEM_TIME":  # PX4 sets its clock from it only when it has none
+            self.counters["system_time"] += 1
         else:
             self.counters["ignored"] += 1
 
@@ -176,6 +191,18 @@ class GcsServer:
             self.cmdr.gcs_heartbeat(t)
         else:
             self.counters["ignored"] += 1
+
+    def _timesync(self, m: Any, reply: Any, t: float) -> None:
+        """TIMESYNC request (tc1 = 0): answer tc1 = our time in ns, ts1 echoed, as PX4.
+
+        Our time is the simulated clock (PX4's hrt is too in lockstep SITL). Answers
+        to requests of our own (tc1 != 0) are not expected: the autopilot sends none.
+        """
+        if m.tc1 != 0:
+            self.counters["ignored"] += 1
+            return
+        self.counters["timesync"] += 1
+        reply(mav.MAVLink_timesync_message(int(t * 1e9), m.ts1))
 
     # --- commands ---------------------------------------------------------------------
 
@@ -221,6 +248,9 @@ class GcsServer:
             return mav.MAV_RESULT_ACCEPTED
         if cmd == mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
             after.append(tm.autopilot_version(self.snap))
+            return mav.MAV_RESULT_ACCEPTED
+        if cmd == mav.MAV_CMD_REQUEST_PROTOCOL_VERSION:  # PX4: REQUEST_MESSAGE(300)
+            after.append(tm.protocol_version(self.snap))
             return mav.MAV_RESULT_ACCEPTED
         if cmd == mav.MAV_CMD_GET_HOME_POSITION:
             after.append(tm.home_position(self.snap))

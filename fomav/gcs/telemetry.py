@@ -11,6 +11,8 @@ a Python loop affords, for the offboard link), changed by SET_MESSAGE_INTERVAL.
 from __future__ import annotations
 
 import math
+import struct
+import time
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -63,7 +65,9 @@ CAPABILITIES = (mav.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | mav.MAV_PROTOCOL_CAP
                 | mav.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
                 | mav.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
                 | mav.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+                | mav.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
                 | mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2)
+MSG_ID_PROTOCOL_VERSION = 300  # not in pymavlink's common dialect (MAVLink 2 only)
 
 
 @dataclass(slots=True)
@@ -260,6 +264,42 @@ def autopilot_version(s: Snapshot) -> Any:
         CAPABILITIES, sw, 0, 0, 0, b"fomav\0\0\0", b"\0" * 8, b"\0" * 8, 0, 0, 1, [0] * 18)
 
 
+class ProtocolVersionMessage(mav.MAVLink_message):
+    """PROTOCOL_VERSION (300), which pymavlink's ``common`` lacks: the same packing as its
+    generated classes (fields in wire order, crc_extra 217 from the XML definition)."""
+
+    id = MSG_ID_PROTOCOL_VERSION
+    msgname = "PROTOCOL_VERSION"
+    fieldnames = ["version", "min_version", "max_version", "spec_version_hash",
+                  "library_version_hash"]
+    crc_extra = 217
+    unpacker = struct.Struct("<HHH8s8s")
+
+    def __init__(self, version: int, min_version: int, max_version: int,
+                 spec_version_hash: bytes, library_version_hash: bytes):
+        mav.MAVLink_message.__init__(self, self.id, self.msgname)
+        self._fieldnames = self.fieldnames
+        self._instance_field, self._instance_offset = None, -1
+        self.version, self.min_version, self.max_version = version, min_version, max_version
+        self.spec_version_hash = spec_version_hash
+        self.library_version_hash = library_version_hash
+
+    def pack(self, mav_: Any, force_mavlink1: bool = False) -> bytes:
+        payload = self.unpacker.pack(self.version, self.min_version, self.max_version,
+                                     self.spec_version_hash, self.library_version_hash)
+        return self._pack(mav_, self.crc_extra, payload, force_mavlink1=force_mavlink1)
+
+
+def protocol_version(s: Snapshot) -> Any:
+    """MAVLink 2.0 in use, 1.0 to 2.0 supported, as PX4 answers (hashes unknown: zeros)."""
+    return ProtocolVersionMessage(200, 100, 200, b"\0" * 8, b"\0" * 8)
+
+
+def system_time(s: Snapshot) -> Any:
+    """Wall-clock UTC and the simulated time since boot (PX4 streams it to onboard links)."""
+    return mav.MAVLink_system_time_message(int(time.time() * 1e6), s.ms)
+
+
 BUILDERS = {
     mav.MAVLINK_MSG_ID_HEARTBEAT: heartbeat, mav.MAVLINK_MSG_ID_SYS_STATUS: sys_status,
     mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: extended_sys_state,
@@ -272,6 +312,7 @@ BUILDERS = {
     mav.MAVLINK_MSG_ID_ATTITUDE_TARGET: attitude_target,
     mav.MAVLINK_MSG_ID_MISSION_CURRENT: mission_current,
     mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION: autopilot_version,
+    MSG_ID_PROTOCOL_VERSION: protocol_version, mav.MAVLINK_MSG_ID_SYSTEM_TIME: system_time,
 }
 
 # DEBUG_VECT groups of controller internals: name (<= 10 chars) -> three internals keys

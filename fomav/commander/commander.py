@@ -586,8 +586,9 @@ class Commander:
         return None
 
     def _alt_rel(self, alt: float, frame: int | None) -> float:
-        """Altitude param -> above home: AMSL in COMMAND_LONG (PX4), per frame in COMMAND_INT."""
-        if frame in plan.RELATIVE_FRAMES:
+        """Altitude param -> above home: AMSL in COMMAND_LONG (PX4), per frame in COMMAND_INT
+        (above terrain = above home: the simulator's ground is flat at home altitude)."""
+        if frame in plan.RELATIVE_FRAMES or frame in plan.TERRAIN_FRAMES:
             return alt
         if frame in plan.LOCAL_FRAMES:
             return -alt - self.home[2]
@@ -636,9 +637,10 @@ class Commander:
             pos = fr.ned_to_paper((n, e, d))
         else:
             if _finite(lat, lon):
-                if not (-90 <= lat <= 90 and -180 <= lon <= 180):
+                xy = self._global_xy(lat, lon)
+                if xy is None:
                     return None
-                x, y, _ = self.geo.to_local(lat, lon, 0.0)
+                x, y = xy
             elif math.isnan(lat) and math.isnan(lon):
                 x, y = cur[0], cur[1]
             else:
@@ -655,6 +657,19 @@ class Commander:
         if not 0.1 <= pos[2] - self.home[2] <= plan.MAX_ALT:
             return None
         return pos
+
+    def _global_xy(self, lat: float, lon: float) -> tuple[float, float] | None:
+        """Latitude, longitude (deg) -> paper world x, y; None out of range or too far."""
+        if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
+            return None
+        x, y, _ = self.geo.to_local(lat, lon, 0.0)
+        return (x, y) if math.hypot(x, y) <= plan.MAX_RANGE else None
+
+    def global_position(self, lat: float, lon: float, alt: float, frame: int) -> Vec3 | None:
+        """Latitude, longitude (deg) and altitude per ``frame`` (GLOBAL: AMSL; RELATIVE_ALT,
+        TERRAIN_ALT: above home) -> paper world position; None when not a valid place."""
+        xy = self._global_xy(lat, lon) if _finite(lat, lon, alt) else None
+        return None if xy is None else (xy[0], xy[1], self.home[2] + self._alt_rel(alt, frame))
 
     def _cmd_reposition(self, t: float, p: list[float], frame: int | None) -> int:
         target = self._target(p, frame, need_alt=False)

@@ -53,6 +53,8 @@ VEL_IGNORE = 0b111 << 3
 ACC_IGNORE = 0b111 << 6
 YAW_IGNORE = 1 << 10
 YAW_RATE_IGNORE = 1 << 11
+GLOBAL_SETPOINT_FRAMES = (mav.MAV_FRAME_GLOBAL_INT, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                          mav.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT)  # as PX4 accepts
 
 
 INT32_MAX = 2**31 - 1
@@ -158,7 +160,7 @@ class GcsServer:
             self._param(link, m, reply)
         elif self.mission.handle(m, reply, now):
             pass
-        elif kind == "SET_POSITION_TARGET_LOCAL_NED":
+        elif kind in ("SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT"):
             self._position_target(m, t)
         elif kind == "SET_ATTITUDE_TARGET":
             self._attitude_target(m, t)
@@ -325,15 +327,32 @@ class GcsServer:
     # --- offboard ---------------------------------------------------------------------
 
     def _position_target(self, m: Any, t: float) -> None:
-        if m.coordinate_frame != mav.MAV_FRAME_LOCAL_NED:
-            self.counters["ignored"] += 1
-            return
+        """SET_POSITION_TARGET_LOCAL_NED (frame LOCAL_NED) or _GLOBAL_INT (lat/lon degE7,
+        altitude per frame: GLOBAL_INT AMSL, RELATIVE_ALT_INT and TERRAIN_ALT_INT above
+        home); velocity, acceleration and yaw are NED in both. One type-mask reading."""
         mask = m.type_mask
-        vals = (m.x, m.y, m.z, m.vx, m.vy, m.vz, m.afx, m.afy, m.afz, m.yaw, m.yaw_rate)
-        if not all(math.isfinite(v) for v in vals):
+        rest = (m.vx, m.vy, m.vz, m.afx, m.afy, m.afz, m.yaw, m.yaw_rate)
+        if not all(math.isfinite(v) for v in rest):
             self.counters["ignored"] += 1
             return
-        pos = None if mask & POS_IGNORE else fr.ned_to_paper((m.x, m.y, m.z))
+        pos = None
+        if m.get_type() == "SET_POSITION_TARGET_GLOBAL_INT":
+            if m.coordinate_frame not in GLOBAL_SETPOINT_FRAMES:
+                self.counters["ignored"] += 1
+                return
+            if not mask & POS_IGNORE:
+                pos = self.cmdr.global_position(m.lat_int * 1e-7, m.lon_int * 1e-7, m.alt,
+                                                m.coordinate_frame)
+                if pos is None:
+                    self.counters["ignored"] += 1
+                    return
+        else:
+            if m.coordinate_frame != mav.MAV_FRAME_LOCAL_NED or \
+                    not all(math.isfinite(v) for v in (m.x, m.y, m.z)):
+                self.counters["ignored"] += 1
+                return
+            if not mask & POS_IGNORE:
+                pos = fr.ned_to_paper((m.x, m.y, m.z))
         vel = None if mask & VEL_IGNORE else fr.ned_to_paper((m.vx, m.vy, m.vz))
         acc = None if mask & ACC_IGNORE else fr.ned_to_paper((m.afx, m.afy, m.afz))
         yaw = None if mask & YAW_IGNORE else -m.yaw

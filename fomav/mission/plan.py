@@ -39,6 +39,8 @@ NEEDS_POSITION = (WAYPOINT, LOITER_UNLIM, LOITER_TIME)
 GLOBAL_FRAMES = (mav.MAV_FRAME_GLOBAL, mav.MAV_FRAME_GLOBAL_INT)
 RELATIVE_FRAMES = (mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
 LOCAL_FRAMES = (mav.MAV_FRAME_LOCAL_NED,)
+# above terrain: the simulator's ground is flat at home altitude, so read as above home
+TERRAIN_FRAMES = (mav.MAV_FRAME_GLOBAL_TERRAIN_ALT, mav.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT)
 MAX_ALT = 1000.0  # m above home: anything higher is a typo
 MAX_RANGE = 1e5  # m from home
 

@@ -9,6 +9,9 @@ import yaml
 
 from fomav.errors import UserError
 
+# libyaml's parser when PyYAML has it: 5-10x faster, the same documents and error marks
+LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
 
 def read_yaml(path: Path, what: str) -> Any:
     """The YAML document in ``path`` (None when empty).
@@ -17,7 +20,7 @@ def read_yaml(path: Path, what: str) -> Any:
     file and the ``what`` it should be (``"vehicle"``, ``"gains"``, ``"parameter"``).
     """
     try:
-        return yaml.safe_load(path.read_text())
+        return yaml.load(path.read_text(), Loader=LOADER)  # noqa: S506 - a safe loader
     except FileNotFoundError:
         raise UserError(f"{path}: {what} file not found") from None
     except IsADirectoryError:

@@ -16,6 +16,9 @@ import yaml
 
 from sim.errors import SimConfigError
 
+# libyaml's parser when PyYAML has it: 5-10x faster, the same documents and error marks
+YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
 REPO_ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_VEHICLE = REPO_ROOT / "scenarios" / "vehicles" / "paper-quad.yaml"
 
@@ -231,7 +234,7 @@ def load_vehicle(path: str | Path = DEFAULT_VEHICLE, overrides: Any = None,
     except OSError as exc:
         raise SimConfigError(f"{source}: cannot read vehicle file ({exc.strerror})") from None
     try:
-        tree = yaml.safe_load(text)
+        tree = yaml.load(text, Loader=YAML_LOADER)  # noqa: S506 - a safe loader
     except yaml.YAMLError as exc:
         first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise SimConfigError(f"{source}: not valid YAML ({first})") from None

@@ -26,7 +26,7 @@ from sim.errors import SimConfigError
 from sim.faults import Fault, parse_faults
 from sim.linkfaults import LinkFault, parse_link_faults
 from sim.sensors import DEFAULT_SENSORS, Home, SensorConfig, checked_mapping, parse_sensors
-from sim.vehicle import DEFAULT_VEHICLE, VehicleParams, load_vehicle
+from sim.vehicle import DEFAULT_VEHICLE, YAML_LOADER, VehicleParams, load_vehicle
 
 Vec3 = tuple[float, float, float]
 _STATE_KEYS = ("position", "velocity", "euler", "euler_rate")
@@ -61,6 +61,7 @@ class World:
                 if v]
 
 
+
 def _read_yaml(path: Path, what: str) -> Any:
     try:
         text = path.read_text()
@@ -69,7 +70,7 @@ def _read_yaml(path: Path, what: str) -> Any:
     except OSError as exc:
         raise SimConfigError(f"{path}: cannot read {what} file ({exc.strerror})") from None
     try:
-        return yaml.safe_load(text)
+        return yaml.load(text, Loader=YAML_LOADER)  # noqa: S506 - a safe loader
     except yaml.YAMLError as exc:
         first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise SimConfigError(f"{path}: not valid YAML ({first})") from None

@@ -203,3 +203,22 @@ def test_stack_hands_the_mixer_saturation_back():
     _, cmd = stack.update(VehicleState(t=0.0), Reference(yaw=3.0))  # more yaw than rotors give
     assert stack.last_mix.sat_yaw and ctrl.mixer_sat[3] != 0
     assert cmd.internals["mix_sat_yaw"] == 1.0
+
+
+def test_expm_small_against_scipy() -> None:
+    """The command filter's hold-equivalent matrix exponential (no scipy at FC start-up)."""
+    import numpy as np
+    from scipy.linalg import expm
+
+    from fomav.control.sliding import expm_small
+
+    rng = np.random.default_rng(7)
+    for scale in (1e-4, 1e-2, 0.3, 1.0, 5.0):
+        for _ in range(10):
+            a = rng.normal(size=(3, 3)) * scale
+            ref = expm(a)
+            assert np.abs(expm_small(a) - ref).max() <= 1e-12 * np.abs(ref).max()
+    for omega, zeta, dt in ((50.0, 0.7, 0.002), (100.0, 1.0, 0.001), (20.0, 0.5, 0.004)):
+        m = np.zeros((3, 3))
+        m[0, 1], m[1, 0], m[1, 1], m[1, 2] = 1.0, -omega**2, -2 * zeta * omega, omega**2
+        assert np.abs(expm_small(m * dt) - expm(m * dt)).max() < 1e-13

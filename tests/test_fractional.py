@@ -14,11 +14,11 @@ import numpy as np
 import pytest
 from pymittagleffler import mittag_leffler
 from scipy.integrate import quad
-from scipy.special import erfcx
+from scipy.special import erfcx, loggamma
 
 from fomav.fractional import CaputoDerivative, FractionalFilter, FractionalIntegral
 from fomav.fractional.reference import gl_caputo, l1_caputo, pt_integral
-from fomav.fractional.soe import soe_error, soe_kernel
+from fomav.fractional.soe import log_abs_gamma, soe_error, soe_kernel
 
 RATES = [1000, 250]
 T_END = 80.0
@@ -362,3 +362,13 @@ def test_bad_inputs() -> None:
     assert isinstance(scalar.step(1.0), float)
     out = scalar.step(np.array([1.0]))
     assert isinstance(out, np.ndarray) and out.shape == (1,)
+
+
+def test_log_abs_gamma_against_scipy() -> None:
+    """The SOE's own log|Γ| (the FC starts without scipy) agrees with scipy's loggamma."""
+    worst = 0.0
+    for x in np.linspace(0.01, 3.0, 30):
+        for y in (0.0, 0.1, 1.0, 7.0, 60.0, 600.0, 6e3, 6e4):
+            ref = float(loggamma(complex(x, y)).real)
+            worst = max(worst, abs(log_abs_gamma(complex(x, y)) - ref) / max(1.0, abs(ref)))
+    assert worst < 1e-13

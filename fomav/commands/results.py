@@ -15,7 +15,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-from fomav.scenario.report import summarize
 from fomav.scenario.schema import load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -44,6 +43,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def fly_all(progress: bool) -> dict[str, dict[str, dict[str, Any]]]:
     """``{scenario: {controller: summary}}`` for the nine flights."""
     from fomav.scenario.inprocess import run_in_process
+    from fomav.scenario.report import summarize
 
     out: dict[str, dict[str, dict[str, Any]]] = {}
     for name in SCENARIOS:

@@ -20,7 +20,6 @@ from pathlib import Path
 from typing import Any
 
 from fomav.errors import UserError
-from fomav.scenario.report import failed, format_table, summarize
 from fomav.scenario.schema import MODES, Scenario, load_scenario
 
 EXIT_CRITERIA = 1
@@ -114,6 +113,7 @@ def fly(scenario: Scenario, controller: str, args: argparse.Namespace,
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    from fomav.scenario.report import format_table, summarize  # numpy, metrics: not at start-up
     from fomav.scenario.runs import default_out_dir, prepare_out_dir, write_comparison, write_run
     from fomav.scenario.simcheck import check_controllers, check_sim_side
 
@@ -156,6 +156,8 @@ def _folder(name: str) -> str:
 
 def _exit_code(scenario: Scenario, summaries: dict[str, dict[str, Any]],
                interrupted: bool) -> int:
+    from fomav.scenario.report import failed
+
     for name, summary in summaries.items():
         for c in summary["run"].get("not_applied", []):
             print(f"fomav: note: {scenario.name}: '{c}' is not applied by the in-process loop "

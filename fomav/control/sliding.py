@@ -185,16 +185,35 @@ def _zoh_second_order(
 ) -> tuple[tuple[float, float, float, float], tuple[float, float]]:
     """``exp(A dt)`` and ``∫exp(A s) ds B`` of ``ẍ = ω²(u − x) − 2ζω ẋ`` (computed once)."""
     import numpy as np
-    from scipy.linalg import expm
 
     m = np.zeros((3, 3))
     m[0, 1] = 1.0
     m[1, 0] = -omega * omega
     m[1, 1] = -2.0 * zeta * omega
     m[1, 2] = omega * omega
-    e = expm(m * dt)
+    e = expm_small(m * dt)
     f = [float(v) for v in e.ravel()]  # plain floats: numpy scalars are slow and leak types
     return (f[0], f[1], f[3], f[4]), (f[2], f[5])
+
+
+def expm_small(a: Any) -> Any:
+    """``exp(a)`` of a small matrix: scaling and squaring of an 18-term Taylor series.
+
+    Enough for the 3x3 hold-equivalent above (tested against scipy.linalg.expm to
+    1e-14); scipy.linalg would add 50 ms to the flight controller's start-up.
+    """
+    import numpy as np
+
+    norm = float(np.abs(a).sum(axis=1).max())
+    squarings = max(0, math.ceil(math.log2(norm / 0.5))) if norm > 0.5 else 0
+    a = a / 2.0**squarings
+    term = result = np.eye(a.shape[0])
+    for k in range(1, 19):
+        term = term @ a / k
+        result = result + term
+    for _ in range(squarings):
+        result = result @ result
+    return result
 
 
 # --- saturation and limits shared by every controller --------------------------

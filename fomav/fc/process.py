@@ -60,6 +60,9 @@ PX4_HOME = (47.397742, 8.545594, 488.0)
 # WMM declination at PX4's default home (the sim's default earth field, docs/fc.md).
 DEFAULT_DECLINATION_DEG = 3.0
 HEARTBEAT_PERIOD = 1.0  # s, wall clock
+# s: until the sim's first frame (it learns our address from our heartbeat; a pair started
+# at once may not be listening yet, and a 1 s retry would be most of the start-up)
+CONNECT_PERIOD = 0.02
 TRUTH_WAIT = 0.2  # s, longest wait for the truth frame of a sensor step in --truth
 TRUTH_EVERY = 5  # estimation errors vs truth every 5th control step (100 Hz at 500 Hz)
 GROUND_START_Z = 0.05  # m: a scenario starting this low with ground: true rests on the ground
@@ -183,7 +186,8 @@ class FlightController:
     def _heartbeat(self, now: float) -> None:
         if now < self._hb_next:
             return
-        self._hb_next = now + HEARTBEAT_PERIOD
+        self._hb_next = now + (HEARTBEAT_PERIOD if self.last_sensor_wall is not None
+                               else CONNECT_PERIOD)
         status = mav.MAV_STATE_CRITICAL if self.failsafe else (
             mav.MAV_STATE_ACTIVE if self.program.armed else mav.MAV_STATE_STANDBY)
         self.link.send(self.link.encoder.heartbeat(
@@ -412,7 +416,7 @@ class FlightController:
             code = self._turn()
             if code is not None:
                 return code
-            self._dispatch(link.receive(0.05))
+            self._dispatch(link.receive(0.05 if self.last_sensor_wall else CONNECT_PERIOD))
             if self._lockstep_ready():
                 m = self._pending_sensor
                 self._pending_sensor = None

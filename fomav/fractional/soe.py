@@ -26,22 +26,43 @@ Phys. 21(3), 2017, who use Gauss-Jacobi plus dyadic Gauss-Legendre instead):
 
 from __future__ import annotations
 
+import cmath
 import math
 from functools import lru_cache
 
 import numpy as np
-from scipy.special import gammaln, loggamma
 
 _SLOW = 4.0  # nodes with s * t_max < _SLOW are compressed into a Gauss rule
+# Stirling series coefficients B_2k / (2k (2k - 1)), k = 1..6
+_STIRLING = (1 / 12, -1 / 360, 1 / 1260, -1 / 1680, 1 / 1188, -691 / 360360)
+_HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
+
+
+def log_abs_gamma(z: complex) -> float:
+    """``log |Γ(z)|`` for ``Re z > 0``: the recurrence up to ``Re z >= 10``, then Stirling.
+
+    Here rather than scipy.special so that the flight controller starts without
+    importing scipy (0.2 s of its start-up); error below 1e-14 (tested against scipy).
+    """
+    shift = 0.0
+    while z.real < 10.0:
+        shift += math.log(abs(z))
+        z += 1.0
+    inv = 1.0 / z
+    inv2 = inv * inv
+    series = 0.0j
+    for c in reversed(_STIRLING):
+        series = series * inv2 + c
+    return ((z - 0.5) * cmath.log(z) - z + _HALF_LOG_2PI + series * inv).real - shift
 
 
 def _trapezoid_step(beta: float, tol: float) -> float:
     """Largest log-grid step ``h`` whose aliasing error (relative, uniform in t) is <= tol/4."""
-    lg0 = gammaln(beta)
+    lg0 = math.lgamma(beta)
     h = 1.0
     while h > 1e-3:
-        k = np.arange(1, 6)
-        alias = 2.0 * np.exp(loggamma(beta + 2j * np.pi * k / h).real - lg0).sum()
+        alias = 2.0 * sum(math.exp(log_abs_gamma(complex(beta, 2.0 * math.pi * k / h)) - lg0)
+                          for k in range(1, 6))
         if alias <= tol / 4.0:
             return h
         h *= 0.97
@@ -88,8 +109,8 @@ def soe_error(s: np.ndarray, w: np.ndarray, beta: float, t: np.ndarray) -> float
 @lru_cache(maxsize=64)
 def _soe_cached(beta: float, delta: float, t_max: float, tol: float) -> tuple[tuple, tuple]:
     h = _trapezoid_step(beta, tol)
-    lg = gammaln(beta)
-    x_lo = (math.log(tol / 4.0) + gammaln(1.0 + beta)) / beta - math.log(t_max)
+    lg = math.lgamma(beta)
+    x_lo = (math.log(tol / 4.0) + math.lgamma(1.0 + beta)) / beta - math.log(t_max)
     x_hi = math.log(-math.log(tol * 1e-3) / delta) + 3.0
     x = np.arange(math.floor(x_lo / h), math.ceil(x_hi / h) + 1) * h
     s = np.exp(x)

@@ -21,6 +21,7 @@ import math
 import os
 import re
 import signal
+import socket
 import subprocess
 import sys
 import tempfile
@@ -175,6 +176,27 @@ class PairConfig:
 FC_SPIN_US = 300.0  # the FC's bounded spin before blocking, one core each (the sim's: 200)
 
 
+def _sim_endpoint(bind: str) -> tuple[str, int]:
+    """``(host, port)`` the sim will bind: the given port, or a free one for port 0.
+
+    The port is known before the sim starts so that the FC can start with it. A
+    bad address is left for the sim to report (its own one-line error).
+    """
+    host, _, port_text = bind.rpartition(":")
+    try:
+        port = int(port_text)
+    except ValueError:
+        return host, 0
+    if port != 0:
+        return host, port
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        try:
+            s.bind((host or "127.0.0.1", 0))
+        except OSError:
+            return host, 0
+        return host, s.getsockname()[1]
+
+
 def _cpus() -> list[int]:
     try:
         return sorted(os.sched_getaffinity(0))
@@ -207,9 +229,10 @@ class Pair:
             argv += ["--duration", repr(c.duration)]
         return argv
 
-    def sim_argv(self) -> list[str]:
+    def sim_argv(self, bind: str | None = None) -> list[str]:
         c = self.cfg
-        argv = [sys.executable, "-m", "sim", "--bind", c.sim_bind, "--quiet", *self._shared_args()]
+        argv = [sys.executable, "-m", "sim", "--bind", bind or c.sim_bind, "--quiet",
+                *self._shared_args()]
         if c.ideal_sensors:
             argv.append("--ideal-sensors")
         if c.sim_record is not None:
@@ -258,23 +281,25 @@ class Pair:
     # --- life cycle -------------------------------------------------------------------
 
     def start(self) -> None:
-        """Start the sim, learn its port, start the FC, wait until they see each other.
+        """Start both at once, wait until the sim is ready and the FC sees it.
 
-        Raises :class:`UserError` (a child's own one-line message when it exits with
-        2, e.g. an address in use) or :class:`PairError` on a timeout; in every
-        case nothing is left running.
+        Both processes start together (their imports and set-up, ~0.3 s each, overlap):
+        the sim's port is fixed beforehand (a free one when the bind port is 0), and
+        the FC greets it every few ms until it answers. Raises :class:`UserError`
+        (a child's own one-line message when it exits with 2, e.g. an address in
+        use) or :class:`PairError` on a timeout; in every case nothing is left running.
         """
         c = self.cfg
         sim_cpu, fc_cpu = self._placement()
         deadline = time.monotonic() + c.start_timeout
+        host, port = _sim_endpoint(c.sim_bind)
         try:
-            self.sim = Child("sim", self.sim_argv(), 0, c.echo, sim_cpu)
+            self.sim = Child("sim", self.sim_argv(f"{host}:{port}"), 0, c.echo, sim_cpu)
+            self.fc = Child("fc", self.fc_argv(port), self.sim.proc.pid, c.echo, fc_cpu)
             m = self.sim.wait_line(READY_RE, deadline)
             if not isinstance(m, re.Match):
                 self._startup_failed(self.sim, "the simulator did not report ready")
             self.sim_address = (m.group(1), int(m.group(2)))
-            self.fc = Child("fc", self.fc_argv(self.sim_address[1]), self.sim.proc.pid,
-                            c.echo, fc_cpu)
             if self.fc.wait_line(FC_UP, deadline) is None:
                 self._startup_failed(self.fc, "the flight controller never saw the simulator")
             for ch in self.children():

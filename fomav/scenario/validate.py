@@ -19,6 +19,7 @@ import yaml
 
 from fomav.errors import UserError
 from fomav.scenario.expr import ExpressionError, evaluate
+from fomav.yamlfile import LOADER
 
 KeyPath = tuple[str | int, ...]
 Vec3 = tuple[float, float, float]
@@ -81,8 +82,8 @@ def load_yaml(path: str | Path, what: str = "scenario") -> tuple[Any, Ctx]:
         raise UserError(f"{source}: cannot read {what} file ({exc.__class__.__name__})") from None
     ctx = Ctx(source)
     try:
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
-        data = yaml.safe_load(text)
+        node = yaml.compose(text, Loader=LOADER)
+        data = yaml.load(text, Loader=LOADER)  # noqa: S506 - a safe loader
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"{source}:{mark.line + 1}" if mark else str(source)

@@ -89,7 +89,9 @@ class GcsServer:
         self.snap = tm.Snapshot(commander=commander, geo=geo, thrust_max=thrust_max)
         self.snap.battery.capacity_mah = float(params.value("FMV_BAT_CAP"))
         self.schedules = {id(ln): tm.Schedule(ln.name) for ln in links}
-        self._param_queue: dict[int, deque[tuple[int, Any]]] = {id(ln): deque() for ln in links}
+        # per link: index of the next PARAM_VALUE of a list request (a request restarts it in
+        # O(1): a flood of list requests must not cost a queue of every parameter each)
+        self._param_next: dict[int, int] = {id(ln): len(params) for ln in links}
         self._nvf_next = 0.0
         self._nvf_queue: deque[Any] = deque()  # internals messages still to send
         self.counters = {"commands": 0, "unsupported": 0, "denied": 0, "param_sets": 0,
@@ -287,9 +289,7 @@ class GcsServer:
         kind = m.get_type()
         store = self.params
         if kind == "PARAM_REQUEST_LIST":
-            q = self._param_queue[id(link)]
-            q.clear()
-            q.extend((i, None) for i in range(len(store)))
+            self._param_next[id(link)] = 0
         elif kind == "PARAM_REQUEST_READ":
             name = m.param_id.rstrip("\0") if isinstance(m.param_id, str) else ""
             if m.param_index >= 0:
@@ -313,12 +313,14 @@ class GcsServer:
             self.counters["ignored"] += 1
 
     def _stream_params(self, link: MavEndpoint) -> None:
-        q = self._param_queue[id(link)]
-        for _ in range(min(PARAMS_PER_STEP, len(q))):
-            i, _ = q.popleft()
-            p = self.params.at(i)
-            if p is not None:
-                link.send(self._param_value(p, i))
+        i = self._param_next[id(link)]
+        n = len(self.params)
+        if i >= n:
+            return
+        end = min(n, i + PARAMS_PER_STEP)
+        self._param_next[id(link)] = end
+        for k in range(i, end):
+            link.send(self._param_value(self.params.at(k), k))
 
     def param_changed(self, p: Param) -> None:
         """Announce a change made on board (e.g. a YAML load)."""

@@ -10,6 +10,7 @@ a Python loop affords, for the offboard link), changed by SET_MESSAGE_INTERVAL.
 
 from __future__ import annotations
 
+import functools
 import math
 import struct
 import time
@@ -255,13 +256,20 @@ def mission_current(s: Snapshot) -> Any:
                                                1 if c.mode.name == "MISSION" else 0)
 
 
-def autopilot_version(s: Snapshot) -> Any:
+@functools.cache
+def _flight_sw_version() -> int:
+    """fomav's version as AUTOPILOT_VERSION's word (parsed once: a flood of requests for it
+    must not parse it each time)."""
     from fomav import __version__
 
     major, minor, patch = (int(x) for x in (__version__.split(".") + ["0", "0"])[:3])
-    sw = (major << 24) | (minor << 16) | (patch << 8) | mav.FIRMWARE_VERSION_TYPE_DEV
+    return (major << 24) | (minor << 16) | (patch << 8) | mav.FIRMWARE_VERSION_TYPE_DEV
+
+
+def autopilot_version(s: Snapshot) -> Any:
     return mav.MAVLink_autopilot_version_message(
-        CAPABILITIES, sw, 0, 0, 0, b"fomav\0\0\0", b"\0" * 8, b"\0" * 8, 0, 0, 1, [0] * 18)
+        CAPABILITIES, _flight_sw_version(), 0, 0, 0, b"fomav\0\0\0", b"\0" * 8, b"\0" * 8, 0,
+        0, 1, [0] * 18)
 
 
 class ProtocolVersionMessage(mav.MAVLink_message):

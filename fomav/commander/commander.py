@@ -55,10 +55,12 @@ YAW_RATE = 1.0  # rad/s for turns within legs
 ESTIMATOR_SETTLE = 3.0  # s the estimate must have been ready before arming (home is set then)
 SETTLED_SPEED = 0.2  # m/s: a landed vehicle whose estimate moves faster is not converged
 GROUND_REF = 0.1  # m above home: a scenario reference this low and not climbing is "landing"
-# NAV_DLL_ACT (PX4): GCS link loss action -> mode; PX4's failsafe severity order decides whether
-# a mode the vehicle is already in (a landing, a return) is kept: hold < return < land.
+# Failsafe actions -> mode: NAV_DLL_ACT (GCS link loss) and GF_ACTION (geofence; 1 = warning
+# only, 4 = PX4's flight termination, which fomav does not do: land). PX4's failsafe severity
+# order decides whether a mode the vehicle already flies (a landing, a return) is kept.
 DLL_ACTIONS = {1: Mode.LOITER, 2: Mode.RTL, 3: Mode.LAND}
-DLL_SEVERITY = {Mode.LOITER: 1, Mode.RTL: 2, Mode.LAND: 3}
+GF_ACTIONS = {2: Mode.LOITER, 3: Mode.RTL, 4: Mode.LAND, 5: Mode.LAND}
+FAILSAFE_SEVERITY = {Mode.LOITER: 1, Mode.RTL: 2, Mode.LAND: 3}  # hold < return < land
 
 
 @dataclass(slots=True)
@@ -129,6 +131,7 @@ class Commander:
         self._gcs_last: float | None = None  # t of the last ground-station HEARTBEAT
         self.gcs_lost = False
         self._dll_done = False  # the action of this loss was taken (or had nothing to do)
+        self.fence_breached = False  # outside GF_MAX_HOR_DIST / GF_MAX_VER_DIST (acted on)
 
     # --- identity for the heartbeat --------------------------------------------------
 
@@ -212,6 +215,8 @@ class Commander:
             self.disarm("failsafe: simulator lost")
         if self._gcs_last is not None:
             self._check_datalink(t)
+        if self.armed and self.landed != ON_GROUND:
+            self._check_geofence(t)
         if self._flying_external:
             if self.ground_start:
                 self._external_ground(t, state)
@@ -265,11 +270,54 @@ class Commander:
         if self._dll_done or not self.armed or self.landed == ON_GROUND:
             return
         self._dll_done = True
-        mode = DLL_ACTIONS.get(int(self.p.value("NAV_DLL_ACT")))
-        if mode is None or DLL_SEVERITY.get(self.mode, 0) >= DLL_SEVERITY[mode]:
+        self._failsafe(t, DLL_ACTIONS.get(int(self.p.value("NAV_DLL_ACT"))), "no ground station")
+
+    def _failsafe(self, t: float, mode: Mode | None, why: str) -> None:
+        """Enter a failsafe ``mode`` unless a more severe one, or a return or landing
+        already, flies (a LOITER may be a reposition leg: hold stops it where it is)."""
+        if mode is None:
             return
-        self.say(f"Failsafe: no ground station, {mode.name}", mav.MAV_SEVERITY_WARNING)
-        self.enter(t, mode)
+        current = FAILSAFE_SEVERITY.get(self.mode, 0)
+        if current > FAILSAFE_SEVERITY[mode] or (self.mode == mode and mode != Mode.LOITER):
+            return
+        self.say(f"Failsafe: {why}, {mode.name}", mav.MAV_SEVERITY_WARNING)
+        self.external = None
+        if mode == Mode.LOITER:  # hold here, also when a LOITER leg (a reposition) is flying
+            self._hold(t)
+        else:
+            self.enter(t, mode)
+
+    @property
+    def fence_enabled(self) -> bool:
+        """A geofence limit is set (SYS_STATUS shows the fence then)."""
+        return self.p.value("GF_MAX_HOR_DIST") > 0 or self.p.value("GF_MAX_VER_DIST") > 0
+
+    def _check_geofence(self, t: float) -> None:
+        """PX4's simple geofence: ``GF_MAX_HOR_DIST`` from home, ``GF_MAX_VER_DIST`` above it.
+
+        Checked while armed and off the ground (0 disables a limit). A breach says
+        so and takes ``GF_ACTION`` once (0 none, 1 warning, 2 hold, 3 return, 5 land);
+        the next breach counts after the vehicle was back inside, so a mode the
+        user picks after the action stands (PX4's user takeover).
+        """
+        s = self.state
+        hor = float(self.p.value("GF_MAX_HOR_DIST"))
+        ver = float(self.p.value("GF_MAX_VER_DIST"))
+        if s is None or (hor <= 0.0 and ver <= 0.0):
+            self.fence_breached = False
+            return
+        h = self.home
+        far = hor > 0.0 and math.hypot(s.pos[0] - h[0], s.pos[1] - h[1]) > hor
+        high = ver > 0.0 and s.pos[2] - h[2] > ver
+        if not (far or high):
+            self.fence_breached = False
+            return
+        if self.fence_breached:
+            return
+        self.fence_breached = True
+        what = f"max distance {hor:g} m from home" if far else f"max altitude {ver:g} m"
+        self.say(f"Geofence exceeded: {what}", mav.MAV_SEVERITY_CRITICAL)
+        self._failsafe(t, GF_ACTIONS.get(int(self.p.value("GF_ACTION"))), "geofence")
 
     def _spool_up(self) -> None:
         """End the ground hold once the commanded thrust reaches hover."""

@@ -217,9 +217,14 @@ def sys_status(s: Snapshot) -> Any:
         mav.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS | mav.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
         | mav.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL)
     b = s.battery
-    health |= mav.MAV_SYS_STATUS_GEOFENCE  # no fence: never breached (MAVProxy reads this bit)
+    present = SENSORS
+    if c.fence_enabled:  # present and enabled with a limit set; healthy unless breached
+        present |= mav.MAV_SYS_STATUS_GEOFENCE
+        enabled |= mav.MAV_SYS_STATUS_GEOFENCE
+    if not c.fence_breached:
+        health |= mav.MAV_SYS_STATUS_GEOFENCE
     return mav.MAVLink_sys_status_message(
-        SENSORS, enabled | mav.MAV_SYS_STATUS_PREARM_CHECK, health,
+        present, enabled | mav.MAV_SYS_STATUS_PREARM_CHECK, health,
         min(1000, int(s.load * 1000)), int(b.cell_v * b.cells * 1000), int(b.current_a * 100),
         int(b.remaining * 100), 0, 0, 0, 0, 0, 0, 0, 0, 0)
 

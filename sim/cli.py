@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn
 
+from mavshared.rtsched import DEFAULT_RT_PRIORITY
 from sim.errors import SimConfigError
 
 if TYPE_CHECKING:  # the server (numpy, the model) loads only when the command runs
@@ -67,6 +68,9 @@ def build_parser() -> argparse.ArgumentParser:
       help="on controller loss: exit 3 (default) or free-run in real time")
     a("--spin-us", type=float, default=200.0, help="bounded spin before blocking, µs "
       "(default 200)")
+    a("--rt-priority", type=int, default=DEFAULT_RT_PRIORITY, metavar="N",
+      help=f"real time: run SCHED_FIFO at priority N when permitted, as PX4 does; 0 = normal "
+      f"priority (default {DEFAULT_RT_PRIORITY})")
     a("--accept-sysid", type=int, action="append", default=None,
       help="system id(s) accepted from the controller (default 1)")
     a("--ground", action=argparse.BooleanOptionalAction, default=None,
@@ -93,6 +97,7 @@ def options_from_args(args: argparse.Namespace, world: World) -> ServerOptions:
         wait_peer=args.wait_peer,
         on_loss=args.on_loss,
         spin_us=args.spin_us,
+        rt_priority=args.rt_priority,
         record=args.record,
         accept_sysids=tuple(args.accept_sysid or (1,)),
         send_truth=args.send_truth,

@@ -24,7 +24,6 @@ Everything malformed on the link is counted (codec stats) and dropped.
 
 from __future__ import annotations
 
-import ctypes
 import gc
 import json
 import math
@@ -41,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from mavshared import codec
+from mavshared.rtsched import DEFAULT_RT_PRIORITY, precise_timers, realtime_priority
 from sim.errors import SimConfigError
 from sim.faults import SensorFaults
 from sim.linkfaults import LinkFaultModel, RealtimeLink, run_lockstep
@@ -56,21 +56,6 @@ EXIT_NO_PEER = 4  # the controller never appeared within --wait-peer
 # HEARTBEAT of the simulator component (docs/mavlink.md)
 _HB = (codec._mav.MAV_TYPE_GENERIC, codec._mav.MAV_AUTOPILOT_INVALID, 0, 0,
        codec._mav.MAV_STATE_ACTIVE)
-PR_SET_TIMERSLACK = 29
-
-
-def _precise_timers() -> None:
-    """1 µs timer slack for this thread (Linux; the default adds 50 µs to every wait).
-
-    The same as ``fomav.fc.clock.precise_timers``, which ``sim`` must not import.
-    """
-    if sys.platform.startswith("linux"):
-        try:
-            ctypes.CDLL(None).prctl(PR_SET_TIMERSLACK, 1000, 0, 0, 0)
-        except (OSError, AttributeError):
-            pass
-
-
 @dataclass(slots=True)
 class ServerOptions:
     """Command-line options of the simulator (docs/sim.md lists them)."""
@@ -92,6 +77,7 @@ class ServerOptions:
     send_truth: bool = True
     ground: bool = False  # flat ground at home altitude (z = 0): rest, take off, land
     heartbeat_period: float = 1.0
+    rt_priority: int = DEFAULT_RT_PRIORITY  # real time: SCHED_FIFO priority, 0 = normal
     quiet: bool = False
 
     def check(self) -> None:
@@ -468,7 +454,8 @@ class SimServer:
         total = self._steps_total()
         if self.link_faults is not None:
             self._rt_link = RealtimeLink(self.link_faults)
-        _precise_timers()
+        precise_timers()
+        self.stats.extra["scheduling"] = realtime_priority(self.opts.rt_priority)
         gc.collect()
         gc.freeze()  # the start-up heap is never garbage: no GC pass walks it again
         wall_period = self.period_us * 1e-6 / self.opts.speed
@@ -534,7 +521,7 @@ class SimServer:
     def _finish(self, code: int) -> None:
         self.close()
         st = self.stats
-        st.extra = {"codec": self.dec.stats.as_dict(), "exit_code": code,
+        st.extra = {**st.extra, "codec": self.dec.stats.as_dict(), "exit_code": code,
                     "sim_time": round(self.model.t, 9),
                     "nan_commands": self.model.nan_commands}
         if self.faults is not None:

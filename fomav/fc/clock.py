@@ -28,10 +28,8 @@ live here:
 
 from __future__ import annotations
 
-import ctypes
 import gc
 import select
-import sys
 import time
 from array import array
 from collections.abc import Callable
@@ -39,25 +37,10 @@ from typing import Any
 
 import numpy as np
 
-PR_SET_TIMERSLACK = 29
-TIMER_SLACK_NS = 1000  # 1 µs instead of the default 50 µs
+from mavshared.rtsched import precise_timers  # noqa: F401 - the FC's clock API
+
 GC_MIN_SLACK_S = 0.0004  # run a due collection only with this much time left before the spin
 GC_OVERDUE = 4  # ... or anyway once this many thresholds of allocations are pending
-
-
-def precise_timers() -> bool:
-    """Set this thread's timer slack to 1 µs (Linux); True when it was set.
-
-    The default 50 µs slack is added to every timed wait; the real-time loop
-    blocks until shortly before a release and wants to wake up on time.
-    """
-    if not sys.platform.startswith("linux"):
-        return False
-    try:
-        return ctypes.CDLL(None, use_errno=True).prctl(PR_SET_TIMERSLACK, TIMER_SLACK_NS,
-                                                       0, 0, 0) == 0
-    except (OSError, AttributeError):
-        return False
 
 
 def wait_readable(sock: Any, seconds: float) -> bool:

@@ -61,6 +61,7 @@ from fomav.log import topics as T
 from fomav.log.writer import reference_dict, state_dict
 from mavshared import frames as fr
 from mavshared.codec import MSG_HIL_GPS, MSG_HIL_STATE_QUATERNION, MSG_ODOMETRY, Decoder
+from mavshared.rtsched import background_priority
 
 LOG_DIR = Path("logs")
 MISS_EVENT_PERIOD_NS = 1_000_000_000  # at most one deadline-miss event per sim second
@@ -479,10 +480,7 @@ def _writer_main(rfd: int, spec: dict[str, Any]) -> None:
                 os.sched_setaffinity(0, cpus)
             except OSError:
                 pass
-        try:  # throughput, not latency: its wake-ups must not preempt the FC's spin
-            os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
-        except (AttributeError, OSError):
-            pass
+        background_priority(spec["nominal"] is not None)  # never in the FC's way
         rec = LogRecorder.from_spec(spec)
         buf = bytearray()
         while True:

@@ -51,6 +51,7 @@ from mavshared.codec import (
     MSG_HIL_STATE_QUATERNION,
     MSG_ODOMETRY,
 )
+from mavshared.rtsched import DEFAULT_RT_PRIORITY, realtime_priority
 
 EXIT_OK = 0
 EXIT_SIM_LOST = 3
@@ -90,6 +91,7 @@ class FcOptions:
     wait_sim: float = 15.0
     spin_us: float = 0.0
     rt_spin_us: float = 700.0
+    rt_priority: int = DEFAULT_RT_PRIORITY  # real time: SCHED_FIFO priority, 0 = normal
     home: tuple[float, float, float] | None = None
     declination_deg: float | None = None
     quiet: bool = False
@@ -434,6 +436,8 @@ class FlightController:
     def _realtime_loop(self, slack_gc: SlackGc) -> int:
         link = self.link
         precise_timers()
+        self.scheduling = realtime_priority(self.opts.rt_priority)
+        self.say(f"real-time loop at {self.scheduling}")
         clock = RealtimeClock(self.dt / self.opts.speed, self.opts.rt_spin_us * 1e-6,
                               idle=slack_gc)
         self.clock = clock
@@ -474,6 +478,7 @@ class FlightController:
         clock = getattr(self, "clock", None)
         if clock is not None:
             out["clock"] = clock.summary()
+            out["clock"]["scheduling"] = self.scheduling
             gcs = getattr(self, "slack_gc", None)
             if gcs is not None:
                 out["clock"]["gc_collections"] = list(gcs.collections)

@@ -162,6 +162,7 @@ class PairConfig:
     sim_record: Path | None = None
     fc_record: Path | None = None
     log: Path | None = None  # the FC's MCAP flight log; None: --no-log
+    rt_priority: int | None = None  # real time: SCHED_FIFO priority of both; None: theirs
     # Lockstep placement (docs/sitl.md): True, both on one core without spinning; False,
     # one core each with bounded spins (the faster, measured); None, one core only when
     # this process may use just one (a sweep worker), else one core each.
@@ -227,6 +228,8 @@ class Pair:
             argv += ["--realtime", "--speed", repr(c.speed)]
         if c.duration is not None:
             argv += ["--duration", repr(c.duration)]
+        if c.rt_priority is not None:
+            argv += ["--rt-priority", str(max(0, c.rt_priority))]
         return argv
 
     def sim_argv(self, bind: str | None = None) -> list[str]:

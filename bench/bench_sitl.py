@@ -3,10 +3,12 @@
 1. The bare floor: a UDP round trip between two Python processes on loopback
    (blocking sockets; on two cores and pinned to one core).
 2. The lockstep step (sim + controller + all messages) and the real-time
-   factor on the nominal scenario at 250, 500 and 1000 Hz, with both processes
-   on one core (the default) and, at 500 Hz, on two cores.
+   factor on the nominal scenario at 250, 500 and 1000 Hz (one core each with
+   bounded spins, the default), at 500 Hz also both on one core and without
+   the FC's spin; the whole nominal scenario from the pair's start to its end.
 3. Real time at 500 Hz: the FC clock's deadline misses and start jitter (without and
-   with the flight log, twice, interleaved), and the clock's waiting policy alone
+   with the flight log, SCHED_FIFO and normal priority, twice, interleaved),
+   and the clock's waiting policy alone
    (block then spin, never block, only block) on a stand-in step, interleaved.
 4. Where the step goes: the per-step parts timed in process on a recorded flight,
    each the mean of the fastest 90 % of its samples (a shared machine preempts us).
@@ -14,6 +16,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import socket
 import subprocess
@@ -76,38 +79,45 @@ def _scenario(tmp: Path, rate: int, duration: float) -> Path:
     return path
 
 
-def lockstep(rate: int, duration: float, one_core: bool, tmp: Path,
-             fc_spin_us: float = 0.0) -> dict[str, float]:
+def lockstep(rate: int, duration: float, one_core: bool | None, tmp: Path,
+             fc_spin_us: float | None = None) -> dict[str, float]:
     """Step cost (µs) and real-time factor of a lockstep flight of the pair.
 
-    ``fc_spin_us``: the FC's bounded spin before blocking (the sim spins 200 µs
-    unless the pair is pinned to one core).
+    ``one_core``: None the default placement (one core each, bounded spins: FC
+    300 µs, sim 200 µs), True both on one core without spinning, False one core
+    each; ``fc_spin_us`` overrides the FC's spin. ``wall_s``: the pair from its
+    start to its end, process start-up included.
     """
     from fomav.fc.record import load_record
     from fomav.scenario.sitl_runner import Pair, PairConfig
 
     scen = _scenario(tmp, rate, duration)
-    extra = ["--quiet", "--spin-us", repr(fc_spin_us)]
+    extra = ["--quiet"] + ([] if fc_spin_us is None else ["--spin-us", repr(fc_spin_us)])
     cfg = PairConfig(scenario=scen, duration=duration, echo=False, one_core=one_core,
                      fc_record=tmp / "fc.npz", fc_extra=extra)
     pair = Pair(cfg)
+    t0 = time.perf_counter()
     try:
         pair.start()
         pair.wait(600)
     finally:
         pair.stop()
+    end_to_end = time.perf_counter() - t0
     series, _, meta = load_record(tmp / "fc.npz")
     s = meta["summary"]
     steps = len(series["t"])
     # wall time of the flight itself, from the first to the last control step
     wall = s["wall_time"]
     return {"step_us": wall / steps * 1e6, "rtf": steps / rate / wall,
-            "fc_compute_us": float(series["step_us"].mean())}
+            "fc_compute_us": float(series["step_us"].mean()), "wall_s": end_to_end,
+            "rtf_end_to_end": steps / rate / end_to_end}
 
 
-def realtime(seconds: float, tmp: Path, log: bool = False) -> dict[str, float]:
+def realtime(seconds: float, tmp: Path, log: bool = False, rt_priority: int = 10
+             ) -> dict[str, float]:
     """The FC clock's statistics over a real-time flight at 500 Hz (``fomav sitl``
-    defaults: GCS and offboard links on; the MCAP flight log only with ``log``)."""
+    defaults: GCS and offboard links on, SCHED_FIFO 10 when permitted; the MCAP
+    flight log only with ``log``; ``rt_priority`` 0: normal priority)."""
     from fomav.fc.record import load_record
 
     scen = _scenario(tmp, 500, seconds)
@@ -116,7 +126,7 @@ def realtime(seconds: float, tmp: Path, log: bool = False) -> dict[str, float]:
     p = subprocess.run([sys.executable, "-m", "fomav", "sitl", "--scenario", str(scen),
                         "--realtime", "--sim-bind", "127.0.0.1:0", "--record-dir", str(rec),
                         "--gcs-bind", "127.0.0.1:0", "--offboard-bind", "127.0.0.1:0",
-                        *log_args],
+                        "--rt-priority", str(rt_priority), *log_args],
                        capture_output=True, text=True, timeout=seconds * 3 + 60)
     if p.returncode != 0:
         print(p.stderr)
@@ -233,20 +243,26 @@ def main() -> None:
               f"one core {floor1:7.1f} us")
         rows = []
         for rate in (250, 500, 1000):
-            r = lockstep(rate, 8.0, True, tmp)
-            rows.append((rate, "one core", r))
-        rows.append((500, "two cores", lockstep(500, 8.0, False, tmp)))
-        rows.append((500, "two cores, FC spins 300 us", lockstep(500, 8.0, False, tmp, 300.0)))
+            rows.append((rate, "one core each, spins", lockstep(rate, 8.0, None, tmp)))
+        rows.append((500, "both on one core", lockstep(500, 8.0, True, tmp)))
+        rows.append((500, "one core each, no FC spin", lockstep(500, 8.0, False, tmp, 0.0)))
         floor = min(floor1, floor2)
         print("lockstep, nominal scenario 8 s, estimator on (pair defaults):")
         for rate, where, r in rows:
-            print(f"  {rate:5d} Hz {where:27s}: step {r['step_us']:7.1f} us "
+            print(f"  {rate:5d} Hz {where:26s}: step {r['step_us']:6.1f} us "
                   f"({r['step_us'] / floor:4.1f}x the bare round trip), FC compute "
-                  f"{r['fc_compute_us']:6.1f} us, {r['rtf']:5.1f}x real time")
+                  f"{r['fc_compute_us']:6.1f} us, {r['rtf']:5.1f}x real time stepping, "
+                  f"{r['rtf_end_to_end']:5.1f}x with start-up ({r['wall_s']:.2f} s)")
+        for _ in range(2):
+            r = lockstep(500, 8 * math.pi, None, tmp)  # the whole paper-nominal.yaml
+            print(f"  nominal scenario, whole 25.1 s at 500 Hz: pair {r['wall_s']:.2f} s from "
+                  f"start to end = {r['rtf_end_to_end']:.1f}x real time ({r['rtf']:.1f}x "
+                  f"stepping, step {r['step_us']:.0f} us)")
         for _ in range(2):  # interleaved: a shared machine's load moves between runs
-            for log in (False, True):
-                c = realtime(10.0, tmp, log)
-                print(f"real time 500 Hz, 10 s, {'flight log' if log else 'no log    '}: "
+            for log, prio in ((False, 10), (True, 10), (True, 0)):
+                c = realtime(10.0, tmp, log, prio)
+                print(f"real time 500 Hz, 10 s, {'flight log' if log else 'no log    '}, "
+                      f"{c.get('scheduling', '?')[:15]:15s}: "
                       f"{int(c['misses'])} deadline misses in {int(c['steps'])} periods "
                       f"({100 * c['miss_ratio']:.2f} %), start jitter p50 "
                       f"{c['jitter_p50_us']:.0f} us, p99 {c['jitter_p99_us']:.0f} us, "

@@ -86,8 +86,11 @@ def _config(args: argparse.Namespace):
         print(f"fomav sitl: no --scenario: landed and disarmed at home "
               f"{'in real time' if realtime else 'in lockstep'}, waiting for a ground "
               "station", flush=True)
+        sim_extra: list[str] = []
     else:
-        load_scenario(scenario)  # one-line error before anything starts
+        # one-line error before anything starts; the sim learns the ground rule from us
+        # (missions and take-off/landing sequences start landed: docs/scenarios.md)
+        sim_extra = ["--ground" if load_scenario(scenario).ground else "--no-ground"]
     rec = args.record_dir
     if rec is not None:
         rec.mkdir(parents=True, exist_ok=True)
@@ -98,6 +101,7 @@ def _config(args: argparse.Namespace):
         fc_bind=args.fc_bind, sim_record=rec / "sim.npz" if rec else None,
         fc_record=rec / "fc.npz" if rec else None, start_timeout=args.start_timeout,
         fc_extra=gcs_argv(args), log=log_path(args), rt_priority=args.rt_priority,
+        sim_extra=sim_extra,
     )
 
 

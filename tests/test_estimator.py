@@ -156,3 +156,52 @@ def test_axis_kalman_filter_learns_an_accelerometer_bias():
             kf.update_velocity(0.0, 0.1**2)
     assert abs(kf.b - bias) < 0.02
     assert abs(kf.p) < 0.05 and abs(kf.v) < 0.05
+
+
+def test_frames_without_imu_updates_hold_the_last_samples():
+    """An IMU dropout (fields_updated bits clear, values garbage) neither tilts nor
+    throws the estimate: gyro held, no tilt correction, world acceleration held."""
+    clean, dropped = Estimator(G, declination=DECL), Estimator(G, declination=DECL)
+    dt = 0.002
+    for k in range(int(12.0 / dt)):
+        t = k * dt
+        gyro, f, m, pos, vel, _ = sensors(t, None)
+        for est in (clean, dropped):
+            if k % 50 == 0:
+                est.gps(t, pos, vel, 0.1, 0.1)
+        out = 10.0 <= t < 10.2  # 0.2 s without accelerometer and gyro samples
+        clean.sensor(t, gyro, f, m, pos[2] + 488.0, dt)
+        dropped.sensor(t, None if out else gyro, None if out else f, m, pos[2] + 488.0, dt)
+    a, b = clean.state(), dropped.state()
+    assert math.dist(a.pos, b.pos) < 0.05
+    assert max(angle_error(x, y) for x, y in zip(a.euler, b.euler, strict=True)) \
+        < math.radians(1.0)
+    # and a dropout before the first accelerometer sample waits instead of starting
+    late = Estimator(G)
+    late.sensor(0.0, (0.0, 0.0, 0.0), None, None, None, dt)
+    assert not late.attitude.initialised
+
+
+def test_hil_sensor_bits_decide_which_imu_fields_count():
+    """Real HIL_SENSOR frames: while the accelerometer and gyro bits are clear, their
+    (garbage) values are not used and the frames are counted as held."""
+    from fomav.fc.sources import EstimatedSource, Home
+    from mavshared import codec
+
+    enc, dec = codec.Encoder(codec.SIM_SYSID, codec.SIM_COMPID), codec.Decoder()
+    src = EstimatedSource(G, Home(47.397742, 8.545594, 488.0), 0.002)
+    for k in range(3000):
+        t = k * 2000
+        dropout = 2000 <= k < 2100
+        acc, gyro = ((0.0, 0.0, 0.0), (1.0, -1.0, 1.0)) if dropout else ((0.0, 0.0, -G),
+                                                                          (0.0, 0.0, 0.0))
+        bits = 0x1FFF & ~0x3F if dropout else 0x1FFF
+        data = enc.hil_sensor(t, *acc, *gyro, 0.21, 0.01, 0.43, 950.0, 0.0, 489.0, 15.0, bits)
+        if k % 50 == 0:
+            data += enc.hil_gps(t, 3, 473977420, 85455940, 489000, 30, 40, 0, 0, 0, 0, 0, 10)
+        for m in dec.feed(data):
+            (src.sensor if m.msgid == codec.MSG_HIL_SENSOR else src.gps)(m)
+    s = src.state(6.0)
+    assert src.held == {"gyro": 100, "accel": 100} and src.rejected == 0
+    assert max(abs(s.euler[0]), abs(s.euler[1])) < math.radians(0.5), s.euler
+    assert abs(s.pos[2] - 1.0) < 0.2 and math.hypot(s.pos[0], s.pos[1]) < 0.2, s.pos

@@ -105,13 +105,17 @@ class MahonyFilter:
         """World linear acceleration (NWU) to subtract from the accelerometer's view."""
         self.a_kin = a_world
 
-    def update(self, dt: float, gyro: Vec3, f_body: Vec3, m_body: Vec3 | None) -> Quat:
+    def update(self, dt: float, gyro: Vec3, f_body: Vec3 | None, m_body: Vec3 | None) -> Quat:
         """One sample at time t: propagate over ``dt`` (the time since the last sample)
         with the mean gyro of the interval, then correct with accel (and mag) at t.
 
-        Returns the attitude *at the sample's time*, so state and sensors agree.
+        ``f_body`` None (no new accelerometer sample): propagate without the tilt
+        correction. Returns the attitude *at the sample's time*, so state and
+        sensors agree.
         """
         if not self.initialised:
+            if f_body is None:  # no accelerometer sample yet: nothing to start from
+                return self.q
             self.reset(f_body, m_body if m_body is not None else (1.0, 0.0, 0.0))
             self._gyro_prev = gyro
             return self.q
@@ -122,15 +126,7 @@ class MahonyFilter:
         q = _integrate(self.q, mean, dt)
         gn = self.gains
         r = quat_to_matrix(q)
-        ex = ey = ez = 0.0
-        fnorm = math.sqrt(f_body[0] ** 2 + f_body[1] ** 2 + f_body[2] ** 2)
-        a = self.a_kin
-        expected = fr.world_to_body(r, (a[0], a[1], a[2] + self.g))
-        enorm = math.sqrt(expected[0] ** 2 + expected[1] ** 2 + expected[2] ** 2)
-        vm, ve = _unit(f_body), _unit(expected)
-        if vm is not None and ve is not None and abs(fnorm - enorm) <= gn.acc_gate * self.g:
-            e = _cross(vm, ve)
-            ex, ey, ez = gn.kp_acc * e[0], gn.kp_acc * e[1], gn.kp_acc * e[2]
+        ex, ey, ez = self._acc_error(r, f_body) if f_body is not None else (0.0, 0.0, 0.0)
         if m_body is not None:
             em = self._mag_error(r, m_body)
             ex, ey, ez = ex + gn.kp_mag * em[0], ey + gn.kp_mag * em[1], ez + gn.kp_mag * em[2]
@@ -141,6 +137,19 @@ class MahonyFilter:
                      min(lim, max(-lim, b[2] - k * ez)))
         self.q = _integrate(q, (ex, ey, ez), dt)
         return self.q
+
+    def _acc_error(self, r: tuple[Vec3, Vec3, Vec3], f_body: Vec3) -> Vec3:
+        """Tilt error ``kp_acc (f̂ × ê)``: measured vs expected specific force, gated on norm."""
+        gn = self.gains
+        fnorm = math.sqrt(f_body[0] ** 2 + f_body[1] ** 2 + f_body[2] ** 2)
+        a = self.a_kin
+        expected = fr.world_to_body(r, (a[0], a[1], a[2] + self.g))
+        enorm = math.sqrt(expected[0] ** 2 + expected[1] ** 2 + expected[2] ** 2)
+        vm, ve = _unit(f_body), _unit(expected)
+        if vm is None or ve is None or abs(fnorm - enorm) > gn.acc_gate * self.g:
+            return (0.0, 0.0, 0.0)
+        e = _cross(vm, ve)
+        return (gn.kp_acc * e[0], gn.kp_acc * e[1], gn.kp_acc * e[2])
 
     def rates(self, gyro: Vec3) -> Vec3:
         """Bias-corrected body rates (FLU)."""

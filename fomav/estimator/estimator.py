@@ -35,22 +35,35 @@ class Estimator:
         self._acc: Vec3 = (0.0, 0.0, 0.0)
         self._gps_prev: tuple[float, Vec3] | None = None
         self._a_kin: Vec3 = (0.0, 0.0, 0.0)
+        self._gyro: Vec3 = (0.0, 0.0, 0.0)  # the last gyro sample (held while none comes)
+        self._acc_world: Vec3 = (0.0, 0.0, 0.0)  # the last world acceleration, likewise
 
     @property
     def ready(self) -> bool:
         """True once attitude and position are initialised (a GPS fix has arrived)."""
         return self.attitude.initialised and self.position.initialised
 
-    def sensor(self, t: float, gyro: Vec3, f_body: Vec3, mag: Vec3 | None,
+    def sensor(self, t: float, gyro: Vec3 | None, f_body: Vec3 | None, mag: Vec3 | None,
                baro_alt: float | None, dt_nominal: float) -> None:
-        """One IMU frame at time ``t``: attitude step, then Kalman prediction and baro."""
+        """One sensor frame at time ``t``: attitude step, then Kalman prediction and baro.
+
+        A sensor the frame does not update is None: the last gyro sample is held
+        (nothing else knows the rotation), and without an accelerometer sample the
+        attitude goes without its tilt correction and the prediction holds the
+        last world acceleration (a held body specific force would turn with the
+        vehicle).
+        """
         dt = dt_nominal if self.t is None else t - self.t
         if not 0.0 < dt < 1.0:
             dt = dt_nominal
         self.t = t
+        if gyro is None:
+            gyro = self._gyro
+        self._gyro = gyro
         q = self.attitude.update(dt, gyro, f_body, mag)
         self._omega = self.attitude.rates(gyro)
-        acc = world_acc(q, f_body, self.g)
+        acc = world_acc(q, f_body, self.g) if f_body is not None else self._acc_world
+        self._acc_world = acc
         b = self.position.bias()
         self._acc = (acc[0] - b[0], acc[1] - b[1], acc[2] - b[2])
         if self.position.initialised:

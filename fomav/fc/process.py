@@ -467,6 +467,7 @@ class FlightController:
         out: dict[str, Any] = dict(self.counters)
         out["link"] = self.link.stats()
         out["estimated_rejected"] = self.estimated.rejected
+        out["estimator_held"] = dict(self.estimated.held)
         for k, v in self.est_err.items():
             if v:
                 out[f"est_{k}_rms"] = math.sqrt(sum(e * e for e in v) / len(v))

@@ -32,6 +32,8 @@ Vec3 = tuple[float, float, float]
 
 MAV_FRAME_LOCAL_NED = 1
 # HIL_SENSOR.fields_updated bits (MAVLink HIL_SENSOR_UPDATED_FLAGS)
+ACC_BITS = 0b111
+GYRO_BITS = 0b111 << 3
 MAG_BITS = 0b111 << 6
 PRESSURE_ALT_BIT = 1 << 11
 
@@ -68,18 +70,26 @@ class EstimatedSource:
         self.est = Estimator(g, declination=declination)
         self.home = home
         self.dt = dt
-        self.rejected = 0
+        self.rejected = 0  # frames with a non-finite gyro or accelerometer
+        self.held = {"gyro": 0, "accel": 0}  # frames whose bits said "not updated"
 
     @property
     def ready(self) -> bool:
         return self.est.ready
 
     def sensor(self, msg: Any) -> None:
-        gyro, f, mag = sensor_vectors(msg)
-        if not _finite(gyro, f):
+        vectors = sensor_vectors(msg)
+        bits = msg.fields_updated
+        gyro: Vec3 | None = vectors[0] if bits & GYRO_BITS else None
+        f: Vec3 | None = vectors[1] if bits & ACC_BITS else None
+        mag = vectors[2]
+        if (gyro is not None and not _finite(gyro)) or (f is not None and not _finite(f)):
             self.rejected += 1
             return
-        bits = msg.fields_updated
+        if gyro is None:
+            self.held["gyro"] += 1
+        if f is None:
+            self.held["accel"] += 1
         m = mag if bits & MAG_BITS and _finite(mag) else None
         baro = msg.pressure_alt - self.home.alt if bits & PRESSURE_ALT_BIT else None
         if baro is not None and not math.isfinite(baro):

@@ -205,3 +205,27 @@ def test_hil_sensor_bits_decide_which_imu_fields_count():
     assert src.held == {"gyro": 100, "accel": 100} and src.rejected == 0
     assert max(abs(s.euler[0]), abs(s.euler[1])) < math.radians(0.5), s.euler
     assert abs(s.pos[2] - 1.0) < 0.2 and math.hypot(s.pos[0], s.pos[1]) < 0.2, s.pos
+
+
+def test_dead_reckoning_without_gps_keeps_the_tilt():
+    """GPS lost for 5 s on the accelerating circle: the attitude runs on the gyro (the
+    kinematic acceleration is unknown), so tilt and dead-reckoned position stay close."""
+    est = Estimator(G, declination=DECL)
+    dt = 0.002
+    worst_att = worst_pos = 0.0
+    for k in range(int(25.0 / dt)):
+        t = k * dt
+        gyro, f, m, pos, vel, euler = sensors(t, None)
+        if k % 50 == 0 and not 20.0 <= t < 25.0:
+            est.gps(t, pos, vel, 0.1, 0.1)
+        est.sensor(t, gyro, f, m, pos[2] + 488.0, dt)
+        if t >= 20.0:
+            s = est.state()
+            assert est.gps_lost(t) == (t - 19.9 > 0.35 + 1e-9)  # the last fix: 19.9 s
+            worst_att = max(worst_att, max(angle_error(a, b)
+                                           for a, b in zip(s.euler, euler, strict=True)))
+            worst_pos = max(worst_pos, math.dist(s.pos, pos))
+    # measured 1.6 deg, 2.0 m (the tilt error of ~1 deg at the loss stays, docs/fc.md);
+    # correcting the tilt with the stale kinematic acceleration gave 5.6 deg, 4.7 m
+    assert worst_att < math.radians(2.5), math.degrees(worst_att)
+    assert worst_pos < 3.0, worst_pos

@@ -85,6 +85,9 @@ def test_gps_loss_lets_the_estimate_drift_until_the_fix_returns():
     e = np.linalg.norm(est[:, :2] - r.pos[:, :2], axis=1)
     assert e[window(r, 8, 10)].max() < 0.2  # GPS on: a good estimate
     assert e[window(r, 14, 15)].max() > 0.5  # 4-5 s without a fix: drifting
+    # ... on the gyro's attitude: ~1.1 m after 5 s (a tilt corrected with the stale
+    # kinematic acceleration had it ~12 m off, docs/fc.md "GPS loss")
+    assert e[window(r, 14, 15)].max() < 3.0
     assert e[window(r, 16, 17)].max() < 0.5 * e[window(r, 14, 15)].max()  # fix is back
 
 

@@ -15,12 +15,22 @@ from fomav.estimator.state import make_state, world_acc
 
 Vec3 = tuple[float, float, float]
 
+# s without a GPS fix (10 Hz) after which the kinematic acceleration is unknown
+GPS_STALE = 0.35
+
 
 class Estimator:
     """Attitude, position, velocity and world acceleration from the sensor frames.
 
     ``kin_tau`` is the time constant (s) of the low-pass on the GPS-velocity
     derivative handed to the attitude filter as the kinematic acceleration.
+
+    Without GPS (no fix for :data:`GPS_STALE` s after one was seen) that
+    acceleration is unknown, and the accelerometer no longer says where "up" is
+    while the vehicle manoeuvres: the attitude runs on the gyro alone (its bias
+    already learned) until fixes return. Correcting the tilt with a stale
+    kinematic acceleration was what made dead reckoning drift ~12 m in 5 s on
+    the helix (docs/fc.md, "GPS loss").
     """
 
     def __init__(self, g: float, gains: MahonyGains | None = None,
@@ -60,7 +70,8 @@ class Estimator:
         if gyro is None:
             gyro = self._gyro
         self._gyro = gyro
-        q = self.attitude.update(dt, gyro, f_body, mag)
+        tilt = f_body if not self.gps_lost(t) else None
+        q = self.attitude.update(dt, gyro, tilt, mag)
         self._omega = self.attitude.rates(gyro)
         acc = world_acc(q, f_body, self.g) if f_body is not None else self._acc_world
         self._acc_world = acc
@@ -70,6 +81,11 @@ class Estimator:
             self.position.predict(acc, dt)
         if baro_alt is not None:
             self.position.baro(baro_alt)
+
+    def gps_lost(self, t: float) -> bool:
+        """A fix was seen, but none for :data:`GPS_STALE` seconds."""
+        prev = self._gps_prev
+        return prev is not None and t - prev[0] > GPS_STALE
 
     def gps(self, t: float, pos: Vec3, vel: Vec3, eph: float, epv: float) -> None:
         """One GPS fix (paper world frame, 1-σ accuracies in metres)."""

@@ -139,6 +139,22 @@ def test_bad_frames_are_counted_not_raised(tmp_path: Path) -> None:
         assert log.stats["bad_frames"] == 2
 
 
+def test_frames_of_messages_the_dialect_lacks_are_kept_raw(tmp_path: Path) -> None:
+    """PROTOCOL_VERSION (300) is not in pymavlink's common dialect: raw, not 'bad'."""
+    from pymavlink.dialects.v20 import common as mav
+
+    from fomav.gcs.telemetry import ProtocolVersionMessage
+
+    m = mav.MAVLink(None, srcSystem=1, srcComponent=1)
+    frame = bytes(ProtocolVersionMessage(200, 100, 200, bytes(8), bytes(8)).pack(m))
+    assert frame[7] | frame[8] << 8 == 300
+    with FlightLog(tmp_path / "p.mcap") as log:
+        log.mavlink("gcs", "out", 0, frame)
+        assert log.stats["bad_frames"] == 0 and log.stats["unknown_id"] == 1
+    counts = {t["topic"]: t["count"] for t in info(tmp_path / "p.mcap")["topics"]}
+    assert counts["/mavlink/gcs/out/raw"] == 1
+
+
 def test_chunks_close_by_log_time(tmp_path: Path) -> None:
     with FlightLog(tmp_path / "c.mcap", flush_interval=0.1, rates={}) as log:
         for k in range(1000):  # 2 s at 500 Hz, small messages: size never closes a chunk

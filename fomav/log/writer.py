@@ -160,7 +160,9 @@ class FlightLog:
         self._channels: dict[str, _Chan] = {}
         self._raw: dict[tuple[str, str], int] = {}
         self._types: dict[tuple[str, str, int], _MavType] = {}
-        self.stats = {"bad_frames": 0, "undecodable": 0}
+        # bad_frames: not a MAVLink frame (dropped); unknown_id: a frame of a message this
+        # dialect lacks (e.g. PROTOCOL_VERSION, 300): kept raw, no decoded topic
+        self.stats = {"bad_frames": 0, "undecodable": 0, "unknown_id": 0}
         cmd = list(command_line) if command_line is not None else sys.argv
         self._w.add_metadata(T.FOMAV_METADATA, {
             "version": __version__,
@@ -250,14 +252,16 @@ class FlightLog:
                 if not frame or frame[0] not in _STX:
                     self.stats["bad_frames"] += 1
                     continue
-                if not self._decode:
-                    add(cid, t_ns, b'{"frame":"' + _B64(frame) + b'"}')
-                    continue
-                msgid = frame_msgid(frame)
-                if msgid is None or msgid not in _mav.mavlink_map:
+                msgid = frame_msgid(frame) if self._decode else 0
+                if msgid is None:
                     self.stats["bad_frames"] += 1
                     continue
                 add(cid, t_ns, b'{"frame":"' + _B64(frame) + b'"}')
+                if not self._decode:
+                    continue
+                if msgid not in _mav.mavlink_map:
+                    self.stats["unknown_id"] += 1
+                    continue
                 mt = self._types.get((link, direction, msgid))
                 if mt is None:
                     mt = self._mav_type(link, direction, msgid)

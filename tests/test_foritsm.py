@@ -289,3 +289,24 @@ def test_foritsm_reduces_to_feng2014_on_the_sim_model():
     diff = np.max(np.abs(ra.pos - rb.pos))
     err = np.max(np.abs(ra.pos - ra.ref))
     assert diff < 0.05 * err + 2e-4, (diff, err)
+
+
+def test_finish_step_changes_nothing_but_when_the_work_is_done():
+    """``finish_step()`` after each update (the SITL FC, after the actuator send) gives
+    bit-identical commands to leaving the memory update to the next update (in process),
+    also across a reset (the ground hold resets every step)."""
+    plant = AxisPlant()
+    states, refs = [], []
+    for k in range(1500):
+        t = k * DT
+        states.append(plant.state(t))
+        refs.append(helix(t))
+        plant.advance(t)
+    lazy, eager = load_controller("foritsm", AF, DT), load_controller("foritsm", AF, DT)
+    for k, (st, rf) in enumerate(zip(states, refs, strict=True)):
+        if k == 700:
+            lazy.reset()
+            eager.reset()
+        a, b = lazy.update(st, rf), eager.update(st, rf)
+        eager.finish_step()
+        assert (a.thrust, a.torque, a.internals) == (b.thrust, b.torque, b.internals), k

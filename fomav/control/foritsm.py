@@ -85,6 +85,13 @@ class FractionalBank:
     in ``U_n`` and linear, with ``I^1 ε`` by the trapezoid rule.
     Call :meth:`integrals` then :meth:`filter` once per step, in that order.
 
+    The step's own output needs the memory only as it was before the step; taking
+    the step's inputs into it (the numpy history update, and the next step's
+    affine coefficients) is :meth:`finish`, which the next step runs if nobody ran
+    it before. The SITL flight controller runs it after the actuator frame has
+    left (``ControlStack.finish_step``), while the simulator integrates: the same
+    operations in the same order, off the critical path.
+
     Speed: the per-channel chaining is plain-float arithmetic on lists (numpy on
     6-element vectors costs ~1 µs per operation); numpy runs only the 18 × K
     history update of the bank. The arithmetic, operation for operation, is that
@@ -108,6 +115,17 @@ class FractionalBank:
         self._g: list[float] = [0.0] * 18
         self._o: list[float] = [0.0] * 18
         self._n = 0
+        self._pending = False  # the last step's inputs are not in the memory yet
+        self._next_ready = False  # _g, _o already hold this step's coefficients
+
+    def finish(self) -> None:
+        """Take the last step's inputs into the memory; prepare the next step's affine map."""
+        if self._pending:
+            self._pending = False
+            self.bank._advance(self._in)  # validated in filter_list
+            g, o = self.bank._affine_arrays()
+            self._g, self._o = g.tolist(), o.tolist()
+            self._next_ready = True
 
     def integrals(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(S_I, I^(1-β) S_I)`` at this step for the input ``x = sig(S)^α``."""
@@ -120,9 +138,14 @@ class FractionalBank:
 
     def integrals_list(self, x: list[float]) -> tuple[list[float], list[float]]:
         """:meth:`integrals` on and to plain lists (the controller's path)."""
-        # the next step's output is g·input + o, per channel (affine() without its copies)
-        g, o = self.bank._affine_arrays()
-        g, o = self._g, self._o = g.tolist(), o.tolist()
+        # this step's output is g·input + o, per channel (affine() without its copies)
+        self.finish()
+        if self._next_ready:
+            g, o = self._g, self._o
+            self._next_ready = False
+        else:  # the first step after a reset
+            g, o = self.bank._affine_arrays()
+            g, o = self._g, self._o = g.tolist(), o.tolist()
         s_i = [g[0] * x[0] + o[0], g[1] * x[1] + o[1], g[2] * x[2] + o[2],
                g[3] * x[3] + o[3], g[4] * x[4] + o[4], g[5] * x[5] + o[5]]
         inner = [g[6] * s_i[0] + o[6], g[7] * s_i[1] + o[7], g[8] * s_i[2] + o[8],
@@ -152,7 +175,7 @@ class FractionalBank:
         if total - total != 0.0 and not all(map(math.isfinite, v)):  # as the bank's step
             raise ValueError(f"input must be finite, got {v}")
         self._in[:] = v
-        self.bank._advance(self._in)  # validated above; the output came from affine()
+        self._pending = True  # into the memory at finish(); the output came from affine()
         self._e_prev = list(eps)
         self._n += 1
         return u
@@ -191,6 +214,10 @@ class Foritsm(CascadedSlidingMode):
     def _reset_operators(self) -> None:
         self._ops.reset()
         self._s_i = [0.0] * 6
+
+    def finish_step(self) -> None:
+        """This step's work that only the next step needs (:meth:`FractionalBank.finish`)."""
+        self._ops.finish()
 
     def _integral(self, s: list[float], sat: list[int]) -> list[float]:
         """``Λ I^(1-β) S_I`` with ``S_I = I^β sig(S)^α`` (eqs. 17, 65-66; NOTES 1, 7).

@@ -84,6 +84,19 @@ class ControlStack:
         omega_r = state.omega_r = sum([s * w for s, w in zip(self._spin, omega)])  # noqa: B905
         return self._output(self.controller.update(state, ref), omega, omega_r)
 
+    def finish_step(self) -> None:
+        """The controller's work of this step that only its next step needs, if it has any.
+
+        A controller may define ``finish_step()`` (FORITSM: taking the step's
+        inputs into its fractional memories); its next ``update`` does that work
+        anyway when this was not called, with the same result. The SITL flight
+        controller calls this once the actuator frame is sent, so it overlaps
+        the simulator's integration instead of adding to the lockstep step.
+        """
+        finish = getattr(self.controller, "finish_step", None)
+        if finish is not None:
+            finish()
+
     def hold(self, state: VehicleState, ref: Reference) -> tuple[list[float], Command]:
         """One step on the ground below hover thrust: no memory builds up (docs/fc.md).
 

@@ -294,6 +294,8 @@ class FlightController:
                 self.counters["not_ready"] += 1
         self._actuators(time_usec, motors, armed)
         step_us = (time.perf_counter() - w0) * 1e6
+        if cmd is not None:
+            self.stack.finish_step()  # the sim integrates meanwhile (docs/sitl.md)
         self.gcs.after(t, state if src.ready else None, cmd, step_us * 1e-6 / self.dt,
                        3 if self.counters["gps"] else 0)
         self.counters["steps"] += 1

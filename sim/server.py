@@ -306,20 +306,29 @@ class SimServer:
     # --- frames --------------------------------------------------------------------
 
     def _frames(self, k: int) -> bytes:
-        """The datagram for sensor step ``k``: HIL_SENSOR, truth (HIL_STATE_QUATERNION and
-        ODOMETRY), HIL_GPS when due."""
+        """All frames of sensor step ``k`` in one datagram (real time, faulted links)."""
+        snap = snapshot(self.model)
+        return self._sensor_frames(k, snap) + self._truth_frames(k, snap)
+
+    def _truth_frames(self, k: int, snap: Any) -> bytes:
+        """HIL_STATE_QUATERNION and ODOMETRY of step ``k`` (empty with ``--no-truth``)."""
+        if not self.opts.send_truth:
+            return b""
         t_us = k * self.period_us
         enc, sen = self.enc, self.sensors
-        snap = snapshot(self.model)
+        return (enc.hil_state_quaternion(*sen.truth_fields(t_us, snap))
+                + enc.odometry(*sen.odometry_fields(t_us, snap)))
+
+    def _sensor_frames(self, k: int, snap: Any) -> bytes:
+        """What the controller needs for step ``k``: HIL_SENSOR, and HIL_GPS when due."""
+        t_us = k * self.period_us
+        enc, sen = self.enc, self.sensors
         faults = self.faults
         if faults is None:
             out = enc.hil_sensor(*sen.hil_sensor_fields(k, t_us, snap))
         else:
             out = enc.hil_sensor(*faults.hil_sensor(sen.hil_sensor_fields(k, t_us, snap),
                                                      t_us / 1e6))
-        if self.opts.send_truth:
-            out += enc.hil_state_quaternion(*sen.truth_fields(t_us, snap))
-            out += enc.odometry(*sen.odometry_fields(t_us, snap))
         if t_us >= self._next_gps_us:
             gps = sen.hil_gps_fields(t_us, snap)
             if faults is not None:
@@ -378,12 +387,18 @@ class SimServer:
         total = self._steps_total()
         k = 0
         while not self.stop_requested and (total is None or k < total):
-            datagram = self._frames(k)
+            snap = snapshot(self.model)
+            sensors = self._sensor_frames(k, snap)
             self._expect_us = k * self.period_us
             self._answer = None
             self._heartbeat()
-            self._send(datagram)
-            outcome = self._await_answer(datagram)
+            self._send(sensors)
+            # the truth follows in a second datagram, built while the controller works on
+            # the sensors (docs/sitl.md); a re-send carries both in one
+            truth = self._truth_frames(k, snap)
+            if truth:
+                self._send(truth)
+            outcome = self._await_answer(sensors + truth)
             if outcome == "stop":
                 break
             if outcome in ("lost", "no-peer"):

@@ -165,6 +165,7 @@ class FlightController:
         self._truth_by_usec: dict[int, Any] = {}
         self._pending_sensor: Any = None
         self._truth_seen = False
+        self._truth_waiting: tuple[int, VehicleState] | None = None  # a step to score
         self._pending_since = 0.0
         self._hb_next = 0.0
         self._n_steps = 0
@@ -317,20 +318,33 @@ class FlightController:
                 "gps": self.counters["gps"] > 0 or self.opts.truth}
 
     def _truth_for(self, time_usec: int, state: VehicleState) -> tuple | None:
-        """Truth (pos, vel, euler) at ``time_usec``, and the estimation errors.
+        """Truth (pos, vel, euler) at ``time_usec`` if it is here, and the estimation errors.
 
         Flying on truth, the state *is* the truth. On the estimator, every
         :data:`TRUTH_EVERY`-th step is compared (the sim's own record has the truth
-        of every step; this keeps the FC's step cheap).
+        of every step; this keeps the FC's step cheap). The sim sends a step's
+        truth just after its sensors, so it usually arrives while the step runs:
+        that step is then scored at a later step, when its truth is in (always
+        before the next sensor frame, which the sim sends only after our answer;
+        the record row of the step goes without the truth).
         """
         if self.opts.truth:
             return state.pos, state.vel, state.euler
+        waiting = self._truth_waiting
+        if waiting is not None and waiting[0] in self._truth_by_usec:
+            self._truth_waiting = None
+            self._score(self._truth_by_usec[waiting[0]], waiting[1])
         self._n_steps += 1
         if self._n_steps % TRUTH_EVERY:
             return None
         m = self._truth_by_usec.get(time_usec)
         if m is None:
+            self._truth_waiting = (time_usec, state)
             return None
+        return self._score(m, state)
+
+    def _score(self, m: Any, state: VehicleState) -> tuple:
+        """Truth (pos, vel, euler) of frame ``m``; estimation errors of ``state`` against it."""
         q, pos, vel, _ = truth_pose(m, self.home)
         euler = fr.quat_to_euler(q)  # type: ignore[arg-type]
         if self.estimated.ready:
@@ -345,8 +359,8 @@ class FlightController:
         m = self._pending_sensor
         if m is None:
             return False
-        if not self._truth_seen or m.time_usec in self._truth_by_usec:
-            return True
+        if not self.opts.truth or not self._truth_seen or m.time_usec in self._truth_by_usec:
+            return True  # the estimator needs no truth; scoring it can wait (_truth_for)
         if time.monotonic() - self._pending_since > TRUTH_WAIT:
             self.counters["truth_late"] += 1
             return True
@@ -428,6 +442,7 @@ class FlightController:
                 self._control(m.time_usec)
                 if self._finished(m.time_usec):
                     self.stop_reason = "duration"
+        self._dispatch(link.drain())  # the last step's truth, sent after its sensors: logged
         return EXIT_OK
 
     def _run_realtime(self) -> int:

@@ -10,8 +10,9 @@
    with the flight log, SCHED_FIFO and normal priority, twice, interleaved),
    and the clock's waiting policy alone
    (block then spin, never block, only block) on a stand-in step, interleaved.
-4. Where the step goes: the per-step parts timed in process on a recorded flight,
-   each the mean of the fastest 90 % of its samples (a shared machine preempts us).
+4. Where the step goes: a live lockstep flight with the FC in this process and its
+   parts timed (the sim a child), then the per-step parts timed in process on a
+   recorded flight, each the mean of the fastest 90 % of its samples.
 """
 
 from __future__ import annotations
@@ -234,6 +235,69 @@ def parts(n: int = 2000) -> dict[str, float]:
     return out
 
 
+def timeline(seconds: float = 8.0) -> dict[str, tuple[float, float]]:
+    """Where a live lockstep step goes, 500 Hz, the default placement: the sim a child
+    process on one core, the FC in this process on the other with its parts timed.
+
+    Returns ``{part: (p50 µs, mean µs)}``: the FC from the sensor datagram to the
+    control step, the step to the actuator send, the post-send work (FORITSM's
+    memory update, record), the FC's wait, and the sim's turnaround (send to the
+    next sensor datagram: integration, sensors, two loopback hops).
+    """
+    import numpy as np
+
+    from fomav.fc.process import FcOptions, FlightController
+    from fomav.scenario.schema import load_scenario
+    from fomav.scenario.sitl_runner import FC_SPIN_US, _sim_endpoint
+
+    cpus = sorted(os.sched_getaffinity(0))
+    host, port = _sim_endpoint("127.0.0.1:0")
+    sim = subprocess.Popen([sys.executable, "-m", "sim", "--bind", f"{host}:{port}", "--quiet",
+                            "--scenario", str(NOMINAL), "--duration", repr(seconds)],
+                           preexec_fn=lambda: os.sched_setaffinity(0, {cpus[0]}))
+    old = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, {cpus[-1]})
+    try:
+        fc = FlightController(FcOptions(sim=(host, port), scenario=load_scenario(NOMINAL),
+                                        quiet=True, spin_us=FC_SPIN_US, duration=seconds))
+        clk = time.perf_counter
+        t: dict[str, list[float]] = {"recv": [], "start": [], "sent": [], "end": []}
+        receive, actuators, control = fc.link.receive, fc._actuators, fc._control
+
+        def timed_receive(timeout: float) -> list:
+            out = receive(timeout)
+            if out:
+                t["recv"].append(clk())
+            return out
+
+        def timed_actuators(*a: object) -> None:
+            actuators(*a)
+            t["sent"].append(clk())
+
+        def timed_control(*a: object, **k: object) -> None:
+            t["start"].append(clk())
+            control(*a, **k)
+            t["end"].append(clk())
+
+        fc.link.receive, fc._actuators, fc._control = (  # type: ignore[method-assign]
+            timed_receive, timed_actuators, timed_control)
+        fc.run()
+    finally:
+        os.sched_setaffinity(0, old)
+        sim.wait(30)
+    r, c0, s, e = (np.array(t[k]) for k in ("recv", "start", "sent", "end"))
+    n = min(len(c0), len(s), len(e)) - 1
+    rk = r[np.searchsorted(r, c0[:n]) - 1]  # the datagram each step started from
+    parts = {"FC: sensor datagram -> control step (dispatch, estimator)": c0[:n] - rk,
+             "FC: control step -> actuators sent (commander, FORITSM, mixer)": s[:n] - c0[:n],
+             "FC: after the send (FORITSM memory, telemetry, record)": e[:n] - s[:n],
+             "FC: waiting for the sim": rk[1:] - e[: n - 1],
+             "sim: actuators sent -> next sensors in (physics, sensors, 2 hops)":
+                 rk[1:] - s[: n - 1],
+             "the lockstep step": np.diff(rk)}
+    return {k: (float(np.median(v)) * 1e6, float(np.mean(v)) * 1e6) for k, v in parts.items()}
+
+
 def main() -> None:
     with tempfile.TemporaryDirectory(prefix="bench-sitl-") as d:
         tmp = Path(d)
@@ -273,6 +337,9 @@ def main() -> None:
             print(f"  {name:24s}: misses {100 * c['miss_ratio']:5.2f} %, start jitter "
                   f"p50 {c['jitter_p50_us']:5.0f} us, p99 {c['jitter_p99_us']:6.0f} us, "
                   f"p99.9 {c['jitter_p999_us']:6.0f} us")
+        print("where a live lockstep step goes, 500 Hz (µs, p50 / mean):")
+        for name, (p50, mean) in timeline().items():
+            print(f"  {name:68s} {p50:6.1f} / {mean:6.1f}")
         print("where a 500 Hz step goes (in process, µs, mean of the fastest 90 %):")
         for name, us in parts().items():
             print(f"  {name:45s} {us:7.1f}")

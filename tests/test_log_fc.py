@@ -163,6 +163,8 @@ def test_log_plot_makes_figures(flight, tmp_path: Path) -> None:
 def test_replay_of_the_sim_link_to_a_listener(flight) -> None:
     path, _, msgs = flight
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    # 5000 datagrams/s at 10x: a loaded test machine must not drop them in our buffer
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
     sock.bind(("127.0.0.1", 0))
     sock.settimeout(5.0)
     port = sock.getsockname()[1]

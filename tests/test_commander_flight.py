@@ -8,7 +8,7 @@ import math
 import time
 
 from pymavlink.dialects.v20 import common as mav
-from test_gcs_support import command, connect, dist, latlon, ned, sitl, wait
+from test_gcs_support import arm_and_take_off, command, connect, dist, latlon, ned, sitl, wait
 
 from fomav.commander.modes import Mode
 
@@ -29,13 +29,7 @@ def _until_near(m, target, tol: float, timeout: float = 60.0) -> tuple[float, fl
 def test_takeoff_reposition_offboard_loss_and_rtl() -> None:
     with sitl() as s:
         m = connect(s.gcs_port)
-        wait(m, "SYS_STATUS", 30, lambda st: st.onboard_control_sensors_health
-             & mav.MAV_SYS_STATUS_PREARM_CHECK)
-        m.mav.param_set_send(1, 1, b"MIS_TAKEOFF_ALT", 1.5, mav.MAV_PARAM_TYPE_REAL32)
-        wait(m, "PARAM_VALUE", cond=lambda p: p.param_id == "MIS_TAKEOFF_ALT")
-        assert command(m, mav.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mav.MAV_RESULT_ACCEPTED
-        assert command(m, mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, NAN, NAN, NAN, NAN) == \
-            mav.MAV_RESULT_ACCEPTED
+        arm_and_take_off(m)
         wait(m, "EXTENDED_SYS_STATE", 30,
              lambda e: e.landed_state == mav.MAV_LANDED_STATE_IN_AIR)
         wait(m, "HEARTBEAT", 30, lambda h: h.custom_mode == Mode.LOITER.custom_mode)

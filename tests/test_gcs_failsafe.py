@@ -13,14 +13,20 @@ import threading
 import time
 
 from pymavlink.dialects.v20 import common as mav
-from test_gcs_support import command, connect, ned, sitl, wait
+from test_gcs_support import (
+    arm_and_take_off,
+    command,
+    connect,
+    ned,
+    ready_commander,
+    set_param,
+    sitl,
+    wait,
+    wait_prearm,
+)
 
-from fomav.commander.commander import Commander
 from fomav.commander.modes import Mode
-from fomav.control import controller_class, resolve_gains
 from fomav.control.base import VehicleState
-from fomav.mission.plan import Geo
-from fomav.params.table import build_store, builtin_trees
 
 NAN = math.nan
 CM = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
@@ -48,14 +54,6 @@ class Heartbeats:
         self.thread.join(1.0)
 
 
-def _set(m, name: str, value: float, kind: int = mav.MAV_PARAM_TYPE_INT32) -> None:
-    from fomav.params.store import int_to_wire
-
-    wire = int_to_wire(int(value)) if kind == mav.MAV_PARAM_TYPE_INT32 else value
-    m.mav.param_set_send(1, 1, name.encode(), wire, kind)
-    wait(m, "PARAM_VALUE", cond=lambda p: p.param_id == name)
-
-
 def _text(m, part: str, timeout: float = 20.0) -> None:
     wait(m, "STATUSTEXT", timeout, lambda t: part in t.text)
 
@@ -81,13 +79,9 @@ def test_gcs_link_loss_none_then_rtl_then_user_mode_then_land() -> None:
         m = connect(s.gcs_port)
         hb = Heartbeats(m)
         try:
-            wait(m, "SYS_STATUS", 30, lambda st: st.onboard_control_sensors_health
-                 & mav.MAV_SYS_STATUS_PREARM_CHECK)
-            _set(m, "COM_DL_LOSS_T", 1)
-            _set(m, "MIS_TAKEOFF_ALT", 1.5, mav.MAV_PARAM_TYPE_REAL32)
-            assert command(m, mav.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mav.MAV_RESULT_ACCEPTED
-            assert command(m, mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, NAN, NAN, NAN, NAN) == \
-                mav.MAV_RESULT_ACCEPTED
+            wait_prearm(m)
+            set_param(m, "COM_DL_LOSS_T", 1, int32=True)
+            arm_and_take_off(m)
             _mode(m, Mode.LOITER, 30)
             # NAV_DLL_ACT = 0 (the default): lost and regained are said, the mode stays
             hb.on.clear()
@@ -97,7 +91,7 @@ def test_gcs_link_loss_none_then_rtl_then_user_mode_then_land() -> None:
             hb.on.set()
             _text(m, "Connection to ground station regained")
             # NAV_DLL_ACT = 2: return to launch
-            _set(m, "NAV_DLL_ACT", 2)
+            set_param(m, "NAV_DLL_ACT", 2, int32=True)
             hb.on.clear()
             _text(m, "Connection to ground station lost")
             _mode(m, Mode.RTL, 5)
@@ -109,7 +103,7 @@ def test_gcs_link_loss_none_then_rtl_then_user_mode_then_land() -> None:
             hb.on.set()
             _text(m, "Connection to ground station regained")
             # NAV_DLL_ACT = 3: land, touch down, auto-disarm
-            _set(m, "NAV_DLL_ACT", 3)
+            set_param(m, "NAV_DLL_ACT", 3, int32=True)
             hb.on.clear()
             _text(m, "Connection to ground station lost")
             _mode(m, Mode.LAND, 5)
@@ -121,19 +115,8 @@ def test_gcs_link_loss_none_then_rtl_then_user_mode_then_land() -> None:
             m.close()
 
 
-def _cmdr() -> Commander:
-    store = build_store(builtin_trees("foritsm", resolve_gains(controller_class("foritsm"),
-                                                               None)), 500.0)
-    c = Commander(store, Geo(47.397742, 8.545594, 488.0), hover_thrust=4.76, thrust_max=14.3)
-    h = c.health
-    h.estimator_ready = h.sensors_ok = h.gps_ok = True
-    c.update(-5.0, VehicleState(t=-5.0))
-    c.update(0.0, VehicleState(t=0.0))
-    return c
-
-
 def test_no_gcs_ever_seen_no_loss_and_landed_loss_acts_only_in_the_air() -> None:
-    c = _cmdr()
+    c = ready_commander()
     c.p.set("NAV_DLL_ACT", 3)
     c.p.set("COM_DL_LOSS_T", 5)  # shorter than COM_DISARM_PRFLT (10 s)
     c.update(100.0, VehicleState(t=100.0))

@@ -8,25 +8,23 @@ from __future__ import annotations
 import math
 
 from pymavlink.dialects.v20 import common as mav
-from test_gcs_support import command, connect, latlon, ned, sitl, wait
+from test_gcs_support import (
+    command,
+    connect,
+    latlon,
+    ned,
+    ready_commander,
+    set_param,
+    sitl,
+    wait,
+    wait_prearm,
+)
 
-from fomav.commander.commander import Commander
 from fomav.commander.modes import Mode
-from fomav.control import controller_class, resolve_gains
 from fomav.control.base import VehicleState
-from fomav.mission.plan import Geo
-from fomav.params.store import int_to_wire
-from fomav.params.table import build_store, builtin_trees
 
 NAN = math.nan
 FENCE = mav.MAV_SYS_STATUS_GEOFENCE
-
-
-def _set(m, name: str, value: float) -> None:
-    int32 = name == "GF_ACTION"
-    m.mav.param_set_send(1, 1, name.encode(), int_to_wire(int(value)) if int32 else value,
-                         mav.MAV_PARAM_TYPE_INT32 if int32 else mav.MAV_PARAM_TYPE_REAL32)
-    wait(m, "PARAM_VALUE", cond=lambda p: p.param_id == name)
 
 
 def _reposition(m, north: float, east: float, alt: float) -> None:
@@ -40,11 +38,10 @@ def _reposition(m, north: float, east: float, alt: float) -> None:
 def test_geofence_altitude_hold_then_distance_return() -> None:
     with sitl() as s:
         m = connect(s.gcs_port)
-        wait(m, "SYS_STATUS", 30, lambda st: st.onboard_control_sensors_health
-             & mav.MAV_SYS_STATUS_PREARM_CHECK)
-        _set(m, "MIS_TAKEOFF_ALT", 1.5)
-        _set(m, "GF_MAX_VER_DIST", 3.0)
-        _set(m, "GF_ACTION", 2)  # hold
+        wait_prearm(m)
+        set_param(m, "MIS_TAKEOFF_ALT", 1.5)
+        set_param(m, "GF_MAX_VER_DIST", 3.0)
+        set_param(m, "GF_ACTION", 2, int32=True)  # hold
         st = wait(m, "SYS_STATUS")
         assert st.onboard_control_sensors_present & FENCE and \
             st.onboard_control_sensors_health & FENCE
@@ -60,9 +57,9 @@ def test_geofence_altitude_hold_then_distance_return() -> None:
         zs = [-ned(wait(m, "LOCAL_POSITION_NED"))[2] for _ in range(40)]  # 8 s simulated
         assert max(zs) < 4.0 and 3.0 <= zs[-1] < 3.8, zs
         # now the distance: 3 m from home, return to launch on a breach
-        _set(m, "GF_MAX_VER_DIST", 0.0)
-        _set(m, "GF_MAX_HOR_DIST", 3.0)
-        _set(m, "GF_ACTION", 3)
+        set_param(m, "GF_MAX_VER_DIST", 0.0)
+        set_param(m, "GF_MAX_HOR_DIST", 3.0)
+        set_param(m, "GF_ACTION", 3, int32=True)
         _reposition(m, 6.0, 0.0, 2.0)
         wait(m, "STATUSTEXT", 60, lambda t: "Geofence exceeded: max distance" in t.text)
         wait(m, "HEARTBEAT", 5, lambda h: h.custom_mode == Mode.RTL.custom_mode)
@@ -74,19 +71,8 @@ def test_geofence_altitude_hold_then_distance_return() -> None:
         m.close()
 
 
-def _cmdr() -> Commander:
-    store = build_store(builtin_trees("foritsm", resolve_gains(controller_class("foritsm"),
-                                                               None)), 500.0)
-    c = Commander(store, Geo(47.397742, 8.545594, 488.0), hover_thrust=4.76, thrust_max=14.3)
-    h = c.health
-    h.estimator_ready = h.sensors_ok = h.gps_ok = True
-    c.update(-5.0, VehicleState(t=-5.0))
-    c.update(0.0, VehicleState(t=0.0))
-    return c
-
-
 def test_warning_only_and_the_check_rearms_inside() -> None:
-    c = _cmdr()
+    c = ready_commander()
     c.p.set("GF_MAX_HOR_DIST", 2.0)
     c.p.set("GF_ACTION", 1)
     assert c.command(0.0, mav.MAV_CMD_COMPONENT_ARM_DISARM, [1, 0, 0, 0, 0, 0, 0]) == \

@@ -8,7 +8,7 @@ import math
 import time
 
 from pymavlink.dialects.v20 import common as mav
-from test_gcs_support import HOME, command, connect, latlon, ned, sitl, wait
+from test_gcs_support import HOME, arm_and_take_off, command, connect, latlon, ned, sitl, wait
 
 from fomav.commander.modes import Mode
 
@@ -41,13 +41,7 @@ def _fly(m, frame: int, north: float, alt: float, target: tuple[float, float, fl
 def test_global_int_setpoint_two_metres_north() -> None:
     with sitl() as s:
         g = connect(s.gcs_port)
-        wait(g, "SYS_STATUS", 30, lambda st: st.onboard_control_sensors_health
-             & mav.MAV_SYS_STATUS_PREARM_CHECK)
-        g.mav.param_set_send(1, 1, b"MIS_TAKEOFF_ALT", 1.5, mav.MAV_PARAM_TYPE_REAL32)
-        wait(g, "PARAM_VALUE", cond=lambda p: p.param_id == "MIS_TAKEOFF_ALT")
-        assert command(g, mav.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mav.MAV_RESULT_ACCEPTED
-        assert command(g, mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, NAN, NAN, NAN, NAN) == \
-            mav.MAV_RESULT_ACCEPTED
+        arm_and_take_off(g)
         wait(g, "HEARTBEAT", 60, lambda h: h.custom_mode == Mode.LOITER.custom_mode)
         ob = connect(s.offboard_port)
         wait(ob, "HEARTBEAT", 10)

@@ -17,6 +17,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import socket
@@ -132,7 +133,11 @@ def realtime(seconds: float, tmp: Path, log: bool = False, rt_priority: int = 10
     if p.returncode != 0:
         print(p.stderr)
     _, _, meta = load_record(rec / "fc.npz")
-    return meta["summary"]["clock"]
+    clock = dict(meta["summary"]["clock"])
+    for line in p.stderr.splitlines():  # the sim's steps without a fresh actuator frame
+        if line.startswith("sim: stats "):
+            clock["sim_missing"] = json.loads(line[len("sim: stats "):]).get("missing")
+    return clock
 
 
 def clock_policies(seconds: float = 4.0, rounds: int = 2) -> dict[str, dict[str, float]]:
@@ -330,8 +335,8 @@ def main() -> None:
                       f"{int(c['misses'])} deadline misses in {int(c['steps'])} periods "
                       f"({100 * c['miss_ratio']:.2f} %), start jitter p50 "
                       f"{c['jitter_p50_us']:.0f} us, p99 {c['jitter_p99_us']:.0f} us, "
-                      f"p99.9 {c['jitter_p999_us']:.0f} us, GC collections in slack "
-                      f"{c.get('gc_collections')}")
+                      f"p99.9 {c['jitter_p999_us']:.0f} us, sim steps without a fresh "
+                      f"answer {c.get('sim_missing')}")
         print("real-time clock alone, 500 Hz, stand-in step, waiting policies interleaved:")
         for name, c in clock_policies().items():
             print(f"  {name:24s}: misses {100 * c['miss_ratio']:5.2f} %, start jitter "

@@ -247,6 +247,54 @@ def test_realtime_clock_schedules_from_the_start_and_counts_misses():
     assert clock.misses == 1 and clock.summary()["steps"] == 10
 
 
+def test_realtime_clock_align_delays_the_schedule_onto_a_phase():
+    now = [10.0]
+    clock = RealtimeClock(0.002, spin_s=0.0, now=lambda: now[0])
+    assert clock.release() == 10.0
+    shift = clock.align(3.0005)  # any time on the wanted grid, past or future
+    assert math.isclose(shift, 0.0005, abs_tol=1e-12)
+    assert math.isclose(clock.release(), 10.0005, abs_tol=1e-12)
+    assert math.isclose(clock.release(7), 10.0145, abs_tol=1e-12)
+    assert clock.align(clock.release(3)) < 1e-9  # already on it: nothing moves
+    assert clock.align(clock.release(3) - 1e-15) < 1e-9  # not a whole period for rounding
+
+
+def test_realtime_fc_phases_its_clock_after_the_sims_frames(fake_sim):
+    """The fake sim sends level-hover frames every 2 ms on its own clock; once phased,
+    the FC answers each frame about a quarter period after it (plus its step), always
+    before the next frame, whatever phase the two clocks started with."""
+    sim, procs = fake_sim
+    fc = start_fc(sim.port, "--scenario", str(SCENARIO), "--truth", "--realtime",
+                  "--duration", "1.0", "--rt-priority", "0")
+    procs.append(fc)
+    sim.recv_until(codec.MSG_HEARTBEAT, timeout=20)
+    sim.sock.setblocking(False)
+    sent: dict[int, float] = {}
+    delays: list[float] = []
+    t0 = time.perf_counter()
+    for k in range(500):
+        release = t0 + k * 0.002
+        while time.perf_counter() < release:
+            try:
+                data, _ = sim.sock.recvfrom(65535)
+            except BlockingIOError:
+                continue
+            now = time.perf_counter()
+            for m in sim.dec.feed(data):
+                if m.msgid == codec.MSG_HIL_ACTUATOR_CONTROLS and m.time_usec in sent \
+                        and k > 100:  # phased after 60 frames
+                    delays.append(now - sent[m.time_usec])
+        sent[k * 2000] = time.perf_counter()
+        sim.sock.sendto(sim.sensor_frame(k), sim.peer)
+    sim.sock.setblocking(True)
+    out, _ = fc.communicate(timeout=20)
+    assert "real-time clock phased 0.25 period" in out
+    median = float(np.median(delays))
+    # measured 0.82-0.84 ms (T/4 = 0.5 ms plus the step); unphased this FC answered 1.6-1.7 ms
+    # after each frame, racing the next one at 2 ms
+    assert 0.0004 < median < 0.0013, median
+
+
 def test_record_has_the_documented_series(fake_sim, tmp_path):
     sim, procs = fake_sim
     rec = tmp_path / "r.npz"

@@ -124,6 +124,18 @@ class RealtimeClock:
         """Monotonic time of release ``k`` (default: the next one)."""
         return self.t0 + (self.k if k is None else k) * self.period
 
+    def align(self, at: float) -> float:
+        """Delay the schedule (once, by less than a period) so releases fall on ``at + n·period``.
+
+        Returns the shift (s). The next release moves later, never earlier, so no
+        step is squeezed; after it the schedule is again fixed, without drift.
+        """
+        shift = (at - self.release()) % self.period
+        if self.period - shift < 1e-9:  # on the grid but for rounding: not a whole period
+            shift = 0.0
+        self.t0 += shift
+        return shift
+
     def wait(self, block: Callable[[float], None]) -> float:
         """Wait for the next release; ``block(seconds)`` may sleep or poll a socket.
 

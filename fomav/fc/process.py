@@ -66,6 +66,9 @@ HEARTBEAT_PERIOD = 1.0  # s, wall clock
 CONNECT_PERIOD = 0.02
 TRUTH_WAIT = 0.2  # s, longest wait for the truth frame of a sensor step in --truth
 TRUTH_EVERY = 5  # estimation errors vs truth every 5th control step (100 Hz at 500 Hz)
+# Real time: the clock is phased to the sim's frames once, after ALIGN_SKIP + ALIGN_FRAMES
+# sensor frames, so that each release comes ALIGN_PHASE of a period after a frame.
+ALIGN_SKIP, ALIGN_FRAMES, ALIGN_PHASE = 10, 50, 0.25
 GROUND_START_Z = 0.05  # m: a scenario starting this low with ground: true rests on the ground
 
 
@@ -166,6 +169,8 @@ class FlightController:
         self._pending_sensor: Any = None
         self._truth_seen = False
         self._truth_waiting: tuple[int, VehicleState] | None = None  # a step to score
+        self._frame_offsets: list[float] | None = [] if opts.realtime else None
+        self._n_frames_seen = 0
         self._pending_since = 0.0
         self._hb_next = 0.0
         self._n_steps = 0
@@ -233,6 +238,11 @@ class FlightController:
         self.last_sensor_wall = time.monotonic()
         if self.opts.realtime:
             self._consume_sensor(m)
+            if self._frame_offsets is not None and self._n_frames_seen >= ALIGN_SKIP:
+                # wall time of this frame minus its sim time: the sim's release phase + delay
+                self._frame_offsets.append(time.perf_counter()
+                                           - m.time_usec * 1e-6 / self.opts.speed)
+            self._n_frames_seen += 1
         else:
             if self._pending_sensor is not None:  # superseded before it was answered
                 self.counters["stale_sensor"] += 1
@@ -475,7 +485,27 @@ class FlightController:
                 if self._finished(self.last_sensor_usec):
                     self.stop_reason = "duration"
             clock.done()
+            offsets = self._frame_offsets
+            if offsets is not None and len(offsets) >= ALIGN_FRAMES:
+                self._align(clock, offsets)
         return EXIT_OK
+
+    def _align(self, clock: RealtimeClock, offsets: list[float]) -> None:
+        """Phase the clock a quarter period after the sim's frames (once).
+
+        Two free-running clocks at one rate keep whatever phase they start with.
+        The sim starts its clock on our first answer, so our releases came just
+        before its own, and each answer raced its next release: lost, the sim
+        stepped on the answer before (counted as ``missing``). A quarter period
+        after the frame, the answer to frame k is there long before release k+1.
+        The earliest offset of the frames is the sim's release phase (the others
+        were read late or delayed on the way).
+        """
+        self._frame_offsets = None
+        shift = clock.align(min(offsets) + ALIGN_PHASE * clock.period)
+        self.clock_shift = shift
+        self.say(f"real-time clock phased {ALIGN_PHASE:g} period after the sim's frames "
+                 f"(shifted {shift * 1e6:.0f} us)")
 
     # --- exit -------------------------------------------------------------------------
 
@@ -497,6 +527,7 @@ class FlightController:
         if clock is not None:
             out["clock"] = clock.summary()
             out["clock"]["scheduling"] = self.scheduling
+            out["clock"]["phase_shift_us"] = getattr(self, "clock_shift", 0.0) * 1e6
             gcs = getattr(self, "slack_gc", None)
             if gcs is not None:
                 out["clock"]["gc_collections"] = list(gcs.collections)

@@ -115,8 +115,8 @@ def lockstep(rate: int, duration: float, one_core: bool | None, tmp: Path,
             "rtf_end_to_end": steps / rate / end_to_end}
 
 
-def realtime(seconds: float, tmp: Path, log: bool = False, rt_priority: int = 10
-             ) -> dict[str, float]:
+def realtime(seconds: float, tmp: Path, log: bool = False, rt_priority: int = 10,
+             busy: bool = False) -> dict[str, float]:
     """The FC clock's statistics over a real-time flight at 500 Hz (``fomav sitl``
     defaults: GCS and offboard links on, SCHED_FIFO 10 when permitted; the MCAP
     flight log only with ``log``; ``rt_priority`` 0: normal priority)."""
@@ -128,7 +128,8 @@ def realtime(seconds: float, tmp: Path, log: bool = False, rt_priority: int = 10
     p = subprocess.run([sys.executable, "-m", "fomav", "sitl", "--scenario", str(scen),
                         "--realtime", "--sim-bind", "127.0.0.1:0", "--record-dir", str(rec),
                         "--gcs-bind", "127.0.0.1:0", "--offboard-bind", "127.0.0.1:0",
-                        "--rt-priority", str(rt_priority), *log_args],
+                        "--rt-priority", str(rt_priority), *log_args,
+                        *(["--rt-busy-wait"] if busy else [])],
                        capture_output=True, text=True, timeout=seconds * 3 + 60)
     if p.returncode != 0:
         print(p.stderr)
@@ -328,10 +329,11 @@ def main() -> None:
                   f"start to end = {r['rtf_end_to_end']:.1f}x real time ({r['rtf']:.1f}x "
                   f"stepping, step {r['step_us']:.0f} us)")
         for _ in range(2):  # interleaved: a shared machine's load moves between runs
-            for log, prio in ((False, 10), (True, 10), (True, 0)):
-                c = realtime(10.0, tmp, log, prio)
+            for log, prio, busy in ((False, 10, False), (True, 10, False), (True, 0, False),
+                                    (True, 10, True)):
+                c = realtime(10.0, tmp, log, prio, busy)
                 print(f"real time 500 Hz, 10 s, {'flight log' if log else 'no log    '}, "
-                      f"{c.get('scheduling', '?')[:15]:15s}: "
+                      f"{c.get('scheduling', '?')[:15]:15s}{', busy-wait' if busy else '':11s}: "
                       f"{int(c['misses'])} deadline misses in {int(c['steps'])} periods "
                       f"({100 * c['miss_ratio']:.2f} %), start jitter p50 "
                       f"{c['jitter_p50_us']:.0f} us, p99 {c['jitter_p99_us']:.0f} us, "

@@ -223,6 +223,24 @@ def test_fomav_sitl_duration_starts_and_stops_both(tmp_path):
     assert meta["realtime"] and abs(series["t"][-1] - 2.998) < 1e-9
 
 
+def test_realtime_priority_and_busy_wait_are_what_the_summary_says(tmp_path):
+    """FIFO as asked where permitted (CI runs as root), and --rt-busy-wait at normal
+    priority (a FIFO task that never sleeps is throttled); both fly their seconds."""
+    import os
+
+    fifo = os.geteuid() == 0
+    for extra, want in ((["--rt-priority", "10"], "SCHED_FIFO 10" if fifo else "normal"),
+                        (["--rt-priority", "10", "--rt-busy-wait"], "normal priority")):
+        rec = tmp_path / want.replace(" ", "_")
+        p = _sitl("--duration", "1", "--sim-bind", "127.0.0.1:0", "--record-dir", str(rec),
+                  "--no-log", *extra)
+        out, err = p.communicate(timeout=60)
+        assert p.returncode == 0, (out, err)
+        series, _, meta = load_record(rec / "fc.npz")
+        assert meta["summary"]["clock"]["scheduling"].startswith(want)
+        assert meta["summary"]["clock"]["steps"] >= 499 and abs(series["t"][-1] - 0.998) < 1e-9
+
+
 def test_fomav_sitl_ctrl_c_and_a_killed_parent_leave_nothing_running(tmp_path):
     scen = short_scenario(tmp_path, 60.0)
     marker = str(tmp_path / "a")

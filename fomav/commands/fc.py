@@ -62,6 +62,9 @@ def add_fc_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--rt-spin-us", type=float, default=700.0, metavar="US",
                    help="real time: block until this long before each release, then spin "
                    "(default 700; a period or more = never block, one core busy)")
+    p.add_argument("--rt-busy-wait", action="store_true",
+                   help="real time: poll the link between steps instead of sleeping (one core "
+                   "busy, normal priority; the fewest deadline misses on a VM)")
     p.add_argument("--rt-priority", type=int, default=DEFAULT_RT_PRIORITY, metavar="N",
                    help="real time: run SCHED_FIFO at priority N when permitted, as PX4 "
                    f"does; 0 = normal priority (default {DEFAULT_RT_PRIORITY})")
@@ -108,6 +111,7 @@ def options_from_args(args: argparse.Namespace):
         record=args.record, duration=args.duration, sim_timeout=args.sim_timeout,
         lost_exit=args.lost_exit, wait_sim=args.wait_sim, spin_us=max(0.0, args.spin_us),
         rt_priority=max(0, args.rt_priority), rt_spin_us=max(0.0, args.rt_spin_us),
+        rt_busy_wait=args.rt_busy_wait,
         home=home, declination_deg=args.declination, quiet=args.quiet,
         gcs=gcs_options_from_args(args, scenario), progress=args.progress,
     )

@@ -59,6 +59,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--rt-priority", type=int, default=None, metavar="N",
                    help="real time: both processes SCHED_FIFO at priority N when permitted "
                    "(as PX4 does; default 10); 0 = normal priority")
+    p.add_argument("--rt-busy-wait", action="store_true",
+                   help="real time: the FC polls between steps instead of sleeping (one core "
+                   "busy; the fewest deadline misses on a VM; docs/fc.md)")
     p.add_argument("--start-timeout", type=float, default=15.0, metavar="S",
                    help="give up if the pair does not see each other in this time")
     p.set_defaults(func=run)
@@ -100,7 +103,8 @@ def _config(args: argparse.Namespace):
         truth=args.truth, ideal_sensors=args.ideal_sensors, sim_bind=args.sim_bind,
         fc_bind=args.fc_bind, sim_record=rec / "sim.npz" if rec else None,
         fc_record=rec / "fc.npz" if rec else None, start_timeout=args.start_timeout,
-        fc_extra=gcs_argv(args), log=log_path(args), rt_priority=args.rt_priority,
+        fc_extra=gcs_argv(args) + (['--rt-busy-wait'] if args.rt_busy_wait else []),
+        log=log_path(args), rt_priority=args.rt_priority,
         sim_extra=sim_extra,
     )
 

@@ -95,6 +95,7 @@ class FcOptions:
     spin_us: float = 0.0
     rt_spin_us: float = 700.0
     rt_priority: int = DEFAULT_RT_PRIORITY  # real time: SCHED_FIFO priority, 0 = normal
+    rt_busy_wait: bool = False  # real time: poll the link between steps instead of sleeping
     home: tuple[float, float, float] | None = None
     declination_deg: float | None = None
     quiet: bool = False
@@ -463,8 +464,11 @@ class FlightController:
     def _realtime_loop(self, slack_gc: SlackGc) -> int:
         link = self.link
         precise_timers()
-        self.scheduling = realtime_priority(self.opts.rt_priority)
-        self.say(f"real-time loop at {self.scheduling}")
+        busy = self.opts.rt_busy_wait
+        # a SCHED_FIFO task that never sleeps is throttled by the kernel (50 ms a second)
+        self.scheduling = realtime_priority(0 if busy else self.opts.rt_priority)
+        self.say(f"real-time loop at {self.scheduling}"
+                 + (", busy-waiting between steps (one core)" if busy else ""))
         clock = RealtimeClock(self.dt / self.opts.speed, self.opts.rt_spin_us * 1e-6,
                               idle=slack_gc)
         self.clock = clock
@@ -474,11 +478,23 @@ class FlightController:
             if wait_readable(link.sock, min(seconds, 0.05)):
                 self._dispatch(link.drain())
 
+        def poll(seconds: float) -> None:
+            # --rt-busy-wait: never sleep, so the VM never halts the vCPU (a halted one was
+            # woken 1-2.5 ms late now and then: the deadline misses; docs/fc.md "Clock")
+            end = time.perf_counter() + min(seconds, 0.05)
+            while time.perf_counter() < end:
+                msgs = link.drain()
+                if msgs:
+                    self._dispatch(msgs)
+                    return
+
+        wait = poll if self.opts.rt_busy_wait else block
+
         while self.stop_reason is None:
             code = self._turn()
             if code is not None:
                 return code
-            late = clock.wait(block)
+            late = clock.wait(wait)
             self._dispatch(link.drain())
             if self.last_sensor_usec >= 0:
                 self._control(self.last_sensor_usec, late * 1e6)

@@ -117,6 +117,8 @@ def test_gcs_link_loss_none_then_rtl_then_user_mode_then_land() -> None:
 
 def test_no_gcs_ever_seen_no_loss_and_landed_loss_acts_only_in_the_air() -> None:
     c = ready_commander()
+    wall = [0.0]
+    c.wall = lambda: wall[0]
     c.p.set("NAV_DLL_ACT", 3)
     c.p.set("COM_DL_LOSS_T", 5)  # shorter than COM_DISARM_PRFLT (10 s)
     c.update(100.0, VehicleState(t=100.0))
@@ -124,6 +126,9 @@ def test_no_gcs_ever_seen_no_loss_and_landed_loss_acts_only_in_the_air() -> None
     c.gcs_heartbeat(100.0)
     assert c.command(100.0, mav.MAV_CMD_COMPONENT_ARM_DISARM, [1, 0, 0, 0, 0, 0, 0]) == \
         mav.MAV_RESULT_ACCEPTED
+    c.update(106.0, VehicleState(t=106.0))  # 6 s simulated, but no wall time: a fast
+    assert not c.gcs_lost  # lockstep run outpacing a GCS's 1 Hz heartbeat is no loss
+    wall[0] = 6.0
     c.update(106.0, VehicleState(t=106.0))  # lost, but on the ground: nothing to do yet
     assert c.gcs_lost and c.mode == Mode.READY and c.armed
     c.command(106.0, mav.MAV_CMD_NAV_TAKEOFF, [0, 0, 0, NAN, NAN, NAN, NAN])

@@ -25,7 +25,9 @@ is ``TEMPORARILY_REJECTED``; commands fomav does not implement are
 from __future__ import annotations
 
 import math
+import time
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -129,6 +131,8 @@ class Commander:
         self._ob_att: list[float] = [0.0, 0.0, 0.0]
         # GCS link (PX4's data-link-loss failsafe, NAV_DLL_ACT / COM_DL_LOSS_T)
         self._gcs_last: float | None = None  # t of the last ground-station HEARTBEAT
+        self._gcs_last_wall = 0.0  # and its wall time (self.wall)
+        self.wall: Callable[[], float] = time.monotonic  # a GCS's heartbeats keep wall time
         self.gcs_lost = False
         self._dll_done = False  # the action of this loss was taken (or had nothing to do)
         self.fence_breached = False  # outside GF_MAX_HOR_DIST / GF_MAX_VER_DIST (acted on)
@@ -247,6 +251,7 @@ class Commander:
     def gcs_heartbeat(self, t: float) -> None:
         """A HEARTBEAT from a ground station on the GCS link: the data-link-loss clock restarts."""
         self._gcs_last = t
+        self._gcs_last_wall = self.wall()
         if self.gcs_lost:
             self.gcs_lost = False
             self.say("Connection to ground station regained")
@@ -254,7 +259,9 @@ class Commander:
     def _check_datalink(self, t: float) -> None:
         """PX4's data-link-loss failsafe, once a ground station has been seen.
 
-        No GCS heartbeat for ``COM_DL_LOSS_T`` (simulated) seconds: say so, and
+        No GCS heartbeat for ``COM_DL_LOSS_T`` seconds, simulated *and* wall (a
+        ground station beats on the wall clock; lockstep runs ~10x faster, and a
+        slow run slower, than that): say so, and
         once per loss, when armed and off the ground, take ``NAV_DLL_ACT`` (0 none,
         1 hold, 2 return, 3 land) unless the vehicle already flies a mode at least
         as severe (landing, returning). A mode chosen afterwards (over the
@@ -262,7 +269,8 @@ class Commander:
         until the link is regained and lost again.
         """
         if not self.gcs_lost:
-            if t - self._gcs_last <= float(self.p.value("COM_DL_LOSS_T")):
+            limit = float(self.p.value("COM_DL_LOSS_T"))
+            if t - self._gcs_last <= limit or self.wall() - self._gcs_last_wall <= limit:
                 return
             self.gcs_lost = True
             self._dll_done = False

@@ -154,3 +154,21 @@ def test_legs_respect_speed_and_acceleration_limits_and_are_smooth() -> None:
     a, b = d.sample(0.999999), d.sample(1.000001)
     assert abs(a.pos[2] - b.pos[2]) < 1e-5 and abs(a.vel[2] - b.vel[2]) < 1e-4
     assert d.sample(5.0).vel[2] == -0.5
+
+
+def test_offboard_loss_counts_wall_time_too_when_the_fc_keeps_it() -> None:
+    """In the FC (wall clock set) a stream is lost only when silent in simulated *and*
+    wall time: lockstep at ~10x must not drop a 10 Hz offboard program."""
+    c = _cmdr()
+    wall = [0.0]
+    c.wall = lambda: wall[0]
+    t = _fly_up(c)
+    cm = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    c.offboard_position(t, (1.0, 0.0, 2.0), None, None, 0.0, None)
+    assert c.command(t, mav.MAV_CMD_DO_SET_MODE, _p(cm, 6, 0)) == ACC
+    timeout = c.p.value("COM_OF_LOSS_T")
+    c.update(t + 3 * timeout, c.state)  # simulated time ran on, wall time did not
+    assert c.mode == Mode.OFFBOARD
+    wall[0] = 1.5 * timeout
+    c.update(t + 3 * timeout + 0.01, c.state)
+    assert c.mode == Mode.LOITER

@@ -118,7 +118,7 @@ def test_gcs_link_loss_none_then_rtl_then_user_mode_then_land() -> None:
 def test_no_gcs_ever_seen_no_loss_and_landed_loss_acts_only_in_the_air() -> None:
     c = ready_commander()
     wall = [0.0]
-    c.wall = lambda: wall[0]
+    c.wall = lambda: wall[0]  # as the FC sets it (time.monotonic), here by hand
     c.p.set("NAV_DLL_ACT", 3)
     c.p.set("COM_DL_LOSS_T", 5)  # shorter than COM_DISARM_PRFLT (10 s)
     c.update(100.0, VehicleState(t=100.0))

@@ -25,7 +25,6 @@ is ``TEMPORARILY_REJECTED``; commands fomav does not implement are
 from __future__ import annotations
 
 import math
-import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -124,6 +123,7 @@ class Commander:
         self._ob_kind = ""
         self._ob_count = 0
         self._ob_last = -math.inf
+        self._ob_last_wall = -math.inf
         self._ob: dict[str, Any] = {}
         self._ob_t = 0.0
         self._ob_pos: Vec3 = (0.0, 0.0, 0.0)
@@ -132,7 +132,9 @@ class Commander:
         # GCS link (PX4's data-link-loss failsafe, NAV_DLL_ACT / COM_DL_LOSS_T)
         self._gcs_last: float | None = None  # t of the last ground-station HEARTBEAT
         self._gcs_last_wall = 0.0  # and its wall time (self.wall)
-        self.wall: Callable[[], float] = time.monotonic  # a GCS's heartbeats keep wall time
+        # The wall clock GCS and offboard programs keep (the FC sets time.monotonic): a
+        # link is lost only when silent in simulated *and* wall time. None: simulated only.
+        self.wall: Callable[[], float] | None = None
         self.gcs_lost = False
         self._dll_done = False  # the action of this loss was taken (or had nothing to do)
         self.fence_breached = False  # outside GF_MAX_HOR_DIST / GF_MAX_VER_DIST (acted on)
@@ -239,8 +241,7 @@ class Commander:
             if limit >= 0 and t - since > limit:
                 self.disarm("landed" if self._landed_at is not None else "no takeoff")
             return
-        if self.mode == Mode.OFFBOARD and self.external is None and \
-                t - self._ob_last > self.p.value("COM_OF_LOSS_T"):
+        if self.mode == Mode.OFFBOARD and self.external is None and not self._offboard_fresh(t):
             self.say("Offboard setpoints lost: holding position", mav.MAV_SEVERITY_WARNING)
             self._hold(t)
         if self.mode == Mode.MISSION:
@@ -251,7 +252,8 @@ class Commander:
     def gcs_heartbeat(self, t: float) -> None:
         """A HEARTBEAT from a ground station on the GCS link: the data-link-loss clock restarts."""
         self._gcs_last = t
-        self._gcs_last_wall = self.wall()
+        if self.wall is not None:
+            self._gcs_last_wall = self.wall()
         if self.gcs_lost:
             self.gcs_lost = False
             self.say("Connection to ground station regained")
@@ -270,7 +272,7 @@ class Commander:
         """
         if not self.gcs_lost:
             limit = float(self.p.value("COM_DL_LOSS_T"))
-            if t - self._gcs_last <= limit or self.wall() - self._gcs_last_wall <= limit:
+            if t - self._gcs_last <= limit or self._wall_since(self._gcs_last_wall) <= limit:
                 return
             self.gcs_lost = True
             self._dll_done = False
@@ -863,7 +865,17 @@ class Commander:
     # --- offboard ---------------------------------------------------------------------
 
     def _offboard_stream(self, t: float) -> bool:
-        return self._ob_count >= 1 and t - self._ob_last <= float(self.p.value("COM_OF_LOSS_T"))
+        return self._ob_count >= 1 and self._offboard_fresh(t)
+
+    def _offboard_fresh(self, t: float) -> bool:
+        """A setpoint came within ``COM_OF_LOSS_T``, in simulated or in wall time (an
+        offboard program streams on the wall clock, like a GCS: see _check_datalink)."""
+        limit = float(self.p.value("COM_OF_LOSS_T"))
+        return t - self._ob_last <= limit or self._wall_since(self._ob_last_wall) <= limit
+
+    def _wall_since(self, stamp: float) -> float:
+        """Wall seconds since ``stamp`` (infinite without a wall clock)."""
+        return math.inf if self.wall is None else self.wall() - stamp
 
     def offboard_position(self, t: float, pos: Vec3 | None, vel: Vec3 | None,
                           acc: Vec3 | None, yaw: float | None, yaw_rate: float | None) -> None:
@@ -887,6 +899,8 @@ class Commander:
         self._ob_kind = kind
         self._ob_count += 1
         self._ob_last = t
+        if self.wall is not None:
+            self._ob_last_wall = self.wall()
         self._ob = data
 
     def _enter_offboard(self, t: float, kind: str | None = None) -> None:

@@ -25,6 +25,7 @@ count on the FC's simulated clock, their delays in wall-clock seconds
 from __future__ import annotations
 
 import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -83,6 +84,7 @@ class FcGcs:
         self.commander = Commander(self.params, self.geo, airframe.hover_thrust,
                                    airframe.thrust_max, hasattr(controller, "attitude_target"),
                                    external)
+        self.commander.wall = time.monotonic  # GCS and offboard clients keep wall time
         self.param_log: list[tuple[float, str, float]] = []
         self.log_hook: Any = None
         self.restarted: list[str] = []

@@ -67,8 +67,12 @@ CONNECT_PERIOD = 0.02
 TRUTH_WAIT = 0.2  # s, longest wait for the truth frame of a sensor step in --truth
 TRUTH_EVERY = 5  # estimation errors vs truth every 5th control step (100 Hz at 500 Hz)
 # Real time: the clock is phased to the sim's frames once, after ALIGN_SKIP + ALIGN_FRAMES
-# sensor frames, so that each release comes ALIGN_PHASE of a period after a frame.
+# sensor frames read as they came (while waiting), so that each release comes ALIGN_PHASE
+# of a period after a frame.
 ALIGN_SKIP, ALIGN_FRAMES, ALIGN_PHASE = 10, 50, 0.25
+# The real-time clock spins at most this share of a period before a release (--speed 3 made
+# a 0.7 ms spin longer than the 0.67 ms period: never sleeping, throttled at SCHED_FIFO)
+MAX_SPIN_SHARE = 0.35
 GROUND_START_Z = 0.05  # m: a scenario starting this low with ground: true rests on the ground
 
 
@@ -172,6 +176,7 @@ class FlightController:
         self._truth_waiting: tuple[int, VehicleState] | None = None  # a step to score
         self._frame_offsets: list[float] | None = [] if opts.realtime else None
         self._n_frames_seen = 0
+        self._reading_as_they_come = False  # real time: frames read on arrival (in a wait)
         self._pending_since = 0.0
         self._hb_next = 0.0
         self._n_steps = 0
@@ -239,7 +244,8 @@ class FlightController:
         self.last_sensor_wall = time.monotonic()
         if self.opts.realtime:
             self._consume_sensor(m)
-            if self._frame_offsets is not None and self._n_frames_seen >= ALIGN_SKIP:
+            if self._frame_offsets is not None and self._n_frames_seen >= ALIGN_SKIP \
+                    and self._reading_as_they_come:
                 # wall time of this frame minus its sim time: the sim's release phase + delay
                 self._frame_offsets.append(time.perf_counter()
                                            - m.time_usec * 1e-6 / self.opts.speed)
@@ -469,14 +475,21 @@ class FlightController:
         self.scheduling = realtime_priority(0 if busy else self.opts.rt_priority)
         self.say(f"real-time loop at {self.scheduling}"
                  + (", busy-waiting between steps (one core)" if busy else ""))
-        clock = RealtimeClock(self.dt / self.opts.speed, self.opts.rt_spin_us * 1e-6,
+        period = self.dt / self.opts.speed
+        clock = RealtimeClock(period, min(self.opts.rt_spin_us * 1e-6, MAX_SPIN_SHARE * period),
                               idle=slack_gc)
         self.clock = clock
+
+        def arrived(msgs: list[Any]) -> None:
+            """Frames read the moment they came: their wall time is their arrival."""
+            self._reading_as_they_come = True
+            self._dispatch(msgs)
+            self._reading_as_they_come = False
 
         def block(seconds: float) -> None:
             # select, not the link's poll: poll rounds 1.1 ms up to 2 ms, past the release
             if wait_readable(link.sock, min(seconds, 0.05)):
-                self._dispatch(link.drain())
+                arrived(link.drain())
 
         def poll(seconds: float) -> None:
             # --rt-busy-wait: never sleep, so the VM never halts the vCPU (a halted one was
@@ -485,7 +498,7 @@ class FlightController:
             while time.perf_counter() < end:
                 msgs = link.drain()
                 if msgs:
-                    self._dispatch(msgs)
+                    arrived(msgs)
                     return
 
         wait = poll if self.opts.rt_busy_wait else block

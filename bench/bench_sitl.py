@@ -71,6 +71,59 @@ def bare_round_trip(n: int = 5000, one_core: bool = False) -> float:
     return dt * 1e6
 
 
+SPIN_ECHO = """
+import os, socket, sys
+os.sched_setaffinity(0, {int(sys.argv[1])})
+s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+s.bind(("127.0.0.1", 0))
+s.setblocking(False)
+print(s.getsockname()[1], flush=True)
+while True:
+    try:
+        d, a = s.recvfrom(2048)
+    except BlockingIOError:
+        continue
+    if d == b"quit":
+        break
+    s.sendto(d, a)
+"""
+
+
+def spinning_round_trip(n: int = 20000) -> float:
+    """µs per UDP round trip with both sides spinning on non-blocking sockets, one core
+    each: the floor of the pair's own placement (the bounded spins)."""
+    cpus = sorted(os.sched_getaffinity(0))
+    p = subprocess.Popen([sys.executable, "-c", SPIN_ECHO, str(cpus[0])],
+                         stdout=subprocess.PIPE, text=True)
+    port = int(p.stdout.readline())  # type: ignore[union-attr]
+    old = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, {cpus[-1]})
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.setblocking(False)
+    payload = bytes(150)
+
+    def once() -> None:
+        s.sendto(payload, ("127.0.0.1", port))
+        while True:
+            try:
+                s.recvfrom(2048)
+                return
+            except BlockingIOError:
+                pass
+
+    try:
+        for _ in range(500):
+            once()
+        t0 = time.perf_counter()
+        for _ in range(n):
+            once()
+        return (time.perf_counter() - t0) / n * 1e6
+    finally:
+        s.sendto(b"quit", ("127.0.0.1", port))
+        p.wait(5)
+        os.sched_setaffinity(0, old)
+
+
 def _scenario(tmp: Path, rate: int, duration: float) -> Path:
     tree = yaml.safe_load(NOMINAL.read_text())
     tree["duration"] = duration
@@ -309,14 +362,15 @@ def main() -> None:
         tmp = Path(d)
         floor2 = bare_round_trip(one_core=False)
         floor1 = bare_round_trip(one_core=True)
+        spin = spinning_round_trip()
         print(f"bare UDP round trip, 2 Python processes: two cores {floor2:7.1f} us, "
-              f"one core {floor1:7.1f} us")
+              f"one core {floor1:7.1f} us (blocking); one core each, spinning {spin:5.1f} us")
         rows = []
         for rate in (250, 500, 1000):
             rows.append((rate, "one core each, spins", lockstep(rate, 8.0, None, tmp)))
         rows.append((500, "both on one core", lockstep(500, 8.0, True, tmp)))
         rows.append((500, "one core each, no FC spin", lockstep(500, 8.0, False, tmp, 0.0)))
-        floor = min(floor1, floor2)
+        floor = min(floor1, floor2, spin)
         print("lockstep, nominal scenario 8 s, estimator on (pair defaults):")
         for rate, where, r in rows:
             print(f"  {rate:5d} Hz {where:26s}: step {r['step_us']:6.1f} us "

@@ -12,13 +12,14 @@ counts a deadline miss when a step finishes after the next release; a step that
 starts more than a whole period late skips the releases it missed (counted as
 misses) instead of bursting to catch up.
 
-Three things made steps late or long now and then (docs/fc.md, "Clock"), and
-live here:
+Three things made steps late or long now and then (docs/fc.md, "Clock"); two
+are handled here:
 
 * ``select.poll`` (and socket timeouts) round a timeout *up* to whole
   milliseconds, so a 1.1 ms block slept 2 ms and the spin started after the
   release: :func:`wait_readable` waits with ``select.select`` (µs timeout), and
-  :func:`precise_timers` drops the kernel's 50 µs timer slack;
+  ``mavshared.rtsched.precise_timers`` (shared with the sim) drops the kernel's
+  50 µs timer slack;
 * Python's cyclic GC ran inside steps, and a generation-2 pass over the
   start-up heap took 25-40 ms (a dozen missed releases): :func:`freeze_heap`
   after start-up, and :class:`SlackGc` runs the young collections in the
@@ -36,8 +37,6 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
-
-from mavshared.rtsched import precise_timers  # noqa: F401 - the FC's clock API
 
 GC_MIN_SLACK_S = 0.0004  # run a due collection only with this much time left before the spin
 GC_OVERDUE = 4  # ... or anyway once this many thresholds of allocations are pending

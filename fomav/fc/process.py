@@ -34,7 +34,7 @@ from fomav.control import build_controller, controller_choice
 from fomav.control.airframe import DEFAULT_VEHICLE, load_airframe
 from fomav.control.base import Command, VehicleState
 from fomav.control.stack import ControlStack
-from fomav.fc.clock import RealtimeClock, SlackGc, freeze_heap, precise_timers, wait_readable
+from fomav.fc.clock import RealtimeClock, SlackGc, freeze_heap, wait_readable
 from fomav.fc.flightlog import FcLog
 from fomav.fc.record import FcRecorder
 from fomav.fc.sources import EstimatedSource, Home, TruthSource, truth_pose
@@ -51,7 +51,7 @@ from mavshared.codec import (
     MSG_HIL_STATE_QUATERNION,
     MSG_ODOMETRY,
 )
-from mavshared.rtsched import DEFAULT_RT_PRIORITY, realtime_priority
+from mavshared.rtsched import DEFAULT_RT_PRIORITY, precise_timers, realtime_priority
 
 EXIT_OK = 0
 EXIT_SIM_LOST = 3
@@ -67,8 +67,8 @@ CONNECT_PERIOD = 0.02
 TRUTH_WAIT = 0.2  # s, longest wait for the truth frame of a sensor step in --truth
 TRUTH_EVERY = 5  # estimation errors vs truth every 5th control step (100 Hz at 500 Hz)
 # Real time: the clock is phased to the sim's frames once, after ALIGN_SKIP + ALIGN_FRAMES
-# sensor frames read as they came (while waiting), so that each release comes ALIGN_PHASE
-# of a period after a frame.
+# sensor frames read the moment they came (while the clock waits), so that each release
+# comes ALIGN_PHASE of a period after a frame.
 ALIGN_SKIP, ALIGN_FRAMES, ALIGN_PHASE = 10, 50, 0.25
 # The real-time clock spins at most this share of a period before a release (--speed 3 made
 # a 0.7 ms spin longer than the 0.67 ms period: never sleeping, throttled at SCHED_FIFO)
@@ -176,7 +176,6 @@ class FlightController:
         self._truth_waiting: tuple[int, VehicleState] | None = None  # a step to score
         self._frame_offsets: list[float] | None = [] if opts.realtime else None
         self._n_frames_seen = 0
-        self._reading_as_they_come = False  # real time: frames read on arrival (in a wait)
         self._pending_since = 0.0
         self._hb_next = 0.0
         self._n_steps = 0
@@ -244,12 +243,6 @@ class FlightController:
         self.last_sensor_wall = time.monotonic()
         if self.opts.realtime:
             self._consume_sensor(m)
-            if self._frame_offsets is not None and self._n_frames_seen >= ALIGN_SKIP \
-                    and self._reading_as_they_come:
-                # wall time of this frame minus its sim time: the sim's release phase + delay
-                self._frame_offsets.append(time.perf_counter()
-                                           - m.time_usec * 1e-6 / self.opts.speed)
-            self._n_frames_seen += 1
         else:
             if self._pending_sensor is not None:  # superseded before it was answered
                 self.counters["stale_sensor"] += 1
@@ -481,10 +474,11 @@ class FlightController:
         self.clock = clock
 
         def arrived(msgs: list[Any]) -> None:
-            """Frames read the moment they came: their wall time is their arrival."""
-            self._reading_as_they_come = True
+            """Frames read the moment they came: now is their arrival."""
+            offsets = self._frame_offsets
+            if offsets is not None:
+                self._note_arrival(offsets, msgs, time.perf_counter())
             self._dispatch(msgs)
-            self._reading_as_they_come = False
 
         def block(seconds: float) -> None:
             # select, not the link's poll: poll rounds 1.1 ms up to 2 ms, past the release
@@ -501,7 +495,7 @@ class FlightController:
                     arrived(msgs)
                     return
 
-        wait = poll if self.opts.rt_busy_wait else block
+        wait = poll if busy else block
 
         while self.stop_reason is None:
             code = self._turn()
@@ -518,6 +512,14 @@ class FlightController:
             if offsets is not None and len(offsets) >= ALIGN_FRAMES:
                 self._align(clock, offsets)
         return EXIT_OK
+
+    def _note_arrival(self, offsets: list[float], msgs: list[Any], now: float) -> None:
+        """Wall time minus sim time of each sensor frame: the sim's release phase + delay."""
+        for m in msgs:
+            if m.msgid == MSG_HIL_SENSOR:
+                if self._n_frames_seen >= ALIGN_SKIP:
+                    offsets.append(now - m.time_usec * 1e-6 / self.opts.speed)
+                self._n_frames_seen += 1
 
     def _align(self, clock: RealtimeClock, offsets: list[float]) -> None:
         """Phase the clock a quarter period after the sim's frames (once).

@@ -112,20 +112,22 @@ class FractionalBank:
         self._j = [0.0] * 6  # trapezoid I^1 ε
         self._e_prev = [0.0] * 6
         self._vals = [0.0] * 18  # this step's bank input: x, S_I, U
-        self._g: list[float] = [0.0] * 18
-        self._o: list[float] = [0.0] * 18
         self._n = 0
         self._pending = False  # the last step's inputs are not in the memory yet
-        self._next_ready = False  # _g, _o already hold this step's coefficients
+        self._coefficients()
+
+    def _coefficients(self) -> None:
+        """The coming step's output is ``g·input + o`` per channel (affine() without copies)."""
+        g, o = self.bank._affine_arrays()
+        self._g: list[float] = g.tolist()
+        self._o: list[float] = o.tolist()
 
     def finish(self) -> None:
         """Take the last step's inputs into the memory; prepare the next step's affine map."""
         if self._pending:
             self._pending = False
             self.bank._advance(self._in)  # validated in filter_list
-            g, o = self.bank._affine_arrays()
-            self._g, self._o = g.tolist(), o.tolist()
-            self._next_ready = True
+            self._coefficients()
 
     def integrals(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(S_I, I^(1-β) S_I)`` at this step for the input ``x = sig(S)^α``."""
@@ -138,14 +140,8 @@ class FractionalBank:
 
     def integrals_list(self, x: list[float]) -> tuple[list[float], list[float]]:
         """:meth:`integrals` on and to plain lists (the controller's path)."""
-        # this step's output is g·input + o, per channel (affine() without its copies)
-        self.finish()
-        if self._next_ready:
-            g, o = self._g, self._o
-            self._next_ready = False
-        else:  # the first step after a reset
-            g, o = self.bank._affine_arrays()
-            g, o = self._g, self._o = g.tolist(), o.tolist()
+        self.finish()  # if the caller did not: the memory and this step's g, o
+        g, o = self._g, self._o
         s_i = [g[0] * x[0] + o[0], g[1] * x[1] + o[1], g[2] * x[2] + o[2],
                g[3] * x[3] + o[3], g[4] * x[4] + o[4], g[5] * x[5] + o[5]]
         inner = [g[6] * s_i[0] + o[6], g[7] * s_i[1] + o[7], g[8] * s_i[2] + o[8],

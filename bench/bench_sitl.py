@@ -33,50 +33,13 @@ REPO = Path(__file__).resolve().parents[1]
 NOMINAL = REPO / "scenarios" / "paper-nominal.yaml"
 
 ECHO = """
-import socket, sys
-s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-s.bind(("127.0.0.1", 0))
-print(s.getsockname()[1], flush=True)
-while True:
-    d, a = s.recvfrom(2048)
-    if d == b"quit":
-        break
-    s.sendto(d, a)
-"""
-
-
-def bare_round_trip(n: int = 5000, one_core: bool = False) -> float:
-    """µs per UDP round trip with a Python echo process (blocking on both sides)."""
-    cpu = sorted(os.sched_getaffinity(0))[-1]
-    pre = (lambda: os.sched_setaffinity(0, {cpu})) if one_core else None
-    p = subprocess.Popen([sys.executable, "-c", ECHO], stdout=subprocess.PIPE, text=True,
-                         preexec_fn=pre)
-    port = int(p.stdout.readline())  # type: ignore[union-attr]
-    old = os.sched_getaffinity(0)
-    if one_core:
-        os.sched_setaffinity(0, {cpu})
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    payload = bytes(150)  # about one HIL_SENSOR + truth datagram
-    for _ in range(200):
-        s.sendto(payload, ("127.0.0.1", port))
-        s.recvfrom(2048)
-    t0 = time.perf_counter()
-    for _ in range(n):
-        s.sendto(payload, ("127.0.0.1", port))
-        s.recvfrom(2048)
-    dt = (time.perf_counter() - t0) / n
-    s.sendto(b"quit", ("127.0.0.1", port))
-    p.wait(5)
-    os.sched_setaffinity(0, old)
-    return dt * 1e6
-
-
-SPIN_ECHO = """
 import os, socket, sys
-os.sched_setaffinity(0, {int(sys.argv[1])})
+cpu, spin = int(sys.argv[1]), sys.argv[2] == "spin"
+if cpu >= 0:
+    os.sched_setaffinity(0, {cpu})
 s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
 s.bind(("127.0.0.1", 0))
-s.setblocking(False)
+s.setblocking(not spin)
 print(s.getsockname()[1], flush=True)
 while True:
     try:
@@ -89,18 +52,24 @@ while True:
 """
 
 
-def spinning_round_trip(n: int = 20000) -> float:
-    """µs per UDP round trip with both sides spinning on non-blocking sockets, one core
-    each: the floor of the pair's own placement (the bounded spins)."""
+def bare_round_trip(n: int = 5000, one_core: bool = False, spin: bool = False) -> float:
+    """µs per UDP round trip with a Python echo process.
+
+    Blocking on both sides (``one_core``: both pinned to one core, else floating), or
+    ``spin``: both spinning on non-blocking sockets, one core each — the floor of the
+    pair's own placement (its bounded spins).
+    """
     cpus = sorted(os.sched_getaffinity(0))
-    p = subprocess.Popen([sys.executable, "-c", SPIN_ECHO, str(cpus[0])],
-                         stdout=subprocess.PIPE, text=True)
+    echo_cpu = cpus[-1] if one_core else (cpus[0] if spin else -1)
+    p = subprocess.Popen([sys.executable, "-c", ECHO, str(echo_cpu),
+                          "spin" if spin else "block"], stdout=subprocess.PIPE, text=True)
     port = int(p.stdout.readline())  # type: ignore[union-attr]
     old = os.sched_getaffinity(0)
-    os.sched_setaffinity(0, {cpus[-1]})
+    if one_core or spin:
+        os.sched_setaffinity(0, {cpus[-1]})
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.setblocking(False)
-    payload = bytes(150)
+    s.setblocking(not spin)
+    payload = bytes(150)  # about one HIL_SENSOR + truth datagram
 
     def once() -> None:
         s.sendto(payload, ("127.0.0.1", port))
@@ -112,7 +81,7 @@ def spinning_round_trip(n: int = 20000) -> float:
                 pass
 
     try:
-        for _ in range(500):
+        for _ in range(200):
             once()
         t0 = time.perf_counter()
         for _ in range(n):
@@ -362,7 +331,7 @@ def main() -> None:
         tmp = Path(d)
         floor2 = bare_round_trip(one_core=False)
         floor1 = bare_round_trip(one_core=True)
-        spin = spinning_round_trip()
+        spin = bare_round_trip(20000, spin=True)
         print(f"bare UDP round trip, 2 Python processes: two cores {floor2:7.1f} us, "
               f"one core {floor1:7.1f} us (blocking); one core each, spinning {spin:5.1f} us")
         rows = []

@@ -56,6 +56,8 @@ EXIT_NO_PEER = 4  # the controller never appeared within --wait-peer
 # HEARTBEAT of the simulator component (docs/mavlink.md)
 _HB = (codec._mav.MAV_TYPE_GENERIC, codec._mav.MAV_AUTOPILOT_INVALID, 0, 0,
        codec._mav.MAV_STATE_ACTIVE)
+
+
 @dataclass(slots=True)
 class ServerOptions:
     """Command-line options of the simulator (docs/sim.md lists them)."""

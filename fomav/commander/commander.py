@@ -262,13 +262,12 @@ class Commander:
         """PX4's data-link-loss failsafe, once a ground station has been seen.
 
         No GCS heartbeat for ``COM_DL_LOSS_T`` seconds, simulated *and* wall (a
-        ground station beats on the wall clock; lockstep runs ~10x faster, and a
-        slow run slower, than that): say so, and
-        once per loss, when armed and off the ground, take ``NAV_DLL_ACT`` (0 none,
-        1 hold, 2 return, 3 land) unless the vehicle already flies a mode at least
-        as severe (landing, returning). A mode chosen afterwards (over the
-        offboard link, or by a GCS that sends commands without heartbeats) stands
-        until the link is regained and lost again.
+        ground station beats on the wall clock, which lockstep outruns ~10x and a
+        slow run lags): say so, and once per loss, when armed and off the ground,
+        take ``NAV_DLL_ACT`` (0 none, 1 hold, 2 return, 3 land) unless the vehicle
+        already flies a mode at least as severe (landing, returning). A mode chosen
+        afterwards (over the offboard link, or by a GCS that sends commands without
+        heartbeats) stands until the link is regained and lost again.
         """
         if not self.gcs_lost:
             limit = float(self.p.value("COM_DL_LOSS_T"))

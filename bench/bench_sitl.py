@@ -10,9 +10,11 @@
    with the flight log, SCHED_FIFO and normal priority, twice, interleaved),
    and the clock's waiting policy alone
    (block then spin, never block, only block) on a stand-in step, interleaved.
-4. Where the step goes: a live lockstep flight with the FC in this process and its
-   parts timed (the sim a child), then the per-step parts timed in process on a
-   recorded flight, each the mean of the fastest 90 % of its samples.
+4. Where the step goes: the live step built up stage by stage, from the pair's own
+   messaging floor (a fixed HIL_SENSOR answered with hover: no sensor models, physics,
+   estimator or controller) to the whole pair; a live lockstep flight with the FC in
+   this process and its parts timed (the sim a child); then the per-step parts timed
+   in process on a recorded flight, each the mean of the fastest 90 % of its samples.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import yaml
 
@@ -263,6 +266,87 @@ def parts(n: int = 2000) -> dict[str, float]:
     return out
 
 
+# The sim child for decomposition(): stage by stage, what it leaves out of its step.
+_STAGED_SIM = """
+import os, sys
+os.sched_setaffinity(0, {int(sys.argv[1])})
+stage = int(sys.argv[2])
+import sim.server as ss
+from sim.sensors import ALL_BITS
+if stage < 2:  # no physics
+    ss.Quadrotor.step = lambda self, dt, motors, d: None
+if stage < 1:  # no sensor models: one fixed HIL_SENSOR, stamped and encoded each step
+    ss.snapshot = lambda model: None
+    ss.SimServer._sensor_frames = lambda self, k, snap: self.enc.hil_sensor(
+        k * self.period_us, 0.0, 0.0, -9.81, 0.0, 0.0, 0.0, 0.2, 0.0, 0.4, 955.0, 0.0,
+        488.0, 15.0, ALL_BITS, 0)
+from sim.cli import main
+sys.exit(main(sys.argv[3:]))
+"""
+
+STAGES = (
+    "messages only (sim: a fixed HIL_SENSOR; FC: decode, answer hover)",
+    "+ the sim's sensor models and truth datagram",
+    "+ the sim's physics (2 RK4 steps)",
+    "+ the FC's estimator",
+    "+ the FC's commander, FORITSM and mixer (the pair)",
+)
+
+
+def _stage_fc(fc: Any, stage: int) -> list[float]:
+    """Leave out of ``fc`` what :data:`STAGES` ``stage`` does not have; returns the list
+    the sensor frames' arrival times go into."""
+    arrivals: list[float] = []
+    on_sensor, clk = fc._on_sensor, time.perf_counter
+
+    def timed_sensor(m: object) -> None:
+        arrivals.append(clk())
+        on_sensor(m)
+
+    fc._on_sensor = timed_sensor
+    if stage < 3:
+        fc._consume_sensor = lambda m: None
+    if stage < 4:
+        hover = list(fc._hover)
+        fc._control = lambda time_usec, lateness_us=0.0: fc._actuators(time_usec, hover, True)
+    return arrivals
+
+
+def decomposition(seconds: float = 4.0) -> list[tuple[str, float]]:
+    """The live lockstep step built up stage by stage (:data:`STAGES`), 500 Hz, the
+    pair's placement (one core each, its bounded spins): p50 µs between the sensor
+    frames the FC receives. The first stage is the pair's own messaging floor: the
+    loop, a HIL_SENSOR encoded and decoded, a HIL_ACTUATOR_CONTROLS encoded and
+    decoded, two sends, two spinning receives, and nothing else.
+    """
+    import numpy as np
+
+    from fomav.fc.process import FcOptions, FlightController
+    from fomav.scenario.schema import load_scenario
+    from fomav.scenario.sitl_runner import FC_SPIN_US, _sim_endpoint
+
+    cpus = sorted(os.sched_getaffinity(0))
+    old = os.sched_getaffinity(0)
+    out = []
+    for stage, name in enumerate(STAGES):
+        host, port = _sim_endpoint("127.0.0.1:0")
+        sim = subprocess.Popen(
+            [sys.executable, "-c", _STAGED_SIM, str(cpus[0]), str(stage), "--bind",
+             f"{host}:{port}", "--quiet", "--scenario", str(NOMINAL), "--duration",
+             repr(seconds), *(["--no-truth"] if stage == 0 else [])], cwd=REPO)
+        os.sched_setaffinity(0, {cpus[-1]})
+        try:
+            fc = FlightController(FcOptions(sim=(host, port), scenario=load_scenario(NOMINAL),
+                                            quiet=True, spin_us=FC_SPIN_US, duration=seconds))
+            arrivals = _stage_fc(fc, stage)
+            fc.run()
+        finally:
+            os.sched_setaffinity(0, old)
+            sim.wait(30)
+        out.append((name, float(np.median(np.diff(arrivals[50:]))) * 1e6))
+    return out
+
+
 def timeline(seconds: float = 8.0) -> dict[str, tuple[float, float]]:
     """Where a live lockstep step goes, 500 Hz, the default placement: the sim a child
     process on one core, the FC in this process on the other with its parts timed.
@@ -367,6 +451,10 @@ def main() -> None:
             print(f"  {name:24s}: misses {100 * c['miss_ratio']:5.2f} %, start jitter "
                   f"p50 {c['jitter_p50_us']:5.0f} us, p99 {c['jitter_p99_us']:6.0f} us, "
                   f"p99.9 {c['jitter_p999_us']:6.0f} us")
+        print("the live lockstep step built up stage by stage, 500 Hz (p50 µs, x the "
+              "spinning round trip):")
+        for name, us in decomposition():
+            print(f"  {name:68s} {us:6.1f} ({us / spin:4.1f}x)")
         print("where a live lockstep step goes, 500 Hz (µs, p50 / mean):")
         for name, (p50, mean) in timeline().items():
             print(f"  {name:68s} {p50:6.1f} / {mean:6.1f}")

@@ -223,6 +223,26 @@ def test_fomav_sitl_duration_starts_and_stops_both(tmp_path):
     assert meta["realtime"] and abs(series["t"][-1] - 2.998) < 1e-9
 
 
+def test_lockstep_estimator_record_has_the_truth_of_every_step(tmp_path):
+    """The truth frame of a step comes after the step ran (sent after its sensors);
+    the FC's record fills the row in at the next step, the last one at the end."""
+    rec = tmp_path / "rec"
+    p = _sitl("--scenario", str(short_scenario(tmp_path, 1.5)), "--sim-bind", "127.0.0.1:0",
+              "--record-dir", str(rec))
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 0, (out, err)
+    fc, _, meta = load_record(rec / "fc.npz")
+    assert not meta["truth"] and len(fc["t"]) == 750
+    with np.load(rec / "sim.npz") as z:
+        sim_t, sim_state = z["t"], z["state"]
+    rows = np.searchsorted(sim_t, fc["t"] - 1e-9)
+    assert np.allclose(sim_t[rows], fc["t"], atol=1e-9)
+    truth = np.hstack([fc["truth_pos"], fc["truth_vel"]])
+    assert np.isfinite(truth).all() and np.isfinite(fc["truth_euler"]).all()
+    # ODOMETRY carries float32: ~1e-7 relative
+    assert np.abs(truth - sim_state[rows, :6]).max() < 1e-5
+
+
 def test_realtime_priority_and_busy_wait_are_what_the_summary_says(tmp_path):
     """FIFO as asked where permitted (CI runs as root), and --rt-busy-wait at normal
     priority (a FIFO task that never sleeps is throttled); both fly their seconds."""

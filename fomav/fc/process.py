@@ -174,6 +174,7 @@ class FlightController:
         self._pending_sensor: Any = None
         self._truth_seen = False
         self._truth_waiting: tuple[int, VehicleState] | None = None  # a step to score
+        self._truth_row_pending: tuple[int, int] | None = None  # (record row, its time_usec)
         self._frame_offsets: list[float] | None = [] if opts.realtime else None
         self._n_frames_seen = 0
         self._pending_since = 0.0
@@ -315,8 +316,7 @@ class FlightController:
             print(f"fc: progress t={t:.3f}", flush=True)  # the scenario runner's progress bar
         truth = self._truth_for(time_usec, state)
         if self.recorder is not None:
-            self.recorder.add(time_usec, armed, ref, state, truth, cmd, motors, step_us,
-                              lateness_us)
+            self._record(time_usec, armed, ref, state, truth, cmd, motors, step_us, lateness_us)
         if self.flog is not None:  # after the actuator send: the sim integrates meanwhile
             self.flog.step(time_usec, armed, state, ref, cmd, motors, step_us, lateness_us)
 
@@ -353,16 +353,47 @@ class FlightController:
             return None
         return self._score(m, state)
 
+    def _pose(self, m: Any) -> tuple:
+        """Truth (pos, vel, euler) of frame ``m``."""
+        q, pos, vel, _ = truth_pose(m, self.home)
+        return pos, vel, fr.quat_to_euler(q)  # type: ignore[arg-type]
+
     def _score(self, m: Any, state: VehicleState) -> tuple:
         """Truth (pos, vel, euler) of frame ``m``; estimation errors of ``state`` against it."""
-        q, pos, vel, _ = truth_pose(m, self.home)
-        euler = fr.quat_to_euler(q)  # type: ignore[arg-type]
+        pos, vel, euler = self._pose(m)
         if self.estimated.ready:
             self.est_err["pos"].append(math.dist(pos, state.pos))
             self.est_err["vel"].append(math.dist(vel, state.vel))
             self.est_err["att"].append(max(abs(fr.wrap_pi(a - b))
                                            for a, b in zip(euler, state.euler, strict=True)))
         return pos, vel, euler
+
+    def _record(self, time_usec: int, armed: bool, ref: Any, state: VehicleState,
+                truth: tuple | None, cmd: Command | None, motors: list[float], step_us: float,
+                lateness_us: float) -> None:
+        """One record row, with its truth if that is here; else the row gets it later.
+
+        In lockstep on the estimator a step's truth frame comes just after the step
+        ran (the sim sends it after the sensors): it is filled in at the next step,
+        or at the end, from the frames kept for scoring (:meth:`_fill_truth_row`).
+        """
+        self._fill_truth_row()
+        if truth is None:
+            m = self._truth_by_usec.get(time_usec)
+            if m is not None:
+                truth = self._pose(m)
+            else:
+                self._truth_row_pending = (self.recorder.n, time_usec)  # type: ignore[union-attr]
+        self.recorder.add(time_usec, armed, ref, state, truth, cmd, motors,  # type: ignore[union-attr]
+                          step_us, lateness_us)
+
+    def _fill_truth_row(self) -> None:
+        """The truth of the row that went without it, once its frame is in."""
+        pending = self._truth_row_pending
+        if pending is not None and pending[1] in self._truth_by_usec:
+            self._truth_row_pending = None
+            self.recorder.set_truth(  # type: ignore[union-attr]
+                pending[0], *self._pose(self._truth_by_usec[pending[1]]))
 
     def _lockstep_ready(self) -> bool:
         """The pending sensor step may run (its truth frame is here, or waited long enough)."""
@@ -453,6 +484,8 @@ class FlightController:
                 if self._finished(m.time_usec):
                     self.stop_reason = "duration"
         self._dispatch(link.drain())  # the last step's truth, sent after its sensors: logged
+        if self.recorder is not None:
+            self._fill_truth_row()  # ... and recorded
         return EXIT_OK
 
     def _run_realtime(self) -> int:

@@ -31,6 +31,9 @@ COLUMNS = (
     ("step_us", 1), ("lateness_us", 1),
 )
 
+_WIDTH = sum(w for _, w in COLUMNS)
+_TRUTH_AT = sum(w for _, w in COLUMNS[: [n for n, _ in COLUMNS].index("truth_pos")])
+
 
 class FcRecorder:
     """Collects rows; :meth:`save` writes the ``.npz``."""
@@ -63,9 +66,13 @@ class FcRecorder:
             if len(series) < n + 1:
                 series.append(float("nan"))
 
+    def set_truth(self, row: int, pos: Any, vel: Any, euler: Any) -> None:
+        """Fill the truth of row ``row`` (added before its truth frame came)."""
+        i = row * _WIDTH + _TRUTH_AT
+        self.rows[i:i + 9] = array("d", (*pos, *vel, *euler))
+
     def arrays(self) -> dict[str, np.ndarray]:
-        width = sum(w for _, w in COLUMNS)
-        a = np.array(self.rows, dtype=float).reshape(-1, width)
+        a = np.array(self.rows, dtype=float).reshape(-1, _WIDTH)
         out: dict[str, np.ndarray] = {}
         col = 0
         for name, w in COLUMNS:

@@ -20,7 +20,6 @@ from collections.abc import Mapping
 from typing import Any, ClassVar
 
 from fomav.control.airframe import Airframe
-from fomav.control.foritsm import sliding_schema, tunable_paths
 from fomav.control.sliding import AXES, CascadedSlidingMode, sign
 
 _AXIS_BOUNDS: dict[str, tuple[float, float]] = {
@@ -40,6 +39,8 @@ class Feng2014(CascadedSlidingMode):
     """Full-order SMC of Feng et al. 2014; gains in ``gains/feng2014.yaml``."""
 
     name: ClassVar[str] = "feng2014"
+    AXIS_BOUNDS = _AXIS_BOUNDS
+    TUNED = _TUNED
 
     def __init__(self, airframe: Airframe, gains: Mapping[str, Any], dt: float) -> None:
         ax = [gains["axes"][a] for a in AXES]
@@ -50,14 +51,6 @@ class Feng2014(CascadedSlidingMode):
                         for g in ax]
         self._u1 = [0.0] * 6
         super().__init__(airframe, gains, dt)
-
-    @classmethod
-    def schema(cls) -> dict[str, Any]:
-        return sliding_schema(_AXIS_BOUNDS)
-
-    @classmethod
-    def tunable(cls) -> dict[str, tuple[float, float]]:
-        return tunable_paths(_AXIS_BOUNDS, _TUNED)
 
     def _reset_operators(self) -> None:
         self._u1 = [0.0] * 6

@@ -48,33 +48,8 @@ _AXIS_BOUNDS: dict[str, tuple[float, float]] = {
     "K_f": (0.0, 1e3),
 }
 
-LIMIT_BOUNDS: dict[str, tuple[float, float]] = {
-    "tilt_max": (0.05, 1.4),  # rad
-    "thrust_min": (0.0, 0.5),  # fraction of the airframe's maximum thrust
-    "thrust_max": (0.2, 1.0),
-}
-FILTER_BOUNDS: dict[str, tuple[float, float]] = {"omega": (1.0, 1e3), "zeta": (0.3, 3.0)}
-
 # Gains an optimiser may move (the rest are structure or limits); per axis.
 _TUNED = ("kappa1", "kappa2", "mu", "alpha", "Lambda", "lam", "T", "Upsilon_d", "K_f")
-
-
-def sliding_schema(axis_bounds: Mapping[str, tuple[float, float]]) -> dict[str, Any]:
-    """Schema of a sliding-mode gains file: limits, command filter, per-axis gains."""
-    return {
-        "limits": dict(LIMIT_BOUNDS),
-        "command_filter": dict(FILTER_BOUNDS),
-        "axes": {a: dict(axis_bounds) for a in AXES},
-    }
-
-
-def tunable_paths(
-    axis_bounds: Mapping[str, tuple[float, float]], keys: tuple[str, ...]
-) -> dict[str, tuple[float, float]]:
-    """``"axes.<axis>.<key>" -> (lo, hi)`` for the optimiser, plus the command filter's ω."""
-    out = {f"axes.{a}.{k}": axis_bounds[k] for a in AXES for k in keys if k in axis_bounds}
-    out["command_filter.omega"] = (5.0, 100.0)  # trades attitude ISE against torque IADU
-    return out
 
 
 class FractionalBank:
@@ -181,6 +156,8 @@ class Foritsm(CascadedSlidingMode):
     """FORITSM on x, y, z, φ, θ, ψ; gains in ``gains/foritsm.yaml``."""
 
     name: ClassVar[str] = "foritsm"
+    AXIS_BOUNDS = _AXIS_BOUNDS
+    TUNED = _TUNED
 
     def __init__(self, airframe: Airframe, gains: Mapping[str, Any], dt: float) -> None:
         ax = [gains["axes"][a] for a in AXES]
@@ -198,14 +175,6 @@ class Foritsm(CascadedSlidingMode):
         # per channel: α, the core width of sig() and its slope eps^(α-1) (see sig())
         self._sig_par = [(a, e, e ** (a - 1.0) if e > 0 else 0.0)
                          for a, e in zip(self.alpha, self.eps, strict=True)]
-
-    @classmethod
-    def schema(cls) -> dict[str, Any]:
-        return sliding_schema(_AXIS_BOUNDS)
-
-    @classmethod
-    def tunable(cls) -> dict[str, tuple[float, float]]:
-        return tunable_paths(_AXIS_BOUNDS, _TUNED)
 
     def _reset_operators(self) -> None:
         self._ops.reset()

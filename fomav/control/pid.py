@@ -27,8 +27,8 @@ from typing import Any, ClassVar
 
 from fomav.control.airframe import Airframe
 from fomav.control.base import Command, Reference, VehicleState
-from fomav.control.foritsm import LIMIT_BOUNDS
 from fomav.control.sliding import (
+    LIMIT_BOUNDS,
     ActuatorFeedback,
     limit_values,
     sat_dir,

@@ -218,6 +218,15 @@ def expm_small(a: Any) -> Any:
 
 # --- saturation and limits shared by every controller --------------------------
 
+# Gains-file ranges of the ``limits`` and ``command_filter`` sections (PID's limits too).
+LIMIT_BOUNDS: dict[str, tuple[float, float]] = {
+    "tilt_max": (0.05, 1.4),  # rad
+    "thrust_min": (0.0, 0.5),  # fraction of the airframe's maximum thrust
+    "thrust_max": (0.2, 1.0),
+}
+FILTER_BOUNDS: dict[str, tuple[float, float]] = {"omega": (1.0, 1e3), "zeta": (0.3, 3.0)}
+
+
 def limit_values(gains: Mapping[str, Any], af: Airframe) -> tuple[float, float, float]:
     """``(tilt_max rad, thrust_min N, thrust_max N)`` from the ``limits`` gains section."""
     lim = gains["limits"]
@@ -296,6 +305,23 @@ class CascadedSlidingMode(ActuatorFeedback):
     # Set through ControlStack.set_attitude_target (fomav.commander's SET_ATTITUDE_TARGET).
     attitude_target: tuple[float, float, float] | None = None
     AXIS_KEYS: ClassVar[tuple[str, ...]] = ("kappa1", "kappa2", "mu", "sig_eps")
+    # The gains file (subclasses): per-axis key -> (lo, hi), and the keys an optimiser moves.
+    AXIS_BOUNDS: ClassVar[Mapping[str, tuple[float, float]]] = {}
+    TUNED: ClassVar[tuple[str, ...]] = ()
+
+    @classmethod
+    def schema(cls) -> dict[str, Any]:
+        """Schema of the gains file: limits, command filter, per-axis gains."""
+        return {"limits": dict(LIMIT_BOUNDS), "command_filter": dict(FILTER_BOUNDS),
+                "axes": {a: dict(cls.AXIS_BOUNDS) for a in AXES}}
+
+    @classmethod
+    def tunable(cls) -> dict[str, tuple[float, float]]:
+        """``"axes.<axis>.<key>" -> (lo, hi)`` for the optimiser, plus the command filter's ω."""
+        bounds = cls.AXIS_BOUNDS
+        out = {f"axes.{a}.{k}": bounds[k] for a in AXES for k in cls.TUNED if k in bounds}
+        out["command_filter.omega"] = (5.0, 100.0)  # trades attitude ISE against torque IADU
+        return out
 
     def __init__(self, airframe: Airframe, gains: Mapping[str, Any], dt: float) -> None:
         self.af, self.gains, self.dt = airframe, gains, dt

@@ -59,8 +59,9 @@ def sensor_vectors(msg: Any) -> tuple[Vec3, Vec3, Vec3]:
     return gyro, f, mag
 
 
-def _finite(*vs: Vec3) -> bool:
-    return all(math.isfinite(x) for v in vs for x in v)
+def _finite(v: Vec3) -> bool:
+    # spelled out: a generator over the components cost ~1 µs a vector, every sensor frame
+    return math.isfinite(v[0]) and math.isfinite(v[1]) and math.isfinite(v[2])
 
 
 class EstimatedSource:

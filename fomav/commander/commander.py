@@ -1,4 +1,4 @@
-"""The commander: arming, modes, takeoff/land/RTL/goto, missions and offboard setpoints.
+"""The commander: arming, modes, takeoff/land/RTL/goto and the land detector.
 
 It decides what the controller flies: :meth:`Commander.reference` gives the
 :class:`~fomav.control.base.Reference` for the next control step (smooth
@@ -9,6 +9,15 @@ handling"), and :attr:`attitude_target` carries an offboard attitude/thrust
 setpoint into the inner loop. It knows nothing of
 sockets: :mod:`fomav.gcs` turns MAVLink into calls here, and every command
 returns a MAV_RESULT.
+
+Three parts hold their own state, with a reference back to the commander:
+:mod:`fomav.commander.mission` flies the mission items through the
+commander's segments (:meth:`Commander.takeoff`, :meth:`~Commander.leg`,
+:meth:`~Commander.land`, :meth:`~Commander.rtl`, :meth:`~Commander.hold`),
+:mod:`fomav.commander.offboard` keeps the offboard setpoint stream and makes
+its references, :mod:`fomav.commander.failsafe` watches the GCS link and the
+geofence and picks the failsafe mode. The commander answers the commands (the
+MAV_RESULTs are all here) and delegates to them.
 
 Time is the sensor (simulated) time ``t``, as everything else the flight
 controller does, so lockstep runs are deterministic and timeouts
@@ -32,7 +41,18 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mav
 
-from fomav.commander.modes import KNOWN_UNSUPPORTED, Mode, decode
+from fomav.commander.failsafe import Failsafes
+from fomav.commander.mission import MissionRunner
+from fomav.commander.modes import (
+    IN_AIR,
+    KNOWN_UNSUPPORTED,
+    LANDING,
+    ON_GROUND,
+    TAKING_OFF,
+    Mode,
+    decode,
+)
+from fomav.commander.offboard import Offboard
 from fomav.commander.trajectory import Descent, Hold, Leg
 from fomav.control.base import Reference, VehicleState
 from fomav.mission import plan
@@ -44,9 +64,6 @@ ACCEPTED = mav.MAV_RESULT_ACCEPTED
 TEMP_REJECTED = mav.MAV_RESULT_TEMPORARILY_REJECTED
 DENIED = mav.MAV_RESULT_DENIED
 FORCE_MAGIC = 21196  # param2 of COMPONENT_ARM_DISARM: force (PX4, ArduPilot)
-ON_GROUND, IN_AIR = mav.MAV_LANDED_STATE_ON_GROUND, mav.MAV_LANDED_STATE_IN_AIR
-TAKING_OFF, LANDING = mav.MAV_LANDED_STATE_TAKEOFF, mav.MAV_LANDED_STATE_LANDING
-MAX_TILT_OFFBOARD = 0.6  # rad: offboard attitude setpoints are clipped to this
 LAND_DETECT_TIME = 0.5  # s of "landed" conditions before the land detector says so
 # Horizontal speed below which the land detector may fire: PX4's LNDMC_XY_VEL_MAX default.
 # A vehicle that touches down sliding keeps a few tenths of m/s in its estimate for seconds
@@ -56,12 +73,6 @@ YAW_RATE = 1.0  # rad/s for turns within legs
 ESTIMATOR_SETTLE = 3.0  # s the estimate must have been ready before arming (home is set then)
 SETTLED_SPEED = 0.2  # m/s: a landed vehicle whose estimate moves faster is not converged
 GROUND_REF = 0.1  # m above home: a scenario reference this low and not climbing is "landing"
-# Failsafe actions -> mode: NAV_DLL_ACT (GCS link loss) and GF_ACTION (geofence; 1 = warning
-# only, 4 = PX4's flight termination, which fomav does not do: land). PX4's failsafe severity
-# order decides whether a mode the vehicle already flies (a landing, a return) is kept.
-DLL_ACTIONS = {1: Mode.LOITER, 2: Mode.RTL, 3: Mode.LAND}
-GF_ACTIONS = {2: Mode.LOITER, 3: Mode.RTL, 4: Mode.LAND, 5: Mode.LAND}
-FAILSAFE_SEVERITY = {Mode.LOITER: 1, Mode.RTL: 2, Mode.LAND: 3}  # hold < return < land
 
 
 @dataclass(slots=True)
@@ -111,33 +122,12 @@ class Commander:
         self._ready_since: float | None = None
         self._takeoff_z: float | None = None
         self._descending = False
-        # mission
-        self.mission: list[plan.Item] = []
-        self.mission_current = 0
-        self.reached: deque[int] = deque(maxlen=16)
-        self._mi_phase = ""
-        self._mi_until = 0.0
-        self._mi_target: Vec3 | None = None
-        self._mi_last = -1
-        # offboard
-        self._ob_kind = ""
-        self._ob_count = 0
-        self._ob_last = -math.inf
-        self._ob_last_wall = -math.inf
-        self._ob: dict[str, Any] = {}
-        self._ob_t = 0.0
-        self._ob_pos: Vec3 = (0.0, 0.0, 0.0)
-        self._ob_yaw = 0.0
-        self._ob_att: list[float] = [0.0, 0.0, 0.0]
-        # GCS link (PX4's data-link-loss failsafe, NAV_DLL_ACT / COM_DL_LOSS_T)
-        self._gcs_last: float | None = None  # t of the last ground-station HEARTBEAT
-        self._gcs_last_wall = 0.0  # and its wall time (self.wall)
         # The wall clock GCS and offboard programs keep (the FC sets time.monotonic): a
         # link is lost only when silent in simulated *and* wall time. None: simulated only.
         self.wall: Callable[[], float] | None = None
-        self.gcs_lost = False
-        self._dll_done = False  # the action of this loss was taken (or had nothing to do)
-        self.fence_breached = False  # outside GF_MAX_HOR_DIST / GF_MAX_VER_DIST (acted on)
+        self.mission_runner = MissionRunner(self)
+        self.offboard = Offboard(self)
+        self.failsafes = Failsafes(self)
 
     # --- identity for the heartbeat --------------------------------------------------
 
@@ -219,10 +209,7 @@ class Commander:
             self._ready_since = t
         if self.armed and self.health.failsafe:
             self.disarm("failsafe: simulator lost")
-        if self._gcs_last is not None:
-            self._check_datalink(t)
-        if self.armed and self.landed != ON_GROUND:
-            self._check_geofence(t)
+        self.failsafes.update(t)
         if self._flying_external:
             if self.ground_start:
                 self._external_ground(t, state)
@@ -241,92 +228,53 @@ class Commander:
             if limit >= 0 and t - since > limit:
                 self.disarm("landed" if self._landed_at is not None else "no takeoff")
             return
-        if self.mode == Mode.OFFBOARD and self.external is None and not self._offboard_fresh(t):
+        if self.mode == Mode.OFFBOARD and self.external is None and not self.offboard.fresh(t):
             self.say("Offboard setpoints lost: holding position", mav.MAV_SEVERITY_WARNING)
-            self._hold(t)
+            self.hold(t)
         if self.mode == Mode.MISSION:
-            self._mission_step(t)
+            self.mission_runner.step(t)
 
-    # --- GCS link loss -------------------------------------------------------------
+    def reference(self, t: float) -> Reference:
+        """The reference for the control step at ``t``."""
+        self.attitude_target = None
+        if self._flying_external:
+            self._ext_ref = self.external.sample(t)
+            return self._ext_ref
+        if self.mode == Mode.OFFBOARD:
+            ref, self.attitude_target = self.offboard.reference(t)
+            return ref
+        while t >= self.seg.t_end and self.queue:
+            nxt = self.queue.pop(0)(max(t, self.seg.t_end))
+            if nxt is not None:
+                self.seg = nxt
+        return self.seg.sample(t)
+
+    def wall_since(self, stamp: float) -> float:
+        """Wall seconds since ``stamp`` (infinite without a wall clock)."""
+        return math.inf if self.wall is None else self.wall() - stamp
+
+    # --- failsafes (fomav.commander.failsafe) -------------------------------------------
 
     def gcs_heartbeat(self, t: float) -> None:
         """A HEARTBEAT from a ground station on the GCS link: the data-link-loss clock restarts."""
-        self._gcs_last = t
-        if self.wall is not None:
-            self._gcs_last_wall = self.wall()
-        if self.gcs_lost:
-            self.gcs_lost = False
-            self.say("Connection to ground station regained")
+        self.failsafes.gcs_heartbeat(t)
 
-    def _check_datalink(self, t: float) -> None:
-        """PX4's data-link-loss failsafe, once a ground station has been seen.
-
-        No GCS heartbeat for ``COM_DL_LOSS_T`` seconds, simulated *and* wall (a
-        ground station beats on the wall clock, which lockstep outruns ~10x and a
-        slow run lags): say so, and once per loss, when armed and off the ground,
-        take ``NAV_DLL_ACT`` (0 none, 1 hold, 2 return, 3 land) unless the vehicle
-        already flies a mode at least as severe (landing, returning). A mode chosen
-        afterwards (over the offboard link, or by a GCS that sends commands without
-        heartbeats) stands until the link is regained and lost again.
-        """
-        if not self.gcs_lost:
-            limit = float(self.p.value("COM_DL_LOSS_T"))
-            if t - self._gcs_last <= limit or self._wall_since(self._gcs_last_wall) <= limit:
-                return
-            self.gcs_lost = True
-            self._dll_done = False
-            self.say("Connection to ground station lost", mav.MAV_SEVERITY_CRITICAL)
-        if self._dll_done or not self.armed or self.landed == ON_GROUND:
-            return
-        self._dll_done = True
-        self._failsafe(t, DLL_ACTIONS.get(int(self.p.value("NAV_DLL_ACT"))), "no ground station")
-
-    def _failsafe(self, t: float, mode: Mode | None, why: str) -> None:
-        """Enter a failsafe ``mode`` unless a more severe one, or a return or landing
-        already, flies (a LOITER may be a reposition leg: hold stops it where it is)."""
-        if mode is None:
-            return
-        current = FAILSAFE_SEVERITY.get(self.mode, 0)
-        if current > FAILSAFE_SEVERITY[mode] or (self.mode == mode and mode != Mode.LOITER):
-            return
-        self.say(f"Failsafe: {why}, {mode.name}", mav.MAV_SEVERITY_WARNING)
-        self.external = None
-        if mode == Mode.LOITER:  # hold here, also when a LOITER leg (a reposition) is flying
-            self._hold(t)
-        else:
-            self.enter(t, mode)
+    @property
+    def gcs_lost(self) -> bool:
+        """No ground-station heartbeat for ``COM_DL_LOSS_T`` (after one was seen)."""
+        return self.failsafes.gcs_lost
 
     @property
     def fence_enabled(self) -> bool:
         """A geofence limit is set (SYS_STATUS shows the fence then)."""
-        return self.p.value("GF_MAX_HOR_DIST") > 0 or self.p.value("GF_MAX_VER_DIST") > 0
+        return self.failsafes.fence_enabled
 
-    def _check_geofence(self, t: float) -> None:
-        """PX4's simple geofence: ``GF_MAX_HOR_DIST`` from home, ``GF_MAX_VER_DIST`` above it.
+    @property
+    def fence_breached(self) -> bool:
+        """Outside ``GF_MAX_HOR_DIST`` / ``GF_MAX_VER_DIST`` (and acted on)."""
+        return self.failsafes.fence_breached
 
-        Checked while armed and off the ground (0 disables a limit). A breach says
-        so and takes ``GF_ACTION`` once (0 none, 1 warning, 2 hold, 3 return, 5 land);
-        the next breach counts after the vehicle was back inside, so a mode the
-        user picks after the action stands (PX4's user takeover).
-        """
-        s = self.state
-        hor = float(self.p.value("GF_MAX_HOR_DIST"))
-        ver = float(self.p.value("GF_MAX_VER_DIST"))
-        if s is None or (hor <= 0.0 and ver <= 0.0):
-            self.fence_breached = False
-            return
-        h = self.home
-        far = hor > 0.0 and math.hypot(s.pos[0] - h[0], s.pos[1] - h[1]) > hor
-        high = ver > 0.0 and s.pos[2] - h[2] > ver
-        if not (far or high):
-            self.fence_breached = False
-            return
-        if self.fence_breached:
-            return
-        self.fence_breached = True
-        what = f"max distance {hor:g} m from home" if far else f"max altitude {ver:g} m"
-        self.say(f"Geofence exceeded: {what}", mav.MAV_SEVERITY_CRITICAL)
-        self._failsafe(t, GF_ACTIONS.get(int(self.p.value("GF_ACTION"))), "geofence")
+    # --- spool-up and land detector ------------------------------------------------
 
     def _spool_up(self) -> None:
         """End the ground hold once the commanded thrust reaches hover."""
@@ -383,47 +331,35 @@ class Commander:
         self._landed_at = t
         self.seg, self.queue = Hold(self.state.pos if self.state else self.home), []
         self.say("Landing detected")
-        if self.mode == Mode.MISSION and self._mi_phase == "land":
-            self._reach(self.mission_current)
-            self._mi_phase = "done"
+        if self.mode == Mode.MISSION:
+            self.mission_runner.touchdown()
 
-    def reference(self, t: float) -> Reference:
-        """The reference for the control step at ``t``."""
-        self.attitude_target = None
-        if self._flying_external:
-            self._ext_ref = self.external.sample(t)
-            return self._ext_ref
-        if self.mode == Mode.OFFBOARD:
-            return self._offboard_reference(t)
-        while t >= self.seg.t_end and self.queue:
-            nxt = self.queue.pop(0)(max(t, self.seg.t_end))
-            if nxt is not None:
-                self.seg = nxt
-        return self.seg.sample(t)
+    # --- segments (also flown by the mission and failsafe parts; the commands check) ------
 
-    # --- segments ----------------------------------------------------------------
-
-    def _here(self) -> tuple[Vec3, float]:
+    def here(self) -> tuple[Vec3, float]:
         """Where the vehicle is: (position, yaw)."""
         s = self.state
         return (s.pos, s.euler[2]) if s is not None else (self.home, 0.0)
 
-    def _ref_end(self, t: float) -> tuple[Vec3, float]:
+    def ref_end(self, t: float) -> tuple[Vec3, float]:
         """Position and yaw of the current reference at ``t`` (continuity of legs)."""
         if self.mode == Mode.OFFBOARD or self.landed == ON_GROUND:
-            return self._here()
+            return self.here()
         r = self.seg.sample(t)
         return r.pos, r.yaw
 
-    def _leg(self, t: float, p1: Vec3, yaw1: float | None = None, v: float | None = None,
-             start: tuple[Vec3, float] | None = None) -> Leg:
-        p0, y0 = start or self._ref_end(t)
+    def leg(self, t: float, p1: Vec3, yaw1: float | None = None, v: float | None = None,
+            start: tuple[Vec3, float] | None = None) -> Leg:
+        """A leg to ``p1`` from the reference's end (or ``start``), at ``MPC_XY_CRUISE`` (or
+        ``v``) and ``MPC_ACC_HOR``; ``yaw1`` None keeps the yaw."""
+        p0, y0 = start or self.ref_end(t)
         vmax = v if v is not None else self.p.value("MPC_XY_CRUISE")
         return Leg.plan(p0, p1, t, float(vmax), float(self.p.value("MPC_ACC_HOR")), y0, yaw1,
                         YAW_RATE)
 
-    def _hold(self, t: float, mode: Mode = Mode.LOITER) -> None:
-        pos, yaw = self._here()
+    def hold(self, t: float, mode: Mode = Mode.LOITER) -> None:
+        """Hold where the vehicle is, in ``mode`` (LOITER: PX4's Hold)."""
+        pos, yaw = self.here()
         self.mode = mode
         self.seg, self.queue = Hold(pos, yaw, t), []
         self._descending = False
@@ -460,14 +396,14 @@ class Commander:
         self._spool = True
         self._armed_at = t
         self._landed_at = None
-        pos, yaw = self._here()
+        pos, yaw = self.here()
         self.home = pos
         self.seg, self.queue = Hold(pos, yaw, t), []
         self.say("Armed")
         if self.mode == Mode.TAKEOFF:
-            self._takeoff(t, float(self.p.value("MIS_TAKEOFF_ALT")))
+            self.takeoff(t, float(self.p.value("MIS_TAKEOFF_ALT")))
         elif self.mode == Mode.MISSION:
-            self._mission_begin(t)
+            self.mission_runner.begin(t)
         return ACCEPTED
 
     def disarm(self, why: str = "", force: bool = True) -> int:
@@ -486,8 +422,9 @@ class Commander:
 
     # --- flight actions ---------------------------------------------------------------
 
-    def _takeoff(self, t: float, alt_rel: float, yaw: float | None = None) -> None:
-        pos, y0 = self._here()
+    def takeoff(self, t: float, alt_rel: float, yaw: float | None = None) -> None:
+        """TAKEOFF: climb to ``alt_rel`` above home at ``MPC_TKO_SPEED``, then LOITER."""
+        pos, y0 = self.here()
         z1 = self.home[2] + alt_rel
         self.mode = Mode.TAKEOFF
         if self.landed == ON_GROUND:
@@ -496,9 +433,9 @@ class Commander:
             self.reset_pending = True
             start = (pos, y0)
         else:
-            start = self._ref_end(t)
-        self.seg = self._leg(t, (start[0][0], start[0][1], z1), yaw,
-                             float(self.p.value("MPC_TKO_SPEED")), start)
+            start = self.ref_end(t)
+        self.seg = self.leg(t, (start[0][0], start[0][1], z1), yaw,
+                            float(self.p.value("MPC_TKO_SPEED")), start)
         self.queue = [self._after_takeoff]
         self.say(f"Takeoff to {alt_rel:.1f} m")
 
@@ -508,29 +445,32 @@ class Commander:
             self.mode = Mode.LOITER
         return None
 
-    def _land(self, t: float, xy: tuple[float, float] | None = None) -> None:
+    def land(self, t: float, xy: tuple[float, float] | None = None) -> None:
+        """LAND: over ``xy`` first when given (at the current height), then descend at
+        ``MPC_LAND_SPEED`` until the land detector fires."""
         self.mode = Mode.LAND
-        pos, yaw = self._ref_end(t)
+        pos, yaw = self.ref_end(t)
         if xy is not None and math.hypot(xy[0] - pos[0], xy[1] - pos[1]) > 0.05:
-            self.seg = self._leg(t, (xy[0], xy[1], pos[2]))
+            self.seg = self.leg(t, (xy[0], xy[1], pos[2]))
             self.queue = [self._descend]
         else:
             self.seg, self.queue = self._descend(t), []
         self.say("Landing")
 
     def _descend(self, t: float) -> Descent:
-        pos, yaw = self._ref_end(t)
+        pos, yaw = self.ref_end(t)
         self._descending = True
         self.landed = LANDING
         return Descent(pos, t, float(self.p.value("MPC_LAND_SPEED")), 1.0, yaw)
 
-    def _rtl(self, t: float) -> None:
+    def rtl(self, t: float) -> None:
+        """RTL: climb to ``RTL_RETURN_ALT`` above home (unless higher), fly home, land."""
         self.mode = Mode.RTL
-        pos, yaw = self._ref_end(t)
+        pos, yaw = self.ref_end(t)
         z = max(pos[2], self.home[2] + float(self.p.value("RTL_RETURN_ALT")))
         hx, hy = self.home[0], self.home[1]
-        self.seg = self._leg(t, (pos[0], pos[1], z), None, float(self.p.value("MPC_TKO_SPEED")))
-        self.queue = [lambda t1: self._leg(t1, (hx, hy, z)), self._descend]
+        self.seg = self.leg(t, (pos[0], pos[1], z), None, float(self.p.value("MPC_TKO_SPEED")))
+        self.queue = [lambda t1: self.leg(t1, (hx, hy, z)), self._descend]
         self.say("Returning to launch")
 
     def goto(self, t: float, pos: Vec3, yaw: float | None = None,
@@ -538,7 +478,7 @@ class Commander:
         """DO_REPOSITION: fly to ``pos`` and hold there (LOITER, as PX4 does)."""
         self.mode = Mode.LOITER
         self._descending = False
-        self.seg, self.queue = self._leg(t, pos, yaw, speed), []
+        self.seg, self.queue = self.leg(t, pos, yaw, speed), []
 
     # --- modes ----------------------------------------------------------------------
 
@@ -560,7 +500,7 @@ class Commander:
             return ACCEPTED
         flying = self.armed and self.landed != ON_GROUND
         if mode == Mode.OFFBOARD:
-            if not self._offboard_stream(t):
+            if not self.offboard.stream(t):
                 self.say("Offboard: no setpoint stream", mav.MAV_SEVERITY_WARNING)
                 return TEMP_REJECTED
             self.external = None
@@ -574,29 +514,29 @@ class Commander:
         self.external = None
         if mode in (Mode.POSCTL, Mode.LOITER, Mode.READY):
             if flying:
-                self._hold(t, mode)
+                self.hold(t, mode)
             else:
                 self.mode = mode
             return ACCEPTED
         if mode == Mode.TAKEOFF:
             if self.armed:
-                self._takeoff(t, float(self.p.value("MIS_TAKEOFF_ALT")))
+                self.takeoff(t, float(self.p.value("MIS_TAKEOFF_ALT")))
             else:
                 self.mode = mode  # takes off when armed, as PX4
             return ACCEPTED
         if mode == Mode.LAND:
             if flying:
-                self._land(t)
+                self.land(t)
             else:
                 self.mode = mode
             return ACCEPTED
         if mode == Mode.RTL:
-            self._rtl(t)
+            self.rtl(t)
             return ACCEPTED
         if mode == Mode.MISSION:
             self.mode = Mode.MISSION
             if self.armed:
-                self._mission_begin(t)
+                self.mission_runner.begin(t)
             return ACCEPTED
         return DENIED
 
@@ -633,7 +573,7 @@ class Commander:
             return ACCEPTED
         if cmd == mav.MAV_CMD_DO_SET_HOME:
             if p[0] == 1.0:
-                self.home = self._here()[0]
+                self.home = self.here()[0]
                 return ACCEPTED
             target = self._target(p, frame, need_alt=True)
             if target is None:
@@ -667,7 +607,7 @@ class Commander:
             return TEMP_REJECTED
         yaw = -math.radians(p[3]) if _finite(p[3]) else None
         self.external = None
-        self._takeoff(t, rel, yaw)
+        self.takeoff(t, rel, yaw)
         return ACCEPTED
 
     def _cmd_land(self, t: float, p: list[float], frame: int | None) -> int:
@@ -680,12 +620,12 @@ class Commander:
         if not self.armed or self.landed == ON_GROUND:
             return self.enter(t, Mode.LAND)
         self.external = None
-        self._land(t, xy)
+        self.land(t, xy)
         return ACCEPTED
 
     def _target(self, p: list[float], frame: int | None, need_alt: bool) -> Vec3 | None:
         """Position from params 5-7 (lat, lon, alt or local x, y, z); NaN keeps the current."""
-        cur, _ = self._ref_end(self.t)
+        cur, _ = self.ref_end(self.t)
         lat, lon, alt = p[4], p[5], p[6]
         if frame in plan.LOCAL_FRAMES:
             n = lat if _finite(lat) else fr.paper_to_ned(cur)[0]
@@ -741,22 +681,41 @@ class Commander:
         self.goto(t, target, yaw, speed)
         return ACCEPTED
 
-    # --- missions -------------------------------------------------------------------
+    # --- missions (fomav.commander.mission) -----------------------------------------
+
+    @property
+    def mission(self) -> list[plan.Item]:
+        """The mission items (:attr:`MissionRunner.items`)."""
+        return self.mission_runner.items
+
+    @mission.setter
+    def mission(self, items: list[plan.Item]) -> None:
+        self.mission_runner.items = items
+
+    @property
+    def mission_current(self) -> int:
+        """Index of the current mission item."""
+        return self.mission_runner.current
+
+    @mission_current.setter
+    def mission_current(self, seq: int) -> None:
+        self.mission_runner.current = seq
+
+    @property
+    def reached(self) -> deque[int]:
+        """Items reached, not yet reported (MISSION_ITEM_REACHED)."""
+        return self.mission_runner.reached
 
     def set_mission(self, items: list[plan.Item]) -> None:
         """A new, validated mission (from the protocol); restarts at item 0."""
-        self.mission = list(items)
-        self.mission_current = 0
-        self._mi_phase = ""
-        if self.mode == Mode.MISSION and self.armed and not items:
-            self._hold(self.t)
+        self.mission_runner.load(items)
 
     def set_mission_current(self, seq: float) -> int:
         if not _finite(seq) or seq != int(seq) or not 0 <= seq < max(len(self.mission), 1):
             return DENIED
         self.mission_current = int(seq)
         if self.mode == Mode.MISSION and self.armed:
-            self._mission_begin(self.t)
+            self.mission_runner.begin(self.t)
         return ACCEPTED
 
     def _cmd_mission_start(self, t: float, p: list[float]) -> int:
@@ -770,189 +729,35 @@ class Commander:
         self.mode = Mode.MISSION
         self.external = None
         if self.armed:
-            self._mission_begin(t)
+            self.mission_runner.begin(t)
         return ACCEPTED
 
-    def _mission_begin(self, t: float) -> None:
-        self.mode = Mode.MISSION
-        self._mi_phase = ""
-        self._mission_step(t)
-
-    def _reach(self, seq: int) -> None:
-        if self._mi_last != seq:
-            self._mi_last = seq
-            self.reached.append(seq)
-
-    def _mission_step(self, t: float) -> None:
-        """Advance the mission: start the current item, watch arrival, hold, next item."""
-        ph = self._mi_phase
-        if ph == "":
-            self._mission_start_item(t)
-        elif ph == "travel" and t >= self.seg.t_end:
-            self._mi_phase = "arrive"
-        if self._mi_phase == "arrive" and self._mi_target is not None and self.state is not None:
-            if math.dist(self.state.pos, self._mi_target) <= float(self.p.value("NAV_ACC_RAD")):
-                item = self.mission[self.mission_current]
-                self._reach(item.seq)
-                if item.command == plan.LOITER_UNLIM:
-                    self._mi_phase = "loiter"
-                else:
-                    self._mi_phase = "hold"
-                    self._mi_until = t + item.param1
-        if self._mi_phase == "hold" and t >= self._mi_until:
-            self._mission_next(t)
-        elif self._mi_phase == "takeoff" and self.landed == IN_AIR and t >= self.seg.t_end:
-            self.mode = Mode.MISSION
-            self._mi_phase = "arrive"
-        elif self._mi_phase == "pretakeoff" and self.landed == IN_AIR and t >= self.seg.t_end:
-            self._mi_phase = ""  # airborne: now fly the item itself
-            self._mission_start_item(t)
-
-    def _mission_next(self, t: float) -> None:
-        self.mission_current += 1
-        self._mi_phase = ""
-        if self.mission_current >= len(self.mission):
-            self.mission_current = len(self.mission) - 1
-            self.say("Mission finished, holding")
-            self._hold(t)
-            self._mi_phase = "done"
-            return
-        self._mission_start_item(t)
-
-    def _mission_start_item(self, t: float) -> None:
-        if not 0 <= self.mission_current < len(self.mission):
-            self._hold(t)
-            return
-        item = self.mission[self.mission_current]
-        cur, _ = self._ref_end(t)
-        x = item.x if item.x is not None else cur[0]
-        y = item.y if item.y is not None else cur[1]
-        z = item.z if item.z is not None else cur[2]
-        if self.landed == ON_GROUND and item.command in plan.NEEDS_POSITION:
-            # landed: take off first (to the item's altitude, at least MIS_TAKEOFF_ALT), as PX4
-            alt = max(z - self.home[2], float(self.p.value("MIS_TAKEOFF_ALT")))
-            self._takeoff(t, alt)
-            self.queue = []
-            self.mode = Mode.MISSION
-            self._mi_phase = "pretakeoff"
-            return
-        if item.command == plan.TAKEOFF:
-            alt = (item.z if item.z is not None else float(self.p.value("MIS_TAKEOFF_ALT")))
-            self._mi_target = (cur[0], cur[1], self.home[2] + alt)
-            if self.landed == ON_GROUND:
-                self._takeoff(t, alt)
-                self.queue = []
-                self.mode = Mode.MISSION
-                self._mi_phase = "takeoff"
-                return
-            self.seg, self.queue = self._leg(t, self._mi_target), []
-            self._mi_phase = "travel"
-        elif item.command == plan.LAND:
-            self._land(t, (x, y))
-            self.mode = Mode.MISSION
-            self._mi_phase = "land"
-        elif item.command == plan.RTL:
-            self._rtl(t)
-            self.mode = Mode.MISSION
-            self._mi_phase = "land"
-        else:
-            self._mi_target = (x, y, z)
-            self.seg, self.queue = self._leg(t, self._mi_target, item.yaw), []
-            self._mi_phase = "travel"
-        self.say(f"Mission item {item.seq + 1}/{len(self.mission)}")
-
-    # --- offboard ---------------------------------------------------------------------
-
-    def _offboard_stream(self, t: float) -> bool:
-        return self._ob_count >= 1 and self._offboard_fresh(t)
-
-    def _offboard_fresh(self, t: float) -> bool:
-        """A setpoint came within ``COM_OF_LOSS_T``, in simulated or in wall time (an
-        offboard program streams on the wall clock, like a GCS: see _check_datalink)."""
-        limit = float(self.p.value("COM_OF_LOSS_T"))
-        return t - self._ob_last <= limit or self._wall_since(self._ob_last_wall) <= limit
-
-    def _wall_since(self, stamp: float) -> float:
-        """Wall seconds since ``stamp`` (infinite without a wall clock)."""
-        return math.inf if self.wall is None else self.wall() - stamp
+    # --- offboard (the stream and its references: fomav.commander.offboard) ----------
 
     def offboard_position(self, t: float, pos: Vec3 | None, vel: Vec3 | None,
                           acc: Vec3 | None, yaw: float | None, yaw_rate: float | None) -> None:
         """SET_POSITION_TARGET_LOCAL_NED, already in the paper frame; None = ignored field."""
-        self._ob_setpoint(t, "position", dict(pos=pos, vel=vel, acc=acc, yaw=yaw,
-                                              yaw_rate=yaw_rate))
+        self._offboard_setpoint(t, "position", dict(pos=pos, vel=vel, acc=acc, yaw=yaw,
+                                                    yaw_rate=yaw_rate))
 
     def offboard_attitude(self, t: float, euler: Vec3 | None, rates: Vec3 | None,
                           thrust: float | None) -> bool:
         """SET_ATTITUDE_TARGET in the paper frame (thrust in N); False if not flyable."""
         if not self.attitude_supported:
             return False
-        self._ob_setpoint(t, "attitude", dict(euler=euler, rates=rates, thrust=thrust))
+        self._offboard_setpoint(t, "attitude", dict(euler=euler, rates=rates, thrust=thrust))
         return True
 
-    def _ob_setpoint(self, t: float, kind: str, data: dict[str, Any]) -> None:
-        if kind != self._ob_kind:
-            self._ob_count = 0
-            if self.mode == Mode.OFFBOARD:
-                self._enter_offboard(t, kind)
-        self._ob_kind = kind
-        self._ob_count += 1
-        self._ob_last = t
-        if self.wall is not None:
-            self._ob_last_wall = self.wall()
-        self._ob = data
+    def _offboard_setpoint(self, t: float, kind: str, data: dict[str, Any]) -> None:
+        if self.offboard.setpoint(t, kind, data) and self.mode == Mode.OFFBOARD:
+            self._enter_offboard(t)  # a setpoint of another kind: its reference starts here
 
-    def _enter_offboard(self, t: float, kind: str | None = None) -> None:
-        pos, yaw = self._here()
+    def _enter_offboard(self, t: float) -> None:
+        pos, yaw = self.here()
         self.mode = Mode.OFFBOARD
         self._descending = False
-        self._ob_t = t
-        self._ob_pos, self._ob_yaw = pos, yaw
-        s = self.state
-        self._ob_att = list(s.euler) if s is not None else [0.0, 0.0, yaw]
+        self.offboard.start(t, pos, yaw)
         if self.armed and self.landed == ON_GROUND:
             self.landed = TAKING_OFF
             self._takeoff_z = pos[2]
             self.reset_pending = True
-
-    def _offboard_reference(self, t: float) -> Reference:
-        dt = max(0.0, t - self._ob_t)
-        self._ob_t = t
-        d = self._ob
-        s = self.state
-        if self._ob_kind == "attitude":
-            return self._attitude_reference(dt, d, s)
-        vel = d.get("vel")
-        if d.get("pos") is not None:
-            self._ob_pos = d["pos"]
-        elif vel is not None:
-            p = self._ob_pos
-            self._ob_pos = (p[0] + vel[0] * dt, p[1] + vel[1] * dt, p[2] + vel[2] * dt)
-        if d.get("yaw") is not None:
-            self._ob_yaw = d["yaw"]
-        elif d.get("yaw_rate") is not None:
-            self._ob_yaw = fr.wrap_pi(self._ob_yaw + d["yaw_rate"] * dt)
-        return Reference(pos=self._ob_pos, vel=vel or (0.0, 0.0, 0.0),
-                         acc=d.get("acc") or (0.0, 0.0, 0.0), yaw=self._ob_yaw,
-                         yaw_rate=d.get("yaw_rate") or 0.0)
-
-    def _attitude_reference(self, dt: float, d: dict[str, Any],
-                            s: VehicleState | None) -> Reference:
-        """Attitude offboard: the outer loop holds "here" (zero errors), inner loop the target."""
-        att = self._ob_att
-        if d.get("euler") is not None:
-            att[:] = d["euler"]
-        elif d.get("rates") is not None:  # body rates only: integrate them into the target
-            er = fr.body_rates_to_euler_rates(att[0], att[1], d["rates"])
-            att[:] = [att[i] + er[i] * dt for i in range(3)]
-        lim = MAX_TILT_OFFBOARD
-        phi, theta = min(max(att[0], -lim), lim), min(max(att[1], -lim), lim)
-        thrust = d.get("thrust")
-        thrust = self.hover_thrust if thrust is None else min(max(thrust, 0.0), self.thrust_max)
-        self.attitude_target = (phi, theta, thrust)
-        yaw_rate = 0.0
-        if d.get("rates") is not None:
-            yaw_rate = fr.body_rates_to_euler_rates(phi, theta, d["rates"])[2]
-        if s is None:
-            return Reference(yaw=att[2])
-        return Reference(pos=s.pos, vel=s.vel, yaw=fr.wrap_pi(att[2]), yaw_rate=yaw_rate)

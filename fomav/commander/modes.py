@@ -5,15 +5,22 @@
 ``MAV_MODE_FLAG_CUSTOM_MODE_ENABLED`` in ``base_mode``. fomav flies the modes
 it can fly without a pilot's sticks; the others (manual, altitude, acro,
 stabilised) are known but refused.
+
+Beside the mode, the commander and its parts track the landed state in
+MAVLink's ``MAV_LANDED_STATE`` (EXTENDED_SYS_STATE reports it as is).
 """
 
 from __future__ import annotations
 
 from enum import Enum
 
+from pymavlink.dialects.v20 import common as mav
+
 MAIN_MANUAL, MAIN_ALTCTL, MAIN_POSCTL, MAIN_AUTO, MAIN_ACRO, MAIN_OFFBOARD = 1, 2, 3, 4, 5, 6
 MAIN_STABILIZED, MAIN_RATTITUDE = 7, 8
 SUB_READY, SUB_TAKEOFF, SUB_LOITER, SUB_MISSION, SUB_RTL, SUB_LAND = 1, 2, 3, 4, 5, 6
+ON_GROUND, IN_AIR = mav.MAV_LANDED_STATE_ON_GROUND, mav.MAV_LANDED_STATE_IN_AIR
+TAKING_OFF, LANDING = mav.MAV_LANDED_STATE_TAKEOFF, mav.MAV_LANDED_STATE_LANDING
 
 
 class Mode(Enum):

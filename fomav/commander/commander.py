@@ -21,7 +21,11 @@ MAV_RESULTs are all here) and delegates to them.
 
 Time is the sensor (simulated) time ``t``, as everything else the flight
 controller does, so lockstep runs are deterministic and timeouts
-(``COM_OF_LOSS_T``, ``COM_DISARM_LAND``) count simulated seconds.
+(``COM_DISARM_LAND``, ``COM_DISARM_PRFLT``) count simulated seconds. The two
+that watch programs outside the simulation, which stream on the wall clock —
+offboard setpoints (``COM_OF_LOSS_T``) and the GCS link (``COM_DL_LOSS_T``) —
+count a link lost only when it is silent in simulated *and* wall time
+(:attr:`Commander.wall`; lockstep outruns the wall clock ~10x).
 
 Result codes: a value that can never be right (NaN where a number is needed,
 altitude out of range, unknown mode, unknown arm value) is ``DENIED``; a

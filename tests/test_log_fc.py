@@ -237,8 +237,13 @@ def test_kill_9_fc_mid_flight_writer_finishes_the_log(tmp_path: Path) -> None:
     with open(log, "rb") as f:  # the real reader seeks with the summary
         r = make_reader(f)
         assert r.get_summary().statistics.message_count == d["messages"]
-        late = list(r.iter_messages(topics=["/fc/control"],
-                                    starting_at=int((d["end_s"] - 0.1) * 1e9)))
+        # the cut may fall after a step's frames and before its record: the last step is
+        # the last /fc/control, not necessarily the log's end
+        tail = list(r.iter_messages(topics=["/fc/control"],
+                                    starting_at=int((d["end_s"] - 0.2) * 1e9)))
+        last_ns = tail[-1][2].log_time
+        assert d["end_s"] * 1e9 - last_ns <= 2_000_000 * 10  # within the last batch of steps
+        late = list(r.iter_messages(topics=["/fc/control"], starting_at=last_ns - 100_000_000))
         assert len(late) == 51  # 0.1 s of 500 Hz steps, found by seeking
 
 

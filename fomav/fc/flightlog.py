@@ -67,9 +67,14 @@ LOG_DIR = Path("logs")
 MISS_EVENT_PERIOD_NS = 1_000_000_000  # at most one deadline-miss event per sim second
 FLUSH_STEPS = 10  # steps packed before a batch goes to the writer (20 ms of sim at 500 Hz)
 FLUSH_BYTES = 256 * 1024
-BACKLOG_WAIT = 256 * 1024  # bytes held in the FC while the writer lags; beyond: wait for it
 CLOSE_TIMEOUT = 60.0  # s the FC waits for the writer to finish the file
-PIPE_SIZE = 1 << 20
+# The pipe to the writer and what the FC holds beyond it while the writer lags (beyond that
+# it waits for the writer), per clock. Real time: ~1.8 s of steps of slack for a writer
+# that gets no idle core for a while, so the loop never waits. Lockstep: the writer runs
+# in the sim's waits (SCHED_IDLE) and would only fall further behind with more room, which
+# a kill -9 of both would lose; 0.35 s.
+PIPE_SIZE = {"realtime": 1 << 20, "lockstep": 128 * 1024}
+BACKLOG_WAIT = {"realtime": 256 * 1024, "lockstep": 128 * 1024}
 _NAN = float("nan")
 _SAT_EPS = 1e-9
 
@@ -390,11 +395,13 @@ class _PipeSink:
     """Records through a pipe to a forked writer process (:func:`_writer_main`)."""
 
     def __init__(self, spec: dict[str, Any]):
+        clock = "realtime" if spec["nominal"] is not None else "lockstep"
+        self.backlog_wait = BACKLOG_WAIT[clock]
         rfd, wfd = os.pipe()
         try:
             import fcntl
 
-            fcntl.fcntl(wfd, fcntl.F_SETPIPE_SZ, PIPE_SIZE)
+            fcntl.fcntl(wfd, fcntl.F_SETPIPE_SZ, PIPE_SIZE[clock])
         except (ImportError, AttributeError, OSError):
             pass
         sys.stdout.flush()
@@ -425,11 +432,11 @@ class _PipeSink:
                 n = os.write(fd, data)
             except BlockingIOError:
                 n = 0
-            if len(data) - n > BACKLOG_WAIT:
+            if len(data) - n > self.backlog_wait:
                 t0 = time.perf_counter()
                 os.set_blocking(fd, True)
                 try:
-                    while len(data) - n > BACKLOG_WAIT // 2:
+                    while len(data) - n > self.backlog_wait // 2:
                         n += os.write(fd, memoryview(data)[n:])
                 finally:
                     os.set_blocking(fd, False)
@@ -480,11 +487,11 @@ def _writer_main(rfd: int, spec: dict[str, Any]) -> None:
                 os.sched_setaffinity(0, cpus)
             except OSError:
                 pass
-        background_priority(spec["nominal"] is not None)  # never in the FC's way
+        background_priority()  # never in the FC's way
         rec = LogRecorder.from_spec(spec)
         buf = bytearray()
         while True:
-            chunk = os.read(rfd, PIPE_SIZE)
+            chunk = os.read(rfd, max(PIPE_SIZE.values()))
             if not chunk:
                 break
             buf += chunk

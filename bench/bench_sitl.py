@@ -5,7 +5,8 @@
 2. The lockstep step (sim + controller + all messages) and the real-time
    factor on the nominal scenario at 250, 500 and 1000 Hz (one core each with
    bounded spins, the default), at 500 Hz also both on one core and without
-   the FC's spin; the whole nominal scenario from the pair's start to its end.
+   the FC's spin, and with the flight log; the whole nominal scenario from the
+   pair's start to its end.
 3. Real time at 500 Hz: the FC clock's deadline misses and start jitter (without and
    with the flight log, SCHED_FIFO and normal priority, twice, interleaved),
    and the clock's waiting policy alone
@@ -107,13 +108,14 @@ def _scenario(tmp: Path, rate: int, duration: float) -> Path:
 
 
 def lockstep(rate: int, duration: float, one_core: bool | None, tmp: Path,
-             fc_spin_us: float | None = None) -> dict[str, float]:
+             fc_spin_us: float | None = None, log: bool = False) -> dict[str, float]:
     """Step cost (µs) and real-time factor of a lockstep flight of the pair.
 
     ``one_core``: None the default placement (one core each, bounded spins: FC
     300 µs, sim 200 µs), True both on one core without spinning, False one core
-    each; ``fc_spin_us`` overrides the FC's spin. ``wall_s``: the pair from its
-    start to its end, process start-up included.
+    each; ``fc_spin_us`` overrides the FC's spin; ``log``: with the MCAP flight log
+    (``fomav sitl``'s default). ``wall_s``: the pair from its start to its end,
+    process start-up included.
     """
     from fomav.fc.record import load_record
     from fomav.scenario.sitl_runner import Pair, PairConfig
@@ -121,7 +123,8 @@ def lockstep(rate: int, duration: float, one_core: bool | None, tmp: Path,
     scen = _scenario(tmp, rate, duration)
     extra = ["--quiet"] + ([] if fc_spin_us is None else ["--spin-us", repr(fc_spin_us)])
     cfg = PairConfig(scenario=scen, duration=duration, echo=False, one_core=one_core,
-                     fc_record=tmp / "fc.npz", fc_extra=extra)
+                     fc_record=tmp / "fc.npz", fc_extra=extra,
+                     log=tmp / "lockstep.mcap" if log else None)
     pair = Pair(cfg)
     t0 = time.perf_counter()
     try:
@@ -423,6 +426,7 @@ def main() -> None:
             rows.append((rate, "one core each, spins", lockstep(rate, 8.0, None, tmp)))
         rows.append((500, "both on one core", lockstep(500, 8.0, True, tmp)))
         rows.append((500, "one core each, no FC spin", lockstep(500, 8.0, False, tmp, 0.0)))
+        rows.append((500, "one core each, flight log", lockstep(500, 8.0, None, tmp, log=True)))
         floor = min(floor1, floor2, spin)
         print("lockstep, nominal scenario 8 s, estimator on (pair defaults):")
         for rate, where, r in rows:

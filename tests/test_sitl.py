@@ -308,7 +308,21 @@ def test_fomav_sitl_port_in_use_is_one_line_and_exit_2(tmp_path):
     assert p.returncode == 2
     lines = err.strip().splitlines()
     assert len(lines) == 1 and "in use" in lines[0] and "Traceback" not in err
+    assert lines[0].startswith("fomav: error: --sim-bind: cannot bind UDP")  # the option given
     assert time.monotonic() - t0 < 15 and _procs_with(marker) == []
+
+
+def test_fomav_sitl_fc_port_in_use_names_fc_bind(tmp_path):
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+        marker = str(tmp_path / "x")
+        p = _sitl("--scenario", str(NOMINAL), "--sim-bind", "127.0.0.1:0", "--fc-bind",
+                  f"127.0.0.1:{port}", "--record-dir", marker)
+        out, err = p.communicate(timeout=30)
+    assert p.returncode == 2
+    assert err.strip() == f"fomav: error: --fc-bind 127.0.0.1:{port}: address already in use"
+    assert _procs_with(marker) == []
 
 
 def test_scenario_run_goes_through_the_pair(tmp_path):

@@ -174,6 +174,8 @@ class PairConfig:
     fc_extra: list[str] = field(default_factory=list)
 
 
+# A child's option under the name the pair's command line gives it (fomav sitl --sim-bind).
+PAIR_OPTIONS = {("sim", "--bind"): "--sim-bind", ("fc", "--bind"): "--fc-bind"}
 FC_SPIN_US = 300.0  # the FC's bounded spin before blocking, one core each (the sim's: 200)
 
 
@@ -319,8 +321,11 @@ class Pair:
             raise PairError(f"{what} within {self.cfg.start_timeout:g} s", EXIT_START_TIMEOUT)
         child.join_output()
         line = child.error_line() or f"{child.name} exited with code {code}"
-        if code == EXIT_USAGE:
-            raise UserError(line.split("error: ", 1)[-1])
+        if code == EXIT_USAGE:  # the child's line, naming the option as the pair's user gave it
+            msg = line.split("error: ", 1)[-1]
+            option = re.match(r"--[\w-]+", msg)
+            ours = PAIR_OPTIONS.get((child.name, option.group())) if option else None
+            raise UserError(ours + msg[option.end():] if option and ours else msg)
         raise PairError(f"{child.name} failed to start: {line}", EXIT_START_TIMEOUT)
 
     def children(self) -> list[Child]:

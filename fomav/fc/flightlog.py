@@ -120,8 +120,9 @@ def split_frames(data: bytes) -> list[bytes]:
 def other_cpus() -> set[int] | None:
     """CPUs this process is not pinned to (the log writer goes there), or None.
 
-    Lockstep SITL pins both processes to one core (docs/sitl.md); the log's
-    work there would add to every step.
+    In lockstep ``fomav sitl`` pins the FC to a core of its own and the sim to
+    the other (docs/sitl.md): the writer shares the sim's core and runs in its
+    waits; the log's work on the FC's core would add to every step.
     """
     try:
         others = set(range(os.cpu_count() or 1)) - os.sched_getaffinity(0)

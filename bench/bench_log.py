@@ -332,7 +332,7 @@ def _pair_run_retry(tmp: Path, duration: float, log: Path | None) -> dict[str, f
 
 def bench_pair(tmp: Path, durations: tuple[float, float] = (2.0, 6.0),
                rounds: int = 5) -> dict[str, dict[str, list[float]]]:
-    """The real SITL pair in lockstep (one core, the default), no log vs the default log,
+    """The real SITL pair in lockstep (one core each, the default), no log vs the default log,
     in interleaved rounds (order alternating) so drift and other load hit both alike.
 
     Per round and variant two flights (``durations``): the CPU time per step of each
@@ -356,8 +356,8 @@ def bench_pair(tmp: Path, durations: tuple[float, float] = (2.0, 6.0),
 def main() -> None:
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
-        print("the real SITL pair, lockstep 500 Hz, paper-nominal, both on one core "
-              "(µs per step; medians of 5 interleaved rounds):", flush=True)
+        print("the real SITL pair, lockstep 500 Hz, paper-nominal, one core each (the "
+              "pair's default; µs per step; medians of 5 interleaved rounds):", flush=True)
         res = bench_pair(tmp)
         med = {name: {k: statistics.median(v) for k, v in d.items()} for name, d in res.items()}
         base = med["no log"]

@@ -377,23 +377,23 @@ class FlightController:
         ran (the sim sends it after the sensors): it is filled in at the next step,
         or at the end, from the frames kept for scoring (:meth:`_fill_truth_row`).
         """
+        rec = self.recorder
+        assert rec is not None
         self._fill_truth_row()
         if truth is None:
             m = self._truth_by_usec.get(time_usec)
             if m is not None:
                 truth = self._pose(m)
             else:
-                self._truth_row_pending = (self.recorder.n, time_usec)  # type: ignore[union-attr]
-        self.recorder.add(time_usec, armed, ref, state, truth, cmd, motors,  # type: ignore[union-attr]
-                          step_us, lateness_us)
+                self._truth_row_pending = (rec.n, time_usec)
+        rec.add(time_usec, armed, ref, state, truth, cmd, motors, step_us, lateness_us)
 
     def _fill_truth_row(self) -> None:
         """The truth of the row that went without it, once its frame is in."""
-        pending = self._truth_row_pending
-        if pending is not None and pending[1] in self._truth_by_usec:
+        pending, rec = self._truth_row_pending, self.recorder
+        if pending is not None and rec is not None and pending[1] in self._truth_by_usec:
             self._truth_row_pending = None
-            self.recorder.set_truth(  # type: ignore[union-attr]
-                pending[0], *self._pose(self._truth_by_usec[pending[1]]))
+            rec.set_truth(pending[0], *self._pose(self._truth_by_usec[pending[1]]))
 
     def _lockstep_ready(self) -> bool:
         """The pending sensor step may run (its truth frame is here, or waited long enough)."""
@@ -484,8 +484,7 @@ class FlightController:
                 if self._finished(m.time_usec):
                     self.stop_reason = "duration"
         self._dispatch(link.drain())  # the last step's truth, sent after its sensors: logged
-        if self.recorder is not None:
-            self._fill_truth_row()  # ... and recorded
+        self._fill_truth_row()  # ... and recorded
         return EXIT_OK
 
     def _run_realtime(self) -> int:

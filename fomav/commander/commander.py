@@ -692,10 +692,6 @@ class Commander:
         """The mission items (:attr:`MissionRunner.items`)."""
         return self.mission_runner.items
 
-    @mission.setter
-    def mission(self, items: list[plan.Item]) -> None:
-        self.mission_runner.items = items
-
     @property
     def mission_current(self) -> int:
         """Index of the current mission item."""
@@ -715,6 +711,7 @@ class Commander:
         self.mission_runner.load(items)
 
     def set_mission_current(self, seq: float) -> int:
+        """Make item ``seq`` current (MISSION_SET_CURRENT); flown at once in MISSION mode."""
         if not _finite(seq) or seq != int(seq) or not 0 <= seq < max(len(self.mission), 1):
             return DENIED
         self.mission_current = int(seq)

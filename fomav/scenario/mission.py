@@ -95,8 +95,7 @@ class MissionStart:
     def step(self, commander: Any, t: float) -> None:
         if self.started_at is not None or commander.prearm_failure() is not None:
             return
-        commander.mission = list(self.items)
-        commander.mission_current = 0
+        commander.set_mission(self.items)  # as an upload would: from item 0
         commander.enter(t, Mode.MISSION)
         if commander.arm(t) == mav.MAV_RESULT_ACCEPTED:
             self.started_at = t

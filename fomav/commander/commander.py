@@ -57,13 +57,12 @@ from fomav.commander.modes import (
     decode,
 )
 from fomav.commander.offboard import Offboard
-from fomav.commander.trajectory import Descent, Hold, Leg
+from fomav.commander.trajectory import Descent, Hold, Leg, Vec3
 from fomav.control.base import Reference, VehicleState
 from fomav.mission import plan
 from fomav.params.store import ParamStore
 from mavshared import frames as fr
 
-Vec3 = tuple[float, float, float]
 ACCEPTED = mav.MAV_RESULT_ACCEPTED
 TEMP_REJECTED = mav.MAV_RESULT_TEMPORARILY_REJECTED
 DENIED = mav.MAV_RESULT_DENIED

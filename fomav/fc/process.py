@@ -336,7 +336,7 @@ class FlightController:
         truth just after its sensors, so it usually arrives while the step runs:
         that step is then scored at a later step, when its truth is in (always
         before the next sensor frame, which the sim sends only after our answer;
-        the record row of the step goes without the truth).
+        the record row of the step gets its truth then, :meth:`_record`).
         """
         if self.opts.truth:
             return state.pos, state.vel, state.euler
@@ -375,7 +375,10 @@ class FlightController:
 
         In lockstep on the estimator a step's truth frame comes just after the step
         ran (the sim sends it after the sensors): it is filled in at the next step,
-        or at the end, from the frames kept for scoring (:meth:`_fill_truth_row`).
+        or at the end (:meth:`_last_truth`), from the frames kept for scoring
+        (:meth:`_fill_truth_row`). One row waits at a time: a truth frame lost or
+        later than the next step (a faulted link) leaves its row NaN. In real time
+        the truth comes in the sensors' datagram.
         """
         rec = self.recorder
         assert rec is not None
@@ -483,9 +486,19 @@ class FlightController:
                 self._control(m.time_usec)
                 if self._finished(m.time_usec):
                     self.stop_reason = "duration"
-        self._dispatch(link.drain())  # the last step's truth, sent after its sensors: logged
-        self._fill_truth_row()  # ... and recorded
+        self._last_truth()
         return EXIT_OK
+
+    def _last_truth(self) -> None:
+        """Wait (up to :data:`TRUTH_WAIT`) for the last step's truth frame, which the sim
+        sends after that step's sensors: the log and the record end with it."""
+        link, usec = self.link, self.last_sensor_usec
+        self._dispatch(link.drain())
+        if self._truth_seen and (self.recorder is not None or self.flog is not None):
+            end = time.monotonic() + TRUTH_WAIT
+            while usec not in self._truth_by_usec and (left := end - time.monotonic()) > 0:
+                self._dispatch(link.receive(left))
+        self._fill_truth_row()
 
     def _run_realtime(self) -> int:
         with SlackGc() as slack_gc:  # young GC collections in the slack, not inside steps

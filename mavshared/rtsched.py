@@ -52,17 +52,15 @@ def realtime_priority(priority: int) -> str:
     return f"SCHED_FIFO {min(priority, 99)}"
 
 
-def background_priority() -> None:
+def background_priority(realtime: bool) -> None:
     """For a helper process of a loop (the flight-log writer): never delay the loop.
 
-    ``SCHED_IDLE``: it runs only when a core has nothing else to do. In real time
-    a normal-priority writer on the loop's core delayed its wake-ups to ms. In
-    lockstep the pair hands the sim's core to it while the sim waits for the
-    FC's answer (the sim then blocks instead of spinning, ``fomav sitl``): the
-    25 s nominal scenario with its log took 4.4-5.0 s with a ``SCHED_BATCH``
-    writer beside a spinning sim, 3.5-3.6 s so (2.6-2.8 s without a log).
+    In real time ``SCHED_IDLE``: it runs only when a core has nothing else to do
+    (a normal-priority writer on the loop's core delayed its wake-ups to ms).
+    In lockstep ``SCHED_BATCH``: throughput, no wake-up preemption, but a fair
+    share, because there the loops hand off rather than idle.
     """
-    policy = getattr(os, "SCHED_IDLE", None)
+    policy = getattr(os, "SCHED_IDLE" if realtime else "SCHED_BATCH", None)
     if policy is None:
         return
     try:

@@ -67,14 +67,9 @@ LOG_DIR = Path("logs")
 MISS_EVENT_PERIOD_NS = 1_000_000_000  # at most one deadline-miss event per sim second
 FLUSH_STEPS = 10  # steps packed before a batch goes to the writer (20 ms of sim at 500 Hz)
 FLUSH_BYTES = 256 * 1024
+BACKLOG_WAIT = 256 * 1024  # bytes held in the FC while the writer lags; beyond: wait for it
 CLOSE_TIMEOUT = 60.0  # s the FC waits for the writer to finish the file
-# The pipe to the writer and what the FC holds beyond it while the writer lags (beyond that
-# it waits for the writer), per clock. Real time: ~1.8 s of steps of slack for a writer
-# that gets no idle core for a while, so the loop never waits. Lockstep: the writer runs
-# in the sim's waits (SCHED_IDLE) and would only fall further behind with more room, which
-# a kill -9 of both would lose; 0.35 s.
-PIPE_SIZE = {"realtime": 1 << 20, "lockstep": 128 * 1024}
-BACKLOG_WAIT = {"realtime": 256 * 1024, "lockstep": 128 * 1024}
+PIPE_SIZE = 1 << 20
 _NAN = float("nan")
 _SAT_EPS = 1e-9
 
@@ -121,8 +116,8 @@ def other_cpus() -> set[int] | None:
     """CPUs this process is not pinned to (the log writer goes there), or None.
 
     In lockstep ``fomav sitl`` pins the FC to a core of its own and the sim to
-    the other (docs/sitl.md): the writer shares the sim's core and runs in its
-    waits; the log's work on the FC's core would add to every step.
+    the other (docs/sitl.md): the writer shares the sim's core (``SCHED_BATCH``,
+    a fair share); the log's work on the FC's core would add to every step.
     """
     try:
         others = set(range(os.cpu_count() or 1)) - os.sched_getaffinity(0)
@@ -396,13 +391,11 @@ class _PipeSink:
     """Records through a pipe to a forked writer process (:func:`_writer_main`)."""
 
     def __init__(self, spec: dict[str, Any]):
-        clock = "realtime" if spec["nominal"] is not None else "lockstep"
-        self.backlog_wait = BACKLOG_WAIT[clock]
         rfd, wfd = os.pipe()
         try:
             import fcntl
 
-            fcntl.fcntl(wfd, fcntl.F_SETPIPE_SZ, PIPE_SIZE[clock])
+            fcntl.fcntl(wfd, fcntl.F_SETPIPE_SZ, PIPE_SIZE)
         except (ImportError, AttributeError, OSError):
             pass
         sys.stdout.flush()
@@ -433,11 +426,11 @@ class _PipeSink:
                 n = os.write(fd, data)
             except BlockingIOError:
                 n = 0
-            if len(data) - n > self.backlog_wait:
+            if len(data) - n > BACKLOG_WAIT:
                 t0 = time.perf_counter()
                 os.set_blocking(fd, True)
                 try:
-                    while len(data) - n > self.backlog_wait // 2:
+                    while len(data) - n > BACKLOG_WAIT // 2:
                         n += os.write(fd, memoryview(data)[n:])
                 finally:
                     os.set_blocking(fd, False)
@@ -488,11 +481,11 @@ def _writer_main(rfd: int, spec: dict[str, Any]) -> None:
                 os.sched_setaffinity(0, cpus)
             except OSError:
                 pass
-        background_priority()  # never in the FC's way
+        background_priority(spec["nominal"] is not None)  # never in the FC's way
         rec = LogRecorder.from_spec(spec)
         buf = bytearray()
         while True:
-            chunk = os.read(rfd, max(PIPE_SIZE.values()))
+            chunk = os.read(rfd, PIPE_SIZE)
             if not chunk:
                 break
             buf += chunk

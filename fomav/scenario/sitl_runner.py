@@ -242,9 +242,7 @@ class Pair:
             argv.append("--ideal-sensors")
         if c.sim_record is not None:
             argv += ["--record", str(c.sim_record)]
-        if self._one_core() or (c.log is not None and not c.realtime):
-            # one core: the two take turns; with a flight log, the sim's wait for the FC's
-            # answer is where the log writer runs, on the sim's core (docs/sitl.md)
+        if self._one_core():
             argv += ["--spin-us", "0"]
         return argv + c.sim_extra
 

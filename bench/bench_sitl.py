@@ -343,6 +343,9 @@ def decomposition(seconds: float = 4.0) -> list[tuple[str, float]]:
                                             quiet=True, spin_us=FC_SPIN_US, duration=seconds))
             arrivals = _stage_fc(fc, stage)
             fc.run()
+        except BaseException:
+            sim.kill()  # the bench's own error, not a wait for a sim nobody answers
+            raise
         finally:
             os.sched_setaffinity(0, old)
             sim.wait(30)

@@ -66,6 +66,7 @@ HEARTBEAT_PERIOD = 1.0  # s, wall clock
 CONNECT_PERIOD = 0.02
 TRUTH_WAIT = 0.2  # s, longest wait for the truth frame of a sensor step in --truth
 TRUTH_EVERY = 5  # estimation errors vs truth every 5th control step (100 Hz at 500 Hz)
+TRUTH_KEPT = 32  # truth frames kept by time (the newest; _on_truth), steps waiting for one
 # Real time: the clock is phased to the sim's frames once, after ALIGN_SKIP + ALIGN_FRAMES
 # sensor frames read the moment they came (while the clock waits), so that each release
 # comes ALIGN_PHASE of a period after a frame.
@@ -173,8 +174,9 @@ class FlightController:
         self._truth_by_usec: dict[int, Any] = {}
         self._pending_sensor: Any = None
         self._truth_seen = False
-        self._truth_waiting: tuple[int, VehicleState] | None = None  # a step to score
-        self._truth_row_pending: tuple[int, int] | None = None  # (record row, its time_usec)
+        # steps whose truth frame had not come when they ran: (time_usec, state, score it,
+        # record row or None), settled when it comes (_truth_for)
+        self._truth_late: list[tuple[int, VehicleState, bool, int | None]] = []
         self._frame_offsets: list[float] | None = [] if opts.realtime else None
         self._n_frames_seen = 0
         self._pending_since = 0.0
@@ -256,8 +258,8 @@ class FlightController:
             self.truth_src.on_truth(m)
         tb = self._truth_by_usec
         tb[m.time_usec] = m
-        if len(tb) > 64:
-            for k in sorted(tb)[:-32]:
+        if len(tb) > 2 * TRUTH_KEPT:
+            for k in sorted(tb)[:-TRUTH_KEPT]:
                 del tb[k]
 
     def _consume_sensor(self, m: Any) -> None:
@@ -316,7 +318,8 @@ class FlightController:
             print(f"fc: progress t={t:.3f}", flush=True)  # the scenario runner's progress bar
         truth = self._truth_for(time_usec, state)
         if self.recorder is not None:
-            self._record(time_usec, armed, ref, state, truth, cmd, motors, step_us, lateness_us)
+            self.recorder.add(time_usec, armed, ref, state, truth, cmd, motors, step_us,
+                              lateness_us)
         if self.flog is not None:  # after the actuator send: the sim integrates meanwhile
             self.flog.step(time_usec, armed, state, ref, cmd, motors, step_us, lateness_us)
 
@@ -332,71 +335,62 @@ class FlightController:
 
         Flying on truth, the state *is* the truth. On the estimator, every
         :data:`TRUTH_EVERY`-th step is compared (the sim's own record has the truth
-        of every step; this keeps the FC's step cheap). The sim sends a step's
-        truth just after its sensors, so it usually arrives while the step runs:
-        that step is then scored at a later step, when its truth is in (always
-        before the next sensor frame, which the sim sends only after our answer;
-        the record row of the step gets its truth then, :meth:`_record`).
+        of every step; this keeps the FC's step cheap), and with ``--record`` every
+        step's truth goes into its row. The sim sends a step's truth just after its
+        sensors, so in lockstep it usually arrives while the step runs: the step is
+        then scored and its row filled at a later step, when its truth is in
+        (always before the next sensor frame, which the sim sends only after our
+        answer), or at the end (:meth:`_last_truth`). In real time the truth comes
+        in the sensors' datagram. A truth frame that never comes leaves the step
+        unscored and its row NaN.
         """
         if self.opts.truth:
             return state.pos, state.vel, state.euler
-        waiting = self._truth_waiting
-        if waiting is not None and waiting[0] in self._truth_by_usec:
-            self._truth_waiting = None
-            self._score(self._truth_by_usec[waiting[0]], waiting[1])
+        if self._truth_late:
+            self._settle_late_truth()
         self._n_steps += 1
-        if self._n_steps % TRUTH_EVERY:
+        score = self._n_steps % TRUTH_EVERY == 0
+        row = self.recorder.n if self.recorder is not None else None  # this step's row
+        if not score and row is None:
             return None
         m = self._truth_by_usec.get(time_usec)
         if m is None:
-            self._truth_waiting = (time_usec, state)
+            self._truth_late.append((time_usec, state, score, row))
             return None
-        return self._score(m, state)
+        truth = self._pose(m)
+        if score:
+            self._score(truth, state)
+        return truth
+
+    def _settle_late_truth(self) -> None:
+        """Score and record the steps of :attr:`_truth_late` whose truth has come."""
+        tb, rec, waiting = self._truth_by_usec, self.recorder, []
+        for late in self._truth_late:
+            usec, state, score, row = late
+            m = tb.get(usec)
+            if m is None:
+                waiting.append(late)
+                continue
+            truth = self._pose(m)
+            if score:
+                self._score(truth, state)
+            if row is not None and rec is not None:
+                rec.set_truth(row, *truth)
+        self._truth_late = waiting[-TRUTH_KEPT:]  # older frames are no longer kept
 
     def _pose(self, m: Any) -> tuple:
         """Truth (pos, vel, euler) of frame ``m``."""
         q, pos, vel, _ = truth_pose(m, self.home)
         return pos, vel, fr.quat_to_euler(q)  # type: ignore[arg-type]
 
-    def _score(self, m: Any, state: VehicleState) -> tuple:
-        """Truth (pos, vel, euler) of frame ``m``; estimation errors of ``state`` against it."""
-        pos, vel, euler = self._pose(m)
+    def _score(self, truth: tuple, state: VehicleState) -> None:
+        """Estimation errors of ``state`` against ``truth`` (pos, vel, euler)."""
+        pos, vel, euler = truth
         if self.estimated.ready:
             self.est_err["pos"].append(math.dist(pos, state.pos))
             self.est_err["vel"].append(math.dist(vel, state.vel))
             self.est_err["att"].append(max(abs(fr.wrap_pi(a - b))
                                            for a, b in zip(euler, state.euler, strict=True)))
-        return pos, vel, euler
-
-    def _record(self, time_usec: int, armed: bool, ref: Any, state: VehicleState,
-                truth: tuple | None, cmd: Command | None, motors: list[float], step_us: float,
-                lateness_us: float) -> None:
-        """One record row, with its truth if that is here; else the row gets it later.
-
-        In lockstep on the estimator a step's truth frame comes just after the step
-        ran (the sim sends it after the sensors): it is filled in at the next step,
-        or at the end (:meth:`_last_truth`), from the frames kept for scoring
-        (:meth:`_fill_truth_row`). One row waits at a time: a truth frame lost or
-        later than the next step (a faulted link) leaves its row NaN. In real time
-        the truth comes in the sensors' datagram.
-        """
-        rec = self.recorder
-        assert rec is not None
-        self._fill_truth_row()
-        if truth is None:
-            m = self._truth_by_usec.get(time_usec)
-            if m is not None:
-                truth = self._pose(m)
-            else:
-                self._truth_row_pending = (rec.n, time_usec)
-        rec.add(time_usec, armed, ref, state, truth, cmd, motors, step_us, lateness_us)
-
-    def _fill_truth_row(self) -> None:
-        """The truth of the row that went without it, once its frame is in."""
-        pending, rec = self._truth_row_pending, self.recorder
-        if pending is not None and rec is not None and pending[1] in self._truth_by_usec:
-            self._truth_row_pending = None
-            rec.set_truth(pending[0], *self._pose(self._truth_by_usec[pending[1]]))
 
     def _lockstep_ready(self) -> bool:
         """The pending sensor step may run (its truth frame is here, or waited long enough)."""
@@ -491,14 +485,15 @@ class FlightController:
 
     def _last_truth(self) -> None:
         """Wait (up to :data:`TRUTH_WAIT`) for the last step's truth frame, which the sim
-        sends after that step's sensors: the log and the record end with it."""
+        sends after that step's sensors: the log, the record and the scores end with it."""
         link, usec = self.link, self.last_sensor_usec
         self._dispatch(link.drain())
         if self._truth_seen and (self.recorder is not None or self.flog is not None):
             end = time.monotonic() + TRUTH_WAIT
             while usec not in self._truth_by_usec and (left := end - time.monotonic()) > 0:
                 self._dispatch(link.receive(left))
-        self._fill_truth_row()
+        if self._truth_late:
+            self._settle_late_truth()
 
     def _run_realtime(self) -> int:
         with SlackGc() as slack_gc:  # young GC collections in the slack, not inside steps

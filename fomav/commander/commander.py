@@ -1,4 +1,5 @@
-"""The commander: arming, modes, takeoff/land/RTL/goto and the land detector.
+"""The commander: the vehicle's state machine (arming, modes, landed state, the segments
+it flies, the land detector).
 
 It decides what the controller flies: :meth:`Commander.reference` gives the
 :class:`~fomav.control.base.Reference` for the next control step (smooth
@@ -10,14 +11,27 @@ setpoint into the inner loop. It knows nothing of
 sockets: :mod:`fomav.gcs` turns MAVLink into calls here, and every command
 returns a MAV_RESULT.
 
-Three parts hold their own state, with a reference back to the commander:
-:mod:`fomav.commander.mission` flies the mission items through the
-commander's segments (:meth:`Commander.takeoff`, :meth:`~Commander.leg`,
-:meth:`~Commander.land`, :meth:`~Commander.rtl`, :meth:`~Commander.hold`),
-:mod:`fomav.commander.offboard` keeps the offboard setpoint stream and makes
-its references, :mod:`fomav.commander.failsafe` watches the GCS link and the
-geofence and picks the failsafe mode. The commander answers the commands (the
-MAV_RESULTs are all here) and delegates to them.
+Every mode change goes through one method, :meth:`Commander._switch`. What
+changes state are the commander's public requests: :meth:`~Commander.enter`
+(a mode asked for, checked against the state), :meth:`~Commander.arm`,
+:meth:`~Commander.disarm`, and the flight actions :meth:`~Commander.takeoff`,
+:meth:`~Commander.land`, :meth:`~Commander.rtl`, :meth:`~Commander.goto`,
+:meth:`~Commander.hold` and :meth:`~Commander.fly_to`, which set the segment
+flown (:attr:`Commander.seg`) and what follows it (:attr:`Commander.queue`).
+
+The parts hold their own state and see the commander through
+:class:`~fomav.commander.port.CommanderPort`, reading it and asking through
+those requests, never assigning its attributes: :mod:`fomav.commander.mission`
+flies the mission items with the flight actions (in ``MISSION`` mode),
+:mod:`fomav.commander.offboard` keeps the offboard setpoint stream and makes its
+references, :mod:`fomav.commander.failsafe` watches the GCS link and the
+geofence and asks for the failsafe mode, and :mod:`fomav.commander.commands`
+decodes the MAV_CMDs into requests. :meth:`Commander.command` and the other
+MAVLink entry points hand over to :mod:`~fomav.commander.commands`.
+
+The scenario reference (:attr:`Commander.external`) flies in ``OFFBOARD``
+only: a switch to any other mode ends it, and so does a request for
+``OFFBOARD`` (:meth:`~Commander.enter`: a GCS's setpoint stream then).
 
 Time is the sensor (simulated) time ``t``, as everything else the flight
 controller does, so lockstep runs are deterministic and timeouts
@@ -28,10 +42,11 @@ count a link lost only when it is silent in simulated *and* wall time
 (:attr:`Commander.wall`; lockstep outruns the wall clock ~10x).
 
 Result codes: a value that can never be right (NaN where a number is needed,
-altitude out of range, unknown mode, unknown arm value) is ``DENIED``; a
-request that may succeed later (pre-arm checks failing, takeoff while
-disarmed, offboard without a setpoint stream, mission mode without a mission)
-is ``TEMPORARILY_REJECTED``; commands fomav does not implement are
+altitude out of range, unknown mode, unknown arm value) is ``DENIED``
+(:mod:`~fomav.commander.commands` checks the values); a request that may
+succeed later (pre-arm checks failing, takeoff while disarmed, offboard
+without a setpoint stream, mission mode without a mission) is
+``TEMPORARILY_REJECTED``; commands fomav does not implement are
 ``UNSUPPORTED`` (the caller answers those).
 """
 
@@ -45,28 +60,17 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mav
 
+from fomav.commander import commands
 from fomav.commander.failsafe import Failsafes
 from fomav.commander.mission import MissionRunner
-from fomav.commander.modes import (
-    IN_AIR,
-    KNOWN_UNSUPPORTED,
-    LANDING,
-    ON_GROUND,
-    TAKING_OFF,
-    Mode,
-    decode,
-)
+from fomav.commander.modes import IN_AIR, LANDING, ON_GROUND, TAKING_OFF, Mode
 from fomav.commander.offboard import Offboard
-from fomav.commander.trajectory import Descent, Hold, Leg, Vec3
+from fomav.commander.port import ACCEPTED, DENIED, TEMP_REJECTED
+from fomav.commander.trajectory import Descent, Hold, Leg, Segment, Vec3
 from fomav.control.base import Reference, VehicleState
 from fomav.mission import plan
 from fomav.params.store import ParamStore
-from mavshared import frames as fr
 
-ACCEPTED = mav.MAV_RESULT_ACCEPTED
-TEMP_REJECTED = mav.MAV_RESULT_TEMPORARILY_REJECTED
-DENIED = mav.MAV_RESULT_DENIED
-FORCE_MAGIC = 21196  # param2 of COMPONENT_ARM_DISARM: force (PX4, ArduPilot)
 LAND_DETECT_TIME = 0.5  # s of "landed" conditions before the land detector says so
 # Horizontal speed below which the land detector may fire: PX4's LNDMC_XY_VEL_MAX default.
 # A vehicle that touches down sliding keeps a few tenths of m/s in its estimate for seconds
@@ -86,10 +90,6 @@ class Health:
     sensors_ok: bool = False
     gps_ok: bool = False
     failsafe: bool = False
-
-
-def _finite(*xs: float) -> bool:
-    return all(isinstance(x, int | float) and math.isfinite(x) for x in xs)
 
 
 class Commander:
@@ -116,8 +116,9 @@ class Commander:
         self.state: VehicleState | None = None
         self.t = 0.0
         self.home: Vec3 = (0.0, 0.0, 0.0)
-        self.seg: Any = Hold((0.0, 0.0, 0.0))
-        self.queue: list[Any] = []  # callables (t) -> segment, run when seg ends
+        self.seg: Segment = Hold((0.0, 0.0, 0.0))
+        # callables (t) -> segment (None: none), run in turn when seg ends
+        self.queue: list[Callable[[float], Segment | None]] = []
         self.thrust = 0.0
         self._land_since: float | None = None
         self._landed_at: float | None = None
@@ -165,11 +166,7 @@ class Commander:
         A scenario reference is never idle: its controller runs from the ground
         (under :attr:`ground_hold` until it asks for hover thrust).
         """
-        return self.armed and self.landed == ON_GROUND and not self._flying_external
-
-    @property
-    def _flying_external(self) -> bool:
-        return self.external is not None and self.mode == Mode.OFFBOARD
+        return self.armed and self.landed == ON_GROUND and self.external is None
 
     @property
     def ground_hold(self) -> bool:
@@ -213,7 +210,7 @@ class Commander:
         if self.armed and self.health.failsafe:
             self.disarm("failsafe: simulator lost")
         self.failsafes.update(t)
-        if self._flying_external:
+        if self.external is not None:  # flying the scenario reference (in OFFBOARD)
             if self.ground_start:
                 self._external_ground(t, state)
             return
@@ -231,7 +228,7 @@ class Commander:
             if limit >= 0 and t - since > limit:
                 self.disarm("landed" if self._landed_at is not None else "no takeoff")
             return
-        if self.mode == Mode.OFFBOARD and self.external is None and not self.offboard.fresh(t):
+        if self.mode == Mode.OFFBOARD and not self.offboard.fresh(t):
             self.say("Offboard setpoints lost: holding position", mav.MAV_SEVERITY_WARNING)
             self.hold(t)
         if self.mode == Mode.MISSION:
@@ -240,7 +237,7 @@ class Commander:
     def reference(self, t: float) -> Reference:
         """The reference for the control step at ``t``."""
         self.attitude_target = None
-        if self._flying_external:
+        if self.external is not None:
             self._ext_ref = self.external.sample(t)
             return self._ext_ref
         if self.mode == Mode.OFFBOARD:
@@ -337,7 +334,7 @@ class Commander:
         if self.mode == Mode.MISSION:
             self.mission_runner.touchdown()
 
-    # --- segments (also flown by the mission and failsafe parts; the commands check) ------
+    # --- segments -------------------------------------------------------------------
 
     def here(self) -> tuple[Vec3, float]:
         """Where the vehicle is: (position, yaw)."""
@@ -351,21 +348,14 @@ class Commander:
         r = self.seg.sample(t)
         return r.pos, r.yaw
 
-    def leg(self, t: float, p1: Vec3, yaw1: float | None = None, v: float | None = None,
-            start: tuple[Vec3, float] | None = None) -> Leg:
+    def _leg(self, t: float, p1: Vec3, yaw1: float | None = None, v: float | None = None,
+             start: tuple[Vec3, float] | None = None) -> Leg:
         """A leg to ``p1`` from the reference's end (or ``start``), at ``MPC_XY_CRUISE`` (or
         ``v``) and ``MPC_ACC_HOR``; ``yaw1`` None keeps the yaw."""
         p0, y0 = start or self.ref_end(t)
         vmax = v if v is not None else self.p.value("MPC_XY_CRUISE")
         return Leg.plan(p0, p1, t, float(vmax), float(self.p.value("MPC_ACC_HOR")), y0, yaw1,
                         YAW_RATE)
-
-    def hold(self, t: float, mode: Mode = Mode.LOITER) -> None:
-        """Hold where the vehicle is, in ``mode`` (LOITER: PX4's Hold)."""
-        pos, yaw = self.here()
-        self.mode = mode
-        self.seg, self.queue = Hold(pos, yaw, t), []
-        self._descending = False
 
     # --- arming ---------------------------------------------------------------------
 
@@ -423,13 +413,27 @@ class Commander:
         self.say(f"Disarmed{' (' + why + ')' if why else ''}")
         return ACCEPTED
 
-    # --- flight actions ---------------------------------------------------------------
+    # --- flight actions (the commands, the mission and the failsafes ask for these) ------
 
-    def takeoff(self, t: float, alt_rel: float, yaw: float | None = None) -> None:
-        """TAKEOFF: climb to ``alt_rel`` above home at ``MPC_TKO_SPEED``, then LOITER."""
+    def hold(self, t: float, mode: Mode = Mode.LOITER) -> None:
+        """Hold where the vehicle is, in ``mode`` (LOITER: PX4's Hold)."""
+        pos, yaw = self.here()
+        self._switch(mode)
+        self.seg, self.queue = Hold(pos, yaw, t), []
+        self._descending = False
+
+    def fly_to(self, t: float, p1: Vec3, yaw: float | None = None) -> None:
+        """A leg to ``p1`` from where the reference is, held at its end; the mode stays
+        (the mission's legs)."""
+        self.seg, self.queue = self._leg(t, p1, yaw), []
+
+    def takeoff(self, t: float, alt_rel: float, yaw: float | None = None,
+                mode: Mode = Mode.TAKEOFF) -> None:
+        """Climb to ``alt_rel`` above home at ``MPC_TKO_SPEED``: in TAKEOFF, then LOITER; in
+        another ``mode`` (the mission's MISSION) nothing follows the climb."""
         pos, y0 = self.here()
         z1 = self.home[2] + alt_rel
-        self.mode = Mode.TAKEOFF
+        self._switch(mode)
         if self.landed == ON_GROUND:
             self.landed = TAKING_OFF
             self._takeoff_z = pos[2]
@@ -437,24 +441,24 @@ class Commander:
             start = (pos, y0)
         else:
             start = self.ref_end(t)
-        self.seg = self.leg(t, (start[0][0], start[0][1], z1), yaw,
-                            float(self.p.value("MPC_TKO_SPEED")), start)
-        self.queue = [self._after_takeoff]
+        self.seg = self._leg(t, (start[0][0], start[0][1], z1), yaw,
+                             float(self.p.value("MPC_TKO_SPEED")), start)
+        self.queue = [self._after_takeoff] if mode == Mode.TAKEOFF else []
         self.say(f"Takeoff to {alt_rel:.1f} m")
 
-    def _after_takeoff(self, t: float) -> Any:
+    def _after_takeoff(self, t: float) -> None:
         self.landed = IN_AIR
         if self.mode == Mode.TAKEOFF:
-            self.mode = Mode.LOITER
-        return None
+            self._switch(Mode.LOITER)
 
-    def land(self, t: float, xy: tuple[float, float] | None = None) -> None:
-        """LAND: over ``xy`` first when given (at the current height), then descend at
-        ``MPC_LAND_SPEED`` until the land detector fires."""
-        self.mode = Mode.LAND
+    def land(self, t: float, xy: tuple[float, float] | None = None,
+             mode: Mode = Mode.LAND) -> None:
+        """Over ``xy`` first when given (at the current height), then descend at
+        ``MPC_LAND_SPEED`` until the land detector fires; in LAND (or the mission's mode)."""
+        self._switch(mode)
         pos, yaw = self.ref_end(t)
         if xy is not None and math.hypot(xy[0] - pos[0], xy[1] - pos[1]) > 0.05:
-            self.seg = self.leg(t, (xy[0], xy[1], pos[2]))
+            self.seg = self._leg(t, (xy[0], xy[1], pos[2]))
             self.queue = [self._descend]
         else:
             self.seg, self.queue = self._descend(t), []
@@ -466,39 +470,33 @@ class Commander:
         self.landed = LANDING
         return Descent(pos, t, float(self.p.value("MPC_LAND_SPEED")), 1.0, yaw)
 
-    def rtl(self, t: float) -> None:
-        """RTL: climb to ``RTL_RETURN_ALT`` above home (unless higher), fly home, land."""
-        self.mode = Mode.RTL
+    def rtl(self, t: float, mode: Mode = Mode.RTL) -> None:
+        """Climb to ``RTL_RETURN_ALT`` above home (unless higher), fly home, land; in RTL (or
+        the mission's mode)."""
+        self._switch(mode)
         pos, yaw = self.ref_end(t)
         z = max(pos[2], self.home[2] + float(self.p.value("RTL_RETURN_ALT")))
         hx, hy = self.home[0], self.home[1]
-        self.seg = self.leg(t, (pos[0], pos[1], z), None, float(self.p.value("MPC_TKO_SPEED")))
-        self.queue = [lambda t1: self.leg(t1, (hx, hy, z)), self._descend]
+        self.seg = self._leg(t, (pos[0], pos[1], z), None, float(self.p.value("MPC_TKO_SPEED")))
+        self.queue = [lambda t1: self._leg(t1, (hx, hy, z)), self._descend]
         self.say("Returning to launch")
 
     def goto(self, t: float, pos: Vec3, yaw: float | None = None,
              speed: float | None = None) -> None:
         """DO_REPOSITION: fly to ``pos`` and hold there (LOITER, as PX4 does)."""
-        self.mode = Mode.LOITER
+        self._switch(Mode.LOITER)
         self._descending = False
-        self.seg, self.queue = self.leg(t, pos, yaw, speed), []
+        self.seg, self.queue = self._leg(t, pos, yaw, speed), []
+
+    def set_home(self, pos: Vec3) -> None:
+        """DO_SET_HOME: the origin of altitudes, RTL and the geofence (arming sets it too)."""
+        self.home = pos
 
     # --- modes ----------------------------------------------------------------------
 
-    def set_mode(self, t: float, main: float, sub: float) -> int:
-        """DO_SET_MODE / SET_MODE with PX4's main and sub mode."""
-        if not _finite(main, sub) or main != int(main) or sub != int(sub):
-            return DENIED
-        mode = decode(int(main), int(sub))
-        if mode is None:
-            if int(main) in KNOWN_UNSUPPORTED:
-                self.say(f"Mode {int(main)}/{int(sub)} is not available in fomav",
-                         mav.MAV_SEVERITY_WARNING)
-            return DENIED
-        return self.enter(t, mode)
-
     def enter(self, t: float, mode: Mode) -> int:
-        """Switch to ``mode`` if it can be flown now."""
+        """Switch to ``mode`` if it can be flown now (a request: a command, SET_MODE, a
+        failsafe, a scenario mission)."""
         if mode == self.mode and mode != Mode.MISSION:
             return ACCEPTED
         flying = self.armed and self.landed != ON_GROUND
@@ -506,7 +504,7 @@ class Commander:
             if not self.offboard.stream(t):
                 self.say("Offboard: no setpoint stream", mav.MAV_SEVERITY_WARNING)
                 return TEMP_REJECTED
-            self.external = None
+            self.external = None  # the setpoint stream replaces a scenario reference
             self._enter_offboard(t)
             return ACCEPTED
         if mode == Mode.MISSION and not self.mission:
@@ -514,175 +512,59 @@ class Commander:
             return TEMP_REJECTED
         if mode == Mode.RTL and not flying:
             return TEMP_REJECTED
-        self.external = None
         if mode in (Mode.POSCTL, Mode.LOITER, Mode.READY):
             if flying:
                 self.hold(t, mode)
             else:
-                self.mode = mode
+                self._switch(mode)
             return ACCEPTED
         if mode == Mode.TAKEOFF:
             if self.armed:
                 self.takeoff(t, float(self.p.value("MIS_TAKEOFF_ALT")))
             else:
-                self.mode = mode  # takes off when armed, as PX4
+                self._switch(mode)  # takes off when armed, as PX4
             return ACCEPTED
         if mode == Mode.LAND:
             if flying:
                 self.land(t)
             else:
-                self.mode = mode
+                self._switch(mode)
             return ACCEPTED
         if mode == Mode.RTL:
             self.rtl(t)
             return ACCEPTED
         if mode == Mode.MISSION:
-            self.mode = Mode.MISSION
+            self._switch(mode)
             if self.armed:
                 self.mission_runner.begin(t)
             return ACCEPTED
         return DENIED
 
-    # --- commands ---------------------------------------------------------------------
+    def _switch(self, mode: Mode) -> None:
+        """The one place the mode changes. The scenario reference flies in OFFBOARD only:
+        any other mode ends it."""
+        if mode != Mode.OFFBOARD:
+            self.external = None
+        self.mode = mode
+
+    # --- MAVLink requests (decoded in fomav.commander.commands) --------------------------
 
     def command(self, t: float, cmd: int, p: list[float], frame: int | None = None) -> int | None:
         """COMMAND_LONG/INT ``cmd`` with params ``p[0..6]``; None = not the commander's."""
-        if cmd == mav.MAV_CMD_COMPONENT_ARM_DISARM:
-            if p[0] == 1.0:
-                return self.arm(t, force=p[1] == FORCE_MAGIC)
-            if p[0] == 0.0:
-                return self.disarm("command", force=p[1] == FORCE_MAGIC)
-            return DENIED
-        if cmd == mav.MAV_CMD_NAV_TAKEOFF:
-            return self._cmd_takeoff(t, p, frame)
-        if cmd == mav.MAV_CMD_NAV_LAND:
-            return self._cmd_land(t, p, frame)
-        if cmd == mav.MAV_CMD_NAV_RETURN_TO_LAUNCH:
-            return self.enter(t, Mode.RTL)
-        if cmd == mav.MAV_CMD_DO_SET_MODE:
-            if not _finite(p[0]) or not int(p[0]) & mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-                return DENIED
-            return self.set_mode(t, p[1], p[2])
-        if cmd == mav.MAV_CMD_DO_REPOSITION:
-            return self._cmd_reposition(t, p, frame)
-        if cmd == mav.MAV_CMD_MISSION_START:
-            return self._cmd_mission_start(t, p)
-        if cmd == mav.MAV_CMD_DO_SET_MISSION_CURRENT:
-            return self.set_mission_current(p[0])
-        if cmd == mav.MAV_CMD_DO_CHANGE_SPEED:
-            if not _finite(p[1]) or not 0.1 <= p[1] <= 10.0:
-                return DENIED if _finite(p[1]) and p[1] != -1 else ACCEPTED
-            self.p.set("MPC_XY_CRUISE", p[1])
-            return ACCEPTED
-        if cmd == mav.MAV_CMD_DO_SET_HOME:
-            if p[0] == 1.0:
-                self.home = self.here()[0]
-                return ACCEPTED
-            target = self._target(p, frame, need_alt=True)
-            if target is None:
-                return DENIED
-            self.home = target
-            return ACCEPTED
-        return None
+        return commands.command(self, t, cmd, p, frame)
 
-    def _alt_rel(self, alt: float, frame: int | None) -> float:
-        """Altitude param -> above home: AMSL in COMMAND_LONG (PX4), per frame in COMMAND_INT
-        (above terrain = above home: the simulator's ground is flat at home altitude)."""
-        if frame in plan.RELATIVE_FRAMES or frame in plan.TERRAIN_FRAMES:
-            return alt
-        if frame in plan.LOCAL_FRAMES:
-            return -alt - self.home[2]
-        return alt - self.geo.alt - self.home[2]
+    def set_mode(self, t: float, main: float, sub: float) -> int:
+        """DO_SET_MODE / SET_MODE with PX4's main and sub mode."""
+        return commands.set_mode(self, t, main, sub)
 
-    def _cmd_takeoff(self, t: float, p: list[float], frame: int | None) -> int:
-        alt = p[6]
-        if math.isnan(alt):
-            rel = float(self.p.value("MIS_TAKEOFF_ALT"))
-        elif not math.isfinite(alt):
-            return DENIED
-        else:
-            rel = self._alt_rel(alt, frame)
-        if not 0.2 <= rel <= plan.MAX_ALT:
-            self.say(f"Takeoff denied: altitude {rel:.1f} m above home is out of range "
-                     f"[0.2, {plan.MAX_ALT:g}]", mav.MAV_SEVERITY_WARNING)
-            return DENIED
-        if not self.armed:
-            return TEMP_REJECTED
-        yaw = -math.radians(p[3]) if _finite(p[3]) else None
-        self.external = None
-        self.takeoff(t, rel, yaw)
-        return ACCEPTED
-
-    def _cmd_land(self, t: float, p: list[float], frame: int | None) -> int:
-        xy = None
-        if _finite(p[4], p[5]) and not (p[4] == 0 and p[5] == 0):
-            target = self._target([0, 0, 0, 0, p[4], p[5], math.nan], frame, need_alt=False)
-            if target is None:
-                return DENIED
-            xy = (target[0], target[1])
-        if not self.armed or self.landed == ON_GROUND:
-            return self.enter(t, Mode.LAND)
-        self.external = None
-        self.land(t, xy)
-        return ACCEPTED
-
-    def _target(self, p: list[float], frame: int | None, need_alt: bool) -> Vec3 | None:
-        """Position from params 5-7 (lat, lon, alt or local x, y, z); NaN keeps the current."""
-        cur, _ = self.ref_end(self.t)
-        lat, lon, alt = p[4], p[5], p[6]
-        if frame in plan.LOCAL_FRAMES:
-            n = lat if _finite(lat) else fr.paper_to_ned(cur)[0]
-            e = lon if _finite(lon) else fr.paper_to_ned(cur)[1]
-            d = alt if _finite(alt) else fr.paper_to_ned(cur)[2]
-            pos = fr.ned_to_paper((n, e, d))
-        else:
-            if _finite(lat, lon):
-                xy = self._global_xy(lat, lon)
-                if xy is None:
-                    return None
-                x, y = xy
-            elif math.isnan(lat) and math.isnan(lon):
-                x, y = cur[0], cur[1]
-            else:
-                return None
-            if _finite(alt):
-                z = self.home[2] + self._alt_rel(alt, frame)
-            elif math.isnan(alt) and not need_alt:
-                z = cur[2]
-            else:
-                return None
-            pos = (x, y, z)
-        if math.hypot(pos[0], pos[1]) > plan.MAX_RANGE:
-            return None
-        if not 0.1 <= pos[2] - self.home[2] <= plan.MAX_ALT:
-            return None
-        return pos
-
-    def _global_xy(self, lat: float, lon: float) -> tuple[float, float] | None:
-        """Latitude, longitude (deg) -> paper world x, y; None out of range or too far."""
-        if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
-            return None
-        x, y, _ = self.geo.to_local(lat, lon, 0.0)
-        return (x, y) if math.hypot(x, y) <= plan.MAX_RANGE else None
+    def set_mission_current(self, seq: float) -> int:
+        """Make item ``seq`` current (MISSION_SET_CURRENT); flown at once in MISSION mode."""
+        return commands.set_mission_current(self, seq)
 
     def global_position(self, lat: float, lon: float, alt: float, frame: int) -> Vec3 | None:
-        """Latitude, longitude (deg) and altitude per ``frame`` (GLOBAL: AMSL; RELATIVE_ALT,
-        TERRAIN_ALT: above home) -> paper world position; None when not a valid place."""
-        xy = self._global_xy(lat, lon) if _finite(lat, lon, alt) else None
-        return None if xy is None else (xy[0], xy[1], self.home[2] + self._alt_rel(alt, frame))
-
-    def _cmd_reposition(self, t: float, p: list[float], frame: int | None) -> int:
-        target = self._target(p, frame, need_alt=False)
-        if target is None:
-            self.say("Reposition denied: invalid target", mav.MAV_SEVERITY_WARNING)
-            return DENIED
-        if not self.armed or self.landed == ON_GROUND:
-            return TEMP_REJECTED
-        speed = p[0] if _finite(p[0]) and 0.1 <= p[0] <= 10.0 else None
-        yaw = -math.radians(p[3]) if _finite(p[3]) else None
-        self.external = None
-        self.goto(t, target, yaw, speed)
-        return ACCEPTED
+        """Latitude, longitude (deg) and altitude per ``frame`` -> paper world position
+        (:func:`fomav.commander.commands.global_position`); None when not a valid place."""
+        return commands.global_position(self, lat, lon, alt, frame)
 
     # --- missions (fomav.commander.mission) -----------------------------------------
 
@@ -696,10 +578,6 @@ class Commander:
         """Index of the current mission item."""
         return self.mission_runner.current
 
-    @mission_current.setter
-    def mission_current(self, seq: int) -> None:
-        self.mission_runner.current = seq
-
     @property
     def reached(self) -> deque[int]:
         """Items reached, not yet reported (MISSION_ITEM_REACHED)."""
@@ -709,28 +587,17 @@ class Commander:
         """A new, validated mission (from the protocol); restarts at item 0."""
         self.mission_runner.load(items)
 
-    def set_mission_current(self, seq: float) -> int:
-        """Make item ``seq`` current (MISSION_SET_CURRENT); flown at once in MISSION mode."""
-        if not _finite(seq) or seq != int(seq) or not 0 <= seq < max(len(self.mission), 1):
-            return DENIED
-        self.mission_current = int(seq)
+    def set_current_item(self, seq: int) -> None:
+        """Make item ``seq`` current; in MISSION mode (armed) it is flown at once."""
+        self.mission_runner.current = seq
         if self.mode == Mode.MISSION and self.armed:
             self.mission_runner.begin(self.t)
-        return ACCEPTED
 
-    def _cmd_mission_start(self, t: float, p: list[float]) -> int:
-        if not self.mission:
-            return TEMP_REJECTED
-        first = p[0]
-        if _finite(first) and first == int(first) and 0 <= first < len(self.mission):
-            self.mission_current = int(first)
-        elif _finite(first) and first != 0:
-            return DENIED
-        self.mode = Mode.MISSION
-        self.external = None
-        if self.armed:
-            self.mission_runner.begin(t)
-        return ACCEPTED
+    def start_mission(self, t: float, first: int | None) -> int:
+        """MISSION mode from item ``first`` (None: the current item)."""
+        if first is not None:
+            self.mission_runner.current = first
+        return self.enter(t, Mode.MISSION)
 
     # --- offboard (the stream and its references: fomav.commander.offboard) ----------
 
@@ -754,7 +621,7 @@ class Commander:
 
     def _enter_offboard(self, t: float) -> None:
         pos, yaw = self.here()
-        self.mode = Mode.OFFBOARD
+        self._switch(Mode.OFFBOARD)
         self._descending = False
         self.offboard.start(t, pos, yaw)
         if self.armed and self.landed == ON_GROUND:

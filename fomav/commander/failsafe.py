@@ -3,23 +3,20 @@
 :class:`Failsafes` watches the ground-station link (``COM_DL_LOSS_T``,
 ``NAV_DLL_ACT``) and the simple geofence (``GF_MAX_HOR_DIST``,
 ``GF_MAX_VER_DIST``, ``GF_ACTION``) every step (:meth:`Commander.update
-<fomav.commander.commander.Commander.update>`), and acts on the commander: a
-hold where the vehicle is, or a mode through ``Commander.enter``. The
-simulator-link failsafe (disarm when the simulator is lost) is the
-commander's own, with arming.
+<fomav.commander.commander.Commander.update>`), and asks the commander
+(:class:`~fomav.commander.port.CommanderPort`) for the failsafe: a hold where
+the vehicle is, or a mode through ``enter``. The simulator-link failsafe
+(disarm when the simulator is lost) is the commander's own, with arming.
 """
 
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import common as mav
 
 from fomav.commander.modes import ON_GROUND, Mode
-
-if TYPE_CHECKING:
-    from fomav.commander.commander import Commander
+from fomav.commander.port import CommanderPort
 
 # Failsafe actions -> mode: NAV_DLL_ACT (GCS link loss) and GF_ACTION (geofence; 1 = warning
 # only, 4 = PX4's flight termination, which fomav does not do: land). PX4's failsafe severity
@@ -32,7 +29,7 @@ FAILSAFE_SEVERITY = {Mode.LOITER: 1, Mode.RTL: 2, Mode.LAND: 3}  # hold < return
 class Failsafes:
     """The GCS link and geofence failsafes of a commander; see the module docstring."""
 
-    def __init__(self, commander: Commander):
+    def __init__(self, commander: CommanderPort):
         self.c = commander
         # GCS link (PX4's data-link-loss failsafe, NAV_DLL_ACT / COM_DL_LOSS_T)
         self._gcs_last: float | None = None  # t of the last ground-station HEARTBEAT
@@ -95,7 +92,6 @@ class Failsafes:
         if current > FAILSAFE_SEVERITY[mode] or (c.mode == mode and mode != Mode.LOITER):
             return
         c.say(f"Failsafe: {why}, {mode.name}", mav.MAV_SEVERITY_WARNING)
-        c.external = None
         if mode == Mode.LOITER:  # hold here, also when a LOITER leg (a reposition) is flying
             c.hold(t)
         else:

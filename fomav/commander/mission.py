@@ -2,11 +2,12 @@
 
 :class:`MissionRunner` holds the mission (uploaded by a ground station or
 given by a scenario), the current item and the phase that item is in, and
-queues each item reached for MISSION_ITEM_REACHED. It flies through the
-commander's segments (:meth:`~fomav.commander.commander.Commander.takeoff`,
-``leg``, ``land``, ``rtl``, ``hold``) and keeps the commander in ``MISSION``
-while it does. The commands that start a mission or pick its current item,
-and their MAV_RESULTs, are the commander's (:meth:`Commander.command`).
+queues each item reached for MISSION_ITEM_REACHED. It runs only while the
+commander is in ``MISSION`` and flies through the commander's flight actions
+(:class:`~fomav.commander.port.CommanderPort`: ``takeoff``, ``land`` and ``rtl``
+asked for in ``MISSION``, ``fly_to`` for legs, ``hold`` when done), which keep
+the commander in ``MISSION`` while it does. The commands that start a mission
+or pick its current item are decoded in :mod:`fomav.commander.commands`.
 
 Phases of the current item: ``""`` not started yet; ``"pretakeoff"`` a
 takeoff first (landed, and the item needs a position); ``"takeoff"`` a
@@ -20,20 +21,17 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from typing import TYPE_CHECKING
 
 from fomav.commander.modes import IN_AIR, ON_GROUND, Mode
+from fomav.commander.port import CommanderPort
 from fomav.commander.trajectory import Vec3
 from fomav.mission import plan
-
-if TYPE_CHECKING:
-    from fomav.commander.commander import Commander
 
 
 class MissionRunner:
     """The mission the commander flies in ``MISSION``; see the module docstring."""
 
-    def __init__(self, commander: Commander):
+    def __init__(self, commander: CommanderPort):
         self.c = commander
         self.items: list[plan.Item] = []
         self.current = 0
@@ -53,8 +51,7 @@ class MissionRunner:
             c.hold(c.t)
 
     def begin(self, t: float) -> None:
-        """Fly the current item from its start (MISSION mode, armed)."""
-        self.c.mode = Mode.MISSION
+        """Fly the current item from its start (the commander is in MISSION, armed)."""
         self._phase = ""
         self.step(t)
 
@@ -89,7 +86,6 @@ class MissionRunner:
         if self._phase == "hold" and t >= self._until:
             self._next(t)
         elif self._phase == "takeoff" and c.landed == IN_AIR and t >= c.seg.t_end:
-            c.mode = Mode.MISSION
             self._phase = "arrive"
         elif self._phase == "pretakeoff" and c.landed == IN_AIR and t >= c.seg.t_end:
             self._phase = ""  # airborne: now fly the item itself
@@ -119,32 +115,26 @@ class MissionRunner:
         if c.landed == ON_GROUND and item.command in plan.NEEDS_POSITION:
             # landed: take off first (to the item's altitude, at least MIS_TAKEOFF_ALT), as PX4
             alt = max(z - c.home[2], float(c.p.value("MIS_TAKEOFF_ALT")))
-            c.takeoff(t, alt)
-            c.queue = []
-            c.mode = Mode.MISSION
+            c.takeoff(t, alt, mode=Mode.MISSION)
             self._phase = "pretakeoff"
             return
         if item.command == plan.TAKEOFF:
             alt = (item.z if item.z is not None else float(c.p.value("MIS_TAKEOFF_ALT")))
             self._target = (cur[0], cur[1], c.home[2] + alt)
             if c.landed == ON_GROUND:
-                c.takeoff(t, alt)
-                c.queue = []
-                c.mode = Mode.MISSION
+                c.takeoff(t, alt, mode=Mode.MISSION)
                 self._phase = "takeoff"
                 return
-            c.seg, c.queue = c.leg(t, self._target), []
+            c.fly_to(t, self._target)
             self._phase = "travel"
         elif item.command == plan.LAND:
-            c.land(t, (x, y))
-            c.mode = Mode.MISSION
+            c.land(t, (x, y), Mode.MISSION)
             self._phase = "land"
         elif item.command == plan.RTL:
-            c.rtl(t)
-            c.mode = Mode.MISSION
+            c.rtl(t, Mode.MISSION)
             self._phase = "land"
         else:
             self._target = (x, y, z)
-            c.seg, c.queue = c.leg(t, self._target, item.yaw), []
+            c.fly_to(t, self._target, item.yaw)
             self._phase = "travel"
         c.say(f"Mission item {item.seq + 1}/{len(self.items)}")

@@ -14,14 +14,12 @@ when the stream stops are the commander's.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
+from fomav.commander.port import CommanderPort
 from fomav.commander.trajectory import Vec3
 from fomav.control.base import Reference, VehicleState
 from mavshared import frames as fr
-
-if TYPE_CHECKING:
-    from fomav.commander.commander import Commander
 
 MAX_TILT_OFFBOARD = 0.6  # rad: offboard attitude setpoints are clipped to this
 
@@ -29,7 +27,7 @@ MAX_TILT_OFFBOARD = 0.6  # rad: offboard attitude setpoints are clipped to this
 class Offboard:
     """The offboard setpoint stream of a commander; see the module docstring."""
 
-    def __init__(self, commander: Commander):
+    def __init__(self, commander: CommanderPort):
         self.c = commander
         self._kind = ""  # of the latest setpoint: "position" or "attitude"
         self._count = 0  # setpoints of that kind in a row

@@ -12,12 +12,15 @@ Like :mod:`fomav.scenario.reference`, each segment maps time to a
 * :class:`Descent`: from rest to a constant sink rate (smoothstep ramp), then
   constant; it never ends by itself: the land detector ends it.
 * :class:`Hold`: a constant setpoint.
+
+All three are a :class:`Segment`: what the commander flies one after another.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Protocol
 
 from fomav.control.base import Reference
 from mavshared.frames import wrap_pi
@@ -25,6 +28,15 @@ from mavshared.frames import wrap_pi
 Vec3 = tuple[float, float, float]
 PEAK_V = 15.0 / 8.0  # max of s'(τ) for s = 10τ³ - 15τ⁴ + 6τ⁵
 PEAK_A = 10.0 / math.sqrt(3.0)  # max of |s''(τ)|
+
+
+class Segment(Protocol):
+    """A piece of reference: sampled at ``t``, done at :attr:`t_end` (``inf``: never)."""
+
+    @property
+    def t_end(self) -> float: ...
+
+    def sample(self, t: float) -> Reference: ...
 
 
 def min_jerk(tau: float) -> tuple[float, float, float]:

@@ -4,29 +4,35 @@ VENV    := .venv
 BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 
-.PHONY: sitl test lint bench results clean
+.PHONY: sitl test lint bench results core clean
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml setup.py
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q -e '.[test]'
 	touch $(STAMP)
 
-sitl: $(STAMP)
+# The compiled per-step core (setup.py, docs/performance.md): rebuilds the modules whose
+# source changed since the last build (a no-op takes under a second).
+core: $(STAMP)
+	PYTHONWARNINGS=ignore $(BIN)/python setup.py -q build_ext --inplace
+
+sitl: core
 	$(BIN)/fomav sitl $(ARGS)
 
-test: $(STAMP)
+test: core
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest -q $(PYTEST_ARGS)
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
 
-bench: $(STAMP)
+bench: core
 	$(BIN)/python -m bench
 
-results: $(STAMP)
+results: core
 	$(BIN)/fomav results --out docs/results.md
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache
+	find fomav sim mavshared -name '*.so' -delete -o -name '*.c' -delete

@@ -6,3 +6,5 @@ embeds the simulator.
 """
 
 __version__ = "0.1.0"
+
+import mavshared  # noqa: E402,F401  (chooses compiled or plain core modules)

@@ -2,3 +2,5 @@
 
 Never imports :mod:`fomav`; it talks to the flight controller over MAVLink only.
 """
+
+import mavshared  # noqa: F401  (chooses compiled or plain core modules)

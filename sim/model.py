@@ -23,12 +23,13 @@ docs/model.md gives the equations, the choices and the measured accuracy.
 from __future__ import annotations
 
 import dataclasses
-import math
-from collections.abc import Callable, Sequence
-from typing import Any
+from collections.abc import Sequence
+
+import cython
+from cython.cimports.libc.math import cos, fabs, sin
 
 from mavshared.frames import euler_rates_to_body_rates
-from sim.rotors import hover_speeds, lag_factor, make_wrench
+from sim.rotors import RotorWrench, hover_speeds, lag_factor, make_wrench
 from sim.vehicle import VehicleParams
 
 Vec3 = tuple[float, float, float]
@@ -36,8 +37,34 @@ _ZERO6 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 MAX_DT = 1e-3  # s: the 100 rad/s scenario disturbances need a step of 1 ms or less
 
 
+@cython.cclass
 class Quadrotor:
     """Rigid body of eq. (49) with rotors and motors; ``step`` advances it by ``dt``."""
+
+    params = cython.declare(object, visibility="public")
+    nominal = cython.declare(object, visibility="public")  # the vehicle file's values
+    state = cython.declare(list, visibility="public")  # x y z ẋ ẏ ż φ θ ψ φ̇ θ̇ ψ̇
+    rotor_speeds = cython.declare(list, visibility="public")
+    motor_cmd = cython.declare(list, visibility="public")
+    disturbance = cython.declare(tuple, visibility="public")
+    wind = cython.declare(tuple, visibility="public")  # air velocity, world NWU
+    efficiency = cython.declare(tuple, visibility="public")
+    nan_commands = cython.declare(cython.long, visibility="public")
+    ground_z = cython.declare(object, visibility="public")  # float or None
+    on_ground = cython.declare(cython.bint, visibility="public")
+    _dead: object  # list of bools (failed motors: command reads 0) or None
+    _wrench: RotorWrench
+    _c: Eq49
+    _span: cython.double
+    _wmin: cython.double
+    _lagged: cython.bint  # τ_m > 0
+    _n: cython.Py_ssize_t
+    _dt: cython.double
+    _t: cython.double
+    _t_ref: cython.double
+    _k: cython.long
+    _e_half: cython.double
+    _e_full: cython.double
 
     def __init__(
         self,
@@ -51,38 +78,43 @@ class Quadrotor:
         self.params = params
         p = params
         self._t = 0.0
-        self.state: list[float] = [float(v) for v in (*pos, *vel, *euler, *euler_rate)]
-        if len(self.state) != 12:
+        state = [float(v) for v in (*pos, *vel, *euler, *euler_rate)]
+        if len(state) != 12:
             raise ValueError("pos, vel, euler and euler_rate take 3 values each")
+        self.state = state
         n = len(p.rotors)
         speeds = hover_speeds(p) if rotor_speeds is None else [float(w) for w in rotor_speeds]
         if len(speeds) != n:
             raise ValueError(f"rotor_speeds takes {n} values, got {len(speeds)}")
-        self.rotor_speeds: list[float] = [min(max(p.omega_min, w), p.omega_max) for w in speeds]
+        self.rotor_speeds = [min(max(p.omega_min, w), p.omega_max) for w in speeds]
         span = p.omega_max - p.omega_min
-        self.motor_cmd: list[float] = [(w - p.omega_min) / span for w in self.rotor_speeds]
-        self.disturbance: tuple[float, ...] = _ZERO6
+        self.motor_cmd = [(w - p.omega_min) / span for w in self.rotor_speeds]
+        self.disturbance = _ZERO6
         # The world's changes (sim/disturbances.py DisturbanceSet.apply): the vehicle file's
         # values, the air's velocity (world NWU; its drag enters D), motor efficiencies.
         self.nominal = params
-        self.wind: Vec3 = (0.0, 0.0, 0.0)
-        self.efficiency: tuple[float, ...] = (1.0,) * len(params.rotors)
-        self._dead: list[bool] | None = None  # failed motors (efficiency 0): command reads 0
+        self.wind = (0.0, 0.0, 0.0)
+        self.efficiency = (1.0,) * n
+        self._dead = None
         self.nan_commands = 0  # NaN motor commands seen (each read as 0, motor off)
         # Flat ground at world z = ground_z (None: eq. 49 free flight, the paper's model).
-        self.ground_z: float | None = None
+        self.ground_z = None
         self.on_ground = False
         self._wrench = make_wrench(p)
         self._span = span
+        self._wmin = p.omega_min
+        self._lagged = p.time_constant > 0.0
         self._n = n
         self._dt = -1.0
         self._t_ref, self._k = 0.0, 0
         self._e_half = self._e_full = 0.0
-        self._c = _constants(p)
+        self._c = Eq49(p)
 
     # --- integration ------------------------------------------------------------
 
-    def step(self, dt: float, motor_cmd: Sequence[float], disturbance: Sequence[float]) -> None:
+    @cython.ccall
+    def step(self, dt: cython.double, motor_cmd: Sequence[float],
+             disturbance: Sequence[float]) -> None:
         """Advance by ``dt`` (≤ 1 ms) with motor commands in [0, 1] and ``D_x..D_ψ`` held."""
         if dt != self._dt:
             self._set_dt(dt)
@@ -91,10 +123,19 @@ class Quadrotor:
         if self._dead is not None:
             motor_cmd = [0.0 if dead else u for u, dead in zip(motor_cmd, self._dead,
                                                                 strict=True)]
-        wmin, span = self.params.omega_min, self._span
-        eh, ef = self._e_half, self._e_full
+        wmin: cython.double = self._wmin
+        span: cython.double = self._span
+        eh: cython.double = self._e_half
+        ef: cython.double = self._e_full
+        u: cython.double
+        w: cython.double
+        c: cython.double
+        i: cython.Py_ssize_t
         cu, wc, wh, we = [], [], [], []
-        for u, w in zip(motor_cmd, self.rotor_speeds):  # noqa: B905 (length checked)
+        w0: list = self.rotor_speeds
+        for i in range(self._n):
+            u = motor_cmd[i]
+            w = w0[i]
             if not 0.0 <= u <= 1.0:  # rotors.clip_command, inlined; NaN reads as 0
                 if u != u:
                     self.nan_commands += 1
@@ -104,15 +145,13 @@ class Quadrotor:
             wc.append(c)
             wh.append(c + (w - c) * eh)
             we.append(c + (w - c) * ef)
-        w0 = self.rotor_speeds
         wrench = self._wrench
-        u0 = wrench(w0 if self.params.time_constant > 0.0 else wc)
-        uh = wrench(wh)
-        ue = wrench(we)
         dist = tuple(disturbance)
         if len(dist) != 6:
             raise ValueError(f"disturbance takes 6 values D_x..D_ψ, got {len(dist)}")
-        self.state = _rk4(self.state, dt, u0, uh, ue, dist, self._c)
+        self._c.hold(dist)
+        self.state = self._c.rk4(self.state, dt, wrench.of(w0 if self._lagged else wc),
+                                 wrench.of(wh), wrench.of(we))
         self.rotor_speeds = we
         self.motor_cmd = cu
         self.disturbance = dist
@@ -160,7 +199,7 @@ class Quadrotor:
         if mass <= 0.0 or min(jxx, jyy, jzz) <= 0.0:
             raise ValueError(f"mass and inertia must stay > 0, got {mass}, {(jxx, jyy, jzz)}")
         self.params = dataclasses.replace(p, mass=float(mass), Jxx=jxx, Jyy=jyy, Jzz=jzz)
-        self._c = _constants(self.params)
+        self._c = Eq49(self.params)
 
     def set_rotor_efficiency(self, efficiency: Sequence[float]) -> None:
         """Per-rotor thrust/torque factors (motor degradation); 0 = failed, rotor spins down."""
@@ -174,7 +213,7 @@ class Quadrotor:
     def air_drag(self, wind: Sequence[float]) -> Vec3:
         """``ϑ/m w``: eq. (49)'s linear drag on the airspeed ``v − w`` is ``−ϑ/m v`` plus this."""
         c = self._c
-        return c[11] * wind[0], c[12] * wind[1], c[13] * wind[2]
+        return c.kx * wind[0], c.ky * wind[1], c.kz * wind[2]
 
     @property
     def t(self) -> float:
@@ -190,7 +229,7 @@ class Quadrotor:
 
     def thrust_torques(self) -> tuple[float, Vec3, float]:
         """``T``, ``(τφ, τθ, τψ)`` and ``Ω_r`` from the actual rotor speeds."""
-        t, tp, tt, ts, om = self._wrench(self.rotor_speeds)
+        t, tp, tt, ts, om = self._wrench.of(self.rotor_speeds)
         return t, (tp, tt, ts), om
 
     def _acc6(self) -> tuple[float, ...]:
@@ -200,8 +239,9 @@ class Quadrotor:
 
     def _free_acc6(self) -> tuple[float, ...]:
         s = self.state
-        return _acc(s[3], s[4], s[5], s[6], s[7], s[8], s[9], s[10], s[11],
-                    self._wrench(self.rotor_speeds), self.disturbance, self._c)
+        self._c.hold(self.disturbance)
+        return self._c.acc(s[3], s[4], s[5], s[6], s[7], s[8], s[9], s[10], s[11],
+                           self._wrench.of(self.rotor_speeds))
 
     def accel(self) -> Vec3:
         """World linear acceleration ``(ẍ, ÿ, z̈)`` of eq. (49), m/s²."""
@@ -215,12 +255,20 @@ class Quadrotor:
 
     def specific_force_body(self) -> Vec3:
         """Ideal accelerometer, body FLU: ``Rᵀ (a + (0, 0, g))``; (0, 0, +g) at hover."""
-        ax, ay, az = self._acc6()[:3]  # accel(), one call less (every control step)
-        az += self.params.g
-        phi, theta, psi = self.state[6], self.state[7], self.state[8]
-        cf, sf = math.cos(phi), math.sin(phi)
-        ct, st = math.cos(theta), math.sin(theta)
-        cs, ss = math.cos(psi), math.sin(psi)
+        a = self._acc6()  # accel(), one call less (every control step)
+        ax: cython.double = a[0]
+        ay: cython.double = a[1]
+        az: cython.double = a[2] + self.params.g
+        s: list = self.state
+        phi: cython.double = s[6]
+        theta: cython.double = s[7]
+        psi: cython.double = s[8]
+        cf: cython.double = cos(phi)
+        sf: cython.double = sin(phi)
+        ct: cython.double = cos(theta)
+        st: cython.double = sin(theta)
+        cs: cython.double = cos(psi)
+        ss: cython.double = sin(psi)
         # Rᵀ a with R = Rz(ψ) Ry(θ) Rx(φ) (columns of R as rows), same as frames.world_to_body.
         return (
             ct * cs * ax + ct * ss * ay - st * az,
@@ -256,114 +304,149 @@ class Quadrotor:
         return s[9], s[10], s[11]
 
 
-def _constants(p: VehicleParams) -> tuple[float, ...]:
-    """Coefficients of eq. (49), computed once per vehicle."""
-    return (
-        (p.Jyy - p.Jzz) / p.Jxx, (p.Jzz - p.Jxx) / p.Jyy, (p.Jxx - p.Jyy) / p.Jzz,
-        p.Irr / p.Jxx, p.Irr / p.Jyy,
-        p.drag_rot[0] / p.Jxx, p.drag_rot[1] / p.Jyy, p.drag_rot[2] / p.Jzz,
-        1.0 / p.Jxx, 1.0 / p.Jyy, 1.0 / p.Jzz,
-        p.drag_xyz[0] / p.mass, p.drag_xyz[1] / p.mass, p.drag_xyz[2] / p.mass,
-        1.0 / p.mass, p.g, 1.0 if p.drag_rot_form == "abs" else 0.0,
-    )
+@cython.final
+@cython.cclass
+class Eq49:
+    """The coefficients of eq. (49) for one vehicle, and the ``D`` held over a step."""
 
+    ax: cython.double  # (J_yy - J_zz)/J_xx
+    ay: cython.double
+    az: cython.double
+    gx: cython.double  # I_r/J_xx
+    gy: cython.double
+    kf: cython.double  # ϑ_φ/J_xx
+    kt: cython.double
+    ks: cython.double
+    ijx: cython.double  # 1/J_xx
+    ijy: cython.double
+    ijz: cython.double
+    kx: cython.double  # ϑ_x/m
+    ky: cython.double
+    kz: cython.double
+    im: cython.double  # 1/m
+    g: cython.double
+    use_abs: cython.bint  # rotational drag φ̇|φ̇| (else φ̇², as printed)
+    d0: cython.double  # D_x..D_ψ of the current step
+    d1: cython.double
+    d2: cython.double
+    d3: cython.double
+    d4: cython.double
+    d5: cython.double
 
-# Eq. (49) for one set of stage values, written once: :func:`_acc` and the unrolled
-# :func:`_rk4` are generated from it (one RK4 step is four of these; a call per
-# stage, with its 12 arguments and result tuple, cost a quarter of the step:
-# 6.7 -> 5.1 µs, bench/bench_model.py).
-# ``{o}`` names the outputs; the other fields name the stage's inputs.
-_EQ49 = """\
-    cf, sf = cos({phi}), sin({phi})
-    ct, st = cos({th}), sin({th})
-    cs, ss = cos({psi}), sin({psi})
-    tm = {thrust} * im
-    if use_abs:
-        rf, rt, rs = abs({dphi}), abs({dth}), abs({dpsi})
-    else:
-        rf, rt, rs = {dphi}, {dth}, {dpsi}
-    {o}0 = -kx * {vx} + (cf * st * cs + sf * ss) * tm + d0
-    {o}1 = -ky * {vy} + (cf * st * ss - sf * cs) * tm + d1
-    {o}2 = -kz * {vz} - g + cf * ct * tm + d2
-    {o}3 = {dth} * {dpsi} * ax - gx * {om} * {dth} - kf * {dphi} * rf + ijx * {tphi} + d3
-    {o}4 = {dphi} * {dpsi} * ay + gy * {om} * {dphi} - kt * {dth} * rt + ijy * {tth} + d4
-    {o}5 = {dphi} * {dth} * az - ks * {dpsi} * rs + ijz * {tpsi} + d5
-"""
-_PROLOGUE = """\
-    (ax, ay, az, gx, gy, kf, kt, ks, ijx, ijy, ijz, kx, ky, kz, im, g, use_abs) = c
-    d0, d1, d2, d3, d4, d5 = d
-"""
+    def __init__(self, p: VehicleParams) -> None:
+        self.ax, self.ay, self.az = ((p.Jyy - p.Jzz) / p.Jxx, (p.Jzz - p.Jxx) / p.Jyy,
+                                     (p.Jxx - p.Jyy) / p.Jzz)
+        self.gx, self.gy = p.Irr / p.Jxx, p.Irr / p.Jyy
+        self.kf, self.kt, self.ks = (p.drag_rot[0] / p.Jxx, p.drag_rot[1] / p.Jyy,
+                                     p.drag_rot[2] / p.Jzz)
+        self.ijx, self.ijy, self.ijz = 1.0 / p.Jxx, 1.0 / p.Jyy, 1.0 / p.Jzz
+        self.kx, self.ky, self.kz = (p.drag_xyz[0] / p.mass, p.drag_xyz[1] / p.mass,
+                                     p.drag_xyz[2] / p.mass)
+        self.im, self.g = 1.0 / p.mass, p.g
+        self.use_abs = p.drag_rot_form == "abs"
+        self.hold(_ZERO6)
 
+    @cython.ccall
+    def hold(self, d: tuple) -> None:
+        """``D_x..D_ψ`` for the coming step (held over it, as eq. 49 adds them)."""
+        self.d0, self.d1, self.d2, self.d3, self.d4, self.d5 = d
 
-def _eq49(o: str, vel: str, ang: str, rate: str, wrench: str) -> str:
-    """:data:`_EQ49` for outputs ``o0..o5`` from stage variables ``vel0..2`` etc."""
-    return _EQ49.format(
-        o=o, vx=f"{vel}0", vy=f"{vel}1", vz=f"{vel}2", phi=f"{ang}0", th=f"{ang}1",
-        psi=f"{ang}2", dphi=f"{rate}0", dth=f"{rate}1", dpsi=f"{rate}2", thrust=f"{wrench}t",
-        tphi=f"{wrench}p", tth=f"{wrench}q", tpsi=f"{wrench}r", om=f"{wrench}o")
+    @cython.ccall
+    def acc(self, vx: cython.double, vy: cython.double, vz: cython.double,
+            phi: cython.double, th: cython.double, psi: cython.double,
+            dphi: cython.double, dth: cython.double, dpsi: cython.double,
+            u: tuple[cython.double, cython.double, cython.double, cython.double,
+                     cython.double]) -> tuple[cython.double, cython.double, cython.double,
+                                              cython.double, cython.double, cython.double]:
+        """Eq. (49): ``(ẍ, ÿ, z̈, φ̈, θ̈, ψ̈)`` for wrench ``u = (T, τφ, τθ, τψ, Ω_r)``."""
+        cf: cython.double = cos(phi)
+        sf: cython.double = sin(phi)
+        ct: cython.double = cos(th)
+        st: cython.double = sin(th)
+        cs: cython.double = cos(psi)
+        ss: cython.double = sin(psi)
+        tm: cython.double = u[0] * self.im
+        rf: cython.double = dphi
+        rt: cython.double = dth
+        rs: cython.double = dpsi
+        if self.use_abs:
+            rf, rt, rs = fabs(dphi), fabs(dth), fabs(dpsi)
+        om: cython.double = u[4]
+        return (
+            -self.kx * vx + (cf * st * cs + sf * ss) * tm + self.d0,
+            -self.ky * vy + (cf * st * ss - sf * cs) * tm + self.d1,
+            -self.kz * vz - self.g + cf * ct * tm + self.d2,
+            dth * dpsi * self.ax - self.gx * om * dth - self.kf * dphi * rf + self.ijx * u[1]
+            + self.d3,
+            dphi * dpsi * self.ay + self.gy * om * dphi - self.kt * dth * rt + self.ijy * u[2]
+            + self.d4,
+            dphi * dth * self.az - self.ks * dpsi * rs + self.ijz * u[3] + self.d5,
+        )
 
+    @cython.ccall
+    def rk4(self, s: list, h: cython.double,
+            u0: tuple[cython.double, cython.double, cython.double, cython.double,
+                      cython.double],
+            uh: tuple[cython.double, cython.double, cython.double, cython.double,
+                      cython.double],
+            ue: tuple[cython.double, cython.double, cython.double, cython.double,
+                      cython.double]) -> list:
+        """One classical RK4 step of eq. (49) from state ``s`` with ``D`` held.
 
-def _gen_acc_src() -> str:
-    return (
-        "def _acc(vx0, vx1, vx2, an0, an1, an2, ra0, ra1, ra2, u, d, c):\n"
-        + _PROLOGUE
-        + "    wt, wp, wq, wr, wo = u\n"
-        + _eq49("a", "vx", "an", "ra", "w")
-        + "    return a0, a1, a2, a3, a4, a5\n"
-    )
-
-
-def _gen_rk4_src() -> str:
-    """Classical RK4, stages unrolled; stage k's inputs are ``v{k}``, ``e{k}`` (angles), ``r{k}``.
-
-    Same operations in the same order as four :func:`_acc` calls on
-    ``v2 = v + h/2 a1``, ``η2 = η + h/2 η̇``, ... (bit-identical).
-    """
-    lines = [
-        "def _rk4(s, h, u0, uh, ue, d, c):",
-        "    x, y, z, v10, v11, v12, e10, e11, e12, r10, r11, r12 = s",
-        _PROLOGUE.rstrip("\n"),
-        "    u0t, u0p, u0q, u0r, u0o = u0",
-        "    uht, uhp, uhq, uhr, uho = uh",
-        "    uet, uep, ueq, uer, ueo = ue",
-        "    h2 = 0.5 * h",
-    ]
-    wrench = {1: "u0", 2: "uh", 3: "uh", 4: "ue"}
-    step = {2: "h2", 3: "h2", 4: "h"}
-    for k in range(1, 5):
-        if k > 1:
-            hk, j = step[k], k - 1
-            for i in range(3):  # v_k = v + h_k a_(k-1), η_k = η + h_k η̇_(k-1), η̇_k = η̇ + ...
-                lines.append(f"    v{k}{i} = v1{i} + {hk} * a{j}{i}")
-            for i in range(3):
-                lines.append(f"    r{k}{i} = r1{i} + {hk} * a{j}{i + 3}")
-            for i in range(3):
-                lines.append(f"    e{k}{i} = e1{i} + {hk} * r{j}{i}")
-        body = _eq49(f"a{k}", f"v{k}", f"e{k}", f"r{k}", wrench[k])
-        lines.append(body.rstrip("\n"))
-    lines.append("    h6 = h / 6.0")
-    out = []
-    for name, i in (("x", 0), ("y", 1), ("z", 2)):  # positions: stage velocities
-        out.append(f"{name} + h6 * (v1{i} + 2.0 * (v2{i} + v3{i}) + v4{i})")
-    for i in range(3):
-        out.append(f"v1{i} + h6 * (a1{i} + 2.0 * (a2{i} + a3{i}) + a4{i})")
-    for i in range(3):  # angles: stage rates
-        out.append(f"e1{i} + h6 * (r1{i} + 2.0 * (r2{i} + r3{i}) + r4{i})")
-    for i in range(3):
-        out.append(f"r1{i} + h6 * (a1{i + 3} + 2.0 * (a2{i + 3} + a3{i + 3}) + a4{i + 3})")
-    lines.append("    return [" + ", ".join(out) + "]")
-    return "\n".join(lines) + "\n"
-
-
-def _compile(src: str, name: str) -> Callable[..., Any]:
-    namespace: dict[str, Any] = {"cos": math.cos, "sin": math.sin}
-    exec(compile(src, f"<sim.model {name}>", "exec"), namespace)
-    return namespace[name]
-
-
-_acc = _compile(_gen_acc_src(), "_acc")
-_acc.__doc__ = """Eq. (49): ``(ẍ, ÿ, z̈, φ̈, θ̈, ψ̈)`` at ``(vx, vy, vz, φ, θ, ψ, φ̇, θ̇, ψ̇)``
-for wrench ``u = (T, τφ, τθ, τψ, Ω_r)``, ``D`` = ``d``, constants ``c`` (:func:`_constants`)."""
-_rk4 = _compile(_gen_rk4_src(), "_rk4")
-_rk4.__doc__ = """``_rk4(s, h, u0, uh, ue, d, c)``: one classical RK4 step of eq. (49) from state
-``s``, wrench at t0, t0 + h/2 (stages 2, 3) and t0 + h, ``D`` held; a new state list."""
+        The wrench is known at the stage times: ``u0`` at t0, ``uh`` at t0 + h/2
+        (stages 2 and 3), ``ue`` at t0 + h. Stage k evaluates eq. (49) at
+        ``v + h_k a_(k-1)``, ``η + h_k η̇_(k-1)``, ``η̇ + h_k η̈_(k-1)``.
+        """
+        x: cython.double = s[0]
+        y: cython.double = s[1]
+        z: cython.double = s[2]
+        v0: cython.double = s[3]
+        v1: cython.double = s[4]
+        v2: cython.double = s[5]
+        e0: cython.double = s[6]
+        e1: cython.double = s[7]
+        e2: cython.double = s[8]
+        r0: cython.double = s[9]
+        r1: cython.double = s[10]
+        r2: cython.double = s[11]
+        h2: cython.double = 0.5 * h
+        a1 = self.acc(v0, v1, v2, e0, e1, e2, r0, r1, r2, u0)
+        v20: cython.double = v0 + h2 * a1[0]
+        v21: cython.double = v1 + h2 * a1[1]
+        v22: cython.double = v2 + h2 * a1[2]
+        r20: cython.double = r0 + h2 * a1[3]
+        r21: cython.double = r1 + h2 * a1[4]
+        r22: cython.double = r2 + h2 * a1[5]
+        a2 = self.acc(v20, v21, v22, e0 + h2 * r0, e1 + h2 * r1, e2 + h2 * r2,
+                      r20, r21, r22, uh)
+        v30: cython.double = v0 + h2 * a2[0]
+        v31: cython.double = v1 + h2 * a2[1]
+        v32: cython.double = v2 + h2 * a2[2]
+        r30: cython.double = r0 + h2 * a2[3]
+        r31: cython.double = r1 + h2 * a2[4]
+        r32: cython.double = r2 + h2 * a2[5]
+        a3 = self.acc(v30, v31, v32, e0 + h2 * r20, e1 + h2 * r21, e2 + h2 * r22,
+                      r30, r31, r32, uh)
+        v40: cython.double = v0 + h * a3[0]
+        v41: cython.double = v1 + h * a3[1]
+        v42: cython.double = v2 + h * a3[2]
+        r40: cython.double = r0 + h * a3[3]
+        r41: cython.double = r1 + h * a3[4]
+        r42: cython.double = r2 + h * a3[5]
+        a4 = self.acc(v40, v41, v42, e0 + h * r30, e1 + h * r31, e2 + h * r32,
+                      r40, r41, r42, ue)
+        h6: cython.double = h / 6.0
+        return [
+            x + h6 * (v0 + 2.0 * (v20 + v30) + v40),
+            y + h6 * (v1 + 2.0 * (v21 + v31) + v41),
+            z + h6 * (v2 + 2.0 * (v22 + v32) + v42),
+            v0 + h6 * (a1[0] + 2.0 * (a2[0] + a3[0]) + a4[0]),
+            v1 + h6 * (a1[1] + 2.0 * (a2[1] + a3[1]) + a4[1]),
+            v2 + h6 * (a1[2] + 2.0 * (a2[2] + a3[2]) + a4[2]),
+            e0 + h6 * (r0 + 2.0 * (r20 + r30) + r40),
+            e1 + h6 * (r1 + 2.0 * (r21 + r31) + r41),
+            e2 + h6 * (r2 + 2.0 * (r22 + r32) + r42),
+            r0 + h6 * (a1[3] + 2.0 * (a2[3] + a3[3]) + a4[3]),
+            r1 + h6 * (a1[4] + 2.0 * (a2[4] + a3[4]) + a4[4]),
+            r2 + h6 * (a1[5] + 2.0 * (a2[5] + a3[5]) + a4[5]),
+        ]

@@ -20,8 +20,10 @@ plus the reaction torque ``−spin_i d ω_i²`` about z, so ::
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from array import array
+from collections.abc import Sequence
 
+import cython
 import numpy as np
 
 from sim.vehicle import VehicleParams
@@ -86,67 +88,75 @@ def hover_speeds(p: VehicleParams) -> list[float]:
     return [math.sqrt(v) for v in w2]
 
 
-def make_wrench(p: VehicleParams, efficiency: Sequence[float] | None = None
-                ) -> Callable[[Sequence[float]], Wrench]:
-    """A fast function rotor speeds -> ``(T, τφ, τθ, τψ, Ω_r)`` for this layout.
+def make_wrench(p: VehicleParams, efficiency: Sequence[float] | None = None) -> RotorWrench:
+    """A fast callable rotor speeds -> ``(T, τφ, τθ, τψ, Ω_r)`` for this layout.
 
-    Plain floats: it runs three times per RK4 step. Four rotors are unrolled.
-    ``efficiency`` (sim/events.py, motor degradation) scales rotor i's thrust
-    and reaction torque, ``e_i b ω_i²`` and ``e_i d ω_i²``; ``Ω_r`` is kinematic
-    and stays.
+    It runs three times per RK4 step. ``efficiency`` (sim/events.py, motor
+    degradation) scales rotor i's thrust and reaction torque, ``e_i b ω_i²`` and
+    ``e_i d ω_i²``; ``Ω_r`` is kinematic and stays.
     """
-    b, d = p.b, p.d
-    eff = [1.0] * len(p.rotors) if efficiency is None else [float(e) for e in efficiency]
-    if len(eff) != len(p.rotors):
-        raise ValueError(f"efficiency takes {len(p.rotors)} values, got {len(eff)}")
-    cy = [b * e * r.y for r, e in zip(p.rotors, eff, strict=True)]
-    cx = [-b * e * r.x for r, e in zip(p.rotors, eff, strict=True)]
-    cz = [-d * e * r.spin for r, e in zip(p.rotors, eff, strict=True)]
-    cg = [float(-r.spin) for r in p.rotors]
-    if any(e != 1.0 for e in eff):
-        cb = [b * e for e in eff]
+    return RotorWrench(p, efficiency)
 
-        def wrench_e(w: Sequence[float]) -> Wrench:
-            sq = [v * v for v in w]
-            return (
-                sum(c * a for c, a in zip(cb, sq, strict=True)),
-                sum(c * a for c, a in zip(cy, sq, strict=True)),
-                sum(c * a for c, a in zip(cx, sq, strict=True)),
-                sum(c * a for c, a in zip(cz, sq, strict=True)),
-                sum(c * v for c, v in zip(cg, w, strict=True)),
-            )
 
-        return wrench_e
-    if len(p.rotors) == 4:
-        y1, y2, y3, y4 = cy
-        x1, x2, x3, x4 = cx
-        z1, z2, z3, z4 = cz
-        g1, g2, g3, g4 = cg
+@cython.final
+@cython.cclass
+class RotorWrench:
+    """``(T, τφ, τθ, τψ, Ω_r)`` of rotor speeds ``ω``: the mixing equations of the module doc.
 
-        def wrench4(w: Sequence[float]) -> Wrench:
-            w1, w2, w3, w4 = w
-            a1, a2, a3, a4 = w1 * w1, w2 * w2, w3 * w3, w4 * w4
-            return (
-                b * (a1 + a2 + a3 + a4),
-                y1 * a1 + y2 * a2 + y3 * a3 + y4 * a4,
-                x1 * a1 + x2 * a2 + x3 * a3 + x4 * a4,
-                z1 * a1 + z2 * a2 + z3 * a3 + z4 * a4,
-                g1 * w1 + g2 * w2 + g3 * w3 + g4 * w4,
-            )
+    Sums run rotor by rotor, left to right; without an efficiency the thrust is
+    ``b Σ ω_i²``, with one ``Σ (e_i b) ω_i²``.
+    """
 
-        return wrench4
+    n: cython.Py_ssize_t
+    b: cython.double
+    scaled: cython.bint  # an efficiency other than 1 on some rotor
+    cb: cython.double[:]
+    cy: cython.double[:]
+    cx: cython.double[:]
+    cz: cython.double[:]
+    cg: cython.double[:]
 
-    def wrench_n(w: Sequence[float]) -> Wrench:
-        sq = [v * v for v in w]
-        return (
-            b * sum(sq),
-            sum(c * a for c, a in zip(cy, sq, strict=True)),
-            sum(c * a for c, a in zip(cx, sq, strict=True)),
-            sum(c * a for c, a in zip(cz, sq, strict=True)),
-            sum(c * v for c, v in zip(cg, w, strict=True)),
-        )
+    def __init__(self, p: VehicleParams, efficiency: Sequence[float] | None = None) -> None:
+        b, d = p.b, p.d
+        n = len(p.rotors)
+        eff = [1.0] * n if efficiency is None else [float(e) for e in efficiency]
+        if len(eff) != n:
+            raise ValueError(f"efficiency takes {n} values, got {len(eff)}")
+        self.n = n
+        self.b = b
+        self.scaled = any(e != 1.0 for e in eff)
+        self.cb = array("d", [b * e for e in eff])
+        self.cy = array("d", [b * e * r.y for r, e in zip(p.rotors, eff, strict=True)])
+        self.cx = array("d", [-b * e * r.x for r, e in zip(p.rotors, eff, strict=True)])
+        self.cz = array("d", [-d * e * r.spin for r, e in zip(p.rotors, eff, strict=True)])
+        self.cg = array("d", [float(-r.spin) for r in p.rotors])
 
-    return wrench_n
+    def __call__(self, w: Sequence[float]) -> Wrench:
+        return self.of(w)
+
+    @cython.ccall
+    def of(self, w: list | tuple) -> tuple[cython.double, cython.double, cython.double,
+                                            cython.double, cython.double]:
+        """The wrench of rotor speeds ``w`` (one value per rotor)."""
+        i: cython.Py_ssize_t
+        wi: cython.double
+        a: cython.double
+        t: cython.double = 0.0
+        tp: cython.double = 0.0
+        tq: cython.double = 0.0
+        tr: cython.double = 0.0
+        om: cython.double = 0.0
+        for i in range(self.n):
+            wi = w[i]
+            a = wi * wi
+            t = t + self.cb[i] * a if self.scaled else t + a
+            tp = tp + self.cy[i] * a if i else self.cy[i] * a
+            tq = tq + self.cx[i] * a if i else self.cx[i] * a
+            tr = tr + self.cz[i] * a if i else self.cz[i] * a
+            om = om + self.cg[i] * wi if i else self.cg[i] * wi
+        if not self.scaled:
+            t = self.b * t
+        return t, tp, tq, tr, om
 
 
 def headroom(p: VehicleParams, thrust: np.ndarray, torques: np.ndarray) -> np.ndarray:

@@ -1,0 +1,91 @@
+"""Which modules of the per-step core run compiled, and the switch to run them as Python.
+
+The per-step core (``CORE_MODULES``) is plain, type-annotated Python that
+Cython compiles in pure-Python mode when fomav is installed (``setup.py``):
+each algorithm has one source, and that source also runs unchanged as
+Python. Python's import system prefers the compiled extension beside a
+``.py``; this module's finder overrides that choice in two cases:
+
+* ``FOMAV_PURE_PYTHON=1`` in the environment: every core module is imported
+  from its ``.py`` (tests compare the two; a debugger can step through it);
+* the ``.py`` is newer than its compiled extension (edited since the last
+  build): the source runs, so an edit is never shadowed by stale machine
+  code. ``make`` rebuilds what is stale.
+
+It is installed by ``mavshared/__init__.py``, which both sides import before
+any core module. ``python -m mavshared`` prints the state of each.
+"""
+
+from __future__ import annotations
+
+import importlib.abc
+import importlib.machinery
+import importlib.util
+import os
+import sys
+from pathlib import Path
+from types import ModuleType
+
+ENV_PURE = "FOMAV_PURE_PYTHON"
+
+# The modules compiled by setup.py: the per-step path of the simulator, the flight
+# controller and the in-process loop (docs/performance.md says why these).
+CORE_MODULES: tuple[str, ...] = (
+    "sim.model",
+    "sim.rotors",
+)
+
+
+def pure_python_forced() -> bool:
+    """True when the environment asks for the core as plain Python."""
+    return os.environ.get(ENV_PURE, "") not in ("", "0")
+
+
+class _CoreFinder(importlib.abc.MetaPathFinder):
+    """Finds a core module's compiled extension, or its source where that must win."""
+
+    def __init__(self, pure: bool) -> None:
+        self.pure = pure
+
+    def find_spec(self, name: str, path=None, target: ModuleType | None = None):
+        if name not in CORE_MODULES:
+            return None
+        spec = importlib.machinery.PathFinder.find_spec(name, path)
+        if spec is None or not isinstance(spec.loader, importlib.machinery.ExtensionFileLoader):
+            return spec
+        source = Path(spec.origin or "").with_name(name.rpartition(".")[2] + ".py")
+        if not source.exists():
+            return spec
+        if self.pure or source.stat().st_mtime > Path(spec.origin or "").stat().st_mtime:
+            return importlib.util.spec_from_file_location(name, source)
+        return spec
+
+
+def install() -> None:
+    """Put the core finder first on ``sys.meta_path`` (once)."""
+    if not any(isinstance(f, _CoreFinder) for f in sys.meta_path):
+        sys.meta_path.insert(0, _CoreFinder(pure_python_forced()))
+
+
+def is_compiled(module: ModuleType) -> bool:
+    """True when ``module`` was loaded from a compiled extension."""
+    return isinstance(getattr(module, "__loader__", None),
+                      importlib.machinery.ExtensionFileLoader)
+
+
+def status() -> dict[str, bool]:
+    """``module name -> compiled`` for every core module (imports them)."""
+    return {name: is_compiled(importlib.import_module(name)) for name in CORE_MODULES}
+
+
+def summary() -> str:
+    """One line: how the core runs in this process."""
+    st = status()
+    n = sum(st.values())
+    if n == len(st):
+        return f"per-step core compiled ({n} modules)"
+    why = f"{ENV_PURE} is set" if pure_python_forced() else "not built, or edited since"
+    if n == 0:
+        return f"per-step core runs as plain Python ({why})"
+    plain = ", ".join(k for k, v in st.items() if not v)
+    return f"per-step core compiled except {plain} ({why})"

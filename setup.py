@@ -1,0 +1,54 @@
+"""Build of the compiled per-step core (docs/performance.md); everything else is in pyproject.toml.
+
+The modules of ``mavshared.compiled.CORE_MODULES`` are plain, type-annotated
+Python that Cython compiles in pure-Python mode. Where no C compiler (or no
+Cython) is present the build says so in one line and installs the same
+sources as plain Python: fomav works, slower.
+"""
+
+import os
+import runpy
+import sys
+
+from setuptools import setup
+from setuptools.command.build_ext import build_ext
+
+CORE = runpy.run_path(os.path.join("mavshared", "compiled.py"))["CORE_MODULES"]
+NO_COMPILER = ("fomav: no C compiler or Cython here: the per-step core is installed as plain "
+               "Python (slower; docs/performance.md)")
+
+
+def _extensions():
+    if os.environ.get("FOMAV_NO_COMPILE", "") not in ("", "0"):
+        return []
+    try:
+        from Cython.Build import cythonize
+        from setuptools import Extension
+    except ImportError:
+        print(NO_COMPILER, file=sys.stderr)
+        return []
+    exts = [Extension(name, [name.replace(".", "/") + ".py"],
+                      # bit-identical to the interpreter: no fused multiply-add contraction
+                      extra_compile_args=["-O2", "-ffp-contract=off"])
+            for name in CORE]
+    return cythonize(exts, language_level=3, quiet=True,
+                     compiler_directives={"binding": True, "embedsignature": False})
+
+
+class OptionalBuildExt(build_ext):
+    """Compile what can be compiled; without a compiler, leave the plain sources."""
+
+    def run(self):
+        try:
+            super().run()
+        except Exception as exc:  # noqa: BLE001 (any compiler or platform failure)
+            print(f"{NO_COMPILER}: {exc}", file=sys.stderr)
+
+    def build_extension(self, ext):
+        try:
+            super().build_extension(ext)
+        except Exception as exc:  # noqa: BLE001
+            print(f"{NO_COMPILER}: {ext.name}: {exc}", file=sys.stderr)
+
+
+setup(ext_modules=_extensions(), cmdclass={"build_ext": OptionalBuildExt})

@@ -1,0 +1,111 @@
+"""The compiled per-step core and its plain-Python source fly the same flights, bit for bit.
+
+Each core module (``mavshared.compiled.CORE_MODULES``) has one source; Cython
+compiles it where a C compiler is present and the interpreter runs it
+otherwise or under ``FOMAV_PURE_PYTHON=1``. These tests start real
+interpreters in both modes and compare what they compute.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import sysconfig
+from pathlib import Path
+
+import pytest
+
+from mavshared.compiled import CORE_MODULES, ENV_PURE, pure_python_forced, status
+from tests.reference_runs import CONTROLLERS, PAPER
+
+ROOT = Path(__file__).resolve().parent.parent
+REFERENCE = json.loads((ROOT / "tests" / "data" / "inprocess_reference.json").read_text())
+SHORT = 6.0  # s: the horizon of the plain-Python flights (about 10 s of interpreter each)
+
+
+def _env(pure: bool) -> dict[str, str]:
+    env = {k: v for k, v in os.environ.items() if k != ENV_PURE}
+    if pure:
+        env[ENV_PURE] = "1"
+    env["PYTHONPATH"] = str(ROOT)
+    return env
+
+
+def _digests(pure: bool, duration: float | None) -> dict[str, dict]:
+    code = ("import json, sys; from tests.reference_runs import digest, PAPER, CONTROLLERS; "
+            "from mavshared.compiled import status; "
+            f"d = {{f'{{s}}/{{c}}': digest(s, c, {duration!r}) "
+            "for s in PAPER for c in CONTROLLERS}; "
+            "json.dump({'status': status(), 'digests': d}, sys.stdout)")
+    out = subprocess.run([sys.executable, "-c", code], env=_env(pure), cwd=ROOT,
+                         capture_output=True, text=True, timeout=600, check=True)
+    result = json.loads(out.stdout)
+    assert all(v is (not pure) for v in result["status"].values()) or not _compiler(), \
+        result["status"]
+    return result["digests"]
+
+
+def _compiler() -> bool:
+    cc = (sysconfig.get_config_var("CC") or "cc").split()[0]
+    return shutil.which(cc) is not None
+
+
+def test_core_is_compiled_where_a_compiler_is() -> None:
+    """`make` built every core module; none is shadowed by its source."""
+    if pure_python_forced() or not _compiler():
+        assert not any(status().values())
+    else:
+        assert status() == {name: True for name in CORE_MODULES}
+
+
+def test_the_switch_runs_the_sources() -> None:
+    out = subprocess.run([sys.executable, "-m", "mavshared"], env=_env(True), cwd=ROOT,
+                         capture_output=True, text=True, timeout=60, check=True).stdout
+    assert out.count("plain Python") == len(CORE_MODULES) + 1
+    assert f"{ENV_PURE} is set" in out
+
+
+def test_an_edited_source_is_not_shadowed_by_its_stale_build(tmp_path: Path) -> None:
+    """A .py newer than its extension runs as Python (the edit is what runs)."""
+    for pkg in ("sim", "mavshared"):
+        shutil.copytree(ROOT / pkg, tmp_path / pkg)
+    src = tmp_path / "sim" / "model.py"
+    src.write_text(src.read_text() + "\nEDITED = True\n")
+    os.utime(src, None)
+    ext = [p for p in (tmp_path / "sim").glob("model.*") if p.suffix in (".so", ".pyd")]
+    for p in ext:
+        os.utime(p, (src.stat().st_mtime - 10, src.stat().st_mtime - 10))
+    code = ("import sim.model as m; from mavshared.compiled import is_compiled; "
+            "print(getattr(m, 'EDITED', False), is_compiled(m))")
+    env = _env(False) | {"PYTHONPATH": str(tmp_path)}
+    out = subprocess.run([sys.executable, "-c", code], env=env, cwd=tmp_path,
+                         capture_output=True, text=True, timeout=60, check=True).stdout
+    assert out.split() == ["True", "False"]
+
+
+@pytest.fixture(scope="module")
+def compiled_short() -> dict[str, dict]:
+    return _digests(pure=False, duration=SHORT)
+
+
+def test_plain_python_flies_the_paper_scenarios_as_the_compiled_core(compiled_short) -> None:
+    """Three paper scenarios x three controllers, in process: same series and metrics."""
+    plain = _digests(pure=True, duration=SHORT)
+    assert plain.keys() == compiled_short.keys() == {f"{s}/{c}" for s in PAPER
+                                                     for c in CONTROLLERS}
+    for key, d in plain.items():
+        assert d == compiled_short[key], key
+
+
+def test_the_paper_scenarios_fly_as_the_reference_says() -> None:
+    """Whole flights, bit for bit against tests/data/inprocess_reference.json.
+
+    The reference was written by the interpreted core before it was compiled;
+    a change of behaviour regenerates it (tests/reference_runs.py says how).
+    """
+    full = _digests(pure=pure_python_forced(), duration=None)
+    for key, d in full.items():
+        assert d == REFERENCE[key], key

@@ -73,6 +73,23 @@ def is_compiled(module: ModuleType) -> bool:
                       importlib.machinery.ExtensionFileLoader)
 
 
+def unbuilt() -> list[str]:
+    """Core modules with no compiled extension beside their source (nothing is imported)."""
+    out = []
+    for name in CORE_MODULES:
+        pkg, _, leaf = name.rpartition(".")
+        spec = importlib.util.find_spec(pkg)
+        folders = list(spec.submodule_search_locations or []) if spec else []
+        if not any(Path(f, leaf + suffix).exists() for f in folders
+                   for suffix in importlib.machinery.EXTENSION_SUFFIXES):
+            out.append(name)
+    return out
+
+
+NOT_BUILT = ("fomav: note: the per-step core is not compiled here (no C compiler at install, "
+             "or not built: make core); it runs as plain Python, slower")
+
+
 def status() -> dict[str, bool]:
     """``module name -> compiled`` for every core module (imports them)."""
     return {name: is_compiled(importlib.import_module(name)) for name in CORE_MODULES}

@@ -109,3 +109,10 @@ def test_the_paper_scenarios_fly_as_the_reference_says() -> None:
     full = _digests(pure=pure_python_forced(), duration=None)
     for key, d in full.items():
         assert d == REFERENCE[key], key
+
+
+def test_every_core_module_has_its_build_beside_it() -> None:
+    """What `fomav` checks (without importing) to say the core is not compiled."""
+    from mavshared.compiled import unbuilt
+
+    assert unbuilt() == ([] if _compiler() else list(CORE_MODULES))

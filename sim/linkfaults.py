@@ -2,10 +2,12 @@
 
 The entries, their decisions and the wall-clock queue are shared with the
 flight controller (which applies ``link: gcs`` entries on the GCS link); here
-they get the simulator's error class and its lockstep loop. ``link: sim``
-entries act on the sim link, ``direction`` ``out`` is what the simulator sends
-(sensor frames, heartbeats), ``in`` what it receives. Semantics
-(docs/sim.md, "Link faults"):
+they get the simulator's error class and their lockstep schedule,
+:class:`FaultedLink`, which the one lockstep loop (``sim/server.py``) asks what
+goes out at each step and which answer is in force. ``link: sim`` entries act
+on the sim link, ``direction`` ``out`` is what the simulator sends (sensor
+frames, heartbeats), ``in`` what it receives. Semantics (docs/sim.md, "Link
+faults"):
 
 * **real time**: delays are wall-clock seconds; every datagram the simulator
   sends (sensor frames, heartbeats) and every one it receives goes through;
@@ -24,8 +26,7 @@ entries act on the sim link, ``direction`` ``out`` is what the simulator sends
 from __future__ import annotations
 
 import heapq
-import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from mavshared import linkfaults as _shared
@@ -74,73 +75,69 @@ class LinkFaultModel(_shared.LinkFaultModel):
         super().__init__(faults, seed, link="sim")
 
 
-# --- lockstep: the loop, counted in sensor steps ----------------------------------------
+# --- lockstep: the schedule, counted in sensor steps ------------------------------------
 
-def run_lockstep(srv: Any) -> int:
-    """The simulator's lockstep loop with link faults (``sim.server.SimServer`` ``srv``).
+Send = Callable[[bytes], None]
+TruthFrames = Callable[[int, Any], bytes]  # (step, sensor snapshot) -> truth frames, or b""
 
-    Same exchange as ``SimServer._run_lockstep`` (one answer per delivered
-    frame, watchdog, loss handling), with the schedule of the module docstring.
+
+class FaultedLink:
+    """The lockstep loop's sim link with faults (``sim.server.LockstepLink``).
+
+    The schedule of the module docstring: the frames of ``t_k`` (one datagram,
+    truth included) are queued for their due steps, an answer for its own; the
+    loop waits only for a frame newer than every one delivered before. ``send``
+    puts a datagram on the wire, ``truth`` builds a step's truth frames.
     """
-    model: LinkFaultModel = srv.link_faults
-    total = srv._steps_total()
-    period = srv.period_us * 1e-6
-    out_q: list[tuple[int, int, int, bytes]] = []  # (due step, seq, stamp µs, datagram)
-    in_q: list[tuple[int, int, Any]] = []  # (due step, seq, actuator message)
-    seq = 0
-    held: Any = None
-    fc_last = -1  # newest stamp the controller has been given
-    last: tuple[int, bytes] | None = None
-    k = 0
-    while not srv.stop_requested and (total is None or k < total):
-        t_us = k * srv.period_us
-        datagram = srv._frames(k)
-        last = (t_us, datagram)
-        delays = [0.0] if k == 0 else model.decide("out", k * period)
-        for d in delays:
-            seq += 1
-            heapq.heappush(out_q, (k + round(d / period), seq, t_us, datagram))
-        srv._heartbeat()
+
+    def __init__(self, model: LinkFaultModel, period_us: int, send: Send,
+                 truth: TruthFrames) -> None:
+        self.model = model
+        self.period = period_us * 1e-6
+        self._send, self._truth = send, truth
+        self._out: list[tuple[int, int, int, bytes]] = []  # (due step, seq, stamp µs, datagram)
+        self._in: list[tuple[int, int, Any]] = []  # (due step, seq, actuator message)
+        self._seq = 0
+        self._held: Any = None  # the command in force
+        self._fc_last = -1  # newest stamp the controller has been given
+        self._last: tuple[int, bytes] | None = None  # the newest frame made
+
+    def _queue(self, queue: list[Any], k: int, direction: str, item: tuple[Any, ...]) -> None:
+        """Schedule ``item`` for each copy the faults let through (``t_0``: never faulted)."""
+        period = self.period
+        for d in ([0.0] if k == 0 else self.model.decide(direction, k * period)):
+            self._seq += 1
+            heapq.heappush(queue, (k + round(d / period), self._seq, *item))
+
+    def out(self, k: int, stamp: int, sensors: bytes, snap: Any) -> tuple[int, bytes] | None:
+        """Send the frames due at step ``k``, oldest first; the newest new one is awaited."""
+        datagram = sensors + self._truth(k, snap)
+        self._last = (stamp, datagram)
+        self._queue(self._out, k, "out", (stamp, datagram))
         newest: tuple[int, bytes] | None = None
-        while out_q and out_q[0][0] <= k:
-            _, _, stamp, data = heapq.heappop(out_q)
-            srv._send(data)
-            if stamp > fc_last:
-                fc_last = stamp
-                newest = (stamp, data)
-        if newest is not None:
-            code = _exchange(srv, newest)
-            if code is not None:
-                return code
-            answer = srv._answer
-            for d in ([0.0] if k == 0 else model.decide("in", k * period)):
-                seq += 1
-                heapq.heappush(in_q, (k + round(d / period), seq, answer))
-        while in_q and in_q[0][0] <= k:
-            held = heapq.heappop(in_q)[2]
-        srv._advance(k, srv._motors(held))
-        k += 1
-    if last is not None and fc_last < last[0] and not srv.stop_requested:
-        srv._send(last[1])  # the controller's last step: delivered, answered, not integrated
-        code = _exchange(srv, last)
-        if code is not None:
-            return code
-    return 0
+        queue = self._out
+        while queue and queue[0][0] <= k:
+            _, _, t_us, data = heapq.heappop(queue)
+            self._send(data)
+            if t_us > self._fc_last:
+                self._fc_last = t_us
+                newest = (t_us, data)
+        return newest
 
+    def command(self, k: int, answer: Any) -> Any:
+        """Queue ``answer`` (if any); the last one due at step ``k`` is in force."""
+        if answer is not None:
+            self._queue(self._in, k, "in", (answer,))
+        queue = self._in
+        while queue and queue[0][0] <= k:
+            self._held = heapq.heappop(queue)[2]
+        return self._held
 
-def _exchange(srv: Any, frame: tuple[int, bytes]) -> int | None:
-    """Wait for the answer to ``frame`` (stamp, datagram); an exit code if the run ends."""
-    srv._expect_us = frame[0]
-    srv._answer = None
-    outcome = srv._await_answer(frame[1])
-    if outcome == "ok":
-        srv.stats.answered += 1
-        return None
-    if outcome == "stop":
-        return 0
-    if outcome == "lost" and srv.opts.on_loss == "free-run":
-        print("sim: controller lost; free-running in real time", file=sys.stderr)
-        srv.link_faults = None  # free-running: the faults end with the exchange
-        return srv._run_realtime(srv.stats.steps, from_lockstep=True)
-    return srv._report_loss(outcome)
-
+    def last(self) -> tuple[int, bytes] | None:
+        """The newest frame, sent now if the controller never had it (it ends on that step)."""
+        frame = self._last
+        if frame is None or self._fc_last >= frame[0]:
+            return None
+        self._send(frame[1])
+        self._fc_last = frame[0]
+        return frame

@@ -1,15 +1,18 @@
 """The simulator process's loop: the sim link over UDP, in lockstep or in real time.
 
 Lockstep (default; docs/sim.md, "Lockstep protocol"): send HIL_SENSOR (+
-HIL_STATE_QUATERNION truth, + HIL_GPS when due) stamped ``time_usec = t_k`` in
-one datagram, wait for the HIL_ACTUATOR_CONTROLS with ``flags`` bit 0 set and
-``time_usec == t_k``, apply its ``controls[0..n-1]`` (zero unless ``mode`` has
-the armed bit), integrate to ``t_k+1``. Waiting is a bounded spin (an answer
-usually comes within ~100 µs, and a blocking wake-up from the other core costs
-~80 µs: ARCHITECTURE.md) and then a blocking poll with a timeout; a real-time
-watchdog re-sends the last datagram after ``resend_timeout`` and gives up after
-``loss_timeout`` (exit, or free-run in real time). Never a silent hang, never an
-unbounded busy loop.
+HIL_GPS when due) stamped ``time_usec = t_k``, then the truth
+(HIL_STATE_QUATERNION, ODOMETRY) in a second datagram, wait for the
+HIL_ACTUATOR_CONTROLS with ``flags`` bit 0 set and ``time_usec == t_k``, apply
+its ``controls[0..n-1]`` (zero unless ``mode`` has the armed bit), integrate to
+``t_k+1``. One loop serves every link: what goes out at step k and which
+answer is in force is asked of a :class:`LockstepLink` (:class:`CleanLink`
+here; :class:`sim.linkfaults.FaultedLink` with link faults, one datagram a
+frame). Waiting is a bounded spin (an answer usually comes within ~100 µs, and
+a blocking wake-up from the other core costs ~80 µs: ARCHITECTURE.md) and then
+a blocking poll with a timeout; a real-time watchdog re-sends the last
+datagram after ``resend_timeout`` and gives up after ``loss_timeout`` (exit, or
+free-run in real time). Never a silent hang, never an unbounded busy loop.
 
 Real time (``realtime=True``): releases at ``t_start + k T / speed`` from the
 monotonic clock (no drift), stepping with the latest actuator frame; late
@@ -35,7 +38,7 @@ import time
 from array import array
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -43,7 +46,7 @@ from mavshared import codec
 from mavshared.rtsched import DEFAULT_RT_PRIORITY, precise_timers, realtime_priority
 from sim.errors import SimConfigError
 from sim.faults import SensorFaults
-from sim.linkfaults import LinkFaultModel, RealtimeLink, run_lockstep
+from sim.linkfaults import FaultedLink, LinkFaultModel, RealtimeLink, Send, TruthFrames
 from sim.model import Quadrotor
 from sim.sensors import Sensors, snapshot
 from sim.world import World
@@ -147,6 +150,50 @@ class Recorder:
                 meta=np.array(json.dumps(meta)),
             )
         os.replace(tmp, path)
+
+
+class LockstepLink(Protocol):
+    """What the lockstep loop asks the sim link at step ``k`` (one loop, any link).
+
+    A frame is ``(stamp µs, datagram)``. :meth:`out` sends what goes out at step
+    ``k`` and names the frame whose answer the loop waits for (``None``: no
+    wait); :meth:`command` is told that answer (``None`` if none) and gives the
+    actuator frame in force over ``[t_k, t_k+1)``; :meth:`last` is the frame
+    still owed to the controller after the last step.
+    """
+
+    def out(self, k: int, stamp: int, sensors: bytes, snap: Any) -> tuple[int, bytes] | None: ...
+
+    def command(self, k: int, answer: Any) -> Any: ...
+
+    def last(self) -> tuple[int, bytes] | None: ...
+
+
+class CleanLink:
+    """The sim link without faults: each step's frames go out at once, their answer is in force.
+
+    The truth follows the sensors in a second datagram, built while the
+    controller works on them (docs/sitl.md); a re-send carries both in one.
+    """
+
+    __slots__ = ("_send", "_truth")
+
+    def __init__(self, send: Send, truth: TruthFrames) -> None:
+        self._send, self._truth = send, truth
+
+    def out(self, k: int, stamp: int, sensors: bytes, snap: Any) -> tuple[int, bytes]:
+        send = self._send
+        send(sensors)
+        truth = self._truth(k, snap)
+        if truth:
+            send(truth)
+        return stamp, sensors + truth
+
+    def command(self, k: int, answer: Any) -> Any:
+        return answer
+
+    def last(self) -> None:
+        return None
 
 
 class SimServer:
@@ -384,34 +431,58 @@ class SimServer:
         return code
 
     def _run_lockstep(self) -> int:
-        if self.link_faults is not None:
-            return run_lockstep(self)  # sim/linkfaults.py: the same exchange, faulted
+        """Step ``k``: the link sends what is due, the loop waits for the answer, integrates.
+
+        Which frames go out at step ``k`` and which answer is in force is the
+        link's (:class:`LockstepLink`; link faults in :mod:`sim.linkfaults`); the
+        exchange, its watchdog and the integration are this loop's, for every link.
+        """
         total = self._steps_total()
+        link = self._lockstep_link()
         k = 0
         while not self.stop_requested and (total is None or k < total):
             snap = snapshot(self.model)
             sensors = self._sensor_frames(k, snap)
-            self._expect_us = k * self.period_us
-            self._answer = None
             self._heartbeat()
-            self._send(sensors)
-            # the truth follows in a second datagram, built while the controller works on
-            # the sensors (docs/sitl.md); a re-send carries both in one
-            truth = self._truth_frames(k, snap)
-            if truth:
-                self._send(truth)
-            outcome = self._await_answer(sensors + truth)
-            if outcome == "stop":
-                break
-            if outcome in ("lost", "no-peer"):
-                if outcome == "lost" and self.opts.on_loss == "free-run":
-                    print("sim: controller lost; free-running in real time", file=sys.stderr)
-                    return self._run_realtime(k, from_lockstep=True)
-                return self._report_loss(outcome)
-            self.stats.answered += 1
-            self._advance(k, self._motors(self._answer))
+            frame = link.out(k, k * self.period_us, sensors, snap)
+            answer = None
+            if frame is not None:
+                code = self._exchange(frame)
+                if code is not None:
+                    return code
+                answer = self._answer
+            self._advance(k, self._motors(link.command(k, answer)))
             k += 1
+        frame = None if self.stop_requested else link.last()
+        if frame is not None:  # the controller's last step: delivered, answered, not integrated
+            code = self._exchange(frame)
+            if code is not None:
+                return code
         return EXIT_OK
+
+    def _lockstep_link(self) -> LockstepLink:
+        if self.link_faults is None:
+            return CleanLink(self._send, self._truth_frames)
+        return FaultedLink(self.link_faults, self.period_us, self._send, self._truth_frames)
+
+    def _exchange(self, frame: tuple[int, bytes]) -> int | None:
+        """Wait for the answer to ``frame`` (stamp µs, datagram); ``None`` when it came.
+
+        Otherwise the run ends here: the exit code (free-running in real time
+        first, with ``--on-loss free-run``).
+        """
+        self._expect_us = frame[0]
+        self._answer = None
+        outcome = self._await_answer(frame[1])
+        if outcome == "ok":
+            self.stats.answered += 1
+            return None
+        if outcome == "stop":
+            return EXIT_OK
+        if outcome == "lost" and self.opts.on_loss == "free-run":
+            print("sim: controller lost; free-running in real time", file=sys.stderr)
+            return self._run_realtime(self.stats.steps, from_lockstep=True)
+        return self._report_loss(outcome)
 
     def _report_loss(self, outcome: str) -> int:
         if outcome == "no-peer":
@@ -469,7 +540,7 @@ class SimServer:
         ``t_k``. Entered from a lost lockstep run, the frames of ``k0`` are out.
         """
         total = self._steps_total()
-        if self.link_faults is not None:
+        if self.link_faults is not None and not from_lockstep:  # free-running: faults end
             self._rt_link = RealtimeLink(self.link_faults)
         precise_timers()
         self.stats.extra["scheduling"] = realtime_priority(self.opts.rt_priority)

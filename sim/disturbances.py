@@ -30,114 +30,21 @@ simulator and the in-process loop both call.
 
 from __future__ import annotations
 
-import ast
 import math
-import operator
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from sim import events, wind
 from sim.errors import SimConfigError
+from sim.fields import Fields
 from sim.vehicle import VehicleParams
 
 AXES = ("x", "y", "z", "phi", "theta", "psi")
 KINDS = ("acceleration", "force", "torque")
 COMMON_KEYS = ("type", "axis", "kind", "start", "end", "label")
-
-# --- a tiny safe evaluator for times and amplitudes ------------------------------
-
-_NAMES = {"pi": math.pi, "inf": math.inf}
-_BINOPS: dict[type, Callable[[float, float], float]] = {
-    ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul,
-    ast.Div: operator.truediv, ast.Pow: operator.pow,
-}
-_UNOPS: dict[type, Callable[[float], float]] = {ast.USub: operator.neg, ast.UAdd: operator.pos}
-
-
-def _eval_node(node: ast.AST) -> float:
-    if isinstance(node, ast.Expression):
-        return _eval_node(node.body)
-    if isinstance(node, ast.Constant) and type(node.value) in (int, float):
-        return float(node.value)
-    if isinstance(node, ast.Name) and node.id in _NAMES:
-        return _NAMES[node.id]
-    if isinstance(node, ast.BinOp) and type(node.op) in _BINOPS:
-        return _BINOPS[type(node.op)](_eval_node(node.left), _eval_node(node.right))
-    if isinstance(node, ast.UnaryOp) and type(node.op) in _UNOPS:
-        return _UNOPS[type(node.op)](_eval_node(node.operand))
-    raise ValueError("unsupported expression")
-
-
-def eval_number(text: str) -> float:
-    """``"5/7*pi"`` -> float: numbers, ``pi``, ``inf``, ``+ - * / **`` and parentheses only."""
-    if len(text) > 100:
-        raise ValueError("expression too long")
-    try:
-        value = _eval_node(ast.parse(text.strip(), mode="eval"))
-    except (SyntaxError, ZeroDivisionError, OverflowError, TypeError) as exc:
-        raise ValueError(str(exc)) from None
-    if math.isnan(value):
-        raise ValueError("not a number")
-    return value
-
-
-class _Fields:
-    """Reads one entry's keys, naming ``source: path.key`` in every error."""
-
-    def __init__(self, raw: Mapping[str, Any], where: str,
-                 seed: np.random.SeedSequence | None = None) -> None:
-        self.raw, self.where = raw, where
-        self.seed = seed  # the entry's own noise stream (stochastic entries)
-
-    def fail(self, key: str, expected: str, value: Any = None, show: bool = True,
-             got: str | None = None) -> SimConfigError:
-        if got is None:
-            got = f" (got {value!r})" if show else ""
-        else:
-            got = f" (got {got})"
-        return SimConfigError(f"{self.where}.{key}: {expected}{got}")
-
-    def number(self, key: str, default: float | None = None, finite: bool = True) -> float:
-        if key not in self.raw:
-            if default is None:
-                raise SimConfigError(f"{self.where}.{key}: missing (expected a number)")
-            return default
-        value = self.raw[key]
-        if isinstance(value, bool):
-            raise self.fail(key, "must be a number", value)
-        if isinstance(value, int | float):
-            out = float(value)
-        elif isinstance(value, str):
-            try:
-                out = eval_number(value)
-            except ValueError:
-                raise self.fail(
-                    key, "must be a number or an expression of pi such as '5/7*pi'", value
-                ) from None
-        else:
-            raise self.fail(key, "must be a number", value)
-        if math.isnan(out) or (finite and math.isinf(out)):
-            raise self.fail(key, "must be a finite number", value)
-        return out
-
-    def choice(self, key: str, options: Sequence[str], default: str | None = None) -> str:
-        value = self.raw.get(key, default)
-        if value is None:
-            raise SimConfigError(
-                f"{self.where}.{key}: missing (expected one of {', '.join(options)})"
-            )
-        if value not in options:
-            raise self.fail(key, f"must be one of {', '.join(options)}", value)
-        return value
-
-    def flag(self, key: str, default: bool) -> bool:
-        value = self.raw.get(key, default)
-        if not isinstance(value, bool):
-            raise self.fail(key, "must be true or false", value)
-        return value
-
 
 # --- entry types ------------------------------------------------------------------
 
@@ -162,7 +69,7 @@ class Entry:
         self.window = window
 
     @classmethod
-    def parse(cls, fields: _Fields, window: Window) -> Entry:
+    def parse(cls, fields: Fields, window: Window) -> Entry:
         raise NotImplementedError
 
     def shape(self, t: float) -> float:
@@ -197,18 +104,18 @@ class Sinusoids(Entry):
         self.terms = [(a, w, ph + (math.pi / 2 if is_cos else 0.0)) for a, w, ph, is_cos in terms]
 
     @classmethod
-    def parse(cls, fields: _Fields, window: Window) -> Entry:
+    def parse(cls, fields: Fields, window: Window) -> Entry:
         raw = fields.raw.get("terms")
         if not isinstance(raw, list) or not raw:
             raise fields.fail("terms", "must be a non-empty list of {amp, freq, phase, fn}", raw)
         terms = []
         for j, term in enumerate(raw):
-            tf = _Fields(term if isinstance(term, dict) else {}, f"{fields.where}.terms[{j}]")
+            tf = Fields(term if isinstance(term, dict) else {}, f"{fields.where}.terms[{j}]")
             if not isinstance(term, dict):
                 raise SimConfigError(
                     f"{tf.where}: expected {{amp, freq, phase, fn}} (got {term!r})"
                 )
-            _check_keys(tf, cls.term_keys)
+            tf.check_keys(cls.term_keys)
             fn = tf.choice("fn", ("sin", "cos"), "sin")
             amp, freq = tf.number("amp"), tf.number("freq")
             terms.append((amp, freq, tf.number("phase", 0.0), fn == "cos"))
@@ -237,7 +144,7 @@ class Step(Entry):
         self.value = value
 
     @classmethod
-    def parse(cls, fields: _Fields, window: Window) -> Entry:
+    def parse(cls, fields: Fields, window: Window) -> Entry:
         return cls(window, fields.number("value"))
 
     def shape(self, t: float) -> float:
@@ -260,7 +167,7 @@ class Ramp(Entry):
         self.slope = (v1 - v0) / (end - window.start)
 
     @classmethod
-    def parse(cls, fields: _Fields, window: Window) -> Entry:
+    def parse(cls, fields: Fields, window: Window) -> Entry:
         if math.isinf(window.end):
             raise fields.fail("end", "must be finite for a ramp", fields.raw.get("end"))
         v0, v1 = fields.number("from", 0.0), fields.number("to")
@@ -291,7 +198,7 @@ class Impulse(Step):
     keys = ("area", "peak", "width")
 
     @classmethod
-    def parse(cls, fields: _Fields, window: Window) -> Entry:
+    def parse(cls, fields: Fields, window: Window) -> Entry:
         if "end" in fields.raw:
             raise fields.fail("end", "is start + width for an impulse; remove it", show=False)
         width = fields.number("width")
@@ -329,7 +236,7 @@ class Noise(Entry):
         self.process = SampledProcess(a, b, c, min(1e-3, self.tau / 10.0), window.start, seed)
 
     @classmethod
-    def parse(cls, fields: _Fields, window: Window) -> Entry:
+    def parse(cls, fields: Fields, window: Window) -> Entry:
         sigma, bandwidth = fields.number("sigma"), fields.number("bandwidth")
         if sigma < 0.0:
             raise fields.fail("sigma", "must be >= 0", fields.raw.get("sigma"))
@@ -410,14 +317,7 @@ class DisturbanceSet:
         return out
 
 
-def _check_keys(fields: _Fields, allowed: Sequence[str]) -> None:
-    unknown = sorted(set(fields.raw) - set(allowed))
-    if unknown:
-        raise fields.fail(unknown[0], f"unknown key (expected one of {', '.join(allowed)})",
-                          show=False)
-
-
-def _scale(kind: str, axis: int, fields: _Fields, params: VehicleParams | None) -> float:
+def _scale(kind: str, axis: int, fields: Fields, params: VehicleParams | None) -> float:
     if kind == "acceleration":
         return 1.0
     linear = axis < 3
@@ -430,30 +330,21 @@ def _scale(kind: str, axis: int, fields: _Fields, params: VehicleParams | None) 
     return 1.0 / (params.mass if linear else inertia[axis - 3])
 
 
-def window_times(fields: _Fields) -> tuple[float, float]:
-    """``start`` (default 0) and ``end`` (default inf) of an entry, ``end > start``."""
-    start = fields.number("start", 0.0)
-    end = fields.number("end", math.inf, finite=False)
-    if end <= start:
-        raise fields.fail("end", "must be greater than start", got=f"end={end:g}, start={start:g}")
-    return start, end
-
-
 def parse_entry(raw: Any, where: str, params: VehicleParams | None = None,
                 seed: np.random.SeedSequence | None = None) -> Entry:
     """One acceleration entry; ``where`` is ``"<source>: disturbances[i]"`` for the messages."""
     if not isinstance(raw, dict):
         raise SimConfigError(f"{where}: expected a mapping with a 'type' (got {raw!r})")
-    fields = _Fields(raw, where, seed)
+    fields = Fields(raw, where, seed)
     kind_name = raw.get("type")
     cls = ENTRY_TYPES.get(kind_name) if isinstance(kind_name, str) else None
     if cls is None:
         raise fields.fail("type", f"must be one of {', '.join(all_type_names())}",
                           raw.get("type"))
-    _check_keys(fields, COMMON_KEYS + cls.keys)
+    fields.check_keys(COMMON_KEYS + cls.keys)
     axis = AXES.index(fields.choice("axis", AXES))
     kind = fields.choice("kind", KINDS, "acceleration")
-    start, end = window_times(fields)
+    start, end = fields.window()
     label = raw.get("label", "")
     if not isinstance(label, str):
         raise fields.fail("label", "must be a string", label)
@@ -463,8 +354,6 @@ def parse_entry(raw: Any, where: str, params: VehicleParams | None = None,
 
 def all_type_names() -> list[str]:
     """Every entry type the ``disturbances:`` list takes, sorted."""
-    from sim import events, wind
-
     return sorted([*ENTRY_TYPES, *wind.WIND_TYPES, *events.EVENT_TYPES])
 
 
@@ -480,8 +369,6 @@ def parse_disturbances(entries: Any, source: str, params: VehicleParams | None =
     ``torque`` entries and checks vehicle changes against the vehicle; ``seed``
     (the scenario's) seeds the stochastic entries, entry ``i`` its own stream.
     """
-    from sim import events, wind
-
     if entries is None:
         return DisturbanceSet()
     if not isinstance(entries, list):

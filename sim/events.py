@@ -25,8 +25,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from sim.disturbances import _check_keys, _Fields, window_times
 from sim.errors import SimConfigError
+from sim.fields import Fields
 from sim.vehicle import VehicleParams
 
 COMMON_KEYS = ("type", "start", "end", "label")
@@ -52,22 +52,18 @@ class VehicleChange:
     efficiency: float = 1.0
 
 
-def _triple(f: _Fields, key: str) -> tuple[float, float, float]:
-    v = f.raw.get(key, [0.0, 0.0, 0.0])
-    if not isinstance(v, list) or len(v) != 3:
-        raise f.fail(key, "must be a list of 3 numbers [Jxx, Jyy, Jzz] in kg m²", v)
-    sub = _Fields({str(i): x for i, x in enumerate(v)}, f"{f.where}.{key}")
-    return (sub.number("0"), sub.number("1"), sub.number("2"))
+def _triple(f: Fields, key: str) -> tuple[float, float, float]:
+    return f.triple(key, "must be a list of 3 numbers [Jxx, Jyy, Jzz] in kg m²", [0.0, 0.0, 0.0])
 
 
 def parse_event(raw: dict, where: str, params: VehicleParams | None) -> VehicleChange:
     """One vehicle-change entry (``raw['type']`` in :data:`EVENT_TYPES`)."""
-    f = _Fields(raw, where)
+    f = Fields(raw, where)
     kind = raw["type"]
-    _check_keys(f, COMMON_KEYS + EVENT_KEYS[kind])
+    f.check_keys(COMMON_KEYS + EVENT_KEYS[kind])
     if "label" in raw and not isinstance(raw["label"], str):
         raise f.fail("label", "must be a string", raw["label"])
-    start, end = window_times(f)
+    start, end = f.window()
     if kind == "payload_drop":
         if "end" in raw:
             raise f.fail("end", "a payload drop is for good; use mass_change with an end for "

@@ -33,8 +33,8 @@ from typing import Any
 import numpy as np
 
 from mavshared import scaling, units
-from sim.disturbances import _check_keys, _Fields, window_times
 from sim.errors import SimConfigError
+from sim.fields import Fields
 
 SENSORS = ("gyro", "accel", "mag", "baro", "gps")
 # HIL_SENSOR field slices and fields_updated bits per sensor (sim/sensors.py order)
@@ -69,26 +69,22 @@ class Fault:
         return self.start <= t < self.end
 
 
-def _vector(f: _Fields, key: str, scalar_ok: bool) -> tuple[float, float, float]:
+def _vector(f: Fields, key: str, scalar_ok: bool) -> tuple[float, float, float]:
     v = f.raw.get(key)
     if scalar_ok and not isinstance(v, list):
         x = f.number(key)
         return (x, x, x)
-    if not isinstance(v, list) or len(v) != 3:
-        raise f.fail(key, "must be " + ("a number or " if scalar_ok else "")
-                     + "a list of 3 numbers", v)
-    sub = _Fields({str(i): x for i, x in enumerate(v)}, f"{f.where}.{key}")
-    return (sub.number("0"), sub.number("1"), sub.number("2"))
+    return f.triple(key, "must be " + ("a number or " if scalar_ok else "") + "a list of 3 numbers")
 
 
 def parse_fault(raw: Any, where: str) -> Fault:
     """One ``sensors.faults[i]`` entry."""
     if not isinstance(raw, dict):
         raise SimConfigError(f"{where}: expected a mapping with a 'type' (got {raw!r})")
-    f = _Fields(raw, where)
+    f = Fields(raw, where)
     kind = f.choice("type", FAULT_TYPES)
-    _check_keys(f, ("type", "start", "end", "label") + _FAULT_KEYS[kind])
-    start, end = window_times(f)
+    f.check_keys(("type", "start", "end", "label") + _FAULT_KEYS[kind])
+    start, end = f.window()
     label = raw.get("label", "")
     if not isinstance(label, str):
         raise f.fail("label", "must be a string", label)

@@ -38,24 +38,14 @@ from mavshared.linkfaults import (  # noqa: F401  (the simulator's names for the
     RealtimeLink,
     wall,
 )
-from sim.disturbances import eval_number
 from sim.errors import SimConfigError
-
-_EXPR = "must be a number or an expression of pi such as '5/7*pi'"
-
-
-def _text_number(text: str) -> float:
-    """Numbers as text: the same expressions as every other scenario number here."""
-    try:
-        return eval_number(text)
-    except ValueError:
-        raise ValueError(_EXPR) from None
+from sim.fields import text_number
 
 
 def parse_link_fault(raw: Any, where: str) -> LinkFault:
     """One ``link_faults[i]`` entry."""
     try:
-        return _shared.parse_link_fault(raw, where, _text_number)
+        return _shared.parse_link_fault(raw, where, text_number)
     except ValueError as exc:
         raise SimConfigError(str(exc)) from None
 
@@ -63,7 +53,7 @@ def parse_link_fault(raw: Any, where: str) -> LinkFault:
 def parse_link_faults(value: Any, source: str, path: str = "link_faults") -> list[LinkFault]:
     """Validate the whole list, ``sim`` and ``gcs`` entries alike (``None`` = none)."""
     try:
-        return _shared.parse_link_faults(value, source, path, _text_number)
+        return _shared.parse_link_faults(value, source, path, text_number)
     except ValueError as exc:
         raise SimConfigError(str(exc)) from None
 

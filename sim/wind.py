@@ -32,8 +32,8 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from mavshared import frames
-from sim.disturbances import _check_keys, _Fields, window_times
 from sim.errors import SimConfigError
+from sim.fields import Fields
 from sim.stochastic import SampledProcess, dryden_lateral, first_order
 
 Vec3 = tuple[float, float, float]
@@ -54,17 +54,13 @@ class WindEntry:
         raise NotImplementedError
 
 
-def _direction(fields: _Fields, key: str) -> Vec3:
+def _direction(fields: Fields, key: str) -> Vec3:
     """``key: [x, y, z]`` NWU, or ``speed`` + ``from`` (deg, clockwise from north)."""
     if key in fields.raw:
         if "speed" in fields.raw or "from" in fields.raw:
             raise fields.fail(key, "give either a vector or speed and from, not both",
                               show=False)
-        v = fields.raw[key]
-        if not isinstance(v, list) or len(v) != 3:
-            raise fields.fail(key, "must be a list of 3 numbers [x, y, z] (NWU, m/s)", v)
-        sub = _Fields({str(i): x for i, x in enumerate(v)}, f"{fields.where}.{key}")
-        return (sub.number("0"), sub.number("1"), sub.number("2"))
+        return fields.triple(key, "must be a list of 3 numbers [x, y, z] (NWU, m/s)")
     if "speed" not in fields.raw:
         raise SimConfigError(f"{fields.where}.{key}: missing (expected [x, y, z] in m/s, "
                              "or speed and from)")
@@ -175,15 +171,15 @@ class Dryden(WindEntry):
 
 # --- parsing -------------------------------------------------------------------------------
 
-def _constant(f: _Fields, start: float, end: float, label: str,
+def _constant(f: Fields, start: float, end: float, label: str,
               seed: np.random.SeedSequence) -> WindEntry:
-    _check_keys(f, COMMON_KEYS + ("velocity", "speed", "from"))
+    f.check_keys(COMMON_KEYS + ("velocity", "speed", "from"))
     return Constant(start, end, label, _direction(f, "velocity"))
 
 
-def _gust(f: _Fields, start: float, end: float, label: str,
+def _gust(f: Fields, start: float, end: float, label: str,
           seed: np.random.SeedSequence) -> WindEntry:
-    _check_keys(f, COMMON_KEYS + ("amplitude", "speed", "from", "rise", "shape"))
+    f.check_keys(COMMON_KEYS + ("amplitude", "speed", "from", "rise", "shape"))
     rise = f.number("rise")
     if rise <= 0.0:
         raise f.fail("rise", "must be > 0 s", f.raw.get("rise"))
@@ -191,9 +187,9 @@ def _gust(f: _Fields, start: float, end: float, label: str,
     return Gust(start, end, label, _direction(f, "amplitude"), rise, shape == "bump")
 
 
-def _dryden(f: _Fields, start: float, end: float, label: str,
+def _dryden(f: Fields, start: float, end: float, label: str,
             seed: np.random.SeedSequence) -> WindEntry:
-    _check_keys(f, COMMON_KEYS + ("intensity", "w20", "altitude", "from", "airspeed", "mean"))
+    f.check_keys(COMMON_KEYS + ("intensity", "w20", "altitude", "from", "airspeed", "mean"))
     if ("intensity" in f.raw) == ("w20" in f.raw):
         raise f.fail("w20", "give exactly one of w20 (m/s at 6 m) or intensity "
                      "(light, moderate, severe)", show=False)
@@ -216,7 +212,7 @@ def _dryden(f: _Fields, start: float, end: float, label: str,
                   f.flag("mean", True), seed)
 
 
-WindParser = Callable[[_Fields, float, float, str, np.random.SeedSequence], WindEntry]
+WindParser = Callable[[Fields, float, float, str, np.random.SeedSequence], WindEntry]
 WIND_TYPES: dict[str, WindParser] = {
     "wind_constant": _constant, "wind_gust": _gust, "dryden": _dryden,
 }
@@ -224,8 +220,8 @@ WIND_TYPES: dict[str, WindParser] = {
 
 def parse_wind(raw: dict, where: str, seed: np.random.SeedSequence) -> WindEntry:
     """One wind entry of the ``disturbances:`` list (``raw['type']`` in :data:`WIND_TYPES`)."""
-    f = _Fields(raw, where, seed)
-    start, end = window_times(f)
+    f = Fields(raw, where, seed)
+    start, end = f.window()
     label = raw.get("label", "")
     if not isinstance(label, str):
         raise f.fail("label", "must be a string", label)

@@ -21,7 +21,8 @@ from typing import Any
 
 import yaml
 
-from sim.disturbances import DisturbanceSet, eval_number, parse_disturbances
+from mavshared.expr import evaluate
+from sim.disturbances import DisturbanceSet, parse_disturbances
 from sim.errors import SimConfigError
 from sim.faults import Fault, parse_faults
 from sim.linkfaults import LinkFault, parse_link_faults
@@ -80,7 +81,7 @@ def _number(value: Any, where: str, lo: float = -math.inf, hi: float = math.inf)
     """A finite number, or a small expression such as ``"8*pi"``, within ``[lo, hi]``."""
     if isinstance(value, str):
         try:
-            value = eval_number(value)
+            value = evaluate(value)
         except ValueError:
             raise SimConfigError(f"{where}: not a number or expression: {value!r}") from None
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):

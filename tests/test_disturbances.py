@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 import yaml
 
-from sim.disturbances import ENTRY_TYPES, Entry, entry_type, eval_number, parse_disturbances
+from mavshared.expr import evaluate
+from sim.disturbances import ENTRY_TYPES, Entry, entry_type, parse_disturbances
 from sim.errors import SimConfigError
 from sim.rotors import headroom, rejection_headroom
 from sim.vehicle import load_vehicle
@@ -155,13 +156,13 @@ def test_registry_takes_new_types():
 
 
 def test_safe_evaluator():
-    assert eval_number("5/7*pi") == pytest.approx(5 / 7 * math.pi)
-    assert eval_number("-(2 + 1) * pi / 2") == pytest.approx(-1.5 * math.pi)
-    assert eval_number("8*pi") == pytest.approx(8 * math.pi) and eval_number("inf") == math.inf
+    assert evaluate("5/7*pi") == pytest.approx(5 / 7 * math.pi)
+    assert evaluate("-(2 + 1) * pi / 2") == pytest.approx(-1.5 * math.pi)
+    assert evaluate("8*pi") == pytest.approx(8 * math.pi) and evaluate("inf") == math.inf
     for bad in ("__import__('os')", "pi.real", "e", "1/0", "[1]", "2**2000.0", "lambda: 1",
                 "x" * 200):
         with pytest.raises(ValueError):
-            eval_number(bad)
+            evaluate(bad)
 
 
 OK = {"type": "step", "axis": "x", "start": 0, "end": 1, "value": 1.0}

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from fomav.errors import UserError
-from fomav.scenario.expr import ExpressionError, evaluate
 from fomav.scenario.reference import REFERENCE_TYPES, parse_reference
 from fomav.scenario.schema import load_scenario
 from fomav.scenario.validate import Ctx
+from mavshared.expr import ExpressionError, evaluate
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"

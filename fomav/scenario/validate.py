@@ -18,8 +18,8 @@ from typing import Any
 import yaml
 
 from fomav.errors import UserError
-from fomav.scenario.expr import ExpressionError, evaluate
 from fomav.yamlfile import LOADER
+from mavshared.expr import ExpressionError, evaluate
 
 KeyPath = tuple[str | int, ...]
 Vec3 = tuple[float, float, float]

@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn
 
+from mavshared.address import AddressError, parse_hostport
 from mavshared.rtsched import DEFAULT_RT_PRIORITY
 from sim.errors import SimConfigError
 
@@ -32,10 +33,10 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _hostport(text: str) -> tuple[str, int]:
-    host, sep, port = text.rpartition(":")
-    if not sep or not host or not port.isdigit() or not 0 <= int(port) <= 65535:
-        raise argparse.ArgumentTypeError(f"expected HOST:PORT with PORT 0..65535, got {text!r}")
-    return host.strip("[]"), int(port)
+    try:
+        return parse_hostport(text)
+    except AddressError as exc:
+        raise argparse.ArgumentTypeError(f"{exc}, got {text!r}") from None
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -14,6 +14,8 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from mavshared.address import format_hostport, parse_hostport
+
 GCS_DEFAULT = "127.0.0.1:14550"
 OFFBOARD_DEFAULT = "127.0.0.1:14540"
 
@@ -106,11 +108,11 @@ def connection_help(args: argparse.Namespace) -> list[str]:
     """How QGroundControl, MAVProxy and MAVSDK connect to the links ``args`` opened."""
     out = []
     if args.gcs:
-        host, _, port = args.gcs.rpartition(":")
+        host, port = parse_hostport(args.gcs)
         out.append(f"QGroundControl: UDP port {port} (auto-connects on 14550)")
-        out.append(f"MAVProxy: mavproxy.py --master=udpin:{host or '127.0.0.1'}:{port}")
+        out.append(f"MAVProxy: mavproxy.py --master=udpin:{format_hostport(host, port)}")
     if args.offboard:
-        _, _, port = args.offboard.rpartition(":")
+        port = parse_hostport(args.offboard)[1]
         out.append(f'MAVSDK: await System().connect("udpin://0.0.0.0:{port}")')
     if args.signing_key is not None:
         out.append(f"signing on: clients need the key in {args.signing_key}")

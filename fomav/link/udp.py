@@ -29,24 +29,21 @@ from collections.abc import Callable
 from typing import Any
 
 from fomav.errors import UserError
+from mavshared.address import DEFAULT_HOST, Address, AddressError, parse_hostport
 from mavshared.codec import AUTOPILOT_COMPID, AUTOPILOT_SYSID, SIM_SYSID, Decoder, Encoder
 
-Address = tuple[str, int]
 MAX_DATAGRAM = 65535
 
 
-def parse_address(text: str, option: str, default_host: str = "127.0.0.1") -> Address:
-    """``HOST:PORT`` (or ``:PORT`` / ``PORT``) -> address; a bad one is a :class:`UserError`."""
-    host, sep, port_text = text.rpartition(":")
-    if not sep:
-        host, port_text = "", text
-    host = host.strip("[]") or default_host
+def parse_address(text: str, option: str, default_host: str = DEFAULT_HOST) -> Address:
+    """``HOST:PORT`` (or ``:PORT`` / ``PORT``, :mod:`mavshared.address`) whose host resolves.
+
+    A bad one is a :class:`UserError` naming ``option`` and the text.
+    """
     try:
-        port = int(port_text)
-    except ValueError:
-        raise UserError(f"{option} {text!r}: expected HOST:PORT with an integer port") from None
-    if not 0 <= port <= 65535:
-        raise UserError(f"{option} {text!r}: port must be 0..65535")
+        host, port = parse_hostport(text, default_host)
+    except AddressError as exc:
+        raise UserError(f"{option} {text!r}: {exc}") from None
     try:
         socket.getaddrinfo(host, port, socket.AF_INET, socket.SOCK_DGRAM)
     except socket.gaierror:

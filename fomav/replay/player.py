@@ -27,6 +27,7 @@ from fomav.gcs.server import ftp_nak
 from fomav.log import topics as T
 from fomav.log.reader import FomavLog
 from fomav.log.writer import frame_msgid
+from mavshared.address import AddressError, parse_hostport
 from mavshared.codec import Decoder
 
 HEARTBEAT_EVERY = 1.5  # s of wall time without a heartbeat before one is synthesised
@@ -306,12 +307,14 @@ class Player:
 
 
 def parse_udp_target(text: str) -> tuple[str, int]:
-    """``udp:HOST:PORT`` (or ``HOST:PORT``) -> (host, port); UserError otherwise."""
-    body = text[4:] if text.startswith("udp:") else text
-    host, sep, port = body.rpartition(":")
-    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+    """``udp:HOST:PORT`` (or ``HOST:PORT``, :mod:`mavshared.address`) -> (host, port 1..65535)."""
+    try:
+        host, port = parse_hostport(text.removeprefix("udp:"))
+    except AddressError:
+        port = 0
+    if port == 0:
         raise UserError(f"--to {text!r}: expected udp:HOST:PORT with a port 1-65535")
-    return host, int(port)
+    return host, port
 
 
 def write_tlog(stream: Stream, path: str) -> int:

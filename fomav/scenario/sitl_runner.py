@@ -38,6 +38,7 @@ import yaml
 from fomav.errors import UserError
 from fomav.scenario.result import RunResult
 from fomav.scenario.schema import Scenario
+from mavshared.address import DEFAULT_HOST, format_hostport
 
 READY_RE = re.compile(r"^sim: ready on (\S+):(\d+)")
 FC_UP = "fc: sim link up"
@@ -183,18 +184,17 @@ def _sim_endpoint(bind: str) -> tuple[str, int]:
     """``(host, port)`` the sim will bind: the given port, or a free one for port 0.
 
     The port is known before the sim starts so that the FC can start with it. A
-    bad address is left for the sim to report (its own one-line error).
+    malformed address is a :class:`UserError`; one that cannot be bound is left
+    for the sim to report (its own one-line error).
     """
-    host, _, port_text = bind.rpartition(":")
-    try:
-        port = int(port_text)
-    except ValueError:
-        return host, 0
+    from fomav.link.udp import parse_address  # the codec: not needed before the pair starts
+
+    host, port = parse_address(bind, "--sim-bind")
     if port != 0:
         return host, port
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         try:
-            s.bind((host or "127.0.0.1", 0))
+            s.bind((host, 0))
         except OSError:
             return host, 0
         return host, s.getsockname()[1]
@@ -246,12 +246,11 @@ class Pair:
             argv += ["--spin-us", "0"]
         return argv + c.sim_extra
 
-    def fc_argv(self, sim_port: int) -> list[str]:
+    def fc_argv(self, sim: tuple[str, int]) -> list[str]:
+        """The FC's command line; ``sim`` is the address the sim binds (a wildcard: loopback)."""
         c = self.cfg
-        host = c.sim_bind.rpartition(":")[0] or "127.0.0.1"
-        if host in ("0.0.0.0", ""):
-            host = "127.0.0.1"
-        argv = [sys.executable, "-m", "fomav", "fc", "--sim", f"{host}:{sim_port}",
+        host = DEFAULT_HOST if sim[0] == "0.0.0.0" else sim[0]
+        argv = [sys.executable, "-m", "fomav", "fc", "--sim", format_hostport(host, sim[1]),
                 "--bind", c.fc_bind, *self._shared_args()]
         if c.controller:
             argv += ["--controller", c.controller]
@@ -299,8 +298,9 @@ class Pair:
         deadline = time.monotonic() + c.start_timeout
         host, port = _sim_endpoint(c.sim_bind)
         try:
-            self.sim = Child("sim", self.sim_argv(f"{host}:{port}"), 0, c.echo, sim_cpu)
-            self.fc = Child("fc", self.fc_argv(port), self.sim.proc.pid, c.echo, fc_cpu)
+            self.sim = Child("sim", self.sim_argv(format_hostport(host, port)), 0, c.echo,
+                             sim_cpu)
+            self.fc = Child("fc", self.fc_argv((host, port)), self.sim.proc.pid, c.echo, fc_cpu)
             m = self.sim.wait_line(READY_RE, deadline)
             if not isinstance(m, re.Match):
                 self._startup_failed(self.sim, "the simulator did not report ready")

@@ -2,7 +2,7 @@
 
 Shared by both ends so that the sim link and the GCS link fault the same way
 from the same scenario entries: the simulator applies ``link: sim`` entries
-(``sim/linkfaults.py`` adds its error class and its lockstep loop), the flight
+(``sim/linkfaults.py`` adds its error class and its lockstep schedule), the flight
 controller applies ``link: gcs`` entries (``fomav/gcs/link.py``). This module
 knows no transport: a datagram is opaque bytes with an opaque address.
 

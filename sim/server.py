@@ -461,6 +461,7 @@ class SimServer:
         return EXIT_OK
 
     def _lockstep_link(self) -> LockstepLink:
+        """The link the loop asks: clean, or with this run's ``link: sim`` faults."""
         if self.link_faults is None:
             return CleanLink(self._send, self._truth_frames)
         return FaultedLink(self.link_faults, self.period_us, self._send, self._truth_frames)

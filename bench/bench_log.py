@@ -205,8 +205,9 @@ def bench_lockstep(tmp: Path, steps: int = 3000, rounds: int = 5,
                    one_core: bool = False) -> dict[str, list[float]]:
     """Alternate no-log / log blocks; each block a fresh sim process.
 
-    ``one_core``: both processes on CPU 0 (the configuration ARCHITECTURE.md
-    measured fastest); the writer thread then shares that core too.
+    ``one_core``: both processes on CPU 0 (the blocking placement measured
+    fastest in the first study of the loop, docs/architecture.md); the writer
+    thread then shares that core too.
     """
     out: dict[str, list[float]] = {name: [] for name in LOCKSTEP_VARIANTS}
     saved = os.sched_getaffinity(0)
@@ -299,7 +300,7 @@ def bench_fclog(tmp: Path, steps: int = 3000, rounds: int = 3) -> dict[str, floa
 def _pair_run(tmp: Path, duration: float, log: Path | None) -> dict[str, float]:
     """One lockstep flight of the real pair: wall µs per step (the FC's own count) and the
     CPU seconds of each process (``wait4`` rusage: counts only their own work, so the
-    other sessions' load on this machine does not enter)."""
+    other load on this machine does not enter)."""
     from fomav.fc.record import load_record
     from fomav.scenario.sitl_runner import Pair, PairConfig
 

@@ -1,7 +1,7 @@
 """A fast MAVLink 2 codec for the sim link's hot messages; pymavlink handles the rest.
 
 Why: pymavlink's object model costs 15-40 µs per pack + parse, a precompiled
-``struct`` codec 2-7 µs (ARCHITECTURE.md, "Performance facts"), and the lockstep
+``struct`` codec 2-7 µs (docs/architecture.md, "Placement and waiting"), and the lockstep
 loop sends three messages per step. pymavlink stays the reference: every field
 order, array length and ``crc_extra`` below is read from its
 ``MAVLink_*_message`` classes at import time, the bytes are identical to what

@@ -1,15 +1,15 @@
 """The simulator process's loop: the sim link over UDP, in lockstep or in real time.
 
-Lockstep (default; docs/sim.md, "Lockstep protocol"): send HIL_SENSOR (+
-HIL_STATE_QUATERNION truth, + HIL_GPS when due) stamped ``time_usec = t_k`` in
-one datagram, wait for the HIL_ACTUATOR_CONTROLS with ``flags`` bit 0 set and
-``time_usec == t_k``, apply its ``controls[0..n-1]`` (zero unless ``mode`` has
-the armed bit), integrate to ``t_k+1``. Waiting is a bounded spin (an answer
-usually comes within ~100 µs, and a blocking wake-up from the other core costs
-~80 µs: ARCHITECTURE.md) and then a blocking poll with a timeout; a real-time
-watchdog re-sends the last datagram after ``resend_timeout`` and gives up after
-``loss_timeout`` (exit, or free-run in real time). Never a silent hang, never an
-unbounded busy loop.
+Lockstep (default; docs/sim.md, "Lockstep protocol"): send HIL_SENSOR (+ HIL_GPS
+when due) stamped ``time_usec = t_k`` in one datagram, then its truth
+(HIL_STATE_QUATERNION + ODOMETRY) in a second, wait for the HIL_ACTUATOR_CONTROLS
+with ``flags`` bit 0 set and ``time_usec == t_k``, apply its ``controls[0..n-1]``
+(zero unless ``mode`` has the armed bit), integrate to ``t_k+1``. Waiting is a
+bounded spin (an answer usually comes within ~100 µs, and a blocking wake-up from
+the other core costs ~80 µs: docs/architecture.md) and then a blocking poll with a
+timeout; a real-time watchdog re-sends the step's frames (one datagram) after
+``resend_timeout`` and gives up after ``loss_timeout`` (exit, or free-run in real
+time). Never a silent hang, never an unbounded busy loop.
 
 Real time (``realtime=True``): releases at ``t_start + k T / speed`` from the
 monotonic clock (no drift), stepping with the latest actuator frame; late

@@ -1,6 +1,6 @@
 """Shared by the GCS/commander/mission/client tests: a SITL pair with its links on free ports.
 
-(No tests here; the name keeps it in the GCS engineer's test files.)
+(No tests here; the ``test_gcs`` prefix keeps it beside the GCS tests it serves.)
 """
 
 from __future__ import annotations

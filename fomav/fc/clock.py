@@ -2,7 +2,7 @@
 
 Release ``k`` is at ``t0 + k·period`` on the monotonic clock, computed from
 the start time, never from the last wake-up, so lateness does not accumulate.
-Waiting is split as ARCHITECTURE.md's measurements suggest: block (in the
+Waiting is split as the measurements in docs/architecture.md suggest: block (in the
 caller's ``wait`` function, which also services the link) until ``spin_s``
 before the release, then spin the remaining few hundred microseconds, because
 a blocked process on these VMs wakes up to ~2 ms late now and then.

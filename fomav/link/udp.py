@@ -12,7 +12,7 @@ simulator's address are kept: valid frames from anyone else are counted in
 sensor frames.
 
 Waiting: a bounded spin on a non-blocking socket, then a blocking ``poll``
-with a timeout. ARCHITECTURE.md measured ~80-90 µs of wake-up latency for a
+with a timeout. docs/architecture.md: ~80-90 µs of wake-up latency for a
 blocking receive woken from the other core against ~5 µs spinning; the spin
 is bounded (``spin_s``, well under a millisecond) so that an idle link never
 burns a core. With both processes on one core, spinning only steals the time

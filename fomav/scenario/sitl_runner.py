@@ -543,7 +543,7 @@ def merge_records(sim_path: Path, fc_path: Path, scenario: Scenario, wall: float
     k_fc = np.rint(fc["time_usec"] / period_us).astype(np.int64)
     k_sim = np.rint(sim_t * scenario.rates.control).astype(np.int64)
     # Sim-link faults leave steps the FC never saw (lost or superseded frames): join as in
-    # real time (sim/linkfaults.py; minimal edit by the sim-side engineer).
+    # real time (sim/linkfaults.py).
     if realtime or any(f.get("link") == "sim" for f in scenario.link_faults):
         fi, si = _join_realtime(k_fc, k_sim)
         n = len(fi)

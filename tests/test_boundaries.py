@@ -18,7 +18,6 @@ ROOT = Path(__file__).resolve().parents[1]
 # and the results/tuning commands that fly the in-process loop.
 ORCHESTRATION = {
     "fomav/scenario/inprocess.py",
-    "fomav/scenario/runner.py",
     "fomav/scenario/sitl_runner.py",
     "fomav/scenario/simcheck.py",
     "fomav/commands/sim.py",

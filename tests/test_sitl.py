@@ -217,7 +217,7 @@ def test_fomav_sitl_duration_starts_and_stops_both(tmp_path):
     out, err = p.communicate(timeout=60)
     assert p.returncode == 0, (out, err)
     assert "sim: ready on" in out and "fc: sim link up" in out
-    assert "in real time" in out  # no --scenario: the nominal scenario, real time
+    assert "in real time" in out  # no --scenario: landed at home, real time
     assert _procs_with(marker) == []
     series, _, meta = load_record(Path(marker) / "fc.npz")
     assert meta["realtime"] and abs(series["t"][-1] - 2.998) < 1e-9

@@ -21,9 +21,6 @@ from pathlib import Path
 
 from fomav.errors import UserError
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
-DEMO_SCENARIO = REPO_ROOT / "scenarios" / "paper-nominal.yaml"
-
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("sitl", help="run the simulator + flight-controller pair",

@@ -117,7 +117,6 @@ class RealtimeClock:
         self.misses = 0
         self.skipped = 0
         self.lateness = array("d")  # s, one per step (not a list: the GC walks lists)
-        self._started = 0.0
 
     def release(self, k: int | None = None) -> float:
         """Monotonic time of release ``k`` (default: the next one)."""
@@ -162,7 +161,6 @@ class RealtimeClock:
             self.skipped += missed
             late -= missed * self.period
         self.lateness.append(late)
-        self._started = t
         return late
 
     def done(self) -> None:

@@ -182,9 +182,13 @@ class FlightController:
         self._pending_since = 0.0
         self._hb_next = 0.0
         self._n_steps = 0
-        self._step_time = 0.0
         self._hover = self.stack.mixer.mix(self.airframe.hover_thrust, (0.0, 0.0, 0.0)).motors
         self._last_thrust = 0.0
+        # real time only (_run_realtime sets them); the summary reports them when a clock ran
+        self.clock: RealtimeClock | None = None
+        self.clock_shift = 0.0  # s, the one phase shift of the clock (_align)
+        self.slack_gc: SlackGc | None = None
+        self.scheduling = ""  # what realtime_priority obtained
         self.flog: FcLog | None = None  # last: nothing after it may fail and leave it open
         if opts.log is not None:
             self.flog = FcLog.open(self, opts.log)
@@ -594,14 +598,13 @@ class FlightController:
         out["wall_time"] = wall
         if self.last_sensor_usec > 0:
             out["real_time_factor"] = self.last_sensor_usec * 1e-6 / max(wall, 1e-9)
-        clock = getattr(self, "clock", None)
+        clock = self.clock
         if clock is not None:
             out["clock"] = clock.summary()
             out["clock"]["scheduling"] = self.scheduling
-            out["clock"]["phase_shift_us"] = getattr(self, "clock_shift", 0.0) * 1e6
-            gcs = getattr(self, "slack_gc", None)
-            if gcs is not None:
-                out["clock"]["gc_collections"] = list(gcs.collections)
+            out["clock"]["phase_shift_us"] = self.clock_shift * 1e6
+            if self.slack_gc is not None:
+                out["clock"]["gc_collections"] = list(self.slack_gc.collections)
         out["stop"] = self.stop_reason
         out["gcs"] = self.gcs.summary()
         return out

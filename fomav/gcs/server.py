@@ -322,10 +322,6 @@ class GcsServer:
         for k in range(i, end):
             link.send(self._param_value(self.params.at(k), k))
 
-    def param_changed(self, p: Param) -> None:
-        """Announce a change made on board (e.g. a YAML load)."""
-        self.broadcast(self._param_value(p, self.params.index(p.name)))
-
     # --- offboard ---------------------------------------------------------------------
 
     def _position_target(self, m: Any, t: float) -> None:

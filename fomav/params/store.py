@@ -15,7 +15,6 @@ import struct
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import yaml
 
@@ -198,9 +197,3 @@ class ParamStore:
                 raise UserError(f"{src}: {err}")
             done.append(name)
         return done
-
-
-def describe(p: Param) -> dict[str, Any]:
-    """A parameter as a plain dict (docs, logs)."""
-    return {"name": p.name, "value": p.value, "type": "INT32" if p.kind == INT32 else "REAL32",
-            "min": p.lo, "max": p.hi, "doc": p.doc}

@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+import os
+import re
+import select
 import socket
+import subprocess
+import time
 
 
 def free_port() -> int:
@@ -12,3 +17,29 @@ def free_port() -> int:
     port = s.getsockname()[1]
     s.close()
     return port
+
+
+# the progress bar of `fomav scenario run` (SITL and in-process): "... 2.5/120.0 s sim ..."
+SIM_PROGRESS = re.compile(rb"(\d+\.\d+)/\d+\.\d+ s sim")
+
+
+def wait_sim_progress(proc: subprocess.Popen, seconds: float, timeout: float = 60.0) -> str:
+    """Read ``proc``'s stderr until its progress bar shows ``seconds`` of sim time flown.
+
+    Returns what was read (the caller adds it to the rest of stderr). Raises when the
+    process ends or ``timeout`` wall seconds pass first.
+    """
+    fd = proc.stderr.fileno()  # type: ignore[union-attr]
+    got = b""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if select.select([fd], [], [], 0.1)[0]:
+            chunk = os.read(fd, 65536)
+            if not chunk:
+                break
+            got += chunk
+            flown = [float(m) for m in SIM_PROGRESS.findall(got[-4096:])]
+            if flown and max(flown) >= seconds:
+                return got.decode(errors="replace")
+    raise AssertionError(f"no {seconds:g} s of sim time flown within {timeout:g} s: "
+                         f"{got.decode(errors='replace')[-500:]!r}")

@@ -10,6 +10,8 @@ from pathlib import Path
 import pytest
 import yaml
 
+pytestmark = pytest.mark.sitl
+
 ROOT = Path(__file__).resolve().parents[1]
 VEHICLE = ROOT / "scenarios" / "vehicles" / "paper-quad.yaml"
 GAINS = ROOT / "fomav" / "control" / "gains"

@@ -7,10 +7,13 @@ from __future__ import annotations
 import math
 import time
 
+import pytest
 from pymavlink.dialects.v20 import common as mav
 from test_gcs_support import arm_and_take_off, command, connect, dist, latlon, ned, sitl, wait
 
 from fomav.commander.modes import Mode
+
+pytestmark = pytest.mark.gcs
 
 NAN = math.nan
 POS_ONLY = 0b0000_1101_1111_1000  # ignore vel, acc, yaw rate: position + yaw

@@ -127,6 +127,7 @@ def test_apply_overrides_rejects_unknown_paths():
         apply_overrides(default_gains("foritsm"), {"axes.q.kappa1": 1.0})
 
 
+@pytest.mark.sitl
 def test_cli_reports_bad_controller_in_one_line():
     proc = subprocess.run(
         [sys.executable, "-m", "fomav", "scenario", "run", "scenarios/paper-nominal.yaml",

@@ -35,6 +35,7 @@ def _in(t, a, b):
     return a <= t < b
 
 
+@pytest.mark.sitl
 def test_faults_in_the_stream_of_a_real_sim_process(start_sim, controller, tmp_path):  # noqa: F811
     scn = tmp_path / "faults.yaml"
     scn.write_text(SCENARIO)

@@ -183,6 +183,7 @@ def test_in_process_loop_flies_payload_drop_and_motor_fault(tmp_path):
     assert motor.diverged_at is None and drop.diverged_at is None
 
 
+@pytest.mark.sitl
 def test_sim_process_applies_payload_drop(start_sim, controller, tmp_path):  # noqa: F811
     scn = tmp_path / "s.yaml"
     scn.write_text("disturbances:\n  - {type: payload_drop, start: 0.2, mass: 0.1}\n"

@@ -24,13 +24,17 @@ from fomav.fc.record import load_record
 from mavshared import codec
 from mavshared import frames as fr
 
+pytestmark = pytest.mark.sitl
+
 REPO = Path(__file__).resolve().parents[1]
 SCENARIO = REPO / "scenarios" / "paper-nominal.yaml"
 G = 9.8
 
 
 def start_fc(sim_port: int, *extra: str) -> subprocess.Popen:
-    argv = [sys.executable, "-m", "fomav", "fc", "--sim", f"127.0.0.1:{sim_port}", *extra]
+    """``fomav fc`` without its flight log (tests/test_log_fc.py tests that)."""
+    argv = [sys.executable, "-m", "fomav", "fc", "--sim", f"127.0.0.1:{sim_port}", "--no-log",
+            *extra]
     return subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             cwd=REPO)
 
@@ -259,6 +263,7 @@ def test_realtime_clock_align_delays_the_schedule_onto_a_phase():
     assert clock.align(clock.release(3) - 1e-15) < 1e-9  # not a whole period for rounding
 
 
+@pytest.mark.realtime
 def test_realtime_fc_phases_its_clock_after_the_sims_frames(fake_sim):
     """The fake sim sends level-hover frames every 2 ms on its own clock; once phased,
     the FC answers each frame about a quarter period after it (plus its step), always

@@ -14,6 +14,8 @@ from test_gcs_support import command, connect, sitl, wait
 from fomav.commander.modes import Mode
 from fomav.params.store import wire_to_int
 
+pytestmark = pytest.mark.gcs
+
 NAN = math.nan
 
 

@@ -12,6 +12,7 @@ import math
 import threading
 import time
 
+import pytest
 from pymavlink.dialects.v20 import common as mav
 from test_gcs_support import (
     arm_and_take_off,
@@ -27,6 +28,8 @@ from test_gcs_support import (
 
 from fomav.commander.modes import Mode
 from fomav.control.base import VehicleState
+
+pytestmark = pytest.mark.gcs
 
 NAN = math.nan
 CM = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED

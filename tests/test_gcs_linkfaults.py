@@ -57,6 +57,7 @@ def test_the_gcs_stream_is_seeded_and_apart_from_the_sim_stream():
 
 # --- the endpoint over real UDP ---------------------------------------------------------
 
+@pytest.mark.realtime
 def test_endpoint_loses_and_delays_both_directions_over_udp():
     """30 % loss and 50 ms latency both ways inside [1, 2) s of the FC's clock, none outside."""
     model = _model([{"type": "loss", "link": "gcs", "direction": "both", "probability": 0.3,
@@ -214,6 +215,8 @@ class _Gcs:
                 self._next = now + self.GAP
 
 
+@pytest.mark.gcs
+@pytest.mark.realtime
 def test_gcs_sees_the_losses_and_the_latency_in_real_time(tmp_path):
     """Real time, 8 s hover; 30 % loss and 50 ms latency both ways on the GCS link in [3, 7)."""
     g = free_port()
@@ -279,6 +282,7 @@ def test_gcs_sees_the_losses_and_the_latency_in_real_time(tmp_path):
     assert z_err.max() < 0.2
 
 
+@pytest.mark.gcs
 def test_flight_is_bit_identical_with_and_without_gcs_faults_in_lockstep(tmp_path):
     """Lockstep, a GCS commanding throughout: the faults act (counted), the flight is the same."""
     states, counts = [], []
@@ -307,6 +311,7 @@ def test_flight_is_bit_identical_with_and_without_gcs_faults_in_lockstep(tmp_pat
     assert np.array_equal(states[0][1], states[1][1])
 
 
+@pytest.mark.sitl
 def test_fc_reports_a_bad_gcs_entry_in_one_line(tmp_path):
     scn = _scenario(tmp_path, "bad", "lockstep", 1, faults=False)
     scn.write_text(scn.read_text() + "link_faults:\n"

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 
+import pytest
 from pymavlink.dialects.v20 import common as mav
 from test_gcs_support import (
     command,
@@ -35,6 +36,7 @@ def _reposition(m, north: float, east: float, alt: float) -> None:
                 ).result == mav.MAV_RESULT_ACCEPTED
 
 
+@pytest.mark.gcs
 def test_geofence_altitude_hold_then_distance_return() -> None:
     with sitl() as s:
         m = connect(s.gcs_port)

@@ -143,6 +143,7 @@ def test_gcs_takeoff_is_held_until_thrust_reaches_hover() -> None:
 
 # --- through the SITL pair -------------------------------------------------------------
 
+@pytest.mark.sitl
 def test_takeoff_land_through_the_pair_with_foritsm_meets_its_criteria() -> None:
     sc = load_scenario(ROOT / "scenarios/takeoff-land.yaml")
     r = run_sitl(sc, controller="foritsm")

@@ -97,6 +97,7 @@ def _lockstep_run(start_sim, controller, tmp_path, faults, name):  # noqa: F811
     return r["motor_cmd"][:, 0], stamps, sim.stats()
 
 
+@pytest.mark.sitl
 def test_lockstep_latency_delays_the_loop_by_whole_steps(start_sim, controller,  # noqa: F811
                                                          tmp_path):
     """10 ms at 500 Hz = 5 steps: inside the window the command applied at step k answers
@@ -114,6 +115,7 @@ def test_lockstep_latency_delays_the_loop_by_whole_steps(start_sim, controller, 
     assert stats["link_faults"]["out_delayed"] == 200
 
 
+@pytest.mark.sitl
 def test_lockstep_loss_and_inbound_latency_are_deterministic(start_sim, controller,  # noqa: F811
                                                              tmp_path):
     faults = [{"type": "loss", "link": "sim", "probability": 0.3, "start": 0.1, "end": 0.9},
@@ -139,6 +141,8 @@ def test_lockstep_loss_and_inbound_latency_are_deterministic(start_sim, controll
 
 # --- real time on a real process: wall-clock latency and loss ------------------------------------
 
+@pytest.mark.sitl
+@pytest.mark.realtime
 def test_realtime_latency_and_loss_measured_over_udp(start_sim, controller, tmp_path):  # noqa: F811
     scn = tmp_path / "rt.yaml"
     scn.write_text(yaml.safe_dump({"seed": 5, "link_faults": [
@@ -207,6 +211,7 @@ link_faults:
 """
 
 
+@pytest.mark.sitl
 def test_sitl_pair_flies_a_faulty_link_in_lockstep_to_the_end(tmp_path):
     from fomav.scenario.schema import load_scenario
     from fomav.scenario.sitl_runner import run_sitl

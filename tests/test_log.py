@@ -253,6 +253,7 @@ def test_bad_input_one_line_exit_2(kind: str, command: str, bad_files, tmp_path:
     assert "Traceback" not in err
 
 
+@pytest.mark.sitl
 def test_bad_input_from_a_real_process(bad_files) -> None:
     p = subprocess.run([PY, "-m", "fomav", "log", "info", str(bad_files["foreign"])],
                        capture_output=True, text=True, timeout=60, cwd=REPO)
@@ -292,6 +293,7 @@ def _chunks_on_disk(path: Path) -> int:
         return sum(1 for r in scan_records(f, ScanResult()) if isinstance(r, Message))
 
 
+@pytest.mark.sitl
 def test_kill_9_then_info_and_recover(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     path = tmp_path / "crash.mcap"
     code = WRITER.format(tests=str(Path(__file__).parent), path=str(path))

@@ -14,6 +14,7 @@ from __future__ import annotations
 import base64
 import json
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -30,6 +31,8 @@ from fomav.log import open_log
 from fomav.log.schemas import FOMAV_SCHEMAS, foxglove_schema
 from fomav.log.tools import info
 from fomav.scenario.sitl_runner import Pair, PairConfig
+
+pytestmark = pytest.mark.sitl
 
 REPO = Path(__file__).resolve().parents[1]
 NOMINAL = REPO / "scenarios" / "paper-nominal.yaml"
@@ -188,11 +191,21 @@ def test_replay_of_the_sim_link_to_a_listener(flight) -> None:
 
 # --- crashes ------------------------------------------------------------------------------
 
+# "fc: progress t=1.500" or later: 750 steps of the flight are logged
+FLOWN = re.compile(r"^fc: progress t=(1\.[5-9]|[2-9]\.|[1-9][0-9]+\.)")
+
+
 def _start_long_pair(tmp_path: Path) -> tuple[Pair, Path]:
+    """A 120 s flight with its log, returned once it has flown 1.5 s."""
     log = tmp_path / "crash.mcap"
     pair = Pair(PairConfig(scenario=NOMINAL, duration=120.0, echo=False, log=log,
-                           sim_extra=["--loss-timeout", "1"], fc_extra=["--quiet"]))
+                           sim_extra=["--loss-timeout", "1"],
+                           fc_extra=["--quiet", "--progress", "0.25"]))
     pair.start()
+    assert pair.fc is not None
+    if pair.fc.wait_line(FLOWN, time.monotonic() + 60) is None:
+        pair.stop()
+        raise AssertionError("the pair did not fly 1.5 s within 60 s")
     return pair, log
 
 
@@ -222,7 +235,6 @@ def _wait_complete(path: Path, timeout: float = 20.0) -> dict:
 def test_kill_9_fc_mid_flight_writer_finishes_the_log(tmp_path: Path) -> None:
     pair, log = _start_long_pair(tmp_path)
     try:
-        time.sleep(1.5)
         assert pair.fc is not None
         os.kill(pair.fc.proc.pid, signal.SIGKILL)
         progress = _sim_progress(pair)
@@ -250,7 +262,6 @@ def test_kill_9_fc_mid_flight_writer_finishes_the_log(tmp_path: Path) -> None:
 def test_kill_9_fc_and_writer_info_reads_to_the_last_chunk_and_recover(tmp_path: Path) -> None:
     pair, log = _start_long_pair(tmp_path)
     try:
-        time.sleep(1.5)
         assert pair.fc is not None
         fc_pid = pair.fc.proc.pid
         writers = _children(fc_pid)
@@ -288,7 +299,6 @@ def test_kill_9_fc_and_writer_info_reads_to_the_last_chunk_and_recover(tmp_path:
 def test_kill_9_sim_fc_exits_3_and_finalises_the_log(tmp_path: Path) -> None:
     pair, log = _start_long_pair(tmp_path)
     try:
-        time.sleep(1.5)
         assert pair.sim is not None and pair.fc is not None
         os.kill(pair.sim.proc.pid, signal.SIGKILL)
         code = pair.fc.proc.wait(20)

@@ -30,7 +30,8 @@ from fomav.params.table import build_store, builtin_trees
 
 MAVPROXY = shutil.which("mavproxy.py", path=str(Path(sys.executable).parent)) or \
     shutil.which("mavproxy.py")
-pytestmark = pytest.mark.skipif(MAVPROXY is None, reason="MAVProxy is not installed")
+pytestmark = [pytest.mark.gcs, pytest.mark.realtime,
+              pytest.mark.skipif(MAVPROXY is None, reason="MAVProxy is not installed")]
 
 
 class Proxy:
@@ -88,9 +89,14 @@ def test_mavproxy_flies_the_sitl_pair(tmp_path) -> None:
             got = int(mp.expect(r"Received (\d+) parameters", 30).group(1))
             assert got == n_params
             mp.send("param set FOR_X_K1 0.75")
-            time.sleep(1.0)  # the echo (PARAM_VALUE) updates MAVProxy's table
-            mp.send("param show FOR_X_K1")
-            assert abs(float(mp.expect(r"FOR_X_K1\s+([-\d.e]+)\s*$").group(1)) - 0.75) < 1e-6
+            end = time.monotonic() + 10.0
+            while True:  # until the echo (PARAM_VALUE) has updated MAVProxy's table
+                mp.send("param show FOR_X_K1")
+                value = float(mp.expect(r"FOR_X_K1\s+([-\d.e]+)\s*$").group(1))
+                if abs(value - 0.75) < 1e-6 or time.monotonic() > end:
+                    break
+                time.sleep(0.1)
+            assert abs(value - 0.75) < 1e-6
             mp.send("long DO_SET_MODE 1 3 0")  # POSCTL
             mp.expect(r"DO_SET_MODE: ACCEPTED")
             mp.expect(r"POSCTL>")

@@ -22,6 +22,8 @@ from test_gcs_support import sitl  # noqa: E402
 
 from fomav.control.airframe import load_airframe  # noqa: E402
 
+pytestmark = [pytest.mark.gcs, pytest.mark.realtime]
+
 
 def _until(fn, timeout: float, what: str, period: float = 0.1):
     end = time.monotonic() + timeout

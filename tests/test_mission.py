@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 import time
 
+import pytest
 from pymavlink.dialects.v20 import common as mav
 from test_gcs_support import command, connect, dist, latlon, ned, sitl, wait
 
@@ -115,6 +116,7 @@ def _send_mission(m, items: list) -> int:
     raise AssertionError("no MISSION_ACK")
 
 
+@pytest.mark.gcs
 def test_three_waypoints_are_flown_and_each_reached_within_half_a_metre() -> None:
     wps = [(2.0, 0.0, 2.0), (2.0, 2.0, 2.5), (0.0, 2.0, 2.0)]  # north, east, up (m)
     with sitl() as s:

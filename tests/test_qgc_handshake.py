@@ -28,6 +28,8 @@ from pymavlink.generator import mavparse
 from pymavlink.mavutil import x25crc
 from test_gcs_support import connect, sitl, wait
 
+pytestmark = [pytest.mark.gcs, pytest.mark.realtime]
+
 QGC_ACK_S = 3.0  # Vehicle::_mavCommandAckTimeoutMSecs: a command is re-sent after this
 QGC_MESSAGE_S = 1.0  # a requested message after its ACK (QGC's request-message wait, loosely)
 QGC_PARAM_S = 1.0  # ParameterLoader: silence before it re-requests missing parameters

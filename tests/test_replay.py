@@ -48,6 +48,8 @@ def _receive(sock: socket.socket, proc: subprocess.Popen, limit_s: float
     return out
 
 
+@pytest.mark.sitl
+@pytest.mark.realtime
 @pytest.mark.parametrize(("speed", "seconds"), [(1.0, 2.0), (10.0, 10.0)])
 def test_replay_byte_exact_in_order_with_scaled_timing(tmp_path: Path, speed: float,
                                                        seconds: float) -> None:
@@ -72,6 +74,8 @@ def test_replay_byte_exact_in_order_with_scaled_timing(tmp_path: Path, speed: fl
     assert (got[-1][0] - t0_wall) == pytest.approx(span, rel=0.05)
 
 
+@pytest.mark.sitl
+@pytest.mark.realtime
 def test_replayed_vehicle_is_live_heartbeat_and_params(tmp_path: Path) -> None:
     made = make_flight_log(tmp_path / "f.mcap", seconds=3.0, rate_hz=50.0, gcs_rate_hz=10.0)
     sock, port = _listener()
@@ -82,9 +86,10 @@ def test_replayed_vehicle_is_live_heartbeat_and_params(tmp_path: Path) -> None:
         params: dict[str, mav.MAVLink_param_value_message] = {}
         gcs = mav.MAVLink(None, srcSystem=255, srcComponent=190)
         vehicle = None
-        end = time.monotonic() + 6.0
+        end = time.monotonic() + 15.0
         asked = False
-        while time.monotonic() < end:
+        # until three heartbeats (two gaps) and every parameter have come
+        while time.monotonic() < end and (len(heartbeats) < 3 or set(params) != set(PARAMS)):
             try:
                 data, vehicle = sock.recvfrom(4096)
             except TimeoutError:
@@ -119,6 +124,7 @@ def test_param_wire_encoding_roundtrips() -> None:
         assert param_from_wire(param_to_wire(value, typ), typ) == value
 
 
+@pytest.mark.sitl
 def test_start_and_loop(tmp_path: Path) -> None:
     made = make_flight_log(tmp_path / "f.mcap", seconds=2.0, rate_hz=50.0, gcs_rate_hz=10.0)
     sock, port = _listener()
@@ -186,6 +192,8 @@ def test_terminal_keys_parse_bursts() -> None:
                                                     "quit"]
 
 
+@pytest.mark.sitl
+@pytest.mark.realtime
 def test_interactive_pause_seek_quit_on_a_pty(tmp_path: Path) -> None:
     import os
     import pty

@@ -28,6 +28,8 @@ from test_mavproxy import MAVPROXY, Proxy
 
 from fomav.log import open_log
 
+pytestmark = pytest.mark.gcs
+
 REPO = Path(__file__).resolve().parents[1]
 NOMINAL = REPO / "scenarios" / "paper-nominal.yaml"
 PY = sys.executable

@@ -43,6 +43,7 @@ def window(r, t0: float, t1: float) -> np.ndarray:
     return (r.t >= t0) & (r.t < t1)
 
 
+@pytest.mark.sitl
 def test_wind_gust_pushes_the_vehicle_off_its_track(tmp_path):
     """The 4 m/s gust from the north (8-12 s) acts through the drag and costs tracking."""
     windy = run_sitl(scenario("wind-dryden-gusts"), duration=11)
@@ -62,6 +63,7 @@ def test_wind_gust_pushes_the_vehicle_off_its_track(tmp_path):
     assert err["windy"] > 1.5 * err["turbulence"]
 
 
+@pytest.mark.sitl
 def test_payload_drop_lowers_the_thrust_by_its_weight():
     r = run_sitl(scenario("payload-drop"), duration=13)
     before = r.thrust[window(r, 7, 9.9)].mean()
@@ -70,6 +72,7 @@ def test_payload_drop_lowers_the_thrust_by_its_weight():
     assert before == pytest.approx(0.586 * 9.8, rel=0.05)  # overrides: the loaded mass flew
 
 
+@pytest.mark.sitl
 def test_weak_motor_is_compensated_by_its_own_command():
     """Motor 1 (index 0) at 70 %: its command rises above the opposite motor's after 5 s."""
     r = run_sitl(scenario("motor-70pct"), duration=7.5)
@@ -79,6 +82,7 @@ def test_weak_motor_is_compensated_by_its_own_command():
     assert r.diverged_at is None
 
 
+@pytest.mark.sitl
 def test_gps_loss_lets_the_estimate_drift_until_the_fix_returns():
     r = run_sitl(scenario("gps-loss-5s"), duration=17)
     est = np.column_stack([r.internals[f"est_{a}"] for a in "xyz"])
@@ -91,6 +95,8 @@ def test_gps_loss_lets_the_estimate_drift_until_the_fix_returns():
     assert e[window(r, 16, 17)].max() < 0.5 * e[window(r, 14, 15)].max()  # fix is back
 
 
+@pytest.mark.sitl
+@pytest.mark.realtime
 def test_link_faults_in_real_time_cost_sensor_frames(tmp_path):
     """Real time with 30 % loss both ways: the FC controls on fewer distinct sensor steps."""
     faults = [{"type": "latency", "link": "sim", "direction": "both", "delay": 0.01,
@@ -104,6 +110,7 @@ def test_link_faults_in_real_time_cost_sensor_frames(tmp_path):
     assert r.diverged_at is None and np.all(np.isfinite(r.pos))
 
 
+@pytest.mark.sitl
 def test_aggressive_figure_eight_flies_near_the_limits():
     r = run_sitl(scenario("figure8-aggressive"), duration=6)
     m = compute_metrics(r)

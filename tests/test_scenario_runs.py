@@ -11,14 +11,16 @@ import json
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
+from support import wait_sim_progress
 
 from fomav.scenario.metrics import compute_metrics
 from fomav.scenario.schema import load_scenario
 from fomav.scenario.sitl_runner import run_sitl
+
+pytestmark = pytest.mark.sitl
 
 ROOT = Path(__file__).resolve().parents[1]
 VEHICLE = ROOT / "scenarios" / "vehicles" / "paper-quad.yaml"
@@ -117,9 +119,10 @@ def test_ctrl_c_stops_cleanly_and_keeps_what_was_flown(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "fomav", "scenario", "run", str(path),
                              "--out", str(out), "--no-plots"], cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(6.0)  # flying by now (start-up is ~1 s)
+    head = wait_sim_progress(proc, 1.5)  # the pair is flying
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=60)
+    stderr = head + stderr
     assert proc.returncode == 130, stderr
     assert "Traceback" not in stderr and "interrupted" in stderr
     doc = json.loads((out / "metrics.json").read_text())
@@ -137,9 +140,10 @@ def test_ctrl_c_in_process_keeps_what_was_flown(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "fomav", "scenario", "run", str(path),
                              "--in-process", "--out", str(out), "--no-plots", "--json"],
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(4.0)
+    head = wait_sim_progress(proc, 1.0)
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=60)
+    stderr = head + stderr
     assert proc.returncode == 130, stderr
     doc = json.loads(stdout)
     assert doc["run"]["interrupted"] is True and 0.5 < doc["run"]["duration"] < 500
@@ -149,7 +153,7 @@ def test_ctrl_c_in_process_keeps_what_was_flown(tmp_path):
 
 def test_mission_is_flown_by_the_commander_and_lands(tmp_path):
     s = load_scenario(ROOT / "scenarios" / "mission-survey.yaml")
-    r = run_sitl(s)
+    r = run_sitl(s, duration=29.0)  # of its 40 s: on the ground from 25.3 s (measured)
     m = compute_metrics(r)
     assert r.diverged_at is None and m.landed_at is not None
     assert m.landing_xy == pytest.approx((2.0, 2.0), abs=0.3)

@@ -25,6 +25,8 @@ from mavshared import codec
 from sim.rotors import hover_command
 from sim.vehicle import load_vehicle
 
+pytestmark = pytest.mark.sitl
+
 ROOT = Path(__file__).resolve().parents[1]
 HOVER = hover_command(load_vehicle())
 ARMED = codec.ARMED_FLAG
@@ -382,6 +384,7 @@ def test_sigterm_stops_cleanly_and_writes_the_record(start_sim, controller, tmp_
 
 # --- real time -------------------------------------------------------------------------------
 
+@pytest.mark.realtime
 def test_realtime_is_paced_by_the_wall_clock(start_sim, controller) -> None:
     sim = start_sim("--realtime", "--speed", "2", "--duration", "0.6", "--ideal-sensors")
     c = controller(sim.port)

@@ -29,6 +29,8 @@ from fomav.scenario.schema import load_scenario
 from fomav.scenario.sitl_runner import Pair, PairConfig, merge_records, run_sitl
 from mavshared import codec
 
+pytestmark = pytest.mark.sitl
+
 REPO = Path(__file__).resolve().parents[1]
 NOMINAL = REPO / "scenarios" / "paper-nominal.yaml"
 
@@ -85,8 +87,11 @@ def test_truth_lockstep_flies_the_in_process_trajectory(tmp_path):
 
 
 def test_estimator_flight_within_twice_the_truth_flight(tmp_path):
-    """Sensors with noise and the estimator on: position RMS within 2x of the truth run."""
-    sc = load_scenario(short_scenario(tmp_path, 10.0))
+    """Sensors with noise and the estimator on: position RMS within 2x of the truth run.
+
+    7 s: the ratio is 1.61-1.66 for any horizon from 4 to 10 s (measured), and 4 s after
+    the 3 s of settling are enough for the centimetre bounds."""
+    sc = load_scenario(short_scenario(tmp_path, 7.0))
     truth = run_sitl(sc, truth=True)
     est = run_sitl(sc)
     rt = flat_metrics(summarize(truth, sc))["position_rms"]
@@ -211,9 +216,11 @@ def _sitl(*args: str, **kw) -> subprocess.Popen:
                             cwd=REPO, **kw)
 
 
+@pytest.mark.realtime
 def test_fomav_sitl_duration_starts_and_stops_both(tmp_path):
     marker = str(tmp_path / "rec")
-    p = _sitl("--duration", "3", "--sim-bind", "127.0.0.1:0", "--record-dir", marker)
+    p = _sitl("--duration", "3", "--sim-bind", "127.0.0.1:0", "--record-dir", marker,
+              "--log", str(tmp_path / "f.mcap"))
     out, err = p.communicate(timeout=60)
     assert p.returncode == 0, (out, err)
     assert "sim: ready on" in out and "fc: sim link up" in out
@@ -228,7 +235,7 @@ def test_lockstep_estimator_record_has_the_truth_of_every_step(tmp_path):
     the FC's record fills the row in at the next step, the last one at the end."""
     rec = tmp_path / "rec"
     p = _sitl("--scenario", str(short_scenario(tmp_path, 1.5)), "--sim-bind", "127.0.0.1:0",
-              "--record-dir", str(rec))
+              "--record-dir", str(rec), "--no-log")
     out, err = p.communicate(timeout=60)
     assert p.returncode == 0, (out, err)
     fc, _, meta = load_record(rec / "fc.npz")
@@ -243,6 +250,7 @@ def test_lockstep_estimator_record_has_the_truth_of_every_step(tmp_path):
     assert np.abs(truth - sim_state[rows, :6]).max() < 1e-5
 
 
+@pytest.mark.realtime
 def test_realtime_priority_and_busy_wait_are_what_the_summary_says(tmp_path):
     """FIFO as asked where permitted (CI runs as root), and --rt-busy-wait at normal
     priority (a FIFO task that never sleeps is throttled); both fly their seconds."""
@@ -261,18 +269,19 @@ def test_realtime_priority_and_busy_wait_are_what_the_summary_says(tmp_path):
         assert meta["summary"]["clock"]["steps"] >= 499 and abs(series["t"][-1] - 0.998) < 1e-9
 
 
+@pytest.mark.realtime
 def test_fomav_sitl_ctrl_c_and_a_killed_parent_leave_nothing_running(tmp_path):
     scen = short_scenario(tmp_path, 60.0)
     marker = str(tmp_path / "a")
     p = _sitl("--scenario", str(scen), "--realtime", "--sim-bind", "127.0.0.1:0",
-              "--record-dir", marker)
+              "--record-dir", marker, "--log", str(tmp_path / "a.mcap"))
     _wait_for_line(p, "pair up")
     p.send_signal(signal.SIGINT)
     out, err = p.communicate(timeout=30)
     assert p.returncode == 130 and _procs_with(marker) == []
     marker = str(tmp_path / "b")
     p = _sitl("--scenario", str(scen), "--realtime", "--sim-bind", "127.0.0.1:0",
-              "--record-dir", marker)
+              "--record-dir", marker, "--log", str(tmp_path / "b.mcap"))
     _wait_for_line(p, "pair up")
     # fomav sitl, sim, fc, and the fc's forked MCAP writer (docs/log.md)
     assert len(_procs_with(marker)) == 4
@@ -326,16 +335,27 @@ def test_fomav_sitl_fc_port_in_use_names_fc_bind(tmp_path):
 
 
 def test_scenario_run_goes_through_the_pair(tmp_path):
-    scen = short_scenario(tmp_path, 1.0)
-    p = subprocess.run([sys.executable, "-m", "fomav", "scenario", "run", str(scen),
-                        "--json", "--no-progress"], capture_output=True, text=True, cwd=REPO,
-                       timeout=120)
+    """1 s of the nominal scenario through the pair: the FC flew every step of it, and the
+    nominal's criteria, meant for the whole flight, fail on the initial 0.35 m error."""
     import json
 
+    scen = short_scenario(tmp_path, 1.0)
+    p = subprocess.run([sys.executable, "-m", "fomav", "scenario", "run", str(scen),
+                        "--json", "--no-progress", "--no-plots", "--out", str(tmp_path / "run")],
+                       capture_output=True, text=True, cwd=REPO, timeout=120)
     summary = json.loads(p.stdout)
-    assert p.returncode in (0, 1), p.stderr  # 1: the short run may miss the criteria
-    assert summary["transport"] == "sitl-lockstep", summary
-    assert summary["metrics"]["position_rms"] > 0
+    assert p.returncode == 1, p.stderr  # criteria failed, the run itself ran to its end
+    assert "criteria failed: max_position_rms, max_attitude_error" in p.stderr
+    assert summary["transport"] == "sitl-lockstep" and summary["passed"] is False
+    fc = summary["run"]["fc"]
+    assert fc["steps"] == 500 and fc["stop"] == "duration" and fc["stale_sensor"] == 0
+    m = summary["metrics"]
+    assert m["duration_flown"] == pytest.approx(1.0, abs=0.002) and not m["diverged"]
+    assert m["position_max"] == pytest.approx(0.2 * np.sqrt(3), abs=1e-3)  # the start
+    assert 0.25 < m["position_rms"] < m["position_max"]  # converging from it
+    verdict = {c["name"]: c["passed"] for c in summary["criteria"]}
+    assert verdict == {"no_divergence": True, "max_position_rms": False,
+                       "max_position_error": True, "max_attitude_error": False}
 
 
 @pytest.mark.parametrize("rate", [250, 1000])

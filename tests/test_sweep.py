@@ -58,6 +58,7 @@ def test_expand_grid_times_seeds(tmp_path):
     assert len(more) == 12
 
 
+@pytest.mark.sitl
 def test_local_sweep_in_process_tables_and_failures(tmp_path):
     out = tmp_path / "sw"
     p = fomav("sweep", str(write(tmp_path, SWEEP)), "--in-process", "--out", str(out),
@@ -84,6 +85,7 @@ def test_local_sweep_in_process_tables_and_failures(tmp_path):
     assert "# Sweep: tiny" in p.stdout
 
 
+@pytest.mark.sitl
 def test_sitl_sweep_seeds_change_the_noise(tmp_path):
     """Two lockstep pairs in parallel (one core each): different seeds, different flights."""
     text = SWEEP.replace("controller: [foritsm, pid]", "controller: [pid]").replace(
@@ -96,6 +98,7 @@ def test_sitl_sweep_seeds_change_the_noise(tmp_path):
     assert rows[0]["metrics"]["duration_flown"] == pytest.approx(1.0)
 
 
+@pytest.mark.sitl
 def test_sweep_on_a_dask_local_cluster(tmp_path):
     distributed = pytest.importorskip("distributed")  # the 'dask' extra (in 'test' too)
     with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=True,
@@ -125,6 +128,7 @@ BAD = [
 ]
 
 
+@pytest.mark.sitl
 @pytest.mark.parametrize("text,needle", BAD, ids=["missing-path", "bad-value", "bad-controller"])
 def test_bad_sweep_exit_2_before_anything_flies(tmp_path, text, needle):
     out = tmp_path / "sw"

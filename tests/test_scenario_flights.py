@@ -31,29 +31,19 @@ BOUNDS = {
     "paper-increasing-frequency": (0.12, 0.03, 0.34),
 }
 
-_cache: dict[tuple[str, str], object] = {}
-
-
-def flight(scenario: str, controller: str):
-    key = (scenario, controller)
-    if key not in _cache:
-        s = load_scenario(ROOT / "scenarios" / f"{scenario}.yaml")
-        _cache[key] = run_in_process(s, controller=controller)
-    return _cache[key]
-
 
 @pytest.mark.parametrize("controller", CONTROLLERS)
 @pytest.mark.parametrize("scenario", sorted(BOUNDS))
 def test_flies_and_tracks(scenario, controller):
-    r = flight(scenario, controller)
+    s = load_scenario(ROOT / "scenarios" / f"{scenario}.yaml")
+    r = run_in_process(s, controller=controller)  # each flight once: no two tests share one
     rms_bound, late_bound, att_bound = BOUNDS[scenario]
     assert r.diverged_at is None, f"vehicle lost at {r.diverged_at} s"
     for series in (r.pos, r.vel, r.euler, r.thrust, r.torque, r.motor_cmd):
         assert np.all(np.isfinite(series))
     assert r.meta["nan_motor_commands"] == 0
     m = compute_metrics(r)
-    assert m.duration_flown == pytest.approx(load_scenario(
-        ROOT / "scenarios" / f"{scenario}.yaml").duration, abs=2 * r.dt)
+    assert m.duration_flown == pytest.approx(s.duration, abs=2 * r.dt)
     late = r.t >= SETTLED_AFTER
     late_err = np.max(np.linalg.norm(r.pos[late] - r.ref_pos[late], axis=1))
     assert m.position_rms < rms_bound

@@ -9,12 +9,24 @@ FAST    := not sitl and not gcs and not realtime
 
 .PHONY: sitl test test-fast lint bench results clean
 
-# uv installs the same releases as pip 3-4x faster (parallel downloads, no bytecode
-# compilation up front); pip is the fallback when uv cannot be had.
+# What the suite's processes import, compiled once after the install: uv compiles no
+# bytecode (pip's compiling every installed module is most of its install time), and where
+# PYTHONDONTWRITEBYTECODE is set each process would compile pymavlink's dialect anew.
+WARM    := fomav.cli fomav.commands.fc fomav.commands.sim fomav.commands.sitl \
+	fomav.commands.scenario fomav.commands.replay fomav.commands.log fomav.commands.sweep \
+	fomav.commands.tune fomav.commands.results fomav.fc.process fomav.scenario.sitl_runner \
+	fomav.scenario.inprocess fomav.scenario.report fomav.scenario.plots fomav.scenario.sweep \
+	fomav.log.tools fomav.log.plot fomav.replay.player sim.server sim.cli pymavlink.mavutil \
+	pymavlink.dialects.v20.ardupilotmega pymavlink.dialects.v10.ardupilotmega \
+	matplotlib.pyplot scipy.integrate scipy.optimize scipy.special
+
+# uv installs the same releases as pip 3-4x faster; pip is the fallback when uv cannot be had.
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	($(BIN)/python -m pip install -q uv && $(BIN)/uv pip install -q --python $(BIN)/python \
 		-e '.[test]') || $(BIN)/python -m pip install -q -e '.[test]'
+	env -u PYTHONDONTWRITEBYTECODE MPLBACKEND=Agg $(BIN)/python -c \
+		"import importlib, sys; [importlib.import_module(m) for m in sys.argv[1:]]" $(WARM)
 	touch $(STAMP)
 
 sitl: $(STAMP)

@@ -53,8 +53,12 @@ class FakeSim:
 
     def recv_until(self, msgid: int, timeout: float = 5.0):
         end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            data, addr = self.sock.recvfrom(65535)
+        while (left := end - time.monotonic()) > 0:
+            self.sock.settimeout(left)  # the bound is the caller's, not the socket's 5 s
+            try:
+                data, addr = self.sock.recvfrom(65535)
+            except TimeoutError:
+                break
             self.peer = addr
             for m in self.dec.feed(data):
                 if m.msgid == msgid:

@@ -163,6 +163,7 @@ def test_log_plot_makes_figures(flight, tmp_path: Path) -> None:
     assert all((tmp_path / "fig" / n).stat().st_size > 10_000 for n in pngs)
 
 
+@pytest.mark.realtime  # 5000 datagrams/s paced by the wall clock, and the span timed
 def test_replay_of_the_sim_link_to_a_listener(flight) -> None:
     path, _, msgs = flight
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -195,18 +196,31 @@ def test_replay_of_the_sim_link_to_a_listener(flight) -> None:
 FLOWN = re.compile(r"^fc: progress t=(1\.[5-9]|[2-9]\.|[1-9][0-9]+\.)")
 
 
+def _logged_s(log: Path) -> float:
+    """How far the log being written reaches (s of sim time; 0 before its first chunk)."""
+    try:
+        return info(log)["end_s"]
+    except Exception:  # noqa: BLE001 - not there yet, or its header still being written
+        return 0.0
+
+
 def _start_long_pair(tmp_path: Path) -> tuple[Pair, Path]:
-    """A 120 s flight with its log, returned once it has flown 1.5 s."""
+    """A 120 s flight with its log, returned once it has flown 1.5 s and its writer has
+    written the first second to disk (it starts after the FC: its imports, its schemas)."""
     log = tmp_path / "crash.mcap"
     pair = Pair(PairConfig(scenario=NOMINAL, duration=120.0, echo=False, log=log,
                            sim_extra=["--loss-timeout", "1"],
                            fc_extra=["--quiet", "--progress", "0.25"]))
     pair.start()
     assert pair.fc is not None
-    if pair.fc.wait_line(FLOWN, time.monotonic() + 60) is None:
-        pair.stop()
-        raise AssertionError("the pair did not fly 1.5 s within 60 s")
-    return pair, log
+    end = time.monotonic() + 60
+    flying = pair.fc.wait_line(FLOWN, end) is not None
+    while flying and time.monotonic() < end:
+        if _logged_s(log) >= 1.0:
+            return pair, log
+        time.sleep(0.05)
+    pair.stop()
+    raise AssertionError(f"not 1.5 s flown and 1 s logged within 60 s (flying: {flying})")
 
 
 def _sim_progress(pair: Pair) -> float:

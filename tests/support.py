@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import re
 import select
+import signal
 import socket
 import subprocess
 import time
@@ -43,3 +44,13 @@ def wait_sim_progress(proc: subprocess.Popen, seconds: float, timeout: float = 6
                 return got.decode(errors="replace")
     raise AssertionError(f"no {seconds:g} s of sim time flown within {timeout:g} s: "
                          f"{got.decode(errors='replace')[-500:]!r}")
+
+
+def default_sigint() -> None:
+    """``preexec_fn`` for a child that a test stops with SIGINT, as Ctrl-C does.
+
+    A shell without job control starts background jobs with SIGINT ignored, children
+    inherit that, and Python then installs no KeyboardInterrupt handler: the child would
+    never see the test's SIGINT.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_DFL)

@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from support import wait_sim_progress
+from support import default_sigint, wait_sim_progress
 
 from fomav.scenario.metrics import compute_metrics
 from fomav.scenario.schema import load_scenario
@@ -118,7 +118,8 @@ def test_ctrl_c_stops_cleanly_and_keeps_what_was_flown(tmp_path):
     path = write(tmp_path, SHORT.replace("duration: 1.5", "duration: 120"))
     proc = subprocess.Popen([sys.executable, "-m", "fomav", "scenario", "run", str(path),
                              "--out", str(out), "--no-plots"], cwd=ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=default_sigint)
     head = wait_sim_progress(proc, 1.5)  # the pair is flying
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=60)
@@ -139,7 +140,8 @@ def test_ctrl_c_in_process_keeps_what_was_flown(tmp_path):
     path = write(tmp_path, SHORT.replace("duration: 1.5", "duration: 600"))
     proc = subprocess.Popen([sys.executable, "-m", "fomav", "scenario", "run", str(path),
                              "--in-process", "--out", str(out), "--no-plots", "--json"],
-                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=default_sigint)
     head = wait_sim_progress(proc, 1.0)
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=60)

@@ -10,6 +10,34 @@ from fomav.scenario.result import RunResult
 from fomav.scenario.schema import AXES, Scenario
 
 AXIS_LABELS = {"x": "x", "y": "y", "z": "z", "phi": "φ", "theta": "θ", "psi": "ψ"}
+AXIS_UNITS = {"x": "m", "y": "m", "z": "m", "phi": "rad", "theta": "rad", "psi": "rad"}
+# Per-axis metrics: (key, label, unit in terms of the axis unit u).
+AXIS_METRICS = (("ise", "ISE", "{u}² s"), ("iae", "IAE", "{u} s"), ("itae", "ITAE", "{u} s²"),
+                ("rms", "RMS", "{u}"), ("max_error", "max", "{u}"))
+SIGMA_UNITS = "m/s², rad/s²"  # σ = U1 + D: translation and rotation channels (docs/foritsm.md)
+# s: an error inside the settling band for less than this before the run ended has not
+# settled (a 20 s run "settled at 19.97 s" said nothing about settling)
+SETTLED_HOLD = 1.0
+NOT_SETTLED = "did not settle"
+
+
+def settled_at(metrics: dict[str, Any]) -> float | None:
+    """The settling time, or None where it never settled or held for under :data:`SETTLED_HOLD`."""
+    t, end = metrics.get("settling_time"), metrics.get("duration_flown")
+    if t is None or (end is not None and end - t < SETTLED_HOLD):
+        return None
+    return t
+
+
+def settling_text(metrics: dict[str, Any]) -> str:
+    """``"2.34 s"`` or ``"did not settle"`` (:func:`settled_at`)."""
+    t = settled_at(metrics)
+    return NOT_SETTLED if t is None else f"{t:.4g} s"
+
+
+def md_cell(value: Any) -> str:
+    """Text for a markdown table cell: ``|`` escaped (``max |σ|`` split a row), one line."""
+    return " ".join(str(value).split()).replace("|", "\\|")
 
 
 def summarize(result: RunResult, scenario: Scenario) -> dict[str, Any]:
@@ -32,6 +60,11 @@ def failed(summary: dict[str, Any]) -> list[dict[str, Any]]:
     return [c for c in summary["criteria"] if not c["passed"]]
 
 
+def heading(label: str, unit: str) -> str:
+    """``"ISE [u² s]"``: a per-axis metric with its unit in terms of the axis unit ``u``."""
+    return f"{label} [{unit.format(u='u')}]"
+
+
 def _num(v: float | None, unit: str = "") -> str:
     return "—" if v is None else f"{v:.4g}{unit}"
 
@@ -45,12 +78,12 @@ def format_table(summary: dict[str, Any]) -> str:
         f"{_num(run.get('duration'), ' s')} simulated in {_num(run.get('wall_time'), ' s')} "
         f"({_num(run.get('real_time_factor'))}x real time)",
         "",
-        f"{'axis':<6}{'ISE':>12}{'IAE':>12}{'ITAE':>12}{'RMS':>12}{'max':>12}",
+        f"{'axis':<6}{'unit u':<8}" + "".join(f"{heading(label, unit):>14}"
+                                               for _, label, unit in AXIS_METRICS),
     ]
     for a in AXES:
-        lines.append(f"{AXIS_LABELS[a]:<6}{_num(m['ise'][a]):>12}{_num(m['iae'][a]):>12}"
-                     f"{_num(m['itae'][a]):>12}{_num(m['rms'][a]):>12}"
-                     f"{_num(m['max_error'][a]):>12}")
+        lines.append(f"{AXIS_LABELS[a]:<6}{AXIS_UNITS[a]:<8}"
+                     + "".join(f"{_num(m[key][a]):>14}" for key, _, _ in AXIS_METRICS))
     sigma = m["sigma_max_after_1s"]
     lines += [
         "",
@@ -58,9 +91,10 @@ def format_table(summary: dict[str, Any]) -> str:
         f"{_num(m['iadu_torque'], ' N m')}",
         f"position error RMS {_num(m['position_rms'], ' m')}, max "
         f"{_num(m['position_max'], ' m')}; settling time ({m['settling_band']:g} m band) "
-        f"{_num(m['settling_time'], ' s')}",
+        f"{settling_text(m)}",
         f"max attitude error after 1 s {_num(m['attitude_max_after_1s'], ' rad')}; "
-        f"max |σ| after 1 s {_num(sigma) if sigma is not None else 'n/a (no σ)'}",
+        f"max |σ| after 1 s "
+        f"{_num(sigma, f' ({SIGMA_UNITS})') if sigma is not None else 'n/a (no σ)'}",
     ]
     lines.append(f"control effort: RMS thrust {_num(m['thrust_rms'], ' N')}, RMS torque "
                  f"{_num(m['torque_rms'], ' N m')}; lowest altitude "

@@ -29,7 +29,19 @@ from typing import Any
 
 from fomav.errors import UserError
 from fomav.scenario.metrics import json_safe
-from fomav.scenario.report import AXIS_LABELS, failed, limit_sign
+from fomav.scenario.report import (
+    AXIS_LABELS,
+    AXIS_METRICS,
+    AXIS_UNITS,
+    NOT_SETTLED,
+    SIGMA_UNITS,
+    failed,
+    heading,
+    limit_sign,
+    md_cell,
+    settled_at,
+    settling_text,
+)
 from fomav.scenario.result import RunResult
 from fomav.scenario.schema import AXES, Scenario
 
@@ -121,6 +133,11 @@ def _fmt(v: Any) -> str:
     return str(v)
 
 
+def _row(*cells: Any) -> str:
+    """One markdown table row, each cell escaped (:func:`~fomav.scenario.report.md_cell`)."""
+    return "| " + " | ".join(md_cell(c) for c in cells) + " |"
+
+
 def report_markdown(doc: dict[str, Any], figures: Sequence[Path], out: Path) -> str:
     """A short report: verdict, criteria, metrics per axis, run facts, the figures."""
     m, run = doc["metrics"], doc.get("run", {})
@@ -143,19 +160,21 @@ def report_markdown(doc: dict[str, Any], figures: Sequence[Path], out: Path) -> 
     ]
     for c in doc["criteria"]:
         limit = "—" if c["name"] == "no_divergence" else f"{limit_sign(c['name'])} {c['limit']:g}"
-        lines.append(f"| {c['name']} | {_fmt(c['value'])} | {limit} | "
-                     f"{'ok' if c['passed'] else '**FAIL**'} |")
-    lines += ["", "## Metrics", "", "| axis | ISE | IAE | ITAE | RMS | max |",
-              "| --- | --- | --- | --- | --- | --- |"]
+        lines.append(_row(c["name"], _fmt(c["value"]), limit,
+                          "ok" if c["passed"] else "**FAIL**"))
+    lines += ["", "## Metrics", "",
+              _row("axis", "unit u", *(heading(label, unit) for _, label, unit in AXIS_METRICS)),
+              "| --- " * (2 + len(AXIS_METRICS)) + "|"]
     for a in AXES:
-        lines.append(f"| {AXIS_LABELS[a]} | " + " | ".join(
-            _fmt(m[k][a]) for k in ("ise", "iae", "itae", "rms", "max_error")) + " |")
+        lines.append(_row(AXIS_LABELS[a], AXIS_UNITS[a],
+                          *(_fmt(m[k][a]) for k, _, _ in AXIS_METRICS)))
+    sigma = m["sigma_max_after_1s"]
     lines += [
         "",
         f"Position error RMS {_fmt(m['position_rms'])} m, max {_fmt(m['position_max'])} m; "
-        f"settling ({m['settling_band']:g} m band) {_fmt(m['settling_time'])} s; max attitude "
+        f"settling ({m['settling_band']:g} m band) {settling_text(m)}; max attitude "
         f"error after 1 s {_fmt(m['attitude_max_after_1s'])} rad; max |σ| after 1 s "
-        f"{_fmt(m['sigma_max_after_1s'])}.",
+        + (f"{_fmt(sigma)} ({SIGMA_UNITS})." if sigma is not None else "n/a (no σ)."),
         f"IADU thrust {_fmt(m['iadu_thrust'])} N, torques {_fmt(m['iadu_torque'])} N m; RMS "
         f"thrust {_fmt(m['thrust_rms'])} N, torque {_fmt(m['torque_rms'])} N m; lowest "
         f"altitude {_fmt(m['altitude_min'])} m; "
@@ -176,8 +195,8 @@ def report_markdown(doc: dict[str, Any], figures: Sequence[Path], out: Path) -> 
 # --- comparison of several controllers ---------------------------------------------------
 
 COMPARE_ROWS: tuple[tuple[str, str], ...] = (
-    *((f"ise.{a}", f"ISE {AXIS_LABELS[a]}") for a in AXES),
-    *((f"rms.{a}", f"RMS {AXIS_LABELS[a]}") for a in AXES),
+    *((f"ise.{a}", f"ISE {AXIS_LABELS[a]} [{AXIS_UNITS[a]}² s]") for a in AXES),
+    *((f"rms.{a}", f"RMS {AXIS_LABELS[a]} [{AXIS_UNITS[a]}]") for a in AXES),
     ("position_rms", "position RMS [m]"),
     ("position_max", "position max [m]"),
     ("attitude_max_after_1s", "attitude max after 1 s [rad]"),
@@ -186,12 +205,14 @@ COMPARE_ROWS: tuple[tuple[str, str], ...] = (
     ("iadu_torque", "IADU torques [N m]"),
     ("thrust_rms", "RMS thrust [N]"),
     ("torque_rms", "RMS torque [N m]"),
-    ("sigma_max_after_1s", "max |σ| after 1 s"),
+    ("sigma_max_after_1s", f"max |σ| after 1 s [{SIGMA_UNITS}]"),
 )
 
 
 def metric_value(metrics: Mapping[str, Any], key: str) -> Any:
     """``"ise.x"`` -> ``metrics["ise"]["x"]``."""
+    if key == "settling_time":
+        return settled_at(metrics)  # None: did not settle (or only at the very end)
     value: Any = metrics
     for part in key.split("."):
         value = value.get(part) if isinstance(value, Mapping) else None
@@ -216,17 +237,18 @@ def write_comparison(out: Path, summaries: Mapping[str, dict[str, Any]],
     lines = [f"# {first['scenario']}: comparison of {', '.join(names)}", "",
              f"transport {first['transport']} · seed {first['run'].get('seed')} · same "
              "scenario file, each controller with its stored (or the scenario's) gains", "",
-             "| metric | " + " | ".join(names) + " |",
+             _row("metric", *names),
              "| --- |" + " --- |" * len(names),
-             "| verdict | " + " | ".join("pass" if summaries[n]["passed"] else "**FAIL**"
-                                        for n in names) + " |"]
+             _row("verdict", *("pass" if summaries[n]["passed"] else "**FAIL**"
+                               for n in names))]
     for key, label in COMPARE_ROWS:
         vals = [metric_value(summaries[n]["metrics"], key) for n in names]
         nums = [v for v in vals if isinstance(v, int | float)]
         best = min(nums) if nums else None
+        missing = NOT_SETTLED if key == "settling_time" else "—"
         cells = [("**" + _fmt(v) + "**") if v is not None and v == best and len(nums) > 1
-                 else _fmt(v) for v in vals]
-        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+                 else (missing if v is None else _fmt(v)) for v in vals]
+        lines.append(_row(label, *cells))
     lines += ["", "Bold: the lowest value of a row. Per-controller folders hold each run's "
               "report, metrics and figures.", ""]
     for n in names:

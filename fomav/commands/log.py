@@ -31,7 +31,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
     plot = sub.add_parser("plot", help="PNG figures: position, attitude, errors, 3D path, controls")
     plot.add_argument("log", help="MCAP log file")
-    plot.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    plot.add_argument("--out", metavar="DIR",
+                      help="output folder (default: <log name>-plots/ beside the log)")
     plot.set_defaults(func=_plot)
 
     rec = sub.add_parser("recover", help="write a clean, indexed copy of a crashed log")
@@ -64,10 +65,13 @@ def _export(args: argparse.Namespace) -> int:
 
 
 def _plot(args: argparse.Namespace) -> int:
-    from fomav.log.plot import plot
+    from fomav.log.plot import default_out_dir, plot
 
-    for path in plot(args.log, args.out):
+    written = plot(args.log, args.out)
+    for path in written:
         print(path)
+    out = args.out if args.out is not None else default_out_dir(args.log)
+    print(f"fomav log plot: {len(written)} figures in {out}", file=sys.stderr)
     return 0
 
 

@@ -1,9 +1,14 @@
 """``fomav log plot``: PNG figures like the paper's, from the topics the FC writes.
 
 Position and attitude against their references, tracking errors, the 3D path
-and the control inputs. Truth (``/sim/truth``) is preferred over the estimate
-(``/fc/state``) when both are present; attitude references come from
-``/fc/control.attitude_target``. A figure whose topics are absent is skipped.
+(equal scales on x, y, z) and the control inputs. Truth (``/sim/truth``) is
+preferred over the estimate (``/fc/state``) when both are present; attitude
+references come from ``/fc/control.attitude_target``. Tracking errors exist only
+while the controller runs (a ``/fc/control`` record within a period and a half,
+as the scorer counts only rows with a command): none before arming, none after
+disarming, none across a gap, so a landed vehicle does not keep its last error.
+A figure whose topics are absent is skipped. Without ``--out`` the figures go
+into ``<log name>-plots/`` beside the log.
 """
 
 from __future__ import annotations
@@ -17,13 +22,23 @@ import numpy as np
 from fomav.errors import UserError
 from fomav.log import topics as T
 from fomav.log.reader import open_log
+from fomav.plotting import BOX_3D, equal_axes_3d, line, new_figure, save, thin_path
 
 PLOT_TOPICS = (T.REFERENCE, T.STATE, T.TRUTH, T.CONTROL, T.MOTORS)
 AXES = ("x", "y", "z")
 ANGLES = ("φ", "θ", "ψ")
+GAP_PERIODS = 1.5  # a record further than this many periods from the next is a gap
+
+Series = tuple[np.ndarray, list[Any]]
 
 
-def _series(log: Any) -> dict[str, tuple[np.ndarray, list[Any]]]:
+def default_out_dir(path: str | os.PathLike[str]) -> Path:
+    """``runs/x/flight.mcap`` -> ``runs/x/flight-plots/`` (beside the log)."""
+    p = Path(path)
+    return p.with_name(f"{p.stem}-plots")
+
+
+def _series(log: Any) -> dict[str, Series]:
     data: dict[str, tuple[list[float], list[Any]]] = {t: ([], []) for t in PLOT_TOPICS}
     for topic, t_ns, obj in log.decoded(PLOT_TOPICS):
         data[topic][0].append(t_ns / 1e9)
@@ -36,110 +51,159 @@ def _col(objs: list[Any], key: str, i: int | None = None) -> np.ndarray:
     return np.array([np.nan if v is None else v for v in vals], dtype=float)
 
 
-def plot(path: str | os.PathLike[str], out_dir: str | os.PathLike[str]) -> list[Path]:
-    """Write the figures into ``out_dir``; return their paths."""
-    import matplotlib
+def _period(t: np.ndarray) -> float:
+    return float(np.median(np.diff(t))) if len(t) > 1 else np.inf
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
+def with_gaps(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(t, y)`` with a NaN after each gap in the records, so a line does not bridge it."""
+    if len(t) < 2:
+        return t, y
+    gaps = np.flatnonzero(np.diff(t) > GAP_PERIODS * _period(t)) + 1
+    return (np.insert(t.astype(float), gaps, np.nan), np.insert(y.astype(float), gaps, np.nan))
+
+
+def controller_active(t: np.ndarray, control_t: np.ndarray) -> np.ndarray:
+    """Which times ``t`` have a controller record within :data:`GAP_PERIODS` periods."""
+    if len(control_t) == 0:
+        return np.zeros(len(t), dtype=bool)
+    i = np.searchsorted(control_t, t)
+    before = control_t[np.clip(i - 1, 0, len(control_t) - 1)]
+    after = control_t[np.clip(i, 0, len(control_t) - 1)]
+    near = np.minimum(np.abs(t - before), np.abs(after - t))
+    return near <= GAP_PERIODS * _period(control_t) if len(control_t) > 1 else near <= 0.0
+
+
+def tracking_errors(actual: Series, ref: Series | None,
+                    ctrl: Series | None) -> tuple[np.ndarray, np.ndarray | None]:
+    """Position errors ``(N, 3)`` (reference - flown) and attitude errors (target - flown),
+    at the flown samples; NaN where the controller was not running."""
+    t = actual[0]
+    active = controller_active(t, ctrl[0]) if ctrl is not None else np.ones(len(t), bool)
+    pos = np.full((len(t), 3), np.nan)
+    if ref is not None:
+        for i in range(3):
+            pos[:, i] = np.interp(t, ref[0], _col(ref[1], "pos", i)) - _col(actual[1], "pos", i)
+        pos[~active] = np.nan
+    att = None
+    if ctrl is not None:
+        att = np.column_stack([
+            np.interp(t, ctrl[0], _col(ctrl[1], "attitude_target", i))
+            - _col(actual[1], "euler", i) for i in range(3)])
+        att[~active] = np.nan
+    return pos, att
+
+
+def plot(path: str | os.PathLike[str],
+         out_dir: str | os.PathLike[str] | None = None) -> list[Path]:
+    """Write the figures into ``out_dir`` (default :func:`default_out_dir`); their paths."""
     log = open_log(path)
     s = _series(log)
     actual = s.get(T.TRUTH) or s.get(T.STATE)
     if not s or (actual is None and T.CONTROL not in s):
         raise UserError(f"{log.path}: nothing to plot; expected some of "
                         + ", ".join(PLOT_TOPICS))
-    out = Path(out_dir)
+    out = Path(out_dir) if out_dir is not None else default_out_dir(path)
     if out.exists() and not out.is_dir():
         raise UserError(f"--out {out}: exists and is not a directory")
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"--out {out}: cannot create the folder ({exc.strerror})") from None
     label = "truth" if T.TRUTH in s else "estimate"
-    ref = s.get(T.REFERENCE)
-    ctrl = s.get(T.CONTROL)
+    ref, ctrl = s.get(T.REFERENCE), s.get(T.CONTROL)
     written: list[Path] = []
-
-    def save(fig: Any, name: str) -> None:
-        fig.tight_layout()
-        p = out / name
-        fig.savefig(p, dpi=110)
-        plt.close(fig)
-        written.append(p)
-
-    def tracking(title: str, name: str, key: str, target: Any, target_key: str,
-                 names: tuple[str, ...], unit: str, scale: Any) -> None:
-        """Three stacked axes: flown ``key`` solid, ``target_key`` of ``target`` dashed."""
-        fig, axs = plt.subplots(3, 1, sharex=True, figsize=(8, 7))
-        for i, ax in enumerate(axs):
-            ax.plot(actual[0], scale(_col(actual[1], key, i)), label=label)
-            if target is not None:
-                ax.plot(target[0], scale(_col(target[1], target_key, i)), "--",
-                        label="reference")
-            ax.set_ylabel(f"{names[i]} [{unit}]")
-            ax.grid(True)
-        axs[0].legend()
-        axs[-1].set_xlabel("t [s]")
-        fig.suptitle(title)
-        save(fig, name)
-
     if actual is not None:
-        tracking("Position (world NWU)", "position.png", "pos", ref, "pos", AXES, "m",
-                 np.asarray)
-        tracking("Attitude (ZYX Euler, paper frame)", "attitude.png", "euler", ctrl,
-                 "attitude_target", ANGLES, "deg", np.degrees)
-
-        if ref is not None:
-            fig, axs = plt.subplots(2, 1, sharex=True, figsize=(8, 6))
-            for i in range(3):
-                e = np.interp(actual[0], ref[0], _col(ref[1], "pos", i)) - _col(
-                    actual[1], "pos", i)
-                axs[0].plot(actual[0], e, label=f"e_{AXES[i]}")
-            if ctrl is not None:
-                for i in range(3):
-                    e = np.interp(actual[0], ctrl[0], _col(ctrl[1], "attitude_target", i)) - \
-                        _col(actual[1], "euler", i)
-                    axs[1].plot(actual[0], np.degrees(e), label=f"e_{ANGLES[i]}")
-            axs[0].set_ylabel("position error [m]")
-            axs[1].set_ylabel("attitude error [deg]")
-            axs[1].set_xlabel("t [s]")
-            for ax in axs:
-                ax.grid(True)
-                ax.legend(loc="upper right")
-            fig.suptitle("Tracking errors (reference - " + label + ")")
-            save(fig, "errors.png")
-
-        fig = plt.figure(figsize=(7, 6))
-        ax = fig.add_subplot(projection="3d")
-        ax.plot(_col(actual[1], "pos", 0), _col(actual[1], "pos", 1), _col(actual[1], "pos", 2),
-                label=label)
-        if ref is not None:
-            ax.plot(_col(ref[1], "pos", 0), _col(ref[1], "pos", 1), _col(ref[1], "pos", 2), "--",
-                    label="reference")
-        ax.set_xlabel("x [m]")
-        ax.set_ylabel("y [m]")
-        ax.set_zlabel("z [m]")
-        ax.legend()
-        ax.set_title("3D path (world NWU, z up)")
-        save(fig, "path3d.png")
-
+        _tracking(written, out, "Position (world NWU)", "position.png", actual, "pos", label,
+                  ref, "pos", "reference", AXES, "m", np.asarray)
+        _tracking(written, out, "Attitude (ZYX Euler, paper frame)", "attitude.png", actual,
+                  "euler", label, ctrl, "attitude_target", "target", ANGLES, "deg",
+                  np.degrees)
+        if ref is not None or ctrl is not None:
+            _errors(written, out, actual, ref, ctrl, label)
+        _path3d(written, out, actual, ref, label)
     if ctrl is not None:
-        motors = s.get(T.MOTORS)
-        n = 3 if motors is not None else 2
-        fig, axs = plt.subplots(n, 1, sharex=True, figsize=(8, 2.4 * n + 1))
-        axs[0].plot(ctrl[0], _col(ctrl[1], "thrust"))
-        axs[0].set_ylabel("U1 thrust [N]")
-        for i, name in enumerate(("U2", "U3", "U4")):
-            axs[1].plot(ctrl[0], _col(ctrl[1], "torque", i), label=name)
-        axs[1].set_ylabel("torque [N m]")
-        axs[1].legend(loc="upper right")
-        if motors is not None:
-            cmds = np.array([m.get("commands") or [] for m in motors[1]], dtype=float)
-            for j in range(cmds.shape[1] if cmds.ndim == 2 else 0):
-                axs[2].plot(motors[0], cmds[:, j], label=f"motor {j + 1}")
-            axs[2].set_ylabel("motor command")
-            axs[2].legend(loc="upper right")
-        for ax in axs:
-            ax.grid(True)
-        axs[-1].set_xlabel("t [s]")
-        fig.suptitle("Control inputs")
-        save(fig, "controls.png")
+        _controls(written, out, ctrl, s.get(T.MOTORS))
     return written
+
+
+def _stack(n: int, height: float, title: str) -> tuple[Any, list[Any]]:
+    fig = new_figure(8, height)
+    axs = [fig.add_subplot(n, 1, i + 1) for i in range(n)]
+    for ax in axs[1:]:
+        ax.sharex(axs[0])
+    for ax in axs:
+        ax.grid(True)
+    axs[-1].set_xlabel("t [s]")
+    fig.suptitle(title)
+    return fig, axs
+
+
+def _tracking(written: list[Path], out: Path, title: str, name: str, actual: Series,
+              key: str, label: str, target: Series | None, target_key: str,
+              target_label: str, names: tuple[str, ...], unit: str, scale: Any) -> None:
+    """Three stacked axes: flown ``key`` solid, ``target_key`` of ``target`` dashed."""
+    fig, axs = _stack(3, 7, title)
+    for i, ax in enumerate(axs):
+        line(ax, actual[0], scale(_col(actual[1], key, i)), label=label)
+        if target is not None:
+            line(ax, *with_gaps(target[0], scale(_col(target[1], target_key, i))), "--",
+                 label=target_label)
+        ax.set_ylabel(f"{names[i]} [{unit}]")
+    axs[0].legend()
+    written.append(save(fig, out / name))
+
+
+def _errors(written: list[Path], out: Path, actual: Series, ref: Series | None,
+            ctrl: Series | None, label: str) -> None:
+    pos, att = tracking_errors(actual, ref, ctrl)
+    fig, axs = _stack(2, 6, f"Tracking errors (reference - {label}, while the controller runs)")
+    if ref is not None:
+        for i in range(3):
+            line(axs[0], actual[0], pos[:, i], label=f"e_{AXES[i]}")
+    if att is not None:
+        for i in range(3):
+            line(axs[1], actual[0], np.degrees(att[:, i]), label=f"e_{ANGLES[i]}")
+    axs[0].set_ylabel("position error [m]")
+    axs[1].set_ylabel("attitude error [deg]")
+    for ax in axs:
+        if ax.lines:
+            ax.legend(loc="upper right")
+    written.append(save(fig, out / "errors.png"))
+
+
+def _path3d(written: list[Path], out: Path, actual: Series, ref: Series | None,
+            label: str) -> None:
+    fig = new_figure(7, 6)
+    ax = fig.add_subplot(projection="3d")
+    p = np.column_stack([_col(actual[1], "pos", i) for i in range(3)])
+    ax.plot(*p[thin_path(p)].T, label=label)
+    if ref is not None:
+        q = np.column_stack([_col(ref[1], "pos", i) for i in range(3)])
+        ax.plot(*q[thin_path(q)].T, "--", label="reference")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
+    equal_axes_3d(ax)
+    ax.legend()
+    ax.set_title("3D path (world NWU, z up, equal scales)")
+    written.append(save(fig, out / "path3d.png", BOX_3D))
+
+
+def _controls(written: list[Path], out: Path, ctrl: Series, motors: Series | None) -> None:
+    n = 3 if motors is not None else 2
+    fig, axs = _stack(n, 2.4 * n + 1, "Control inputs")
+    line(axs[0], *with_gaps(ctrl[0], _col(ctrl[1], "thrust")))
+    axs[0].set_ylabel("U1 thrust [N]")
+    for i, name in enumerate(("U2", "U3", "U4")):
+        line(axs[1], *with_gaps(ctrl[0], _col(ctrl[1], "torque", i)), label=name)
+    axs[1].set_ylabel("torque [N m]")
+    axs[1].legend(loc="upper right")
+    if motors is not None:
+        cmds = np.array([m.get("commands") or [] for m in motors[1]], dtype=float)
+        for j in range(cmds.shape[1] if cmds.ndim == 2 else 0):
+            line(axs[2], motors[0], cmds[:, j], label=f"motor {j + 1}")
+        axs[2].set_ylabel("motor command")
+        if axs[2].lines:
+            axs[2].legend(loc="upper right")
+    written.append(save(fig, out / "controls.png"))

@@ -4,37 +4,44 @@ From a :class:`~fomav.scenario.result.RunResult` (either transport): position an
 attitude against their references, tracking errors, 2D and 3D paths, the
 control inputs ``U1..U4`` and motor commands, the sliding variables ``σ`` (the
 controller's ``sigma_*`` internals) and the applied disturbances. Paper frame
-(NWU, z up), SI, angles in degrees on the axes. Matplotlib's ``Agg`` canvas on
-plain :class:`~matplotlib.figure.Figure` objects (no pyplot state), so plotting
-is safe in worker threads and processes.
+(NWU, z up), SI, angles in degrees on the axes. Lines are reduced to what the
+figure can show (:mod:`fomav.plotting`); matplotlib's ``Agg`` canvas on plain
+``Figure`` objects (no pyplot state), so plotting is safe in worker threads and
+processes (:mod:`fomav.scenario.figworker` draws them beside the flight).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
-from matplotlib.figure import Figure
 
+from fomav.plotting import (
+    BOX_3D,
+    STACKED,
+    VIEWS,
+    Margins,
+    equal_axes_3d,
+    line,
+    new_figure,
+    save,
+    thin_path,
+)
 from fomav.scenario.metrics import sigma_channels, tracking_errors
 from fomav.scenario.result import RunResult
 
 POS = ("x", "y", "z")
 ANG = ("φ", "θ", "ψ")
 DIST = ("D_x", "D_y", "D_z", "D_φ", "D_θ", "D_ψ")
-DPI = 100
 
 
-def _save(fig: Figure, out: Path, name: str, written: list[Path]) -> None:
-    fig.tight_layout()
-    path = out / name
-    fig.savefig(path, dpi=DPI)
-    written.append(path)
+def _save(fig, out: Path, name: str, written: list[Path], margins: Margins = STACKED) -> None:
+    written.append(save(fig, out / name, margins))
 
 
-def _grid(n: int, title: str, height: float = 2.3) -> tuple[Figure, list]:
-    fig = Figure(figsize=(8, height * n + 0.8))
+def _grid(n: int, title: str, height: float = 2.3) -> tuple[object, list]:
+    fig = new_figure(8, height * n + 0.8)
     axs = [fig.add_subplot(n, 1, i + 1) for i in range(n)]
     for ax in axs[1:]:
         ax.sharex(axs[0])
@@ -48,8 +55,8 @@ def _grid(n: int, title: str, height: float = 2.3) -> tuple[Figure, list]:
 def _position(r: RunResult, out: Path, w: list[Path]) -> None:
     fig, axs = _grid(3, "Position and reference (world NWU, z up)")
     for i, ax in enumerate(axs):
-        ax.plot(r.t, r.pos[:, i], label="vehicle")
-        ax.plot(r.t, r.ref_pos[:, i], "--", label="reference")
+        line(ax, r.t, r.pos[:, i], label="vehicle")
+        line(ax, r.t, r.ref_pos[:, i], "--", label="reference")
         ax.set_ylabel(f"{POS[i]} [m]")
     axs[0].legend(loc="upper right")
     _save(fig, out, "position.png", w)
@@ -59,8 +66,8 @@ def _attitude(r: RunResult, out: Path, w: list[Path]) -> None:
     fig, axs = _grid(3, "Attitude and targets (ZYX Euler, paper frame)")
     targets = np.column_stack([r.att_target[:, 0], r.att_target[:, 1], r.ref_yaw])
     for i, ax in enumerate(axs):
-        ax.plot(r.t, np.degrees(r.euler[:, i]), label="vehicle")
-        ax.plot(r.t, np.degrees(targets[:, i]), "--", label="target" if i < 2 else "ψ_d")
+        line(ax, r.t, np.degrees(r.euler[:, i]), label="vehicle")
+        line(ax, r.t, np.degrees(targets[:, i]), "--", label="target" if i < 2 else "ψ_d")
         ax.set_ylabel(f"{ANG[i]} [deg]")
     axs[0].legend(loc="upper right")
     _save(fig, out, "attitude.png", w)
@@ -70,8 +77,8 @@ def _errors(r: RunResult, out: Path, w: list[Path]) -> None:
     e = tracking_errors(r)
     fig, axs = _grid(2, "Tracking errors e = y - y_d", height=2.8)
     for i in range(3):
-        axs[0].plot(r.t, e[:, i], label=f"e_{POS[i]}")
-        axs[1].plot(r.t, np.degrees(e[:, 3 + i]), label=f"e_{ANG[i]}")
+        line(axs[0], r.t, e[:, i], label=f"e_{POS[i]}")
+        line(axs[1], r.t, np.degrees(e[:, 3 + i]), label=f"e_{ANG[i]}")
     axs[0].set_ylabel("position [m]")
     axs[1].set_ylabel("attitude [deg]")
     for ax in axs:
@@ -79,46 +86,57 @@ def _errors(r: RunResult, out: Path, w: list[Path]) -> None:
     _save(fig, out, "errors.png", w)
 
 
-def _paths(runs: Mapping[str, RunResult], out: Path, w: list[Path], suffix: str = "") -> None:
+def _thinned(runs: Mapping[str, RunResult]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """The reference path (of the first run) and each run's path, thinned for drawing."""
     first = next(iter(runs.values()))
-    fig = Figure(figsize=(11, 4.2))
+    ref = first.ref_pos[thin_path(first.ref_pos)]
+    return ref, {name: r.pos[thin_path(r.pos)] for name, r in runs.items()}
+
+
+def _paths2d(runs: Mapping[str, RunResult], out: Path, w: list[Path], suffix: str = "") -> None:
+    ref, paths = _thinned(runs)
+    fig = new_figure(11, 4.2)
     views = ((0, 1, "top view (x, y)"), (0, 2, "side view (x, z)"), (1, 2, "side view (y, z)"))
     for j, (a, b, title) in enumerate(views):
         ax = fig.add_subplot(1, 3, j + 1)
-        ax.plot(first.ref_pos[:, a], first.ref_pos[:, b], "k--", lw=1, label="reference")
-        for name, r in runs.items():
-            ax.plot(r.pos[:, a], r.pos[:, b], label=name)
+        ax.plot(ref[:, a], ref[:, b], "k--", lw=1, label="reference")
+        for name, p in paths.items():
+            ax.plot(p[:, a], p[:, b], label=name)
         ax.set_xlabel(f"{POS[a]} [m]")
         ax.set_ylabel(f"{POS[b]} [m]")
         ax.set_title(title)
         ax.set_aspect("equal", adjustable="datalim")
         ax.grid(True, alpha=0.4)
     fig.axes[0].legend(loc="best", fontsize="small")
-    _save(fig, out, f"path2d{suffix}.png", w)
+    _save(fig, out, f"path2d{suffix}.png", w, VIEWS)
 
-    fig = Figure(figsize=(7, 6))
+
+def _path3d(runs: Mapping[str, RunResult], out: Path, w: list[Path], suffix: str = "") -> None:
+    ref, paths = _thinned(runs)
+    fig = new_figure(7, 6)
     ax = fig.add_subplot(projection="3d")
-    ax.plot(*first.ref_pos.T, "k--", lw=1, label="reference")
-    for name, r in runs.items():
-        ax.plot(*r.pos.T, label=name)
+    ax.plot(*ref.T, "k--", lw=1, label="reference")
+    for name, p in paths.items():
+        ax.plot(*p.T, label=name)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
+    equal_axes_3d(ax)
     ax.legend(loc="best", fontsize="small")
-    ax.set_title("3D path (world NWU, z up)")
-    _save(fig, out, f"path3d{suffix}.png", w)
+    ax.set_title("3D path (world NWU, z up, equal scales)")
+    _save(fig, out, f"path3d{suffix}.png", w, BOX_3D)
 
 
 def _controls(r: RunResult, out: Path, w: list[Path]) -> None:
     fig, axs = _grid(3, "Control inputs")
-    axs[0].plot(r.t, r.thrust)
+    line(axs[0], r.t, r.thrust)
     axs[0].set_ylabel("U1 thrust [N]")
     for i, name in enumerate(("U2 (τ_φ)", "U3 (τ_θ)", "U4 (τ_ψ)")):
-        axs[1].plot(r.t, r.torque[:, i], label=name)
+        line(axs[1], r.t, r.torque[:, i], label=name)
     axs[1].set_ylabel("torque [N m]")
     axs[1].legend(loc="upper right")
     for j in range(r.motor_cmd.shape[1]):
-        axs[2].plot(r.t, r.motor_cmd[:, j], label=f"motor {j + 1}")
+        line(axs[2], r.t, r.motor_cmd[:, j], label=f"motor {j + 1}")
     axs[2].set_ylabel("motor command")
     axs[2].legend(loc="upper right", ncol=4, fontsize="small")
     _save(fig, out, "controls.png", w)
@@ -136,7 +154,7 @@ def _sliding(r: RunResult, out: Path, w: list[Path]) -> None:
     for sym, chans in groups.items():
         for axis, v in chans.items():
             ax = axs[row] if axis in POS else axs[row + 1]
-            ax.plot(r.t, v, label=f"{sym}_{axis}", lw=0.8)
+            line(ax, r.t, v, label=f"{sym}_{axis}", lw=0.8)
         axs[row].set_ylabel(f"{sym}, translation")
         axs[row + 1].set_ylabel(f"{sym}, rotation")
         row += 2
@@ -153,58 +171,81 @@ def _disturbances(r: RunResult, out: Path, w: list[Path]) -> None:
     fig, axs = _grid(2, "Applied disturbances (eq. 49, m/s² and rad/s²)", height=2.8)
     for i in range(6):
         if np.any(d[:, i]):
-            (axs[0] if i < 3 else axs[1]).plot(r.t, d[:, i], label=DIST[i], lw=0.8)
+            line(axs[0] if i < 3 else axs[1], r.t, d[:, i], label=DIST[i], lw=0.8)
     for ax in axs:
         if ax.lines:
             ax.legend(loc="upper right")
     _save(fig, out, "disturbances.png", w)
 
 
-FIGURES: tuple[Callable[[RunResult, Path, list[Path]], None], ...] = (
-    _position, _attitude, _errors, _controls, _sliding, _disturbances)
+Figure = Callable[[RunResult, Path, list[Path]], None]
+# In the order of the run folder's listing (docs/runner.md); by name for a subset.
+FIGURES: dict[str, Figure] = {
+    "position": _position, "attitude": _attitude, "errors": _errors,
+    "path2d": lambda r, out, w: _paths2d({"vehicle": r}, out, w),
+    "path3d": lambda r, out, w: _path3d({"vehicle": r}, out, w),
+    "controls": _controls, "sliding": _sliding, "disturbances": _disturbances,
+}
 
 
-def plot_run(r: RunResult, out_dir: str | Path) -> list[Path]:
-    """Every figure of one run into ``out_dir``; returns the files written."""
+def plot_run(r: RunResult, out_dir: str | Path, names: Sequence[str] | None = None) -> list[Path]:
+    """The figures of one run (``names``: those of :data:`FIGURES`, default all) into
+    ``out_dir``; returns the files written (a figure with nothing to show is skipped)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
     if len(r) < 2:
         return written
-    for fig in FIGURES[:3]:
-        fig(r, out, written)
-    _paths({"vehicle": r}, out, written)
-    for fig in FIGURES[3:]:
-        fig(r, out, written)
+    for name in FIGURES if names is None else names:
+        FIGURES[name](r, out, written)
     return written
 
 
-def plot_comparison(runs: Mapping[str, RunResult], out_dir: str | Path) -> list[Path]:
-    """Overlays of several runs of one scenario (e.g. one per controller)."""
+Runs = Mapping[str, RunResult]
+
+
+def _errors_compare(runs: Runs, out: Path, w: list[Path]) -> None:
+    fig, axs = _grid(3, "Tracking error, per run")
+    for name, r in runs.items():
+        e = tracking_errors(r)
+        line(axs[0], r.t, np.linalg.norm(e[:, :3], axis=1), label=name)
+        line(axs[1], r.t, np.degrees(np.max(np.abs(e[:, 3:5]), axis=1)), label=name)
+        line(axs[2], r.t, np.degrees(np.abs(e[:, 5])), label=name)
+    axs[0].set_ylabel("|p - p_d| [m]")
+    axs[1].set_ylabel("max |e_φ|, |e_θ| [deg]")
+    axs[2].set_ylabel("|e_ψ| [deg]")
+    axs[0].legend(loc="upper right")
+    _save(fig, out, "errors_compare.png", w)
+
+
+def _controls_compare(runs: Runs, out: Path, w: list[Path]) -> None:
+    fig, axs = _grid(2, "Control inputs, per run", height=2.8)
+    for name, r in runs.items():
+        line(axs[0], r.t, r.thrust, label=name, lw=0.9)
+        line(axs[1], r.t, np.linalg.norm(r.torque, axis=1), label=name, lw=0.9)
+    axs[0].set_ylabel("U1 [N]")
+    axs[1].set_ylabel("|(U2, U3, U4)| [N m]")
+    axs[0].legend(loc="upper right")
+    _save(fig, out, "controls_compare.png", w)
+
+
+COMPARE_FIGURES: dict[str, Callable[[Runs, Path, list[Path]], None]] = {
+    "path2d": lambda runs, out, w: _paths2d(runs, out, w, "_compare"),
+    "path3d": lambda runs, out, w: _path3d(runs, out, w, "_compare"),
+    "errors": _errors_compare, "controls": _controls_compare,
+}
+
+
+def plot_comparison(runs: Runs, out_dir: str | Path,
+                    names: Sequence[str] | None = None) -> list[Path]:
+    """Overlays of several runs of one scenario (e.g. one per controller); ``names``
+    as :func:`plot_run`'s, of :data:`COMPARE_FIGURES`."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
     runs = {k: r for k, r in runs.items() if len(r) >= 2}
     if not runs:
         return written
-    _paths(runs, out, written, "_compare")
-    fig, axs = _grid(3, "Tracking error, per run")
-    for name, r in runs.items():
-        e = tracking_errors(r)
-        axs[0].plot(r.t, np.linalg.norm(e[:, :3], axis=1), label=name)
-        axs[1].plot(r.t, np.degrees(np.max(np.abs(e[:, 3:5]), axis=1)), label=name)
-        axs[2].plot(r.t, np.degrees(np.abs(e[:, 5])), label=name)
-    axs[0].set_ylabel("|p - p_d| [m]")
-    axs[1].set_ylabel("max |e_φ|, |e_θ| [deg]")
-    axs[2].set_ylabel("|e_ψ| [deg]")
-    axs[0].legend(loc="upper right")
-    _save(fig, out, "errors_compare.png", written)
-    fig, axs = _grid(2, "Control inputs, per run", height=2.8)
-    for name, r in runs.items():
-        axs[0].plot(r.t, r.thrust, label=name, lw=0.9)
-        axs[1].plot(r.t, np.linalg.norm(r.torque, axis=1), label=name, lw=0.9)
-    axs[0].set_ylabel("U1 [N]")
-    axs[1].set_ylabel("|(U2, U3, U4)| [N m]")
-    axs[0].legend(loc="upper right")
-    _save(fig, out, "controls_compare.png", written)
+    for name in COMPARE_FIGURES if names is None else names:
+        COMPARE_FIGURES[name](runs, out, written)
     return written

@@ -1,0 +1,151 @@
+"""Figure helpers shared by the run figures (:mod:`fomav.scenario.plots`) and ``fomav log plot``.
+
+A figure cannot show more than its pixels: a line of 12,500 samples on an axes
+700 px wide draws ~18 samples into each pixel column. :func:`envelope` keeps,
+per pixel column, the first, lowest, highest and last sample (the "M4"
+reduction), which rasterises to the same pixels as the full line; paths keep
+the points that bend them by more than a tenth of a pixel (:func:`thin_path`).
+Figures are plain :class:`~matplotlib.figure.Figure` objects on the Agg canvas
+(no pyplot state), saved with light PNG compression (:data:`PNG_OPTIONS`).
+
+numpy only at import: matplotlib loads with the first figure.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+DPI = 100
+# zlib level 1: measured 3-4x faster to encode than the default 6, files ~15 % larger.
+PNG_OPTIONS = {"compress_level": 1}
+PATH_TOLERANCE = 2.5e-4  # of the largest axis span: ~0.1 px on the path figures
+
+
+@dataclass(frozen=True)
+class Margins:
+    """A fixed layout in inches: the space for tick labels, axis labels and titles.
+
+    ``tight_layout`` measured a third of a figure's drawing time (it lays out every
+    text once more); fixed margins sized for the labels these figures carry cost nothing.
+    """
+
+    left: float = 0.95
+    right: float = 0.15
+    top: float = 0.6  # a suptitle
+    bottom: float = 0.5  # tick labels and the x label
+    hgap: float = 0.45  # between rows: x tick labels
+    wgap: float = 0.3  # between columns
+
+
+STACKED = Margins()  # time series stacked in rows, a suptitle
+VIEWS = Margins(left=0.75, top=0.45, bottom=0.55, wgap=0.8)  # side by side, a title each
+BOX_3D = Margins(left=0.1, right=0.3, top=0.45, bottom=0.1)  # one 3D axes, a title
+
+
+def new_figure(width: float, height: float) -> Any:
+    """A :class:`~matplotlib.figure.Figure` (inches; Agg canvas when saved)."""
+    from matplotlib.figure import Figure
+
+    return Figure(figsize=(width, height), dpi=DPI)
+
+
+def save(fig: Any, path: Path, margins: Margins = STACKED) -> Path:
+    """Lay the figure out with ``margins`` and write it as PNG."""
+    w, h = fig.get_size_inches()
+    rows, cols = _grid_shape(fig)
+    axes_h = max(0.1, (h - margins.top - margins.bottom - (rows - 1) * margins.hgap) / rows)
+    axes_w = max(0.1, (w - margins.left - margins.right - (cols - 1) * margins.wgap) / cols)
+    fig.subplots_adjust(left=margins.left / w, right=1 - margins.right / w,
+                        bottom=margins.bottom / h, top=1 - margins.top / h,
+                        hspace=margins.hgap / axes_h, wspace=margins.wgap / axes_w)
+    fig.savefig(path, dpi=DPI, pil_kwargs=PNG_OPTIONS)
+    return path
+
+
+def _grid_shape(fig: Any) -> tuple[int, int]:
+    for ax in fig.axes:
+        spec = ax.get_subplotspec()
+        if spec is not None:
+            rows, cols = spec.get_geometry()[:2]
+            return rows, cols
+    return 1, 1
+
+
+def columns(ax: Any) -> int:
+    """Pixel columns the figure of ``ax`` spans (an upper bound for the axes' own)."""
+    fig = ax.get_figure()
+    return max(1, int(fig.get_figwidth() * DPI))
+
+
+def envelope(t: np.ndarray, y: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(t, y)`` reduced to first, min, max, last of each of ``n`` runs of samples.
+
+    Drawn as a line across ``n`` or fewer pixel columns it covers the same pixels
+    as the full series; a run of NaN stays NaN (a gap in the line).
+    """
+    t, y = np.asarray(t), np.asarray(y, dtype=float)
+    size = len(y)
+    k = -(-size // max(1, n))  # samples per run
+    if size <= 4 * n or k < 5:
+        return t, y
+    runs = size // k
+    body = y[: runs * k].reshape(runs, k)
+    nan = np.isnan(body)
+    lo = np.where(nan, np.inf, body).argmin(axis=1)
+    hi = np.where(nan, -np.inf, body).argmax(axis=1)
+    idx = np.column_stack([np.zeros(runs, dtype=np.int64), lo, hi, np.full(runs, k - 1)])
+    idx.sort(axis=1)
+    idx = (idx + (np.arange(runs) * k)[:, None]).ravel()
+    idx = np.concatenate([idx, np.arange(runs * k, size)])
+    return t[idx], y[idx]
+
+
+def line(ax: Any, t: np.ndarray, y: np.ndarray, *fmt: str, **kw: Any) -> Any:
+    """``ax.plot(t, y, ...)`` of the series reduced to what the figure can show."""
+    td, yd = envelope(t, y, columns(ax))
+    return ax.plot(td, yd, *fmt, **kw)
+
+
+def thin_path(p: np.ndarray, tol: float | None = None) -> np.ndarray:
+    """Indices of the points of a path ``(N, d)`` needed to draw it within ``tol``.
+
+    Ramer-Douglas-Peucker on each finite stretch (NaN rows are kept: gaps);
+    ``tol`` defaults to :data:`PATH_TOLERANCE` of the largest axis span.
+    """
+    p = np.asarray(p, dtype=float)
+    finite = np.isfinite(p).all(axis=1)
+    if tol is None:
+        span = np.ptp(p[finite], axis=0).max() if finite.any() else 0.0
+        tol = PATH_TOLERANCE * span
+    keep = ~finite
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], finite.astype(np.int8), [0]])))
+    for a, b in zip(edges[::2], edges[1::2], strict=True):
+        keep[a] = keep[b - 1] = True
+        stack = [(a, b - 1)]
+        while stack:
+            i, j = stack.pop()
+            if j - i < 2:
+                continue
+            d = _segment_distance(p[i + 1:j], p[i], p[j])
+            m = int(d.argmax())
+            if d[m] > tol:
+                keep[i + 1 + m] = True
+                stack += [(i, i + 1 + m), (i + 1 + m, j)]
+    return np.flatnonzero(keep)
+
+
+def _segment_distance(q: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    v = b - a
+    w = q - a
+    vv = float(v @ v)
+    s = np.clip(w @ v / vv, 0.0, 1.0) if vv > 0 else np.zeros(len(q))
+    return np.linalg.norm(w - s[:, None] * v, axis=1)
+
+
+def equal_axes_3d(ax: Any) -> None:
+    """Equal data scale on x, y and z (centimetres stay centimetres), limits widened."""
+    ax.set_aspect("equal", adjustable="datalim")

@@ -25,11 +25,18 @@ COMMAND_MODULES = (
 )
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The parser; with ``command``, only that command's module is imported and registered.
+
+    ``fomav fc`` and ``fomav sim`` start inside every SITL pair: loading the other eight
+    command modules (and what they import) would only delay them.
+    """
     parser = argparse.ArgumentParser(prog="fomav", description=__doc__)
     parser.add_argument("--version", action="version", version=f"fomav {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMAND_MODULES:
+        if command is not None and name.rpartition(".")[2] != command:
+            continue
         try:
             module = importlib.import_module(name)
         except ModuleNotFoundError as exc:
@@ -40,8 +47,15 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _command(argv: list[str]) -> str | None:
+    """``argv[0]`` when it names one of our commands, else None (all are loaded: help, errors)."""
+    names = {m.rpartition(".")[2] for m in COMMAND_MODULES}
+    return argv[0] if argv and argv[0] in names else None
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else argv
+    parser = build_parser(_command(argv))
     args = parser.parse_args(argv)
     if not hasattr(args, "func"):
         parser.print_help(sys.stderr)

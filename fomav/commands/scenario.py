@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -95,12 +96,17 @@ def _options(args: argparse.Namespace, scenario: Scenario, names: list[str]) -> 
 
 
 def fly(scenario: Scenario, controller: str, args: argparse.Namespace,
-        out: Path) -> Any:
-    """One flight of ``scenario`` with ``controller``: the :class:`RunResult`."""
+        out: Path, on_ready: Callable[[], None] | None = None) -> Any:
+    """One flight of ``scenario`` with ``controller``: the :class:`RunResult`.
+
+    ``on_ready`` is called when the flight starts (the pair is up, or the loop begins).
+    """
     progress = not args.no_progress
     if args.in_process:
         from fomav.scenario.inprocess import run_in_process
 
+        if on_ready is not None:
+            on_ready()
         return run_in_process(scenario, controller=controller, gains=args.gains,
                               progress=progress)
     from fomav.scenario.runs import LOG_NAME
@@ -109,7 +115,7 @@ def fly(scenario: Scenario, controller: str, args: argparse.Namespace,
     log = None if args.no_log else (args.log or out / LOG_NAME)
     realtime = None if args.mode is None else args.mode == "realtime"
     return run_sitl(scenario, controller=controller, gains=args.gains, progress=progress,
-                    log=log, realtime=realtime, speed=args.speed)
+                    log=log, realtime=realtime, speed=args.speed, on_ready=on_ready)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -126,28 +132,55 @@ def cmd_run(args: argparse.Namespace) -> int:
     summaries: dict[str, dict[str, Any]] = {}
     results: dict[str, Any] = {}
     interrupted = False
-    for name in names:
-        out = prepare_out_dir(root / _folder(name)) if len(names) > 1 else root
-        result = fly(scenario, name, args, out)
-        summary = summarize(result, scenario)
-        summary["out"] = str(out)
-        write_run(out, scenario, result, summary, plots=not args.no_plots)
-        summaries[name], results[name] = summary, result
-        if not args.json:
-            print(format_table(summary))
-            print(f"run folder: {out}", file=sys.stderr)
-        if result.meta.get("interrupted"):
-            interrupted = True
-            break
-    if len(summaries) > 1:
-        write_comparison(root, summaries, results, plots=not args.no_plots)
-        if not args.json:
-            print(f"comparison: {root / 'comparison.md'}", file=sys.stderr)
+    with _figures(not args.no_plots) as figures:
+        for name in names:
+            out = prepare_out_dir(root / _folder(name)) if len(names) > 1 else root
+            result = fly(scenario, name, args, out, on_ready=figures.warm)
+            summary = summarize(result, scenario)
+            summary["out"] = str(out)
+            write_run(out, scenario, result, summary, plots=not args.no_plots,
+                      figures_by=figures.drawer)
+            summaries[name], results[name] = summary, result
+            if not args.json:
+                print(format_table(summary))
+                print(f"run folder: {out}", file=sys.stderr)
+            if result.meta.get("interrupted"):
+                interrupted = True
+                break
+        if len(summaries) > 1:
+            write_comparison(root, summaries, results, plots=not args.no_plots,
+                             figures_by=figures.drawer)
+            if not args.json:
+                print(f"comparison: {root / 'comparison.md'}", file=sys.stderr)
     if args.json:
         doc = next(iter(summaries.values())) if len(names) == 1 else {
             "scenario": scenario.name, "out": str(root), "runs": summaries}
         print(json.dumps(doc, allow_nan=False))
     return _exit_code(scenario, summaries, interrupted)
+
+
+class _figures:
+    """The figure worker of a run with figures (warmed once the first flight starts)."""
+
+    def __init__(self, enabled: bool) -> None:
+        self.drawer: Any = None
+        if enabled:
+            from fomav.scenario.figworker import FigureWorker
+
+            self.drawer = FigureWorker()
+        self._warm = False
+
+    def warm(self) -> None:
+        if self.drawer is not None and not self._warm:
+            self._warm = True
+            self.drawer.warm()
+
+    def __enter__(self) -> _figures:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        if self.drawer is not None:
+            self.drawer.close()
 
 
 def _folder(name: str) -> str:

@@ -111,18 +111,29 @@ def run_document(summary: dict[str, Any], scenario: Scenario,
 
 
 def write_run(out: Path, scenario: Scenario, result: RunResult, summary: dict[str, Any],
-              argv: Sequence[str] | None = None, plots: bool = True) -> list[Path]:
-    """Write ``metrics.json``, the figures and ``report.md`` into ``out``; the files written."""
-    from fomav.scenario.plots import plot_run
+              argv: Sequence[str] | None = None, plots: bool = True,
+              figures_by: Any = None) -> list[Path]:
+    """Write ``metrics.json``, the figures and ``report.md`` into ``out``; the files written.
 
+    ``figures_by``: what draws them (``plot_run``, ``plot_comparison``), e.g. a
+    :class:`~fomav.scenario.figworker.FigureWorker`; default :mod:`fomav.scenario.plots`.
+    """
     out = prepare_out_dir(out)
     doc = run_document(summary, scenario, argv)
     metrics_path = out / "metrics.json"
     metrics_path.write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n")
-    figures = plot_run(result, out) if plots else []
+    figures = _drawer(figures_by).plot_run(result, out) if plots else []
     report = out / "report.md"
     report.write_text(report_markdown(doc, figures, out))
     return [metrics_path, *figures, report]
+
+
+def _drawer(figures_by: Any) -> Any:
+    if figures_by is not None:
+        return figures_by
+    from fomav.scenario import plots
+
+    return plots
 
 
 def _fmt(v: Any) -> str:
@@ -220,9 +231,9 @@ def metric_value(metrics: Mapping[str, Any], key: str) -> Any:
 
 
 def write_comparison(out: Path, summaries: Mapping[str, dict[str, Any]],
-                     results: Mapping[str, RunResult], plots: bool = True) -> list[Path]:
+                     results: Mapping[str, RunResult], plots: bool = True,
+                     figures_by: Any = None) -> list[Path]:
     """``comparison.md``, ``comparison.csv`` and overlay figures of one scenario's runs."""
-    from fomav.scenario.plots import plot_comparison
 
     names = list(summaries)
     csv_path = out / "comparison.csv"
@@ -232,7 +243,7 @@ def write_comparison(out: Path, summaries: Mapping[str, dict[str, Any]],
         w.writerow(["passed", *(summaries[n]["passed"] for n in names)])
         for key, _ in COMPARE_ROWS:
             w.writerow([key, *(_csv(metric_value(summaries[n]["metrics"], key)) for n in names)])
-    figures = plot_comparison(results, out) if plots else []
+    figures = _drawer(figures_by).plot_comparison(results, out) if plots else []
     first = summaries[names[0]]
     lines = [f"# {first['scenario']}: comparison of {', '.join(names)}", "",
              f"transport {first['transport']} · seed {first['run'].get('seed')} · same "

@@ -27,7 +27,7 @@ import sys
 import tempfile
 import threading
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -404,7 +404,8 @@ def run_sitl(scenario: Scenario, controller: str | None = None,
              ideal_sensors: bool = False, progress: bool = False,
              duration: float | None = None, timeout: float | None = None,
              log: str | Path | None = None, realtime: bool | None = None,
-             speed: float | None = None) -> RunResult:
+             speed: float | None = None,
+             on_ready: Callable[[], None] | None = None) -> RunResult:
     """Fly ``scenario`` through the SITL pair: lockstep as fast as possible, or real time.
 
     Returns the same :class:`RunResult` as the in-process loop (true state from
@@ -412,7 +413,9 @@ def run_sitl(scenario: Scenario, controller: str | None = None,
     and ``speed``. ``timeout`` bounds the wall time (default: generous).
     ``log``: the FC writes its MCAP flight log there (``meta["log"]``); None: no log.
     Ctrl-C (KeyboardInterrupt) stops both processes cleanly and returns what was
-    recorded so far with ``meta["interrupted"] = True``.
+    recorded so far with ``meta["interrupted"] = True``. ``on_ready`` is called once
+    both processes are up (the flight starts): work meant to overlap the flight but
+    not the pair's start-up (the figure worker's imports) starts there.
     """
     from fomav.scenario.simcheck import check_sim_side
 
@@ -437,6 +440,8 @@ def run_sitl(scenario: Scenario, controller: str | None = None,
         interrupted = False
         try:
             pair.start()
+            if on_ready is not None:
+                on_ready()
             limit = timeout if timeout is not None else 60.0 + 10.0 * horizon / (
                 spd if rt else 1.0)
             _wait_with_progress(pair, limit, bar, horizon, wall0)

@@ -1,0 +1,135 @@
+"""A scenario run end to end: start-up of the pair, figures and report, command to exit.
+
+``python -m bench figures`` measures the working tree; ``BENCH_BASELINE=REV python -m
+bench figures`` (or ``python bench/bench_figures.py --baseline REV``) exports git
+revision REV and alternates the two trees, each in fresh processes, round after
+round (``BENCH_ROUNDS``, default 3), and prints medians with their ratios:
+
+* **start-up**: :class:`~fomav.scenario.sitl_runner.Pair` as ``run_sitl`` configures it
+  for ``paper-nominal.yaml``, spawn of both processes to both ready
+  (``sim: ready``, ``fc: sim link up``);
+* **run**: ``fomav scenario run scenarios/paper-nominal.yaml --controller foritsm``
+  (SITL pair, log, figures, report), command to exit; **after the flight**: exit minus
+  the last write of the flight log (the FC's writer finishes it as the pair ends);
+  **figures + report**: ``report.md`` written minus ``metrics.json`` written, and its
+  share of the command's wall time (target at most 15 %).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIO = "scenarios/paper-nominal.yaml"
+
+_STARTUP = """
+import sys, tempfile, time
+from pathlib import Path
+from fomav.scenario.schema import load_scenario
+from fomav.scenario.sitl_runner import PROGRESS_EVERY, Pair, PairConfig
+sc = load_scenario(sys.argv[1])
+with tempfile.TemporaryDirectory() as d:
+    tmp = Path(d)
+    cfg = PairConfig(scenario=sc.source, rate=sc.rates.control, duration=sc.duration,
+                     controller="foritsm", sim_record=tmp / "sim.npz", fc_record=tmp / "fc.npz",
+                     echo=False, sim_extra=["--physics-rate", str(sc.rates.physics),
+                                            "--no-ground"],
+                     fc_extra=["--quiet", "--progress", repr(PROGRESS_EVERY)],
+                     log=tmp / "flight.mcap")
+    pair = Pair(cfg)
+    t0 = time.perf_counter()
+    pair.start()
+    print(time.perf_counter() - t0)
+    pair.stop()
+"""
+
+
+def _env(root: Path) -> dict[str, str]:
+    return dict(os.environ, PYTHONPATH=str(root))
+
+
+def startup(root: Path) -> float:
+    """Seconds from spawning the pair to both ready, in a fresh process."""
+    out = subprocess.run([sys.executable, "-c", _STARTUP, str(root / SCENARIO)], cwd=root,
+                         env=_env(root), check=True, capture_output=True, text=True).stdout
+    return float(out.split()[-1])
+
+
+def scenario_run(root: Path) -> dict[str, float]:
+    """One ``fomav scenario run`` of the nominal scenario: wall, after the flight, figures."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "run"
+        t0 = time.time()
+        subprocess.run([sys.executable, "-m", "fomav", "scenario", "run", str(root / SCENARIO),
+                        "--controller", "foritsm", "--no-progress", "--out", str(out)],
+                       cwd=root, env=_env(root), check=True, capture_output=True)
+        t1 = time.time()
+        doc = json.loads((out / "metrics.json").read_text())
+        figures = (out / "report.md").stat().st_mtime - (out / "metrics.json").stat().st_mtime
+        return {"wall": t1 - t0, "flight": doc["run"]["wall_time"],
+                "after": t1 - (out / "flight.mcap").stat().st_mtime, "figures": figures,
+                "share": figures / (t1 - t0)}
+
+
+def _export(rev: str, into: Path) -> Path:
+    from bench.bench_inprocess import _export as export
+
+    return export(rev, into)
+
+
+def _report(rows: dict[str, list[dict[str, float]]], rev: str | None) -> None:
+    def med(tree: str, key: str) -> float:
+        return statistics.median(r[key] for r in rows[tree])
+
+    n = len(rows["work"])
+    print(f"{SCENARIO}, FORITSM, median of {n} alternating rounds (fresh processes):")
+    for key, label, unit in (("startup", "pair start-up, spawn to both ready", "s"),
+                             ("wall", "scenario run, command to exit", "s"),
+                             ("flight", "  the pair's flight (run.wall_time)", "s"),
+                             ("after", "  after the flight (log closed to exit)", "s"),
+                             ("figures", "  figures + report (metrics.json to report.md)", "s"),
+                             ("share", "  figures + report share of the command", "")):
+        w = med("work", key)
+        if rev is None:
+            print(f"  {label:<48} {w:8.3f} {unit}")
+            continue
+        b = med("base", key)
+        ratio = f"(ratio {w / b:.2f})" if b else ""
+        print(f"  {label:<48} {rev}: {b:8.3f} {unit}  work: {w:8.3f} {unit}  {ratio}")
+    spread = [round(r["startup"], 3) for r in rows["work"]]
+    print(f"  start-up, each round (work): {spread}")
+
+
+def main() -> None:
+    rev = os.environ.get("BENCH_BASELINE")
+    rounds = int(os.environ.get("BENCH_ROUNDS", "3"))
+    with tempfile.TemporaryDirectory() as tmp:
+        trees = {"work": ROOT}
+        if rev:
+            trees = {"base": _export(rev, Path(tmp)), "work": ROOT}
+        rows: dict[str, list[dict[str, float]]] = {t: [] for t in trees}
+        for _ in range(rounds):
+            for tree, root in trees.items():
+                row = {"startup": startup(root)}
+                row.update(scenario_run(root))
+                rows[tree].append(row)
+    _report(rows, rev)
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
+    ap.add_argument("--baseline", metavar="REV", help="alternate git revision REV with the "
+                    "working tree")
+    args = ap.parse_args()
+    if args.baseline:
+        os.environ["BENCH_BASELINE"] = args.baseline
+    sys.path.insert(0, str(ROOT))
+    main()

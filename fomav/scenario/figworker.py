@@ -1,0 +1,211 @@
+"""Figures off the critical path: a process that loads matplotlib while the vehicle flies.
+
+``fomav scenario run`` spends as long loading matplotlib as drawing with it.
+:class:`FigureWorker` forks a process before the flight (the CLI has no threads
+yet); :meth:`~FigureWorker.warm` makes it import matplotlib and draw a tiny
+figure (fonts, PNG writer) while the pair flies or the in-process loop runs on
+the other core. After the flight it draws the run's figures in two processes
+(itself and a fork of itself, which shares the run's arrays), each taking the
+next figure, the costliest first, from one pipe of figure numbers.
+
+Whatever goes wrong in the worker (it died, a figure raised), the figures are
+drawn again in the calling process, so a bug shows its usual traceback. The
+worker ignores Ctrl-C (the runner decides), and exits when the runner's end of
+the pipe closes, whichever way the runner ended.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import json
+import multiprocessing
+import os
+import signal
+import traceback
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from fomav.scenario.result import RunResult
+
+PR_SET_PDEATHSIG = 1
+# Costliest first (measured: rows of axes and lines; the 3D path), so two processes that
+# each take the next one finish together.
+RUN_ORDER = ("sliding", "controls", "path3d", "position", "attitude", "path2d", "errors",
+             "disturbances")
+COMPARE_ORDER = ("path3d", "errors", "path2d", "controls")
+
+
+class FigureWorker:
+    """The worker process; :meth:`plot_run` and :meth:`plot_comparison` as in
+    :mod:`fomav.scenario.plots`, returning the same files in the same order."""
+
+    def __init__(self) -> None:
+        ctx = multiprocessing.get_context("fork")
+        self._conn, child = ctx.Pipe()
+        self._proc = ctx.Process(target=_serve, args=(child, self._conn), daemon=True,
+                                 name="fomav-figures")
+        self._proc.start()
+        child.close()
+        self._alive = True
+
+    def warm(self) -> None:
+        """Load matplotlib now (call it once the flight has started)."""
+        self._send(("warm",))
+
+    def plot_run(self, r: RunResult, out_dir: str | Path) -> list[Path]:
+        from fomav.scenario import plots
+
+        return self._job(("run", r, str(out_dir)), lambda: plots.plot_run(r, out_dir))
+
+    def plot_comparison(self, runs: Mapping[str, RunResult], out_dir: str | Path) -> list[Path]:
+        from fomav.scenario import plots
+
+        return self._job(("compare", dict(runs), str(out_dir)),
+                         lambda: plots.plot_comparison(runs, out_dir))
+
+    def close(self) -> None:
+        """Stop the worker (it exits on the closed pipe) and reap it."""
+        if self._alive:
+            self._send(None)
+        self._alive = False
+        self._conn.close()
+        self._proc.join(2.0)
+        if self._proc.is_alive():
+            self._proc.kill()
+            self._proc.join(1.0)
+
+    def __enter__(self) -> FigureWorker:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+    def _send(self, msg: Any) -> bool:
+        if not self._alive:
+            return False
+        try:
+            self._conn.send(msg)
+            return True
+        except (OSError, ValueError):
+            self._alive = False
+            return False
+
+    def _job(self, msg: tuple, local: Callable[[], list[Path]]) -> list[Path]:
+        """Send a drawing job; its files, or drawn here if the worker cannot."""
+        if self._send(msg):
+            try:
+                status, value = self._conn.recv()
+            except (EOFError, OSError):
+                status, value = "dead", None
+                self._alive = False
+            if status == "ok":
+                return [Path(p) for p in value]
+        return local()
+
+
+# --- the worker side ---------------------------------------------------------------------
+
+def _serve(conn: Any, parent_end: Any) -> None:
+    parent_end.close()  # ours is the only end left open here: EOF once the runner's closes
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _die_with_parent()
+    while True:
+        try:
+            msg = conn.recv()
+        except (EOFError, OSError):
+            return
+        if msg is None:
+            return
+        if msg[0] == "warm":
+            _warm()
+            continue
+        try:
+            conn.send(("ok", [str(p) for p in _draw(msg)]))
+        except Exception:  # the runner draws again itself and shows the traceback
+            conn.send(("error", traceback.format_exc()))
+
+
+def _die_with_parent() -> None:
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    except (OSError, AttributeError):
+        pass
+
+
+def _warm() -> None:
+    """Import what drawing needs and draw once: fonts, text layout, 3D axes, PNG writer."""
+    import io
+
+    from fomav.plotting import new_figure
+    from fomav.scenario import plots  # noqa: F401  (matplotlib, mplot3d on first use)
+
+    fig = new_figure(2, 2)
+    fig.add_subplot(1, 2, 1).plot([0, 1], [0, 1], label="σ")
+    ax = fig.add_subplot(1, 2, 2, projection="3d")
+    ax.plot([0, 1], [0, 1], [0, 1])
+    ax.set_title("x [m]")
+    fig.savefig(io.BytesIO(), format="png")
+
+
+def _draw(msg: tuple) -> list[Path]:
+    """Draw a job's figures in two processes: this one and a fork sharing its arrays."""
+    from fomav.scenario import plots
+
+    kind, data, out = msg
+    if kind == "run":
+        order, table = RUN_ORDER, plots.FIGURES
+
+        def one(name: str) -> list[Path]:
+            return plots.plot_run(data, out, [name])
+    else:
+        order, table = COMPARE_ORDER, plots.COMPARE_FIGURES
+
+        def one(name: str) -> list[Path]:
+            return plots.plot_comparison(data, out, [name])
+    names = [n for n in order if n in table] + [n for n in table if n not in order]
+    done = _share(names, one)
+    return [p for name in table for p in done.get(name, [])]
+
+
+def _share(names: Sequence[str], draw: Callable[[str], list[Path]]) -> dict[str, list[Path]]:
+    """``{name: files}``, each name drawn once by whichever of two processes is free."""
+    tickets_r, tickets_w = os.pipe()
+    os.write(tickets_w, bytes(range(len(names))))
+    os.close(tickets_w)
+    result_r, result_w = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the helper: draw until the tickets run out, report, leave
+        code = 0
+        try:
+            os.close(result_r)
+            mine = _take(tickets_r, names, draw)
+            with os.fdopen(result_w, "w") as f:
+                json.dump({k: [str(p) for p in v] for k, v in mine.items()}, f)
+        except BaseException:
+            code = 1
+        finally:
+            os._exit(code)
+    os.close(result_w)
+    try:
+        done = _take(tickets_r, names, draw)
+    finally:
+        with os.fdopen(result_r) as f:
+            text = f.read()
+        _, status = os.waitpid(pid, 0)
+        os.close(tickets_r)
+    if status != 0 or not text:
+        raise RuntimeError("figure helper process failed")
+    done.update({k: [Path(p) for p in v] for k, v in json.loads(text).items()})
+    return done
+
+
+def _take(tickets: int, names: Sequence[str], draw: Callable[[str], list[Path]]
+          ) -> dict[str, list[Path]]:
+    done: dict[str, list[Path]] = {}
+    while True:
+        b = os.read(tickets, 1)  # one byte at a time: each ticket to one process
+        if not b:
+            return done
+        name = names[b[0]]
+        done[name] = draw(name)

@@ -1,0 +1,99 @@
+"""The figure worker: same figures as drawing in process, falls back, never outlives the runner.
+
+Real processes throughout (the worker is a fork of the test process, its helper a
+fork of the worker); the run is a short in-process flight.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from fomav.scenario import plots
+from fomav.scenario.figworker import FigureWorker
+from fomav.scenario.inprocess import run_in_process
+from fomav.scenario.schema import load_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+VEHICLE = ROOT / "scenarios" / "vehicles" / "paper-quad.yaml"
+SHORT = f"""\
+name: short
+duration: 1.5
+vehicle: {VEHICLE}
+initial_state: {{position: [0.9, 0.1, 0.9]}}
+reference: {{type: helix, radius: 1, omega: 0.5, z0: 1, climb: 0.1,
+            yaw: {{amplitude: 0.5, omega: 0.5}}}}
+disturbances: [{{type: step, axis: x, start: 0.5, value: 0.3}}]
+"""
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory: pytest.TempPathFactory) -> dict:
+    path = tmp_path_factory.mktemp("fw") / "short.yaml"
+    path.write_text(SHORT)
+    scenario = load_scenario(path)
+    return {c: run_in_process(scenario, controller=c) for c in ("foritsm", "pid")}
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    with open(f"/proc/{pid}/stat") as f:  # a zombie has exited
+        return f.read().split(")")[-1].split()[0] != "Z"
+
+
+def test_worker_draws_what_plot_run_draws_in_the_same_order(runs, tmp_path: Path) -> None:
+    local = plots.plot_run(runs["foritsm"], tmp_path / "local")
+    with FigureWorker() as worker:
+        worker.warm()
+        got = worker.plot_run(runs["foritsm"], tmp_path / "worker")
+        pid_files = worker.plot_run(runs["pid"], tmp_path / "pid")  # a second job, no σ
+        compare = worker.plot_comparison(runs, tmp_path / "cmp")
+    assert [p.name for p in got] == [p.name for p in local]
+    assert [p.name for p in local] == ["position.png", "attitude.png", "errors.png",
+                                       "path2d.png", "path3d.png", "controls.png",
+                                       "sliding.png", "disturbances.png"]
+    assert all(p.parent == tmp_path / "worker" and p.stat().st_size > 10_000 for p in got)
+    assert "sliding.png" not in {p.name for p in pid_files}
+    assert [p.name for p in compare] == [p.name for p in plots.plot_comparison(
+        runs, tmp_path / "cmp-local")]
+
+
+def test_a_dead_worker_falls_back_to_drawing_here(runs, tmp_path: Path) -> None:
+    worker = FigureWorker()
+    os.kill(worker._proc.pid, signal.SIGKILL)
+    worker._proc.join(5)
+    files = worker.plot_run(runs["foritsm"], tmp_path / "fallback")
+    worker.close()
+    assert "position.png" in {p.name for p in files} and all(p.exists() for p in files)
+
+
+def test_a_bad_run_raises_its_own_error_here(runs, tmp_path: Path) -> None:
+    with FigureWorker() as worker:
+        with pytest.raises(TypeError):  # drawn again here: the usual traceback
+            worker.plot_run(object(), tmp_path / "bad")  # type: ignore[arg-type]
+        assert worker.plot_run(runs["pid"], tmp_path / "after")  # the worker still serves
+
+
+def test_worker_dies_with_a_killed_runner() -> None:
+    code = ("import sys, time\n"
+            "from fomav.scenario.figworker import FigureWorker\n"
+            "w = FigureWorker(); w.warm(); print(w._proc.pid, flush=True); time.sleep(60)\n")
+    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True,
+                         cwd=ROOT)
+    worker = int(p.stdout.readline())
+    assert _alive(worker)
+    p.kill()
+    p.wait(10)
+    end = time.monotonic() + 20
+    while _alive(worker) and time.monotonic() < end:
+        time.sleep(0.05)
+    assert not _alive(worker)

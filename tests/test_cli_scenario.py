@@ -9,20 +9,12 @@ from pathlib import Path
 
 import pytest
 import yaml
+from support import SHORT
 
 ROOT = Path(__file__).resolve().parents[1]
 VEHICLE = ROOT / "scenarios" / "vehicles" / "paper-quad.yaml"
 GAINS = ROOT / "fomav" / "control" / "gains"
 
-SHORT = f"""\
-name: short
-duration: 1.5
-vehicle: {VEHICLE}
-initial_state: {{position: [0.9, 0.1, 0.9]}}
-reference: {{type: helix, radius: 1, omega: 0.5, z0: 1, climb: 0.1,
-            yaw: {{amplitude: 0.5, omega: 0.5}}}}
-criteria: {{max_position_rms: 10.0}}
-"""
 
 
 def fomav(*args: str, timeout: float = 120, cwd: Path = ROOT) -> subprocess.CompletedProcess:

@@ -14,29 +14,21 @@ import time
 from pathlib import Path
 
 import pytest
+from support import ROOT, SHORT
 
 from fomav.scenario import plots
 from fomav.scenario.figworker import FigureWorker
 from fomav.scenario.inprocess import run_in_process
 from fomav.scenario.schema import load_scenario
 
-ROOT = Path(__file__).resolve().parents[1]
-VEHICLE = ROOT / "scenarios" / "vehicles" / "paper-quad.yaml"
-SHORT = f"""\
-name: short
-duration: 1.5
-vehicle: {VEHICLE}
-initial_state: {{position: [0.9, 0.1, 0.9]}}
-reference: {{type: helix, radius: 1, omega: 0.5, z0: 1, climb: 0.1,
-            yaw: {{amplitude: 0.5, omega: 0.5}}}}
-disturbances: [{{type: step, axis: x, start: 0.5, value: 0.3}}]
-"""
+SHORT_DISTURBED = SHORT.replace(
+    "criteria:", "disturbances: [{type: step, axis: x, start: 0.5, value: 0.3}]\ncriteria:")
 
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory: pytest.TempPathFactory) -> dict:
     path = tmp_path_factory.mktemp("fw") / "short.yaml"
-    path.write_text(SHORT)
+    path.write_text(SHORT_DISTURBED)
     scenario = load_scenario(path)
     return {c: run_in_process(scenario, controller=c) for c in ("foritsm", "pid")}
 

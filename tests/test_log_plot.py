@@ -15,14 +15,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from support import ROOT, VEHICLE
 
 from fomav.log import topics as T
 from fomav.log.plot import PLOT_TOPICS, controller_active, default_out_dir, tracking_errors
 from fomav.log.reader import open_log
 from fomav.plotting import envelope, equal_axes_3d, new_figure, thin_path
 
-ROOT = Path(__file__).resolve().parents[1]
-VEHICLE = ROOT / "scenarios" / "vehicles" / "paper-quad.yaml"
 HOP = f"""\
 name: hop
 duration: 12

@@ -16,21 +16,11 @@ import sys
 from pathlib import Path
 
 import pytest
+from support import ROOT, SHORT
 
 from fomav.scenario.report import NOT_SETTLED, format_table, settling_text
 from fomav.scenario.runs import report_markdown, write_comparison
 
-ROOT = Path(__file__).resolve().parents[1]
-VEHICLE = ROOT / "scenarios" / "vehicles" / "paper-quad.yaml"
-SHORT = f"""\
-name: short
-duration: 1.5
-vehicle: {VEHICLE}
-initial_state: {{position: [0.9, 0.1, 0.9]}}
-reference: {{type: helix, radius: 1, omega: 0.5, z0: 1, climb: 0.1,
-            yaw: {{amplitude: 0.5, omega: 0.5}}}}
-criteria: {{max_position_rms: 10.0}}
-"""
 CELL_SPLIT = re.compile(r"(?<!\\)\|")
 
 

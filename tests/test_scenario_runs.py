@@ -102,7 +102,7 @@ def test_comparison_of_three_controllers(tmp_path):
     assert [float(v) for v in ise_x] == [doc["runs"][n]["metrics"]["ise"]["x"]
                                          for n in ("foritsm", "feng2014", "pid")]
     md = (out / "comparison.md").read_text()
-    assert "| ISE x |" in md and "**" in md  # best value of each row in bold
+    assert "| ISE x [m² s] |" in md and "**" in md  # best value of each row in bold
     for fig in ("path2d_compare.png", "path3d_compare.png", "errors_compare.png",
                 "controls_compare.png"):
         assert f"({fig})" in md and (out / fig).stat().st_size > 10_000

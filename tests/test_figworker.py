@@ -6,6 +6,7 @@ fork of the worker); the run is a short in-process flight.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import signal
 import subprocess
@@ -68,10 +69,12 @@ def test_a_dead_worker_falls_back_to_drawing_here(runs, tmp_path: Path) -> None:
     assert "position.png" in {p.name for p in files} and all(p.exists() for p in files)
 
 
-def test_a_bad_run_raises_its_own_error_here(runs, tmp_path: Path) -> None:
+def test_a_figure_that_fails_in_the_worker_raises_its_own_error_here(runs, tmp_path: Path
+                                                                     ) -> None:
+    broken = dataclasses.replace(runs["pid"], pos=runs["pid"].pos[:5])  # 5 rows, not 750
     with FigureWorker() as worker:
-        with pytest.raises(TypeError):  # drawn again here: the usual traceback
-            worker.plot_run(object(), tmp_path / "bad")  # type: ignore[arg-type]
+        with pytest.raises(ValueError):  # drawn again here: the usual traceback
+            worker.plot_run(broken, tmp_path / "bad")
         assert worker.plot_run(runs["pid"], tmp_path / "after")  # the worker still serves
 
 

@@ -56,12 +56,14 @@ class FigureWorker:
     def plot_run(self, r: RunResult, out_dir: str | Path) -> list[Path]:
         from fomav.scenario import plots
 
-        return self._job(("run", r, str(out_dir)), lambda: plots.plot_run(r, out_dir))
+        return self._job(("run", plots.figure_data(r), str(out_dir)),
+                         lambda: plots.plot_run(r, out_dir))
 
     def plot_comparison(self, runs: Mapping[str, RunResult], out_dir: str | Path) -> list[Path]:
         from fomav.scenario import plots
 
-        return self._job(("compare", dict(runs), str(out_dir)),
+        slim = {name: plots.figure_data(r) for name, r in runs.items()}
+        return self._job(("compare", slim, str(out_dir)),
                          lambda: plots.plot_comparison(runs, out_dir))
 
     def close(self) -> None:

@@ -12,6 +12,7 @@ processes (:mod:`fomav.scenario.figworker` draws them beside the flight).
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
@@ -31,6 +32,8 @@ from fomav.plotting import (
 from fomav.scenario.metrics import sigma_channels, tracking_errors
 from fomav.scenario.result import RunResult
 
+# Internals the figures draw (sliding.png); the rest stay out of what is sent to a worker.
+FIGURE_INTERNALS = ("S_", "sigma_")
 POS = ("x", "y", "z")
 ANG = ("φ", "θ", "ψ")
 DIST = ("D_x", "D_y", "D_z", "D_φ", "D_θ", "D_ψ")
@@ -186,6 +189,12 @@ FIGURES: dict[str, Figure] = {
     "path3d": lambda r, out, w: _path3d({"vehicle": r}, out, w),
     "controls": _controls, "sliding": _sliding, "disturbances": _disturbances,
 }
+
+
+def figure_data(r: RunResult) -> RunResult:
+    """``r`` with only the internals the figures draw (a tenth of the bytes to send)."""
+    keep = {k: v for k, v in r.internals.items() if k.startswith(FIGURE_INTERNALS)}
+    return dataclasses.replace(r, internals=keep)
 
 
 def plot_run(r: RunResult, out_dir: str | Path, names: Sequence[str] | None = None) -> list[Path]:

@@ -92,3 +92,37 @@ def test_worker_dies_with_a_killed_runner() -> None:
     while _alive(worker) and time.monotonic() < end:
         time.sleep(0.05)
     assert not _alive(worker)
+
+
+def test_the_runner_imports_no_plotting_or_unused_libraries(tmp_path: Path) -> None:
+    # the whole `fomav scenario run` with figures, in a fresh interpreter: matplotlib only
+    # ever loads in the worker, scipy and pandas nowhere
+    (tmp_path / "s.yaml").write_text(SHORT)
+    code = ("import sys\n"
+            "from fomav.cli import main\n"
+            f"code = main(['scenario', 'run', {str(tmp_path / 's.yaml')!r}, '--in-process',\n"
+            f"             '--no-progress', '--json', '--out', {str(tmp_path / 'run')!r}])\n"
+            "heavy = sorted({m.split('.')[0] for m in sys.modules}\n"
+            "               & {'matplotlib', 'mpl_toolkits', 'PIL', 'scipy', 'pandas'})\n"
+            "print('HEAVY', heavy, code)\n")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT,
+                       timeout=300)
+    assert "HEAVY [] 0" in p.stdout, p.stderr
+    assert (tmp_path / "run" / "sliding.png").stat().st_size > 10_000
+
+
+def test_fomav_fc_loads_only_its_own_command() -> None:
+    code = ("import sys\n"
+            "from fomav.cli import main\n"
+            "try:\n"
+            "    main(['fc', '--help'])\n"
+            "except SystemExit:\n"
+            "    pass\n"
+            "print('COMMANDS', sorted(m for m in sys.modules\n"
+            "                         if m.startswith('fomav.commands.')))\n")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT,
+                       timeout=60)
+    assert "COMMANDS ['fomav.commands.fc']" in p.stdout, p.stderr
+    full = subprocess.run([sys.executable, "-m", "fomav", "--help"], capture_output=True,
+                          text=True, cwd=ROOT, timeout=60)
+    assert all(c in full.stdout for c in ("scenario", "sweep", "sitl", "fc", "log", "replay"))

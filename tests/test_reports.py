@@ -124,3 +124,16 @@ def test_text_table_has_units(comparison: Path) -> None:
     text = format_table(doc)
     assert "ISE [u² s]" in text and "RMS [u]" in text
     assert re.search(r"^φ\s+rad\s", text, re.M) and re.search(r"^x\s+m\s", text, re.M)
+
+
+def test_comparison_links_reach_each_controllers_report(tmp_path: Path) -> None:
+    scenario = tmp_path / "short.yaml"
+    scenario.write_text(SHORT)
+    out = tmp_path / "run"
+    p = subprocess.run([sys.executable, "-m", "fomav", "scenario", "run", str(scenario),
+                        "--in-process", "--controller", "pid,fomav.control.pid:CascadedPid",
+                        "--no-plots", "--no-progress", "--out", str(out)],
+                       capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert p.returncode == 0, p.stderr
+    links = re.findall(r"\]\(([^)]+/report\.md)\)", (out / "comparison.md").read_text())
+    assert len(links) == 2 and all((out / link).exists() for link in links), links

@@ -120,7 +120,13 @@ def fly(scenario: Scenario, controller: str, args: argparse.Namespace,
 
 def cmd_run(args: argparse.Namespace) -> int:
     from fomav.scenario.report import format_table, summarize  # numpy, metrics: not at start-up
-    from fomav.scenario.runs import default_out_dir, prepare_out_dir, write_comparison, write_run
+    from fomav.scenario.runs import (
+        controller_folder,
+        default_out_dir,
+        prepare_out_dir,
+        write_comparison,
+        write_run,
+    )
     from fomav.scenario.simcheck import check_controllers, check_sim_side
 
     scenario = load_scenario(args.file)
@@ -134,7 +140,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     interrupted = False
     with _figures(not args.no_plots) as figures:
         for name in names:
-            out = prepare_out_dir(root / _folder(name)) if len(names) > 1 else root
+            out = prepare_out_dir(root / controller_folder(name)) if len(names) > 1 else root
             result = fly(scenario, name, args, out, on_ready=figures.warm)
             summary = summarize(result, scenario)
             summary["out"] = str(out)
@@ -181,10 +187,6 @@ class _figures:
     def __exit__(self, *exc: Any) -> None:
         if self.drawer is not None:
             self.drawer.close()
-
-
-def _folder(name: str) -> str:
-    return name.replace(":", "_").replace("/", "_")
 
 
 def _exit_code(scenario: Scenario, summaries: dict[str, dict[str, Any]],

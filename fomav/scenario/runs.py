@@ -64,6 +64,11 @@ def default_out_dir(name: str, root: str | Path = "runs") -> Path:
     return path
 
 
+def controller_folder(name: str) -> str:
+    """A controller's folder in a comparison (``pkg.mod:Class`` -> ``pkg.mod_Class``)."""
+    return name.replace(":", "_").replace("/", "_")
+
+
 def prepare_out_dir(path: str | Path) -> Path:
     """Create ``path`` (and parents); a file there, or an unwritable place, is a one-line error."""
     out = Path(path)
@@ -263,7 +268,7 @@ def write_comparison(out: Path, summaries: Mapping[str, dict[str, Any]],
     lines += ["", "Bold: the lowest value of a row. Per-controller folders hold each run's "
               "report, metrics and figures.", ""]
     for n in names:
-        lines.append(f"* [{n}]({n}/report.md)")
+        lines.append(f"* [{n}]({controller_folder(n)}/report.md)")
     lines.append("")
     for f in figures:
         lines += [f"![{f.stem}]({f.name})", ""]

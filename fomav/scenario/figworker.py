@@ -21,6 +21,7 @@ import json
 import multiprocessing
 import os
 import signal
+import threading
 import traceback
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
@@ -112,6 +113,7 @@ def _serve(conn: Any, parent_end: Any) -> None:
     parent_end.close()  # ours is the only end left open here: EOF once the runner's closes
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     _die_with_parent()
+    warming: threading.Thread | None = None
     while True:
         try:
             msg = conn.recv()
@@ -120,12 +122,30 @@ def _serve(conn: Any, parent_end: Any) -> None:
         if msg is None:
             return
         if msg[0] == "warm":
-            _warm()
+            if warming is None:
+                warming = threading.Thread(target=_warm_quietly, daemon=True)
+                warming.start()
             continue
+        if warming is not None:
+            warming.join()  # drawing needs what it loads; and no thread may run at the fork
         try:
             conn.send(("ok", [str(p) for p in _draw(msg)]))
         except Exception:  # the runner draws again itself and shows the traceback
             conn.send(("error", traceback.format_exc()))
+
+
+def _warm_quietly() -> None:
+    """:func:`_warm` at the lowest priority (nice 19, this thread only: Linux nice is per
+    thread): while the pair flies in lockstep it takes only what the pair leaves idle,
+    and never delays a wake-up of the sim or the FC. Drawing stays at normal priority."""
+    try:
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 19)
+    except (OSError, AttributeError):
+        pass
+    try:
+        _warm()
+    except Exception:  # drawing imports again and reports a real problem
+        pass
 
 
 def _die_with_parent() -> None:

@@ -68,15 +68,30 @@ def scenario_run(root: Path) -> dict[str, float]:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "run"
         t0 = time.time()
-        subprocess.run([sys.executable, "-m", "fomav", "scenario", "run", str(root / SCENARIO),
-                        "--controller", "foritsm", "--no-progress", "--out", str(out)],
-                       cwd=root, env=_env(root), check=True, capture_output=True)
+        p = subprocess.run([sys.executable, "-m", "fomav", "scenario", "run",
+                            str(root / SCENARIO), "--controller", "foritsm", "--no-progress",
+                            "--out", str(out)], cwd=root, env=_env(root), capture_output=True,
+                           text=True)
         t1 = time.time()
+        if p.returncode != 0:
+            raise RuntimeError(f"{root}: exit {p.returncode}: {p.stderr.strip()[-500:]}")
         doc = json.loads((out / "metrics.json").read_text())
         figures = (out / "report.md").stat().st_mtime - (out / "metrics.json").stat().st_mtime
         return {"wall": t1 - t0, "flight": doc["run"]["wall_time"],
                 "after": t1 - (out / "flight.mcap").stat().st_mtime, "figures": figures,
                 "share": figures / (t1 - t0)}
+
+
+def _round(root: Path, tries: int = 2) -> dict[str, float]:
+    """Start-up and one run; a failure (a start-up timeout on a loaded machine) once more."""
+    for attempt in range(tries):
+        try:
+            return {"startup": startup(root), **scenario_run(root)}
+        except RuntimeError as exc:
+            if attempt == tries - 1:
+                raise
+            print(f"bench figures: retrying after: {exc}", file=sys.stderr)
+    raise AssertionError("unreachable")
 
 
 def _export(rev: str, into: Path) -> Path:
@@ -118,9 +133,7 @@ def main() -> None:
         rows: dict[str, list[dict[str, float]]] = {t: [] for t in trees}
         for _ in range(rounds):
             for tree, root in trees.items():
-                row = {"startup": startup(root)}
-                row.update(scenario_run(root))
-                rows[tree].append(row)
+                rows[tree].append(_round(root))
     _report(rows, rev)
 
 

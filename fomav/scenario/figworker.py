@@ -4,7 +4,8 @@
 :class:`FigureWorker` forks a process before the flight (the CLI has no threads
 yet); :meth:`~FigureWorker.warm` makes it import matplotlib and draw a tiny
 figure (fonts, PNG writer) while the pair flies or the in-process loop runs on
-the other core. After the flight it draws the run's figures in two processes
+the other core, in a thread at nice 19 so that it takes only idle time from a
+lockstep pair. After the flight it draws the run's figures in two processes
 (itself and a fork of itself, which shares the run's arrays), each taking the
 next figure, the costliest first, from one pipe of figure numbers.
 
@@ -16,7 +17,6 @@ the pipe closes, whichever way the runner ended.
 
 from __future__ import annotations
 
-import ctypes
 import json
 import multiprocessing
 import os
@@ -28,8 +28,8 @@ from pathlib import Path
 from typing import Any
 
 from fomav.scenario.result import RunResult
+from fomav.scenario.sitl_runner import die_with_parent
 
-PR_SET_PDEATHSIG = 1
 # Costliest first (measured: rows of axes and lines; the 3D path), so two processes that
 # each take the next one finish together.
 RUN_ORDER = ("sliding", "controls", "path3d", "position", "attitude", "path2d", "errors",
@@ -112,7 +112,7 @@ class FigureWorker:
 def _serve(conn: Any, parent_end: Any) -> None:
     parent_end.close()  # ours is the only end left open here: EOF once the runner's closes
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    _die_with_parent()
+    die_with_parent()
     warming: threading.Thread | None = None
     while True:
         try:
@@ -145,13 +145,6 @@ def _warm_quietly() -> None:
     try:
         _warm()
     except Exception:  # drawing imports again and reports a real problem
-        pass
-
-
-def _die_with_parent() -> None:
-    try:
-        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
-    except (OSError, AttributeError):
         pass
 
 

@@ -50,8 +50,8 @@ EXIT_START_TIMEOUT = 4
 EXIT_INTERRUPTED = 130
 
 
-def _die_with_parent() -> None:
-    """Child side, before exec: SIGTERM when the parent dies (Linux ``prctl``)."""
+def die_with_parent() -> None:
+    """Child side (before exec, or in a fork): SIGTERM when the parent dies (Linux ``prctl``)."""
     try:
         libc = ctypes.CDLL(None, use_errno=True)
         libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
@@ -73,7 +73,7 @@ class Child:
         env = dict(os.environ, PYTHONUNBUFFERED="1")
 
         def pre() -> None:
-            _die_with_parent()
+            die_with_parent()
             if cpu is not None:
                 try:
                     os.sched_setaffinity(0, {cpu})

@@ -82,16 +82,15 @@ def scenario_run(root: Path) -> dict[str, float]:
                 "share": figures / (t1 - t0)}
 
 
-def _round(root: Path, tries: int = 2) -> dict[str, float]:
-    """Start-up and one run; a failure (a start-up timeout on a loaded machine) once more."""
-    for attempt in range(tries):
+def _round(root: Path, tries: int = 2) -> dict[str, float] | None:
+    """Start-up and one run; a failed run (on a loaded machine the pair can stall: a
+    start-up timeout, a controller declared lost) is tried again, then left out."""
+    for _ in range(tries):
         try:
             return {"startup": startup(root), **scenario_run(root)}
         except RuntimeError as exc:
-            if attempt == tries - 1:
-                raise
-            print(f"bench figures: retrying after: {exc}", file=sys.stderr)
-    raise AssertionError("unreachable")
+            print(f"bench figures: a run failed: {str(exc)[-300:]}", file=sys.stderr)
+    return None
 
 
 def _export(rev: str, into: Path) -> Path:
@@ -104,8 +103,12 @@ def _report(rows: dict[str, list[dict[str, float]]], rev: str | None) -> None:
     def med(tree: str, key: str) -> float:
         return statistics.median(r[key] for r in rows[tree])
 
-    n = len(rows["work"])
-    print(f"{SCENARIO}, FORITSM, median of {n} alternating rounds (fresh processes):")
+    if not all(rows.values()):
+        print("bench figures: no complete round to report")
+        return
+    n = {tree: len(r) for tree, r in rows.items()}
+    print(f"{SCENARIO}, FORITSM, medians of alternating rounds (fresh processes; rounds {n}, "
+          f"load average {os.getloadavg()[0]:.1f}):")
     for key, label, unit in (("startup", "pair start-up, spawn to both ready", "s"),
                              ("wall", "scenario run, command to exit", "s"),
                              ("flight", "  the pair's flight (run.wall_time)", "s"),
@@ -133,7 +136,9 @@ def main() -> None:
         rows: dict[str, list[dict[str, float]]] = {t: [] for t in trees}
         for _ in range(rounds):
             for tree, root in trees.items():
-                rows[tree].append(_round(root))
+                row = _round(root)
+                if row is not None:
+                    rows[tree].append(row)
     _report(rows, rev)
 
 

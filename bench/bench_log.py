@@ -261,6 +261,7 @@ def bench_fclog(tmp: Path, steps: int = 3000, rounds: int = 3) -> dict[str, floa
     ``time.thread_time``: this thread's CPU time only, so other load on the machine
     (and, in process, the writer's compression thread) does not count."""
     from fomav.fc.flightlog import FcLog
+    from fomav.fc.logmeta import fc_metadata
     from fomav.fc.process import FcOptions, FlightController
     from fomav.scenario.schema import load_scenario
 
@@ -280,8 +281,10 @@ def bench_fclog(tmp: Path, steps: int = 3000, rounds: int = 3) -> dict[str, floa
             motors, cmd = fc.stack.update(state, ref)
         best[names[0]] = min(best[names[0]], (time.thread_time() - t0) / steps * 1e6)
         act = fc.link.encoder.hil_actuator_controls(0, [0.5] * 4 + [0.0] * 12, 129, 1)
+        meta = fc_metadata(fc.opts, fc.airframe, fc.rate, fc.home)
         for name, process in ((names[1], True), (names[2], False)):
-            flog = FcLog.open(fc, tmp / f"fc{r}.mcap", process=process)
+            flog = FcLog.open(tmp / f"fc{r}.mcap", meta, home=fc.home, nominal=None,
+                              sim_link=fc.link, gcs=fc.gcs, process=process)
             tap = fc.link.tap
             assert tap is not None
             t0 = time.thread_time()

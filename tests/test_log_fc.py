@@ -189,10 +189,14 @@ def test_replay_of_the_sim_link_to_a_listener(flight) -> None:
 # --- crashes ------------------------------------------------------------------------------
 
 def _start_long_pair(tmp_path: Path) -> tuple[Pair, Path]:
+    """A long lockstep flight, returned once it has flown 1.5 s of sim time."""
     log = tmp_path / "crash.mcap"
     pair = Pair(PairConfig(scenario=NOMINAL, duration=120.0, echo=False, log=log,
-                           sim_extra=["--loss-timeout", "1"], fc_extra=["--quiet"]))
+                           sim_extra=["--loss-timeout", "1"],
+                           fc_extra=["--quiet", "--progress", "0.5"]))
     pair.start()
+    assert pair.fc is not None
+    assert pair.fc.wait_line("fc: progress t=1.5", time.monotonic() + 60) is not None
     return pair, log
 
 
@@ -222,7 +226,6 @@ def _wait_complete(path: Path, timeout: float = 20.0) -> dict:
 def test_kill_9_fc_mid_flight_writer_finishes_the_log(tmp_path: Path) -> None:
     pair, log = _start_long_pair(tmp_path)
     try:
-        time.sleep(1.5)
         assert pair.fc is not None
         os.kill(pair.fc.proc.pid, signal.SIGKILL)
         progress = _sim_progress(pair)
@@ -250,7 +253,6 @@ def test_kill_9_fc_mid_flight_writer_finishes_the_log(tmp_path: Path) -> None:
 def test_kill_9_fc_and_writer_info_reads_to_the_last_chunk_and_recover(tmp_path: Path) -> None:
     pair, log = _start_long_pair(tmp_path)
     try:
-        time.sleep(1.5)
         assert pair.fc is not None
         fc_pid = pair.fc.proc.pid
         writers = _children(fc_pid)
@@ -288,7 +290,6 @@ def test_kill_9_fc_and_writer_info_reads_to_the_last_chunk_and_recover(tmp_path:
 def test_kill_9_sim_fc_exits_3_and_finalises_the_log(tmp_path: Path) -> None:
     pair, log = _start_long_pair(tmp_path)
     try:
-        time.sleep(1.5)
         assert pair.sim is not None and pair.fc is not None
         os.kill(pair.sim.proc.pid, signal.SIGKILL)
         code = pair.fc.proc.wait(20)
@@ -309,12 +310,15 @@ def _hooked_log(path: Path, process: bool) -> None:
     """A FlightController without a sim, driven through every FcLog hook."""
     from fomav.control.base import VehicleState
     from fomav.fc.flightlog import FcLog
+    from fomav.fc.logmeta import fc_metadata
     from fomav.fc.process import FcOptions, FlightController
     from fomav.scenario.schema import load_scenario
     from mavshared.codec import SIM_COMPID, SIM_SYSID, Encoder
 
     fc = FlightController(FcOptions(scenario=load_scenario(NOMINAL), quiet=True))
-    flog = fc.flog = FcLog.open(fc, path, process=process)
+    flog = fc.flog = FcLog.open(path, fc_metadata(fc.opts, fc.airframe, fc.rate, fc.home),
+                                 home=fc.home, nominal=None, sim_link=fc.link, gcs=fc.gcs,
+                                 process=process)
     sim = Encoder(SIM_SYSID, SIM_COMPID)
     gcs = mav.MAVLink(None, srcSystem=1, srcComponent=1)
     state = VehicleState(0.0, (0.0, 0.0, 1.0))

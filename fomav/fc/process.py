@@ -36,6 +36,7 @@ from fomav.control.base import Command, VehicleState
 from fomav.control.stack import ControlStack
 from fomav.fc.clock import RealtimeClock, SlackGc, freeze_heap, wait_readable
 from fomav.fc.flightlog import FcLog
+from fomav.fc.logmeta import fc_metadata
 from fomav.fc.record import FcRecorder
 from fomav.fc.sources import EstimatedSource, Home, TruthSource, truth_pose
 from fomav.gcs.attach import FcGcs, GcsOptions
@@ -187,7 +188,10 @@ class FlightController:
         self._last_thrust = 0.0
         self.flog: FcLog | None = None  # last: nothing after it may fail and leave it open
         if opts.log is not None:
-            self.flog = FcLog.open(self, opts.log)
+            self.flog = FcLog.open(
+                opts.log, fc_metadata(opts, self.airframe, self.rate, self.home),
+                home=self.home, nominal=self.dt / opts.speed if opts.realtime else None,
+                sim_link=self.link, gcs=self.gcs)
 
     # --- output ---------------------------------------------------------------
 
@@ -321,7 +325,8 @@ class FlightController:
             self.recorder.add(time_usec, armed, ref, state, truth, cmd, motors, step_us,
                               lateness_us)
         if self.flog is not None:  # after the actuator send: the sim integrates meanwhile
-            self.flog.step(time_usec, armed, state, ref, cmd, motors, step_us, lateness_us)
+            self.flog.step(time_usec, armed, state, ref, cmd, motors, step_us, lateness_us,
+                           self.clock.misses if self.opts.realtime else 0)
 
     def _health(self, ready: bool) -> dict[str, bool]:
         """What the pre-arm checks see: estimator, sensor frames in the last 0.5 s, GPS."""

@@ -1,0 +1,195 @@
+"""Where the FC's log records go: through a pipe to a forked writer process, or straight
+into a :class:`~fomav.fc.logtopics.LogRecorder` in this process (tests, benches).
+
+Why a process: in the lockstep pair each process has a core (docs/sitl.md), and
+building the topics (JSON, base64, compression) on the FC's thread would add to
+every step. The writer is forked at start, placed on the other core(s) at a
+background priority (:func:`place_writer`), and reads until the FC's end of the
+pipe closes; then it finishes the file. A ``kill -9`` of the FC loses only
+what the FC had not yet written to the pipe.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import time
+import traceback
+from typing import Protocol
+
+from fomav.fc.logtopics import LogRecorder, WriterSpec
+from mavshared.rtsched import background_priority
+
+BACKLOG_WAIT = 256 * 1024  # bytes held in the FC while the writer lags; beyond: wait for it
+CLOSE_TIMEOUT = 60.0  # s the FC waits for the writer to finish the file
+PIPE_SIZE = 1 << 20
+
+
+class Sink(Protocol):
+    """Takes packed records (:mod:`fomav.fc.logrecords`)."""
+
+    waited: float  # s the FC waited for its writer
+
+    def write(self, data: bytearray) -> int:
+        """Hand over ``data``; returns the bytes dropped (the writer is gone)."""
+        ...
+
+    def close(self) -> None:
+        """Hand over the rest and wait until the file is finished."""
+        ...
+
+
+def open_sink(spec: WriterSpec, process: bool = True) -> Sink:
+    """A writer process behind a pipe (``process``, where ``fork`` exists), else in process."""
+    if process and hasattr(os, "fork"):
+        return PipeSink(spec)
+    return DirectSink(LogRecorder.from_spec(spec))
+
+
+class DirectSink:
+    """Records straight into a :class:`LogRecorder` in this process."""
+
+    waited = 0.0
+
+    def __init__(self, recorder: LogRecorder):
+        self.recorder = recorder
+
+    def write(self, data: bytearray) -> int:
+        self.recorder.feed(data)
+        return 0
+
+    def close(self) -> None:
+        self.recorder.close()
+
+
+def other_cpus() -> set[int] | None:
+    """CPUs this process is not pinned to (the log writer goes there), or None.
+
+    In lockstep ``fomav sitl`` pins the FC to a core of its own and the sim to
+    the other (docs/sitl.md): the writer shares the sim's core (``SCHED_BATCH``,
+    a fair share); the log's work on the FC's core would add to every step.
+    """
+    try:
+        others = set(range(os.cpu_count() or 1)) - os.sched_getaffinity(0)
+    except (AttributeError, OSError):
+        return None
+    return others or None
+
+
+def place_writer(realtime: bool) -> None:
+    """The writer's core and priority: the other core(s), never in the loop's way."""
+    cpus = other_cpus()
+    if cpus:
+        try:
+            os.sched_setaffinity(0, cpus)
+        except OSError:
+            pass
+    background_priority(realtime)
+
+
+class PipeSink:
+    """Records through a pipe to a forked writer process (:func:`writer_main`)."""
+
+    def __init__(self, spec: WriterSpec):
+        rfd, wfd = os.pipe()
+        try:
+            import fcntl
+
+            fcntl.fcntl(wfd, fcntl.F_SETPIPE_SZ, PIPE_SIZE)
+        except (ImportError, AttributeError, OSError):
+            pass
+        sys.stdout.flush()
+        sys.stderr.flush()
+        pid = os.fork()
+        if pid == 0:  # the writer
+            os.close(wfd)
+            writer_main(rfd, spec)  # never returns
+        os.close(rfd)
+        os.set_blocking(wfd, False)
+        self.pid = pid
+        self.fd: int | None = wfd
+        self.backlog = bytearray()
+        self.waited = 0.0  # s the FC waited for a lagging writer
+
+    def write(self, data: bytearray) -> int:
+        """Write what the pipe takes, keep the rest for the next call; when more than
+        :data:`BACKLOG_WAIT` is held, wait for the writer (what the FC holds is what a
+        ``kill -9`` would lose). Returns the bytes dropped (the writer is gone)."""
+        fd = self.fd
+        if fd is None:
+            return len(data)
+        if self.backlog:
+            self.backlog += data
+            data = self.backlog
+        try:
+            try:
+                n = os.write(fd, data)
+            except BlockingIOError:
+                n = 0
+            if len(data) - n > BACKLOG_WAIT:
+                t0 = time.perf_counter()
+                os.set_blocking(fd, True)
+                try:
+                    while len(data) - n > BACKLOG_WAIT // 2:
+                        n += os.write(fd, memoryview(data)[n:])
+                finally:
+                    os.set_blocking(fd, False)
+                    self.waited += time.perf_counter() - t0
+        except OSError:  # the writer is gone: nothing more can be logged
+            self.fd = None
+            self.backlog = bytearray()
+            return len(data)
+        self.backlog = bytearray(data[n:]) if n < len(data) else bytearray()
+        return 0
+
+    def close(self) -> None:
+        """Send the rest (blocking, bounded), close the pipe, wait for the writer."""
+        fd = self.fd
+        if fd is not None:
+            os.set_blocking(fd, True)
+            try:
+                if self.backlog:
+                    os.write(fd, self.backlog)
+            except OSError:
+                pass
+            os.close(fd)
+            self.fd = None
+        end = time.monotonic() + CLOSE_TIMEOUT
+        while time.monotonic() < end:
+            try:
+                pid, _ = os.waitpid(self.pid, os.WNOHANG)
+            except ChildProcessError:
+                return
+            if pid:
+                return
+            time.sleep(0.005)
+        print(f"fc: log writer still busy after {CLOSE_TIMEOUT:g} s; leaving it to finish",
+              file=sys.stderr, flush=True)
+
+
+def writer_main(rfd: int, spec: WriterSpec) -> None:
+    """The forked writer: records from ``rfd`` into the MCAP file, until the pipe closes."""
+    code = 0
+    try:
+        for sig in (signal.SIGINT, signal.SIGTERM):  # it stops when the FC's pipe closes
+            signal.signal(sig, signal.SIG_IGN)
+        os.closerange(3, rfd)  # the FC's sockets and files are not the writer's
+        os.closerange(rfd + 1, 1 << 16)
+        place_writer(spec.nominal is not None)
+        rec = LogRecorder.from_spec(spec)
+        buf = bytearray()
+        while True:
+            chunk = os.read(rfd, PIPE_SIZE)
+            if not chunk:
+                break
+            buf += chunk
+            used = rec.feed(buf)
+            del buf[:used]
+        rec.close()
+    except BaseException:  # noqa: BLE001 - one report, then out without the FC's cleanup
+        print("fc: log writer failed:", traceback.format_exc().strip().splitlines()[-1],
+              file=sys.stderr, flush=True)
+        code = 1
+    finally:
+        os._exit(code)

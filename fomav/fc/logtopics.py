@@ -1,0 +1,220 @@
+"""The log writer's side: the FC's records (:mod:`fomav.fc.logrecords`) into topics.
+
+:class:`LogRecorder` runs in the writer process (or in the FC's, for tests) and
+writes through :class:`fomav.log.FlightLog`: decimation by ``FlightLog.wants``
+(records it will not keep are never built), truth and GPS decoded from the
+logged sim-link frames, arming changes and deadline misses as events.
+Topics and rates: ``docs/log.md``.
+"""
+
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass, field
+from typing import Any
+
+import orjson
+
+from fomav.control.base import Command, Reference, VehicleState
+from fomav.fc import logrecords as R
+from fomav.fc.sources import Home, truth_pose
+from fomav.log import FlightLog
+from fomav.log import topics as T
+from fomav.log.writer import reference_dict, state_dict
+from mavshared import frames as fr
+from mavshared.codec import MSG_HIL_GPS, MSG_HIL_STATE_QUATERNION, MSG_ODOMETRY, Decoder
+
+MISS_EVENT_PERIOD_NS = 1_000_000_000  # at most one deadline-miss event per sim second
+_NAN = float("nan")
+_SAT_EPS = 1e-9
+
+
+@dataclass
+class WriterSpec:
+    """Everything the writer needs to open the file (picklable: it crosses the fork)."""
+
+    path: str
+    metadata: dict[str, dict[str, Any]]
+    command_line: list[str]
+    home: tuple[float, float, float]  # lat, lon, alt of the paper's world origin
+    nominal: float | None  # real time: the nominal period (s); lockstep: None
+    writer: dict[str, Any] = field(default_factory=dict)  # FlightLog options
+
+
+def split_frames(data: bytes) -> list[bytes]:
+    """The MAVLink 2 frames of one datagram (the sim packs several into one), by length."""
+    out = []
+    i, n = 0, len(data)
+    while i + 12 <= n and data[i] == 0xFD:
+        end = i + 12 + data[i + 1] + (13 if data[i + 2] & 1 else 0)
+        if end > n:
+            break
+        out.append(data[i:end])
+        i = end
+    if i < n:
+        out.append(data[i:])  # not a frame: the writer counts it as bad
+    return out
+
+
+class LogRecorder:
+    """The writer's side: FC records into topics of a :class:`~fomav.log.FlightLog`."""
+
+    def __init__(self, log: FlightLog, home: Home, nominal: float | None):
+        self.log = log
+        self.home = home
+        self.nominal = nominal
+        self.decoder = Decoder()
+        self.keys: tuple[str, ...] = ()
+        self._truth: Any = None
+        self._truth_odometry = False
+        self._armed: bool | None = None
+        self._period_max = 0.0
+        self._misses = 0
+        self._miss_event_ns = -MISS_EVENT_PERIOD_NS
+        self._handlers = {R.K_FRAMES: self._frames, R.K_STEP: self._step,
+                          R.K_KEYS: self._set_keys, R.K_EVENT: self._event,
+                          R.K_PARAM: self._param, R.K_META: self._meta}
+
+    @classmethod
+    def from_spec(cls, spec: WriterSpec) -> LogRecorder:
+        log = FlightLog(spec.path, metadata=spec.metadata, command_line=spec.command_line,
+                        **spec.writer)
+        return cls(log, Home(*spec.home), spec.nominal)
+
+    def feed(self, buf: bytearray | bytes) -> int:
+        """Handle every complete record in ``buf``; returns the bytes used."""
+        used = [0]
+        handlers = self._handlers
+        for kind, t_ns, payload in R.records(buf, used):
+            handlers[kind](t_ns, payload)
+        return used[0]
+
+    def close(self) -> None:
+        self.log.close()
+
+    # --- record kinds ---------------------------------------------------------------------
+
+    def _frames(self, t_ns: int, payload: bytes) -> None:
+        link, direction = R.CODE_LINK[payload[0]]
+        data = payload[1:]
+        frames = split_frames(data)
+        msgs = self.decoder.feed(data) if link == "sim" and direction == "in" else None
+        if msgs is not None and len(msgs) != len(frames):
+            msgs = None  # a frame the decoder dropped: the writer decodes each itself
+        self.log.mavlink_frames(link, direction, t_ns, frames, msgs)
+        if msgs:
+            for m in msgs:
+                self._note(t_ns, m)
+
+    def _note(self, t_ns: int, m: Any) -> None:
+        mid = m.msgid
+        if mid == MSG_ODOMETRY:
+            self._truth, self._truth_odometry = m, True
+        elif mid == MSG_HIL_STATE_QUATERNION and not self._truth_odometry:
+            self._truth = m
+        elif mid == MSG_HIL_GPS and m.fix_type >= 2:
+            ok = m.eph != 65535 and m.epv != 65535
+            h, v = (m.eph * 0.01) ** 2, (m.epv * 0.01) ** 2
+            self.log.location_fix(t_ns, m.lat * 1e-7, m.lon * 1e-7, m.alt * 1e-3,
+                                  covariance=(h, 0.0, 0.0, 0.0, h, 0.0, 0.0, 0.0, v) if ok
+                                  else None, covariance_type=1 if ok else 0)
+
+    def _set_keys(self, _t_ns: int, payload: bytes) -> None:
+        self.keys = tuple(orjson.loads(payload))
+
+    def _event(self, t_ns: int, payload: bytes) -> None:
+        level, text = orjson.loads(payload)
+        self.log.event(level, text, t_ns, name="fc")
+
+    def _param(self, t_ns: int, payload: bytes) -> None:
+        name, value, kind = orjson.loads(payload)
+        self.log.param(t_ns, name, value, kind)
+
+    def _meta(self, _t_ns: int, payload: bytes) -> None:
+        name, data = orjson.loads(payload)
+        self.log.metadata(name, data)
+
+    def _step(self, t_ns: int, payload: bytes) -> None:
+        flags, n_motors = payload[0], payload[1]
+        v = struct.unpack_from(f"<{(len(payload) - 2) // 8}d", payload, 2)
+        state = VehicleState(t_ns * 1e-9, v[0:3], v[3:6], v[6:9], v[9:12], v[12:15], v[15:18],
+                             v[18])
+        ref = Reference(v[19:22], v[22:25], v[25:28], v[28], v[29], v[30])
+        i = R.N_STATE + R.N_REF
+        cmd = None
+        if flags & R.F_CMD:
+            k = len(self.keys)
+            cmd = Command(v[i], v[i + 1:i + 4], v[i + 4:i + 7],
+                          dict(zip(self.keys, v[i + 7:i + 7 + k], strict=True)))
+            i += R.N_CMD + k
+        motors = v[i:i + n_motors]
+        compute_us, lateness_us, period, misses = v[i + n_motors:i + n_motors + R.N_TAIL]
+        self.step(t_ns, bool(flags & R.F_ARMED), state, ref, cmd, motors, compute_us,
+                  lateness_us, period, int(misses))
+
+    def step(self, t_ns: int, armed: bool, state: Any, ref: Any, cmd: Any,
+             motors: Any, compute_us: float, lateness_us: float, period: float,
+             misses: int) -> None:
+        """One control step's topics (each built only when its rate is due)."""
+        log = self.log
+        wants = log.wants
+        if armed != self._armed:
+            if self._armed is not None or armed:
+                log.event("info", "armed" if armed else "disarmed", t_ns, name="fc")
+            self._armed = armed
+        if cmd is not None and wants(T.CONTROL, t_ns):
+            log.control(t_ns, cmd)
+        if wants(T.STATE, t_ns):
+            log.record(T.STATE, t_ns, state_dict(state), "fomav.VehicleState")
+        if wants(T.REFERENCE, t_ns):
+            log.record(T.REFERENCE, t_ns, reference_dict(ref), "fomav.Reference")
+        if wants(T.MOTORS, t_ns):
+            log.record(T.MOTORS, t_ns, {
+                "commands": motors,
+                "saturated": [u <= _SAT_EPS or u >= 1.0 - _SAT_EPS for u in motors]},
+                "fomav.Motors")
+        self._timing(t_ns, period, compute_us, lateness_us, misses)
+        if wants(T.POSE_ESTIMATED, t_ns) or wants(T.TF, t_ns):
+            q = fr.euler_to_quat(*state.euler)
+            log.pose(T.POSE_ESTIMATED, t_ns, T.WORLD_FRAME, state.pos, q)
+            log.transform(t_ns, T.WORLD_FRAME, T.BODY_FRAME, state.pos, q)
+        if self._truth is not None:
+            self._truth_records(t_ns)
+
+    def _timing(self, t_ns: int, period: float, compute_us: float, lateness_us: float,
+                misses: int) -> None:
+        if period > self._period_max:
+            self._period_max = period
+        if misses > self._misses:
+            if t_ns - self._miss_event_ns >= MISS_EVENT_PERIOD_NS:
+                self.log.event("warning", f"deadline missed ({misses} in total)", t_ns,
+                               name="fc")
+                self._miss_event_ns = t_ns
+            self._misses = misses
+        if not self.log.wants(T.TIMING, t_ns):
+            return
+        nominal = self.nominal
+        self.log.record(T.TIMING, t_ns, {
+            "period": period,
+            "jitter": period - nominal if nominal is not None else _NAN,
+            "compute": compute_us * 1e-6,
+            "deadline_misses": misses,
+            "lateness": lateness_us * 1e-6,
+            "period_max": self._period_max,  # longest period since the last record
+        }, "fomav.LoopTiming")
+        self._period_max = 0.0
+
+    def _truth_records(self, t_ns: int) -> None:
+        log = self.log
+        wants = log.wants
+        need_truth = wants(T.TRUTH, t_ns)
+        need_pose = wants(T.POSE_TRUTH, t_ns) or wants(T.TF_TRUTH, t_ns)
+        if not (need_truth or need_pose):
+            return
+        q, pos, vel, omega = truth_pose(self._truth, self.home)
+        if need_truth:
+            log.record(T.TRUTH, t_ns, {"pos": pos, "vel": vel, "euler": fr.quat_to_euler(q),
+                                       "rates": omega}, "fomav.Truth")
+        if need_pose:
+            log.pose(T.POSE_TRUTH, t_ns, T.WORLD_FRAME, pos, q)
+            log.transform(t_ns, T.WORLD_FRAME, T.TRUTH_BODY_FRAME, pos, q, topic=T.TF_TRUTH)

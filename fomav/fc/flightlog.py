@@ -49,7 +49,7 @@ if TYPE_CHECKING:
 
 __all__ = ["FLUSH_STEPS", "FcLog", "default_log_path"]
 
-FLUSH_STEPS = 10  # steps packed before a batch goes to the writer (20 ms of sim at 500 Hz)
+FLUSH_STEPS = 10  # steps packed at most before they go to the writer (20 ms of sim at 500 Hz)
 FLUSH_BYTES = 256 * 1024
 _NAN = float("nan")
 
@@ -112,9 +112,15 @@ class FcLog:
               orjson.dumps(obj, default=str, option=orjson.OPT_SERIALIZE_NUMPY))
 
     def flush(self) -> None:
-        """Hand what is packed to the writer (never blocks; a lagging writer is buffered)."""
+        """Hand everything over, the frames seen since the last step too."""
         if self._pending:
             self._pack_frames(self.t_ns)
+        self._hand_over()
+
+    def _hand_over(self) -> None:
+        """Hand the packed records to the writer (never blocks; a lagging writer is
+        buffered). Called when the sim's next datagram comes: the sim then waits for
+        this step's answer, and the writer, on the sim's core, works in that wait."""
         if self._buf:
             data, self._buf = self._buf, bytearray()
             self.dropped += self._sink.write(data)
@@ -125,6 +131,8 @@ class FcLog:
     def _tap(self, direction: str, data: bytes, _msgs: list[Any] | None) -> None:
         """SimLink tap: keep the datagram; it is packed after the next actuator send."""
         self._pending.append((R.LINK_CODE["sim", direction], data))
+        if direction == "in" and self._buf:
+            self._hand_over()
 
     def mavlink(self, link: str, direction: str, frame: bytes, msg: Any = None) -> None:
         """Frames on another link (``gcs``, ``offboard``; one frame or one datagram),

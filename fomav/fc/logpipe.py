@@ -67,8 +67,7 @@ def other_cpus() -> set[int] | None:
     """CPUs this process is not pinned to (the log writer goes there), or None.
 
     In lockstep ``fomav sitl`` pins the FC to a core of its own and the sim to
-    the other (docs/sitl.md): the writer shares the sim's core (``SCHED_BATCH``,
-    a fair share); the log's work on the FC's core would add to every step.
+    the other (docs/sitl.md): the writer shares the sim's core.
     """
     try:
         others = set(range(os.cpu_count() or 1)) - os.sched_getaffinity(0)
@@ -78,14 +77,23 @@ def other_cpus() -> set[int] | None:
 
 
 def place_writer(realtime: bool) -> None:
-    """The writer's core and priority: the other core(s), never in the loop's way."""
+    """The writer's core and priority: the other core(s) (the sim's, in the pair).
+
+    Lockstep: normal priority. The FC hands each step's records over when the
+    sim's next sensor datagram comes (:meth:`FcLog._tap`): the sim then spins
+    waiting for the FC's answer, and the woken writer (it slept, so it preempts
+    the spinning sim) does that step's work in the sim's wait, the FC's compute
+    time. Real time: ``SCHED_IDLE``, only what the cores leave idle
+    (``docs/log.md``, "Cost").
+    """
     cpus = other_cpus()
     if cpus:
         try:
             os.sched_setaffinity(0, cpus)
         except OSError:
             pass
-    background_priority(realtime)
+    if realtime:
+        background_priority()
 
 
 class PipeSink:

@@ -16,7 +16,6 @@ length, log time in ns) and a payload:
 from __future__ import annotations
 
 import struct
-from collections.abc import Iterator
 
 from fomav.log import topics as T
 
@@ -39,22 +38,3 @@ def put(buf: bytearray, kind: int, t_ns: int, payload: bytes) -> None:
     """Append one record to ``buf``."""
     buf += HDR.pack(kind, len(payload), t_ns)
     buf += payload
-
-
-def records(buf: bytes | bytearray, used: list[int]) -> Iterator[tuple[int, int, bytes]]:
-    """``(kind, t_ns, payload)`` of every complete record in ``buf``; ``used[0]`` is set to
-    the bytes they took (a record cut by the pipe's chunking waits for the next read)."""
-    off, n, size = 0, len(buf), HDR.size
-    unpack = HDR.unpack_from
-    view = memoryview(buf)
-    try:
-        while off + size <= n:
-            kind, length, t_ns = unpack(buf, off)
-            end = off + size + length
-            if end > n:
-                break
-            yield kind, t_ns, bytes(view[off + size:end])
-            off = end
-            used[0] = off
-    finally:
-        view.release()

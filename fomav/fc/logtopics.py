@@ -15,12 +15,12 @@ from typing import Any
 
 import orjson
 
-from fomav.control.base import Command, Reference, VehicleState
+from fomav.control.base import Reference, VehicleState
 from fomav.fc import logrecords as R
 from fomav.fc.sources import Home, truth_pose
 from fomav.log import FlightLog
 from fomav.log import topics as T
-from fomav.log.writer import reference_dict, state_dict
+from fomav.log.writer import frame_msgid, reference_dict, state_dict
 from mavshared import frames as fr
 from mavshared.codec import MSG_HIL_GPS, MSG_HIL_STATE_QUATERNION, MSG_ODOMETRY, Decoder
 
@@ -65,8 +65,10 @@ class LogRecorder:
         self.nominal = nominal
         self.decoder = Decoder()
         self.keys: tuple[str, ...] = ()
-        self._truth: Any = None
+        self._truth_frame: bytes | None = None  # the latest truth frame (decoded when due)
+        self._truth_msg: Any = None  # ... decoded, until the next one comes
         self._truth_odometry = False
+        self._unpack: dict[int, struct.Struct] = {}
         self._armed: bool | None = None
         self._period_max = 0.0
         self._misses = 0
@@ -82,12 +84,23 @@ class LogRecorder:
         return cls(log, Home(*spec.home), spec.nominal)
 
     def feed(self, buf: bytearray | bytes) -> int:
-        """Handle every complete record in ``buf``; returns the bytes used."""
-        used = [0]
+        """Handle every complete record in ``buf``; returns the bytes used (a record cut
+        by the pipe's chunking waits for the next read)."""
+        off, n, size = 0, len(buf), R.HDR.size
+        unpack = R.HDR.unpack_from
         handlers = self._handlers
-        for kind, t_ns, payload in R.records(buf, used):
-            handlers[kind](t_ns, payload)
-        return used[0]
+        view = memoryview(buf)
+        try:
+            while off + size <= n:
+                kind, length, t_ns = unpack(buf, off)
+                end = off + size + length
+                if end > n:
+                    break
+                handlers[kind](t_ns, bytes(view[off + size:end]))
+                off = end
+        finally:
+            view.release()
+        return off
 
     def close(self) -> None:
         self.log.close()
@@ -95,29 +108,32 @@ class LogRecorder:
     # --- record kinds ---------------------------------------------------------------------
 
     def _frames(self, t_ns: int, payload: bytes) -> None:
+        """One datagram: every frame raw (decoded topics as their rates fall due, decoded
+        by the log); on the sim link the latest truth frame is kept (decoded only when a
+        truth record is due) and each GPS fix becomes ``/gps``."""
         link, direction = R.CODE_LINK[payload[0]]
-        data = payload[1:]
-        frames = split_frames(data)
-        msgs = self.decoder.feed(data) if link == "sim" and direction == "in" else None
-        if msgs is not None and len(msgs) != len(frames):
-            msgs = None  # a frame the decoder dropped: the writer decodes each itself
-        self.log.mavlink_frames(link, direction, t_ns, frames, msgs)
-        if msgs:
-            for m in msgs:
-                self._note(t_ns, m)
+        frames = split_frames(payload[1:])
+        self.log.mavlink_frames(link, direction, t_ns, frames)
+        if link != "sim" or direction != "in":
+            return
+        for f in frames:
+            mid = frame_msgid(f)
+            if mid == MSG_ODOMETRY:
+                self._truth_frame, self._truth_msg, self._truth_odometry = f, None, True
+            elif mid == MSG_HIL_STATE_QUATERNION and not self._truth_odometry:
+                self._truth_frame, self._truth_msg = f, None
+            elif mid == MSG_HIL_GPS:
+                for m in self.decoder.feed(f):
+                    self._gps(t_ns, m)
 
-    def _note(self, t_ns: int, m: Any) -> None:
-        mid = m.msgid
-        if mid == MSG_ODOMETRY:
-            self._truth, self._truth_odometry = m, True
-        elif mid == MSG_HIL_STATE_QUATERNION and not self._truth_odometry:
-            self._truth = m
-        elif mid == MSG_HIL_GPS and m.fix_type >= 2:
-            ok = m.eph != 65535 and m.epv != 65535
-            h, v = (m.eph * 0.01) ** 2, (m.epv * 0.01) ** 2
-            self.log.location_fix(t_ns, m.lat * 1e-7, m.lon * 1e-7, m.alt * 1e-3,
-                                  covariance=(h, 0.0, 0.0, 0.0, h, 0.0, 0.0, 0.0, v) if ok
-                                  else None, covariance_type=1 if ok else 0)
+    def _gps(self, t_ns: int, m: Any) -> None:
+        if m.fix_type < 2:
+            return
+        ok = m.eph != 65535 and m.epv != 65535
+        h, v = (m.eph * 0.01) ** 2, (m.epv * 0.01) ** 2
+        self.log.location_fix(t_ns, m.lat * 1e-7, m.lon * 1e-7, m.alt * 1e-3,
+                              covariance=(h, 0.0, 0.0, 0.0, h, 0.0, 0.0, 0.0, v) if ok
+                              else None, covariance_type=1 if ok else 0)
 
     def _set_keys(self, _t_ns: int, payload: bytes) -> None:
         self.keys = tuple(orjson.loads(payload))
@@ -135,50 +151,47 @@ class LogRecorder:
         self.log.metadata(name, data)
 
     def _step(self, t_ns: int, payload: bytes) -> None:
+        """One control step's topics, each built only when its rate is due (``wants``)."""
         flags, n_motors = payload[0], payload[1]
-        v = struct.unpack_from(f"<{(len(payload) - 2) // 8}d", payload, 2)
-        state = VehicleState(t_ns * 1e-9, v[0:3], v[3:6], v[6:9], v[9:12], v[12:15], v[15:18],
-                             v[18])
-        ref = Reference(v[19:22], v[22:25], v[25:28], v[28], v[29], v[30])
-        i = R.N_STATE + R.N_REF
-        cmd = None
-        if flags & R.F_CMD:
-            k = len(self.keys)
-            cmd = Command(v[i], v[i + 1:i + 4], v[i + 4:i + 7],
-                          dict(zip(self.keys, v[i + 7:i + 7 + k], strict=True)))
-            i += R.N_CMD + k
-        motors = v[i:i + n_motors]
-        compute_us, lateness_us, period, misses = v[i + n_motors:i + n_motors + R.N_TAIL]
-        self.step(t_ns, bool(flags & R.F_ARMED), state, ref, cmd, motors, compute_us,
-                  lateness_us, period, int(misses))
-
-    def step(self, t_ns: int, armed: bool, state: Any, ref: Any, cmd: Any,
-             motors: Any, compute_us: float, lateness_us: float, period: float,
-             misses: int) -> None:
-        """One control step's topics (each built only when its rate is due)."""
+        st = self._unpack.get(len(payload))
+        if st is None:
+            st = self._unpack[len(payload)] = struct.Struct(f"<{(len(payload) - 2) // 8}d")
+        v = st.unpack_from(payload, 2)
         log = self.log
         wants = log.wants
+        armed = bool(flags & R.F_ARMED)
         if armed != self._armed:
             if self._armed is not None or armed:
                 log.event("info", "armed" if armed else "disarmed", t_ns, name="fc")
             self._armed = armed
-        if cmd is not None and wants(T.CONTROL, t_ns):
-            log.control(t_ns, cmd)
+        i = R.N_STATE + R.N_REF
+        if flags & R.F_CMD:
+            k = len(self.keys)
+            if wants(T.CONTROL, t_ns):
+                log.control_values(t_ns, v[i], v[i + 1:i + 4], v[i + 4:i + 7], self.keys,
+                                   v[i + 7:i + 7 + k])
+            i += R.N_CMD + k
         if wants(T.STATE, t_ns):
-            log.record(T.STATE, t_ns, state_dict(state), "fomav.VehicleState")
+            log.record(T.STATE, t_ns, state_dict(VehicleState(
+                t_ns * 1e-9, v[0:3], v[3:6], v[6:9], v[9:12], v[12:15], v[15:18], v[18])),
+                "fomav.VehicleState")
         if wants(T.REFERENCE, t_ns):
-            log.record(T.REFERENCE, t_ns, reference_dict(ref), "fomav.Reference")
+            log.record(T.REFERENCE, t_ns, reference_dict(Reference(
+                v[19:22], v[22:25], v[25:28], v[28], v[29], v[30])), "fomav.Reference")
+        motors = v[i:i + n_motors]
         if wants(T.MOTORS, t_ns):
             log.record(T.MOTORS, t_ns, {
                 "commands": motors,
                 "saturated": [u <= _SAT_EPS or u >= 1.0 - _SAT_EPS for u in motors]},
                 "fomav.Motors")
-        self._timing(t_ns, period, compute_us, lateness_us, misses)
+        compute_us, lateness_us, period, misses = v[i + n_motors:i + n_motors + R.N_TAIL]
+        self._timing(t_ns, period, compute_us, lateness_us, int(misses))
         if wants(T.POSE_ESTIMATED, t_ns) or wants(T.TF, t_ns):
-            q = fr.euler_to_quat(*state.euler)
-            log.pose(T.POSE_ESTIMATED, t_ns, T.WORLD_FRAME, state.pos, q)
-            log.transform(t_ns, T.WORLD_FRAME, T.BODY_FRAME, state.pos, q)
-        if self._truth is not None:
+            pos = v[0:3]
+            q = fr.euler_to_quat(*v[9:12])
+            log.pose(T.POSE_ESTIMATED, t_ns, T.WORLD_FRAME, pos, q)
+            log.transform(t_ns, T.WORLD_FRAME, T.BODY_FRAME, pos, q)
+        if self._truth_frame is not None:
             self._truth_records(t_ns)
 
     def _timing(self, t_ns: int, period: float, compute_us: float, lateness_us: float,
@@ -211,7 +224,12 @@ class LogRecorder:
         need_pose = wants(T.POSE_TRUTH, t_ns) or wants(T.TF_TRUTH, t_ns)
         if not (need_truth or need_pose):
             return
-        q, pos, vel, omega = truth_pose(self._truth, self.home)
+        if self._truth_msg is None:
+            msgs = self.decoder.feed(self._truth_frame)
+            if not msgs:
+                return
+            self._truth_msg = msgs[0]
+        q, pos, vel, omega = truth_pose(self._truth_msg, self.home)
         if need_truth:
             log.record(T.TRUTH, t_ns, {"pos": pos, "vel": vel, "euler": fr.quat_to_euler(q),
                                        "rates": omega}, "fomav.Truth")

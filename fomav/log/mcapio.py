@@ -28,7 +28,7 @@ import time
 import zlib
 from array import array
 from collections import defaultdict
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import BinaryIO
 
@@ -83,10 +83,12 @@ class _OpenChunk:
 
     buf: bytearray = field(default_factory=bytearray)
     index: dict[int, array] = field(default_factory=dict)  # channel: log_time, offset, ...
-    t_min: int = 2**64 - 1
-    t_max: int = 0
-    n: int = 0
+    t_first: int = 0  # log time of the first message (the chunk's log-time span starts)
     wall_start: float = 0.0
+    # set when the chunk is closed (from the index: nothing per message)
+    n: int = 0
+    t_min: int = 0
+    t_max: int = 0
 
 
 class McapWriter:
@@ -100,7 +102,7 @@ class McapWriter:
         profile: str = "",
         chunk_size: int = 256 * 1024,
         flush_interval: float | None = 0.5,
-        compression_level: int = 3,
+        compression_level: int = 1,
         background: bool = True,
     ) -> None:
         self._f: BinaryIO = open(path, "wb")  # noqa: SIM115 - closed in close()
@@ -149,26 +151,29 @@ class McapWriter:
         return cid
 
     def add_message(self, channel_id: int, t_ns: int, data: bytes) -> None:
-        """Append one message to the open chunk: the hot path, kept to a few operations."""
+        """Append one message to the open chunk: the hot path, kept to a few operations
+        (counts and time bounds come from the index when the chunk closes)."""
+        self.add_messages(channel_id, t_ns, (data,))
+
+    def add_messages(self, channel_id: int, t_ns: int, datas: Sequence[bytes]) -> None:
+        """Append messages of one channel at one log time (e.g. the frames of a datagram)."""
         c = self._chunk
-        if c.n and (t_ns - c.t_min >= self._interval_ns
-                    or time.monotonic() - c.wall_start >= self._interval_wall):
+        if c.index and (t_ns - c.t_first >= self._interval_ns
+                        or time.monotonic() - c.wall_start >= self._interval_wall):
             self.flush()
             c = self._chunk
-        buf = c.buf
         idx = c.index.get(channel_id)
         if idx is None:
+            if not c.index:
+                c.t_first = t_ns
             idx = c.index[channel_id] = array("Q")
-        idx.append(t_ns)
-        idx.append(len(buf))
-        buf += _MSG.pack(5, _MSG_FIXED + len(data), channel_id, 0, t_ns, t_ns)
-        buf += data
-        c.n += 1
-        if t_ns < c.t_min:
-            c.t_min = t_ns
-        if t_ns > c.t_max:
-            c.t_max = t_ns
-        self._counts[channel_id] += 1
+        buf = c.buf
+        pack = _MSG.pack
+        for data in datas:
+            idx.append(t_ns)
+            idx.append(len(buf))
+            buf += pack(5, _MSG_FIXED + len(data), channel_id, 0, t_ns, t_ns)
+            buf += data
         if len(buf) > self._chunk_size:
             self.flush()
 
@@ -181,13 +186,22 @@ class McapWriter:
         """Close the open chunk and hand it to the writer thread (no-op when it is empty)."""
         c = self._chunk
         self._chunk = _OpenChunk(wall_start=time.monotonic())
-        if c.n == 0:
+        if not c.index:
             if c.buf:  # schema/channel records only: carry them into the next chunk
                 self._chunk.buf += c.buf
             return
-        self._n_messages += c.n
-        self._t_start = min(self._t_start, c.t_min)
-        self._t_end = max(self._t_end, c.t_max)
+        t_min, t_max, n = 2**64 - 1, 0, 0
+        counts = self._counts
+        for cid, idx in c.index.items():
+            times = idx[0::2]
+            counts[cid] += len(times)
+            n += len(times)
+            t_min = min(t_min, min(times))
+            t_max = max(t_max, max(times))
+        c.n, c.t_min, c.t_max = n, t_min, t_max
+        self._n_messages += n
+        self._t_start = min(self._t_start, t_min)
+        self._t_end = max(self._t_end, t_max)
         self._submit(("chunk", c))
 
     def close(self) -> None:
@@ -209,7 +223,7 @@ class McapWriter:
     @property
     def message_count(self) -> int:
         """Messages added so far (including the open chunk)."""
-        return self._n_messages + self._chunk.n
+        return self._n_messages + sum(len(i) for i in self._chunk.index.values()) // 2
 
     # --- the writer thread ----------------------------------------------------------
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import csv
 import os
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -229,8 +229,3 @@ def recover(src: str | os.PathLike[str], dst: str | os.PathLike[str]) -> dict[st
         w.close()
     return {"messages": n, "channels": len(channel_map), "input_complete": log.complete,
             "input_stop_reason": log.stop_reason}
-
-
-def topics_of(path: str | os.PathLike[str]) -> Iterable[str]:
-    """The topics of a log, sorted."""
-    return _resolve_topics(open_log(path), None)

@@ -39,11 +39,3 @@ def mavlink_topic(link: str, direction: str, msgname: str) -> str:
 def raw_topic(link: str, direction: str) -> str:
     """Raw frames of one link and direction: ``/mavlink/{link}/{in|out}/raw``."""
     return f"/mavlink/{link}/{direction}/raw"
-
-
-def parse_mavlink_topic(topic: str) -> tuple[str, str, str] | None:
-    """``(link, direction, name)`` of a ``/mavlink/...`` topic (name ``raw`` for raw), else None."""
-    parts = topic.split("/")
-    if len(parts) != 5 or parts[0] != "" or parts[1] != "mavlink" or parts[3] not in DIRECTIONS:
-        return None
-    return parts[2], parts[3], parts[4]

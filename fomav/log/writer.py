@@ -12,13 +12,13 @@ Times are the sim clock in ns (``time_usec * 1000``). Topic names and schemas:
 
 from __future__ import annotations
 
-import base64
+import binascii
 import fnmatch
 import os
 import sys
 import threading
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -38,14 +38,17 @@ from fomav.log.schemas import (
 )
 from mavshared.codec import Decoder
 
-_B64 = base64.b64encode
-_STX = (0xFD, 0xFE)
+_B64 = binascii.b2a_base64
 _DUMPS = orjson.dumps
 _OPTS = orjson.OPT_SERIALIZE_NUMPY  # OPT_NON_STR_KEYS (slower) only when a record needs it
 _OPTS_ANY_KEYS = _OPTS | orjson.OPT_NON_STR_KEYS
 
 DEFAULT_RATES: dict[str, float | None] = {
     "/mavlink/sim/*": 50.0,  # decoded sim-link messages; raw frames are never decimated
+    # the estimate as the FC streams it to a GCS or offboard API (up to 50 Hz): /fc/state
+    # and /pose/estimated hold the same at 100 and 50 Hz
+    **{f"/mavlink/*/out/{name}": 10.0 for name in (
+        "ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT")},
     "/fc/params": None,  # every change: replay answers parameter requests from these
     "/fc/control": None,  # every step: sliding variables and control parts chatter
     "/fc/*": 100.0,
@@ -54,7 +57,7 @@ DEFAULT_RATES: dict[str, float | None] = {
     "/tf*": 50.0,  # /tf (estimated) and /tf/truth
 }
 """Maximum rate (Hz) per topic pattern unless ``rates`` is given; ``None`` = every message.
-Chosen so that logging stays within ~10 % of a lockstep step (``python -m bench log``)."""
+Why each: ``docs/log.md`` ("Rates"); the cost: ``python -m bench log``."""
 
 LOG_LEVELS = {"unknown": 0, "debug": 1, "info": 2, "warning": 3, "error": 4, "fatal": 5}
 
@@ -76,19 +79,6 @@ def dumps(obj: Any) -> bytes:
         return _DUMPS(obj, default=_default, option=_OPTS)
     except orjson.JSONEncodeError:  # e.g. int keys
         return _DUMPS(obj, default=_default, option=_OPTS_ANY_KEYS)
-
-
-def control_json(command: Any) -> bytes:
-    """``fomav.Control`` JSON of a :class:`~fomav.control.base.Command`, as
-    ``dumps(control_dict(command))`` but without copying the internals (~60 keys)
-    into a new dict: every control step writes one (``bench/bench_log.py``)."""
-    head = _DUMPS({"thrust": command.thrust, "torque": command.torque,
-                   "attitude_target": command.attitude_target}, default=_default,
-                  option=_OPTS)
-    internals = command.internals
-    if not internals:
-        return head
-    return head[:-1] + b"," + dumps(internals)[1:]
 
 
 def frame_msgid(frame: bytes) -> int | None:
@@ -122,6 +112,17 @@ class _MavType:
     fields: tuple[str, ...]
 
 
+_UNKNOWN = _MavType(_Chan(0, 0), ())  # a message id the dialect lacks: kept raw only
+
+
+@dataclass(slots=True)
+class _Link:
+    """Per (link, direction): the raw channel and the decoded types by message id."""
+
+    raw_cid: int
+    types: dict[int, _MavType]
+
+
 class FlightLog:
     """One run's MCAP log. Use as a context manager; see ``docs/log.md``.
 
@@ -144,7 +145,7 @@ class FlightLog:
         flush_interval: float | None = 0.5,
         rates: Mapping[str, float | None] | None = DEFAULT_RATES,
         decode_mavlink: bool = True,
-        compression_level: int = 3,
+        compression_level: int = 1,
         background: bool = True,
         command_line: Sequence[str] | None = None,
     ) -> None:
@@ -158,8 +159,7 @@ class FlightLog:
         self._decoder = Decoder()
         self._schema_ids: dict[str, int] = {}
         self._channels: dict[str, _Chan] = {}
-        self._raw: dict[tuple[str, str], int] = {}
-        self._types: dict[tuple[str, str, int], _MavType] = {}
+        self._links: dict[tuple[str, str], _Link] = {}
         # bad_frames: not a MAVLink frame (dropped); unknown_id: a frame of a message this
         # dialect lacks (e.g. PROTOCOL_VERSION, 300): kept raw, no decoded topic
         self.stats = {"bad_frames": 0, "undecodable": 0, "unknown_id": 0}
@@ -242,29 +242,31 @@ class FlightLog:
 
     def mavlink_frames(self, link: str, direction: str, t_ns: int, frames: Sequence[bytes],
                        msgs: Sequence[Any] | None = None) -> None:
-        """:meth:`mavlink` for several frames at one time (one datagram), under one lock."""
-        add = self._w.add_message
+        """:meth:`mavlink` for several frames at one time (one datagram), under one lock.
+
+        Decoded messages are built only when their topic's rate is due (a frame is
+        decoded here then, unless ``msgs`` has it already)."""
+        stats = self.stats
         with self._lock:
-            cid = self._raw.get((link, direction))
-            if cid is None:
-                cid = self._raw_channel(link, direction)
+            lk = self._links.get((link, direction))
+            if lk is None:
+                lk = self._link(link, direction)
+            types = lk.types
+            raw = []
             for i, frame in enumerate(frames):
-                if not frame or frame[0] not in _STX:
-                    self.stats["bad_frames"] += 1
-                    continue
-                msgid = frame_msgid(frame) if self._decode else 0
+                msgid = frame_msgid(frame)
                 if msgid is None:
-                    self.stats["bad_frames"] += 1
+                    stats["bad_frames"] += 1
                     continue
-                add(cid, t_ns, b'{"frame":"' + _B64(frame) + b'"}')
+                raw.append(b'{"frame":"' + _B64(frame, newline=False) + b'"}')
                 if not self._decode:
                     continue
-                if msgid not in _mav.mavlink_map:
-                    self.stats["unknown_id"] += 1
-                    continue
-                mt = self._types.get((link, direction, msgid))
+                mt = types.get(msgid)
                 if mt is None:
-                    mt = self._mav_type(link, direction, msgid)
+                    mt = types[msgid] = self._mav_type(link, direction, msgid)
+                if mt is _UNKNOWN:
+                    stats["unknown_id"] += 1
+                    continue
                 ch = mt.chan
                 if ch.period_ns and t_ns - ch.last_ns < ch.period_ns:
                     continue
@@ -273,23 +275,28 @@ class FlightLog:
                 if msg is None:
                     decoded = self._decoder.feed(frame)
                     if not decoded:
-                        self.stats["undecodable"] += 1
+                        stats["undecodable"] += 1
                         continue
                     msg = decoded[0]
-                add(ch.cid, t_ns, dumps(_message_dict(msg, mt.fields)))
+                self._w.add_message(ch.cid, t_ns, dumps(_message_dict(msg, mt.fields)))
+            if raw:
+                self._w.add_messages(lk.raw_cid, t_ns, raw)
 
-    def _raw_channel(self, link: str, direction: str) -> int:
+    def _link(self, link: str, direction: str) -> _Link:
         ch = self._channel(T.raw_topic(link, direction), "fomav.MavlinkRaw",
                            FOMAV_SCHEMAS["fomav.MavlinkRaw"])
-        self._raw[(link, direction)] = ch.cid
-        return ch.cid
+        lk = self._links[(link, direction)] = _Link(ch.cid, {})
+        return lk
 
     def _mav_type(self, link: str, direction: str, msgid: int) -> _MavType:
-        cls = _mav.mavlink_map[msgid]
+        """The decoded topic of ``msgid`` on one link and direction (its channel is made
+        when the first message is due), or :data:`_UNKNOWN` for an id pymavlink lacks."""
+        cls = _mav.mavlink_map.get(msgid)
+        if cls is None:
+            return _UNKNOWN
         ch = self._channel(T.mavlink_topic(link, direction, cls.msgname),
                            f"mavlink.{cls.msgname}", mavlink_schema(msgid))
-        mt = self._types[(link, direction, msgid)] = _MavType(ch, tuple(cls.fieldnames))
-        return mt
+        return _MavType(ch, tuple(cls.fieldnames))
 
     # --- records ---------------------------------------------------------------------------
 
@@ -385,12 +392,23 @@ class FlightLog:
 
     def control(self, t_ns: int, command: Any) -> None:
         """``/fc/control`` of one :class:`~fomav.control.base.Command` (internals as keys)."""
+        internals = command.internals
+        self.control_values(t_ns, command.thrust, command.torque, command.attitude_target,
+                            internals.keys(), internals.values())
+
+    def control_values(self, t_ns: int, thrust: float, torque: Sequence[float],
+                       attitude_target: Sequence[float], keys: Iterable[str],
+                       values: Iterable[Any]) -> None:
+        """``/fc/control`` from a command's parts, its internals as keys and values (the
+        writer process's form: one dict and one orjson call, every control step)."""
         with self._lock:
             ch = self._channels.get(T.CONTROL)
             if ch is None:
                 ch = self._channel(T.CONTROL, "fomav.Control", FOMAV_SCHEMAS["fomav.Control"])
             if self._due(ch, t_ns):
-                self._w.add_message(ch.cid, t_ns, control_json(command))
+                d = {"thrust": thrust, "torque": torque, "attitude_target": attitude_target}
+                d.update(zip(keys, values, strict=True))
+                self._w.add_message(ch.cid, t_ns, dumps(d))
 
     def param(self, t_ns: int, name: str, value: float, mav_type: int) -> None:
         """A parameter value (log every parameter at start, then each change)."""
@@ -409,14 +427,6 @@ def reference_dict(ref: Any) -> dict[str, Any]:
     """``fomav.Reference`` record of a :class:`fomav.control.base.Reference`."""
     return {"pos": ref.pos, "vel": ref.vel, "acc": ref.acc, "yaw": ref.yaw,
             "yaw_rate": ref.yaw_rate, "yaw_acc": ref.yaw_acc}
-
-
-def control_dict(command: Any) -> dict[str, Any]:
-    """``fomav.Control`` record of a :class:`fomav.control.base.Command` (internals as keys)."""
-    d = {"thrust": command.thrust, "torque": command.torque,
-         "attitude_target": command.attitude_target}
-    d.update(command.internals)
-    return d
 
 
 def _message_dict(msg: Any, fields: tuple[str, ...]) -> dict[str, Any]:

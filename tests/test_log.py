@@ -55,24 +55,29 @@ def test_decoded_mavlink_matches_pymavlink_and_its_schema(flight) -> None:
     parser = mav.MAVLink(None)
     log = open_log(flight.path)
     raws = [m for m in log.decoded(["/mavlink/gcs/out/raw"])]
-    decoded = {t: [] for t in ("ATTITUDE", "HEARTBEAT", "LOCAL_POSITION_NED")}
+    decoded: dict[tuple[str, int], dict] = {}  # (name, log time): message
     schemas: dict[str, dict] = {}
     with open(flight.path, "rb") as f:
         r = make_reader(f)
         for schema, channel, msg in r.iter_messages():
             name = channel.topic.rsplit("/", 1)[-1]
-            if channel.topic.startswith("/mavlink/gcs/out/") and name in decoded:
-                decoded[name].append(json.loads(msg.data))
+            if channel.topic.startswith("/mavlink/gcs/out/") and name != "raw":
+                decoded[name, msg.log_time] = json.loads(msg.data)
                 schemas[name] = json.loads(schema.data)
-    seen = {k: 0 for k in decoded}
-    for _, _, obj in raws:
+    checked = {}
+    for _, t_ns, obj in raws:
         ref = parser.decode(bytearray(base64.b64decode(obj["frame"])))
-        got = decoded[ref.get_type()][seen[ref.get_type()]]
-        seen[ref.get_type()] += 1
+        got = decoded.get((ref.get_type(), t_ns))
+        if got is None:  # decimated: ATTITUDE and LOCAL_POSITION_NED keep 10 Hz
+            continue
+        checked[ref.get_type()] = checked.get(ref.get_type(), 0) + 1
         assert got["_sysid"] == 1 and got["_compid"] == 1
         for field in ref.get_fieldnames():
             assert got[field] == pytest.approx(getattr(ref, field)), field
         jsonschema.validate(got, schemas[ref.get_type()])
+    span = (raws[-1][1] - raws[0][1]) / 1e9
+    assert checked["HEARTBEAT"] == sum(1 for k in decoded if k[0] == "HEARTBEAT")  # every one
+    assert abs(checked["ATTITUDE"] - 10 * span) <= 2  # 20 Hz sent, 10 Hz decoded
     assert schemas["ATTITUDE"]["properties"]["roll"]["description"].endswith("[rad]")
     assert schemas["HEARTBEAT"]["properties"]["type"]["maximum"] == 255
 

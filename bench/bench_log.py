@@ -46,7 +46,7 @@ def _flight(root: Path, log: Path | None, cwd: Path) -> float:
     """Wall seconds of one ``fomav sitl`` lockstep flight of ``root``'s code."""
     scenario = root / NOMINAL.relative_to(REPO)
     argv = [sys.executable, "-m", "fomav", "sitl", "--scenario", str(scenario),
-            "--duration", repr(FLIGHT_S)]
+            "--duration", repr(FLIGHT_S), "--sim-bind", "127.0.0.1:0"]  # 4560 may be taken
     argv += ["--log", str(log)] if log is not None else ["--no-log"]
     env = dict(os.environ, PYTHONPATH=str(root))
     t0 = time.perf_counter()
@@ -71,18 +71,23 @@ def bench_flight(trees: dict[str, Path], tmp: Path,
 
 # --- 2. the writer's CPU on a captured stream -----------------------------------------------
 
+# the stream file is opened after the writer's fork (opened before it, the log written
+# during the capture came out with a wrong summary offset: not understood, see docs/log.md)
 _CAPTURE = r'''
 import sys
 import fomav.fc.logpipe as lp
-out = open(sys.argv.pop(1), "wb")
+path, out = sys.argv.pop(1), []
 write = lp.PipeSink.write
 def tee(self, data):
-    out.write(bytes(data))
+    if not out:
+        out.append(open(path, "wb"))
+    out[0].write(bytes(data))
     return write(self, data)
 lp.PipeSink.write = tee
 from fomav.cli import main
 code = main(sys.argv[1:])
-out.close()
+for f in out:
+    f.close()
 sys.exit(code)
 '''
 
@@ -141,8 +146,8 @@ def bench_writer(trees: dict[str, Path], stream: Path, steps: int, tmp: Path,
         for tree in (names if r % 2 == 0 else names[::-1]):
             env = dict(os.environ, PYTHONPATH=str(trees[tree]))
             res = subprocess.run([sys.executable, "-c", _REPLAY, str(stream),
-                                  str(tmp / f"replay-{tree}.mcap")], env=env, check=True,
-                                 capture_output=True, text=True).stdout.split()
+                                  str(tmp / f"replay-{tree}.mcap")], env=env, cwd=tmp,
+                                 check=True, capture_output=True, text=True).stdout.split()
             out[tree][0].append(float(res[0]) / steps * 1e6)
             out[tree] = (out[tree][0], int(res[1]) // steps)
     return out

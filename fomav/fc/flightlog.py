@@ -12,14 +12,18 @@ turns them into topics (:mod:`fomav.fc.logtopics`) of a
   the sim link and on the GCS and offboard links, and the writer;
 * :meth:`FcLog.step` once per control step, **after** HIL_ACTUATOR_CONTROLS
   went out (the sim integrates meanwhile): the frames seen since the last step
-  and the step (state, reference, command with its internals, motors, timing);
+  and the step (state, reference, command with its internals, motors, timing).
+  They go to the writer when the sim's next sensor datagram comes in (the sim
+  then waits for the FC's answer, and the writer works on the sim's core in
+  that wait: :func:`fomav.fc.logpipe.place_writer`);
 * :meth:`FcLog.say` for every line the FC prints (a ``foxglove.Log`` event);
 * :meth:`FcLog.close` at exit: the run's summary as metadata; waits until the
   writer has finished the file (summary and indexes).
 
 Log time is the sim clock, ``time_usec * 1000``. Crash window: ``kill -9`` of
-the FC loses the records not yet handed over (at most :data:`FLUSH_STEPS`
-steps, or what it holds while the writer lags: ``logpipe.BACKLOG_WAIT``); the
+the FC loses the records not yet handed over (the last step; at most
+:data:`FLUSH_STEPS` steps without sensor frames; or what it holds while the
+writer lags: ``logpipe.BACKLOG_WAIT``); the
 writer sees the pipe close and finishes the file. If the writer dies too, the
 file ends with its last complete chunk and ``fomav log recover`` mends it.
 """

@@ -49,12 +49,15 @@ def _flight(root: Path, log: Path | None, cwd: Path) -> float:
             "--duration", repr(FLIGHT_S), "--sim-bind", "127.0.0.1:0"]  # 4560 may be taken
     argv += ["--log", str(log)] if log is not None else ["--no-log"]
     env = dict(os.environ, PYTHONPATH=str(root))
-    t0 = time.perf_counter()
-    p = subprocess.run(argv, cwd=cwd, env=env, capture_output=True, text=True)
-    wall = time.perf_counter() - t0
-    if p.returncode != 0:
-        raise RuntimeError(f"fomav sitl failed ({root}): {p.stderr.strip()[-300:]}")
-    return wall
+    for attempt in range(3):  # a loaded machine can stall a flight until the sim gives up
+        t0 = time.perf_counter()
+        p = subprocess.run(argv, cwd=cwd, env=env, capture_output=True, text=True)
+        wall = time.perf_counter() - t0
+        if p.returncode == 0:
+            return wall
+        print(f"  (a flight of {root.name} failed, attempt {attempt + 1}: "
+              f"{p.stderr.strip().splitlines()[-1][:120]})", flush=True)
+    raise RuntimeError(f"fomav sitl failed three times ({root})")
 
 
 def bench_flight(trees: dict[str, Path], tmp: Path,

@@ -68,16 +68,13 @@ def test_decoded_mavlink_matches_pymavlink_and_its_schema(flight) -> None:
     for _, t_ns, obj in raws:
         ref = parser.decode(bytearray(base64.b64decode(obj["frame"])))
         got = decoded.get((ref.get_type(), t_ns))
-        if got is None:  # decimated: ATTITUDE and LOCAL_POSITION_NED keep 10 Hz
-            continue
+        assert got is not None, (ref.get_type(), t_ns)  # the GCS link is not decimated
         checked[ref.get_type()] = checked.get(ref.get_type(), 0) + 1
         assert got["_sysid"] == 1 and got["_compid"] == 1
         for field in ref.get_fieldnames():
             assert got[field] == pytest.approx(getattr(ref, field)), field
         jsonschema.validate(got, schemas[ref.get_type()])
-    span = (raws[-1][1] - raws[0][1]) / 1e9
-    assert checked["HEARTBEAT"] == sum(1 for k in decoded if k[0] == "HEARTBEAT")  # every one
-    assert abs(checked["ATTITUDE"] - 10 * span) <= 2  # 20 Hz sent, 10 Hz decoded
+    assert checked.keys() == {"ATTITUDE", "HEARTBEAT", "LOCAL_POSITION_NED"}
     assert schemas["ATTITUDE"]["properties"]["roll"]["description"].endswith("[rad]")
     assert schemas["HEARTBEAT"]["properties"]["type"]["maximum"] == 255
 

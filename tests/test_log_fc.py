@@ -196,7 +196,8 @@ def _start_long_pair(tmp_path: Path) -> tuple[Pair, Path]:
                            fc_extra=["--quiet", "--progress", "0.5"]))
     pair.start()
     assert pair.fc is not None
-    assert pair.fc.wait_line("fc: progress t=1.5", time.monotonic() + 60) is not None
+    seen = pair.fc.wait_line("fc: progress t=1.5", time.monotonic() + 60)
+    assert seen is not None, (pair.fc.lines[-5:], pair.fc.err_lines[-5:])
     return pair, log
 
 

@@ -45,10 +45,6 @@ _OPTS_ANY_KEYS = _OPTS | orjson.OPT_NON_STR_KEYS
 
 DEFAULT_RATES: dict[str, float | None] = {
     "/mavlink/sim/*": 50.0,  # decoded sim-link messages; raw frames are never decimated
-    # the estimate as the FC streams it to a GCS or offboard API (up to 50 Hz): /fc/state
-    # and /pose/estimated hold the same at 100 and 50 Hz
-    **{f"/mavlink/*/out/{name}": 10.0 for name in (
-        "ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT")},
     "/fc/params": None,  # every change: replay answers parameter requests from these
     "/fc/control": None,  # every step: sliding variables and control parts chatter
     "/fc/*": 100.0,

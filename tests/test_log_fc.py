@@ -333,12 +333,15 @@ def _hooked_log(path: Path, process: bool) -> None:
     """A FlightController without a sim, driven through every FcLog hook."""
     from fomav.control.base import VehicleState
     from fomav.fc.flightlog import FcLog
+    from fomav.fc.logmeta import fc_metadata
     from fomav.fc.process import FcOptions, FlightController
     from fomav.scenario.schema import load_scenario
     from mavshared.codec import SIM_COMPID, SIM_SYSID, Encoder
 
     fc = FlightController(FcOptions(scenario=load_scenario(NOMINAL), quiet=True))
-    flog = fc.flog = FcLog.open(fc, path, process=process)
+    flog = fc.flog = FcLog.open(path, fc_metadata(fc.opts, fc.airframe, fc.rate, fc.home),
+                                 home=fc.home, nominal=None, sim_link=fc.link, gcs=fc.gcs,
+                                 process=process)
     sim = Encoder(SIM_SYSID, SIM_COMPID)
     gcs = mav.MAVLink(None, srcSystem=1, srcComponent=1)
     state = VehicleState(0.0, (0.0, 0.0, 1.0))

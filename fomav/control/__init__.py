@@ -6,7 +6,8 @@ YAML path; a user file may hold only the keys it changes, the rest keep their
 defaults). Every problem with a gains file or an import path is a
 :class:`fomav.errors.UserError` naming the file, the key path and what is
 expected. Optimisers use ``Class.tunable()`` (``"a.b.c" -> (lo, hi)``) and
-:func:`apply_overrides`.
+:func:`apply_overrides`. What a controller class must and may define is
+:class:`fomav.control.base.ControllerBase`.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from fomav.control.airframe import Airframe
+from fomav.control.base import gains_schema
 from fomav.errors import UserError
 from fomav.yamlfile import read_yaml
 
@@ -152,9 +154,9 @@ def resolve_gains(
         tree, source = _merge(base, load_gains(gains)), str(gains)
     else:
         tree, source = _merge(base, gains), "<gains>"
-    schema = getattr(cls, "schema", None)
-    if callable(schema):
-        validate_gains(tree, schema(), source)
+    schema = gains_schema(cls)
+    if schema is not None:
+        validate_gains(tree, schema, source)
     return tree
 
 

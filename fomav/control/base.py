@@ -6,13 +6,20 @@ A controller is a pure, stateful object with no I/O: :class:`VehicleState` and
 flight-controller process. A researcher plugs in their own by import path
 ``package.module:Class`` (see :func:`fomav.control.load_controller`).
 
+:class:`Controller` is what every controller must have; :class:`ControllerBase`
+declares the optional rest the flight stack uses (attitude target, actuator
+feedback, deferred work, gains schema and tuning box) with its defaults, and
+:func:`controller_hooks` / :func:`gains_schema` are the one place where the stack,
+the ground station and the loader look them up, so a plain object with just
+``reset`` and ``update`` flies as well as one that inherits the base class.
+
 All quantities are in the paper's frames (world NWU z-up, body FLU, ZYX Euler
 ``φ, θ, ψ``; see :mod:`mavshared.frames`) and SI units.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, Protocol, runtime_checkable
 
@@ -83,3 +90,84 @@ class Controller(Protocol):
     def update(self, state: VehicleState, ref: Reference) -> Command:
         """One control step at time ``state.t`` (steps are exactly ``dt`` apart)."""
         ...
+
+
+class ControllerBase:
+    """A base class for controllers: the whole contract, the optional parts as defaults.
+
+    Inherit it to document what a controller supports (override what it does);
+    the stack does not require it. Optional parts, and what the stack does
+    without them:
+
+    * ``attitude_target`` — offboard attitude ``(φ_d, θ_d, T)`` replacing the outer
+      loop's output at the next :meth:`update` (``ψ_d`` stays ``ref.yaw``); ``None``
+      is position control. A controller that honours it *defines* the attribute
+      (``self.attitude_target = None`` in ``__init__``): it is declared here, not
+      given a value, because its presence is the opt-in
+      (:meth:`fomav.control.stack.ControlStack.set_attitude_target`, the ground
+      hold's level target, the commander's SET_ATTITUDE_TARGET). Without it the
+      vehicle cannot be flown in offboard attitude and the ground hold only resets.
+    * :meth:`set_actuator_feedback` — the mixer's saturation report of the last step.
+    * :meth:`finish_step` — work of this step that only the next step needs.
+    * :meth:`schema` — the gains file's shape (``None``: gains are not checked).
+    * :meth:`tunable` — the optimiser's search box (``{}``: nothing to tune).
+    """
+
+    name: ClassVar[str] = "controller"
+    attitude_target: tuple[float, float, float] | None
+
+    def __init__(self, airframe: Airframe, gains: Mapping[str, Any], dt: float) -> None:
+        self.airframe, self.gains, self.dt = airframe, gains, dt
+
+    def reset(self) -> None:
+        """Forget all history (fractional memories, integrators, filters)."""
+
+    def update(self, state: VehicleState, ref: Reference) -> Command:
+        """One control step at time ``state.t`` (steps are exactly ``dt`` apart)."""
+        raise NotImplementedError
+
+    def set_actuator_feedback(self, directions: Sequence[int]) -> None:
+        """After each step: per ``(T, τφ, τθ, τψ)`` the sign of (wanted − achieved) of the
+        mixed command (+1 cut from above, −1 from below, 0 met), for anti-windup."""
+
+    def finish_step(self) -> None:
+        """Work of this step that only the next one needs (the SITL flight controller calls
+        it once the actuator frame is out, while the simulator integrates). The next
+        :meth:`update` must then give the same result whether or not it was called."""
+
+    @classmethod
+    def schema(cls) -> Mapping[str, Any] | None:
+        """The gains tree's shape: nested mappings, leaves ``(lo, hi)`` closed ranges."""
+        return None
+
+    @classmethod
+    def tunable(cls) -> dict[str, tuple[float, float]]:
+        """``"a.b.c" -> (lo, hi)``: the gains an optimiser may move, and their box."""
+        return {}
+
+
+@dataclass(frozen=True, slots=True)
+class ControllerHooks:
+    """The optional parts of one controller object, looked up once (:func:`controller_hooks`)."""
+
+    feedback: Callable[[Sequence[int]], None] | None
+    finish_step: Callable[[], None] | None
+    attitude_target: bool  # the controller honours ``attitude_target``
+
+
+def controller_hooks(controller: Any) -> ControllerHooks:
+    """What of :class:`ControllerBase`'s optional part ``controller`` has (any object)."""
+    return ControllerHooks(
+        _callable(controller, "set_actuator_feedback"), _callable(controller, "finish_step"),
+        hasattr(controller, "attitude_target"))
+
+
+def gains_schema(cls: type) -> Mapping[str, Any] | None:
+    """``cls.schema()`` if the controller class declares one (:meth:`ControllerBase.schema`)."""
+    fn = _callable(cls, "schema")
+    return fn() if fn is not None else None
+
+
+def _callable(obj: Any, name: str) -> Callable[..., Any] | None:
+    fn = getattr(obj, name, None)
+    return fn if callable(fn) else None

@@ -92,8 +92,8 @@ class FractionalBank:
         self._coefficients()
 
     def _coefficients(self) -> None:
-        """The coming step's output is ``g·input + o`` per channel (affine() without copies)."""
-        g, o = self.bank._affine_arrays()
+        """The coming step's output is ``g·input + o`` per channel (the bank's affine form)."""
+        g, o = self.bank.affine()
         self._g: list[float] = g.tolist()
         self._o: list[float] = o.tolist()
 
@@ -101,7 +101,7 @@ class FractionalBank:
         """Take the last step's inputs into the memory; prepare the next step's affine map."""
         if self._pending:
             self._pending = False
-            self.bank._advance(self._in)  # validated in filter_list
+            self.bank.advance(self._in)
             self._coefficients()
 
     def integrals(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

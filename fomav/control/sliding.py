@@ -55,11 +55,6 @@ def sign(x: float) -> float:
 
 # --- the known dynamics of eq. (49) --------------------------------------------
 
-def rot_drag(rate: float, coeff: float, form: str) -> float:
-    """Rotational drag term of eq. (49): ``ϑ η̇|η̇|`` ("abs", dissipative) or ``ϑ η̇²``."""
-    return coeff * rate * abs(rate) if form == "abs" else coeff * rate * rate
-
-
 def model_drift(
     af: Airframe, vel: Sequence[float], rates: Sequence[float], omega_r: float
 ) -> tuple[float, float, float, float, float, float]:
@@ -95,7 +90,7 @@ def drift_terms(
     """:func:`model_drift` on :func:`drift_constants` (the per-step path; same arithmetic)."""
     kx, ky, kz, jx, jy, jz, cyz, czx, cxy, gx, gy, cp, ct, cs, use_abs = c
     dp, dt_, ds = rates
-    if use_abs:  # rot_drag(), inlined
+    if use_abs:  # rotational drag ϑ η̇|η̇| (dissipative), else ϑ η̇² as printed
         rp, rt, rs = cp * dp * abs(dp), ct * dt_ * abs(dt_), cs * ds * abs(ds)
     else:
         rp, rt, rs = cp * dp * dp, ct * dt_ * dt_, cs * ds * ds
@@ -304,7 +299,6 @@ class CascadedSlidingMode(ActuatorFeedback):
     # Offboard attitude (φ_d, θ_d, T) replacing the outer loop's output; ψ_d stays ref.yaw.
     # Set through ControlStack.set_attitude_target (fomav.commander's SET_ATTITUDE_TARGET).
     attitude_target: tuple[float, float, float] | None = None
-    AXIS_KEYS: ClassVar[tuple[str, ...]] = ("kappa1", "kappa2", "mu", "sig_eps")
     # The gains file (subclasses): per-axis key -> (lo, hi), and the keys an optimiser moves.
     AXIS_BOUNDS: ClassVar[Mapping[str, tuple[float, float]]] = {}
     TUNED: ClassVar[tuple[str, ...]] = ()
@@ -431,10 +425,6 @@ class CascadedSlidingMode(ActuatorFeedback):
         internals = self._internals(e, de, s, sigma, u0, u1, u, sat)
         internals["sat_thrust"] = float(self.mixer_sat[0] != 0 or own[2] != 0)
         return Command(thrust, (tx, ty, tz), (phi_d, theta_d, ref.yaw), internals)
-
-    _KEYS: ClassVar[tuple[str, ...]] = tuple(
-        f"{p}_{a}" for p in ("e", "de", "S", "sigma", "U0", "U1", "U", "sat") for a in AXES
-    )
 
     def _internals(self, e, de, s, sigma, u0, u1, u, sat) -> dict[str, float]:
         """Stable names ``e_x ... sat_psi`` for the log (sat as -1/0/+1 floats)."""

@@ -13,6 +13,10 @@ identically. Per step it
    mixer's saturation directions back to the controller (if it has
    ``set_actuator_feedback``) for anti-windup at the next step.
 
+The controller is any object with ``reset`` and ``update``; what else the stack
+uses of it is declared by :class:`fomav.control.base.ControllerBase` and looked
+up once per controller (:func:`fomav.control.base.controller_hooks`).
+
 On the ground below hover thrust the flight controller calls :meth:`ControlStack.hold`
 instead (ground handling: the controller's memories are held at reset, the
 attitude target is level).
@@ -23,7 +27,7 @@ from __future__ import annotations
 import math
 
 from fomav.control.airframe import Airframe
-from fomav.control.base import Command, Controller, Reference, VehicleState
+from fomav.control.base import Command, Controller, Reference, VehicleState, controller_hooks
 from fomav.control.mixer import Mixer, MixResult
 from fomav.estimator.rate_derivative import DEFAULT_CUTOFF_HZ, RateDerivative
 
@@ -41,7 +45,7 @@ class ControlStack:
         tau = airframe.motor_time_constant
         self._lag = 1.0 - math.exp(-dt / tau) if tau > 0 else 1.0
         self._spin = [-r.spin for r in airframe.rotors]  # Ω_r = Σ −spin_i ω_i
-        self._feedback = getattr(controller, "set_actuator_feedback", None)
+        self._hooks = controller_hooks(controller)
         self.last_mix: MixResult | None = None
         self.reset()
 
@@ -57,7 +61,7 @@ class ControlStack:
     def set_controller(self, controller: Controller) -> None:
         """Fly ``controller`` from the next step (a retune in flight, fomav.params.live)."""
         self.controller = controller
-        self._feedback = getattr(controller, "set_actuator_feedback", None)
+        self._hooks = controller_hooks(controller)
 
     def set_attitude_target(self, target: tuple[float, float, float] | None) -> bool:
         """Offboard attitude: ``(φ_d, θ_d, T)`` into the inner loop at the next update.
@@ -66,9 +70,10 @@ class ControlStack:
         current position so its memories stay calm) but its ``φ_d, θ_d, T`` are
         replaced; ``ψ_d`` is ``ref.yaw``. ``None`` returns to position control.
         Controllers opt in with an ``attitude_target`` attribute (the built-in
-        ones do); returns False when the controller has none.
+        ones do; :class:`fomav.control.base.ControllerBase`); returns False when
+        the controller has none.
         """
-        if not hasattr(self.controller, "attitude_target"):
+        if not self._hooks.attitude_target:
             return target is None
         self.controller.attitude_target = target  # type: ignore[attr-defined]
         return True
@@ -93,7 +98,7 @@ class ControlStack:
         controller calls this once the actuator frame is sent, so it overlaps
         the simulator's integration instead of adding to the lockstep step.
         """
-        finish = getattr(self.controller, "finish_step", None)
+        finish = self._hooks.finish_step
         if finish is not None:
             finish()
 
@@ -118,7 +123,7 @@ class ControlStack:
         ctrl = self.controller
         ctrl.reset()
         cmd = ctrl.update(state, ref)
-        if hasattr(ctrl, "attitude_target"):
+        if self._hooks.attitude_target:
             att = cmd.attitude_target
             vertical = cmd.thrust * math.cos(att[0]) * math.cos(att[1])
             saved = ctrl.attitude_target  # type: ignore[attr-defined]
@@ -135,8 +140,9 @@ class ControlStack:
                 omega_r: float) -> tuple[list[float], Command]:
         """Mix, feed the saturation back, advance the rotor model; log the mixer."""
         mix = self.mixer.mix(cmd.thrust, cmd.torque)
-        if self._feedback is not None:
-            self._feedback(mix.direction)
+        feedback = self._hooks.feedback
+        if feedback is not None:
+            feedback(mix.direction)
         lag = self._lag
         self._omega = [w + lag * (wc - w) for w, wc in zip(omega, mix.omega, strict=True)]
         self.last_mix = mix

@@ -464,12 +464,19 @@ class FractionalIntegral(_SoeOperator):
         self._advance(f)
         return out
 
-    def _advance(self, f: np.ndarray) -> None:
-        """Take ``f_n`` (validated) into the history without forming the output.
+    def advance(self, x: float | Sequence[float] | np.ndarray) -> None:
+        """Take the sample at ``t_n`` into the memory without forming the output.
 
         Why: a caller that already has this step's output from :meth:`affine`
-        (FORITSM's fused bank) saves the four output operations of a step.
+        (FORITSM's fused bank: ``gain * x + offset``) saves the output operations
+        of a step; the next ``affine()`` or ``step()`` is at ``t_(n+1)``, as after
+        ``step(x)``. Input as for ``step``, validated the same way.
         """
+        f, _ = self._input(x)
+        self._advance(f)
+
+    def _advance(self, f: np.ndarray) -> None:
+        """:meth:`advance` on a validated (channels,) array."""
         if self._n > 0:
             st = self._state
             np.multiply(st, self._decay, out=st)

@@ -34,7 +34,7 @@ from pymavlink.dialects.v20 import common as mav
 
 from fomav.commander.commander import Commander
 from fomav.control import controller_class, resolve_gains
-from fomav.control.base import Command, Reference, VehicleState
+from fomav.control.base import Command, Reference, VehicleState, controller_hooks, gains_schema
 from fomav.gcs.link import MavEndpoint, load_key
 from fomav.gcs.server import GcsServer
 from fomav.link.udp import Address
@@ -81,9 +81,9 @@ class FcGcs:
         self.live = LiveGains(controller_name, tree, airframe, dt)
         self.prefix = controller_name + ":"
         self.geo = Geo(*home)
+        takes_attitude = controller_hooks(controller).attitude_target
         self.commander = Commander(self.params, self.geo, airframe.hover_thrust,
-                                   airframe.thrust_max, hasattr(controller, "attitude_target"),
-                                   external)
+                                   airframe.thrust_max, takes_attitude, external)
         self.commander.wall = time.monotonic  # GCS and offboard clients keep wall time
         self.param_log: list[tuple[float, str, float]] = []
         self.log_hook: Any = None
@@ -211,6 +211,5 @@ class FcGcs:
 
 
 def _schema(name: str) -> Any:
-    fn = getattr(controller_class(name), "schema", None)
-    return fn() if callable(fn) else None
+    return gains_schema(controller_class(name))
 

@@ -80,8 +80,8 @@ def _exclusive_windows(scenario: Scenario, faults: Any) -> None:
 def check_controllers(scenario: Scenario, names: list[str] | None = None,
                       gains: str | None = None) -> None:
     """Build each named controller (default: the scenario's) once; a problem is a UserError."""
+    from fomav.control import build_controller
     from fomav.control.airframe import load_airframe
-    from fomav.scenario.inprocess import build_controller
 
     airframe = load_airframe(scenario.vehicle)
     for name in names or [scenario.controller.name]:

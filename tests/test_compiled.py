@@ -109,3 +109,41 @@ def test_the_paper_scenarios_fly_as_the_reference_says() -> None:
     full = _digests(pure=pure_python_forced(), duration=None)
     for key, d in full.items():
         assert d == REFERENCE[key], key
+
+
+# Fractional integrals of every shape class the compiled history update reproduces np.dot's
+# (OpenBLAS dgemv_t) order for: channels mod 4 and SOE terms K mod 4 all seen, through
+# step(), advance() and affine(out=), across the subnormal flush (every 64 steps).
+_FRACTIONAL = """
+import hashlib, json, sys
+import numpy as np
+from fomav.fractional import FractionalFilter, FractionalIntegral
+h, ks = hashlib.sha256(), set()
+rng = np.random.default_rng(7)
+for ch in (1, 2, 3, 4, 5, 6, 7, 9, 18):
+    for tol, t_max in ((1e-4, 10.0), (1e-5, 100.0), (1e-7, 1e4), (1e-9, 1e4)):
+        op = FractionalIntegral(rng.uniform(0.05, 1.0, ch), 0.002, ch, tol=tol, t_max=t_max)
+        ks.add(op._state.shape[1] % 4)
+        for n in range(200):
+            x = rng.normal(size=ch) * 10 ** rng.uniform(-3, 3)
+            if n % 3 == 0:
+                g, o = op.affine(out=(np.empty(ch), np.empty(ch)))
+                op.advance(x)
+                h.update(g.tobytes() + o.tobytes())
+            else:
+                h.update(np.asarray(op.step(x)).tobytes())
+        h.update(op._state.tobytes())
+    f = FractionalFilter(rng.uniform(0.3, 1.0, ch), rng.uniform(0, 5, ch), 0.002, ch)
+    for n in range(150):
+        h.update(np.asarray(f.step(rng.normal(size=ch))).tobytes())
+json.dump({"sha": h.hexdigest(), "k_mod_4": sorted(ks)}, sys.stdout)
+"""
+
+
+def test_fractional_integrals_agree_plain_and_compiled() -> None:
+    """The compiled history update (C loops, np.dot's summation order) is numpy's, bit for bit."""
+    runs = [json.loads(subprocess.run([sys.executable, "-c", _FRACTIONAL], env=_env(pure),
+                                      cwd=ROOT, capture_output=True, text=True, timeout=300,
+                                      check=True).stdout) for pure in (True, False)]
+    assert runs[0]["k_mod_4"] == [0, 1, 2, 3]
+    assert runs[0] == runs[1]

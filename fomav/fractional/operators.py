@@ -29,7 +29,9 @@ Riemann-Liouville integral, product trapezoid, ``f`` piecewise linear::
     H_j(n+1) = e^-z_j H_j(n) + dt e^-z_j (psi f_(n-1) + (phi1 - psi) f_n)
 
 with kernel ``t^(v-1)``; for ``v = 1`` the kernel is exactly one term (s = 0, w = 1)
-and the scheme is the plain trapezoid rule.
+and the scheme is the plain trapezoid rule. The integral's per-step history update
+runs as numpy array operations, or compiled (the per-step core, mavshared.compiled)
+as C loops over the same arrays in the same order (:class:`_IntegralHistory`).
 
 Fractional filter (paper eq. 22/27/48), ``D^l U + T U = D^(l-1) e``, zero initial
 state. Applying ``I^l`` gives the second-kind Volterra equation
@@ -45,7 +47,9 @@ import math
 from collections.abc import Sequence
 from functools import lru_cache
 
+import cython
 import numpy as np
+from cython.cimports.libc.math import fabs, isfinite
 
 from .correction import N_TABLE, StartCorrection, check_corrections, singular_exponents
 from .soe import soe_kernel
@@ -56,6 +60,8 @@ DEFAULT_T_MAX = 1e4
 # numbers (< 2.2e-308) is ~100x slower, so tiny states are zeroed every few steps.
 _FLUSH_EVERY = 64
 _TINY = 1e-200
+# OpenBLAS's dgemv_t works on row blocks of this many rows (see _row_sums)
+_BLAS_NBMAX = 2048
 
 
 def _flush_tiny(state: np.ndarray) -> None:
@@ -82,6 +88,7 @@ def _phi1_psi(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.where(small, ser_phi, phi1), np.where(small, ser_psi, psi)
 
 
+@cython.annotation_typing(False)  # Python's types: user input is checked
 def _per_channel(name: str, value: float | Sequence[float], channels: int) -> np.ndarray:
     """Broadcast a scalar or per-channel sequence to shape (channels,), or ValueError."""
     if isinstance(channels, bool) or not isinstance(channels, int | np.integer) or channels < 1:
@@ -110,6 +117,7 @@ def _check_range(name: str, arr: np.ndarray, lo: float, hi: float, hi_closed: bo
         raise ValueError(f"{name} must be in {interval}, got {arr[bad][0]:g}")
 
 
+@cython.annotation_typing(False)  # Python's types: user input is checked
 def _check_dt(dt: float, t_max: float, tol: float) -> tuple[float, float, float]:
     for name, v in (("dt", dt), ("t_max", t_max), ("tol", tol)):
         if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
@@ -164,6 +172,7 @@ def _start_table(kind: str, orders: tuple, exps: tuple, dt: float, tol: float, t
     return table
 
 
+@cython.annotation_typing(False)  # Python's types: user input is checked
 def _start_correction(kind: str, orders: np.ndarray, corrections: int,
                       exponent: float | Sequence[float] | None, dt: float, tol: float,
                       t_max: float, scheme: str = "") -> StartCorrection | None:
@@ -184,6 +193,24 @@ def _start_correction(kind: str, orders: np.ndarray, corrections: int,
     return StartCorrection(np.array(exps), table, tail, dt)
 
 
+def _finite(a: np.ndarray) -> bool:
+    """Every value of the 1-d float array ``a`` finite (a C loop when compiled)."""
+    if cython.compiled:
+        return _all_finite(a)
+    return bool(np.isfinite(a).all())
+
+
+@cython.cfunc
+@cython.boundscheck(False)
+@cython.wraparound(False)
+def _all_finite(a: cython.double[:]) -> cython.bint:
+    i: cython.Py_ssize_t
+    for i in range(a.shape[0]):
+        if not isfinite(a[i]):
+            return False
+    return True
+
+
 class _Operator:
     """Shared input handling: scalar <-> float, array <-> (channels,) ndarray."""
 
@@ -201,7 +228,7 @@ class _Operator:
             raise ValueError(f"expected input of shape ({self.channels},), got shape {a.shape}")
         else:
             scalar = False
-        if not np.isfinite(a).all():
+        if not _finite(a):
             raise ValueError(f"input must be finite, got {a.tolist()}")
         return a, scalar
 
@@ -255,6 +282,7 @@ class _SoeOperator(_Operator):
     tol: float
     t_max: float
 
+    @cython.annotation_typing(False)  # corrections is checked here: Python's types
     def _start_history(self, rates: np.ndarray, weights: np.ndarray, kind: str,
                        corrections: int, exponent: float | Sequence[float] | None,
                        scheme: str = "") -> None:
@@ -300,6 +328,7 @@ class CaputoDerivative(_SoeOperator):
     history is gradually forgotten; see docs/fractional.md).
     """
 
+    @cython.annotation_typing(False)  # Python's types: user input is checked
     def __init__(
         self,
         order: float | Sequence[float],
@@ -398,6 +427,124 @@ class CaputoDerivative(_SoeOperator):
         return out
 
 
+@cython.final
+@cython.cclass
+class _IntegralHistory:
+    """:class:`FractionalIntegral`'s per-step update as C loops over its own arrays.
+
+    The same operations in the same order as the numpy form of
+    :meth:`FractionalIntegral._advance` and :meth:`FractionalIntegral.affine`
+    (elementwise products and sums are exactly rounded either way; no fused
+    multiply-add in the build), and the row sums in the order numpy's ``np.dot``
+    gets from OpenBLAS (:func:`_row_sums`), so results are bit-identical.
+    Built only when compiled: interpreted, numpy is the faster form.
+    """
+
+    state: cython.double[:, ::1]
+    decay: cython.double[:, ::1]
+    g_prev: cython.double[:, ::1]
+    g_new: cython.double[:, ::1]
+    prev: cython.double[::1]
+    hist: cython.double[::1]
+    c_prev: cython.double[::1]
+    c_new: cython.double[::1]
+
+    def __init__(self, op) -> None:  # a FractionalIntegral (defined below)
+        self.state, self.decay = op._state, op._decay
+        self.g_prev, self.g_new = op._g_prev, op._g_new
+        self.prev, self.hist = op._prev, op._hist
+        self.c_prev, self.c_new = op._c_prev, op._c_new
+
+    @cython.ccall
+    @cython.boundscheck(False)
+    @cython.wraparound(False)
+    def take(self, f: cython.double[:], n: cython.long) -> None:
+        """Sample ``f`` (``channels`` finite values) at step ``n`` into the memory."""
+        ch: cython.Py_ssize_t = self.prev.shape[0]
+        k: cython.Py_ssize_t = self.state.shape[1]
+        c: cython.Py_ssize_t
+        j: cython.Py_ssize_t
+        p: cython.double
+        x: cython.double
+        v: cython.double
+        if n > 0:
+            for c in range(ch):
+                p = self.prev[c]
+                x = f[c]
+                for j in range(k):  # st *= decay; st += g_prev prev; st += g_new f
+                    v = self.state[c, j] * self.decay[c, j]
+                    v = v + self.g_prev[c, j] * p
+                    self.state[c, j] = v + self.g_new[c, j] * x
+            _row_sums(self.state, self.hist)
+            if n % _FLUSH_EVERY == 0:
+                for c in range(ch):
+                    for j in range(k):
+                        if fabs(self.state[c, j]) < _TINY:
+                            self.state[c, j] = 0.0
+        for c in range(ch):
+            self.prev[c] = f[c]
+
+    @cython.ccall
+    @cython.boundscheck(False)
+    @cython.wraparound(False)
+    def affine(self, gain: cython.double[:], offset: cython.double[:]) -> None:
+        """``gain = c_new``, ``offset = c_prev·prev + hist`` (no starting correction, n > 0)."""
+        c: cython.Py_ssize_t
+        for c in range(self.prev.shape[0]):
+            gain[c] = self.c_new[c]
+            offset[c] = self.c_prev[c] * self.prev[c] + self.hist[c]
+
+
+@cython.cfunc
+@cython.boundscheck(False)
+@cython.wraparound(False)
+def _row_sums(st: cython.double[:, ::1], out: cython.double[::1]) -> cython.void:
+    """``out = st @ ones`` summed in the order of numpy's ``np.dot`` with OpenBLAS.
+
+    numpy hands a C-ordered (channels, K) matrix times a vector to OpenBLAS's
+    ``dgemv_t`` (kernel/x86_64/dgemv_t_4.c with the Haswell micro-kernel, which
+    OpenBLAS runs on Haswell, Zen and SkylakeX cores): rows ``j < K - K % 4`` go
+    through vector kernels, channels four at a time (four lanes per channel
+    ``j % 4``, added ``(l0 + l2) + (l1 + l3)``), then a pair of channels (two
+    lanes ``j % 2``) and a last single channel (four lanes again); each result is
+    added to the zeroed output, then the last ``K % 4`` terms, summed left to
+    right, are added. Checked against ``np.dot`` bit for bit
+    (tests/test_compiled.py); another BLAS kernel would need its own order.
+    """
+    ch: cython.Py_ssize_t = st.shape[0]
+    k: cython.Py_ssize_t = st.shape[1]
+    nb: cython.Py_ssize_t = k - k % 4
+    pair: cython.Py_ssize_t = ch - ch % 4 if ch % 4 >= 2 else ch  # first channel of the pair
+    c: cython.Py_ssize_t
+    j: cython.Py_ssize_t
+    l0: cython.double
+    l1: cython.double
+    l2: cython.double
+    l3: cython.double
+    y: cython.double
+    for c in range(ch):
+        l0 = l1 = l2 = l3 = 0.0
+        if pair <= c < pair + 2:
+            for j in range(0, nb, 2):
+                l0 += st[c, j]
+                l1 += st[c, j + 1]
+            y = 0.0 + (l0 + l1)
+        else:
+            for j in range(0, nb, 4):
+                l0 += st[c, j]
+                l1 += st[c, j + 1]
+                l2 += st[c, j + 2]
+                l3 += st[c, j + 3]
+            y = 0.0 + ((l0 + l2) + (l1 + l3))
+        if k - nb == 3:
+            y = y + ((st[c, nb] + st[c, nb + 1]) + st[c, nb + 2])
+        elif k - nb == 2:
+            y = y + (st[c, nb] + st[c, nb + 1])
+        elif k - nb == 1:
+            y = y + st[c, nb]
+        out[c] = y
+
+
 class FractionalIntegral(_SoeOperator):
     """Riemann-Liouville integral ``I^order`` from t = 0, order in (0, 1], product trapezoid.
 
@@ -405,6 +552,7 @@ class FractionalIntegral(_SoeOperator):
     ``order = 1`` is the plain trapezoid integral (exact kernel, no memory limit).
     """
 
+    @cython.annotation_typing(False)  # Python's types: user input is checked
     def __init__(
         self,
         order: float | Sequence[float],
@@ -433,6 +581,27 @@ class FractionalIntegral(_SoeOperator):
         self._c_prev = v * c  # local part: c (v f_(n-1) + f_n)
         self._c_new = c
         self._start_history(rates, weights, "integral", corrections, exponent)
+        self._kernel = None  # the compiled history update, built on first use (_history)
+
+    def __getstate__(self) -> dict:
+        """Copies and pickles leave the compiled kernel behind (it views this object's arrays)."""
+        state = self.__dict__.copy()
+        state["_kernel"] = None
+        return state
+
+    def _history(self) -> _IntegralHistory | None:
+        """The compiled history update on this object's arrays; None when interpreted.
+
+        Also None where ``np.dot`` does not go to OpenBLAS's ``dgemv_t``, whose order
+        :func:`_row_sums` reproduces: one channel or one SOE term (numpy takes a dot
+        product or a scalar product there), or row blocks beyond the first.
+        """
+        ch, k = self._state.shape
+        if not cython.compiled or ch < 2 or not 2 <= k < _BLAS_NBMAX:
+            return None
+        if self._kernel is None:
+            self._kernel = _IntegralHistory(self)
+        return self._kernel
 
     def _affine_arrays(self) -> tuple[np.ndarray, np.ndarray]:
         if self._n == 0:
@@ -442,8 +611,22 @@ class FractionalIntegral(_SoeOperator):
             return self._c_new + g_c, self._c_prev * self._prev + self._hist + o_c
         return self._c_new, self._c_prev * self._prev + self._hist
 
-    def affine(self) -> tuple[float | np.ndarray, float | np.ndarray]:
-        """``(gain, offset)`` such that the next ``step(x)`` returns ``gain * x + offset``."""
+    def affine(self, out: tuple[np.ndarray, np.ndarray] | None = None
+               ) -> tuple[float | np.ndarray, float | np.ndarray]:
+        """``(gain, offset)`` such that the next ``step(x)`` returns ``gain * x + offset``.
+
+        ``out=(gain, offset)``: two float64 arrays of shape (channels,) to fill and
+        return instead of new ones (a caller that needs them every step).
+        """
+        if out is not None:
+            kern = self._history() if self._n > 0 and self._corr is None else None
+            if kern is not None:
+                kern.affine(out[0], out[1])
+            else:
+                gain, offset = self._affine_arrays()
+                out[0][:] = gain
+                out[1][:] = offset
+            return out
         gain, offset = self._affine_arrays()
         if self.channels == 1:
             return float(gain[0]), float(offset[0])
@@ -477,6 +660,11 @@ class FractionalIntegral(_SoeOperator):
 
     def _advance(self, f: np.ndarray) -> None:
         """:meth:`advance` on a validated (channels,) array."""
+        kern = self._history()
+        if kern is not None and self._corr is None:
+            kern.take(f, self._n)
+            self._n += 1
+            return
         if self._n > 0:
             st = self._state
             np.multiply(st, self._decay, out=st)
@@ -502,6 +690,7 @@ class FractionalFilter(_Operator):
     Feng et al. 2014.
     """
 
+    @cython.annotation_typing(False)  # Python's types: user input is checked
     def __init__(
         self,
         lam: float | Sequence[float],

@@ -34,6 +34,16 @@ CORE_MODULES: tuple[str, ...] = (
     "sim.model",
     "sim.rotors",
     "fomav.fractional.operators",
+    "fomav.control.sliding",
+    "fomav.control.foritsm",
+    "fomav.control.feng2014",
+    "fomav.control.pid",
+    "fomav.control.mixer",
+    "fomav.control.stack",
+    "fomav.estimator.rate_derivative",
+    "fomav.scenario.reference",
+    "fomav.scenario.result",
+    "fomav.scenario.inprocess",
 )
 
 

@@ -119,18 +119,17 @@ def test_sigma_equals_u1_plus_d_along_a_run():
         assert np.max(np.abs(u1 + d)) < 0.25 * np.max(np.abs(d)), a
 
 
+class PrintedDragSign(Foritsm):
+    """FORITSM with the drift of the other sign (its ``drift`` hook overridden)."""
+
+    def drift(self, vel, rates, omega_r):
+        return tuple(-x for x in super().drift(vel, rates, omega_r))
+
+
 def test_sigma_identity_breaks_with_the_printed_drag_sign():
     """The test above can fail: a controller whose drift model disagrees with the plant
     (the printed ``-ϑ/m ẋ`` in U0, NOTES 2) violates it."""
-    import fomav.control.sliding as sl
-
-    ctrl = load_controller("foritsm", AF, DT)
-    good = sl.model_drift
-    try:
-        sl.model_drift = lambda af, v, r, om: tuple(-x for x in good(af, v, r, om))
-        log = run_axis_plant(ctrl, 1500)
-    finally:
-        sl.model_drift = good
+    log = run_axis_plant(PrintedDragSign(AF, default_gains("foritsm"), DT), 1500)
     worst = max(abs(log[k]["sigma_x"] - (log[k - 1]["U1_x"] + log[k]["D_x"]
                                          + log[k - 1]["U0_x"] - log[k]["U0_x"]))
                 for k in range(1, len(log)))

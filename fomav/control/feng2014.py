@@ -11,6 +11,7 @@ discretised here on its own (not through the fractional filter): exact
 integration of the lag with the input held over the step and sampled at its
 end, ``U1_k = a U1_{k-1} + (1-a)/T ε_k``, ``a = exp(-T dt)``. FORITSM with
 ``Λ = 0, λ = 1, K_f = 0`` is this law (tests/test_foritsm.py compares them).
+Part of the per-step core (mavshared.compiled).
 """
 
 from __future__ import annotations
@@ -19,8 +20,10 @@ import math
 from collections.abc import Mapping
 from typing import Any, ClassVar
 
+import cython
+
 from fomav.control.airframe import Airframe
-from fomav.control.sliding import AXES, CascadedSlidingMode, sign
+from fomav.control.sliding import AXES, CascadedSlidingMode
 
 _AXIS_BOUNDS: dict[str, tuple[float, float]] = {
     "kappa1": (0.0, 1e4),
@@ -55,12 +58,24 @@ class Feng2014(CascadedSlidingMode):
     def _reset_operators(self) -> None:
         self._u1 = [0.0] * 6
 
-    def _switching(self, sigma: list[float], sat: list[int]) -> list[float]:
+    def _switching(self, sigma: list, sat: list) -> list:
         """Eq. (13) with σ = S; conditional integration when saturated (see base class)."""
-        u1 = self._u1
+        u1: list = self._u1
+        a: list = self._a
+        b: list = self._b
+        gs: list = self.gain_sw
+        i: cython.Py_ssize_t
+        si: cython.double
+        eps: cython.double
+        d: cython.double
+        ai: cython.double
+        bi: cython.double
+        ui: cython.double
         for i in range(6):
-            eps = -self.gain_sw[i] * sign(sigma[i])
-            if eps * sat[i] > 0.0:
+            si, eps, d = sigma[i], gs[i], sat[i]
+            eps = -eps * (1.0 if si > 0.0 else (-1.0 if si < 0.0 else 0.0))  # -Υ sign(σ)
+            if eps * d > 0.0:
                 eps = 0.0
-            u1[i] = self._a[i] * u1[i] + self._b[i] * eps
+            ai, bi, ui = a[i], b[i], u1[i]
+            u1[i] = ai * ui + bi * eps
         return list(u1)

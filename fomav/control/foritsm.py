@@ -17,19 +17,21 @@ step uses the bank's affine form (the output is ``gain·x + offset`` in the new
 input) to chain them within the step, then advances all 18 memories at once.
 This is the same arithmetic as two ``FractionalIntegral`` and one
 ``FractionalFilter`` in series (tests/test_foritsm.py checks it to 1e-12) at
-about a third of the cost.
+about a third of the cost. Part of the per-step core (mavshared.compiled): the
+bank and the two hooks run compiled, on C doubles.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from typing import Any, ClassVar
 
+import cython
 import numpy as np
+from cython.cimports.libc.math import copysign, fabs, isfinite
 
 from fomav.control.airframe import Airframe
-from fomav.control.sliding import AXES, CascadedSlidingMode, _gen_internals_dict
+from fomav.control.sliding import AXES, CascadedSlidingMode
 from fomav.fractional import FractionalIntegral
 
 _AXIS_BOUNDS: dict[str, tuple[float, float]] = {
@@ -52,6 +54,8 @@ _AXIS_BOUNDS: dict[str, tuple[float, float]] = {
 _TUNED = ("kappa1", "kappa2", "mu", "alpha", "Lambda", "lam", "T", "Upsilon_d", "K_f")
 
 
+@cython.final
+@cython.cclass
 class FractionalBank:
     """``S_I = I^β x``, ``I^(1-β) S_I`` and ``U1 = s^(λ-1)/(s^λ+T) ε`` for six channels.
 
@@ -61,48 +65,60 @@ class FractionalBank:
     Call :meth:`integrals` then :meth:`filter` once per step, in that order.
 
     The step's own output needs the memory only as it was before the step; taking
-    the step's inputs into it (the numpy history update, and the next step's
+    the step's inputs into it (the bank's history update, and the next step's
     affine coefficients) is :meth:`finish`, which the next step runs if nobody ran
     it before. The SITL flight controller runs it after the actuator frame has
     left (``ControlStack.finish_step``), while the simulator integrates: the same
     operations in the same order, off the critical path.
 
-    Speed: the per-channel chaining is plain-float arithmetic on lists (numpy on
-    6-element vectors costs ~1 µs per operation); numpy runs only the 18 × K
-    history update of the bank. The arithmetic, operation for operation, is that
-    of the numpy form (same roundings, bit-identical results).
+    ``order`` (the bank's 18 orders), ``T`` and ``dt`` are its configuration (a
+    retune keeps the memory only if they are unchanged, fomav.params.live).
     """
+
+    bank = cython.declare(object, visibility="readonly")  # FractionalIntegral, 18 channels
+    order = cython.declare(object, visibility="readonly")
+    T = cython.declare(object, visibility="readonly")
+    dt = cython.declare(cython.double, visibility="readonly")
+    _in: object  # the bank's input of the step (x, S_I, U), an ndarray
+    _g_arr: object  # the step's affine map of the bank, ndarrays
+    _o_arr: object
+    _v: cython.double[::1]  # views of the three above
+    _g: cython.double[::1]
+    _o: cython.double[::1]
+    _t: cython.double[6]
+    _j: cython.double[6]  # trapezoid I^1 ε
+    _e_prev: cython.double[6]
+    _half_dt: cython.double
+    _n: cython.long
+    _pending: cython.bint  # the last step's inputs are not in the memory yet
 
     def __init__(self, beta: list[float], lam: list[float], T: list[float], dt: float) -> None:
         self.dt = dt
         self.bank = FractionalIntegral([*beta, *(1.0 - b for b in beta), *lam], dt, channels=18)
+        self.order = self.bank.order
         self.T = np.array(T, dtype=float)
         self._t = self.T.tolist()
         self._half_dt = 0.5 * dt
-        self._in = np.zeros(18)  # the bank's input, reused every step
+        self._in = np.zeros(18)
+        self._g_arr, self._o_arr = np.zeros(18), np.zeros(18)
+        self._v, self._g, self._o = self._in, self._g_arr, self._o_arr
         self.reset()
 
     def reset(self) -> None:
         self.bank.reset()
-        self._j = [0.0] * 6  # trapezoid I^1 ε
+        self._j = [0.0] * 6
         self._e_prev = [0.0] * 6
-        self._vals = [0.0] * 18  # this step's bank input: x, S_I, U
         self._n = 0
-        self._pending = False  # the last step's inputs are not in the memory yet
-        self._coefficients()
+        self._pending = False
+        self.bank.affine(out=(self._g_arr, self._o_arr))
 
-    def _coefficients(self) -> None:
-        """The coming step's output is ``g·input + o`` per channel (the bank's affine form)."""
-        g, o = self.bank.affine()
-        self._g: list[float] = g.tolist()
-        self._o: list[float] = o.tolist()
-
+    @cython.ccall
     def finish(self) -> None:
         """Take the last step's inputs into the memory; prepare the next step's affine map."""
         if self._pending:
             self._pending = False
             self.bank.advance(self._in)
-            self._coefficients()
+            self.bank.affine(out=(self._g_arr, self._o_arr))
 
     def integrals(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(S_I, I^(1-β) S_I)`` at this step for the input ``x = sig(S)^α``."""
@@ -113,41 +129,52 @@ class FractionalBank:
         """``U1`` at this step for the filter input ``ε``; advances the bank."""
         return np.array(self.filter_list([float(v) for v in eps]))
 
-    def integrals_list(self, x: list[float]) -> tuple[list[float], list[float]]:
+    @cython.ccall
+    @cython.boundscheck(False)
+    @cython.wraparound(False)
+    def integrals_list(self, x: list) -> tuple:
         """:meth:`integrals` on and to plain lists (the controller's path)."""
         self.finish()  # if the caller did not: the memory and this step's g, o
-        g, o = self._g, self._o
-        s_i = [g[0] * x[0] + o[0], g[1] * x[1] + o[1], g[2] * x[2] + o[2],
-               g[3] * x[3] + o[3], g[4] * x[4] + o[4], g[5] * x[5] + o[5]]
-        inner = [g[6] * s_i[0] + o[6], g[7] * s_i[1] + o[7], g[8] * s_i[2] + o[8],
-                 g[9] * s_i[3] + o[9], g[10] * s_i[4] + o[10], g[11] * s_i[5] + o[11]]
-        v = self._vals
-        v[0:6] = x
-        v[6:12] = s_i
+        g, o, v = self._g, self._o, self._v
+        i: cython.Py_ssize_t
+        xi: cython.double
+        si: cython.double
+        s_i: list = [0.0] * 6
+        inner: list = [0.0] * 6
+        for i in range(6):
+            xi = x[i]
+            si = g[i] * xi + o[i]
+            s_i[i] = si
+            inner[i] = g[6 + i] * si + o[6 + i]
+            v[i] = xi
+            v[6 + i] = si
         return s_i, inner
 
-    def filter_list(self, eps: list[float]) -> list[float]:
+    @cython.ccall
+    @cython.boundscheck(False)
+    @cython.wraparound(False)
+    def filter_list(self, eps: list) -> list:
         """:meth:`filter` on and to plain lists; advances the bank."""
-        j, t, g, o = self._j, self._t, self._g, self._o
-        if self._n > 0:
-            h, ep = self._half_dt, self._e_prev
-            j = self._j = [j[0] + h * (ep[0] + eps[0]), j[1] + h * (ep[1] + eps[1]),
-                           j[2] + h * (ep[2] + eps[2]), j[3] + h * (ep[3] + eps[3]),
-                           j[4] + h * (ep[4] + eps[4]), j[5] + h * (ep[5] + eps[5])]
-        u = [(j[0] - t[0] * o[12]) / (1.0 + t[0] * g[12]),  # unrolled: a loop costs 1.7x
-             (j[1] - t[1] * o[13]) / (1.0 + t[1] * g[13]),
-             (j[2] - t[2] * o[14]) / (1.0 + t[2] * g[14]),
-             (j[3] - t[3] * o[15]) / (1.0 + t[3] * g[15]),
-             (j[4] - t[4] * o[16]) / (1.0 + t[4] * g[16]),
-             (j[5] - t[5] * o[17]) / (1.0 + t[5] * g[17])]
-        v = self._vals
-        v[12:18] = u
-        total = sum(v)
-        if total - total != 0.0 and not all(map(math.isfinite, v)):  # as the bank's step
-            raise ValueError(f"input must be finite, got {v}")
-        self._in[:] = v
+        g, o, v = self._g, self._o, self._v
+        i: cython.Py_ssize_t
+        ei: cython.double
+        ui: cython.double
+        h: cython.double = self._half_dt
+        u: list = [0.0] * 6
+        finite: cython.bint = True
+        for i in range(6):
+            ei = eps[i]
+            if self._n > 0:
+                self._j[i] = self._j[i] + h * (self._e_prev[i] + ei)
+            ui = (self._j[i] - self._t[i] * o[12 + i]) / (1.0 + self._t[i] * g[12 + i])
+            u[i] = ui
+            v[12 + i] = ui
+            self._e_prev[i] = ei
+        for i in range(18):
+            finite = finite and isfinite(v[i])
+        if not finite:  # as the bank's step would
+            raise ValueError(f"input must be finite, got {self._in.tolist()}")
         self._pending = True  # into the memory at finish(); the output came from affine()
-        self._e_prev = list(eps)
         self._n += 1
         return u
 
@@ -184,37 +211,68 @@ class Foritsm(CascadedSlidingMode):
         """This step's work that only the next step needs (:meth:`FractionalBank.finish`)."""
         self._ops.finish()
 
-    def _integral(self, s: list[float], sat: list[int]) -> list[float]:
+    def _integral(self, s: list, sat: list) -> list:
         """``Λ I^(1-β) S_I`` with ``S_I = I^β sig(S)^α`` (eqs. 17, 65-66; NOTES 1, 7).
 
         Anti-windup: an input that would push a saturated channel further
         (it enters U0 with a minus sign) is replaced by 0.
         """
-        x = [0.0] * 6
-        for i, (alpha, eps, slope) in enumerate(self._sig_par):
-            si = s[i]  # sig(S)^α, inlined (see sig())
-            a = abs(si)
-            v = (math.copysign(a**alpha, si) if a >= eps else si * slope)
-            x[i] = v if v * sat[i] >= 0.0 else 0.0
-        s_i, j = self._ops.integrals_list(x)
-        self._s_i = s_i
-        lam = self.lam_
-        return [lam[0] * j[0], lam[1] * j[1], lam[2] * j[2], lam[3] * j[3], lam[4] * j[4],
-                lam[5] * j[5]]
-
-    def _switching(self, sigma: list[float], sat: list[int]) -> list[float]:
-        """``U1 = s^(λ-1)/(s^λ+T) ε``, ``ε = -((Υ_d+Υ_T+ζ_0) sign σ + K_f σ)`` (eqs. 22, 48)."""
-        x = [0.0] * 6
-        gs, kf = self.gain_sw, self.kf
+        x: list = [0.0] * 6
+        par: list = self._sig_par
+        i: cython.Py_ssize_t
+        alpha: cython.double
+        eps: cython.double
+        slope: cython.double
+        si: cython.double
+        a: cython.double
+        v: cython.double
+        d: cython.double
         for i in range(6):
-            si = sigma[i]
-            v = -(gs[i] * (1.0 if si > 0.0 else (-1.0 if si < 0.0 else 0.0)) + kf[i] * si)
-            x[i] = v if v * sat[i] <= 0.0 else 0.0
-        return self._ops.filter_list(x)
+            alpha, eps, slope = par[i]
+            si = s[i]  # sig(S)^α, inlined (see sig())
+            a = fabs(si)
+            if a >= eps:
+                v = a**alpha
+                v = copysign(v, si)
+            else:
+                v = si * slope
+            d = sat[i]
+            x[i] = v if v * d >= 0.0 else 0.0
+        ops: FractionalBank = self._ops
+        s_i, j = ops.integrals_list(x)
+        self._s_i = s_i
+        lam: list = self.lam_
+        out: list = [0.0] * 6
+        for i in range(6):
+            a, v = lam[i], j[i]
+            out[i] = a * v
+        return out
 
-    def _internals(self, e, de, s, sigma, u0, u1, u, sat) -> dict[str, float]:
-        """The base names plus ``SI_x ... SI_psi`` (``S_I``), in one generated dict display."""
-        return _internals_si(e, de, s, sigma, u0, u1, u, sat, self._s_i)
+    def _switching(self, sigma: list, sat: list) -> list:
+        """``U1 = s^(λ-1)/(s^λ+T) ε``, ``ε = -((Υ_d+Υ_T+ζ_0) sign σ + K_f σ)`` (eqs. 22, 48)."""
+        x: list = [0.0] * 6
+        gs: list = self.gain_sw
+        kf: list = self.kf
+        i: cython.Py_ssize_t
+        si: cython.double
+        gi: cython.double
+        ki: cython.double
+        v: cython.double
+        d: cython.double
+        for i in range(6):
+            si, gi, ki = sigma[i], gs[i], kf[i]
+            v = -(gi * (1.0 if si > 0.0 else (-1.0 if si < 0.0 else 0.0)) + ki * si)
+            d = sat[i]
+            x[i] = v if v * d <= 0.0 else 0.0
+        ops: FractionalBank = self._ops
+        return ops.filter_list(x)
+
+    def _add_internals(self, internals: dict) -> None:
+        """``SI_x ... SI_psi`` (``S_I``) after the base names."""
+        s_i: list = self._s_i
+        i: cython.Py_ssize_t
+        for i in range(6):
+            internals[_SI_NAMES[i]] = s_i[i]
 
 
-_internals_si = _gen_internals_dict((("SI", "s_i"),))
+_SI_NAMES: tuple[str, ...] = tuple(f"SI_{a}" for a in AXES)

@@ -11,15 +11,20 @@ inverse of the simulator's ``ω_c = ω_min + u (ω_max − ω_min)``.
 Saturation by priority, as PX4's allocator does without air-mode: roll/pitch
 first (scaled down together only if no collective thrust can fit them), then
 thrust (clamped to what is left), then yaw (scaled to what is left). The
-result says what was achieved and which parts were cut.
+result says what was achieved and which parts were cut. Part of the per-step
+core (mavshared.compiled): the common, unsaturated case runs on C doubles.
 """
 
 from __future__ import annotations
 
 import math
+from array import array
+from collections.abc import Sequence
 from dataclasses import dataclass
 
+import cython
 import numpy as np
+from cython.cimports.libc.math import sqrt
 
 from fomav.control.airframe import Airframe
 
@@ -68,8 +73,26 @@ def _sign(wanted: float, achieved: float, scale: float) -> int:
     return 1 if wanted - achieved > tol else (-1 if achieved - wanted > tol else 0)
 
 
+@cython.final
+@cython.cclass
 class Mixer:
     """Allocator for one airframe; :meth:`mix` per step, :meth:`forward` for checks."""
+
+    af = cython.declare(object, visibility="readonly")
+    n = cython.declare(cython.Py_ssize_t, visibility="readonly")
+    f_min = cython.declare(cython.double, visibility="readonly")
+    f_max = cython.declare(cython.double, visibility="readonly")
+    _a: list  # A's rows
+    _cols: list  # the pseudo-inverse's columns (T, τφ, τθ, τψ)
+    _scale: tuple
+    # per rotor, the pseudo-inverse's row (c_t, c_r, c_p, c_y), for mix()'s one pass
+    _ct: cython.double[::1]
+    _cr: cython.double[::1]
+    _cp: cython.double[::1]
+    _cy: cython.double[::1]
+    _inv_span: cython.double
+    _inv_b: cython.double
+    _wmin: cython.double
 
     def __init__(self, airframe: Airframe) -> None:
         self.af = airframe
@@ -82,12 +105,12 @@ class Mixer:
         self.f_max = airframe.b * airframe.omega_max**2
         self._scale = (self.n * self.f_max, *(sum(abs(c) for c in row) * self.f_max
                                               for row in self._a[1:]))
-        # per rotor (c_t, c_r, c_p, c_y): the pseudo-inverse's row, for mix()'s one pass
-        self._rows = list(zip(*self._cols, strict=True))
+        self._ct, self._cr, self._cp, self._cy = (array("d", c) for c in self._cols)
         self._inv_span = 1.0 / (airframe.omega_max - airframe.omega_min)
         self._inv_b = 1.0 / airframe.b
+        self._wmin = airframe.omega_min
 
-    def forward(self, motors: list[float]) -> tuple[float, float, float, float]:
+    def forward(self, motors: Sequence[float]) -> tuple[float, float, float, float]:
         """``u`` -> ``(T, τφ, τθ, τψ)`` at steady rotor speed (the simulator's map)."""
         af = self.af
         span = af.omega_max - af.omega_min
@@ -104,22 +127,48 @@ class Mixer:
                     s = min(s, (hi / t[j] - lo / t[i]) / d)
         return max(s, 0.0)
 
-    def mix(self, thrust: float, torque: tuple[float, float, float]) -> MixResult:
+    @cython.boundscheck(False)
+    @cython.wraparound(False)
+    def mix(self, thrust: float, torque: Sequence[float]) -> MixResult:
         """Allocate with priority roll/pitch > thrust > yaw."""
+        tp: cython.double
+        tt: cython.double
+        ty: cython.double
         tp, tt, ty = torque
-        f = [thrust * ct + tp * cr + tt * cp + ty * cy for ct, cr, cp, cy in self._rows]
-        if self.f_min <= min(f) and max(f) <= self.f_max:  # the common case: reachable as asked
-            wmin, inv_span, inv_b = self.af.omega_min, self._inv_span, self._inv_b
-            omega = [math.sqrt(fi * inv_b) for fi in f]
-            motors = []
-            for w in omega:  # clip to [0, 1] (round-off at the limits; NaN stays NaN)
-                m = (w - wmin) * inv_span
-                motors.append(m if 0.0 <= m <= 1.0 else min(max(m, 0.0), 1.0))
+        t: cython.double = thrust
+        n: cython.Py_ssize_t = self.n
+        i: cython.Py_ssize_t
+        fi: cython.double
+        lo: cython.double = 0.0
+        hi: cython.double = 0.0
+        f: list = [0.0] * n
+        for i in range(n):
+            fi = t * self._ct[i] + tp * self._cr[i] + tt * self._cp[i] + ty * self._cy[i]
+            f[i] = fi
+            if i == 0:
+                lo = hi = fi
+            else:  # min(f), max(f): a NaN first value stays (so the check below fails)
+                if fi < lo:
+                    lo = fi
+                if fi > hi:
+                    hi = fi
+        if self.f_min <= lo and hi <= self.f_max:  # the common case: reachable as asked
+            omega: list = [0.0] * n
+            motors: list = [0.0] * n
+            w: cython.double
+            m: cython.double
+            for i in range(n):
+                fi = f[i]
+                w = sqrt(fi * self._inv_b)
+                omega[i] = w
+                m = (w - self._wmin) * self._inv_span
+                # clip to [0, 1] (round-off at the limits; NaN stays NaN)
+                motors[i] = m if 0.0 <= m <= 1.0 else min(max(m, 0.0), 1.0)
             return MixResult(motors, omega, (thrust, tp, tt, ty), (0, 0, 0, 0), False, False,
                              False)
         return self._mix_saturated(thrust, torque)
 
-    def _mix_saturated(self, thrust: float, torque: tuple[float, float, float]) -> MixResult:
+    def _mix_saturated(self, thrust: float, torque: Sequence[float]) -> MixResult:
         """The priority allocation when the plain inverse leaves ``[f_min, f_max]``."""
         c_t, c_r, c_p, c_y = self._cols
         n, lo, hi = self.n, self.f_min, self.f_max

@@ -17,19 +17,21 @@ D terms act on the measured acceleration (PX4: on the filtered rate
 derivative) — the stack's gyro derivative and the accelerometer. Integrators
 are clamped (``MPC_XY_VEL_I_LIM``/``MPC_Z_VEL_I_LIM`` here, ``MC_RR_INT_LIM``
 etc. as in PX4) and frozen in the direction a limit cut (the same
-conditional integration as the sliding-mode controllers).
+conditional integration as the sliding-mode controllers). Part of the per-step
+core (mavshared.compiled): the step runs on C doubles.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any, ClassVar
+
+import cython
 
 from fomav.control.airframe import Airframe
 from fomav.control.base import Command, Reference, VehicleState
 from fomav.control.sliding import (
     LIMIT_BOUNDS,
-    ActuatorFeedback,
     limit_values,
     sat_dir,
     thrust_attitude,
@@ -62,15 +64,79 @@ _TUNED = (
 )
 
 
-def _clamp(x: float, lim: float) -> float:
+# The internals' names per channel (the log's keys), in the order update() writes them.
+_XYZ = ("x", "y", "z")
+_ANGLES = ("phi", "theta", "psi")
+_E_POS = tuple(f"e_{a}" for a in _XYZ)
+_EV = tuple(f"ev_{a}" for a in _XYZ)
+_I_V = tuple(f"I_v{a}" for a in _XYZ)
+_E_ATT = tuple(f"e_{a}" for a in _ANGLES)
+_RATE_SP = tuple(f"rate_sp_{a}" for a in _ANGLES)
+_I_RATE = tuple(f"I_rate_{a}" for a in _ANGLES)
+_SAT = tuple(f"sat_{a}" for a in (*_XYZ, *_ANGLES))
+
+
+@cython.cfunc
+@cython.inline
+def _clamp(x: cython.double, lim: cython.double) -> cython.double:
     return min(max(x, -lim), lim)
 
 
-class CascadedPid(ActuatorFeedback):
-    """PX4-like cascade; gains in ``gains/pid.yaml``."""
+@cython.final
+@cython.cclass
+class CascadedPid:
+    """PX4-like cascade; gains in ``gains/pid.yaml``.
+
+    Implements the optional part of :class:`fomav.control.base.ControllerBase`
+    (attitude target, actuator feedback, schema, tunable).
+    """
 
     name: ClassVar[str] = "pid"
-    attitude_target: tuple[float, float, float] | None = None  # as CascadedSlidingMode's
+    af = cython.declare(object, visibility="public")
+    dt = cython.declare(cython.double, visibility="public")
+    g = cython.declare(dict, visibility="public")
+    pos_p = cython.declare(tuple, visibility="public")
+    vel_p = cython.declare(tuple, visibility="public")
+    vel_i = cython.declare(tuple, visibility="public")
+    vel_d = cython.declare(tuple, visibility="public")
+    vel_ilim = cython.declare(tuple, visibility="public")
+    att_p = cython.declare(tuple, visibility="public")
+    rate_p = cython.declare(tuple, visibility="public")
+    rate_i = cython.declare(tuple, visibility="public")
+    rate_d = cython.declare(tuple, visibility="public")
+    rate_ff = cython.declare(tuple, visibility="public")
+    rate_max = cython.declare(tuple, visibility="public")
+    rate_ilim = cython.declare(tuple, visibility="public")
+    tilt_max = cython.declare(cython.double, visibility="public")
+    thrust_min = cython.declare(cython.double, visibility="public")
+    thrust_max = cython.declare(cython.double, visibility="public")
+    tau_max = cython.declare(tuple, visibility="public")
+    J = cython.declare(tuple, visibility="public")
+    # offboard attitude (φ_d, θ_d, T), as CascadedSlidingMode's
+    attitude_target = cython.declare(object, visibility="public")
+    # memories (carried over by a retune, fomav.params.live)
+    i_vel = cython.declare(list, visibility="public")
+    i_rate = cython.declare(list, visibility="public")
+    sat = cython.declare(list, visibility="public")
+    mixer_sat = cython.declare(list, visibility="public")
+    # the per-axis gains above as C arrays (x, y, z / φ, θ, ψ)
+    _pos_p: cython.double[3]
+    _vel_p: cython.double[3]
+    _vel_i: cython.double[3]
+    _vel_d: cython.double[3]
+    _vel_ilim: cython.double[3]
+    _att_p: cython.double[3]
+    _rate_p: cython.double[3]
+    _rate_i: cython.double[3]
+    _rate_d: cython.double[3]
+    _rate_ff: cython.double[3]
+    _rate_max: cython.double[3]
+    _rate_ilim: cython.double[3]
+    _j: cython.double[3]
+    _tau: cython.double[3]
+    _xy_max: cython.double
+    _z_up: cython.double
+    _z_dn: cython.double
 
     def __init__(self, airframe: Airframe, gains: Mapping[str, Any], dt: float) -> None:
         self.af, self.dt = airframe, dt
@@ -92,6 +158,15 @@ class CascadedPid(ActuatorFeedback):
         self.tilt_max, self.thrust_min, self.thrust_max = limit_values(gains, airframe)
         self.tau_max = torque_limits(airframe)
         self.J = (airframe.Jxx, airframe.Jyy, airframe.Jzz)
+        self._pos_p, self._vel_p, self._vel_i = self.pos_p, self.vel_p, self.vel_i
+        self._vel_d, self._vel_ilim, self._att_p = self.vel_d, self.vel_ilim, self.att_p
+        self._rate_p, self._rate_i, self._rate_d = self.rate_p, self.rate_i, self.rate_d
+        self._rate_ff, self._rate_max, self._rate_ilim = self.rate_ff, self.rate_max, \
+            self.rate_ilim
+        self._j, self._tau = self.J, self.tau_max
+        self._xy_max, self._z_up = g["MPC_XY_VEL_MAX"], g["MPC_Z_VEL_MAX_UP"]
+        self._z_dn = g["MPC_Z_VEL_MAX_DN"]
+        self.attitude_target = None
         self.reset()
 
     @classmethod
@@ -108,66 +183,94 @@ class CascadedPid(ActuatorFeedback):
         self.sat = [0] * 6
         self.mixer_sat = [0, 0, 0, 0]
 
-    def _integrate(self, acc: list[float], err: float, i: int, gain: float, lim: float,
-                   sat: int) -> None:
+    def set_actuator_feedback(self, directions: Sequence[int]) -> None:
+        """The mixer's report of the last step (:class:`fomav.control.base.ControllerBase`)."""
+        self.mixer_sat = list(directions)
+
+    @cython.cfunc
+    def _integrate(self, acc: list, err: cython.double, i: cython.Py_ssize_t,
+                   gain: cython.double, lim: cython.double, sat: cython.double) -> cython.void:
         """``acc[i] += gain err dt`` unless that pushes further into saturation; clamp."""
-        inc = gain * err * self.dt
+        inc: cython.double = gain * err * self.dt
+        a: cython.double
         if inc * sat <= 0.0:
-            acc[i] = _clamp(acc[i] + inc, lim)
+            a = acc[i]
+            acc[i] = _clamp(a + inc, lim)
 
     def update(self, state: VehicleState, ref: Reference) -> Command:
-        ms = self.mixer_sat
-        sat = [self.sat[0], self.sat[1], self.sat[2] or ms[0],
-               self.sat[3] or ms[1], self.sat[4] or ms[2], self.sat[5] or ms[3]]
-        g = self.g
-        out: dict[str, float] = {}
+        ms: list = self.mixer_sat
+        own0: list = self.sat
+        sat: list = [own0[0], own0[1], own0[2] or ms[0], own0[3] or ms[1], own0[4] or ms[2],
+                     own0[5] or ms[3]]
+        out: dict = {}
+        pos: tuple = state.pos
+        vel: tuple = state.vel
+        sacc: tuple = state.acc
+        euler: tuple = state.euler
+        rates: tuple = state.euler_rate
+        eacc: tuple = state.euler_acc
+        rpos: tuple = ref.pos
+        rvel: tuple = ref.vel
+        racc: tuple = ref.acc
+        i: cython.Py_ssize_t
         # position P -> velocity setpoint (with feedforward), PX4 limits
-        v_sp = [self.pos_p[i] * (ref.pos[i] - state.pos[i]) + ref.vel[i] for i in range(3)]
-        vxy = (v_sp[0] ** 2 + v_sp[1] ** 2) ** 0.5
-        if vxy > g["MPC_XY_VEL_MAX"]:
-            k = g["MPC_XY_VEL_MAX"] / vxy
+        v_sp: cython.double[3] = [0.0, 0.0, 0.0]
+        for i in range(3):
+            v_sp[i] = self._pos_p[i] * (rpos[i] - pos[i]) + rvel[i]
+        vxy: cython.double = (v_sp[0] ** 2 + v_sp[1] ** 2) ** 0.5
+        k: cython.double
+        if vxy > self._xy_max:
+            k = self._xy_max / vxy
             v_sp[0] *= k
             v_sp[1] *= k
-        v_sp[2] = min(max(v_sp[2], -g["MPC_Z_VEL_MAX_DN"]), g["MPC_Z_VEL_MAX_UP"])
+        v_sp[2] = min(max(v_sp[2], -self._z_dn), self._z_up)
         # velocity PID -> acceleration setpoint = virtual input P of eqs. (50)-(52)
-        p = [0.0, 0.0, 0.0]
+        p: cython.double[3] = [0.0, 0.0, 0.0]
+        ev: cython.double
+        i_vel: list = self.i_vel
         for i in range(3):
-            ev = v_sp[i] - state.vel[i]
-            self._integrate(self.i_vel, ev, i, self.vel_i[i], self.vel_ilim[i], sat[i])
-            p[i] = (self.vel_p[i] * ev + self.i_vel[i] - self.vel_d[i] * state.acc[i]
-                    + ref.acc[i])
-            out["e_" + "xyz"[i]] = state.pos[i] - ref.pos[i]
-            out["ev_" + "xyz"[i]] = ev
-            out["I_v" + "xyz"[i]] = self.i_vel[i]
+            ev = v_sp[i] - vel[i]
+            self._integrate(i_vel, ev, i, self._vel_i[i], self._vel_ilim[i], sat[i])
+            p[i] = (self._vel_p[i] * ev + i_vel[i] - self._vel_d[i] * sacc[i] + racc[i])
+            out[_E_POS[i]] = pos[i] - rpos[i]
+            out[_EV[i]] = ev
+            out[_I_V[i]] = i_vel[i]
+        g: cython.double = self.af.g
         thrust, phi_d, theta_d, p_ach = thrust_attitude(
-            p[0], p[1], p[2], state.euler[2], self.af.mass, self.af.g,
+            p[0], p[1], p[2], euler[2], self.af.mass, g,
             self.tilt_max, self.thrust_min, self.thrust_max,
         )
-        own = [sat_dir(p[i], p_ach[i], self.af.g) for i in range(3)] + [0, 0, 0]
+        own: list = [sat_dir(p[0], p_ach[0], g), sat_dir(p[1], p_ach[1], g),
+                     sat_dir(p[2], p_ach[2], g), 0, 0, 0]
         if self.attitude_target is not None:
             phi_d, theta_d, thrust = self.attitude_target
         # attitude P -> rate setpoint; rate PID -> angular acceleration -> torque
         att_d = (phi_d, theta_d, ref.yaw)
-        torque = [0.0, 0.0, 0.0]
-        names = ("phi", "theta", "psi")
+        torque: cython.double[3] = [0.0, 0.0, 0.0]
+        err: cython.double
+        r_sp: cython.double
+        er: cython.double
+        acc: cython.double
+        want: cython.double
+        i_rate: list = self.i_rate
         for i in range(3):
-            err = state.euler[i] - att_d[i]
+            err = euler[i] - att_d[i]
             if i == 2:
                 err = wrap_pi(err)
-            r_sp = -self.att_p[i] * err + (ref.yaw_rate if i == 2 else 0.0)
-            r_sp = _clamp(r_sp, self.rate_max[i])
-            er = r_sp - state.euler_rate[i]
-            self._integrate(self.i_rate, er, i, self.rate_i[i], self.rate_ilim[i], sat[3 + i])
-            acc = (self.rate_p[i] * er + self.i_rate[i] - self.rate_d[i] * state.euler_acc[i]
-                   + self.rate_ff[i] * r_sp)
-            want = self.J[i] * acc
-            torque[i] = _clamp(want, self.tau_max[i])
-            own[3 + i] = sat_dir(want, torque[i], self.tau_max[i])
-            out["e_" + names[i]] = err
-            out["rate_sp_" + names[i]] = r_sp
-            out["I_rate_" + names[i]] = self.i_rate[i]
+            r_sp = -self._att_p[i] * err + (ref.yaw_rate if i == 2 else 0.0)
+            r_sp = _clamp(r_sp, self._rate_max[i])
+            er = r_sp - rates[i]
+            self._integrate(i_rate, er, i, self._rate_i[i], self._rate_ilim[i], sat[3 + i])
+            acc = (self._rate_p[i] * er + i_rate[i] - self._rate_d[i] * eacc[i]
+                   + self._rate_ff[i] * r_sp)
+            want = self._j[i] * acc
+            torque[i] = _clamp(want, self._tau[i])
+            own[3 + i] = sat_dir(want, torque[i], self._tau[i])
+            out[_E_ATT[i]] = err
+            out[_RATE_SP[i]] = r_sp
+            out[_I_RATE[i]] = i_rate[i]
         self.sat = own
-        for i, a in enumerate(("x", "y", "z", "phi", "theta", "psi")):
-            out["sat_" + a] = float(sat[i])
+        for i in range(6):
+            out[_SAT[i]] = float(sat[i])
         out["sat_thrust"] = float(ms[0] != 0 or own[2] != 0)
         return Command(thrust, (torque[0], torque[1], torque[2]), att_d, out)

@@ -11,8 +11,10 @@
   (57)-(84): surfaces, ``U = U0 + U1`` per channel, saturation and anti-windup;
   subclasses supply the integral term ``Λ D^(β-1) S_I`` and the switching part U1.
 
-Channels are ordered ``x, y, z, φ, θ, ψ`` everywhere (:data:`AXES`). Plain floats:
-the per-channel arithmetic is tiny, numpy is used only for the fractional banks.
+Channels are ordered ``x, y, z, φ, θ, ψ`` everywhere (:data:`AXES`). Plain floats
+(C doubles where compiled: this module is part of the per-step core,
+mavshared.compiled): the per-channel arithmetic is tiny, numpy is used only for
+the fractional banks.
 """
 
 from __future__ import annotations
@@ -20,6 +22,9 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from typing import Any, ClassVar
+
+import cython
+from cython.cimports.libc.math import asin, atan2, copysign, cos, fabs, sin, sqrt, tan
 
 from fomav.control.airframe import Airframe
 from fomav.control.base import Command, Reference, VehicleState
@@ -30,17 +35,21 @@ AXES: tuple[str, ...] = ("x", "y", "z", "phi", "theta", "psi")
 
 # --- sig() and the Lemma 1 exponents -------------------------------------------
 
-def sig(x: float, mu: float, eps: float) -> float:
+@cython.ccall
+def sig(x: cython.double, mu: cython.double, eps: cython.double) -> cython.double:
     """``sign(x)|x|^μ``, replaced by the chord ``x·eps^(μ-1)`` inside ``|x| < eps``.
 
     The core keeps the function continuous (both sides give ``eps^μ`` at
     ``|x| = eps``) and bounds its slope by ``eps^(μ-1)``: the local linear gain
     a sampled loop sees. ``eps = 0`` gives the paper's function.
     """
-    ax = abs(x)
+    ax: cython.double = fabs(x)
+    p: cython.double
     if ax >= eps:
-        return math.copysign(ax**mu, x)
-    return x * eps ** (mu - 1.0)
+        p = ax**mu
+        return copysign(p, x)
+    p = eps ** (mu - 1.0)
+    return x * p
 
 
 def lemma1_mu1(mu2: float) -> float:
@@ -48,12 +57,75 @@ def lemma1_mu1(mu2: float) -> float:
     return mu2 / (2.0 - mu2)
 
 
-def sign(x: float) -> float:
+@cython.ccall
+def sign(x: cython.double) -> cython.double:
     """``sign(x)`` in {-1, 0, 1} as a float."""
     return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
 
 
 # --- the known dynamics of eq. (49) --------------------------------------------
+
+@cython.final
+@cython.cclass
+class DriftModel:
+    """The torque- and thrust-free part of eq. (49) for one airframe (:func:`model_drift`).
+
+    Its constants are computed once (the airframe is frozen); :meth:`terms` is
+    the per-step evaluation.
+    """
+
+    kx: cython.double
+    ky: cython.double
+    kz: cython.double
+    jx: cython.double
+    jy: cython.double
+    jz: cython.double
+    cyz: cython.double
+    czx: cython.double
+    cxy: cython.double
+    gx: cython.double
+    gy: cython.double
+    cp: cython.double
+    ct: cython.double
+    cs: cython.double
+    use_abs: cython.bint
+
+    def __init__(self, af: Airframe) -> None:
+        m = af.mass
+        jx, jy, jz = af.Jxx, af.Jyy, af.Jzz
+        self.kx, self.ky, self.kz = (-af.drag_xyz[0] / m, -af.drag_xyz[1] / m,
+                                     -af.drag_xyz[2] / m)
+        self.jx, self.jy, self.jz = jx, jy, jz
+        self.cyz, self.czx, self.cxy = jy - jz, jz - jx, jx - jy
+        self.gx, self.gy = af.Irr / jx, af.Irr / jy
+        self.cp, self.ct, self.cs = af.drag_rot
+        self.use_abs = af.drag_rot_form == "abs"
+
+    @cython.ccall
+    def terms(self, vx: cython.double, vy: cython.double, vz: cython.double,
+              dp: cython.double, dt_: cython.double, ds: cython.double,
+              omega_r: cython.double) -> tuple[cython.double, cython.double, cython.double,
+                                               cython.double, cython.double, cython.double]:
+        """``F`` per channel at velocity ``v``, Euler rates ``(φ̇, θ̇, ψ̇)`` and ``Ω_r``."""
+        rp: cython.double
+        rt: cython.double
+        rs: cython.double
+        if self.use_abs:  # rotational drag ϑ η̇|η̇| (dissipative), else ϑ η̇² as printed
+            rp, rt, rs = self.cp * dp * fabs(dp), self.ct * dt_ * fabs(dt_), self.cs * ds * fabs(ds)
+        else:
+            rp, rt, rs = self.cp * dp * dp, self.ct * dt_ * dt_, self.cs * ds * ds
+        jx: cython.double = self.jx
+        jy: cython.double = self.jy
+        jz: cython.double = self.jz
+        return (
+            self.kx * vx,
+            self.ky * vy,
+            self.kz * vz,
+            dt_ * ds * self.cyz / jx - self.gx * omega_r * dt_ - rp / jx,
+            dp * ds * self.czx / jy + self.gy * omega_r * dp - rt / jy,
+            dp * dt_ * self.cxy / jz - rs / jz,
+        )
+
 
 def model_drift(
     af: Airframe, vel: Sequence[float], rates: Sequence[float], omega_r: float
@@ -65,43 +137,19 @@ def model_drift(
     The controllers subtract this (U0 = -F ..., eqs. 68/71/74/77/80/83) with the
     sign that cancels the model's (NOTES 2).
     """
-    c = _DRIFT_CONSTANTS.get(id(af))
+    return drift_model(af).terms(vel[0], vel[1], vel[2], rates[0], rates[1], rates[2],
+                                 omega_r)
+
+
+def drift_model(af: Airframe) -> DriftModel:
+    """The :class:`DriftModel` of ``af``, built once per airframe."""
+    c = _DRIFT_MODELS.get(id(af))
     if c is None or c[0] is not af:  # the airframe is frozen: its constants never change
-        c = _DRIFT_CONSTANTS[id(af)] = (af, drift_constants(af))
-    return drift_terms(c[1], vel, rates, omega_r)
+        c = _DRIFT_MODELS[id(af)] = (af, DriftModel(af))
+    return c[1]
 
 
-_DRIFT_CONSTANTS: dict[int, tuple[Airframe, tuple[float, ...]]] = {}
-
-
-def drift_constants(af: Airframe) -> tuple[float, ...]:
-    """The airframe constants of :func:`model_drift`, computed once per airframe."""
-    m = af.mass
-    jx, jy, jz = af.Jxx, af.Jyy, af.Jzz
-    return (-af.drag_xyz[0] / m, -af.drag_xyz[1] / m, -af.drag_xyz[2] / m,
-            jx, jy, jz, jy - jz, jz - jx, jx - jy, af.Irr / jx, af.Irr / jy,
-            af.drag_rot[0], af.drag_rot[1], af.drag_rot[2],
-            1.0 if af.drag_rot_form == "abs" else 0.0)
-
-
-def drift_terms(
-    c: tuple[float, ...], vel: Sequence[float], rates: Sequence[float], omega_r: float
-) -> tuple[float, float, float, float, float, float]:
-    """:func:`model_drift` on :func:`drift_constants` (the per-step path; same arithmetic)."""
-    kx, ky, kz, jx, jy, jz, cyz, czx, cxy, gx, gy, cp, ct, cs, use_abs = c
-    dp, dt_, ds = rates
-    if use_abs:  # rotational drag ϑ η̇|η̇| (dissipative), else ϑ η̇² as printed
-        rp, rt, rs = cp * dp * abs(dp), ct * dt_ * abs(dt_), cs * ds * abs(ds)
-    else:
-        rp, rt, rs = cp * dp * dp, ct * dt_ * dt_, cs * ds * ds
-    return (
-        kx * vel[0],
-        ky * vel[1],
-        kz * vel[2],
-        dt_ * ds * cyz / jx - gx * omega_r * dt_ - rp / jx,
-        dp * ds * czx / jy + gy * omega_r * dp - rt / jy,
-        dp * dt_ * cxy / jz - rs / jz,
-    )
+_DRIFT_MODELS: dict[int, tuple[Airframe, DriftModel]] = {}
 
 
 # --- eqs. (50)-(52) inverted ---------------------------------------------------
@@ -119,27 +167,46 @@ def thrust_attitude(
     ``thrust_max`` by shortening the horizontal part. ``P_achieved`` is what
     the limited command asks for (anti-windup compares it with ``P``).
     """
-    ax, ay, az = px, py, pz + g
+    t, phi_d, theta_d, ax, ay, az = _thrust_attitude(px, py, pz, psi, mass, g, tilt_max,
+                                                      thrust_min, thrust_max)
+    return t, phi_d, theta_d, (ax, ay, az)
+
+
+@cython.cfunc
+def _thrust_attitude(
+    px: cython.double, py: cython.double, pz: cython.double, psi: cython.double,
+    mass: cython.double, g: cython.double, tilt_max: cython.double,
+    thrust_min: cython.double, thrust_max: cython.double,
+) -> tuple[cython.double, cython.double, cython.double, cython.double, cython.double,
+           cython.double]:
+    """:func:`thrust_attitude` with ``P_achieved`` flat (the controllers' per-step form)."""
+    ax: cython.double = px
+    ay: cython.double = py
+    az: cython.double = pz + g
     az = min(max(az, thrust_min / mass), thrust_max / mass)
-    h = math.hypot(ax, ay)
-    hmax = az * math.tan(tilt_max)
-    amax = thrust_max / mass
-    hmax = min(hmax, math.sqrt(max(amax * amax - az * az, 0.0)))
+    h: cython.double = math.hypot(ax, ay)  # CPython's hypot (not libm's): the same bits
+    hmax: cython.double = az * tan(tilt_max)
+    amax: cython.double = thrust_max / mass
+    hmax = min(hmax, sqrt(max(amax * amax - az * az, 0.0)))
+    scale: cython.double
     if h > hmax:
         scale = hmax / h
         ax *= scale
         ay *= scale
-    norm = math.sqrt(ax * ax + ay * ay + az * az)
-    thrust = mass * norm
-    cs, ss = math.cos(psi), math.sin(psi)
-    s = (ax * ss - ay * cs) / norm
-    phi_d = math.asin(min(1.0, max(-1.0, s)))
-    theta_d = math.atan2(ax * cs + ay * ss, az)
-    return thrust, phi_d, theta_d, (ax, ay, az - g)
+    norm: cython.double = sqrt(ax * ax + ay * ay + az * az)
+    thrust: cython.double = mass * norm
+    cs: cython.double = cos(psi)
+    ss: cython.double = sin(psi)
+    s: cython.double = (ax * ss - ay * cs) / norm
+    phi_d: cython.double = asin(min(1.0, max(-1.0, s)))
+    theta_d: cython.double = atan2(ax * cs + ay * ss, az)
+    return thrust, phi_d, theta_d, ax, ay, az - g
 
 
 # --- command filter (NOTES 3) --------------------------------------------------
 
+@cython.final
+@cython.cclass
 class CommandFilter:
     """Second-order filter ``ω²/(s² + 2ζω s + ω²)`` per channel, exact ZOH discretisation.
 
@@ -147,11 +214,27 @@ class CommandFilter:
     the paper's laws need but never define. :meth:`output` is the state at
     ``t_k`` (inputs up to ``k-1``), so the inner loop can run on it before the
     outer loop has produced this step's raw command; :meth:`push` then feeds it.
+    The state ``x, v, u`` (lists) may be set from outside (a retune carries it over).
     """
+
+    omega = cython.declare(cython.double, visibility="readonly")
+    zeta = cython.declare(cython.double, visibility="readonly")
+    dt = cython.declare(cython.double, visibility="readonly")
+    n = cython.declare(cython.Py_ssize_t, visibility="readonly")
+    x = cython.declare(list, visibility="public")
+    v = cython.declare(list, visibility="public")
+    u = cython.declare(list, visibility="public")
+    _a11: cython.double
+    _a12: cython.double
+    _a21: cython.double
+    _a22: cython.double
+    _b1: cython.double
+    _b2: cython.double
 
     def __init__(self, omega: float, zeta: float, dt: float, channels: int = 2) -> None:
         self.omega, self.zeta, self.dt, self.n = omega, zeta, dt, channels
-        self._ad, self._bd = _zoh_second_order(omega, zeta, dt)
+        (self._a11, self._a12, self._a21, self._a22), (self._b1, self._b2) = \
+            _zoh_second_order(omega, zeta, dt)
         self.reset()
 
     def reset(self, values: Sequence[float] | None = None) -> None:
@@ -159,19 +242,29 @@ class CommandFilter:
         self.v = [0.0] * self.n
         self.u = list(self.x)
 
-    def output(self, i: int) -> tuple[float, float, float]:
+    @cython.ccall
+    def output(self, i: cython.Py_ssize_t) -> tuple[cython.double, cython.double,
+                                                     cython.double]:
         """``(y, ẏ, ÿ)`` of channel ``i``; ÿ uses the input held since the last push."""
-        w = self.omega
-        acc = w * w * (self.u[i] - self.x[i]) - 2.0 * self.zeta * w * self.v[i]
-        return self.x[i], self.v[i], acc
+        w: cython.double = self.omega
+        x: cython.double = self.x[i]
+        v: cython.double = self.v[i]
+        u: cython.double = self.u[i]
+        acc: cython.double = w * w * (u - x) - 2.0 * self.zeta * w * v
+        return x, v, acc
 
+    @cython.ccall
     def push(self, values: Sequence[float]) -> None:
         """Advance one step with the raw commands ``values`` held over it."""
-        (a11, a12, a21, a22), (b1, b2) = self._ad, self._bd
-        for i, u in enumerate(values):
+        i: cython.Py_ssize_t
+        x: cython.double
+        v: cython.double
+        u: cython.double
+        for i in range(len(values)):
+            u = values[i]
             x, v = self.x[i], self.v[i]
-            self.x[i] = a11 * x + a12 * v + b1 * u
-            self.v[i] = a21 * x + a22 * v + b2 * u
+            self.x[i] = self._a11 * x + self._a12 * v + self._b1 * u
+            self.v[i] = self._a21 * x + self._a22 * v + self._b2 * u
             self.u[i] = u
 
 
@@ -245,9 +338,10 @@ def torque_limits(af: Airframe) -> tuple[float, float, float]:
     )
 
 
-def sat_dir(wanted: float, achieved: float, scale: float) -> int:
+@cython.ccall
+def sat_dir(wanted: cython.double, achieved: cython.double, scale: cython.double) -> cython.int:
     """+1 if a limit cut ``wanted`` from above, -1 from below, else 0 (relative tolerance)."""
-    tol = 1e-9 * (abs(wanted) + scale)
+    tol: cython.double = 1e-9 * (fabs(wanted) + scale)
     if wanted - achieved > tol:
         return 1
     if achieved - wanted > tol:
@@ -255,26 +349,20 @@ def sat_dir(wanted: float, achieved: float, scale: float) -> int:
     return 0
 
 
-class ActuatorFeedback:
-    """Receives the mixer's report from the stack (see :class:`fomav.control.stack.ControlStack`).
-
-    ``mixer_sat`` holds per ``(T, τφ, τθ, τψ)`` the sign of (wanted − achieved)
-    of the last mixed command; controllers use it for anti-windup at the next step.
-    """
-
-    mixer_sat: list[int]
-
-    def set_actuator_feedback(self, directions: Sequence[int]) -> None:
-        self.mixer_sat = list(directions)
-
-
 # --- the cascaded sliding-mode structure of eqs. (57)-(84) ---------------------
 
-class CascadedSlidingMode(ActuatorFeedback):
+# The internals' names per group and channel: "e_x" ... "sat_psi" (the log's keys)
+_GROUPS = ("e", "de", "S", "sigma", "U0", "U1", "U", "sat")
+INTERNAL_NAMES: tuple[tuple[str, ...], ...] = tuple(
+    tuple(f"{g}_{a}" for a in AXES) for g in _GROUPS)
+
+
+@cython.cclass
+class CascadedSlidingMode:
     """Outer loop x, y, z -> ``P`` -> ``T, φ_d, θ_d``; inner loop φ, θ, ψ -> torques.
 
     Per channel (eqs. 57-62, 63-64, 67-84, NOTES 1-4), with ``e`` the tracking
-    error (eqs. 53-56) and ``F`` the known drift of ``ë`` (:func:`model_drift`
+    error (eqs. 53-56) and ``F`` the known drift of ``ë`` (:meth:`drift`
     minus the reference acceleration)::
 
         S  = ë + κ2 sig(ė)^μ2 + κ1 sig(e)^μ1                  (57)-(62)
@@ -293,15 +381,49 @@ class CascadedSlidingMode(ActuatorFeedback):
     cut at the last step (own tilt/thrust/torque limits, or the mixer's
     report); the subclass then feeds zero instead of an input that would push
     further that way (conditional integration).
+
+    A compiled class (the per-step core); subclasses are plain Python classes
+    overriding the hooks below (:meth:`_integral`, :meth:`_switching`,
+    :meth:`_reset_operators`, :meth:`_add_internals`, :meth:`drift`). It
+    implements the optional part of :class:`fomav.control.base.ControllerBase`
+    (attitude target, actuator feedback, schema, tunable).
     """
 
     name: ClassVar[str] = "sliding"
+    # The gains file (subclasses): per-axis key -> (lo, hi), and the keys an optimiser moves.
+    AXIS_BOUNDS: ClassVar[Mapping[str, tuple[float, float]]] = {}  # noqa: RUF012
+    TUNED: ClassVar[tuple[str, ...]] = ()
+
+    af = cython.declare(object, visibility="public")
+    gains = cython.declare(object, visibility="public")
+    dt = cython.declare(cython.double, visibility="public")
+    k1 = cython.declare(list, visibility="public")
+    k2 = cython.declare(list, visibility="public")
+    mu1 = cython.declare(list, visibility="public")
+    mu2 = cython.declare(list, visibility="public")
+    eps = cython.declare(list, visibility="public")
+    tilt_max = cython.declare(cython.double, visibility="public")
+    thrust_min = cython.declare(cython.double, visibility="public")
+    thrust_max = cython.declare(cython.double, visibility="public")
+    tau_max = cython.declare(tuple, visibility="public")
+    J = cython.declare(tuple, visibility="public")
+    cmd_filter = cython.declare(CommandFilter, visibility="public")
     # Offboard attitude (φ_d, θ_d, T) replacing the outer loop's output; ψ_d stays ref.yaw.
     # Set through ControlStack.set_attitude_target (fomav.commander's SET_ATTITUDE_TARGET).
-    attitude_target: tuple[float, float, float] | None = None
-    # The gains file (subclasses): per-axis key -> (lo, hi), and the keys an optimiser moves.
-    AXIS_BOUNDS: ClassVar[Mapping[str, tuple[float, float]]] = {}
-    TUNED: ClassVar[tuple[str, ...]] = ()
+    attitude_target = cython.declare(object, visibility="public")
+    # memories carried over by a retune (fomav.params.live): steps, own and mixer saturation
+    _k = cython.declare(cython.long, visibility="public")
+    sat = cython.declare(list, visibility="public")
+    mixer_sat = cython.declare(list, visibility="public")
+    _drift: DriftModel
+    # per channel: κ1, κ2, μ1, μ2, the sig() core width and the core slopes eps^(μ-1)
+    _k1: cython.double[6]
+    _k2: cython.double[6]
+    _mu1: cython.double[6]
+    _mu2: cython.double[6]
+    _eps: cython.double[6]
+    _sl1: cython.double[6]
+    _sl2: cython.double[6]
 
     @classmethod
     def schema(cls) -> dict[str, Any]:
@@ -325,30 +447,47 @@ class CascadedSlidingMode(ActuatorFeedback):
         self.mu2 = [float(g["mu"]) for g in ax]
         self.mu1 = [lemma1_mu1(m) for m in self.mu2]
         self.eps = [float(g["sig_eps"]) for g in ax]
-        self._par = [  # per channel: κ1, κ2, μ1, μ2, eps and the two core slopes of sig()
-            (self.k1[i], self.k2[i], self.mu1[i], self.mu2[i], self.eps[i],
-             self.eps[i] ** (self.mu1[i] - 1.0) if self.eps[i] > 0 else 0.0,
-             self.eps[i] ** (self.mu2[i] - 1.0) if self.eps[i] > 0 else 0.0)
-            for i in range(6)
-        ]
+        self._k1, self._k2, self._mu1, self._mu2 = self.k1, self.k2, self.mu1, self.mu2
+        self._eps = self.eps
+        self._sl1 = [e ** (m - 1.0) if e > 0 else 0.0 for e, m in zip(self.eps, self.mu1,
+                                                                        strict=True)]
+        self._sl2 = [e ** (m - 1.0) if e > 0 else 0.0 for e, m in zip(self.eps, self.mu2,
+                                                                        strict=True)]
         self.tilt_max, self.thrust_min, self.thrust_max = limit_values(gains, airframe)
         self.tau_max = torque_limits(airframe)
         cf = gains["command_filter"]
         self.cmd_filter = CommandFilter(float(cf["omega"]), float(cf["zeta"]), dt, 2)
         self.J = (airframe.Jxx, airframe.Jyy, airframe.Jzz)
+        self._drift = drift_model(airframe)
+        self.attitude_target = None
         self.reset()
 
     # subclass hooks ----------------------------------------------------------
+    @cython.ccall
     def _reset_operators(self) -> None:
         """Forget the memories of the integral term and switching part."""
 
-    def _integral(self, s: list[float], sat: list[int]) -> list[float]:
+    @cython.ccall
+    def _integral(self, s: list, sat: list) -> list:
         """``Λ D^(β-1) S_I`` per channel at this step (inputs ``S``)."""
         return [0.0] * 6
 
-    def _switching(self, sigma: list[float], sat: list[int]) -> list[float]:
+    @cython.ccall
+    def _switching(self, sigma: list, sat: list) -> list:
         """``U1`` per channel at this step (inputs ``σ``)."""
         raise NotImplementedError
+
+    @cython.ccall
+    def _add_internals(self, internals: dict) -> None:
+        """Add the subclass's own internals after the base ones (``e_x`` ... ``sat_psi``)."""
+
+    @cython.ccall
+    def drift(self, vel: tuple, rates: tuple, omega_r: cython.double
+              ) -> tuple[cython.double, cython.double, cython.double, cython.double,
+                         cython.double, cython.double]:
+        """``F``: the known drift of each channel (:func:`model_drift` of the airframe)."""
+        return self._drift.terms(vel[0], vel[1], vel[2], rates[0], rates[1], rates[2],
+                                 omega_r)
 
     # -------------------------------------------------------------------------
     def reset(self) -> None:
@@ -358,100 +497,122 @@ class CascadedSlidingMode(ActuatorFeedback):
         self.cmd_filter.reset()
         self._reset_operators()
 
-    def _sat_directions(self) -> list[int]:
+    def set_actuator_feedback(self, directions: Sequence[int]) -> None:
+        """The mixer's report of the last step (:class:`fomav.control.base.ControllerBase`)."""
+        self.mixer_sat = list(directions)
+
+    @cython.ccall
+    def _sat_directions(self) -> list:
         """Own-limit directions of the last step merged with the mixer's report."""
         ms = self.mixer_sat
         own = self.sat
         return [own[0], own[1], own[2] or ms[0], own[3] or ms[1], own[4] or ms[2],
                 own[5] or ms[3]]
 
+    @cython.boundscheck(False)
+    @cython.wraparound(False)
     def update(self, state: VehicleState, ref: Reference) -> Command:
         """One step of eqs. (53)-(84) for all six channels."""
-        cf = self.cmd_filter
-        euler = state.euler
+        cf: CommandFilter = self.cmd_filter
+        euler: tuple = state.euler
         if self._k == 0:  # start the command filter at the measured attitude: e_φ(0) = 0
             cf.reset(euler[:2])
         self._k += 1
-        fphi, fthe = cf.output(0), cf.output(1)
-        rp, rv, ra = ref.pos, ref.vel, ref.acc
-        pos, vel, rates, acc, eacc = (state.pos, state.vel, state.euler_rate, state.acc,
-                                      state.euler_acc)
-        e = [pos[0] - rp[0], pos[1] - rp[1], pos[2] - rp[2],  # (53)-(56)
-             euler[0] - fphi[0], euler[1] - fthe[0], wrap_pi(euler[2] - ref.yaw)]
-        de = [vel[0] - rv[0], vel[1] - rv[1], vel[2] - rv[2],
-              rates[0] - fphi[1], rates[1] - fthe[1], rates[2] - ref.yaw_rate]
-        ddr = (ra[0], ra[1], ra[2], fphi[2], fthe[2], ref.yaw_acc)
-        dde = (acc[0] - ra[0], acc[1] - ra[1], acc[2] - ra[2],
-               eacc[0] - fphi[2], eacc[1] - fthe[2], eacc[2] - ref.yaw_acc)
-        drift = model_drift(self.af, vel, rates, state.omega_r)
+        fphi = cf.output(0)
+        fthe = cf.output(1)
+        rp: tuple = ref.pos
+        rv: tuple = ref.vel
+        ra: tuple = ref.acc
+        pos: tuple = state.pos
+        vel: tuple = state.vel
+        rates: tuple = state.euler_rate
+        acc: tuple = state.acc
+        eacc: tuple = state.euler_acc
+        yaw: cython.double = ref.yaw
+        e: cython.double[6] = [pos[0] - rp[0], pos[1] - rp[1], pos[2] - rp[2],  # (53)-(56)
+                               euler[0] - fphi[0], euler[1] - fthe[0], wrap_pi(euler[2] - yaw)]
+        de: cython.double[6] = [vel[0] - rv[0], vel[1] - rv[1], vel[2] - rv[2],
+                                rates[0] - fphi[1], rates[1] - fthe[1], rates[2] - ref.yaw_rate]
+        ddr: cython.double[6] = [ra[0], ra[1], ra[2], fphi[2], fthe[2], ref.yaw_acc]
+        dde: cython.double[6] = [acc[0] - ra[0], acc[1] - ra[1], acc[2] - ra[2],
+                                 eacc[0] - fphi[2], eacc[1] - fthe[2], eacc[2] - ref.yaw_acc]
+        drift = self.drift(vel, rates, state.omega_r)
+        fd: cython.double[6] = [drift[0], drift[1], drift[2], drift[3], drift[4], drift[5]]
 
-        nom: list[float] = []
-        s: list[float] = []
-        for (k1, k2, mu1, mu2, eps, sl1, sl2), ei, dei, ddei in zip(  # noqa: B905 (all 6)
-                self._par, e, de, dde):
+        nom: cython.double[6] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+        s: cython.double[6] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+        i: cython.Py_ssize_t
+        a: cython.double
+        n1: cython.double
+        n2: cython.double
+        for i in range(6):
             # κ2 sig(ė)^μ2 + κ1 sig(e)^μ1, sig() inlined (see sig()) for speed
-            a = abs(dei)
-            n2 = a**mu2 if a >= eps else a * sl2
-            a = abs(ei)
-            n1 = a**mu1 if a >= eps else a * sl1
-            ni = (k2 * n2 if dei >= 0.0 else -k2 * n2) + (k1 * n1 if ei >= 0.0 else -k1 * n1)
-            nom.append(ni)
-            s.append(ddei + ni)  # (57)-(62)
+            a = fabs(de[i])
+            n2 = a ** self._mu2[i] if a >= self._eps[i] else a * self._sl2[i]
+            a = fabs(e[i])
+            n1 = a ** self._mu1[i] if a >= self._eps[i] else a * self._sl1[i]
+            nom[i] = ((self._k2[i] * n2 if de[i] >= 0.0 else -self._k2[i] * n2)
+                      + (self._k1[i] * n1 if e[i] >= 0.0 else -self._k1[i] * n1))
+            s[i] = dde[i] + nom[i]  # (57)-(62)
         sat = self._sat_directions()
-        integ = self._integral(s, sat)
-        sigma = [s[0] + integ[0], s[1] + integ[1], s[2] + integ[2],  # (16), (63)-(64)
-                 s[3] + integ[3], s[4] + integ[4], s[5] + integ[5]]
-        u1 = self._switching(sigma, sat)  # (22) / (13)
-        u0 = [ddr[0] - drift[0] - nom[0] - integ[0], ddr[1] - drift[1] - nom[1] - integ[1],
-              ddr[2] - drift[2] - nom[2] - integ[2], ddr[3] - drift[3] - nom[3] - integ[3],
-              ddr[4] - drift[4] - nom[4] - integ[4], ddr[5] - drift[5] - nom[5] - integ[5]]
-        u = [u0[0] + u1[0], u0[1] + u1[1], u0[2] + u1[2],  # (21), NOTES 1-3
-             u0[3] + u1[3], u0[4] + u1[4], u0[5] + u1[5]]
+        integ_l = self._integral([s[0], s[1], s[2], s[3], s[4], s[5]], sat)
+        integ: cython.double[6] = [integ_l[0], integ_l[1], integ_l[2], integ_l[3],
+                                   integ_l[4], integ_l[5]]
+        sigma: cython.double[6] = [s[0] + integ[0], s[1] + integ[1], s[2] + integ[2],
+                                   s[3] + integ[3], s[4] + integ[4], s[5] + integ[5]]
+        u1_l = self._switching([sigma[0], sigma[1], sigma[2], sigma[3], sigma[4], sigma[5]],
+                               sat)  # (22) / (13)
+        u1: cython.double[6] = [u1_l[0], u1_l[1], u1_l[2], u1_l[3], u1_l[4], u1_l[5]]
+        u0: cython.double[6] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+        u: cython.double[6] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+        for i in range(6):
+            u0[i] = ddr[i] - fd[i] - nom[i] - integ[i]
+            u[i] = u0[i] + u1[i]  # (21), NOTES 1-3
 
-        g = self.af.g
-        thrust, phi_d, theta_d, p_ach = thrust_attitude(
+        g: cython.double = self.af.g
+        thrust, phi_d, theta_d, pax, pay, paz = _thrust_attitude(
             u[0], u[1], u[2], euler[2], self.af.mass, g,
             self.tilt_max, self.thrust_min, self.thrust_max,
         )
         if self.attitude_target is not None:
             phi_d, theta_d, thrust = self.attitude_target
         cf.push((phi_d, theta_d))
-        (jx, jy, jz), (lx, ly, lz) = self.J, self.tau_max
-        wx, wy, wz = jx * u[3], jy * u[4], jz * u[5]  # τ = J U (76, 79, 82), then the limits
-        tx, ty, tz = min(max(wx, -lx), lx), min(max(wy, -ly), ly), min(max(wz, -lz), lz)
-        own = self.sat = [sat_dir(u[0], p_ach[0], g), sat_dir(u[1], p_ach[1], g),
-                          sat_dir(u[2], p_ach[2], g), sat_dir(wx, tx, lx), sat_dir(wy, ty, ly),
-                          sat_dir(wz, tz, lz)]
-        internals = self._internals(e, de, s, sigma, u0, u1, u, sat)
+        jx: cython.double
+        jy: cython.double
+        jz: cython.double
+        lx: cython.double
+        ly: cython.double
+        lz: cython.double
+        jx, jy, jz = self.J
+        lx, ly, lz = self.tau_max
+        wx: cython.double = jx * u[3]  # τ = J U (76, 79, 82), then the limits
+        wy: cython.double = jy * u[4]
+        wz: cython.double = jz * u[5]
+        tx: cython.double = min(max(wx, -lx), lx)
+        ty: cython.double = min(max(wy, -ly), ly)
+        tz: cython.double = min(max(wz, -lz), lz)
+        own = self.sat = [sat_dir(u[0], pax, g), sat_dir(u[1], pay, g), sat_dir(u[2], paz, g),
+                          sat_dir(wx, tx, lx), sat_dir(wy, ty, ly), sat_dir(wz, tz, lz)]
+        internals: dict = {}
+        _put6(internals, INTERNAL_NAMES[0], e)
+        _put6(internals, INTERNAL_NAMES[1], de)
+        _put6(internals, INTERNAL_NAMES[2], s)
+        _put6(internals, INTERNAL_NAMES[3], sigma)
+        _put6(internals, INTERNAL_NAMES[4], u0)
+        _put6(internals, INTERNAL_NAMES[5], u1)
+        _put6(internals, INTERNAL_NAMES[6], u)
+        names: tuple = INTERNAL_NAMES[7]
+        for i in range(6):  # sat as -1/0/+1 floats
+            internals[names[i]] = float(sat[i])
+        self._add_internals(internals)
         internals["sat_thrust"] = float(self.mixer_sat[0] != 0 or own[2] != 0)
         return Command(thrust, (tx, ty, tz), (phi_d, theta_d, ref.yaw), internals)
 
-    def _internals(self, e, de, s, sigma, u0, u1, u, sat) -> dict[str, float]:
-        """Stable names ``e_x ... sat_psi`` for the log (sat as -1/0/+1 floats)."""
-        return _internals_dict(e, de, s, sigma, u0, u1, u, sat)
 
-
-def _gen_internals_dict(extra: tuple[tuple[str, str], ...] = ()) -> Any:
-    """``(e, de, S, σ, U0, U1, U, sat, *extra) -> {"e_x": e[0], ..., "sat_psi": float(sat[5])}``.
-
-    Generated once as one dict display (constant keys): about twice as fast per
-    step as ``dict(zip(keys, values))`` over the 48 values. ``extra`` adds
-    ``(group, argument)`` pairs after ``sat`` (FORITSM's ``SI``), same key order
-    as adding them one by one.
-    """
-    groups = ("e", "de", "S", "sigma", "U0", "U1", "U", "sat")
-    args = ("e", "de", "s", "sigma", "u0", "u1", "u", "sat")
-    groups += tuple(g for g, _ in extra)
-    args += tuple(a for _, a in extra)
-    items = []
-    for g, a in zip(groups, args, strict=True):
-        for i, axis in enumerate(AXES):
-            value = f"float({a}[{i}])" if g == "sat" else f"{a}[{i}]"
-            items.append(f"{(g + '_' + axis)!r}: {value}")
-    src = f"def internals({', '.join(args)}):\n    return {{{', '.join(items)}}}\n"
-    namespace: dict[str, Any] = {}
-    exec(compile(src, "<sliding internals>", "exec"), namespace)
-    return namespace["internals"]
-
-
-_internals_dict = _gen_internals_dict()
+@cython.cfunc
+@cython.inline
+def _put6(internals: dict, names: tuple, values: cython.p_double) -> cython.void:
+    """``internals[names[i]] = values[i]`` for the six channels."""
+    i: cython.Py_ssize_t
+    for i in range(6):
+        internals[names[i]] = values[i]

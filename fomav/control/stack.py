@@ -15,7 +15,9 @@ identically. Per step it
 
 The controller is any object with ``reset`` and ``update``; what else the stack
 uses of it is declared by :class:`fomav.control.base.ControllerBase` and looked
-up once per controller (:func:`fomav.control.base.controller_hooks`).
+up once per controller (:func:`fomav.control.base.controller_hooks`). The stack
+is part of the per-step core (mavshared.compiled); the controller it calls may
+be compiled (the built-in ones) or plain Python.
 
 On the ground below hover thrust the flight controller calls :meth:`ControlStack.hold`
 instead (ground handling: the controller's memories are held at reset, the
@@ -26,14 +28,29 @@ from __future__ import annotations
 
 import math
 
+import cython
+
 from fomav.control.airframe import Airframe
 from fomav.control.base import Command, Controller, Reference, VehicleState, controller_hooks
-from fomav.control.mixer import Mixer, MixResult
+from fomav.control.mixer import Mixer
 from fomav.estimator.rate_derivative import DEFAULT_CUTOFF_HZ, RateDerivative
 
 
+@cython.final
+@cython.cclass
 class ControlStack:
     """``update(state, ref) -> (motor commands in [0, 1], Command)``."""
+
+    controller = cython.declare(object, visibility="readonly")  # set_controller() changes it
+    af = cython.declare(object, visibility="readonly")
+    dt = cython.declare(cython.double, visibility="readonly")
+    mixer = cython.declare(object, visibility="readonly")
+    derivative = cython.declare(object, visibility="readonly")
+    last_mix = cython.declare(object, visibility="readonly")  # MixResult of the last step
+    _hooks: object  # ControllerHooks of the controller
+    _lag: cython.double
+    _spin: list
+    _omega: list
 
     def __init__(
         self, controller: Controller, airframe: Airframe, dt: float,
@@ -46,7 +63,7 @@ class ControlStack:
         self._lag = 1.0 - math.exp(-dt / tau) if tau > 0 else 1.0
         self._spin = [-r.spin for r in airframe.rotors]  # Ω_r = Σ −spin_i ω_i
         self._hooks = controller_hooks(controller)
-        self.last_mix: MixResult | None = None
+        self.last_mix = None
         self.reset()
 
     def reset(self) -> None:
@@ -80,14 +97,26 @@ class ControlStack:
 
     @property
     def omega_r(self) -> float:
-        """Ω_r from the modelled rotor speeds, rad/s (``update`` inlines the same sum)."""
-        return sum([s * w for s, w in zip(self._spin, self._omega, strict=True)])
+        """Ω_r from the modelled rotor speeds, rad/s."""
+        return self._omega_r()
+
+    @cython.cfunc
+    def _omega_r(self) -> cython.double:
+        """``Σ −spin_i ω_i`` left to right, as Python's ``sum`` adds."""
+        total: cython.double = 0.0
+        i: cython.Py_ssize_t
+        s: cython.double
+        w: cython.double
+        for i in range(len(self._omega)):
+            s, w = self._spin[i], self._omega[i]
+            total += s * w
+        return total
 
     def update(self, state: VehicleState, ref: Reference) -> tuple[list[float], Command]:
         state.euler_acc = self.derivative.step(state.euler_rate)  # type: ignore[assignment]
-        omega = self._omega
-        omega_r = state.omega_r = sum([s * w for s, w in zip(self._spin, omega)])  # noqa: B905
-        return self._output(self.controller.update(state, ref), omega, omega_r)
+        omega_r: cython.double = self._omega_r()
+        state.omega_r = omega_r
+        return self._output(self.controller.update(state, ref), self._omega, omega_r)
 
     def finish_step(self) -> None:
         """The controller's work of this step that only its next step needs, if it has any.
@@ -119,7 +148,8 @@ class ControlStack:
         """
         state.euler_acc = self.derivative.step(state.euler_rate)  # type: ignore[assignment]
         omega = self._omega
-        omega_r = state.omega_r = self.omega_r
+        omega_r: cython.double = self._omega_r()
+        state.omega_r = omega_r
         ctrl = self.controller
         ctrl.reset()
         cmd = ctrl.update(state, ref)
@@ -136,15 +166,27 @@ class ControlStack:
         cmd.internals["ground_hold"] = 1.0
         return self._output(cmd, omega, omega_r)
 
-    def _output(self, cmd: Command, omega: list[float],
-                omega_r: float) -> tuple[list[float], Command]:
+    @cython.cfunc
+    def _output(self, cmd: Command, omega: list,
+                omega_r: cython.double) -> tuple:
         """Mix, feed the saturation back, advance the rotor model; log the mixer."""
         mix = self.mixer.mix(cmd.thrust, cmd.torque)
         feedback = self._hooks.feedback
         if feedback is not None:
             feedback(mix.direction)
-        lag = self._lag
-        self._omega = [w + lag * (wc - w) for w, wc in zip(omega, mix.omega, strict=True)]
+        lag: cython.double = self._lag
+        wanted: list = mix.omega
+        n: cython.Py_ssize_t = len(omega)
+        if len(wanted) != n:
+            raise ValueError(f"the mixer gave {len(wanted)} rotor speeds for {n} rotors")
+        new: list = [0.0] * n
+        i: cython.Py_ssize_t
+        w: cython.double
+        wc: cython.double
+        for i in range(n):
+            w, wc = omega[i], wanted[i]
+            new[i] = w + lag * (wc - w)
+        self._omega = new
         self.last_mix = mix
         internals = cmd.internals
         achieved = mix.achieved

@@ -9,7 +9,8 @@ difference and low-pass it with a first-order lag of cutoff ``f_c``::
 i.e. ``s/(1 + s/ω_c)`` with a ZOH-exact pole. The default ``f_c = 30 Hz``
 (lag ≈ 5 ms) sits above the attitude loop's bandwidth and the motor lag's
 corner (1/(2π·15 ms) ≈ 10.6 Hz) and well below the 250 Hz Nyquist rate of a
-500 Hz loop, where gyro noise, amplified by differentiation, lives.
+500 Hz loop, where gyro noise, amplified by differentiation, lives. Part of the
+per-step core (mavshared.compiled).
 """
 
 from __future__ import annotations
@@ -17,12 +18,24 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+import cython
+
 DEFAULT_CUTOFF_HZ = 30.0
 
 
+@cython.final
+@cython.cclass
 class RateDerivative:
     """Per-channel filtered derivative; the first sample gives 0 (no history yet)."""
 
+    dt = cython.declare(cython.double, visibility="readonly")
+    cutoff_hz = cython.declare(cython.double, visibility="readonly")
+    n = cython.declare(cython.Py_ssize_t, visibility="readonly")
+    _a: cython.double
+    _prev: list  # None before the first sample
+    _y: list
+
+    @cython.annotation_typing(False)  # Python's types: the arguments are checked
     def __init__(self, dt: float, cutoff_hz: float = DEFAULT_CUTOFF_HZ, channels: int = 3) -> None:
         if dt <= 0 or cutoff_hz <= 0:
             raise ValueError("dt and cutoff_hz must be > 0")
@@ -31,17 +44,25 @@ class RateDerivative:
         self.reset()
 
     def reset(self) -> None:
-        self._prev: list[float] | None = None
+        self._prev = None
         self._y = [0.0] * self.n
 
-    def step(self, x: Sequence[float]) -> tuple[float, ...]:
+    @cython.ccall
+    def step(self, x: Sequence[float]) -> tuple:
         """New sample ``x`` (e.g. Euler rates, rad/s) -> filtered derivative (rad/s²)."""
-        prev = self._prev
+        prev: list = self._prev
         if prev is None:
             self._prev = list(x)
             return tuple(self._y)
-        a, inv_dt, y = self._a, 1.0 / self.dt, self._y
+        a: cython.double = self._a
+        inv_dt: cython.double = 1.0 / self.dt
+        y: list = self._y
+        i: cython.Py_ssize_t
+        xi: cython.double
+        pi: cython.double
+        yi: cython.double
         for i in range(self.n):
-            y[i] += a * ((x[i] - prev[i]) * inv_dt - y[i])
+            xi, pi, yi = x[i], prev[i], y[i]
+            y[i] = yi + a * ((xi - pi) * inv_dt - yi)
             prev[i] = x[i]
         return tuple(y)

@@ -458,10 +458,16 @@ class _IntegralHistory:
     @cython.ccall
     @cython.boundscheck(False)
     @cython.wraparound(False)
+    @cython.initializedcheck(False)
     def take(self, f: cython.double[:], n: cython.long) -> None:
         """Sample ``f`` (``channels`` finite values) at step ``n`` into the memory."""
-        ch: cython.Py_ssize_t = self.prev.shape[0]
-        k: cython.Py_ssize_t = self.state.shape[1]
+        st: cython.double[:, ::1] = self.state
+        decay: cython.double[:, ::1] = self.decay
+        g_prev: cython.double[:, ::1] = self.g_prev
+        g_new: cython.double[:, ::1] = self.g_new
+        prev: cython.double[::1] = self.prev
+        ch: cython.Py_ssize_t = prev.shape[0]
+        k: cython.Py_ssize_t = st.shape[1]
         c: cython.Py_ssize_t
         j: cython.Py_ssize_t
         p: cython.double
@@ -469,35 +475,41 @@ class _IntegralHistory:
         v: cython.double
         if n > 0:
             for c in range(ch):
-                p = self.prev[c]
+                p = prev[c]
                 x = f[c]
                 for j in range(k):  # st *= decay; st += g_prev prev; st += g_new f
-                    v = self.state[c, j] * self.decay[c, j]
-                    v = v + self.g_prev[c, j] * p
-                    self.state[c, j] = v + self.g_new[c, j] * x
-            _row_sums(self.state, self.hist)
+                    v = st[c, j] * decay[c, j]
+                    v = v + g_prev[c, j] * p
+                    st[c, j] = v + g_new[c, j] * x
+            _row_sums(st, self.hist)
             if n % _FLUSH_EVERY == 0:
                 for c in range(ch):
                     for j in range(k):
-                        if fabs(self.state[c, j]) < _TINY:
-                            self.state[c, j] = 0.0
+                        if fabs(st[c, j]) < _TINY:
+                            st[c, j] = 0.0
         for c in range(ch):
-            self.prev[c] = f[c]
+            prev[c] = f[c]
 
     @cython.ccall
     @cython.boundscheck(False)
     @cython.wraparound(False)
+    @cython.initializedcheck(False)
     def affine(self, gain: cython.double[:], offset: cython.double[:]) -> None:
         """``gain = c_new``, ``offset = c_prev·prev + hist`` (no starting correction, n > 0)."""
+        c_new: cython.double[::1] = self.c_new
+        c_prev: cython.double[::1] = self.c_prev
+        prev: cython.double[::1] = self.prev
+        hist: cython.double[::1] = self.hist
         c: cython.Py_ssize_t
-        for c in range(self.prev.shape[0]):
-            gain[c] = self.c_new[c]
-            offset[c] = self.c_prev[c] * self.prev[c] + self.hist[c]
+        for c in range(prev.shape[0]):
+            gain[c] = c_new[c]
+            offset[c] = c_prev[c] * prev[c] + hist[c]
 
 
 @cython.cfunc
 @cython.boundscheck(False)
 @cython.wraparound(False)
+@cython.initializedcheck(False)
 def _row_sums(st: cython.double[:, ::1], out: cython.double[::1]) -> cython.void:
     """``out = st @ ones`` summed in the order of numpy's ``np.dot`` with OpenBLAS.
 

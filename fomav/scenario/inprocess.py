@@ -6,7 +6,9 @@ Orchestration (it may import both ``sim`` and ``fomav``): physics at
 scenario's disturbances evaluated at every physics step, and ideal sensors:
 true position, velocity, Euler angles and rates, and ``acc`` from the
 accelerometer path the SITL pair uses (specific force rotated to the world plus
-gravity). Returns a transport-neutral :class:`RunResult`.
+gravity). Returns a transport-neutral :class:`RunResult`. Part of the per-step
+core (mavshared.compiled): the loop runs compiled, calling the compiled model,
+stack and recorder.
 """
 
 from __future__ import annotations
@@ -17,6 +19,8 @@ import time
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
+
+import cython
 
 from fomav.control import build_controller
 from fomav.control.airframe import load_airframe
@@ -76,9 +80,9 @@ def run_in_process(scenario: Scenario, controller: str | None = None,
     params, dist = sim_inputs(scenario)
     airframe = load_airframe(scenario.vehicle)
     rates = scenario.rates
-    dt_phys = 1.0 / rates.physics
-    n_sub = rates.substeps
-    dt_ctrl = n_sub * dt_phys
+    dt_phys: cython.double = 1.0 / rates.physics
+    n_sub: cython.Py_ssize_t = rates.substeps
+    dt_ctrl: cython.double = n_sub * dt_phys
     ctrl = build_controller(scenario, airframe, dt_ctrl, controller, gains)
     stack = ControlStack(ctrl, airframe, dt_ctrl)
     init = scenario.initial_state
@@ -87,25 +91,35 @@ def run_in_process(scenario: Scenario, controller: str | None = None,
         quad.ground_z = 0.0
     reference = scenario.reference
     horizon = scenario.duration if duration is None else duration
-    n_steps = max(1, round(horizon * rates.control))
+    n_steps: cython.Py_ssize_t = max(1, round(horizon * rates.control))
     recorder = RunRecorder()
     bar = _progress_bar(n_steps * dt_ctrl, progress)
-    every = max(1, round(PROGRESS_EVERY * rates.control))
-    g = params.g
-    lost_e2 = LOST_POSITION_ERROR**2
+    every: cython.Py_ssize_t = max(1, round(PROGRESS_EVERY * rates.control))
+    g: cython.double = params.g
+    lost_e2: cython.double = LOST_POSITION_ERROR**2
     diverged_at = None
     wall0 = time.perf_counter()
     apply = dist.apply  # the simulator's own per-step hook: wind, payload, motors, D
     step = quad.step
+    update = stack.update
+    sample = reference.sample
+    record = recorder.add
     interrupted = False
+    k: cython.Py_ssize_t
+    j: cython.Py_ssize_t
+    t: cython.double
+    ex: cython.double
+    ey: cython.double
+    ez: cython.double
     try:  # Ctrl-C: stop here and keep what was flown (the runner scores and writes it)
         for k in range(n_steps):
             t = k * dt_ctrl
-            s = quad.state
+            s: list = quad.state
             pos, vel = (s[0], s[1], s[2]), (s[3], s[4], s[5])
             euler, euler_rate = (s[6], s[7], s[8]), (s[9], s[10], s[11])
-            ref = reference.sample(t)
-            ex, ey, ez = pos[0] - ref.pos[0], pos[1] - ref.pos[1], pos[2] - ref.pos[2]
+            ref = sample(t)
+            rp = ref.pos
+            ex, ey, ez = pos[0] - rp[0], pos[1] - rp[1], pos[2] - rp[2]
             if not (ex * ex + ey * ey + ez * ez < lost_e2
                     and abs(s[6]) < LOST_TILT and abs(s[7]) < LOST_TILT):
                 diverged_at = t  # NaN fails every comparison above and lands here too
@@ -113,13 +127,13 @@ def run_in_process(scenario: Scenario, controller: str | None = None,
             fb = quad.specific_force_body()
             aw = body_to_world(euler_to_matrix(s[6], s[7], s[8]), fb)
             state = VehicleState(t, pos, vel, (aw[0], aw[1], aw[2] - g), euler, euler_rate)
-            motors, cmd = stack.update(state, ref)
+            motors, cmd = update(state, ref)
             d0 = apply(quad, t)
             step(dt_phys, motors, d0)
             for j in range(1, n_sub):
                 step(dt_phys, motors, apply(quad, t + j * dt_phys))
-            recorder.add(t, pos, vel, euler, euler_rate, ref, cmd.attitude_target, cmd.thrust,
-                         cmd.torque, motors, d0, cmd.internals)
+            record(t, pos, vel, euler, euler_rate, ref, cmd.attitude_target, cmd.thrust,
+                   cmd.torque, motors, d0, cmd.internals)
             if bar is not None and (k + 1) % every == 0:
                 wall = time.perf_counter() - wall0
                 bar.update(round((k + 1) * dt_ctrl - bar.n, 6))
@@ -143,6 +157,6 @@ def run_in_process(scenario: Scenario, controller: str | None = None,
         "real_time_factor": flown / wall if wall > 0 else math.inf,
         "nan_motor_commands": quad.nan_commands,
         "interrupted": interrupted,
-        "not_applied": [k for k in ("sensors", "link_faults") if getattr(scenario, k)],
+        "not_applied": [key for key in ("sensors", "link_faults") if getattr(scenario, key)],
     }
     return recorder.build(meta, diverged_at)

@@ -1,3 +1,4 @@
+# cython: annotation_typing=False
 """Reference trajectories with analytic derivatives (the controllers need feedforward).
 
 Each generator maps time to a :class:`fomav.control.base.Reference`: position,
@@ -8,7 +9,10 @@ loader. All math is plain floats: ``sample`` runs every control step.
 
 The paper's figures are missing, so the paper scenarios fly the ``helix`` below
 with ``radius 1 m, omega 0.5 rad/s, climb 0.1 m/s`` and
-``ψ_d = 0.5 sin(0.5 t)`` (see ``docs/scenarios.md`` for why).
+``ψ_d = 0.5 sin(0.5 t)`` (see ``docs/scenarios.md`` for why). Part of the
+per-step core (mavshared.compiled): ``sample`` runs compiled, on C doubles; the
+rest (the scenario's validation) keeps Python's argument types (the directive on
+the first line; ``annotation_typing(True)`` where C types are wanted).
 """
 
 from __future__ import annotations
@@ -18,6 +22,9 @@ import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import Any, ClassVar
+
+import cython
+from cython.cimports.libc.math import cos, sin
 
 from fomav.control.base import Reference
 from fomav.scenario.validate import Ctx, KeyPath, Vec3, mapping, number, sequence, string, vec3
@@ -72,13 +79,15 @@ class YawProfile:
     omega: float = 0.0
     phase: float = 0.0
 
+    @cython.annotation_typing(True)
     def at(self, t: float) -> tuple[float, float, float]:
         """``(ψ_d, ψ̇_d, ψ̈_d)`` at ``t``."""
-        a = self.omega * t + self.phase
-        s, c = math.sin(a), math.cos(a)
-        w = self.omega
-        return (self.offset + self.amplitude * s, self.amplitude * w * c,
-                -self.amplitude * w * w * s)
+        w: cython.double = self.omega
+        amp: cython.double = self.amplitude
+        a: cython.double = w * t + self.phase
+        s: cython.double = sin(a)
+        c: cython.double = cos(a)
+        return (self.offset + amp * s, amp * w * c, -amp * w * w * s)
 
     @classmethod
     def parse(cls, ctx: Ctx, value: Any, path: KeyPath) -> YawProfile:
@@ -182,11 +191,16 @@ class Helix(ReferenceGenerator):
     type_name: ClassVar[str] = "helix"
     keys: ClassVar[tuple[str, ...]] = ("center", "radius", "omega", "phase", "z0", "climb", "yaw")
 
+    @cython.annotation_typing(True)
     def sample(self, t: float) -> Reference:
-        a = self.omega * t + self.phase
-        c, s = math.cos(a), math.sin(a)
-        r, w = self.radius, self.omega
+        r: cython.double = self.radius
+        w: cython.double = self.omega
+        a: cython.double = w * t + self.phase
+        c: cython.double = cos(a)
+        s: cython.double = sin(a)
         psi, dpsi, ddpsi = self.yaw.at(t)
+        cx: cython.double
+        cy: cython.double
         cx, cy = self.center
         return Reference(  # positional (pos, vel, acc, ψ, ψ̇, ψ̈): it runs every control step
             (cx + r * c, cy + r * s, self.z0 + self.climb * t),
@@ -226,10 +240,13 @@ class FigureEight(ReferenceGenerator):
     type_name: ClassVar[str] = "figure8"
     keys: ClassVar[tuple[str, ...]] = ("center", "a", "b", "omega", "yaw")
 
+    @cython.annotation_typing(True)
     def sample(self, t: float) -> Reference:
-        w = self.omega
-        s1, c1 = math.sin(w * t), math.cos(w * t)
-        s2, c2 = math.sin(2 * w * t), math.cos(2 * w * t)
+        w: cython.double = self.omega
+        s1: cython.double = sin(w * t)
+        c1: cython.double = cos(w * t)
+        s2: cython.double = sin(2 * w * t)
+        c2: cython.double = cos(2 * w * t)
         psi, dpsi, ddpsi = self.yaw.at(t)
         cx, cy, cz = self.center
         return Reference(  # positional (pos, vel, acc, ψ, ψ̇, ψ̈)

@@ -3,16 +3,19 @@
 Metrics, plots and reports take a :class:`RunResult` only, so both transports
 are scored by the same code. One row per control step ``k`` at ``t_k``: the
 state the controller saw, the reference, and the command it produced (held
-until ``t_{k+1}``). Paper frame (NWU, z up), SI, rad.
+until ``t_{k+1}``). Paper frame (NWU, z up), SI, rad. The recorder is part of
+the per-step core (mavshared.compiled).
 """
 
 from __future__ import annotations
 
 import math
 from array import array
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+import cython
 import numpy as np
 
 # Column layout of a recorded row, in RunRecorder.add's order: (series name, width).
@@ -57,6 +60,8 @@ class RunResult:
         return float(self.t[1] - self.t[0]) if len(self) > 1 else float("nan")
 
 
+@cython.final
+@cython.cclass
 class RunRecorder:
     """Collects rows during a run (cheap), builds the arrays once at the end.
 
@@ -66,10 +71,14 @@ class RunRecorder:
     instead of a conversion of 80,000 tuples.
     """
 
+    internal_names = cython.declare(object, visibility="public")  # list[str] or None
+    _data: object  # array('d'): ROW_LAYOUT columns, row after row
+    _internal: object  # array('d'): internal_names columns, row after row
+
     def __init__(self) -> None:
-        self._data = array("d")  # ROW_LAYOUT columns, row after row
-        self._internal = array("d")  # internal_names columns, row after row
-        self.internal_names: list[str] | None = None
+        self._data = array("d")
+        self._internal = array("d")
+        self.internal_names = None
 
     def __len__(self) -> int:
         """Rows recorded (an interrupted :meth:`add` counts only if it kept both parts)."""
@@ -78,8 +87,11 @@ class RunRecorder:
             n = min(n, len(self._internal) // len(self.internal_names))
         return n
 
-    def add(self, t: float, pos, vel, euler, euler_rate, ref, att_target, thrust: float,
-            torque, motor_cmd, disturbance, internals: dict[str, float]) -> None:
+    def add(self, t: float, pos: Sequence[float], vel: Sequence[float],
+            euler: Sequence[float], euler_rate: Sequence[float], ref: Any,
+            att_target: Sequence[float], thrust: float, torque: Sequence[float],
+            motor_cmd: Sequence[float], disturbance: Sequence[float],
+            internals: Mapping[str, float]) -> None:
         """Record control step ``t``; sequences of floats, ``ref`` a control Reference.
 
         ``internals`` keeps the names of the first step; a step whose names differ

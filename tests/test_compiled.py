@@ -147,3 +147,37 @@ def test_fractional_integrals_agree_plain_and_compiled() -> None:
                                       check=True).stdout) for pure in (True, False)]
     assert runs[0]["k_mod_4"] == [0, 1, 2, 3]
     assert runs[0] == runs[1]
+
+
+# The estimator on a sensor stream with noise, gaps (no gyro, no accelerometer, no
+# magnetometer, no baro in some frames), GPS at 10 Hz and a GPS outage.
+_ESTIMATOR = """
+import hashlib, json, math, sys
+import numpy as np
+from fomav.estimator.estimator import Estimator
+rng, h, est = np.random.default_rng(11), hashlib.sha256(), Estimator(9.81, declination=0.1)
+for k in range(4000):
+    t = k * 0.002
+    w = (0.3 * math.sin(t), -0.2 * math.cos(0.7 * t), 0.1 + 0.05 * math.sin(2 * t))
+    gyro = tuple(v + 0.01 * rng.normal() for v in w) if k % 97 else None
+    f = (0.5 * math.sin(t), -0.4 * math.cos(t), 9.81 + 0.2 * math.sin(3 * t))
+    acc = tuple(v + 0.05 * rng.normal() for v in f) if k % 89 else None
+    mag = (0.2 * math.cos(t), -0.2 * math.sin(t), -0.4) if k % 7 else None
+    baro = 1.0 + 0.3 * t + 0.1 * rng.normal() if k % 5 else None
+    est.sensor(t, gyro, acc, mag, baro, 0.002)
+    if k % 50 == 0 and not 2000 <= k < 2600:
+        est.gps(t, (math.cos(t), math.sin(t), 1.0 + 0.3 * t), (-math.sin(t), math.cos(t), 0.3),
+                0.6, 0.9)
+    if est.ready:
+        s = est.state()
+        h.update(repr((s.pos, s.vel, s.acc, s.euler, s.euler_rate)).encode())
+json.dump({"sha": h.hexdigest()}, sys.stdout)
+"""
+
+
+def test_the_estimator_agrees_plain_and_compiled() -> None:
+    """Mahony attitude and the Kalman position, compiled and as Python, bit for bit."""
+    runs = [json.loads(subprocess.run([sys.executable, "-c", _ESTIMATOR], env=_env(pure),
+                                      cwd=ROOT, capture_output=True, text=True, timeout=300,
+                                      check=True).stdout) for pure in (True, False)]
+    assert runs[0] == runs[1]

@@ -15,12 +15,18 @@ about. Two multicopter-specific choices:
   acceleration known from GPS velocity (set by :meth:`set_kinematic_acc`).
 * The magnetometer corrects yaw only: its error is projected on the body's
   estimated up axis, so a disturbed field cannot tilt the estimate.
+
+Part of the per-step core (mavshared.compiled): the filter step runs on C doubles.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+
+import cython
+from cython.cimports.libc.math import cos, fabs, isfinite, sin, sqrt
 
 from mavshared import frames as fr
 
@@ -39,8 +45,13 @@ class MahonyGains:
     bias_limit: float = 0.1  # rad/s, clamp of the gyro bias estimate
 
 
-def quat_to_matrix(q: Quat) -> tuple[Vec3, Vec3, Vec3]:
+@cython.ccall
+def quat_to_matrix(q: Sequence[float]) -> tuple:
     """Rotation matrix (rows) of a unit quaternion, body to world."""
+    w: cython.double
+    x: cython.double
+    y: cython.double
+    z: cython.double
     w, x, y, z = q
     return (
         (1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
@@ -49,15 +60,26 @@ def quat_to_matrix(q: Quat) -> tuple[Vec3, Vec3, Vec3]:
     )
 
 
-def _cross(a: Vec3, b: Vec3) -> Vec3:
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+@cython.cfunc
+def _cross(a0: cython.double, a1: cython.double, a2: cython.double, b0: cython.double,
+           b1: cython.double, b2: cython.double
+           ) -> tuple[cython.double, cython.double, cython.double]:
+    return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
 
 
 def _unit(v: Vec3) -> Vec3 | None:
-    n = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
-    if n < 1e-9 or not math.isfinite(n):
-        return None
-    return (v[0] / n, v[1] / n, v[2] / n)
+    """``v / |v|``, or None for a (near) zero or non-finite ``v``."""
+    ok, x, y, z = _unit3(v[0], v[1], v[2])
+    return (x, y, z) if ok else None
+
+
+@cython.cfunc
+def _unit3(x: cython.double, y: cython.double, z: cython.double
+           ) -> tuple[cython.bint, cython.double, cython.double, cython.double]:
+    n: cython.double = sqrt(x * x + y * y + z * z)
+    if n < 1e-9 or not isfinite(n):
+        return False, 0.0, 0.0, 0.0
+    return True, x / n, y / n, z / n
 
 
 def initial_attitude(f_body: Vec3, m_body: Vec3, declination: float = 0.0) -> Quat:
@@ -80,20 +102,32 @@ def initial_attitude(f_body: Vec3, m_body: Vec3, declination: float = 0.0) -> Qu
     return fr.quat_mav_to_paper(fr.euler_to_quat(roll, pitch, yaw))
 
 
+@cython.final
+@cython.cclass
 class MahonyFilter:
     """Explicit complementary filter on SO(3) with gyro-bias estimation."""
+
+    g = cython.declare(cython.double, visibility="readonly")
+    gains = cython.declare(object, visibility="public")
+    declination = cython.declare(cython.double, visibility="readonly")
+    q = cython.declare(tuple, visibility="public")
+    bias = cython.declare(tuple, visibility="public")
+    a_kin = cython.declare(tuple, visibility="public")
+    initialised = cython.declare(cython.bint, visibility="public")
+    _gyro_prev: tuple
+    _mag_x: cython.double  # horizontal world field direction in NWU (x north, y west)
+    _mag_y: cython.double
 
     def __init__(self, g: float, gains: MahonyGains | None = None, declination: float = 0.0):
         self.g = g
         self.gains = gains or MahonyGains()
         self.declination = declination
-        self.q: Quat = (1.0, 0.0, 0.0, 0.0)
-        self.bias: Vec3 = (0.0, 0.0, 0.0)
-        self.a_kin: Vec3 = (0.0, 0.0, 0.0)
+        self.q = (1.0, 0.0, 0.0, 0.0)
+        self.bias = (0.0, 0.0, 0.0)
+        self.a_kin = (0.0, 0.0, 0.0)
         self.initialised = False
-        self._gyro_prev: Vec3 = (0.0, 0.0, 0.0)
-        # Horizontal world field direction in NWU (x north, y west).
-        self._mag_ref_h = (math.cos(declination), -math.sin(declination))
+        self._gyro_prev = (0.0, 0.0, 0.0)
+        self._mag_x, self._mag_y = math.cos(declination), -math.sin(declination)
 
     def reset(self, f_body: Vec3, m_body: Vec3) -> None:
         """Start from one accelerometer + magnetometer sample."""
@@ -103,7 +137,7 @@ class MahonyFilter:
 
     def set_kinematic_acc(self, a_world: Vec3) -> None:
         """World linear acceleration (NWU) to subtract from the accelerometer's view."""
-        self.a_kin = a_world
+        self.a_kin = tuple(a_world)
 
     def update(self, dt: float, gyro: Vec3, f_body: Vec3 | None, m_body: Vec3 | None) -> Quat:
         """One sample at time t: propagate over ``dt`` (the time since the last sample)
@@ -117,72 +151,105 @@ class MahonyFilter:
             if f_body is None:  # no accelerometer sample yet: nothing to start from
                 return self.q
             self.reset(f_body, m_body if m_body is not None else (1.0, 0.0, 0.0))
-            self._gyro_prev = gyro
+            self._gyro_prev = tuple(gyro)
             return self.q
         gp, b = self._gyro_prev, self.bias
-        self._gyro_prev = gyro
-        mean = (0.5 * (gp[0] + gyro[0]) - b[0], 0.5 * (gp[1] + gyro[1]) - b[1],
-                0.5 * (gp[2] + gyro[2]) - b[2])
-        q = _integrate(self.q, mean, dt)
+        self._gyro_prev = tuple(gyro)
+        h: cython.double = dt
+        q = _integrate(self.q, (0.5 * (gp[0] + gyro[0]) - b[0], 0.5 * (gp[1] + gyro[1]) - b[1],
+                                0.5 * (gp[2] + gyro[2]) - b[2]), h)
         gn = self.gains
         r = quat_to_matrix(q)
-        ex, ey, ez = self._acc_error(r, f_body) if f_body is not None else (0.0, 0.0, 0.0)
+        ex: cython.double = 0.0
+        ey: cython.double = 0.0
+        ez: cython.double = 0.0
+        if f_body is not None:
+            ex, ey, ez = self._acc_error(r, f_body)
+        kp: cython.double
         if m_body is not None:
             em = self._mag_error(r, m_body)
-            ex, ey, ez = ex + gn.kp_mag * em[0], ey + gn.kp_mag * em[1], ez + gn.kp_mag * em[2]
+            kp = gn.kp_mag
+            ex, ey, ez = ex + kp * em[0], ey + kp * em[1], ez + kp * em[2]
         # Bias integral: ḃ = -ki e (Mahony's ω̂ = ω - b + kp e).
-        lim = gn.bias_limit
-        k = gn.ki * dt / max(gn.kp_acc, 1e-9)
+        lim: cython.double = gn.bias_limit
+        k: cython.double = gn.ki * h / max(gn.kp_acc, 1e-9)
         self.bias = (min(lim, max(-lim, b[0] - k * ex)), min(lim, max(-lim, b[1] - k * ey)),
                      min(lim, max(-lim, b[2] - k * ez)))
-        self.q = _integrate(q, (ex, ey, ez), dt)
+        self.q = _integrate(q, (ex, ey, ez), h)
         return self.q
 
-    def _acc_error(self, r: tuple[Vec3, Vec3, Vec3], f_body: Vec3) -> Vec3:
+    @cython.cfunc
+    def _acc_error(self, r: tuple, f_body: Vec3
+                   ) -> tuple[cython.double, cython.double, cython.double]:
         """Tilt error ``kp_acc (f̂ × ê)``: measured vs expected specific force, gated on norm."""
         gn = self.gains
-        fnorm = math.sqrt(f_body[0] ** 2 + f_body[1] ** 2 + f_body[2] ** 2)
+        fx: cython.double = f_body[0]
+        fy: cython.double = f_body[1]
+        fz: cython.double = f_body[2]
+        fnorm: cython.double = sqrt(fx**2 + fy**2 + fz**2)
         a = self.a_kin
         expected = fr.world_to_body(r, (a[0], a[1], a[2] + self.g))
-        enorm = math.sqrt(expected[0] ** 2 + expected[1] ** 2 + expected[2] ** 2)
-        vm, ve = _unit(f_body), _unit(expected)
-        if vm is None or ve is None or abs(fnorm - enorm) > gn.acc_gate * self.g:
-            return (0.0, 0.0, 0.0)
-        e = _cross(vm, ve)
-        return (gn.kp_acc * e[0], gn.kp_acc * e[1], gn.kp_acc * e[2])
+        x: cython.double = expected[0]
+        y: cython.double = expected[1]
+        z: cython.double = expected[2]
+        enorm: cython.double = sqrt(x**2 + y**2 + z**2)
+        ok_m, mx, my, mz = _unit3(fx, fy, fz)
+        ok_e, ux, uy, uz = _unit3(x, y, z)
+        if not ok_m or not ok_e or fabs(fnorm - enorm) > gn.acc_gate * self.g:
+            return 0.0, 0.0, 0.0
+        e0, e1, e2 = _cross(mx, my, mz, ux, uy, uz)
+        kp: cython.double = gn.kp_acc
+        return kp * e0, kp * e1, kp * e2
 
     def rates(self, gyro: Vec3) -> Vec3:
         """Bias-corrected body rates (FLU)."""
         b = self.bias
         return (gyro[0] - b[0], gyro[1] - b[1], gyro[2] - b[2])
 
-    def _mag_error(self, r: tuple[Vec3, Vec3, Vec3], m_body: Vec3) -> Vec3:
+    @cython.cfunc
+    def _mag_error(self, r: tuple, m_body: Vec3
+                   ) -> tuple[cython.double, cython.double, cython.double]:
         """Yaw-only magnetometer error: the horizontal field's heading mismatch."""
         h = fr.body_to_world(r, m_body)
-        hh = math.hypot(h[0], h[1])
+        h0: cython.double = h[0]
+        h1: cython.double = h[1]
+        hh: cython.double = math.hypot(h0, h1)  # CPython's hypot (not libm's): the same bits
         if hh < 1e-9:
-            return (0.0, 0.0, 0.0)
+            return 0.0, 0.0, 0.0
         # Heading error about world z: measured field azimuth vs reference azimuth.
-        cx, cy = self._mag_ref_h
-        err_z = (h[0] * cy - h[1] * cx) / hh  # sin(angle from measured to reference)
+        err_z: cython.double = (h0 * self._mag_y - h1 * self._mag_x) / hh  # sin(measured->ref)
         # World-z error expressed in the body frame.
-        return (r[2][0] * err_z, r[2][1] * err_z, r[2][2] * err_z)
+        r2 = r[2]
+        return r2[0] * err_z, r2[1] * err_z, r2[2] * err_z
 
 
-def _integrate(q: Quat, w: Vec3, dt: float) -> Quat:
+@cython.ccall
+def _integrate(q: Sequence[float], w: Sequence[float], dt: cython.double) -> tuple:
     """``q ← q ⊗ exp(ω dt / 2)``, exact for a constant body rate over the step."""
+    wx: cython.double
+    wy: cython.double
+    wz: cython.double
     wx, wy, wz = w
-    n = math.sqrt(wx * wx + wy * wy + wz * wz)
-    half = 0.5 * n * dt
+    n: cython.double = sqrt(wx * wx + wy * wy + wz * wz)
+    half: cython.double = 0.5 * n * dt
+    s: cython.double
+    dw: cython.double
+    dx: cython.double
+    dy: cython.double
+    dz: cython.double
     if n > 1e-12:
-        s = math.sin(half) / n
-        dw, dx, dy, dz = math.cos(half), wx * s, wy * s, wz * s
+        s = sin(half) / n
+        dw, dx, dy, dz = cos(half), wx * s, wy * s, wz * s
     else:
         dw, dx, dy, dz = 1.0, 0.5 * wx * dt, 0.5 * wy * dt, 0.5 * wz * dt
+    qw: cython.double
+    qx: cython.double
+    qy: cython.double
+    qz: cython.double
     qw, qx, qy, qz = q
-    rw = qw * dw - qx * dx - qy * dy - qz * dz
-    rx = qw * dx + qx * dw + qy * dz - qz * dy
-    ry = qw * dy - qx * dz + qy * dw + qz * dx
-    rz = qw * dz + qx * dy - qy * dx + qz * dw
-    k = 1.0 / math.sqrt(rw * rw + rx * rx + ry * ry + rz * rz)
+    rw: cython.double = qw * dw - qx * dx - qy * dy - qz * dz
+    rx: cython.double = qw * dx + qx * dw + qy * dz - qz * dy
+    ry: cython.double = qw * dy - qx * dz + qy * dw + qz * dx
+    rz: cython.double = qw * dz + qx * dy - qy * dx + qz * dw
+    k: cython.double = 1.0 / sqrt(rw * rw + rx * rx + ry * ry + rz * rz)
     return (rw * k, rx * k, ry * k, rz * k)

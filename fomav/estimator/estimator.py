@@ -3,10 +3,15 @@
 Inputs are already in the paper's frames and SI units (the flight-controller
 process converts HIL_SENSOR / HIL_GPS with :mod:`mavshared.frames`); this module
 knows nothing of MAVLink. One :meth:`Estimator.sensor` call per sensor frame,
-one :meth:`Estimator.gps` call per fix, then :meth:`Estimator.state`.
+one :meth:`Estimator.gps` call per fix, then :meth:`Estimator.state`. Part of the
+per-step core (mavshared.compiled).
 """
 
 from __future__ import annotations
+
+from collections.abc import Sequence
+
+import cython
 
 from fomav.control.base import VehicleState
 from fomav.estimator.attitude import MahonyFilter, MahonyGains
@@ -19,6 +24,8 @@ Vec3 = tuple[float, float, float]
 GPS_STALE = 0.35
 
 
+@cython.final
+@cython.cclass
 class Estimator:
     """Attitude, position, velocity and world acceleration from the sensor frames.
 
@@ -33,6 +40,18 @@ class Estimator:
     the helix (docs/fc.md, "GPS loss").
     """
 
+    g = cython.declare(cython.double, visibility="readonly")
+    attitude = cython.declare(object, visibility="readonly")  # MahonyFilter
+    position = cython.declare(object, visibility="readonly")  # PositionFilter
+    kin_tau = cython.declare(cython.double, visibility="readonly")
+    t = cython.declare(object, visibility="readonly")  # time of the last frame, or None
+    _omega: tuple
+    _acc: tuple
+    _gps_prev: object  # (t, vel) of the last fix, or None
+    _a_kin: tuple
+    _gyro: tuple  # the last gyro sample (held while none comes)
+    _acc_world: tuple  # the last world acceleration, likewise
+
     def __init__(self, g: float, gains: MahonyGains | None = None,
                  noise: KalmanNoise | None = None, declination: float = 0.0,
                  kin_tau: float = 0.05):
@@ -40,21 +59,21 @@ class Estimator:
         self.attitude = MahonyFilter(g, gains, declination)
         self.position = PositionFilter(noise)
         self.kin_tau = kin_tau
-        self.t: float | None = None
-        self._omega: Vec3 = (0.0, 0.0, 0.0)
-        self._acc: Vec3 = (0.0, 0.0, 0.0)
-        self._gps_prev: tuple[float, Vec3] | None = None
-        self._a_kin: Vec3 = (0.0, 0.0, 0.0)
-        self._gyro: Vec3 = (0.0, 0.0, 0.0)  # the last gyro sample (held while none comes)
-        self._acc_world: Vec3 = (0.0, 0.0, 0.0)  # the last world acceleration, likewise
+        self.t = None
+        self._omega = (0.0, 0.0, 0.0)
+        self._acc = (0.0, 0.0, 0.0)
+        self._gps_prev = None
+        self._a_kin = (0.0, 0.0, 0.0)
+        self._gyro = (0.0, 0.0, 0.0)
+        self._acc_world = (0.0, 0.0, 0.0)
 
     @property
     def ready(self) -> bool:
         """True once attitude and position are initialised (a GPS fix has arrived)."""
         return self.attitude.initialised and self.position.initialised
 
-    def sensor(self, t: float, gyro: Vec3 | None, f_body: Vec3 | None, mag: Vec3 | None,
-               baro_alt: float | None, dt_nominal: float) -> None:
+    def sensor(self, t: float, gyro: Sequence[float] | None, f_body: Sequence[float] | None,
+               mag: Sequence[float] | None, baro_alt: float | None, dt_nominal: float) -> None:
         """One sensor frame at time ``t``: attitude step, then Kalman prediction and baro.
 
         A sensor the frame does not update is None: the last gyro sample is held
@@ -69,7 +88,7 @@ class Estimator:
         self.t = t
         if gyro is None:
             gyro = self._gyro
-        self._gyro = gyro
+        self._gyro = tuple(gyro)
         tilt = f_body if not self.gps_lost(t) else None
         q = self.attitude.update(dt, gyro, tilt, mag)
         self._omega = self.attitude.rates(gyro)
@@ -87,7 +106,8 @@ class Estimator:
         prev = self._gps_prev
         return prev is not None and t - prev[0] > GPS_STALE
 
-    def gps(self, t: float, pos: Vec3, vel: Vec3, eph: float, epv: float) -> None:
+    def gps(self, t: float, pos: Sequence[float], vel: Sequence[float], eph: float,
+            epv: float) -> None:
         """One GPS fix (paper world frame, 1-σ accuracies in metres)."""
         self.position.gps(pos, vel, eph, epv)
         prev = self._gps_prev
@@ -97,7 +117,7 @@ class Estimator:
         dt = t - prev[0]
         k = dt / (self.kin_tau + dt)
         ak = self._a_kin
-        self._a_kin = tuple(  # type: ignore[assignment]
+        self._a_kin = tuple(
             a + k * ((v - vp) / dt - a) for a, v, vp in zip(ak, vel, prev[1], strict=True)
         )
         self.attitude.set_kinematic_acc(self._a_kin)

@@ -14,11 +14,15 @@ is expressed in the world frame, and a 3-state filter written out by hand is
 matrices of this size. The bias is kept in the world frame, which is exact
 for a slowly yawing vehicle and a good approximation otherwise (a body-frame
 bias turns with yaw; the filter tracks it with its random-walk noise).
+Part of the per-step core (mavshared.compiled).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+
+import cython
 
 
 @dataclass(slots=True)
@@ -32,10 +36,21 @@ class KalmanNoise:
     gps_vel: float = 0.15  # m/s
 
 
+@cython.final
+@cython.cclass
 class AxisKF:
     """``x = [p, v, b]``, ``ẍ = u − b`` with ``u`` the measured world acceleration."""
 
-    __slots__ = ("p", "v", "b", "P00", "P01", "P02", "P11", "P12", "P22", "noise")
+    p = cython.declare(cython.double, visibility="public")
+    v = cython.declare(cython.double, visibility="public")
+    b = cython.declare(cython.double, visibility="public")
+    P00 = cython.declare(cython.double, visibility="public")
+    P01 = cython.declare(cython.double, visibility="public")
+    P02 = cython.declare(cython.double, visibility="public")
+    P11 = cython.declare(cython.double, visibility="public")
+    P12 = cython.declare(cython.double, visibility="public")
+    P22 = cython.declare(cython.double, visibility="public")
+    noise = cython.declare(object, visibility="public")
 
     def __init__(self, noise: KalmanNoise, p: float = 0.0, v: float = 0.0):
         self.noise = noise
@@ -43,39 +58,54 @@ class AxisKF:
         self.P00, self.P01, self.P02 = 25.0, 0.0, 0.0
         self.P11, self.P12, self.P22 = 4.0, 0.0, 0.04
 
-    def predict(self, u: float, dt: float) -> None:
+    @cython.ccall
+    def predict(self, u: cython.double, dt: cython.double) -> None:
         """Propagate over ``dt`` with ``F = [[1, dt, -dt²/2], [0, 1, -dt], [0, 0, 1]]``."""
-        d, h = dt, 0.5 * dt * dt
-        a = u - self.b
+        d: cython.double = dt
+        h: cython.double = 0.5 * dt * dt
+        a: cython.double = u - self.b
         self.p += self.v * d + a * h
         self.v += a * d
-        p00, p01, p02, p11, p12, p22 = self.P00, self.P01, self.P02, self.P11, self.P12, self.P22
-        r00, r01, r02 = p00 + d * p01 - h * p02, p01 + d * p11 - h * p12, p02 + d * p12 - h * p22
-        r11, r12 = p11 - d * p12, p12 - d * p22
-        qa = self.noise.acc * self.noise.acc
+        p00: cython.double = self.P00
+        p01: cython.double = self.P01
+        p02: cython.double = self.P02
+        p11: cython.double = self.P11
+        p12: cython.double = self.P12
+        p22: cython.double = self.P22
+        r00: cython.double = p00 + d * p01 - h * p02
+        r01: cython.double = p01 + d * p11 - h * p12
+        r02: cython.double = p02 + d * p12 - h * p22
+        r11: cython.double = p11 - d * p12
+        r12: cython.double = p12 - d * p22
+        noise = self.noise
+        acc: cython.double = noise.acc
+        walk: cython.double = noise.acc_bias_walk
+        qa: cython.double = acc * acc
         self.P00 = r00 + d * r01 - h * r02 + qa * h * h
         self.P01 = r01 - d * r02 + qa * h * d
         self.P02 = r02
         self.P11 = r11 - d * r12 + qa * d * d
         self.P12 = r12
-        self.P22 = p22 + self.noise.acc_bias_walk**2 * d
+        self.P22 = p22 + walk**2 * d
 
-    def update_position(self, z: float, var: float) -> None:
+    @cython.ccall
+    def update_position(self, z: cython.double, var: cython.double) -> None:
         """Scalar update with ``H = [1, 0, 0]``."""
-        s = self.P00 + var
-        k0, k1, k2 = self.P00 / s, self.P01 / s, self.P02 / s
-        y = z - self.p
-        self._correct(k0, k1, k2, y, self.P00, self.P01, self.P02)
+        s: cython.double = self.P00 + var
+        self._correct(self.P00 / s, self.P01 / s, self.P02 / s, z - self.p, self.P00,
+                      self.P01, self.P02)
 
-    def update_velocity(self, z: float, var: float) -> None:
+    @cython.ccall
+    def update_velocity(self, z: cython.double, var: cython.double) -> None:
         """Scalar update with ``H = [0, 1, 0]``."""
-        s = self.P11 + var
-        k0, k1, k2 = self.P01 / s, self.P11 / s, self.P12 / s
-        y = z - self.v
-        self._correct(k0, k1, k2, y, self.P01, self.P11, self.P12)
+        s: cython.double = self.P11 + var
+        self._correct(self.P01 / s, self.P11 / s, self.P12 / s, z - self.v, self.P01,
+                      self.P11, self.P12)
 
-    def _correct(self, k0: float, k1: float, k2: float, y: float,
-                 h0: float, h1: float, h2: float) -> None:
+    @cython.cfunc
+    def _correct(self, k0: cython.double, k1: cython.double, k2: cython.double,
+                 y: cython.double, h0: cython.double, h1: cython.double,
+                 h2: cython.double) -> cython.void:
         """``x += K y``, ``P -= K (H P)`` where ``(h0, h1, h2) = H P``."""
         self.p += k0 * y
         self.v += k1 * y
@@ -88,31 +118,43 @@ class AxisKF:
         self.P22 -= k2 * h2
 
 
+@cython.final
+@cython.cclass
 class PositionFilter:
     """Three :class:`AxisKF` in the paper's world frame, plus a baro offset."""
 
+    noise = cython.declare(object, visibility="public")
+    axes = cython.declare(tuple, visibility="readonly")
+    initialised = cython.declare(cython.bint, visibility="public")
+    baro_offset = cython.declare(object, visibility="public")  # baro datum minus GPS altitude
+    _x: AxisKF
+    _y: AxisKF
+    _z: AxisKF
+    _baro_last: object  # float or None
+    _offset_n: cython.long
+
     def __init__(self, noise: KalmanNoise | None = None):
         self.noise = noise or KalmanNoise()
-        self.axes = (AxisKF(self.noise), AxisKF(self.noise), AxisKF(self.noise))
+        self._x, self._y, self._z = AxisKF(self.noise), AxisKF(self.noise), AxisKF(self.noise)
+        self.axes = (self._x, self._y, self._z)
         self.initialised = False
-        self.baro_offset: float | None = None  # baro datum minus GPS altitude
-        self._baro_last: float | None = None
+        self.baro_offset = None
+        self._baro_last = None
         self._offset_n = 0
 
-    def reset(self, pos: tuple[float, float, float], vel: tuple[float, float, float]) -> None:
+    def reset(self, pos: Sequence[float], vel: Sequence[float]) -> None:
         """Start from a GPS fix."""
         for ax, p, v in zip(self.axes, pos, vel, strict=True):
             ax.p, ax.v, ax.b = p, v, 0.0
         self.initialised = True
 
-    def predict(self, acc_world: tuple[float, float, float], dt: float) -> None:
-        x, y, z = self.axes
-        x.predict(acc_world[0], dt)
-        y.predict(acc_world[1], dt)
-        z.predict(acc_world[2], dt)
+    @cython.ccall
+    def predict(self, acc_world: Sequence[float], dt: cython.double) -> None:
+        self._x.predict(acc_world[0], dt)
+        self._y.predict(acc_world[1], dt)
+        self._z.predict(acc_world[2], dt)
 
-    def gps(self, pos: tuple[float, float, float], vel: tuple[float, float, float],
-            eph: float, epv: float) -> None:
+    def gps(self, pos: Sequence[float], vel: Sequence[float], eph: float, epv: float) -> None:
         """GPS fix in the paper's world frame; ``eph``/``epv`` are 1-σ metres."""
         if not self.initialised:
             self.reset(pos, vel)
@@ -125,12 +167,13 @@ class PositionFilter:
             ax.update_velocity(v, vvel)
         self._track_baro_offset(pos[2])
 
-    def baro(self, altitude: float) -> None:
+    @cython.ccall
+    def baro(self, altitude: cython.double) -> None:
         """Barometric altitude (up, metres, any datum): corrects z once its offset is known."""
         self._baro_last = altitude
         if not self.initialised or self.baro_offset is None:
             return
-        self.axes[2].update_position(altitude - self.baro_offset, self.noise.baro**2)
+        self._z.update_position(altitude - self.baro_offset, self.noise.baro**2)
 
     def _track_baro_offset(self, gps_z: float) -> None:
         """Baro datum minus GPS altitude: a running mean over the first fixes, then a
@@ -146,13 +189,10 @@ class PositionFilter:
             self.baro_offset += max(1.0 / self._offset_n, 0.01) * (d - self.baro_offset)
 
     def position(self) -> tuple[float, float, float]:
-        x, y, z = self.axes
-        return (x.p, y.p, z.p)
+        return (self._x.p, self._y.p, self._z.p)
 
     def velocity(self) -> tuple[float, float, float]:
-        x, y, z = self.axes
-        return (x.v, y.v, z.v)
+        return (self._x.v, self._y.v, self._z.v)
 
     def bias(self) -> tuple[float, float, float]:
-        x, y, z = self.axes
-        return (x.b, y.b, z.b)
+        return (self._x.b, self._y.b, self._z.b)

@@ -118,3 +118,25 @@ def test_controller_without_internals(tmp_path):
     r = run_in_process(s, controller="test_scenario_inprocess:SilentController")
     assert r.diverged_at is None and compute_metrics(r).sigma_max_after_1s is None
     assert set(r.internals) <= {k for k in r.internals if k.startswith(("mix_", "omega_r"))}
+
+
+def test_the_recorder_keeps_the_first_names_and_reads_none_as_nan():
+    """Rows by the first step's internal names (missing -> NaN, new dropped, None -> NaN);
+    a row of the wrong width is refused whole; more rows than one growth block."""
+    from fomav.control.base import Reference
+    from fomav.scenario.result import RunRecorder
+
+    rec, ref = RunRecorder(), Reference(pos=(1.0, 2.0, 3.0), yaw=0.5)
+    three, four, six = (0.0, 0.0, 0.0), (0.1, 0.2, 0.3, 0.4), (0.0,) * 6
+    for k in range(3000):
+        internals = {"a": float(k), "b": None} if k % 2 else {"b": 2.0, "c": 1.0}
+        rec.add(k * 0.002, (k, 0.0, 1.0), three, three, three, ref, three, 5.0, three, four,
+                six, {"a": 1.0, "b": 2.0} if k == 0 else internals)
+    with pytest.raises(ValueError, match=r"a row takes 37 values \(ROW_LAYOUT\), got 39"):
+        rec.add(6.0, three, three, three, three, ref, three, 5.0, three, (0.5,) * 6, six, {})
+    r = rec.build({})
+    assert len(rec) == len(r) == 3000 and r.pos[-1, 0] == 2999 and r.ref_yaw[7] == 0.5
+    assert np.array_equal(r.motor_cmd[5], four) and r.thrust[9] == 5.0
+    assert list(r.internals) == ["a", "b"] and r.internals["a"][3] == 3.0
+    assert np.isnan(r.internals["a"][2]) and r.internals["b"][2] == 2.0
+    assert np.isnan(r.internals["b"][3])

@@ -20,7 +20,6 @@ from __future__ import annotations
 import math
 from array import array
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import cython
 import numpy as np
@@ -29,17 +28,33 @@ from cython.cimports.libc.math import sqrt
 from fomav.control.airframe import Airframe
 
 
-@dataclass(slots=True)
+@cython.final
+@cython.cclass
 class MixResult:
     """Motor commands and what they achieve; ``direction`` is sign(wanted − achieved)."""
 
-    motors: list[float]
-    omega: list[float]  # commanded rotor speeds ω_c, rad/s
-    achieved: tuple[float, float, float, float]  # T, τφ, τθ, τψ
-    direction: tuple[int, int, int, int]
-    sat_roll_pitch: bool
-    sat_thrust: bool
-    sat_yaw: bool
+    motors = cython.declare(list, visibility="public")
+    omega = cython.declare(list, visibility="public")  # commanded rotor speeds ω_c, rad/s
+    achieved = cython.declare(tuple, visibility="public")  # T, τφ, τθ, τψ
+    direction = cython.declare(tuple, visibility="public")
+    sat_roll_pitch = cython.declare(cython.bint, visibility="public")
+    sat_thrust = cython.declare(cython.bint, visibility="public")
+    sat_yaw = cython.declare(cython.bint, visibility="public")
+
+    @cython.annotation_typing(False)
+    def __init__(self, motors: list[float], omega: list[float],
+                 achieved: tuple[float, float, float, float],
+                 direction: tuple[int, int, int, int], sat_roll_pitch: bool, sat_thrust: bool,
+                 sat_yaw: bool) -> None:
+        self.motors, self.omega, self.achieved, self.direction = motors, omega, achieved, \
+            direction
+        self.sat_roll_pitch, self.sat_thrust, self.sat_yaw = sat_roll_pitch, sat_thrust, sat_yaw
+
+    def __repr__(self) -> str:
+        return (f"MixResult(motors={self.motors!r}, omega={self.omega!r}, "
+                f"achieved={self.achieved!r}, direction={self.direction!r}, "
+                f"sat_roll_pitch={self.sat_roll_pitch!r}, sat_thrust={self.sat_thrust!r}, "
+                f"sat_yaw={self.sat_yaw!r})")
 
 
 def allocation_matrix(af: Airframe) -> np.ndarray:

@@ -74,6 +74,10 @@ _E_ATT = tuple(f"e_{a}" for a in _ANGLES)
 _RATE_SP = tuple(f"rate_sp_{a}" for a in _ANGLES)
 _I_RATE = tuple(f"I_rate_{a}" for a in _ANGLES)
 _SAT = tuple(f"sat_{a}" for a in (*_XYZ, *_ANGLES))
+# Each step's internals start as a copy of this (every name in update()'s order)
+_INTERNALS = dict.fromkeys([*(n for i in range(3) for n in (_E_POS[i], _EV[i], _I_V[i])),
+                            *(n for i in range(3) for n in (_E_ATT[i], _RATE_SP[i], _I_RATE[i])),
+                            *_SAT], 0.0)
 
 
 @cython.cfunc
@@ -202,7 +206,7 @@ class CascadedPid:
         own0: list = self.sat
         sat: list = [own0[0], own0[1], own0[2] or ms[0], own0[3] or ms[1], own0[4] or ms[2],
                      own0[5] or ms[3]]
-        out: dict = {}
+        out: dict = _INTERNALS.copy()
         pos: tuple = state.pos
         vel: tuple = state.vel
         sacc: tuple = state.acc

@@ -355,6 +355,9 @@ def sat_dir(wanted: cython.double, achieved: cython.double, scale: cython.double
 _GROUPS = ("e", "de", "S", "sigma", "U0", "U1", "U", "sat")
 INTERNAL_NAMES: tuple[tuple[str, ...], ...] = tuple(
     tuple(f"{g}_{a}" for a in AXES) for g in _GROUPS)
+# Each step's internals start as a copy of this (all names, in order) and get every value:
+# about half the cost of inserting 48 keys into a new dict, same keys in the same order.
+_INTERNALS = dict.fromkeys([n for group in INTERNAL_NAMES for n in group], 0.0)
 
 
 @cython.cclass
@@ -391,7 +394,7 @@ class CascadedSlidingMode:
 
     name: ClassVar[str] = "sliding"
     # The gains file (subclasses): per-axis key -> (lo, hi), and the keys an optimiser moves.
-    AXIS_BOUNDS: ClassVar[Mapping[str, tuple[float, float]]] = {}  # noqa: RUF012
+    AXIS_BOUNDS: ClassVar[Mapping[str, Sequence[float]]] = {}  # (lo, hi) per key
     TUNED: ClassVar[tuple[str, ...]] = ()
 
     af = cython.declare(object, visibility="public")
@@ -416,6 +419,8 @@ class CascadedSlidingMode:
     sat = cython.declare(list, visibility="public")
     mixer_sat = cython.declare(list, visibility="public")
     _drift: DriftModel
+    _g: cython.double  # the airframe's g and mass
+    _mass: cython.double
     # per channel: κ1, κ2, μ1, μ2, the sig() core width and the core slopes eps^(μ-1)
     _k1: cython.double[6]
     _k2: cython.double[6]
@@ -459,6 +464,7 @@ class CascadedSlidingMode:
         self.cmd_filter = CommandFilter(float(cf["omega"]), float(cf["zeta"]), dt, 2)
         self.J = (airframe.Jxx, airframe.Jyy, airframe.Jzz)
         self._drift = drift_model(airframe)
+        self._g, self._mass = airframe.g, airframe.mass
         self.attitude_target = None
         self.reset()
 
@@ -569,9 +575,9 @@ class CascadedSlidingMode:
             u0[i] = ddr[i] - fd[i] - nom[i] - integ[i]
             u[i] = u0[i] + u1[i]  # (21), NOTES 1-3
 
-        g: cython.double = self.af.g
+        g: cython.double = self._g
         thrust, phi_d, theta_d, pax, pay, paz = _thrust_attitude(
-            u[0], u[1], u[2], euler[2], self.af.mass, g,
+            u[0], u[1], u[2], euler[2], self._mass, g,
             self.tilt_max, self.thrust_min, self.thrust_max,
         )
         if self.attitude_target is not None:
@@ -593,7 +599,7 @@ class CascadedSlidingMode:
         tz: cython.double = min(max(wz, -lz), lz)
         own = self.sat = [sat_dir(u[0], pax, g), sat_dir(u[1], pay, g), sat_dir(u[2], paz, g),
                           sat_dir(wx, tx, lx), sat_dir(wy, ty, ly), sat_dir(wz, tz, lz)]
-        internals: dict = {}
+        internals: dict = _INTERNALS.copy()
         _put6(internals, INTERNAL_NAMES[0], e)
         _put6(internals, INTERNAL_NAMES[1], de)
         _put6(internals, INTERNAL_NAMES[2], s)

@@ -494,6 +494,23 @@ class _IntegralHistory:
     @cython.boundscheck(False)
     @cython.wraparound(False)
     @cython.initializedcheck(False)
+    def take_vector(self, x: object, n: cython.long) -> cython.bint:
+        """:meth:`take` ``x`` if it is a contiguous float64 vector of ``channels`` finite
+        values (True); anything else is left to the caller's checks (False)."""
+        f: cython.double[::1]
+        try:
+            f = x
+        except (TypeError, ValueError, BufferError):
+            return False
+        if f.shape[0] != self.prev.shape[0] or not _all_finite(f):
+            return False
+        self.take(f, n)
+        return True
+
+    @cython.ccall
+    @cython.boundscheck(False)
+    @cython.wraparound(False)
+    @cython.initializedcheck(False)
     def affine(self, gain: cython.double[:], offset: cython.double[:]) -> None:
         """``gain = c_new``, ``offset = c_prev·prev + hist`` (no starting correction, n > 0)."""
         c_new: cython.double[::1] = self.c_new
@@ -593,7 +610,13 @@ class FractionalIntegral(_SoeOperator):
         self._c_prev = v * c  # local part: c (v f_(n-1) + f_n)
         self._c_new = c
         self._start_history(rates, weights, "integral", corrections, exponent)
-        self._kernel = None  # the compiled history update, built on first use (_history)
+        # The compiled history update (_history), built on first use. Only where np.dot goes
+        # to OpenBLAS's dgemv_t, whose order _row_sums reproduces: not for one channel or
+        # one SOE term (numpy takes a dot or a scalar product there), nor beyond the first
+        # row block.
+        ch, k = self._state.shape
+        self._kernel_ok = cython.compiled and ch >= 2 and 2 <= k < _BLAS_NBMAX
+        self._kernel = None
 
     def __getstate__(self) -> dict:
         """Copies and pickles leave the compiled kernel behind (it views this object's arrays)."""
@@ -602,16 +625,8 @@ class FractionalIntegral(_SoeOperator):
         return state
 
     def _history(self) -> _IntegralHistory | None:
-        """The compiled history update on this object's arrays; None when interpreted.
-
-        Also None where ``np.dot`` does not go to OpenBLAS's ``dgemv_t``, whose order
-        :func:`_row_sums` reproduces: one channel or one SOE term (numpy takes a dot
-        product or a scalar product there), or row blocks beyond the first.
-        """
-        ch, k = self._state.shape
-        if not cython.compiled or ch < 2 or not 2 <= k < _BLAS_NBMAX:
-            return None
-        if self._kernel is None:
+        """The compiled history update on this object's arrays; None when interpreted."""
+        if self._kernel is None and self._kernel_ok and cython.compiled:
             self._kernel = _IntegralHistory(self)
         return self._kernel
 
@@ -667,6 +682,10 @@ class FractionalIntegral(_SoeOperator):
         of a step; the next ``affine()`` or ``step()`` is at ``t_(n+1)``, as after
         ``step(x)``. Input as for ``step``, validated the same way.
         """
+        kern = self._history() if self._corr is None else None
+        if kern is not None and kern.take_vector(x, self._n):  # compiled, checked in C
+            self._n += 1
+            return
         f, _ = self._input(x)
         self._advance(f)
 

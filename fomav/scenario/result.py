@@ -66,27 +66,30 @@ class RunRecorder:
     """Collects rows during a run (cheap), builds the arrays once at the end.
 
     Rows go straight into flat ``array('d')`` buffers (C doubles, the same
-    values ``np.asarray(..., dtype=float)`` would hold): no per-row tuple stays
-    alive for the garbage collector to walk, and :meth:`build` is a reshape
-    instead of a conversion of 80,000 tuples.
+    values ``np.asarray(..., dtype=float)`` would hold), grown by blocks and
+    written in place: no per-row tuple stays alive for the garbage collector to
+    walk, and :meth:`build` is a reshape instead of a conversion of 80,000 tuples.
     """
 
     internal_names = cython.declare(object, visibility="public")  # list[str] or None
-    _data: object  # array('d'): ROW_LAYOUT columns, row after row
+    _data: object  # array('d'): ROW_LAYOUT columns, row after row (capacity _cap rows)
     _internal: object  # array('d'): internal_names columns, row after row
+    _rows: cython.Py_ssize_t  # complete rows
+    _cap: cython.Py_ssize_t
+    _iw: cython.Py_ssize_t  # len(internal_names)
 
     def __init__(self) -> None:
         self._data = array("d")
         self._internal = array("d")
         self.internal_names = None
+        self._rows = self._cap = self._iw = 0
 
     def __len__(self) -> int:
-        """Rows recorded (an interrupted :meth:`add` counts only if it kept both parts)."""
-        n = len(self._data) // _WIDTH
-        if self.internal_names:
-            n = min(n, len(self._internal) // len(self.internal_names))
-        return n
+        """Rows recorded (an interrupted :meth:`add` does not count)."""
+        return self._rows
 
+    @cython.boundscheck(False)
+    @cython.wraparound(False)
     def add(self, t: float, pos: Sequence[float], vel: Sequence[float],
             euler: Sequence[float], euler_rate: Sequence[float], ref: Any,
             att_target: Sequence[float], thrust: float, torque: Sequence[float],
@@ -100,24 +103,61 @@ class RunRecorder:
         names = self.internal_names
         if names is None:
             names = self.internal_names = list(internals)
+            self._iw = len(names)
+        rp, rv = ref.pos, ref.vel
+        parts = (pos, vel, euler, euler_rate, rp, rv, att_target, torque, motor_cmd,
+                 disturbance)
+        width: cython.Py_ssize_t = 3
+        for part in parts:
+            width += len(part)
+        if width != _WIDTH:
+            raise ValueError(f"a row takes {_WIDTH} values (ROW_LAYOUT), got {width}")
+        n: cython.Py_ssize_t = self._rows
+        if n == self._cap:
+            self._grow()
+        data: cython.double[::1] = self._data
+        k: cython.Py_ssize_t = n * _WIDTH  # in ROW_LAYOUT's order
+        data[k] = t
+        k = _put(data, k + 1, pos)
+        k = _put(data, k, vel)
+        k = _put(data, k, euler)
+        k = _put(data, k, euler_rate)
+        k = _put(data, k, rp)
+        k = _put(data, k, rv)
+        data[k] = ref.yaw
+        k = _put(data, k + 1, att_target)
+        data[k] = thrust
+        k = _put(data, k + 1, torque)
+        k = _put(data, k, motor_cmd)
+        _put(data, k, disturbance)
+        iw: cython.Py_ssize_t = self._iw
+        table: cython.double[::1] = self._internal
+        k = n * iw
         values = (internals.values() if list(internals) == names
-                  else [internals.get(n, math.nan) for n in names])
-        row = (t, *pos, *vel, *euler, *euler_rate, *ref.pos, *ref.vel, ref.yaw,
-               *att_target, thrust, *torque, *motor_cmd, *disturbance)
-        if len(row) != _WIDTH:
-            raise ValueError(f"a row takes {_WIDTH} values (ROW_LAYOUT), got {len(row)}")
-        kept = len(self._internal)
+                  else [internals.get(name, math.nan) for name in names])
         try:
-            self._internal.extend(values)
+            for v in values:
+                table[k] = v
+                k += 1
         except TypeError:  # not a number (None reads as NaN, as np.asarray(dtype=float) did)
-            del self._internal[kept:]
-            self._internal.extend([math.nan if v is None else float(v) for v in values])
-        self._data.extend(row)  # an interrupt between the two: len() and build() trim it
+            k = n * iw
+            for v in values:
+                table[k] = math.nan if v is None else float(v)
+                k += 1
+        self._rows = n + 1  # counted once both parts are in
+
+    @cython.cfunc
+    def _grow(self) -> cython.void:
+        """Room for as many rows again as there are (at least 1024)."""
+        more: cython.Py_ssize_t = max(self._cap, 1024)
+        self._data.frombytes(bytes(8 * more * _WIDTH))
+        self._internal.frombytes(bytes(8 * more * self._iw))
+        self._cap += more
 
     def build(self, meta: dict[str, Any], diverged_at: float | None = None) -> RunResult:
         """The :class:`RunResult` of the recorded rows."""
         names = self.internal_names or []
-        n = len(self)
+        n = self._rows
         a = np.frombuffer(self._data, dtype=float)[:n * _WIDTH].reshape(n, _WIDTH)
         series: dict[str, np.ndarray] = {}
         col = 0
@@ -132,4 +172,16 @@ class RunRecorder:
         return RunResult(**series, internals=internals, meta=meta, diverged_at=diverged_at)
 
 
-_WIDTH = sum(w for _, w in ROW_LAYOUT)
+_WIDTH: cython.Py_ssize_t = sum(w for _, w in ROW_LAYOUT)
+
+
+@cython.cfunc
+@cython.boundscheck(False)
+@cython.wraparound(False)
+def _put(data: cython.double[::1], k: cython.Py_ssize_t, values: Sequence[float]
+         ) -> cython.Py_ssize_t:
+    """``data[k:k + len(values)] = values``; returns the next free index."""
+    for v in values:
+        data[k] = v
+        k += 1
+    return k

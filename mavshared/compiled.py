@@ -18,7 +18,7 @@ any core module. ``python -m mavshared`` prints the state of each.
 
 from __future__ import annotations
 
-import importlib.abc
+import importlib
 import importlib.machinery
 import importlib.util
 import os
@@ -56,8 +56,12 @@ def pure_python_forced() -> bool:
     return os.environ.get(ENV_PURE, "") not in ("", "0")
 
 
-class _CoreFinder(importlib.abc.MetaPathFinder):
-    """Finds a core module's compiled extension, or its source where that must win."""
+class _CoreFinder:
+    """Finds a core module's compiled extension, or its source where that must win.
+
+    A meta path finder by protocol (``find_spec``): ``importlib.abc`` would cost
+    every process ~10-40 ms of imports (``importlib.resources``, ``tempfile``).
+    """
 
     def __init__(self, pure: bool) -> None:
         self.pure = pure

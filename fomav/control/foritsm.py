@@ -205,7 +205,7 @@ class Foritsm(CascadedSlidingMode):
 
     def _reset_operators(self) -> None:
         self._ops.reset()
-        self._s_i = [0.0] * 6
+        self._s_i[:] = [0.0] * 6
 
     def finish_step(self) -> None:
         """This step's work that only the next step needs (:meth:`FractionalBank.finish`)."""
@@ -240,7 +240,8 @@ class Foritsm(CascadedSlidingMode):
             x[i] = v if v * d >= 0.0 else 0.0
         ops: FractionalBank = self._ops
         s_i, j = ops.integrals_list(x)
-        self._s_i = s_i
+        self._s_i[:] = s_i  # in place: the instance dict stays as it is (the base's hook
+        # lookups are cached on its version)
         lam: list = self.lam_
         out: list = [0.0] * 6
         for i in range(6):

@@ -111,6 +111,13 @@ def test_the_paper_scenarios_fly_as_the_reference_says() -> None:
         assert d == REFERENCE[key], key
 
 
+def test_every_core_module_has_its_build_beside_it() -> None:
+    """What `fomav` checks (without importing) to say the core is not compiled."""
+    from mavshared.compiled import unbuilt
+
+    assert unbuilt() == ([] if _compiler() else list(CORE_MODULES))
+
+
 # Fractional integrals of every shape class the compiled history update reproduces np.dot's
 # (OpenBLAS dgemv_t) order for: channels mod 4 and SOE terms K mod 4 all seen, through
 # step(), advance() and affine(out=), across the subnormal flush (every 64 steps).

@@ -276,8 +276,11 @@ os.sched_setaffinity(0, {int(sys.argv[1])})
 stage = int(sys.argv[2])
 import sim.server as ss
 from sim.sensors import ALL_BITS
-if stage < 2:  # no physics
-    ss.Quadrotor.step = lambda self, dt, motors, d: None
+if stage < 2:  # no physics (a subclass: the compiled model's type is immutable)
+    class _Still(ss.Quadrotor):
+        def step(self, dt, motors, d):
+            pass
+    ss.Quadrotor = _Still
 if stage < 1:  # no sensor models: one fixed HIL_SENSOR, stamped and encoded each step
     ss.snapshot = lambda model: None
     ss.SimServer._sensor_frames = lambda self, k, snap: self.enc.hil_sensor(

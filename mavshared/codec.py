@@ -8,6 +8,13 @@ order, array length and ``crc_extra`` below is read from its
 pymavlink packs (tests/test_codec.py checks this), and any other valid MAVLink 2
 message is decoded by pymavlink so nothing valid is lost.
 
+Compiled with the per-step core (mavshared/compiled.py): the framing, the CRC
+and the moves between arguments, payload and named tuple run as C loops over
+tables made at import from pymavlink's specs; the payload itself is packed and
+unpacked by the same ``struct`` formats pymavlink uses. Run as plain Python the
+same source works; only the checksum then comes from ``fastcrc`` (C) instead of
+the table loop.
+
 Hot messages: HEARTBEAT (0), HIL_ACTUATOR_CONTROLS (93), HIL_SENSOR (107),
 HIL_GPS (113), HIL_STATE_QUATERNION (115), ODOMETRY (331: the same truth in float
 fields, which ``fomav fc --truth`` flies on; docs/sitl.md).
@@ -34,9 +41,10 @@ scanned on the way count as garbage.
 from __future__ import annotations
 
 import struct
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable
 from typing import Any, NamedTuple
 
+import cython
 from pymavlink.dialects.v20 import common as _mav
 
 try:  # pymavlink depends on fastcrc (C); keep a pure-Python fallback all the same
@@ -75,6 +83,15 @@ CRC_LEN = 2
 SIGNATURE_LEN = 13
 IFLAG_SIGNED = 0x01
 
+# the same as C constants for the compiled loops
+_HLEN2 = cython.declare(cython.Py_ssize_t, HEADER_LEN_V2)
+_HLEN1 = cython.declare(cython.Py_ssize_t, HEADER_LEN_V1)
+_CRCLEN = cython.declare(cython.Py_ssize_t, CRC_LEN)
+_SIGLEN = cython.declare(cython.Py_ssize_t, SIGNATURE_LEN)
+_STX2 = cython.declare(cython.int, STX_V2)
+_STX1 = cython.declare(cython.int, STX_V1)
+_SIGNED = cython.declare(cython.int, IFLAG_SIGNED)
+
 _BYTE = tuple(bytes((b,)) for b in range(256))  # crc_extra as a 1-byte string, made once
 _HDR = struct.Struct("<BBBBBBHB")  # header after STX: len, incompat, compat, seq, sys, comp, id
 _CRC = struct.Struct("<H")
@@ -93,6 +110,10 @@ def _make_crc_table() -> tuple[int, ...]:
 
 
 _CRC_TABLE = _make_crc_table()
+_CRC_C = cython.declare(cython.ushort[256])  # the same table as a C array (compiled loops)
+_b: cython.int
+for _b in range(256):
+    _CRC_C[_b] = _CRC_TABLE[_b]
 
 
 def _mcrf4xx_py(data: bytes, crc: int = 0xFFFF) -> int:
@@ -152,55 +173,53 @@ HOT_SPECS: dict[int, MsgSpec] = {c.id: spec_of(c) for c in _HOT_CLASSES}
 # crc_extra of every message pymavlink knows: the CRC of any frame can be checked.
 CRC_EXTRA: dict[int, int] = {mid: cls.crc_extra for mid, cls in _mav.mavlink_map.items()}
 
-# Defaults for trailing arguments, where the spec has an obvious "not set" value.
-_DEFAULTS: dict[int, dict[str, str]] = {
-    MSG_HEARTBEAT: {"mavlink_version": str(MAVLINK_VERSION)},
-    MSG_HIL_SENSOR: {"id": "0"},
-    MSG_HIL_GPS: {"id": "0", "yaw": "0"},
-}
+# --- layouts: what the compiled encoder and decoder loop over ------------------------
+# Made once at import from the specs above (pymavlink's): the hot path is one
+# struct.pack_into / unpack (the same struct formats pymavlink packs with, so the
+# bytes and the range errors are pymavlink's) with the fields moved in C.
+
+_MAX_FIELDS = 24  # more than any hot message has (ODOMETRY: 18)
 
 
-# --- code generation: one straight-line function per message ------------------------
-# Generated once at import from the specs above, so the hot path is a single
-# struct.pack / unpack call with no per-field loops or dict look-ups.
+@cython.final
+@cython.cclass
+class _Layout:
+    """One hot message: its struct, wire order as indices into the arguments, tuple type."""
 
-def _flat_args(spec: MsgSpec) -> list[str]:
-    """Payload values in wire order, arrays expanded element by element."""
-    out = []
-    for name in spec.wire_order:
-        n = spec.array_lengths[name]
-        out.extend([f"{name}[{i}]" for i in range(n)] if n else [name])
-    return out
+    msgid: cython.int
+    crc_extra: cython.int
+    size: cython.Py_ssize_t  # full payload length
+    n_wire: cython.Py_ssize_t
+    n_fields: cython.Py_ssize_t
+    wire_src: cython.int[24]  # per wire field: its index in pymavlink's argument order
+    wire_len: cython.int[24]  # per wire field: array length (0 = scalar)
+    field_at: cython.int[24]  # per field (argument order): index of its first value unpacked
+    field_len: cython.int[24]
+    flat: list  # struct.pack_into's arguments, reused: buffer, offset, values
+    res: list  # a decoded message's values, reused: header, then the fields
+    pack_into: object
+    unpack: object
+    unpack_from: object
+    cls: object  # the decoded message's named tuple type
 
-
-def _fit(values: Sequence[float], n: int) -> tuple[float, ...]:
-    """Pad an array field with zeros to its length (more than ``n`` is an error)."""
-    if len(values) > n:
-        raise ValueError(f"array field holds at most {n} values, got {len(values)}")
-    return tuple(values) + (0,) * (n - len(values))
-
-
-def _gen_encoder_method(spec: MsgSpec) -> Any:
-    defaults = _DEFAULTS.get(spec.msgid, {})
-    params = ", ".join(
-        f"{f}={defaults[f]}" if f in defaults else f for f in spec.fieldnames
-    )
-    pads = "".join(
-        f"    if len({f}) != {n}:\n        {f} = _fit({f}, {n})\n"
-        for f, n in spec.array_lengths.items()
-        if n
-    )
-    src = (
-        f"def {spec.name.lower()}(self, {params}):\n"
-        + pads
-        + f"    return self._frame({spec.msgid}, {spec.crc_extra},"
-        f" _pack({', '.join(_flat_args(spec))}))\n"
-    )
-    namespace: dict[str, Any] = {"_pack": spec.struct.pack, "_fit": _fit}
-    exec(compile(src, f"<codec {spec.name} encoder>", "exec"), namespace)
-    fn = namespace[spec.name.lower()]
-    fn.__doc__ = f"Frame {spec.name} ({spec.msgid}); arguments as pymavlink's ``*_encode``."
-    return fn
+    def __init__(self, spec: MsgSpec, cls: type, buf: bytearray) -> None:
+        self.msgid, self.crc_extra, self.size = spec.msgid, spec.crc_extra, spec.max_len
+        self.n_wire, self.n_fields = len(spec.wire_order), len(spec.fieldnames)
+        pad = [0] * (_MAX_FIELDS - self.n_fields)
+        self.wire_src = [spec.fieldnames.index(f) for f in spec.wire_order] + pad
+        self.wire_len = [spec.array_lengths[f] for f in spec.wire_order] + pad
+        at: dict[str, int] = {}
+        pos = 0
+        for f in spec.wire_order:
+            at[f] = pos
+            pos += spec.array_lengths[f] or 1
+        self.field_at = [at[f] for f in spec.fieldnames] + pad
+        self.field_len = [spec.array_lengths[f] for f in spec.fieldnames] + pad
+        self.flat = [buf, HEADER_LEN_V2] + [0] * pos
+        self.res = [0] * (4 + self.n_fields)
+        st = spec.struct
+        self.pack_into, self.unpack, self.unpack_from = st.pack_into, st.unpack, st.unpack_from
+        self.cls = cls
 
 
 def _gen_tuple_type(spec: MsgSpec) -> type:
@@ -232,29 +251,6 @@ def _camel(name: str) -> str:
     return "".join(part.capitalize() for part in name.split("_"))
 
 
-def _gen_decoder(spec: MsgSpec, cls: type) -> Any:
-    """``dec(sysid, compid, seq, payload_full_length) -> cls``."""
-    index: dict[str, str] = {}
-    pos = 0
-    for name in spec.wire_order:
-        n = spec.array_lengths[name]
-        if n:
-            index[name] = "(" + ", ".join(f"v[{pos + i}]" for i in range(n)) + ")"
-            pos += n
-        else:
-            index[name] = f"v[{pos}]"
-            pos += 1
-    values = ", ".join(index[f] for f in spec.fieldnames)
-    src = (
-        "def dec(sysid, compid, seq, payload):\n"
-        "    v = _unpack(payload)\n"
-        f"    return _new(_cls, ({spec.msgid}, sysid, compid, seq, {values}))\n"
-    )
-    namespace: dict[str, Any] = {"_unpack": spec.struct.unpack, "_new": tuple.__new__, "_cls": cls}
-    exec(compile(src, f"<codec {spec.name} decoder>", "exec"), namespace)
-    return namespace["dec"]
-
-
 HOT_TYPES: dict[int, type] = {mid: _gen_tuple_type(s) for mid, s in HOT_SPECS.items()}
 Heartbeat = HOT_TYPES[MSG_HEARTBEAT]
 HilActuatorControls = HOT_TYPES[MSG_HIL_ACTUATOR_CONTROLS]
@@ -263,23 +259,46 @@ HilGps = HOT_TYPES[MSG_HIL_GPS]
 HilStateQuaternion = HOT_TYPES[MSG_HIL_STATE_QUATERNION]
 Odometry = HOT_TYPES[MSG_ODOMETRY]
 
-# msgid -> (decoder, full payload length)
-_HOT_DECODERS: dict[int, tuple[Any, int]] = {
-    mid: (_gen_decoder(s, HOT_TYPES[mid]), s.max_len) for mid, s in HOT_SPECS.items()
-}
+_MAX_FRAME = _HLEN2 + 255 + _CRCLEN + _SIGLEN
+_ZEROS = tuple(bytes(n) for n in range(256))  # pads a payload truncated on the wire
+_tuple_new = tuple.__new__
+_DECODE_BUF = bytearray(_MAX_FRAME)  # the decoders' layouts never pack into it
+_DECODE: dict[int, _Layout] = {mid: _Layout(s, HOT_TYPES[mid], _DECODE_BUF)
+                               for mid, s in HOT_SPECS.items()}
+
+
+@cython.cfunc
+def _crc(p: cython.p_const_uchar, start: cython.Py_ssize_t, end: cython.Py_ssize_t,
+         extra: cython.int) -> cython.int:
+    """CRC-16/MCRF4XX of ``p[start:end]`` then the ``crc_extra`` byte (MAVLink's checksum)."""
+    if not cython.compiled and _mcrf4xx_fast is not None:  # the interpreter: the C library
+        return _mcrf4xx_fast(bytes(p[start:end]) + _BYTE[extra], 0xFFFF)
+    crc: cython.uint = 0xFFFF
+    i: cython.Py_ssize_t
+    for i in range(start, end):
+        crc = (crc >> 8) ^ _CRC_C[(crc ^ p[i]) & 0xFF]
+    return (crc >> 8) ^ _CRC_C[(crc ^ extra) & 0xFF]
 
 
 # --- encoder --------------------------------------------------------------------------
 
+@cython.final
+@cython.cclass
 class Encoder:
     """Frames messages from one sender ``(sysid, compid)`` with its own sequence counter.
 
     The hot-message methods (``heartbeat``, ``hil_actuator_controls``,
-    ``hil_sensor``, ``hil_gps``, ``hil_state_quaternion``) are generated from
-    pymavlink's specs; their signatures are pymavlink's ``*_encode`` ones.
+    ``hil_sensor``, ``hil_gps``, ``hil_state_quaternion``, ``odometry``) take
+    pymavlink's ``*_encode`` arguments (tests/test_codec.py checks the names
+    against pymavlink's) and return one framed ``bytes``.
     """
 
-    __slots__ = ("sysid", "compid", "seq", "_mav")
+    sysid = cython.declare(cython.int, visibility="public")
+    compid = cython.declare(cython.int, visibility="public")
+    seq = cython.declare(cython.int, visibility="public")
+    _mav: object
+    _buf: bytearray  # the frame being built
+    _lay: dict  # msgid -> _Layout packing into _buf
 
     def __init__(self, sysid: int = AUTOPILOT_SYSID, compid: int = AUTOPILOT_COMPID) -> None:
         if not (0 <= sysid <= 255 and 0 <= compid <= 255):
@@ -287,18 +306,100 @@ class Encoder:
         self.sysid = sysid
         self.compid = compid
         self.seq = 0
-        self._mav: _mav.MAVLink | None = None
+        self._mav = None
+        self._buf = bytearray(_MAX_FRAME)
+        self._lay = {mid: _Layout(s, HOT_TYPES[mid], self._buf) for mid, s in HOT_SPECS.items()}
 
-    def _frame(self, msgid: int, crc_extra: int, payload: bytes) -> bytes:
+    @cython.cfunc
+    def _frame(self, msgid: cython.int, values: tuple) -> bytes:
         """MAVLink 2 frame: trailing zero bytes of the payload dropped, at least one kept."""
-        body = payload.rstrip(b"\x00") or b"\x00"
-        seq = self.seq
+        lay: _Layout = self._lay[msgid]
+        flat: list = lay.flat
+        k: cython.Py_ssize_t = 2
+        f: cython.Py_ssize_t
+        j: cython.Py_ssize_t
+        n: cython.Py_ssize_t
+        m: cython.Py_ssize_t
+        src: cython.Py_ssize_t
+        for f in range(lay.n_wire):
+            src = lay.wire_src[f]
+            v = values[src]
+            n = lay.wire_len[f]
+            if n == 0:
+                flat[k] = v
+                k += 1
+                continue
+            m = len(v)
+            if m > n:
+                raise ValueError(f"array field holds at most {n} values, got {m}")
+            for j in range(m):
+                flat[k + j] = v[j]
+            for j in range(m, n):  # pad with zeros to the array's length
+                flat[k + j] = 0
+            k += n
+        lay.pack_into(*flat)
+        p: cython.p_uchar = self._buf
+        plen: cython.Py_ssize_t = lay.size
+        while plen > 1 and p[_HLEN2 + plen - 1] == 0:
+            plen -= 1
+        seq: cython.int = self.seq
         self.seq = (seq + 1) & 0xFF
-        frame = _HDR.pack(
-            len(body), 0, 0, seq, self.sysid, self.compid, msgid & 0xFFFF, msgid >> 16
-        )
-        frame += body
-        return b"\xfd" + frame + _CRC.pack(mcrf4xx(frame + _BYTE[crc_extra], 0xFFFF))
+        p[0] = _STX2
+        p[1] = plen
+        p[2] = 0
+        p[3] = 0
+        p[4] = seq
+        p[5] = self.sysid
+        p[6] = self.compid
+        p[7] = msgid & 0xFF
+        p[8] = (msgid >> 8) & 0xFF
+        p[9] = msgid >> 16
+        end: cython.Py_ssize_t = _HLEN2 + plen
+        crc: cython.int = _crc(p, 1, end, lay.crc_extra)
+        p[end] = crc & 0xFF
+        p[end + 1] = crc >> 8
+        return bytes(p[:end + _CRCLEN])
+
+    def heartbeat(self, type, autopilot, base_mode, custom_mode, system_status,
+                  mavlink_version=MAVLINK_VERSION) -> bytes:
+        """Frame HEARTBEAT (0); arguments as pymavlink's ``heartbeat_encode``."""
+        return self._frame(MSG_HEARTBEAT, (type, autopilot, base_mode, custom_mode,
+                                           system_status, mavlink_version))
+
+    def hil_actuator_controls(self, time_usec, controls, mode, flags) -> bytes:
+        """Frame HIL_ACTUATOR_CONTROLS (93); ``controls`` up to 16 values (zero-padded)."""
+        return self._frame(MSG_HIL_ACTUATOR_CONTROLS, (time_usec, controls, mode, flags))
+
+    def hil_sensor(self, time_usec, xacc, yacc, zacc, xgyro, ygyro, zgyro, xmag, ymag, zmag,
+                   abs_pressure, diff_pressure, pressure_alt, temperature, fields_updated,
+                   id=0) -> bytes:
+        """Frame HIL_SENSOR (107); arguments as pymavlink's ``hil_sensor_encode``."""
+        return self._frame(MSG_HIL_SENSOR, (
+            time_usec, xacc, yacc, zacc, xgyro, ygyro, zgyro, xmag, ymag, zmag, abs_pressure,
+            diff_pressure, pressure_alt, temperature, fields_updated, id))
+
+    def hil_gps(self, time_usec, fix_type, lat, lon, alt, eph, epv, vel, vn, ve, vd, cog,
+                satellites_visible, id=0, yaw=0) -> bytes:
+        """Frame HIL_GPS (113); arguments as pymavlink's ``hil_gps_encode``."""
+        return self._frame(MSG_HIL_GPS, (time_usec, fix_type, lat, lon, alt, eph, epv, vel, vn,
+                                         ve, vd, cog, satellites_visible, id, yaw))
+
+    def hil_state_quaternion(self, time_usec, attitude_quaternion, rollspeed, pitchspeed,
+                             yawspeed, lat, lon, alt, vx, vy, vz, ind_airspeed, true_airspeed,
+                             xacc, yacc, zacc) -> bytes:
+        """Frame HIL_STATE_QUATERNION (115); arguments as pymavlink's encoder."""
+        return self._frame(MSG_HIL_STATE_QUATERNION, (
+            time_usec, attitude_quaternion, rollspeed, pitchspeed, yawspeed, lat, lon, alt, vx,
+            vy, vz, ind_airspeed, true_airspeed, xacc, yacc, zacc))
+
+    def odometry(self, time_usec, frame_id, child_frame_id, x, y, z, q, vx, vy, vz, rollspeed,
+                 pitchspeed, yawspeed, pose_covariance, velocity_covariance, reset_counter,
+                 estimator_type, quality) -> bytes:
+        """Frame ODOMETRY (331); arguments as pymavlink's ``odometry_encode``."""
+        return self._frame(MSG_ODOMETRY, (
+            time_usec, frame_id, child_frame_id, x, y, z, q, vx, vy, vz, rollspeed, pitchspeed,
+            yawspeed, pose_covariance, velocity_covariance, reset_counter, estimator_type,
+            quality))
 
     def encode(self, msg: _mav.MAVLink_message) -> bytes:
         """Frame any pymavlink message (cold path) with this sender's ids and sequence."""
@@ -310,23 +411,37 @@ class Encoder:
         return buf
 
 
-for _spec in HOT_SPECS.values():
-    setattr(Encoder, _spec.name.lower(), _gen_encoder_method(_spec))
-
-
 # --- decoder --------------------------------------------------------------------------
 
+_STATS = (
+    "datagrams", "frames", "hot", "other", "bad_crc", "truncated", "garbage_bytes",
+    "mavlink1", "unknown_id", "foreign_sysid", "signed", "bad_flags", "decode_errors",
+    "seq_lost",
+)
+
+
+@cython.final
+@cython.cclass
 class DecoderStats:
     """Counters of what a :class:`Decoder` accepted and dropped."""
 
-    __slots__ = (
-        "datagrams", "frames", "hot", "other", "bad_crc", "truncated", "garbage_bytes",
-        "mavlink1", "unknown_id", "foreign_sysid", "signed", "bad_flags", "decode_errors",
-        "seq_lost",
-    )
+    datagrams = cython.declare(cython.longlong, visibility="public")
+    frames = cython.declare(cython.longlong, visibility="public")
+    hot = cython.declare(cython.longlong, visibility="public")
+    other = cython.declare(cython.longlong, visibility="public")
+    bad_crc = cython.declare(cython.longlong, visibility="public")
+    truncated = cython.declare(cython.longlong, visibility="public")
+    garbage_bytes = cython.declare(cython.longlong, visibility="public")
+    mavlink1 = cython.declare(cython.longlong, visibility="public")
+    unknown_id = cython.declare(cython.longlong, visibility="public")
+    foreign_sysid = cython.declare(cython.longlong, visibility="public")
+    signed = cython.declare(cython.longlong, visibility="public")
+    bad_flags = cython.declare(cython.longlong, visibility="public")
+    decode_errors = cython.declare(cython.longlong, visibility="public")
+    seq_lost = cython.declare(cython.longlong, visibility="public")
 
     def __init__(self) -> None:
-        for name in self.__slots__:
+        for name in _STATS:
             setattr(self, name, 0)
 
     @property
@@ -339,12 +454,14 @@ class DecoderStats:
         )
 
     def as_dict(self) -> dict[str, int]:
-        return {name: getattr(self, name) for name in self.__slots__}
+        return {name: getattr(self, name) for name in _STATS}
 
     def __repr__(self) -> str:
         return "DecoderStats(" + ", ".join(f"{k}={v}" for k, v in self.as_dict().items()) + ")"
 
 
+@cython.final
+@cython.cclass
 class Decoder:
     """Decodes datagrams into messages; counts and drops everything malformed.
 
@@ -354,58 +471,77 @@ class Decoder:
     estimates frames lost from sequence gaps per ``(sysid, compid)``.
     """
 
-    __slots__ = ("accept", "stats", "_mav", "_last_seq")
+    accept = cython.declare(object, visibility="public")
+    stats = cython.declare(DecoderStats, visibility="readonly")
+    _mav: object
+    _last_seq: dict  # (sysid << 8 | compid) -> last seq, but for the sender of the last frame
+    _key: cython.int  # the sender of the last frame (-1: none yet) and its seq
+    _seq: cython.int
+    _crc_extra: dict
+    _hot: dict
 
     def __init__(self, accept_sysids: Iterable[int] | None = None) -> None:
         self.accept = frozenset(accept_sysids) if accept_sysids is not None else None
         self.stats = DecoderStats()
         self._mav = _mav.MAVLink(None)
-        self._last_seq: dict[int, int] = {}
+        self._last_seq = {}
+        self._key = -1
+        self._seq = 0
+        self._crc_extra = CRC_EXTRA
+        self._hot = _DECODE
 
     def feed(self, datagram: bytes | bytearray | memoryview) -> list[Any]:
         """All valid, accepted messages in one datagram, in order."""
-        data = datagram if type(datagram) is bytes else bytes(datagram)
-        st = self.stats
+        data: bytes = datagram if type(datagram) is bytes else bytes(datagram)
+        p: cython.p_const_uchar = data
+        st: DecoderStats = self.stats
         st.datagrams += 1
-        out: list[Any] = []
-        n = len(data)
-        i = 0
+        out: list = []
+        n: cython.Py_ssize_t = len(data)
+        i: cython.Py_ssize_t = 0
+        stx: cython.int
         while i < n:
-            stx = data[i]
-            if stx == STX_V2:
+            stx = p[i]
+            if stx == _STX2:
                 i = self._frame_v2(data, i, n, out)
-            elif stx == STX_V1 and self._is_v1_frame(data, i, n):
+            elif stx == _STX1 and self._is_v1_frame(data, i, n):
                 st.mavlink1 += 1
-                i += HEADER_LEN_V1 + data[i + 1] + CRC_LEN
+                i += _HLEN1 + p[i + 1] + _CRCLEN
             else:
                 st.garbage_bytes += 1
                 i += 1
         return out
 
-    def _frame_v2(self, data: bytes, i: int, n: int, out: list[Any]) -> int:
+    @cython.cfunc
+    def _frame_v2(self, data: bytes, i: cython.Py_ssize_t, n: cython.Py_ssize_t,
+                  out: list) -> cython.Py_ssize_t:
         """Handle the frame starting at ``data[i]``; return the index after it."""
-        st = self.stats
-        if n - i < HEADER_LEN_V2 + CRC_LEN:
+        st: DecoderStats = self.stats
+        if n - i < _HLEN2 + _CRCLEN:
             st.truncated += 1
             return n
-        plen, incompat, _compat, seq, sysid, compid, id_lo, id_hi = _HDR.unpack_from(data, i + 1)
-        signed = incompat & IFLAG_SIGNED
-        end = i + HEADER_LEN_V2 + plen + CRC_LEN + (SIGNATURE_LEN if signed else 0)
+        p: cython.p_const_uchar = data
+        plen: cython.Py_ssize_t = p[i + 1]
+        incompat: cython.int = p[i + 2]
+        seq: cython.int = p[i + 4]
+        sysid: cython.int = p[i + 5]
+        compid: cython.int = p[i + 6]
+        signed: cython.int = incompat & _SIGNED
+        end: cython.Py_ssize_t = (i + _HLEN2 + plen + _CRCLEN
+                                  + (_SIGLEN if signed else 0))
         if end > n:
             st.truncated += 1
             return n
-        msgid = id_lo | (id_hi << 16)
-        crc_extra = CRC_EXTRA.get(msgid)
+        msgid: cython.int = p[i + 7] | (p[i + 8] << 8) | (p[i + 9] << 16)
+        crc_extra = self._crc_extra.get(msgid)
         if crc_extra is None:
             st.unknown_id += 1
             return end
-        crc_end = i + HEADER_LEN_V2 + plen
-        if mcrf4xx(data[i + 1 : crc_end] + _BYTE[crc_extra], 0xFFFF) != (
-            data[crc_end] | (data[crc_end + 1] << 8)
-        ):
+        crc_end: cython.Py_ssize_t = i + _HLEN2 + plen
+        if _crc(p, i + 1, crc_end, crc_extra) != (p[crc_end] | (p[crc_end + 1] << 8)):
             st.bad_crc += 1
             return i + 1  # resync: a cut frame must not swallow a good one after it
-        if incompat & ~IFLAG_SIGNED:
+        if incompat & ~_SIGNED:
             st.bad_flags += 1
             return end
         if signed:
@@ -416,15 +552,9 @@ class Decoder:
             return end
         st.frames += 1
         self._track_seq(sysid, compid, seq)
-        hot = _HOT_DECODERS.get(msgid)
+        hot = self._hot.get(msgid)
         if hot is not None:
-            dec, full = hot
-            payload = data[i + HEADER_LEN_V2 : crc_end]
-            if plen < full:
-                payload += bytes(full - plen)
-            elif plen > full:
-                payload = payload[:full]
-            out.append(dec(sysid, compid, seq, payload))
+            out.append(_decoded(hot, data, i + _HLEN2, plen, sysid, compid, seq))
             st.hot += 1
             return end
         try:
@@ -435,22 +565,56 @@ class Decoder:
             st.decode_errors += 1
         return end
 
-    def _track_seq(self, sysid: int, compid: int, seq: int) -> None:
-        key = (sysid << 8) | compid
-        last = self._last_seq.get(key)
-        if last is not None:
-            self.stats.seq_lost += (seq - last - 1) & 0xFF
-        self._last_seq[key] = seq
+    @cython.cfunc
+    def _track_seq(self, sysid: cython.int, compid: cython.int, seq: cython.int) -> cython.void:
+        key: cython.int = (sysid << 8) | compid
+        prev: cython.int
+        if key == self._key:  # the same sender as the last frame (the sim link's case)
+            self.stats.seq_lost += (seq - self._seq - 1) & 0xFF
+        else:
+            if self._key >= 0:
+                self._last_seq[self._key] = self._seq
+            last = self._last_seq.pop(key, None)
+            if last is not None:
+                prev = last
+                self.stats.seq_lost += (seq - prev - 1) & 0xFF
+            self._key = key
+        self._seq = seq
 
-    @staticmethod
-    def _is_v1_frame(data: bytes, i: int, n: int) -> bool:
+    @cython.cfunc
+    def _is_v1_frame(self, data: bytes, i: cython.Py_ssize_t, n: cython.Py_ssize_t) -> cython.bint:
         """A whole MAVLink 1 frame of a known id with a valid CRC starts at ``data[i]``."""
-        if n - i < HEADER_LEN_V1 + CRC_LEN:
+        if n - i < _HLEN1 + _CRCLEN:
             return False
-        plen = data[i + 1]
-        end = i + HEADER_LEN_V1 + plen + CRC_LEN
-        crc_extra = CRC_EXTRA.get(data[i + 5])
+        p: cython.p_const_uchar = data
+        plen: cython.Py_ssize_t = p[i + 1]
+        end: cython.Py_ssize_t = i + _HLEN1 + plen + _CRCLEN
+        crc_extra = self._crc_extra.get(p[i + 5])
         if end > n or crc_extra is None:
             return False
-        crc = mcrf4xx(data[i + 1 : end - 2] + _BYTE[crc_extra], 0xFFFF)
-        return crc == (data[end - 2] | (data[end - 1] << 8))
+        return _crc(p, i + 1, end - 2, crc_extra) == (p[end - 2] | (p[end - 1] << 8))
+
+
+@cython.cfunc
+def _decoded(lay: _Layout, data: bytes, start: cython.Py_ssize_t, plen: cython.Py_ssize_t,
+             sysid: cython.int, compid: cython.int, seq: cython.int) -> object:
+    """The named tuple of a hot message whose payload is ``data[start:start + plen]``."""
+    full: cython.Py_ssize_t = lay.size
+    v: tuple
+    if plen < full:  # trailing zeros were truncated on the wire
+        v = lay.unpack(data[start:start + plen] + _ZEROS[full - plen])
+    else:
+        v = lay.unpack_from(data, start)
+    res: list = lay.res
+    res[0] = lay.msgid
+    res[1] = sysid
+    res[2] = compid
+    res[3] = seq
+    f: cython.Py_ssize_t
+    a: cython.Py_ssize_t
+    c: cython.Py_ssize_t
+    for f in range(lay.n_fields):
+        a = lay.field_at[f]
+        c = lay.field_len[f]
+        res[4 + f] = v[a] if c == 0 else v[a:a + c]
+    return _tuple_new(lay.cls, res)

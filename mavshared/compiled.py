@@ -33,6 +33,7 @@ ENV_PURE = "FOMAV_PURE_PYTHON"
 CORE_MODULES: tuple[str, ...] = (
     "sim.model",
     "sim.rotors",
+    "mavshared.codec",
 )
 
 

@@ -5,6 +5,7 @@ Also the shared scalings and units (ISA, PX4 map projection) the codec's users n
 
 from __future__ import annotations
 
+import inspect
 import math
 import random
 import struct
@@ -69,6 +70,14 @@ def test_bytes_identical_to_pymavlink(msgid: int, zero_p: float) -> None:
     assert ours == pymav_frames(cls, values, 7, 42)
     if zero_p == 1.0:  # all zero: the payload truncates to one byte
         assert all(len(f) == codec.HEADER_LEN_V2 + 1 + codec.CRC_LEN for f in ours)
+
+
+@pytest.mark.parametrize("msgid", HOT)
+def test_encoder_signatures_are_pymavlinks(msgid: int) -> None:
+    """The hot methods are written out (compiled); their arguments are pymavlink's, in order."""
+    cls = mav.mavlink_map[msgid]
+    params = list(inspect.signature(getattr(codec.Encoder, cls.msgname.lower())).parameters)
+    assert params == ["self", *cls.fieldnames]
 
 
 def test_keywords_and_short_arrays() -> None:

@@ -33,7 +33,11 @@ ENV_PURE = "FOMAV_PURE_PYTHON"
 CORE_MODULES: tuple[str, ...] = (
     "sim.model",
     "sim.rotors",
+    "sim.sensors",
     "mavshared.codec",
+    "mavshared.frames",
+    "mavshared.scaling",
+    "mavshared.units",
 )
 
 

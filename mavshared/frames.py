@@ -16,15 +16,20 @@ body frame as **FLU** (forward, left, up): both are MAVLink's frames turned
 * Euler rates and body rates likewise: ``(p, -q, -r)``.
 
 Plain floats and tuples: these run every control step, where numpy on
-3-vectors costs ten times more than arithmetic on floats.
+3-vectors costs ten times more than arithmetic on floats. Compiled with the
+per-step core (mavshared/compiled.py): typed C doubles, libm's functions.
 """
 
 from __future__ import annotations
 
 import math
 
+import cython
+from cython.cimports.libc.math import asin, atan2, cos, isinf, sin, tan
+
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]  # (w, x, y, z)
+Matrix = tuple[Vec3, Vec3, Vec3]  # rows
 
 
 # --- vectors -------------------------------------------------------------------
@@ -42,28 +47,50 @@ flu_to_frd = flip_yz
 
 # --- Euler angles --------------------------------------------------------------
 
-def euler_mav_to_paper(roll: float, pitch: float, yaw: float) -> Vec3:
+@cython.ccall
+def euler_mav_to_paper(roll: cython.double, pitch: cython.double,
+                       yaw: cython.double) -> tuple[cython.double, cython.double, cython.double]:
     """MAVLink (NED/FRD) roll, pitch, yaw -> paper (φ, θ, ψ)."""
     return (roll, -pitch, -yaw)
 
 
-def euler_paper_to_mav(phi: float, theta: float, psi: float) -> Vec3:
+@cython.ccall
+def euler_paper_to_mav(phi: cython.double, theta: cython.double,
+                       psi: cython.double) -> tuple[cython.double, cython.double, cython.double]:
     """Paper (φ, θ, ψ) -> MAVLink roll, pitch, yaw (NED/FRD)."""
     return (phi, -theta, -psi)
 
 
-def wrap_pi(angle: float) -> float:
+_PI = cython.declare(cython.double, math.pi)
+
+
+@cython.cfunc
+@cython.inline
+def _domain(a: cython.double, b: cython.double, c: cython.double) -> cython.void:
+    """Raise as Python's ``math.cos`` does on an infinite angle (libm returns NaN)."""
+    if isinf(a) or isinf(b) or isinf(c):
+        raise ValueError("math domain error")
+
+
+@cython.ccall
+def wrap_pi(angle: cython.double) -> cython.double:
     """Wrap an angle to ``[-π, π)``."""
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+    return (angle + _PI) % (2.0 * _PI) - _PI
 
 
 # --- rotations -----------------------------------------------------------------
 
-def euler_to_quat(roll: float, pitch: float, yaw: float) -> Quat:
+@cython.ccall
+def euler_to_quat(roll: cython.double, pitch: cython.double, yaw: cython.double
+                  ) -> tuple[cython.double, cython.double, cython.double, cython.double]:
     """ZYX Euler -> unit quaternion ``(w, x, y, z)``, body to world, any frame pair."""
-    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    _domain(roll, pitch, yaw)
+    cr: cython.double = cos(roll / 2)
+    sr: cython.double = sin(roll / 2)
+    cp: cython.double = cos(pitch / 2)
+    sp: cython.double = sin(pitch / 2)
+    cy: cython.double = cos(yaw / 2)
+    sy: cython.double = sin(yaw / 2)
     return (
         cr * cp * cy + sr * sp * sy,
         sr * cp * cy - cr * sp * sy,
@@ -72,13 +99,18 @@ def euler_to_quat(roll: float, pitch: float, yaw: float) -> Quat:
     )
 
 
-def quat_to_euler(q: Quat) -> Vec3:
+@cython.ccall
+def quat_to_euler(q: Quat) -> tuple[cython.double, cython.double, cython.double]:
     """Unit quaternion ``(w, x, y, z)`` -> ZYX Euler (roll, pitch, yaw)."""
+    w: cython.double
+    x: cython.double
+    y: cython.double
+    z: cython.double
     w, x, y, z = q
-    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    sinp = max(-1.0, min(1.0, 2 * (w * y - z * x)))
-    pitch = math.asin(sinp)
-    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    roll: cython.double = atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    sinp: cython.double = max(-1.0, min(1.0, 2 * (w * y - z * x)))
+    pitch: cython.double = asin(sinp)
+    yaw: cython.double = atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
     return (roll, pitch, yaw)
 
 
@@ -90,11 +122,17 @@ def quat_mav_to_paper(q: Quat) -> Quat:
 quat_paper_to_mav = quat_mav_to_paper
 
 
-def euler_to_matrix(phi: float, theta: float, psi: float) -> tuple[Vec3, Vec3, Vec3]:
+@cython.ccall
+def euler_to_matrix(phi: cython.double, theta: cython.double,
+                    psi: cython.double) -> Matrix:
     """``R = Rz(ψ) Ry(θ) Rx(φ)`` as rows, body to world (the paper's eq. 49 form)."""
-    cf, sf = math.cos(phi), math.sin(phi)
-    ct, st = math.cos(theta), math.sin(theta)
-    cs, ss = math.cos(psi), math.sin(psi)
+    _domain(phi, theta, psi)
+    cf: cython.double = cos(phi)
+    sf: cython.double = sin(phi)
+    ct: cython.double = cos(theta)
+    st: cython.double = sin(theta)
+    cs: cython.double = cos(psi)
+    ss: cython.double = sin(psi)
     return (
         (ct * cs, sf * st * cs - cf * ss, cf * st * cs + sf * ss),
         (ct * ss, sf * st * ss + cf * cs, cf * st * ss - sf * cs),
@@ -102,31 +140,75 @@ def euler_to_matrix(phi: float, theta: float, psi: float) -> tuple[Vec3, Vec3, V
     )
 
 
-def body_to_world(r: tuple[Vec3, Vec3, Vec3], v: Vec3) -> Vec3:
+@cython.ccall
+def body_to_world(r: Matrix, v: Vec3) -> tuple[cython.double, cython.double, cython.double]:
     """``R v``."""
+    a, b, c = r
+    a0: cython.double
+    a1: cython.double
+    a2: cython.double
+    b0: cython.double
+    b1: cython.double
+    b2: cython.double
+    c0: cython.double
+    c1: cython.double
+    c2: cython.double
+    x: cython.double
+    y: cython.double
+    z: cython.double
+    a0, a1, a2 = a
+    b0, b1, b2 = b
+    c0, c1, c2 = c
+    x, y, z = v
     return (
-        r[0][0] * v[0] + r[0][1] * v[1] + r[0][2] * v[2],
-        r[1][0] * v[0] + r[1][1] * v[1] + r[1][2] * v[2],
-        r[2][0] * v[0] + r[2][1] * v[1] + r[2][2] * v[2],
+        a0 * x + a1 * y + a2 * z,
+        b0 * x + b1 * y + b2 * z,
+        c0 * x + c1 * y + c2 * z,
     )
 
 
-def world_to_body(r: tuple[Vec3, Vec3, Vec3], v: Vec3) -> Vec3:
+@cython.ccall
+def world_to_body(r: Matrix, v: Vec3) -> tuple[cython.double, cython.double, cython.double]:
     """``Rᵀ v``."""
+    a, b, c = r
+    a0: cython.double
+    a1: cython.double
+    a2: cython.double
+    b0: cython.double
+    b1: cython.double
+    b2: cython.double
+    c0: cython.double
+    c1: cython.double
+    c2: cython.double
+    x: cython.double
+    y: cython.double
+    z: cython.double
+    a0, a1, a2 = a
+    b0, b1, b2 = b
+    c0, c1, c2 = c
+    x, y, z = v
     return (
-        r[0][0] * v[0] + r[1][0] * v[1] + r[2][0] * v[2],
-        r[0][1] * v[0] + r[1][1] * v[1] + r[2][1] * v[2],
-        r[0][2] * v[0] + r[1][2] * v[1] + r[2][2] * v[2],
+        a0 * x + b0 * y + c0 * z,
+        a1 * x + b1 * y + c1 * z,
+        a2 * x + b2 * y + c2 * z,
     )
 
 
 # --- angular rates -------------------------------------------------------------
 
-def euler_rates_to_body_rates(phi: float, theta: float, rates: Vec3) -> Vec3:
+@cython.ccall
+def euler_rates_to_body_rates(phi: cython.double, theta: cython.double, rates: Vec3
+                              ) -> tuple[cython.double, cython.double, cython.double]:
     """ZYX Euler rates ``(φ̇, θ̇, ψ̇)`` -> body rates ``(p, q, r)`` (same frame family)."""
+    dphi: cython.double
+    dtheta: cython.double
+    dpsi: cython.double
     dphi, dtheta, dpsi = rates
-    cf, sf = math.cos(phi), math.sin(phi)
-    ct, st = math.cos(theta), math.sin(theta)
+    _domain(phi, theta, 0.0)
+    cf: cython.double = cos(phi)
+    sf: cython.double = sin(phi)
+    ct: cython.double = cos(theta)
+    st: cython.double = sin(theta)
     return (
         dphi - st * dpsi,
         cf * dtheta + sf * ct * dpsi,
@@ -134,11 +216,19 @@ def euler_rates_to_body_rates(phi: float, theta: float, rates: Vec3) -> Vec3:
     )
 
 
-def body_rates_to_euler_rates(phi: float, theta: float, omega: Vec3) -> Vec3:
+@cython.ccall
+def body_rates_to_euler_rates(phi: cython.double, theta: cython.double, omega: Vec3
+                              ) -> tuple[cython.double, cython.double, cython.double]:
     """Body rates ``(p, q, r)`` -> ZYX Euler rates; singular at ``θ = ±90°``."""
+    p: cython.double
+    q: cython.double
+    r: cython.double
     p, q, r = omega
-    cf, sf = math.cos(phi), math.sin(phi)
-    ct, tt = math.cos(theta), math.tan(theta)
+    _domain(phi, theta, 0.0)
+    cf: cython.double = cos(phi)
+    sf: cython.double = sin(phi)
+    ct: cython.double = cos(theta)
+    tt: cython.double = tan(theta)
     return (
         p + sf * tt * q + cf * tt * r,
         cf * q - sf * r,

@@ -3,12 +3,15 @@
 Both processes need the same atmosphere (the sim makes pressure from altitude,
 the estimator turns it back) and the same map projection (the sim makes
 lat/lon from NED, the estimator projects them back), so they live here once.
-Plain floats; math only.
+Plain floats; math only (compiled with the per-step core, mavshared/compiled.py).
 """
 
 from __future__ import annotations
 
 import math
+
+import cython
+from cython.cimports.libc.math import acos, asin, atan2, cos, isinf, sin
 
 G0 = 9.80665  # standard gravity, m/s² (the unit behind MAVLink's "mG")
 EARTH_RADIUS = 6371000.0  # m, PX4's CONSTANTS_RADIUS_OF_EARTH
@@ -19,23 +22,38 @@ ISA_T0 = 288.15  # K at sea level
 ISA_LAPSE = 0.0065  # K/m
 ISA_R = 287.05287  # J/(kg K), specific gas constant of dry air
 _ISA_EXP = G0 / (ISA_R * ISA_LAPSE)  # ≈ 5.25588
+# the same as C constants for the compiled functions
+_P0 = cython.declare(cython.double, ISA_P0)
+_T0 = cython.declare(cython.double, ISA_T0)
+_L = cython.declare(cython.double, ISA_LAPSE)
+_EXP = cython.declare(cython.double, _ISA_EXP)
+_R_EARTH = cython.declare(cython.double, EARTH_RADIUS)
+_RAD_TO_DEG = cython.declare(cython.double, 180.0 / math.pi)  # what math.degrees multiplies by
+_DEG_TO_RAD = cython.declare(cython.double, math.pi / 180.0)  # and math.radians
 
 
-def isa_temperature(alt_m: float) -> float:
+@cython.ccall
+def isa_temperature(alt_m: cython.double) -> cython.double:
     """ISA temperature (K) at geopotential altitude ``alt_m`` above mean sea level."""
-    return ISA_T0 - ISA_LAPSE * alt_m
+    return _T0 - _L * alt_m
 
 
-def isa_pressure(alt_m: float) -> float:
+@cython.ccall
+@cython.cpow(True)  # libm's pow, as Python's float ** (Cython's default goes through complex)
+def isa_pressure(alt_m: cython.double) -> cython.double:
     """ISA static pressure (Pa) at ``alt_m`` metres AMSL: ``p0 (1 - L h / T0)^(g0/(R L))``."""
-    return ISA_P0 * (1.0 - ISA_LAPSE * alt_m / ISA_T0) ** _ISA_EXP
+    return _P0 * (1.0 - _L * alt_m / _T0) ** _EXP
 
 
-def isa_altitude(p_pa: float) -> float:
+@cython.ccall
+@cython.cpow(True)
+def isa_altitude(p_pa: cython.double) -> cython.double:
     """Pressure altitude (m) of a static pressure in Pa; the inverse of :func:`isa_pressure`."""
-    return ISA_T0 / ISA_LAPSE * (1.0 - (p_pa / ISA_P0) ** (1.0 / _ISA_EXP))
+    return _T0 / _L * (1.0 - (p_pa / _P0) ** (1.0 / _EXP))
 
 
+@cython.final
+@cython.cclass
 class MapProjection:
     """Azimuthal equidistant projection around a reference, as PX4's ``MapProjection``.
 
@@ -44,7 +62,12 @@ class MapProjection:
     and what PX4's estimator uses, so positions round-trip through HIL_GPS.
     """
 
-    __slots__ = ("lat0", "lon0", "_lat0r", "_lon0r", "_sin0", "_cos0")
+    lat0 = cython.declare(object, visibility="readonly")  # as given
+    lon0 = cython.declare(object, visibility="readonly")
+    _lat0r: cython.double
+    _lon0r: cython.double
+    _sin0: cython.double
+    _cos0: cython.double
 
     def __init__(self, lat0_deg: float, lon0_deg: float) -> None:
         self.lat0 = lat0_deg
@@ -54,27 +77,47 @@ class MapProjection:
         self._sin0 = math.sin(self._lat0r)
         self._cos0 = math.cos(self._lat0r)
 
-    def project(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:
+    @cython.ccall
+    def project(self, lat_deg: cython.double,
+                lon_deg: cython.double) -> tuple[cython.double, cython.double]:
         """Latitude, longitude (deg) -> north, east (m) from the reference."""
-        lat = math.radians(lat_deg)
-        dlon = math.radians(lon_deg) - self._lon0r
-        sin_lat, cos_lat = math.sin(lat), math.cos(lat)
-        cos_dlon = math.cos(dlon)
-        arg = self._sin0 * sin_lat + self._cos0 * cos_lat * cos_dlon
-        c = math.acos(max(-1.0, min(1.0, arg)))
-        k = c / math.sin(c) if c != 0.0 else 1.0
-        north = k * (self._cos0 * sin_lat - self._sin0 * cos_lat * cos_dlon) * EARTH_RADIUS
-        east = k * cos_lat * math.sin(dlon) * EARTH_RADIUS
+        lat: cython.double = lat_deg * _DEG_TO_RAD
+        dlon: cython.double = lon_deg * _DEG_TO_RAD - self._lon0r
+        _domain(lat, dlon)
+        sin_lat: cython.double = sin(lat)
+        cos_lat: cython.double = cos(lat)
+        cos_dlon: cython.double = cos(dlon)
+        arg: cython.double = self._sin0 * sin_lat + self._cos0 * cos_lat * cos_dlon
+        c: cython.double = acos(max(-1.0, min(1.0, arg)))
+        k: cython.double = c / sin(c) if c != 0.0 else 1.0
+        north: cython.double = (k * (self._cos0 * sin_lat - self._sin0 * cos_lat * cos_dlon)
+                                * _R_EARTH)
+        east: cython.double = k * cos_lat * sin(dlon) * _R_EARTH
         return north, east
 
-    def reproject(self, north: float, east: float) -> tuple[float, float]:
+    @cython.ccall
+    def reproject(self, north: cython.double, east: cython.double) -> tuple:
         """North, east (m) from the reference -> latitude, longitude (deg)."""
-        x = north / EARTH_RADIUS
-        y = east / EARTH_RADIUS
-        c = math.hypot(x, y)
+        x: cython.double = north / _R_EARTH
+        y: cython.double = east / _R_EARTH
+        c: cython.double = math.hypot(x, y)  # CPython's, not libm's (they may differ)
         if c == 0.0:
             return self.lat0, self.lon0
-        sin_c, cos_c = math.sin(c), math.cos(c)
-        lat = math.asin(cos_c * self._sin0 + x * sin_c * self._cos0 / c)
-        lon = self._lon0r + math.atan2(y * sin_c, c * self._cos0 * cos_c - x * self._sin0 * sin_c)
-        return math.degrees(lat), math.degrees(lon)
+        _domain(c, 0.0)
+        sin_c: cython.double = sin(c)
+        cos_c: cython.double = cos(c)
+        s: cython.double = cos_c * self._sin0 + x * sin_c * self._cos0 / c
+        if s > 1.0 or s < -1.0:
+            raise ValueError("math domain error")  # as math.asin (libm would return NaN)
+        lat: cython.double = asin(s)
+        lon: cython.double = self._lon0r + atan2(y * sin_c,
+                                                 c * self._cos0 * cos_c - x * self._sin0 * sin_c)
+        return lat * _RAD_TO_DEG, lon * _RAD_TO_DEG
+
+
+@cython.cfunc
+@cython.inline
+def _domain(a: cython.double, b: cython.double) -> cython.void:
+    """Raise as Python's ``math.sin`` does on an infinite angle (libm returns NaN)."""
+    if isinf(a) or isinf(b):
+        raise ValueError("math domain error")

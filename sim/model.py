@@ -232,12 +232,14 @@ class Quadrotor:
         t, tp, tt, ts, om = self._wrench.of(self.rotor_speeds)
         return t, (tp, tt, ts), om
 
-    def _acc6(self) -> tuple[float, ...]:
+    @cython.cfunc
+    def _acc6(self) -> tuple:
         if self.on_ground:  # the ground's reaction balances every force (see _contact)
             return _ZERO6
         return self._free_acc6()
 
-    def _free_acc6(self) -> tuple[float, ...]:
+    @cython.cfunc
+    def _free_acc6(self) -> tuple:
         s = self.state
         self._c.hold(self.disturbance)
         return self._c.acc(s[3], s[4], s[5], s[6], s[7], s[8], s[9], s[10], s[11],

@@ -11,6 +11,9 @@ with ``n_k`` standard normal, ``b0`` a constant bias and ``b_k`` a random walk
 seeded with the scenario seed, in blocks (one numpy call per 1024 samples
 instead of twenty per step), with separate streams for the IMU/baro and the GPS
 so that changing one sensor's rate does not change the other's noise.
+
+Compiled with the per-step core (mavshared/compiled.py): the snapshot, the
+noise and the field tuples are typed C doubles; the same source runs as Python.
 """
 
 from __future__ import annotations
@@ -18,9 +21,11 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
-from typing import Any, NamedTuple
+from typing import Any
 
+import cython
 import numpy as np
+from cython.cimports.libc.math import sqrt
 
 from mavshared import frames, scaling, units
 from sim.errors import SimConfigError
@@ -37,6 +42,9 @@ PRESSURE_ALT_BIT = 1 << 11
 TEMPERATURE_BIT = 1 << 12
 BARO_BITS = ABS_PRESSURE_BIT | DIFF_PRESSURE_BIT | PRESSURE_ALT_BIT | TEMPERATURE_BIT
 ALL_BITS = ACCEL_BITS | GYRO_BITS | MAG_BITS | BARO_BITS  # 0x1FFF
+_IMU = cython.declare(cython.long, ACCEL_BITS | GYRO_BITS)  # the same as C constants
+_MAG = cython.declare(cython.long, MAG_BITS)
+_BARO = cython.declare(cython.long, BARO_BITS)
 
 # Earth field at PX4's default home (Zurich, 47.3977 N 8.5456 E), WMM2020 for
 # 2024: declination ≈ +3.0°, inclination ≈ +63.6°, intensity ≈ 0.479 G. NED, gauss.
@@ -109,33 +117,56 @@ class Home:
     alt: float = 488.0
 
 
-class Snapshot(NamedTuple):
+@cython.final
+@cython.cclass
+class Snapshot:
     """The model's truth at one instant in MAVLink frames, computed once per sensor step.
 
     Every message of a step reads it, so the specific force and the body rates
     (which evaluate eq. 49) are computed once, not once per message.
     """
 
-    ned: Vec3  # position about home, m
-    vel: Vec3  # NED velocity, m/s
-    euler: Vec3  # (φ, θ, ψ) of the paper, rad (for the rotation matrix)
-    quat: tuple[float, float, float, float]  # attitude NED/FRD (w, x, y, z)
-    rates: Vec3  # body rates FRD, rad/s
-    force: Vec3  # specific force FRD, m/s² (≈ (0, 0, -g) at hover)
+    ned = cython.declare(tuple, visibility="readonly")  # position about home, m
+    vel = cython.declare(tuple, visibility="readonly")  # NED velocity, m/s
+    euler = cython.declare(tuple, visibility="readonly")  # (φ, θ, ψ) of the paper, rad
+    quat = cython.declare(tuple, visibility="readonly")  # attitude NED/FRD (w, x, y, z)
+    rates = cython.declare(tuple, visibility="readonly")  # body rates FRD, rad/s
+    force = cython.declare(tuple, visibility="readonly")  # specific force FRD, m/s² (hover: -g z)
+    n0: cython.double  # the same as C doubles
+    n1: cython.double
+    n2: cython.double
+    v0: cython.double
+    v1: cython.double
+    v2: cython.double
+    e0: cython.double
+    e1: cython.double
+    e2: cython.double
+    w0: cython.double
+    w1: cython.double
+    w2: cython.double
+    f0: cython.double
+    f1: cython.double
+    f2: cython.double
 
 
+@cython.ccall
 def snapshot(model: Any) -> Snapshot:
     """Read the model (paper frames NWU/FLU) into MAVLink frames via :mod:`mavshared.frames`."""
     s = model.state
     roll, pitch, yaw = frames.euler_paper_to_mav(s[6], s[7], s[8])
-    return Snapshot(
-        ned=frames.paper_to_ned((s[0], s[1], s[2])),
-        vel=frames.paper_to_ned((s[3], s[4], s[5])),
-        euler=(s[6], s[7], s[8]),
-        quat=frames.euler_to_quat(roll, pitch, yaw),
-        rates=frames.flu_to_frd(model.body_rates()),
-        force=frames.flu_to_frd(model.specific_force_body()),
-    )
+    snap: Snapshot = Snapshot.__new__(Snapshot)
+    snap.ned = frames.paper_to_ned((s[0], s[1], s[2]))
+    snap.vel = frames.paper_to_ned((s[3], s[4], s[5]))
+    snap.euler = (s[6], s[7], s[8])
+    snap.quat = frames.euler_to_quat(roll, pitch, yaw)
+    snap.rates = frames.flu_to_frd(model.body_rates())
+    snap.force = frames.flu_to_frd(model.specific_force_body())
+    snap.n0, snap.n1, snap.n2 = snap.ned
+    snap.v0, snap.v1, snap.v2 = snap.vel
+    snap.e0, snap.e1, snap.e2 = snap.euler
+    snap.w0, snap.w1, snap.w2 = snap.rates
+    snap.f0, snap.f1, snap.f2 = snap.force
+    return snap
 
 
 # --- parsing the sensors section -------------------------------------------------------
@@ -232,57 +263,98 @@ def parse_sensors(value: Any, source: str, path: str = "sensors",
 
 # --- noise streams -----------------------------------------------------------------------
 
+@cython.final
+@cython.cclass
 class _Normals:
-    """Standard normals drawn ``width`` at a time from a seeded Generator, in blocks."""
+    """Standard normals drawn ``width`` at a time from a seeded Generator, in blocks.
 
-    __slots__ = ("_rng", "_width", "_rows", "_i")
+    :meth:`advance` moves to the next row of ``width`` normals, :meth:`at` reads
+    one of them. Compiled, a block stays the Generator's float64 bytes and is read
+    in place; as Python it is a list of rows (``tolist``). The same numbers.
+    """
+
+    _rng: object
+    _width: cython.Py_ssize_t
+    _n: cython.Py_ssize_t  # rows in the block
+    _i: cython.Py_ssize_t  # the current row
+    _rows: list  # the block as Python floats (interpreter)
+    _blk: bytes  # the block as float64 bytes (compiled)
 
     def __init__(self, rng: np.random.Generator, width: int) -> None:
         self._rng = rng
         self._width = width
-        self._rows: list[list[float]] = []
-        self._i = 0
+        self._n = 0
+        self._i = -1
+        self._rows = []
+        self._blk = b""
 
-    def next(self) -> list[float]:
-        if self._i >= len(self._rows):
-            self._rows = self._rng.standard_normal((_BLOCK, self._width)).tolist()
-            self._i = 0
-        row = self._rows[self._i]
+    @cython.ccall
+    def advance(self) -> None:
+        """Move to the next row (the first call: to the first row)."""
         self._i += 1
-        return row
+        if self._i >= self._n:
+            block = self._rng.standard_normal((_BLOCK, self._width))
+            if cython.compiled:
+                self._blk = block.tobytes()
+            else:
+                self._rows = block.tolist()
+            self._n = _BLOCK
+            self._i = 0
+
+    @cython.ccall
+    def at(self, j: cython.Py_ssize_t) -> cython.double:
+        """Normal ``j`` of the current row."""
+        if cython.compiled:
+            p: cython.p_const_char = self._blk
+            return cython.cast(cython.p_const_double, p)[self._i * self._width + j]
+        else:
+            return self._rows[self._i][j]
 
 
+@cython.final
+@cython.cclass
 class _Channel:
     """Bias state of one 3-axis sensor."""
 
-    __slots__ = ("spec", "dt", "walk", "_bias", "_noise", "_k")
+    _b0: cython.double  # constant bias
+    _b1: cython.double
+    _b2: cython.double
+    _w0: cython.double  # drift (random walk)
+    _w1: cython.double
+    _w2: cython.double
+    _noise: cython.double
+    _k: cython.double  # drift step per normal: w √Δt
+    _walks: cython.bint
 
     def __init__(self, spec: Noise, dt: float) -> None:
-        self.spec = spec
-        self.dt = dt
-        self.walk = [0.0, 0.0, 0.0]
-        self._bias = spec.bias
+        self._b0, self._b1, self._b2 = spec.bias
+        self._w0 = self._w1 = self._w2 = 0.0
         self._noise = spec.noise
         self._k = spec.bias_walk * math.sqrt(dt)  # drift step per √Δt, computed once
+        self._walks = bool(spec.bias_walk)
 
-    def apply(self, x: Vec3, n: list[float], j: int) -> Vec3:
-        """Add bias, drift and noise using normals ``n[j:j+6]``; advance the drift."""
-        b, w, s = self._bias, self.walk, self._noise
+    @cython.ccall
+    def apply(self, x0: cython.double, x1: cython.double, x2: cython.double, n: _Normals,
+              j: cython.Py_ssize_t) -> tuple[cython.double, cython.double, cython.double]:
+        """Add bias, drift and noise using normals ``j..j+5`` of ``n``; advance the drift."""
+        s: cython.double = self._noise
         out = (
-            x[0] + b[0] + w[0] + s * n[j],
-            x[1] + b[1] + w[1] + s * n[j + 1],
-            x[2] + b[2] + w[2] + s * n[j + 2],
+            x0 + self._b0 + self._w0 + s * n.at(j),
+            x1 + self._b1 + self._w1 + s * n.at(j + 1),
+            x2 + self._b2 + self._w2 + s * n.at(j + 2),
         )
-        if self.spec.bias_walk:
-            k = self._k
-            w[0] += k * n[j + 3]
-            w[1] += k * n[j + 4]
-            w[2] += k * n[j + 5]
+        if self._walks:
+            k: cython.double = self._k
+            self._w0 += k * n.at(j + 3)
+            self._w1 += k * n.at(j + 4)
+            self._w2 += k * n.at(j + 5)
         return out
 
 
 # --- the sensor suite ----------------------------------------------------------------------
 
+@cython.final
+@cython.cclass
 class Sensors:
     """Makes the sim link's sensor and truth messages from the model's state.
 
@@ -290,6 +362,41 @@ class Sensors:
     returns the positional arguments of the codec's encoder method, in
     pymavlink's order, ``time_usec`` first.
     """
+
+    cfg = cython.declare(object, visibility="public")
+    home = cython.declare(object, visibility="public")
+    rate = cython.declare(object, visibility="public")
+    g = cython.declare(object, visibility="public")
+    proj = cython.declare(object, visibility="public")
+    _imu_n: _Normals
+    _gps_n: _Normals
+    _gyro: _Channel
+    _accel: _Channel
+    _mag: _Channel
+    _dt: cython.double
+    _mag_every: cython.long
+    _baro_every: cython.long
+    _home_alt: cython.double
+    _baro_b0: cython.double  # baro: constant bias, drift, noise, drift step, walks
+    _baro_walk: cython.double
+    _baro_noise: cython.double
+    _baro_k: cython.double
+    _baro_walks: cython.bint
+    _temp_offset: cython.double
+    _gps_noise_h: cython.double  # GPS: noise, drift and its step
+    _gps_noise_v: cython.double
+    _gps_vel_noise: cython.double
+    _gps_k: cython.double
+    _gps_walks: cython.bint
+    _gw0: cython.double
+    _gw1: cython.double
+    _gw2: cython.double
+    _gps_const: tuple  # fix type, eph, epv (cm), satellites
+    _m0: cython.double  # the last magnetometer sample (held between its updates)
+    _m1: cython.double
+    _m2: cython.double
+    _last_baro: tuple  # abs hPa, diff hPa, alt m, temp °C
+    _field_paper: tuple
 
     def __init__(self, cfg: SensorConfig, home: Home, rate: float, seed: int, g: float) -> None:
         self.cfg = cfg
@@ -304,13 +411,25 @@ class Sensors:
         self._gyro = _Channel(cfg.gyro, dt)
         self._accel = _Channel(cfg.accel, dt)
         self._mag = _Channel(cfg.mag, dt)
-        self._baro_walk = 0.0
-        self._gps_walk = [0.0, 0.0, 0.0]
         self._dt = dt
         self._mag_every = self._every(cfg.mag_rate)
         self._baro_every = self._every(cfg.baro_rate)
-        self._last_mag: Vec3 = (0.0, 0.0, 0.0)
-        self._last_baro = (0.0, 0.0, 0.0, 0.0)  # abs hPa, diff hPa, alt m, temp °C
+        self._home_alt = home.alt
+        b = cfg.baro
+        self._baro_b0, self._baro_walk, self._baro_noise = b.bias[0], 0.0, b.noise
+        self._baro_k = b.bias_walk * math.sqrt(self._dt * self._baro_every)
+        self._baro_walks = bool(b.bias_walk)
+        self._temp_offset = cfg.temperature_offset
+        gps = cfg.gps
+        self._gps_noise_h, self._gps_noise_v = gps.noise_h, gps.noise_v
+        self._gps_vel_noise = gps.vel_noise
+        self._gps_walks = bool(gps.bias_walk)
+        self._gps_k = gps.bias_walk * math.sqrt(1.0 / gps.rate) if self._gps_walks else 0.0
+        self._gw0 = self._gw1 = self._gw2 = 0.0
+        self._gps_const = (gps.fix_type, scaling.m_to_cm_u16(gps.eph),
+                           scaling.m_to_cm_u16(gps.epv), gps.satellites)
+        self._m0 = self._m1 = self._m2 = 0.0
+        self._last_baro = (0.0, 0.0, 0.0, 0.0)
         self._field_paper = frames.ned_to_paper(cfg.earth_field)  # constant: converted once
 
     def _every(self, hz: float | None) -> int:
@@ -321,92 +440,96 @@ class Sensors:
 
     # --- HIL_SENSOR ----------------------------------------------------------
 
-    def hil_sensor_fields(self, k: int, time_usec: int, snap: Snapshot) -> tuple:
+    @cython.ccall
+    def hil_sensor_fields(self, k: cython.longlong, time_usec: object, snap: Snapshot) -> tuple:
         """HIL_SENSOR at sensor step ``k``: accel = specific force FRD (≈ (0, 0, −g) at hover)."""
-        n = self._imu_n.next()
-        acc = self._accel.apply(snap.force, n, 0)
-        gyro = self._gyro.apply(snap.rates, n, 6)
-        bits = ACCEL_BITS | GYRO_BITS
+        n: _Normals = self._imu_n
+        n.advance()
+        a0, a1, a2 = self._accel.apply(snap.f0, snap.f1, snap.f2, n, 0)
+        g0, g1, g2 = self._gyro.apply(snap.w0, snap.w1, snap.w2, n, 6)
+        bits: cython.long = _IMU
         if k % self._mag_every == 0:
-            self._last_mag = self._mag.apply(self._true_mag(snap), n, 12)
-            bits |= MAG_BITS
+            b0, b1, b2 = self._true_mag(snap)
+            self._m0, self._m1, self._m2 = self._mag.apply(b0, b1, b2, n, 12)
+            bits |= _MAG
         if k % self._baro_every == 0:
-            self._last_baro = self._baro(-snap.ned[2], n[18], n[19])
-            bits |= BARO_BITS
-        m = self._last_mag
+            self._last_baro = self._baro(-snap.n2, n.at(18), n.at(19))
+            bits |= _BARO
         abs_p, diff_p, p_alt, temp = self._last_baro
-        return (time_usec, acc[0], acc[1], acc[2], gyro[0], gyro[1], gyro[2],
-                m[0], m[1], m[2], abs_p, diff_p, p_alt, temp, bits, 0)
+        return (time_usec, a0, a1, a2, g0, g1, g2, self._m0, self._m1, self._m2,
+                abs_p, diff_p, p_alt, temp, bits, 0)
 
-    def _true_mag(self, snap: Snapshot) -> Vec3:
+    @cython.cfunc
+    def _true_mag(self, snap: Snapshot) -> tuple:
         """Earth field in body FRD: ``C Rᵀ C B_ned`` via the paper-frame rotation."""
-        r = frames.euler_to_matrix(*snap.euler)
+        r = frames.euler_to_matrix(snap.e0, snap.e1, snap.e2)
         b_flu = frames.world_to_body(r, self._field_paper)
         return frames.flu_to_frd(b_flu)
 
-    def _baro(self, z: float, n0: float, n1: float) -> tuple[float, float, float, float]:
+    @cython.cfunc
+    def _baro(self, z: cython.double, n0: cython.double, n1: cython.double) -> tuple:
         """(abs hPa, diff hPa, pressure altitude m, temperature °C) from the model's height."""
-        spec = self.cfg.baro
-        alt_true = self.home.alt + z
-        alt = alt_true + spec.bias[0] + self._baro_walk + spec.noise * n0
-        if spec.bias_walk:
-            self._baro_walk += spec.bias_walk * math.sqrt(self._dt * self._baro_every) * n1
-        temp = scaling.kelvin_to_celsius(units.isa_temperature(alt_true)
-                                         + self.cfg.temperature_offset)
+        alt_true: cython.double = self._home_alt + z
+        alt: cython.double = alt_true + self._baro_b0 + self._baro_walk + self._baro_noise * n0
+        if self._baro_walks:
+            self._baro_walk += self._baro_k * n1
+        temp = scaling.kelvin_to_celsius(units.isa_temperature(alt_true) + self._temp_offset)
         return scaling.pa_to_hpa(units.isa_pressure(alt)), 0.0, alt, temp
 
     # --- HIL_GPS ---------------------------------------------------------------
 
-    def hil_gps_fields(self, time_usec: int, snap: Snapshot) -> tuple:
+    @cython.ccall
+    def hil_gps_fields(self, time_usec: object, snap: Snapshot) -> tuple:
         """HIL_GPS: lat/lon degE7, alt mm AMSL, NED velocity cm/s, ground speed, course."""
-        g = self.cfg.gps
-        n = self._gps_n.next()
-        ned, vel = snap.ned, snap.vel
-        w = self._gps_walk
-        north = ned[0] + w[0] + g.noise_h * n[0]
-        east = ned[1] + w[1] + g.noise_h * n[1]
-        down = ned[2] + w[2] + g.noise_v * n[2]
-        if g.bias_walk:
-            k = g.bias_walk * math.sqrt(1.0 / g.rate)
-            w[0] += k * n[3]
-            w[1] += k * n[4]
-            w[2] += k * n[5]
-        vn = vel[0] + g.vel_noise * n[6]
-        ve = vel[1] + g.vel_noise * n[7]
-        vd = vel[2] + g.vel_noise * n[8]
+        n: _Normals = self._gps_n
+        n.advance()
+        north: cython.double = snap.n0 + self._gw0 + self._gps_noise_h * n.at(0)
+        east: cython.double = snap.n1 + self._gw1 + self._gps_noise_h * n.at(1)
+        down: cython.double = snap.n2 + self._gw2 + self._gps_noise_v * n.at(2)
+        if self._gps_walks:
+            k: cython.double = self._gps_k
+            self._gw0 += k * n.at(3)
+            self._gw1 += k * n.at(4)
+            self._gw2 += k * n.at(5)
+        vn: cython.double = snap.v0 + self._gps_vel_noise * n.at(6)
+        ve: cython.double = snap.v1 + self._gps_vel_noise * n.at(7)
+        vd: cython.double = snap.v2 + self._gps_vel_noise * n.at(8)
         lat, lon = self.proj.reproject(north, east)
+        fix, eph, epv, sats = self._gps_const
         return (
-            time_usec, g.fix_type,
+            time_usec, fix,
             scaling.deg_to_degE7(lat), scaling.deg_to_degE7(lon),
-            scaling.m_to_mm(self.home.alt - down),
-            scaling.m_to_cm_u16(g.eph), scaling.m_to_cm_u16(g.epv),
+            scaling.m_to_mm(self._home_alt - down),
+            eph, epv,
             scaling.mps_to_cmps_u16(math.hypot(vn, ve)),
             scaling.mps_to_cmps_i16(vn), scaling.mps_to_cmps_i16(ve),
             scaling.mps_to_cmps_i16(vd),
             scaling.rad_to_cdeg_heading(math.atan2(ve, vn)),
-            g.satellites, 0, scaling.UNKNOWN_YAW,
+            sats, 0, scaling.UNKNOWN_YAW,
         )
 
     # --- HIL_STATE_QUATERNION (truth) -----------------------------------------------
 
-    def truth_fields(self, time_usec: int, snap: Snapshot) -> tuple:
+    @cython.ccall
+    @cython.cpow(True)  # libm's pow, as Python's float ** (Cython's default goes through complex)
+    def truth_fields(self, time_usec: object, snap: Snapshot) -> tuple:
         """HIL_STATE_QUATERNION: attitude NED/FRD, FRD rates, lat/lon/alt, NED velocity
         (cm/s) and the specific force FRD (mG), exact up to the wire's integer units."""
-        ned, vel, f = snap.ned, snap.vel, snap.force
-        lat, lon = self.proj.reproject(ned[0], ned[1])
-        speed = scaling.mps_to_cmps_u16(math.sqrt(vel[0] ** 2 + vel[1] ** 2 + vel[2] ** 2))
-        p, q, r = snap.rates
+        lat, lon = self.proj.reproject(snap.n0, snap.n1)
+        speed = scaling.mps_to_cmps_u16(sqrt(snap.v0 ** 2 + snap.v1 ** 2 + snap.v2 ** 2))
         return (
-            time_usec, snap.quat, p, q, r,
+            time_usec, snap.quat, snap.w0, snap.w1, snap.w2,
             scaling.deg_to_degE7(lat), scaling.deg_to_degE7(lon),
-            scaling.m_to_mm(self.home.alt - ned[2]),
-            scaling.mps_to_cmps_i16(vel[0]), scaling.mps_to_cmps_i16(vel[1]),
-            scaling.mps_to_cmps_i16(vel[2]),
+            scaling.m_to_mm(self._home_alt - snap.n2),
+            scaling.mps_to_cmps_i16(snap.v0), scaling.mps_to_cmps_i16(snap.v1),
+            scaling.mps_to_cmps_i16(snap.v2),
             speed, speed,
-            scaling.mps2_to_mG(f[0]), scaling.mps2_to_mG(f[1]), scaling.mps2_to_mG(f[2]),
+            scaling.mps2_to_mG(snap.f0), scaling.mps2_to_mG(snap.f1),
+            scaling.mps2_to_mG(snap.f2),
         )
 
-    def odometry_fields(self, time_usec: int, snap: Snapshot) -> tuple:
+    @cython.ccall
+    def odometry_fields(self, time_usec: object, snap: Snapshot) -> tuple:
         """ODOMETRY: the same truth in float fields (no degE7/mm/cm-s quantisation).
 
         Position and velocity in MAV_FRAME_LOCAL_NED about home (``child_frame_id``
@@ -414,10 +537,8 @@ class Sensors:
         ``fomav fc --truth`` flies on it so that a lockstep truth run matches the
         in-process loop to float32 precision (docs/sitl.md).
         """
-        x, y, z = snap.ned
-        vx, vy, vz = snap.vel
-        p, q, r = snap.rates
-        return (time_usec, _LOCAL_NED, _LOCAL_NED, x, y, z, snap.quat, vx, vy, vz, p, q, r,
+        return (time_usec, _LOCAL_NED, _LOCAL_NED, snap.n0, snap.n1, snap.n2, snap.quat,
+                snap.v0, snap.v1, snap.v2, snap.w0, snap.w1, snap.w2,
                 _NAN_COV, _NAN_COV, 0, _ESTIMATOR_NAIVE, 100)
 
 

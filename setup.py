@@ -28,15 +28,21 @@ def _extensions():
         print(NO_COMPILER, file=sys.stderr)
         return []
     exts = [Extension(name, [name.replace(".", "/") + ".py"],
-                      # bit-identical to the interpreter: no fused multiply-add contraction
-                      extra_compile_args=["-O2", "-ffp-contract=off"])
+                      # bit-identical to the interpreter: no fused multiply-add contraction;
+                      # no debug information (a third of the build time)
+                      extra_compile_args=["-O2", "-ffp-contract=off", "-g0"])
             for name in CORE]
     return cythonize(exts, language_level=3, quiet=True,
                      compiler_directives={"binding": True, "embedsignature": False})
 
 
 class OptionalBuildExt(build_ext):
-    """Compile what can be compiled; without a compiler, leave the plain sources."""
+    """Compile what can be compiled, on every core; without a compiler, leave the sources."""
+
+    def finalize_options(self):
+        super().finalize_options()
+        if not self.parallel:
+            self.parallel = os.cpu_count() or 1
 
     def run(self):
         try:

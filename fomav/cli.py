@@ -60,6 +60,7 @@ def main(argv: list[str] | None = None) -> int:
     if not hasattr(args, "func"):
         parser.print_help(sys.stderr)
         return EXIT_USAGE
+    _note_plain_core(args.command)
     try:
         return int(args.func(args) or 0)
     except UserError as exc:
@@ -68,6 +69,17 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("fomav: interrupted", file=sys.stderr)
         return 130
+
+
+def _note_plain_core(command: str) -> None:
+    """One line when the per-step core was installed without a compiler (docs/performance.md).
+
+    Said by the command a user typed, not by the ``fc``/``sim`` children of a pair.
+    """
+    from mavshared.compiled import NOT_BUILT, pure_python_forced, unbuilt
+
+    if command not in ("fc", "sim") and not pure_python_forced() and unbuilt():
+        print(NOT_BUILT, file=sys.stderr)
 
 
 if __name__ == "__main__":

@@ -64,3 +64,44 @@ def test_mavshared_imports_neither_side():
         if imported_roots(p) & {"sim", "fomav"}
     ]
     assert offenders == []
+
+
+def _module_name(path: Path) -> str:
+    return ".".join(path.relative_to(ROOT).with_suffix("").parts).removesuffix(".__init__")
+
+
+def _imports(path: Path, modules: set[str]) -> set[str]:
+    """The project modules ``path`` imports anywhere (functions and TYPE_CHECKING included)."""
+    name = _module_name(path)
+    out: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                parent = name.split(".")[: len(name.split(".")) - node.level
+                                         + (path.name == "__init__.py")]
+                base = ".".join(parent + ([base] if base else []))
+            names = [base, *(f"{base}.{a.name}" for a in node.names)]
+        else:
+            continue
+        for n in names:
+            while n and n not in modules:
+                n = n.rpartition(".")[0]
+            if n and n != name:
+                out.add(n)
+    return out
+
+
+def test_the_imports_have_no_cycles() -> None:
+    """Every module can be read after the ones it imports: the parts form a hierarchy."""
+    import graphlib
+
+    files = [p for pkg in ("fomav", "sim", "mavshared") for p in (ROOT / pkg).rglob("*.py")]
+    modules = {_module_name(p) for p in files}
+    graph = {_module_name(p): _imports(p, modules) for p in files}
+    try:
+        tuple(graphlib.TopologicalSorter(graph).static_order())
+    except graphlib.CycleError as exc:
+        raise AssertionError(f"import cycle: {' -> '.join(exc.args[1])}") from None

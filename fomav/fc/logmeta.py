@@ -12,14 +12,28 @@ import math
 import sys
 from collections.abc import Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import yaml
 
 if TYPE_CHECKING:
     from fomav.control.airframe import Airframe
-    from fomav.fc.process import FcOptions
     from fomav.fc.sources import Home
+    from fomav.scenario.schema import Scenario
+
+
+class RunOptions(Protocol):
+    """What :func:`fc_metadata` reads of the FC's options (``fomav.fc.process.FcOptions``)."""
+
+    scenario: Scenario | None
+    vehicle: Path | None
+    controller: str | None
+    gains: str | None
+    realtime: bool
+    speed: float
+    truth: bool
+    sim: tuple[str, int]
+    extra_meta: dict[str, Any]
 
 LOG_DIR = Path("logs")
 
@@ -62,7 +76,7 @@ def _flat(tree: Any, prefix: str = "") -> dict[str, Any]:
     return out
 
 
-def fc_metadata(opts: FcOptions, airframe: Airframe, rate: float,
+def fc_metadata(opts: RunOptions, airframe: Airframe, rate: float,
                 home: Home) -> dict[str, dict[str, Any]]:
     """Scenario, vehicle, gains and FC options of one run, as MCAP metadata maps."""
     from fomav.control import controller_choice, controller_class, resolve_gains

@@ -58,19 +58,47 @@ def test_arming_needs_the_prearm_checks_and_is_shown_in_base_mode() -> None:
     assert c.command(0.3, mav.MAV_CMD_COMPONENT_ARM_DISARM, _p(7)) == DEN  # not 0/1
 
 
-def test_takeoff_altitudes_and_bad_parameters() -> None:
+def _said(c: Commander) -> list[tuple[int, str]]:
+    out = list(c.events)
+    c.events.clear()
+    return out
+
+
+def test_takeoff_altitudes_follow_px4s_navigator() -> None:
+    """PX4's Takeoff::set_takeoff_position: never refused for the altitude; the minimum is
+    the current altitude + MIS_TAKEOFF_ALT, said as info when no altitude is given and as
+    critical when the one given is more than 0.1 m below it."""
+    minimum = "Using minimum takeoff altitude: 3.00 m"
+    crit, info = mav.MAV_SEVERITY_CRITICAL, mav.MAV_SEVERITY_INFO
     c = _cmdr()
+    c.p.set("MIS_TAKEOFF_ALT", 3.0)
     assert c.command(0.0, mav.MAV_CMD_NAV_TAKEOFF, _p(0, 0, 0, NAN, NAN, NAN, NAN)) == TMP
     c.command(0.0, mav.MAV_CMD_COMPONENT_ARM_DISARM, _p(1))
-    for alt in (math.inf, 488.0 + 500.0 * 3, 488.1):  # inf, 1500 m up, 0.1 m up (AMSL)
-        assert c.command(0.0, mav.MAV_CMD_NAV_TAKEOFF, _p(0, 0, 0, NAN, NAN, NAN, alt)) == DEN
-    c.p.set("MIS_TAKEOFF_ALT", 3.0)
-    assert c.command(1.0, mav.MAV_CMD_NAV_TAKEOFF, _p(0, 0, 0, NAN, NAN, NAN, NAN)) == ACC
+    _said(c)
+    cases = [  # param7 (AMSL, home at 488 m) -> altitude above home, what is said
+        (NAN, 3.0, [(info, minimum)]), (math.inf, 3.0, [(info, minimum)]),
+        (-math.inf, 3.0, [(info, minimum)]),
+        (2.0, 3.0, [(crit, minimum)]),  # MAVProxy's "takeoff 2": 486 m below home
+        (488.1, 3.0, [(crit, minimum)]), (490.95, 3.0, []),  # within 0.1 m: no complaint
+        (493.0, 5.0, []), (-1e30, 3.0, [(crit, minimum)]),
+        (488.0 + 5000.0, 1000.0, [(mav.MAV_SEVERITY_WARNING,
+                                   "Takeoff altitude limited to 1000 m above home")]),
+    ]
+    for alt, above_home, said in cases:
+        assert c.command(1.0, mav.MAV_CMD_NAV_TAKEOFF, _p(0, 0, 0, NAN, NAN, NAN, alt)) == ACC
+        assert abs(c.seg.p1[2] - above_home) < 1e-9, alt
+        assert [e for e in _said(c) if not e[1].startswith("Takeoff to")] == said, alt
     assert c.mode == Mode.TAKEOFF and not c.idle and c.reset_pending
-    end = c.seg.t_end
-    assert abs(c.reference(end + 0.1).pos[2] - 3.0) < 1e-9  # NaN: MIS_TAKEOFF_ALT
-    assert c.command(2.0, mav.MAV_CMD_NAV_TAKEOFF, _p(0, 0, 0, NAN, NAN, NAN, 490.0)) == ACC
-    assert abs(c.seg.p1[2] - 2.0) < 1e-9  # param7 is AMSL (PX4): 490 - 488
+    # COMMAND_INT reads z in its frame (relative here): 2 m above home -> the minimum
+    rel = mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+    assert c.command(1.0, mav.MAV_CMD_NAV_TAKEOFF, _p(0, 0, 0, NAN, NAN, NAN, 2.0), rel) == ACC
+    assert abs(c.seg.p1[2] - 3.0) < 1e-9 and _said(c)[0] == (crit, minimum)
+    assert c.command(1.0, mav.MAV_CMD_NAV_TAKEOFF, _p(0, 0, 0, NAN, NAN, NAN, 4.0), rel) == ACC
+    assert abs(c.seg.p1[2] - 4.0) < 1e-9
+    # in the air the minimum is MIS_TAKEOFF_ALT above where the vehicle is, not home
+    c.update(2.0, VehicleState(t=2.0, pos=(0.0, 0.0, 4.0)))
+    assert c.command(2.0, mav.MAV_CMD_NAV_TAKEOFF, _p(0, 0, 0, NAN, NAN, NAN, NAN)) == ACC
+    assert abs(c.seg.p1[2] - 7.0) < 1e-9
 
 
 def test_modes_unknown_unsupported_and_not_yet_possible() -> None:

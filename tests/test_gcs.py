@@ -92,7 +92,7 @@ def test_command_results(gcs) -> None:
     m.mav.command_int_send(1, 1, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
                            mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, NAN, 0, 0, 5000.0)
     assert wait(m, "COMMAND_ACK", cond=lambda a: a.command == mav.MAV_CMD_NAV_TAKEOFF).result \
-        == mav.MAV_RESULT_DENIED  # 5 km up
+        == mav.MAV_RESULT_TEMPORARILY_REJECTED  # disarmed; 5 km up is no reason (PX4)
     assert command(m, mav.MAV_CMD_DO_SET_MODE, cm, 3, 0) == mav.MAV_RESULT_ACCEPTED
     wait(m, "HEARTBEAT", cond=lambda h: h.custom_mode == Mode.POSCTL.custom_mode)
     assert command(m, mav.MAV_CMD_DO_SET_MODE, cm, 4, 1) == mav.MAV_RESULT_ACCEPTED

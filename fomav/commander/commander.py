@@ -42,7 +42,7 @@ count a link lost only when it is silent in simulated *and* wall time
 (:attr:`Commander.wall`; lockstep outruns the wall clock ~10x).
 
 Result codes: a value that can never be right (NaN where a number is needed,
-altitude out of range, unknown mode, unknown arm value) is ``DENIED``
+a target out of range, unknown mode, unknown arm value) is ``DENIED``
 (:mod:`~fomav.commander.commands` checks the values); a request that may
 succeed later (pre-arm checks failing, takeoff while disarmed, offboard
 without a setpoint stream, mission mode without a mission) is
@@ -62,6 +62,7 @@ from pymavlink.dialects.v20 import common as mav
 
 from fomav.commander import commands
 from fomav.commander.failsafe import Failsafes
+from fomav.commander.land_detector import LandDetector
 from fomav.commander.mission import MissionRunner
 from fomav.commander.modes import IN_AIR, LANDING, ON_GROUND, TAKING_OFF, Mode
 from fomav.commander.offboard import Offboard
@@ -71,11 +72,6 @@ from fomav.control.base import Reference, VehicleState
 from fomav.mission import plan
 from fomav.params.store import ParamStore
 
-LAND_DETECT_TIME = 0.5  # s of "landed" conditions before the land detector says so
-# Horizontal speed below which the land detector may fire: PX4's LNDMC_XY_VEL_MAX default.
-# A vehicle that touches down sliding keeps a few tenths of m/s in its estimate for seconds
-# (attitude error after the impact); a lower limit never fires and the controller winds up.
-LAND_XY_SPEED = 1.5  # m/s
 YAW_RATE = 1.0  # rad/s for turns within legs
 ESTIMATOR_SETTLE = 3.0  # s the estimate must have been ready before arming (home is set then)
 SETTLED_SPEED = 0.2  # m/s: a landed vehicle whose estimate moves faster is not converged
@@ -97,7 +93,7 @@ class Commander:
 
     def __init__(self, params: ParamStore, geo: plan.Geo, hover_thrust: float,
                  thrust_max: float, attitude_supported: bool = True,
-                 external: Any = None):
+                 external: Any = None, g: float = 9.81):
         self.p = params
         self.geo = geo
         self.hover_thrust, self.thrust_max = hover_thrust, thrust_max
@@ -120,7 +116,7 @@ class Commander:
         # callables (t) -> segment (None: none), run in turn when seg ends
         self.queue: list[Callable[[float], Segment | None]] = []
         self.thrust = 0.0
-        self._land_since: float | None = None
+        self.land_detector = LandDetector(params, hover_thrust, thrust_max, g)
         self._landed_at: float | None = None
         self._armed_at = 0.0
         self._ready_since: float | None = None
@@ -170,14 +166,16 @@ class Commander:
 
     @property
     def ground_hold(self) -> bool:
-        """Armed, on the ground and the commanded thrust still below hover (spool-up).
+        """Armed, on the ground and the commanded thrust still below hover (spool-up), or
+        the land detector's "maybe landed".
 
         The FC then runs :meth:`fomav.control.stack.ControlStack.hold` (memories
         held at reset, level attitude) instead of the controller's own step. It
         ends at the first step after the commanded thrust reached hover (takeoff)
-        and begins again when the land detector fires.
+        and begins again when the land detector says "maybe landed" (PX4 freezes
+        its rate integrators then).
         """
-        return self._spool and self.armed and not self.idle
+        return (self._spool or self.land_detector.maybe_landed) and self.armed and not self.idle
 
     def start_on_ground(self) -> None:
         """The scenario reference starts on the simulator's ground: landed and disarmed.
@@ -226,7 +224,8 @@ class Commander:
                 self.p.value("COM_DISARM_PRFLT")
             since = self._landed_at if self._landed_at is not None else self._armed_at
             if limit >= 0 and t - since > limit:
-                self.disarm("landed" if self._landed_at is not None else "no takeoff")
+                self.disarm("landing" if self._landed_at is not None
+                            else "auto preflight disarming")
             return
         if self.mode == Mode.OFFBOARD and not self.offboard.fresh(t):
             self.say("Offboard setpoints lost: holding position", mav.MAV_SEVERITY_WARNING)
@@ -239,7 +238,7 @@ class Commander:
         self.attitude_target = None
         if self.external is not None:
             self._ext_ref = self.external.sample(t)
-            return self._ext_ref
+            return self._ground_contact(self._ext_ref)
         if self.mode == Mode.OFFBOARD:
             ref, self.attitude_target = self.offboard.reference(t)
             return ref
@@ -247,7 +246,18 @@ class Commander:
             nxt = self.queue.pop(0)(max(t, self.seg.t_end))
             if nxt is not None:
                 self.seg = nxt
-        return self.seg.sample(t)
+        return self._ground_contact(self.seg.sample(t))
+
+    def _ground_contact(self, ref: Reference) -> Reference:
+        """With ground contact, PX4's position controller drops its setpoint: no horizontal
+        thrust, thrust at ``MPC_THR_MIN``. Here: the reference is where the vehicle is (the
+        outer loop's errors and memories stay at zero) and the inner loop flies a level
+        attitude at ``MPC_THR_MIN`` (the offboard attitude path); ``ref`` otherwise."""
+        s = self.state
+        if not self.land_detector.ground_contact or s is None:
+            return ref
+        self.attitude_target = (0.0, 0.0, self.land_detector.thrust_min)
+        return Reference(pos=s.pos, vel=s.vel, yaw=ref.yaw)
 
     def wall_since(self, stamp: float) -> float:
         """Wall seconds since ``stamp`` (infinite without a wall clock)."""
@@ -280,7 +290,7 @@ class Commander:
         """End the ground hold once the commanded thrust reaches hover."""
         if self._spool and not self.idle and self.thrust >= self.hover_thrust:
             self._spool = False
-            self._land_since = None  # the land detector starts over
+            self.land_detector.reset()  # the land detector starts over
             self.say("Takeoff detected")
 
     def _ref_on_ground(self) -> bool:
@@ -309,22 +319,24 @@ class Commander:
         self._detect_landing(t)
 
     def _detect_landing(self, t: float) -> None:
-        """Landed when descending, slow and either near home height or pushing little thrust."""
-        s = self.state
+        """PX4's land detector (:mod:`fomav.commander.land_detector`) during a landing descent:
+        ground contact holds the descent where the vehicle is, landed is the touchdown."""
+        d, s = self.land_detector, self.state
         if not self._descending or s is None:
-            self._land_since = None
+            d.reset()
             return
-        slow = abs(s.vel[2]) < 0.2 and math.hypot(s.vel[0], s.vel[1]) < LAND_XY_SPEED
-        low = self.alt() < 0.1 or self.thrust < 0.6 * self.hover_thrust
-        if slow and low:
-            if self._land_since is None:
-                self._land_since = t
-            elif t - self._land_since >= LAND_DETECT_TIME:
-                self._touchdown(t)
-        else:
-            self._land_since = None
+        contact = d.ground_contact
+        descending = True if self.external is not None else \
+            d.descent_commanded(self.seg.sample(t).vel[2])
+        d.update(t, s, self.thrust, descending)
+        if d.landed:
+            self._touchdown(t)
+        elif contact and not d.ground_contact and self.external is None:
+            # moving again: the descent starts over from here (it went on below the ground)
+            self.seg, self.queue = self._descend(t, (s.pos, self.seg.sample(t).yaw)), []
 
     def _touchdown(self, t: float) -> None:
+        self.land_detector.reset()
         self.landed = ON_GROUND
         self._spool = True
         self._descending = False
@@ -343,7 +355,8 @@ class Commander:
 
     def ref_end(self, t: float) -> tuple[Vec3, float]:
         """Position and yaw of the current reference at ``t`` (continuity of legs)."""
-        if self.mode == Mode.OFFBOARD or self.landed == ON_GROUND:
+        if self.mode == Mode.OFFBOARD or self.landed == ON_GROUND or \
+                self.land_detector.ground_contact:  # the descent goes on below the ground
             return self.here()
         r = self.seg.sample(t)
         return r.pos, r.yaw
@@ -394,7 +407,7 @@ class Commander:
         self.seg, self.queue = Hold(pos, yaw, t), []
         self.say("Armed")
         if self.mode == Mode.TAKEOFF:
-            self.takeoff(t, float(self.p.value("MIS_TAKEOFF_ALT")))
+            self.takeoff(t, commands.takeoff_altitude(self, None))
         elif self.mode == Mode.MISSION:
             self.mission_runner.begin(t)
         return ACCEPTED
@@ -410,7 +423,7 @@ class Commander:
         self._spool = False
         self.landed = ON_GROUND
         self._descending = False
-        self.say(f"Disarmed{' (' + why + ')' if why else ''}")
+        self.say(f"Disarmed by {why}" if why else "Disarmed")  # PX4's words
         return ACCEPTED
 
     # --- flight actions (the commands, the mission and the failsafes ask for these) ------
@@ -464,8 +477,8 @@ class Commander:
             self.seg, self.queue = self._descend(t), []
         self.say("Landing")
 
-    def _descend(self, t: float) -> Descent:
-        pos, yaw = self.ref_end(t)
+    def _descend(self, t: float, start: tuple[Vec3, float] | None = None) -> Descent:
+        pos, yaw = start or self.ref_end(t)
         self._descending = True
         self.landed = LANDING
         return Descent(pos, t, float(self.p.value("MPC_LAND_SPEED")), 1.0, yaw)
@@ -520,7 +533,7 @@ class Commander:
             return ACCEPTED
         if mode == Mode.TAKEOFF:
             if self.armed:
-                self.takeoff(t, float(self.p.value("MIS_TAKEOFF_ALT")))
+                self.takeoff(t, commands.takeoff_altitude(self, None))
             else:
                 self._switch(mode)  # takes off when armed, as PX4
             return ACCEPTED

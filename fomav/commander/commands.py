@@ -36,7 +36,7 @@ def command(c: CommanderPort, t: float, cmd: int, p: list[float],
         if p[0] == 1.0:
             return c.arm(t, force=p[1] == FORCE_MAGIC)
         if p[0] == 0.0:
-            return c.disarm("command", force=p[1] == FORCE_MAGIC)
+            return c.disarm("external command", force=p[1] == FORCE_MAGIC)
         return DENIED
     if cmd == mav.MAV_CMD_NAV_TAKEOFF:
         return _takeoff(c, t, p, frame)
@@ -105,22 +105,40 @@ def _mission_start(c: CommanderPort, t: float, p: list[float]) -> int:
 
 
 def _takeoff(c: CommanderPort, t: float, p: list[float], frame: int | None) -> int:
-    alt = p[6]
-    if math.isnan(alt):
-        rel = float(c.p.value("MIS_TAKEOFF_ALT"))
-    elif not math.isfinite(alt):
-        return DENIED
-    else:
-        rel = _alt_rel(c, alt, frame)
-    if not 0.2 <= rel <= plan.MAX_ALT:
-        c.say(f"Takeoff denied: altitude {rel:.1f} m above home is out of range "
-              f"[0.2, {plan.MAX_ALT:g}]", mav.MAV_SEVERITY_WARNING)
-        return DENIED
+    """NAV_TAKEOFF: never refused for its altitude, as PX4 (:func:`takeoff_altitude`)."""
     if not c.armed:
         return TEMP_REJECTED
+    requested = _alt_rel(c, p[6], frame) if _finite(p[6]) else None
     yaw = -math.radians(p[3]) if _finite(p[3]) else None
-    c.takeoff(t, rel, yaw)
+    c.takeoff(t, takeoff_altitude(c, requested), yaw)
     return ACCEPTED
+
+
+def takeoff_altitude(c: CommanderPort, requested: float | None) -> float:
+    """The takeoff altitude above home for ``requested`` (above home; None: not given or not
+    finite), by PX4's rule (navigator ``Takeoff::set_takeoff_position``, v1.14).
+
+    The minimum is the current altitude + ``MIS_TAKEOFF_ALT``. No altitude: the
+    minimum, said as info. Below the minimum: the minimum, said as critical when
+    more than 0.1 m below (MAVProxy's ``takeoff 2`` is 2 m AMSL, 486 m below home).
+    PX4 climbs to any altitude above that; fomav stops at ``plan.MAX_ALT`` above
+    home (the range of its missions and repositions) and says so.
+    """
+    tko = float(c.p.value("MIS_TAKEOFF_ALT"))
+    minimum = c.alt() + tko
+    said = f"Using minimum takeoff altitude: {tko:.2f} m"
+    if requested is None:
+        c.say(said)
+        return minimum
+    if requested < minimum:
+        if requested < minimum - 0.1:  # PX4: no complaint within 10 cm
+            c.say(said, mav.MAV_SEVERITY_CRITICAL)
+        return minimum
+    if requested > plan.MAX_ALT:
+        c.say(f"Takeoff altitude limited to {plan.MAX_ALT:g} m above home",
+              mav.MAV_SEVERITY_WARNING)
+        return plan.MAX_ALT
+    return requested
 
 
 def _land(c: CommanderPort, t: float, p: list[float], frame: int | None) -> int:

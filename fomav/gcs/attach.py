@@ -83,7 +83,7 @@ class FcGcs:
         self.geo = Geo(*home)
         self.commander = Commander(self.params, self.geo, airframe.hover_thrust,
                                    airframe.thrust_max, hasattr(controller, "attitude_target"),
-                                   external)
+                                   external, airframe.g)
         self.commander.wall = time.monotonic  # GCS and offboard clients keep wall time
         self.param_log: list[tuple[float, str, float]] = []
         self.log_hook: Any = None

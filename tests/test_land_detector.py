@@ -72,12 +72,15 @@ def test_touchdown_goes_through_the_three_stages_a_third_of_the_trigger_time_eac
     assert all(r[1] for r in rows)
 
 
-def test_pxs_velocity_test_alone_waits_for_the_estimate() -> None:
+def test_pxs_own_test_waits_for_the_estimate_and_a_low_thrust() -> None:
     d = _detector(FMV_LND_GND_ACC=0.0)
-    assert not any(r[1] for r in _run(d, 0.0, 1.0, _state(-0.48), 0.8 * HOVER))
+    assert not any(r[1] for r in _run(d, 0.0, 1.0, _state(-0.48), 0.7 * HOVER))
     # LNDMC_Z_VEL_MAX 0.25, but at most half of 0.9 MPC_LAND_SPEED (0.5): 0.225
-    assert not any(r[1] for r in _run(d, 1.0, 0.5, _state(-0.23), 0.8 * HOVER))
-    assert any(r[1] for r in _run(d, 1.5, 0.5, _state(-0.22), 0.8 * HOVER))
+    assert not any(r[1] for r in _run(d, 1.0, 0.5, _state(-0.23), 0.7 * HOVER))
+    # slow, but the thrust still carries the weight: flying (a slow final descent)
+    low = d.thrust_min + 0.6 * (HOVER - d.thrust_min)
+    assert not any(r[1] for r in _run(d, 1.5, 0.5, _state(-0.2), low + 0.01))
+    assert any(r[1] for r in _run(d, 2.0, 0.5, _state(-0.2), low))
 
 
 def test_sliding_or_rotating_keeps_it_from_landing_and_a_failure_ends_a_stage_at_once() -> None:

@@ -2,12 +2,16 @@
 
 Heartbeat and vehicle detected, every parameter received (MAVProxy tries MAVLink FTP
 first; the NAK sends it to the parameter protocol), a parameter set and read back, a mode
-change, arm, takeoff, land (and the auto-disarm after it). Bounded; everything is stopped.
+change, arm, ``takeoff 2`` (climbs to MIS_TAKEOFF_ALT, as on PX4), land (and the
+auto-disarm after it). Bounded; everything is stopped.
 
 Two MAVProxy facts shape the commands: its ``mode NAME`` fails for PX4 autopilots
 (``mavutil.set_mode_px4`` is handed the ``px4_map`` tuple: "required argument is not a
 float"), so the mode change goes through ``long DO_SET_MODE``; and ``takeoff N`` sends N as
-NAV_TAKEOFF's param7, which PX4 (and fomav) read as altitude AMSL: home is 488 m.
+NAV_TAKEOFF's param7, which PX4 (and fomav) read as altitude AMSL: home is 488 m, so
+``takeoff 2`` is below the minimum, home + MIS_TAKEOFF_ALT, and PX4 climbs to that minimum
+saying "Using minimum takeoff altitude: 2.50 m". The climb is watched on the offboard link
+(the autopilot sends its telemetry there too) with pymavlink.
 """
 
 from __future__ import annotations
@@ -23,7 +27,7 @@ import time
 from pathlib import Path
 
 import pytest
-from test_gcs_support import sitl
+from test_gcs_support import connect, sitl, wait
 
 from fomav.control import controller_class, resolve_gains
 from fomav.params.table import build_store, builtin_trees
@@ -78,11 +82,26 @@ class Proxy:
             self.p.wait(5)
 
 
+def _climb(m, timeout: float = 30.0) -> list[float]:
+    """Heights above home (LOCAL_POSITION_NED) from the climb until 2 s after it stopped."""
+    heights: list[float] = []
+    end = time.monotonic() + timeout
+    settled = None
+    while time.monotonic() < end:
+        heights.append(-wait(m, "LOCAL_POSITION_NED").z)
+        if settled is None and heights[-1] > 2.4:
+            settled = time.monotonic() + 2.0
+        if settled is not None and time.monotonic() > settled:
+            return heights
+    raise AssertionError(f"no climb to 2.5 m: {heights[-5:]}")
+
+
 def test_mavproxy_flies_the_sitl_pair(tmp_path) -> None:
     tree = resolve_gains(controller_class("foritsm"), None)
     n_params = len(build_store(builtin_trees("foritsm", tree), 250.0))
     with sitl(realtime=True, rate=250) as s:
         mp = Proxy(s.gcs_port, tmp_path)
+        watch = connect(s.offboard_port)
         try:
             mp.expect(r"Detected vehicle 1:1 on link 0")
             got = int(mp.expect(r"Received (\d+) parameters", 30).group(1))
@@ -97,9 +116,12 @@ def test_mavproxy_flies_the_sitl_pair(tmp_path) -> None:
             mp.send("arm throttle")
             mp.expect(r"COMPONENT_ARM_DISARM: ACCEPTED")
             mp.expect(r"ARMED")
-            mp.send("takeoff 490")  # AMSL: 2 m above home
+            mp.send("takeoff 2")  # 2 m AMSL: below home + MIS_TAKEOFF_ALT (2.5 m)
             mp.expect(r"NAV_TAKEOFF: ACCEPTED")
+            mp.expect(r"Using minimum takeoff altitude: 2\.50 m")
             mp.expect(r"Mode TAKEOFF")
+            heights = _climb(watch)
+            assert abs(heights[-1] - 2.5) < 0.15 and max(heights) < 2.8, heights[-5:]
             mp.expect(r"Mode LOITER", 30)  # takeoff done: hold, as PX4
             mp.send("long NAV_LAND")
             mp.expect(r"NAV_LAND: ACCEPTED")
@@ -108,3 +130,4 @@ def test_mavproxy_flies_the_sitl_pair(tmp_path) -> None:
             mp.expect(r"DISARMED", 20)
         finally:
             mp.close()
+            watch.close()

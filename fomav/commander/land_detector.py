@@ -6,13 +6,12 @@ three states, each entered only after its conditions held for
 changes what the flight stack does:
 
 1. **ground contact**: a descent is commanded (the setpoint sinks at 0.9
-   ``MPC_LAND_SPEED`` or faster) and the vehicle moves neither vertically
-   (``|v_z| ≤ LNDMC_Z_VEL_MAX``, at most half that setpoint speed) nor
+   ``MPC_LAND_SPEED`` or faster), the thrust is low (at most 60 % of the way
+   from ``MPC_THR_MIN`` to hover) and the vehicle moves neither vertically
+   (``|v_z| ≤ LNDMC_Z_VEL_MAX``, and at most half that setpoint speed) nor
    horizontally (``|v_xy| ≤ LNDMC_XY_VEL_MAX``). PX4's position controller then
    drops its setpoint: no horizontal thrust, the thrust at its minimum
-   (``MPC_THR_MIN``), integrators reset. (PX4 1.10's "hit ground" rule; PX4
-   1.14 also asks for a thrust below 60 % of hover, which the controllers here
-   reach 0.1 s after touchdown, when their attitude target has begun to tilt.)
+   (``MPC_THR_MIN``), integrators reset;
 2. **maybe landed**: ground contact, the thrust at most 10 % of the way from
    ``MPC_THR_MIN`` to hover, roll/pitch rate ≤ ``LNDMC_ROT_MAX``. PX4 freezes
    the rate controller's integrators; the vertical and rotation limits widen
@@ -25,11 +24,11 @@ accelerometer does not see the touchdown impact (the ground stops the vehicle
 within one physics step and reports the reaction, not the shock), so the
 estimate's vertical speed takes ~0.25 s to fall below ``LNDMC_Z_VEL_MAX``,
 while the controllers push the thrust down within that time and tilt their
-attitude target. The vehicle therefore also counts as not moving vertically
-when the ground is seen carrying it: the measured vertical acceleration
-exceeds what the commanded thrust explains by ``FMV_LND_GND_ACC`` (PX4's own
-code leaves "an accelerometer based check for vertical movement" as a TODO).
-``FMV_LND_GND_ACC`` = 0 is PX4's velocity test alone.
+attitude target. The vehicle therefore also counts as resting (low thrust and
+no vertical movement) when the ground is seen carrying it: the measured
+vertical acceleration exceeds what the commanded thrust explains by
+``FMV_LND_GND_ACC`` (PX4's own code leaves "an accelerometer based check for
+vertical movement" as a TODO). ``FMV_LND_GND_ACC`` = 0 is PX4's test alone.
 
 Pure logic on the flown state; :class:`~fomav.commander.commander.Commander`
 feeds it during a landing descent and acts on its states.
@@ -44,6 +43,7 @@ from fomav.params.store import ParamStore
 
 WIDEN = 2.5  # PX4: vertical-speed and rotation limits while maybe landed
 DESCENT_SHARE = 0.9  # PX4: a descent is commanded at 0.9 MPC_LAND_SPEED or faster
+LOW_THRUST_SHARE = 0.6  # PX4 (hover thrust known): ground contact at most this far to hover
 MINIMAL_THRUST_SHARE = 0.1  # PX4: maybe landed at most this far from MPC_THR_MIN to hover
 
 
@@ -106,18 +106,22 @@ class LandDetector:
         (:meth:`descent_commanded`)."""
         delay = float(self.p.value("LNDMC_TRIG_TIME")) / 3.0
         contact = (descending or self.maybe_landed or self.landed) \
-            and not self._vertical_movement(state, thrust) \
+            and self._resting(state, thrust) \
             and math.hypot(state.vel[0], state.vel[1]) <= self.p.value("LNDMC_XY_VEL_MAX")
         self._contact.update(contact, t, delay)
         self._maybe.update(self.ground_contact and self._settled(state, thrust), t, delay)
         self._landed.update(self.maybe_landed, t, delay)
 
-    def _vertical_movement(self, state: VehicleState, thrust: float) -> bool:
+    def _resting(self, state: VehicleState, thrust: float) -> bool:
+        """Low thrust and no vertical movement (PX4), or the ground seen carrying it."""
+        if self.carried(state, thrust):
+            return True
         p = self.p
         limit = min(float(p.value("LNDMC_Z_VEL_MAX")),  # PX4: at most half the descent's
                     0.5 * DESCENT_SHARE * float(p.value("MPC_LAND_SPEED")))
         limit *= WIDEN if self.maybe_landed else 1.0
-        return abs(state.vel[2]) > limit and not self.carried(state, thrust)
+        low = self.thrust_min + LOW_THRUST_SHARE * (self.hover_thrust - self.thrust_min)
+        return thrust <= low and abs(state.vel[2]) <= limit
 
     def carried(self, state: VehicleState, thrust: float) -> bool:
         """The ground carries the vehicle: it accelerates upward by ``FMV_LND_GND_ACC`` more

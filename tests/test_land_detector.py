@@ -159,3 +159,21 @@ def test_ground_contact_lost_resumes_the_descent_from_where_the_vehicle_is() -> 
     r = c.reference(t)
     assert not c.land_detector.ground_contact and c.attitude_target is None
     assert abs(r.pos[2] - z) < 1e-9 and c.landed == LANDING
+
+
+def test_at_rest_at_the_grounds_height_for_half_a_second_is_resting() -> None:
+    """fomav's rule for a scenario reference that stays at the ground (thrust near hover):
+    slow within 0.1 m of home height for 0.5 s counts as resting."""
+    slow = _state(-0.2)
+    d = _detector()
+    rows = []
+    for k in range(1, 400):  # 0.8 s at 2 cm
+        t = k * DT
+        d.update(t, slow, HOVER, True, 0.02)
+        rows.append((t, d.ground_contact))
+    t_contact = next(t for t, c in rows if c)
+    assert abs(t_contact - DT - 0.5 - d.p.value("LNDMC_TRIG_TIME") / 3.0) <= DT
+    d = _detector()  # the same at 0.15 m: flying
+    for k in range(1, 400):
+        d.update(k * DT, slow, HOVER, True, 0.15)
+    assert not d.ground_contact

@@ -328,7 +328,7 @@ class Commander:
         contact = d.ground_contact
         descending = True if self.external is not None else \
             d.descent_commanded(self.seg.sample(t).vel[2])
-        d.update(t, s, self.thrust, descending)
+        d.update(t, s, self.thrust, descending, self.alt())
         if d.landed:
             self._touchdown(t)
         elif contact and not d.ground_contact and self.external is None:

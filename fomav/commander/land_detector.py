@@ -44,6 +44,10 @@ from fomav.params.store import ParamStore
 WIDEN = 2.5  # PX4: vertical-speed and rotation limits while maybe landed
 DESCENT_SHARE = 0.9  # PX4: a descent is commanded at 0.9 MPC_LAND_SPEED or faster
 LOW_THRUST_SHARE = 0.6  # PX4 (hover thrust known): ground contact at most this far to hover
+# fomav's own rule: within GROUND_HEIGHT of home height (the simulator's flat ground) and
+# slow for AT_GROUND_TIME s is resting too (what fomav's detector asked before PX4's stages)
+GROUND_HEIGHT = 0.1  # m
+AT_GROUND_TIME = 0.5  # s
 MINIMAL_THRUST_SHARE = 0.1  # PX4: maybe landed at most this far from MPC_THR_MIN to hover
 
 
@@ -79,6 +83,7 @@ class LandDetector:
     def reset(self) -> None:
         """Back to flying (nothing detected): a new descent starts over."""
         self._contact, self._maybe, self._landed = Hysteresis(), Hysteresis(), Hysteresis()
+        self._at_ground = Hysteresis()
 
     @property
     def ground_contact(self) -> bool:
@@ -101,27 +106,31 @@ class LandDetector:
         """PX4's "in descend": the setpoint sinks at 0.9 ``MPC_LAND_SPEED`` or faster."""
         return setpoint_vz <= -DESCENT_SHARE * float(self.p.value("MPC_LAND_SPEED"))
 
-    def update(self, t: float, state: VehicleState, thrust: float, descending: bool) -> None:
+    def update(self, t: float, state: VehicleState, thrust: float, descending: bool,
+               height: float = math.inf) -> None:
         """One step: ``thrust`` is the last commanded (N), ``descending`` a commanded descent
-        (:meth:`descent_commanded`)."""
+        (:meth:`descent_commanded`), ``height`` the altitude above home (m)."""
         delay = float(self.p.value("LNDMC_TRIG_TIME")) / 3.0
         contact = (descending or self.maybe_landed or self.landed) \
-            and self._resting(state, thrust) \
+            and self._resting(t, state, thrust, height) \
             and math.hypot(state.vel[0], state.vel[1]) <= self.p.value("LNDMC_XY_VEL_MAX")
         self._contact.update(contact, t, delay)
         self._maybe.update(self.ground_contact and self._settled(state, thrust), t, delay)
         self._landed.update(self.maybe_landed, t, delay)
 
-    def _resting(self, state: VehicleState, thrust: float) -> bool:
-        """Low thrust and no vertical movement (PX4), or the ground seen carrying it."""
-        if self.carried(state, thrust):
-            return True
+    def _resting(self, t: float, state: VehicleState, thrust: float, height: float) -> bool:
+        """No vertical movement and low thrust (PX4); or the ground seen carrying it; or
+        slow at the ground's height for ``AT_GROUND_TIME`` (fomav's)."""
         p = self.p
         limit = min(float(p.value("LNDMC_Z_VEL_MAX")),  # PX4: at most half the descent's
                     0.5 * DESCENT_SHARE * float(p.value("MPC_LAND_SPEED")))
         limit *= WIDEN if self.maybe_landed else 1.0
+        slow = abs(state.vel[2]) <= limit
+        at_ground = self._at_ground.update(slow and height < GROUND_HEIGHT, t, AT_GROUND_TIME)
+        if at_ground or self.carried(state, thrust):
+            return True
         low = self.thrust_min + LOW_THRUST_SHARE * (self.hover_thrust - self.thrust_min)
-        return thrust <= low and abs(state.vel[2]) <= limit
+        return slow and thrust <= low
 
     def carried(self, state: VehicleState, thrust: float) -> bool:
         """The ground carries the vehicle: it accelerates upward by ``FMV_LND_GND_ACC`` more

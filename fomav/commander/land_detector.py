@@ -19,7 +19,7 @@ changes what the flight stack does:
 3. **landed**: maybe landed for another third: the commander says "Landing
    detected", the motors idle, ``COM_DISARM_LAND`` later it disarms.
 
-One difference, and why (docs/gcs.md, "Land detector"): the simulator's
+Two differences, and why (docs/gcs.md, "Land detector"). The simulator's
 accelerometer does not see the touchdown impact (the ground stops the vehicle
 within one physics step and reports the reaction, not the shock), so the
 estimate's vertical speed takes ~0.25 s to fall below ``LNDMC_Z_VEL_MAX``,
@@ -29,6 +29,9 @@ no vertical movement) when the ground is seen carrying it: the measured
 vertical acceleration exceeds what the commanded thrust explains by
 ``FMV_LND_GND_ACC`` (PX4's own code leaves "an accelerometer based check for
 vertical movement" as a TODO). ``FMV_LND_GND_ACC`` = 0 is PX4's test alone.
+And a scenario reference that lands stays at the ground (PX4 lands on a descent
+setpoint), so the thrust stays near hover: slow within 0.1 m of home height
+(the simulator's flat ground) for 0.5 s counts as resting too.
 
 Pure logic on the flown state; :class:`~fomav.commander.commander.Commander`
 feeds it during a landing descent and acts on its states.
@@ -111,8 +114,8 @@ class LandDetector:
         """One step: ``thrust`` is the last commanded (N), ``descending`` a commanded descent
         (:meth:`descent_commanded`), ``height`` the altitude above home (m)."""
         delay = float(self.p.value("LNDMC_TRIG_TIME")) / 3.0
-        contact = (descending or self.maybe_landed or self.landed) \
-            and self._resting(t, state, thrust, height) \
+        resting = self._resting(t, state, thrust, height)  # every step: its own hysteresis
+        contact = (descending or self.maybe_landed or self.landed) and resting \
             and math.hypot(state.vel[0], state.vel[1]) <= self.p.value("LNDMC_XY_VEL_MAX")
         self._contact.update(contact, t, delay)
         self._maybe.update(self.ground_contact and self._settled(state, thrust), t, delay)

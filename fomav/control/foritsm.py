@@ -101,7 +101,12 @@ class FractionalBank:
         self._half_dt = 0.5 * dt
         self._in = np.zeros(18)
         self._g_arr, self._o_arr = np.zeros(18), np.zeros(18)
-        self._v, self._g, self._o = self._in, self._g_arr, self._o_arr
+        # Compiled, a step works on views of these three arrays; interpreted, on lists
+        # copied to and from them (there a list's item costs a fifth of an array's).
+        if cython.compiled:
+            self._v, self._g, self._o = self._in, self._g_arr, self._o_arr
+        else:
+            self._v = [0.0] * 18
         self.reset()
 
     def reset(self) -> None:
@@ -110,15 +115,24 @@ class FractionalBank:
         self._e_prev = [0.0] * 6
         self._n = 0
         self._pending = False
-        self.bank.affine(out=(self._g_arr, self._o_arr))
+        self._coefficients()
 
     @cython.ccall
     def finish(self) -> None:
         """Take the last step's inputs into the memory; prepare the next step's affine map."""
         if self._pending:
             self._pending = False
+            if not cython.compiled:
+                self._in[:] = self._v
             self.bank.advance(self._in)
-            self.bank.affine(out=(self._g_arr, self._o_arr))
+            self._coefficients()
+
+    @cython.cfunc
+    def _coefficients(self) -> cython.void:
+        """The coming step's output is ``g·input + o`` per channel (the bank's affine form)."""
+        self.bank.affine(out=(self._g_arr, self._o_arr))
+        if not cython.compiled:
+            self._g, self._o = self._g_arr.tolist(), self._o_arr.tolist()
 
     def integrals(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(S_I, I^(1-β) S_I)`` at this step for the input ``x = sig(S)^α``."""
@@ -173,7 +187,7 @@ class FractionalBank:
         for i in range(18):
             finite = finite and isfinite(v[i])
         if not finite:  # as the bank's step would
-            raise ValueError(f"input must be finite, got {self._in.tolist()}")
+            raise ValueError(f"input must be finite, got {list(v)}")
         self._pending = True  # into the memory at finish(); the output came from affine()
         self._n += 1
         return u

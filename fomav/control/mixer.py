@@ -18,7 +18,6 @@ core (mavshared.compiled): the common, unsaturated case runs on C doubles.
 from __future__ import annotations
 
 import math
-from array import array
 from collections.abc import Sequence
 
 import cython
@@ -100,11 +99,7 @@ class Mixer:
     _a: list  # A's rows
     _cols: list  # the pseudo-inverse's columns (T, τφ, τθ, τψ)
     _scale: tuple
-    # per rotor, the pseudo-inverse's row (c_t, c_r, c_p, c_y), for mix()'s one pass
-    _ct: cython.double[::1]
-    _cr: cython.double[::1]
-    _cp: cython.double[::1]
-    _cy: cython.double[::1]
+    _rows: list  # per rotor, the pseudo-inverse's row (c_t, c_r, c_p, c_y): mix()'s one pass
     _inv_span: cython.double
     _inv_b: cython.double
     _wmin: cython.double
@@ -120,7 +115,7 @@ class Mixer:
         self.f_max = airframe.b * airframe.omega_max**2
         self._scale = (self.n * self.f_max, *(sum(abs(c) for c in row) * self.f_max
                                               for row in self._a[1:]))
-        self._ct, self._cr, self._cp, self._cy = (array("d", c) for c in self._cols)
+        self._rows = list(zip(*self._cols, strict=True))
         self._inv_span = 1.0 / (airframe.omega_max - airframe.omega_min)
         self._inv_b = 1.0 / airframe.b
         self._wmin = airframe.omega_min
@@ -142,8 +137,6 @@ class Mixer:
                     s = min(s, (hi / t[j] - lo / t[i]) / d)
         return max(s, 0.0)
 
-    @cython.boundscheck(False)
-    @cython.wraparound(False)
     def mix(self, thrust: float, torque: Sequence[float]) -> MixResult:
         """Allocate with priority roll/pitch > thrust > yaw."""
         tp: cython.double
@@ -156,9 +149,15 @@ class Mixer:
         fi: cython.double
         lo: cython.double = 0.0
         hi: cython.double = 0.0
+        ct: cython.double
+        cr: cython.double
+        cp: cython.double
+        cy: cython.double
+        rows: list = self._rows
         f: list = [0.0] * n
         for i in range(n):
-            fi = t * self._ct[i] + tp * self._cr[i] + tt * self._cp[i] + ty * self._cy[i]
+            ct, cr, cp, cy = rows[i]
+            fi = t * ct + tp * cr + tt * cp + ty * cy
             f[i] = fi
             if i == 0:
                 lo = hi = fi

@@ -40,11 +40,19 @@ scanned on the way count as garbage.
 
 from __future__ import annotations
 
+import operator
+import re
 import struct
 from collections.abc import Iterable
 from typing import Any, NamedTuple
 
 import cython
+from cython.cimports.libc.math import isinf
+
+if cython.compiled:
+    from cython.cimports.cpython.ref import Py_INCREF
+    from cython.cimports.cpython.tuple import PyTuple_New, PyTuple_SET_ITEM
+    from cython.cimports.libc.string import memcpy
 from pymavlink.dialects.v20 import common as _mav
 
 try:  # pymavlink depends on fastcrc (C); keep a pure-Python fallback all the same
@@ -179,6 +187,18 @@ CRC_EXTRA: dict[int, int] = {mid: cls.crc_extra for mid, cls in _mav.mavlink_map
 # bytes and the range errors are pymavlink's) with the fields moved in C.
 
 _MAX_FIELDS = 24  # more than any hot message has (ODOMETRY: 18)
+_MAX_VALUES = 64  # values in a payload, arrays expanded (ODOMETRY: 61)
+_SIZES = {"Q": 8, "q": 8, "d": 8, "I": 4, "i": 4, "f": 4, "H": 2, "h": 2, "B": 1, "b": 1}
+
+
+def _struct_codes(fmt: str) -> list[str]:
+    """``'<QQ16fB'`` -> ``['Q', 'Q', 'f', ... 'B']``: the format code of each value."""
+    out: list[str] = []
+    for count, code in re.findall(r"(\d*)(\D)", fmt.lstrip("<")):
+        if code not in _SIZES:
+            raise ValueError(f"codec: struct code {code!r} of a hot message is not handled")
+        out.extend(code * int(count or 1))
+    return out
 
 
 @cython.final
@@ -195,14 +215,14 @@ class _Layout:
     wire_len: cython.int[24]  # per wire field: array length (0 = scalar)
     field_at: cython.int[24]  # per field (argument order): index of its first value unpacked
     field_len: cython.int[24]
-    flat: list  # struct.pack_into's arguments, reused: buffer, offset, values
-    res: list  # a decoded message's values, reused: header, then the fields
+    code: cython.char[64]  # per value (arrays expanded, wire order): struct format code
+    off: cython.int[64]  # and its offset in the payload
     pack_into: object
     unpack: object
     unpack_from: object
     cls: object  # the decoded message's named tuple type
 
-    def __init__(self, spec: MsgSpec, cls: type, buf: bytearray) -> None:
+    def __init__(self, spec: MsgSpec, cls: type) -> None:
         self.msgid, self.crc_extra, self.size = spec.msgid, spec.crc_extra, spec.max_len
         self.n_wire, self.n_fields = len(spec.wire_order), len(spec.fieldnames)
         pad = [0] * (_MAX_FIELDS - self.n_fields)
@@ -215,8 +235,12 @@ class _Layout:
             pos += spec.array_lengths[f] or 1
         self.field_at = [at[f] for f in spec.fieldnames] + pad
         self.field_len = [spec.array_lengths[f] for f in spec.fieldnames] + pad
-        self.flat = [buf, HEADER_LEN_V2] + [0] * pos
-        self.res = [0] * (4 + self.n_fields)
+        codes = _struct_codes(spec.struct.format)
+        offs = [sum(_SIZES[c] for c in codes[:i]) for i in range(len(codes))]
+        if len(codes) != pos or sum(_SIZES[c] for c in codes) != spec.max_len:
+            raise ValueError(f"codec: {spec.name}: struct format does not match its fields")
+        self.code = [ord(c) for c in codes] + [0] * (_MAX_VALUES - pos)
+        self.off = offs + [0] * (_MAX_VALUES - pos)
         st = spec.struct
         self.pack_into, self.unpack, self.unpack_from = st.pack_into, st.unpack, st.unpack_from
         self.cls = cls
@@ -260,11 +284,15 @@ HilStateQuaternion = HOT_TYPES[MSG_HIL_STATE_QUATERNION]
 Odometry = HOT_TYPES[MSG_ODOMETRY]
 
 _MAX_FRAME = _HLEN2 + 255 + _CRCLEN + _SIGLEN
-_ZEROS = tuple(bytes(n) for n in range(256))  # pads a payload truncated on the wire
+_ZEROS = tuple(bytes(n) for n in range(256))  # pads a payload truncated on the wire (interpreter)
 _tuple_new = tuple.__new__
-_DECODE_BUF = bytearray(_MAX_FRAME)  # the decoders' layouts never pack into it
-_DECODE: dict[int, _Layout] = {mid: _Layout(s, HOT_TYPES[mid], _DECODE_BUF)
-                               for mid, s in HOT_SPECS.items()}
+_LAYOUTS: dict[int, _Layout] = {mid: _Layout(s, HOT_TYPES[mid]) for mid, s in HOT_SPECS.items()}
+_L_HEARTBEAT = cython.declare(_Layout, _LAYOUTS[MSG_HEARTBEAT])
+_L_ACTUATORS = cython.declare(_Layout, _LAYOUTS[MSG_HIL_ACTUATOR_CONTROLS])
+_L_SENSOR = cython.declare(_Layout, _LAYOUTS[MSG_HIL_SENSOR])
+_L_GPS = cython.declare(_Layout, _LAYOUTS[MSG_HIL_GPS])
+_L_TRUTH = cython.declare(_Layout, _LAYOUTS[MSG_HIL_STATE_QUATERNION])
+_L_ODOMETRY = cython.declare(_Layout, _LAYOUTS[MSG_ODOMETRY])
 
 
 @cython.cfunc
@@ -278,6 +306,94 @@ def _crc(p: cython.p_const_uchar, start: cython.Py_ssize_t, end: cython.Py_ssize
     for i in range(start, end):
         crc = (crc >> 8) ^ _CRC_C[(crc ^ p[i]) & 0xFF]
     return (crc >> 8) ^ _CRC_C[(crc ^ extra) & 0xFF]
+
+
+@cython.cfunc
+@cython.inline
+def _put(lay: _Layout, p: cython.p_uchar, k: cython.Py_ssize_t, v: object,
+         flat: object) -> cython.int:
+    """Value ``k`` of a payload. Compiled: stored at its offset in ``p`` as ``struct`` packs
+    it (the same bytes, the same errors); the interpreter appends it to ``flat`` for one
+    ``struct.pack_into`` of the whole payload."""
+    if not cython.compiled:
+        flat.append(v)
+        return 0
+    q: cython.p_uchar = p + _HLEN2 + lay.off[k]
+    c: cython.char = lay.code[k]
+    if c == 102:  # 'f'
+        _put_f32(q, v)
+    else:
+        _put_int(q, c, v)
+    return 0
+
+
+@cython.cfunc
+@cython.inline
+def _put_f32(q: cython.p_uchar, v: object) -> cython.int:
+    """``struct.pack('<f', v)`` into ``q``: float32, round to nearest, little-endian."""
+    d: cython.double
+    if type(v) is float:
+        d = v
+    else:
+        try:
+            d = v
+        except Exception:
+            raise struct.error("required argument is not a float") from None
+    x: cython.float = d
+    if isinf(x) and not isinf(d):
+        raise OverflowError("float too large to pack with f format")
+    u: cython.uint = 0
+    if cython.compiled:
+        memcpy(cython.address(u), cython.address(x), 4)
+    q[0] = u & 0xFF
+    q[1] = (u >> 8) & 0xFF
+    q[2] = (u >> 16) & 0xFF
+    q[3] = u >> 24
+    return 0
+
+
+@cython.cfunc
+def _put_int(q: cython.p_uchar, c: cython.char, v: object) -> cython.int:
+    """``struct.pack('<' + c, v)`` into ``q`` for the integer codes, little-endian."""
+    if type(v) is not int:
+        try:
+            v = operator.index(v)
+        except TypeError:
+            raise struct.error("required argument is not an integer") from None
+    size: cython.int = 8
+    u: cython.ulonglong
+    x: cython.longlong
+    if c == 81:  # 'Q'
+        try:
+            u = v
+        except OverflowError:
+            raise struct.error("argument out of range") from None
+    else:
+        try:
+            x = v
+        except OverflowError:
+            raise struct.error("argument out of range") from None
+        lo: cython.longlong = 0
+        hi: cython.longlong = 0
+        if c == 66:  # 'B'
+            lo, hi, size = 0, 255, 1
+        elif c == 98:  # 'b'
+            lo, hi, size = -128, 127, 1
+        elif c == 72:  # 'H'
+            lo, hi, size = 0, 65535, 2
+        elif c == 104:  # 'h'
+            lo, hi, size = -32768, 32767, 2
+        elif c == 73:  # 'I'
+            lo, hi, size = 0, 4294967295, 4
+        elif c == 105:  # 'i'
+            lo, hi, size = -2147483648, 2147483647, 4
+        if size < 8 and (x < lo or x > hi):  # 'q': the conversion checked the range
+            raise struct.error(f"'{chr(c)}' format requires {lo} <= number <= {hi}")
+        u = cython.cast(cython.ulonglong, x)
+    i: cython.int
+    for i in range(size):
+        q[i] = (u >> (8 * i)) & 0xFF
+    return 0
 
 
 # --- encoder --------------------------------------------------------------------------
@@ -298,7 +414,6 @@ class Encoder:
     seq = cython.declare(cython.int, visibility="public")
     _mav: object
     _buf: bytearray  # the frame being built
-    _lay: dict  # msgid -> _Layout packing into _buf
 
     def __init__(self, sysid: int = AUTOPILOT_SYSID, compid: int = AUTOPILOT_COMPID) -> None:
         if not (0 <= sysid <= 255 and 0 <= compid <= 255):
@@ -308,14 +423,14 @@ class Encoder:
         self.seq = 0
         self._mav = None
         self._buf = bytearray(_MAX_FRAME)
-        self._lay = {mid: _Layout(s, HOT_TYPES[mid], self._buf) for mid, s in HOT_SPECS.items()}
 
     @cython.cfunc
-    def _frame(self, msgid: cython.int, values: tuple) -> bytes:
+    def _frame(self, lay: _Layout, values: tuple) -> bytes:
         """MAVLink 2 frame: trailing zero bytes of the payload dropped, at least one kept."""
-        lay: _Layout = self._lay[msgid]
-        flat: list = lay.flat
-        k: cython.Py_ssize_t = 2
+        p: cython.p_uchar = self._buf
+        msgid: cython.int = lay.msgid
+        flat = None if cython.compiled else [self._buf, HEADER_LEN_V2]
+        k: cython.Py_ssize_t = 0
         f: cython.Py_ssize_t
         j: cython.Py_ssize_t
         n: cython.Py_ssize_t
@@ -326,19 +441,19 @@ class Encoder:
             v = values[src]
             n = lay.wire_len[f]
             if n == 0:
-                flat[k] = v
+                _put(lay, p, k, v, flat)
                 k += 1
                 continue
             m = len(v)
             if m > n:
                 raise ValueError(f"array field holds at most {n} values, got {m}")
             for j in range(m):
-                flat[k + j] = v[j]
+                _put(lay, p, k + j, v[j], flat)
             for j in range(m, n):  # pad with zeros to the array's length
-                flat[k + j] = 0
+                _put(lay, p, k + j, 0, flat)
             k += n
-        lay.pack_into(*flat)
-        p: cython.p_uchar = self._buf
+        if not cython.compiled:
+            lay.pack_into(*flat)
         plen: cython.Py_ssize_t = lay.size
         while plen > 1 and p[_HLEN2 + plen - 1] == 0:
             plen -= 1
@@ -358,37 +473,40 @@ class Encoder:
         crc: cython.int = _crc(p, 1, end, lay.crc_extra)
         p[end] = crc & 0xFF
         p[end + 1] = crc >> 8
-        return bytes(p[:end + _CRCLEN])
+        if cython.compiled:
+            return p[:end + _CRCLEN]  # a new bytes
+        else:
+            return bytes(p[:end + _CRCLEN])
 
     def heartbeat(self, type, autopilot, base_mode, custom_mode, system_status,
                   mavlink_version=MAVLINK_VERSION) -> bytes:
         """Frame HEARTBEAT (0); arguments as pymavlink's ``heartbeat_encode``."""
-        return self._frame(MSG_HEARTBEAT, (type, autopilot, base_mode, custom_mode,
+        return self._frame(_L_HEARTBEAT, (type, autopilot, base_mode, custom_mode,
                                            system_status, mavlink_version))
 
     def hil_actuator_controls(self, time_usec, controls, mode, flags) -> bytes:
         """Frame HIL_ACTUATOR_CONTROLS (93); ``controls`` up to 16 values (zero-padded)."""
-        return self._frame(MSG_HIL_ACTUATOR_CONTROLS, (time_usec, controls, mode, flags))
+        return self._frame(_L_ACTUATORS, (time_usec, controls, mode, flags))
 
     def hil_sensor(self, time_usec, xacc, yacc, zacc, xgyro, ygyro, zgyro, xmag, ymag, zmag,
                    abs_pressure, diff_pressure, pressure_alt, temperature, fields_updated,
                    id=0) -> bytes:
         """Frame HIL_SENSOR (107); arguments as pymavlink's ``hil_sensor_encode``."""
-        return self._frame(MSG_HIL_SENSOR, (
+        return self._frame(_L_SENSOR, (
             time_usec, xacc, yacc, zacc, xgyro, ygyro, zgyro, xmag, ymag, zmag, abs_pressure,
             diff_pressure, pressure_alt, temperature, fields_updated, id))
 
     def hil_gps(self, time_usec, fix_type, lat, lon, alt, eph, epv, vel, vn, ve, vd, cog,
                 satellites_visible, id=0, yaw=0) -> bytes:
         """Frame HIL_GPS (113); arguments as pymavlink's ``hil_gps_encode``."""
-        return self._frame(MSG_HIL_GPS, (time_usec, fix_type, lat, lon, alt, eph, epv, vel, vn,
+        return self._frame(_L_GPS, (time_usec, fix_type, lat, lon, alt, eph, epv, vel, vn,
                                          ve, vd, cog, satellites_visible, id, yaw))
 
     def hil_state_quaternion(self, time_usec, attitude_quaternion, rollspeed, pitchspeed,
                              yawspeed, lat, lon, alt, vx, vy, vz, ind_airspeed, true_airspeed,
                              xacc, yacc, zacc) -> bytes:
         """Frame HIL_STATE_QUATERNION (115); arguments as pymavlink's encoder."""
-        return self._frame(MSG_HIL_STATE_QUATERNION, (
+        return self._frame(_L_TRUTH, (
             time_usec, attitude_quaternion, rollspeed, pitchspeed, yawspeed, lat, lon, alt, vx,
             vy, vz, ind_airspeed, true_airspeed, xacc, yacc, zacc))
 
@@ -396,7 +514,7 @@ class Encoder:
                  pitchspeed, yawspeed, pose_covariance, velocity_covariance, reset_counter,
                  estimator_type, quality) -> bytes:
         """Frame ODOMETRY (331); arguments as pymavlink's ``odometry_encode``."""
-        return self._frame(MSG_ODOMETRY, (
+        return self._frame(_L_ODOMETRY, (
             time_usec, frame_id, child_frame_id, x, y, z, q, vx, vy, vz, rollspeed, pitchspeed,
             yawspeed, pose_covariance, velocity_covariance, reset_counter, estimator_type,
             quality))
@@ -479,6 +597,7 @@ class Decoder:
     _seq: cython.int
     _crc_extra: dict
     _hot: dict
+    _pad: bytearray  # a hot payload, zero-padded to its full length (compiled)
 
     def __init__(self, accept_sysids: Iterable[int] | None = None) -> None:
         self.accept = frozenset(accept_sysids) if accept_sysids is not None else None
@@ -488,7 +607,8 @@ class Decoder:
         self._key = -1
         self._seq = 0
         self._crc_extra = CRC_EXTRA
-        self._hot = _DECODE
+        self._hot = _LAYOUTS
+        self._pad = bytearray(256)
 
     def feed(self, datagram: bytes | bytearray | memoryview) -> list[Any]:
         """All valid, accepted messages in one datagram, in order."""
@@ -554,7 +674,7 @@ class Decoder:
         self._track_seq(sysid, compid, seq)
         hot = self._hot.get(msgid)
         if hot is not None:
-            out.append(_decoded(hot, data, i + _HLEN2, plen, sysid, compid, seq))
+            out.append(_decoded(hot, data, i + _HLEN2, plen, sysid, compid, seq, self._pad))
             st.hot += 1
             return end
         try:
@@ -597,24 +717,74 @@ class Decoder:
 
 @cython.cfunc
 def _decoded(lay: _Layout, data: bytes, start: cython.Py_ssize_t, plen: cython.Py_ssize_t,
-             sysid: cython.int, compid: cython.int, seq: cython.int) -> object:
-    """The named tuple of a hot message whose payload is ``data[start:start + plen]``."""
+             sysid: cython.int, compid: cython.int, seq: cython.int, pad: bytearray) -> object:
+    """The named tuple of a hot message whose payload is ``data[start:start + plen]``.
+
+    Compiled: each value read from the payload (zero-padded in ``pad``) as ``struct``
+    unpacks it; the interpreter unpacks the whole payload with ``struct``.
+    """
     full: cython.Py_ssize_t = lay.size
-    v: tuple
-    if plen < full:  # trailing zeros were truncated on the wire
-        v = lay.unpack(data[start:start + plen] + _ZEROS[full - plen])
-    else:
-        v = lay.unpack_from(data, start)
-    res: list = lay.res
-    res[0] = lay.msgid
-    res[1] = sysid
-    res[2] = compid
-    res[3] = seq
+    res: list = [lay.msgid, sysid, compid, seq]
     f: cython.Py_ssize_t
     a: cython.Py_ssize_t
     c: cython.Py_ssize_t
-    for f in range(lay.n_fields):
-        a = lay.field_at[f]
-        c = lay.field_len[f]
-        res[4 + f] = v[a] if c == 0 else v[a:a + c]
+    j: cython.Py_ssize_t
+    if cython.compiled:
+        src: cython.p_const_uchar = data
+        q: cython.p_uchar = pad
+        n: cython.Py_ssize_t = plen if plen < full else full
+        memcpy(q, src + start, n)
+        for j in range(n, full):  # trailing zeros truncated on the wire
+            q[j] = 0
+        for f in range(lay.n_fields):
+            a = lay.field_at[f]
+            c = lay.field_len[f]
+            if c == 0:
+                res.append(_get(q + lay.off[a], lay.code[a]))
+                continue
+            arr = PyTuple_New(c)
+            for j in range(c):
+                x = _get(q + lay.off[a + j], lay.code[a + j])
+                Py_INCREF(x)  # PyTuple_SET_ITEM steals it
+                PyTuple_SET_ITEM(arr, j, x)
+            res.append(arr)
+    else:
+        v: tuple
+        if plen < full:
+            v = lay.unpack(data[start:start + plen] + _ZEROS[full - plen])
+        else:
+            v = lay.unpack_from(data, start)
+        for f in range(lay.n_fields):
+            a = lay.field_at[f]
+            c = lay.field_len[f]
+            res.append(v[a] if c == 0 else v[a:a + c])
     return _tuple_new(lay.cls, res)
+
+
+@cython.cfunc
+@cython.inline
+def _get(q: cython.p_const_uchar, c: cython.char) -> object:
+    """``struct.unpack('<' + c, q)[0]`` for the codes of the hot messages (little-endian)."""
+    u: cython.uint
+    x: cython.float = 0.0
+    if c == 102:  # 'f'
+        u = q[0] | (q[1] << 8) | (q[2] << 16) | (cython.cast(cython.uint, q[3]) << 24)
+        if cython.compiled:
+            memcpy(cython.address(x), cython.address(u), 4)
+        return cython.cast(cython.double, x)
+    if c == 66:  # 'B'
+        return q[0]
+    if c == 72:  # 'H'
+        return q[0] | (q[1] << 8)
+    if c == 73 or c == 105:  # 'I', 'i'
+        u = q[0] | (q[1] << 8) | (q[2] << 16) | (cython.cast(cython.uint, q[3]) << 24)
+        return u if c == 73 else cython.cast(cython.int, u)
+    if c == 98:  # 'b'
+        return cython.cast(cython.schar, q[0])
+    if c == 104:  # 'h'
+        return cython.cast(cython.short, q[0] | (q[1] << 8))
+    w: cython.ulonglong = 0
+    i: cython.int
+    for i in range(8):
+        w |= cython.cast(cython.ulonglong, q[i]) << (8 * i)
+    return w if c == 81 else cython.cast(cython.longlong, w)  # 'Q', 'q'

@@ -10,7 +10,10 @@ Python. Python's import system prefers the compiled extension beside a
   from its ``.py`` (tests compare the two; a debugger can step through it);
 * the ``.py`` is newer than its compiled extension (edited since the last
   build): the source runs, so an edit is never shadowed by stale machine
-  code. ``make`` rebuilds what is stale.
+  code. ``make`` rebuilds what is stale;
+* a core module it cimports (``cython.cimports.<module>`` in its source: C-level
+  calls declared in that module's ``.pxd``) runs as source: a compiled module
+  cannot call into a module that is not compiled.
 
 It is installed by ``mavshared/__init__.py``, which both sides import before
 any core module. ``python -m mavshared`` prints the state of each.
@@ -22,6 +25,7 @@ import importlib.abc
 import importlib.machinery
 import importlib.util
 import os
+import re
 import sys
 from pathlib import Path
 from types import ModuleType
@@ -46,11 +50,15 @@ def pure_python_forced() -> bool:
     return os.environ.get(ENV_PURE, "") not in ("", "0")
 
 
+_CIMPORT = re.compile(r"cython\.cimports\.([\w.]+)")
+
+
 class _CoreFinder(importlib.abc.MetaPathFinder):
     """Finds a core module's compiled extension, or its source where that must win."""
 
     def __init__(self, pure: bool) -> None:
         self.pure = pure
+        self._source: dict[str, bool] = {}  # module -> runs as source
 
     def find_spec(self, name: str, path=None, target: ModuleType | None = None):
         if name not in CORE_MODULES:
@@ -59,11 +67,37 @@ class _CoreFinder(importlib.abc.MetaPathFinder):
         if spec is None or not isinstance(spec.loader, importlib.machinery.ExtensionFileLoader):
             return spec
         source = Path(spec.origin or "").with_name(name.rpartition(".")[2] + ".py")
-        if not source.exists():
-            return spec
-        if self.pure or source.stat().st_mtime > Path(spec.origin or "").stat().st_mtime:
+        if source.exists() and self._runs_as_source(name, spec, source):
             return importlib.util.spec_from_file_location(name, source)
         return spec
+
+    def _runs_as_source(self, name: str, spec, source: Path) -> bool:
+        known = self._source.get(name)
+        if known is not None:
+            return known
+        self._source[name] = False  # a cycle of cimports decides nothing
+        own = self.pure or source.stat().st_mtime > Path(spec.origin or "").stat().st_mtime
+        deps = {m for m in _CIMPORT.findall(source.read_text(encoding="utf-8"))
+                if m in CORE_MODULES and m != name}
+        result = own or any(self._dep_runs_as_source(m) for m in sorted(deps))
+        self._source[name] = result
+        return result
+
+    def _dep_runs_as_source(self, name: str) -> bool:
+        spec = importlib.machinery.PathFinder.find_spec(
+            name, _parent_path(name))
+        if spec is None or not isinstance(spec.loader, importlib.machinery.ExtensionFileLoader):
+            return True  # not built: its source runs
+        source = Path(spec.origin or "").with_name(name.rpartition(".")[2] + ".py")
+        return source.exists() and self._runs_as_source(name, spec, source)
+
+
+def _parent_path(name: str) -> list[str] | None:
+    """The package ``__path__`` a submodule ``name`` is found on (None: top level)."""
+    parent = name.rpartition(".")[0]
+    if not parent:
+        return None
+    return list(importlib.import_module(parent).__path__)
 
 
 def install() -> None:

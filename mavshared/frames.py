@@ -34,7 +34,8 @@ Matrix = tuple[Vec3, Vec3, Vec3]  # rows
 
 # --- vectors -------------------------------------------------------------------
 
-def flip_yz(v: Vec3) -> Vec3:
+@cython.ccall
+def flip_yz(v: Vec3) -> tuple:
     """``C v`` with ``C = diag(1,-1,-1)``: NED <-> NWU and FRD <-> FLU."""
     return (v[0], -v[1], -v[2])
 
@@ -124,8 +125,8 @@ quat_paper_to_mav = quat_mav_to_paper
 
 @cython.ccall
 def euler_to_matrix(phi: cython.double, theta: cython.double,
-                    psi: cython.double) -> Matrix:
-    """``R = Rz(ψ) Ry(θ) Rx(φ)`` as rows, body to world (the paper's eq. 49 form)."""
+                    psi: cython.double) -> tuple:
+    """``R = Rz(ψ) Ry(θ) Rx(φ)`` as rows (a :data:`Matrix`), body to world (eq. 49's form)."""
     _domain(phi, theta, psi)
     cf: cython.double = cos(phi)
     sf: cython.double = sin(phi)

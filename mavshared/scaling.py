@@ -30,7 +30,7 @@ _RAD_TO_DEG = cython.declare(cython.double, 180.0 / math.pi)  # what math.degree
 
 
 @cython.ccall
-def clamp_int(x: cython.double, lo: cython.longlong, hi: cython.longlong) -> int:
+def clamp_int(x: cython.double, lo: cython.longlong, hi: cython.longlong) -> cython.longlong:
     """Round to nearest and saturate to ``[lo, hi]`` (NaN -> 0)."""
     if x != x:  # NaN
         return 0
@@ -47,7 +47,7 @@ def clamp_int(x: cython.double, lo: cython.longlong, hi: cython.longlong) -> int
 # --- angles and positions --------------------------------------------------------
 
 @cython.ccall
-def deg_to_degE7(deg: cython.double) -> int:
+def deg_to_degE7(deg: cython.double) -> cython.longlong:
     """Degrees -> degE7 (int32), e.g. latitude and longitude."""
     return clamp_int(deg * 1e7, INT32_MIN, INT32_MAX)
 
@@ -57,7 +57,7 @@ def degE7_to_deg(v: cython.double) -> float:
 
 
 @cython.ccall
-def m_to_mm(m: cython.double) -> int:
+def m_to_mm(m: cython.double) -> cython.longlong:
     """Metres -> millimetres (int32), e.g. altitude MSL."""
     return clamp_int(m * 1000.0, INT32_MIN, INT32_MAX)
 
@@ -67,7 +67,7 @@ def mm_to_m(v: cython.double) -> float:
 
 
 @cython.ccall
-def rad_to_cdeg_heading(rad: cython.double) -> int:
+def rad_to_cdeg_heading(rad: cython.double) -> cython.longlong:
     """Heading in radians -> centidegrees in ``0..35999`` (uint16), e.g. HIL_GPS.cog."""
     return round(rad * _RAD_TO_DEG * 100.0) % 36000  # NaN and ±inf raise, as Python's round
 
@@ -77,7 +77,7 @@ def cdeg_to_rad(v: cython.double) -> float:
 
 
 @cython.ccall
-def gps_yaw_cdeg(rad: cython.double) -> int:
+def gps_yaw_cdeg(rad: cython.double) -> cython.longlong:
     """Yaw for HIL_GPS.yaw: ``1..36000`` centidegrees (36000 = north), 0 = unknown."""
     return rad_to_cdeg_heading(rad) or 36000
 
@@ -85,13 +85,13 @@ def gps_yaw_cdeg(rad: cython.double) -> int:
 # --- velocities, accelerations ---------------------------------------------------
 
 @cython.ccall
-def mps_to_cmps_i16(v: cython.double) -> int:
+def mps_to_cmps_i16(v: cython.double) -> cython.longlong:
     """m/s -> cm/s in int16 (HIL_GPS vn/ve/vd, HIL_STATE_QUATERNION vx/vy/vz)."""
     return clamp_int(v * 100.0, INT16_MIN, INT16_MAX)
 
 
 @cython.ccall
-def mps_to_cmps_u16(v: cython.double) -> int:
+def mps_to_cmps_u16(v: cython.double) -> cython.longlong:
     """m/s -> cm/s in uint16 (HIL_GPS vel, airspeeds)."""
     return clamp_int(v * 100.0, 0, UINT16_MAX - 1)
 
@@ -101,7 +101,7 @@ def cmps_to_mps(v: cython.double) -> float:
 
 
 @cython.ccall
-def mps2_to_mG(a: cython.double) -> int:
+def mps2_to_mG(a: cython.double) -> cython.longlong:
     """m/s² -> milli-g (int16) with standard gravity (HIL_STATE_QUATERNION x/y/zacc)."""
     return clamp_int(a * 1000.0 / _G0, INT16_MIN, INT16_MAX)
 
@@ -113,23 +113,23 @@ def mG_to_mps2(v: cython.double) -> float:
 # --- GPS accuracy, pressure, temperature ----------------------------------------
 
 @cython.ccall
-def m_to_cm_u16(m: cython.double) -> int:
+def m_to_cm_u16(m: cython.double) -> cython.longlong:
     """Metres -> cm in uint16: HIL_GPS eph/epv, which PX4 reads as cm (docs/mavlink.md)."""
     return clamp_int(m * 100.0, 0, UINT16_MAX - 1)
 
 
 @cython.ccall
-def pa_to_hpa(p: cython.double) -> float:
+def pa_to_hpa(p: cython.double) -> cython.double:
     """Pascal -> hectopascal (HIL_SENSOR abs_pressure, diff_pressure are float hPa)."""
     return p * 0.01
 
 
 @cython.ccall
-def hpa_to_pa(p: cython.double) -> float:
+def hpa_to_pa(p: cython.double) -> cython.double:
     return p * 100.0
 
 
 @cython.ccall
-def kelvin_to_celsius(t: cython.double) -> float:
+def kelvin_to_celsius(t: cython.double) -> cython.double:
     """HIL_SENSOR.temperature is °C (float)."""
     return t - 273.15

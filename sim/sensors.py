@@ -30,6 +30,45 @@ from cython.cimports.libc.math import sqrt
 from mavshared import frames, scaling, units
 from sim.errors import SimConfigError
 
+if cython.compiled:  # C-level calls (mavshared/*.pxd); the interpreter imports the same functions
+    from cython.cimports.mavshared.frames import (
+        euler_paper_to_mav,
+        euler_to_matrix,
+        euler_to_quat,
+        flip_yz,
+        world_to_body,
+    )
+    from cython.cimports.mavshared.scaling import (
+        deg_to_degE7,
+        kelvin_to_celsius,
+        m_to_mm,
+        mps2_to_mG,
+        mps_to_cmps_i16,
+        mps_to_cmps_u16,
+        pa_to_hpa,
+        rad_to_cdeg_heading,
+    )
+    from cython.cimports.mavshared.units import isa_pressure, isa_temperature
+else:
+    from mavshared.frames import (
+        euler_paper_to_mav,
+        euler_to_matrix,
+        euler_to_quat,
+        flip_yz,
+        world_to_body,
+    )
+    from mavshared.scaling import (
+        deg_to_degE7,
+        kelvin_to_celsius,
+        m_to_mm,
+        mps2_to_mG,
+        mps_to_cmps_i16,
+        mps_to_cmps_u16,
+        pa_to_hpa,
+        rad_to_cdeg_heading,
+    )
+    from mavshared.units import isa_pressure, isa_temperature
+
 Vec3 = tuple[float, float, float]
 
 # HIL_SENSOR.fields_updated bits (HIL_SENSOR_UPDATED_FLAGS)
@@ -151,16 +190,19 @@ class Snapshot:
 
 @cython.ccall
 def snapshot(model: Any) -> Snapshot:
-    """Read the model (paper frames NWU/FLU) into MAVLink frames via :mod:`mavshared.frames`."""
+    """Read the model (paper frames NWU/FLU) into MAVLink frames via :mod:`mavshared.frames`.
+
+    ``flip_yz`` is :func:`~mavshared.frames.paper_to_ned` and ``flu_to_frd`` (one map).
+    """
     s = model.state
-    roll, pitch, yaw = frames.euler_paper_to_mav(s[6], s[7], s[8])
+    roll, pitch, yaw = euler_paper_to_mav(s[6], s[7], s[8])
     snap: Snapshot = Snapshot.__new__(Snapshot)
-    snap.ned = frames.paper_to_ned((s[0], s[1], s[2]))
-    snap.vel = frames.paper_to_ned((s[3], s[4], s[5]))
+    snap.ned = flip_yz((s[0], s[1], s[2]))
+    snap.vel = flip_yz((s[3], s[4], s[5]))
     snap.euler = (s[6], s[7], s[8])
-    snap.quat = frames.euler_to_quat(roll, pitch, yaw)
-    snap.rates = frames.flu_to_frd(model.body_rates())
-    snap.force = frames.flu_to_frd(model.specific_force_body())
+    snap.quat = euler_to_quat(roll, pitch, yaw)
+    snap.rates = flip_yz(model.body_rates())
+    snap.force = flip_yz(model.specific_force_body())
     snap.n0, snap.n1, snap.n2 = snap.ned
     snap.v0, snap.v1, snap.v2 = snap.vel
     snap.e0, snap.e1, snap.e2 = snap.euler
@@ -462,9 +504,8 @@ class Sensors:
     @cython.cfunc
     def _true_mag(self, snap: Snapshot) -> tuple:
         """Earth field in body FRD: ``C Rᵀ C B_ned`` via the paper-frame rotation."""
-        r = frames.euler_to_matrix(snap.e0, snap.e1, snap.e2)
-        b_flu = frames.world_to_body(r, self._field_paper)
-        return frames.flu_to_frd(b_flu)
+        return flip_yz(world_to_body(euler_to_matrix(snap.e0, snap.e1, snap.e2),
+                                     self._field_paper))  # FLU -> FRD
 
     @cython.cfunc
     def _baro(self, z: cython.double, n0: cython.double, n1: cython.double) -> tuple:
@@ -473,8 +514,8 @@ class Sensors:
         alt: cython.double = alt_true + self._baro_b0 + self._baro_walk + self._baro_noise * n0
         if self._baro_walks:
             self._baro_walk += self._baro_k * n1
-        temp = scaling.kelvin_to_celsius(units.isa_temperature(alt_true) + self._temp_offset)
-        return scaling.pa_to_hpa(units.isa_pressure(alt)), 0.0, alt, temp
+        temp: cython.double = kelvin_to_celsius(isa_temperature(alt_true) + self._temp_offset)
+        return pa_to_hpa(isa_pressure(alt)), 0.0, alt, temp
 
     # --- HIL_GPS ---------------------------------------------------------------
 
@@ -498,13 +539,12 @@ class Sensors:
         fix, eph, epv, sats = self._gps_const
         return (
             time_usec, fix,
-            scaling.deg_to_degE7(lat), scaling.deg_to_degE7(lon),
-            scaling.m_to_mm(self._home_alt - down),
+            deg_to_degE7(lat), deg_to_degE7(lon),
+            m_to_mm(self._home_alt - down),
             eph, epv,
-            scaling.mps_to_cmps_u16(math.hypot(vn, ve)),
-            scaling.mps_to_cmps_i16(vn), scaling.mps_to_cmps_i16(ve),
-            scaling.mps_to_cmps_i16(vd),
-            scaling.rad_to_cdeg_heading(math.atan2(ve, vn)),
+            mps_to_cmps_u16(math.hypot(vn, ve)),
+            mps_to_cmps_i16(vn), mps_to_cmps_i16(ve), mps_to_cmps_i16(vd),
+            rad_to_cdeg_heading(math.atan2(ve, vn)),
             sats, 0, scaling.UNKNOWN_YAW,
         )
 
@@ -516,16 +556,13 @@ class Sensors:
         """HIL_STATE_QUATERNION: attitude NED/FRD, FRD rates, lat/lon/alt, NED velocity
         (cm/s) and the specific force FRD (mG), exact up to the wire's integer units."""
         lat, lon = self.proj.reproject(snap.n0, snap.n1)
-        speed = scaling.mps_to_cmps_u16(sqrt(snap.v0 ** 2 + snap.v1 ** 2 + snap.v2 ** 2))
+        speed = mps_to_cmps_u16(sqrt(snap.v0 ** 2 + snap.v1 ** 2 + snap.v2 ** 2))
         return (
             time_usec, snap.quat, snap.w0, snap.w1, snap.w2,
-            scaling.deg_to_degE7(lat), scaling.deg_to_degE7(lon),
-            scaling.m_to_mm(self._home_alt - snap.n2),
-            scaling.mps_to_cmps_i16(snap.v0), scaling.mps_to_cmps_i16(snap.v1),
-            scaling.mps_to_cmps_i16(snap.v2),
+            deg_to_degE7(lat), deg_to_degE7(lon), m_to_mm(self._home_alt - snap.n2),
+            mps_to_cmps_i16(snap.v0), mps_to_cmps_i16(snap.v1), mps_to_cmps_i16(snap.v2),
             speed, speed,
-            scaling.mps2_to_mG(snap.f0), scaling.mps2_to_mG(snap.f1),
-            scaling.mps2_to_mG(snap.f2),
+            mps2_to_mG(snap.f0), mps2_to_mG(snap.f1), mps2_to_mG(snap.f2),
         )
 
     @cython.ccall

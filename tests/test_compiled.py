@@ -86,6 +86,26 @@ def test_an_edited_source_is_not_shadowed_by_its_stale_build(tmp_path: Path) -> 
     assert out.split() == ["True", "False"]
 
 
+def test_a_module_cimporting_an_edited_source_runs_as_source_too(tmp_path: Path) -> None:
+    """sim.sensors calls mavshared.frames at C level: with frames.py edited, both run as
+    Python (the compiled sensors could not call a frames that is not compiled)."""
+    if pure_python_forced() or not _compiler():
+        pytest.skip("nothing compiled here")
+    for pkg in ("sim", "mavshared"):
+        shutil.copytree(ROOT / pkg, tmp_path / pkg)
+    src = tmp_path / "mavshared" / "frames.py"
+    src.write_text(src.read_text() + "\nEDITED = True\n")
+    os.utime(src, (src.stat().st_mtime + 10, src.stat().st_mtime + 10))
+    code = ("import sim.sensors as s, mavshared.frames as f, mavshared.units as u; "
+            "from mavshared.compiled import is_compiled; "
+            "print(f.EDITED, is_compiled(f), is_compiled(s), is_compiled(u), "
+            "s.snapshot.__module__)")
+    env = _env(False) | {"PYTHONPATH": str(tmp_path)}
+    out = subprocess.run([sys.executable, "-c", code], env=env, cwd=tmp_path,
+                         capture_output=True, text=True, timeout=60, check=True).stdout
+    assert out.split() == ["True", "False", "False", "True", "sim.sensors"]
+
+
 @pytest.fixture(scope="module")
 def compiled_short() -> dict[str, dict]:
     return _digests(pure=False, duration=SHORT)

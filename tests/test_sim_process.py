@@ -129,8 +129,11 @@ class Controller:
     def fly(self, command: Callable[[object, dict], list[float]], steps: int | None = None,
             mode: int = ARMED, after: Callable[[int], None] | None = None,
             sim: SimProcess | None = None) -> int:
-        """Answer sensor frames until ``steps``, or the sim exits or is silent for 5 s."""
+        """Answer sensor frames until ``steps``, or the sim exits or is silent for 5 s.
+
+        Returns the steps flown: a frame the sim re-sent is answered again, not counted."""
         n = 0
+        last = -1  # time_usec of the last sensor frame answered
         latest: dict = {}
         silent_since = time.monotonic()
         while steps is None or n < steps:
@@ -147,6 +150,9 @@ class Controller:
             if sensor is None:
                 continue
             self.answer(sensor.time_usec, command(sensor, latest), mode)
+            if sensor.time_usec == last:  # re-sent: our answer was late (a busy machine)
+                continue
+            last = sensor.time_usec
             n += 1
             if after:
                 after(n)

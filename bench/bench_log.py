@@ -74,23 +74,18 @@ def bench_flight(trees: dict[str, Path], tmp: Path,
 
 # --- 2. the writer's CPU on a captured stream -----------------------------------------------
 
-# the stream file is opened after the writer's fork (opened before it, the log written
-# during the capture came out with a wrong summary offset: not understood, see docs/log.md)
 _CAPTURE = r'''
 import sys
 import fomav.fc.logpipe as lp
-path, out = sys.argv.pop(1), []
+out = open(sys.argv.pop(1), "wb")
 write = lp.PipeSink.write
 def tee(self, data):
-    if not out:
-        out.append(open(path, "wb"))
-    out[0].write(bytes(data))
+    out.write(bytes(data))
     return write(self, data)
 lp.PipeSink.write = tee
 from fomav.cli import main
 code = main(sys.argv[1:])
-for f in out:
-    f.close()
+out.close()
 sys.exit(code)
 '''
 
@@ -133,8 +128,7 @@ def capture_stream(tmp: Path) -> tuple[Path, int]:
     pair = CapturePair(PairConfig(
         scenario=NOMINAL, duration=FLIGHT_S, echo=False, log=tmp / "captured.mcap",
         fc_extra=["--quiet", "--gcs", "127.0.0.1:14550", "--offboard", "127.0.0.1:14540"]))
-    with pair:
-        pair.start()
+    with pair:  # starts it
         for child in pair.children():
             child.proc.wait()
     return stream, round(FLIGHT_S * 500)

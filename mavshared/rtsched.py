@@ -52,11 +52,15 @@ def realtime_priority(priority: int) -> str:
     return f"SCHED_FIFO {min(priority, 99)}"
 
 
-def background_priority() -> None:
-    """For a helper process of a real-time loop (the flight-log writer): ``SCHED_IDLE``, it
-    runs only when a core has nothing else to do (a normal-priority writer on the loop's
-    core delayed its wake-ups to ms)."""
-    policy = getattr(os, "SCHED_IDLE", None)
+def background_priority(realtime: bool) -> None:
+    """For a helper process of a loop (the flight-log writer): never delay the loop.
+
+    In real time ``SCHED_IDLE``: it runs only when a core has nothing else to do
+    (a normal-priority writer on the loop's core delayed its wake-ups to ms).
+    In lockstep ``SCHED_BATCH``: throughput, no wake-up preemption, but a fair
+    share, because there the loops hand off rather than idle.
+    """
+    policy = getattr(os, "SCHED_IDLE" if realtime else "SCHED_BATCH", None)
     if policy is None:
         return
     try:

@@ -12,18 +12,15 @@ turns them into topics (:mod:`fomav.fc.logtopics`) of a
   the sim link and on the GCS and offboard links, and the writer;
 * :meth:`FcLog.step` once per control step, **after** HIL_ACTUATOR_CONTROLS
   went out (the sim integrates meanwhile): the frames seen since the last step
-  and the step (state, reference, command with its internals, motors, timing).
-  They go to the writer when the sim's next sensor datagram comes in (the sim
-  then waits for the FC's answer, and the writer works on the sim's core in
-  that wait: :func:`fomav.fc.logpipe.place_writer`);
+  and the step (state, reference, command with its internals, motors, timing),
+  handed to the writer every :data:`FLUSH_STEPS` steps;
 * :meth:`FcLog.say` for every line the FC prints (a ``foxglove.Log`` event);
 * :meth:`FcLog.close` at exit: the run's summary as metadata; waits until the
   writer has finished the file (summary and indexes).
 
 Log time is the sim clock, ``time_usec * 1000``. Crash window: ``kill -9`` of
-the FC loses the records not yet handed over (the last step; at most
-:data:`FLUSH_STEPS` steps without sensor frames; or what it holds while the
-writer lags: ``logpipe.BACKLOG_WAIT``); the
+the FC loses the records not yet handed over (at most :data:`FLUSH_STEPS`
+steps, or what it holds while the writer lags: ``logpipe.BACKLOG_WAIT``); the
 writer sees the pipe close and finishes the file. If the writer dies too, the
 file ends with its last complete chunk and ``fomav log recover`` mends it.
 """
@@ -116,15 +113,9 @@ class FcLog:
               orjson.dumps(obj, default=str, option=orjson.OPT_SERIALIZE_NUMPY))
 
     def flush(self) -> None:
-        """Hand everything over, the frames seen since the last step too."""
+        """Hand what is packed to the writer (never blocks; a lagging writer is buffered)."""
         if self._pending:
             self._pack_frames(self.t_ns)
-        self._hand_over()
-
-    def _hand_over(self) -> None:
-        """Hand the packed records to the writer (never blocks; a lagging writer is
-        buffered). Called when the sim's next datagram comes: the sim then waits for
-        this step's answer, and the writer, on the sim's core, works in that wait."""
         if self._buf:
             data, self._buf = self._buf, bytearray()
             self.dropped += self._sink.write(data)
@@ -135,8 +126,6 @@ class FcLog:
     def _tap(self, direction: str, data: bytes, _msgs: list[Any] | None) -> None:
         """SimLink tap: keep the datagram; it is packed after the next actuator send."""
         self._pending.append((R.LINK_CODE["sim", direction], data))
-        if direction == "in" and self._buf:
-            self._hand_over()
 
     def mavlink(self, link: str, direction: str, frame: bytes, msg: Any = None) -> None:
         """Frames on another link (``gcs``, ``offboard``; one frame or one datagram),

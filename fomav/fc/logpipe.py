@@ -77,23 +77,16 @@ def other_cpus() -> set[int] | None:
 
 
 def place_writer(realtime: bool) -> None:
-    """The writer's core and priority: the other core(s) (the sim's, in the pair).
-
-    Lockstep: normal priority. The FC hands each step's records over when the
-    sim's next sensor datagram comes (:meth:`FcLog._tap`): the sim then spins
-    waiting for the FC's answer, and the woken writer (it slept, so it preempts
-    the spinning sim) does that step's work in the sim's wait, the FC's compute
-    time. Real time: ``SCHED_IDLE``, only what the cores leave idle
-    (``docs/log.md``, "Cost").
-    """
+    """The writer's core and priority: the other core(s) (the sim's, in the pair), at
+    :func:`~mavshared.rtsched.background_priority` (``SCHED_BATCH`` in lockstep,
+    ``SCHED_IDLE`` in real time; ``docs/log.md``, "What the log costs the pair")."""
     cpus = other_cpus()
     if cpus:
         try:
             os.sched_setaffinity(0, cpus)
         except OSError:
             pass
-    if realtime:
-        background_priority()
+    background_priority(realtime)
 
 
 class PipeSink:

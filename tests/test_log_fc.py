@@ -14,6 +14,7 @@ from __future__ import annotations
 import base64
 import json
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -30,6 +31,8 @@ from fomav.log import open_log
 from fomav.log.schemas import FOMAV_SCHEMAS, foxglove_schema
 from fomav.log.tools import info
 from fomav.scenario.sitl_runner import Pair, PairConfig
+
+pytestmark = pytest.mark.sitl
 
 REPO = Path(__file__).resolve().parents[1]
 NOMINAL = REPO / "scenarios" / "paper-nominal.yaml"
@@ -160,6 +163,7 @@ def test_log_plot_makes_figures(flight, tmp_path: Path) -> None:
     assert all((tmp_path / "fig" / n).stat().st_size > 10_000 for n in pngs)
 
 
+@pytest.mark.realtime  # 5000 datagrams/s paced by the wall clock, and the span timed
 def test_replay_of_the_sim_link_to_a_listener(flight) -> None:
     path, _, msgs = flight
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -188,17 +192,35 @@ def test_replay_of_the_sim_link_to_a_listener(flight) -> None:
 
 # --- crashes ------------------------------------------------------------------------------
 
+# "fc: progress t=1.500" or later: 750 steps of the flight are logged
+FLOWN = re.compile(r"^fc: progress t=(1\.[5-9]|[2-9]\.|[1-9][0-9]+\.)")
+
+
+def _logged_s(log: Path) -> float:
+    """How far the log being written reaches (s of sim time; 0 before its first chunk)."""
+    try:
+        return info(log)["end_s"]
+    except Exception:  # noqa: BLE001 - not there yet, or its header still being written
+        return 0.0
+
+
 def _start_long_pair(tmp_path: Path) -> tuple[Pair, Path]:
-    """A long lockstep flight, returned once it has flown 1.5 s of sim time."""
+    """A 120 s flight with its log, returned once it has flown 1.5 s and its writer has
+    written the first second to disk (it starts after the FC: its imports, its schemas)."""
     log = tmp_path / "crash.mcap"
     pair = Pair(PairConfig(scenario=NOMINAL, duration=120.0, echo=False, log=log,
                            sim_extra=["--loss-timeout", "1"],
-                           fc_extra=["--quiet", "--progress", "0.5"]))
+                           fc_extra=["--quiet", "--progress", "0.25"]))
     pair.start()
     assert pair.fc is not None
-    seen = pair.fc.wait_line("fc: progress t=1.5", time.monotonic() + 60)
-    assert seen is not None, (pair.fc.lines[-5:], pair.fc.err_lines[-5:])
-    return pair, log
+    end = time.monotonic() + 60
+    flying = pair.fc.wait_line(FLOWN, end) is not None
+    while flying and time.monotonic() < end:
+        if _logged_s(log) >= 1.0:
+            return pair, log
+        time.sleep(0.05)
+    pair.stop()
+    raise AssertionError(f"not 1.5 s flown and 1 s logged within 60 s (flying: {flying})")
 
 
 def _sim_progress(pair: Pair) -> float:

@@ -27,7 +27,7 @@ import sys
 import tempfile
 import threading
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -38,6 +38,7 @@ import yaml
 from fomav.errors import UserError
 from fomav.scenario.result import RunResult
 from fomav.scenario.schema import Scenario
+from mavshared.address import DEFAULT_HOST, format_hostport
 
 READY_RE = re.compile(r"^sim: ready on (\S+):(\d+)")
 FC_UP = "fc: sim link up"
@@ -50,8 +51,8 @@ EXIT_START_TIMEOUT = 4
 EXIT_INTERRUPTED = 130
 
 
-def _die_with_parent() -> None:
-    """Child side, before exec: SIGTERM when the parent dies (Linux ``prctl``)."""
+def die_with_parent() -> None:
+    """Child side (before exec, or in a fork): SIGTERM when the parent dies (Linux ``prctl``)."""
     try:
         libc = ctypes.CDLL(None, use_errno=True)
         libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
@@ -73,7 +74,7 @@ class Child:
         env = dict(os.environ, PYTHONUNBUFFERED="1")
 
         def pre() -> None:
-            _die_with_parent()
+            die_with_parent()
             if cpu is not None:
                 try:
                     os.sched_setaffinity(0, {cpu})
@@ -183,18 +184,17 @@ def _sim_endpoint(bind: str) -> tuple[str, int]:
     """``(host, port)`` the sim will bind: the given port, or a free one for port 0.
 
     The port is known before the sim starts so that the FC can start with it. A
-    bad address is left for the sim to report (its own one-line error).
+    malformed address is a :class:`UserError`; one that cannot be bound is left
+    for the sim to report (its own one-line error).
     """
-    host, _, port_text = bind.rpartition(":")
-    try:
-        port = int(port_text)
-    except ValueError:
-        return host, 0
+    from fomav.link.udp import parse_address  # the codec: not needed before the pair starts
+
+    host, port = parse_address(bind, "--sim-bind")
     if port != 0:
         return host, port
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         try:
-            s.bind((host or "127.0.0.1", 0))
+            s.bind((host, 0))
         except OSError:
             return host, 0
         return host, s.getsockname()[1]
@@ -246,12 +246,11 @@ class Pair:
             argv += ["--spin-us", "0"]
         return argv + c.sim_extra
 
-    def fc_argv(self, sim_port: int) -> list[str]:
+    def fc_argv(self, sim: tuple[str, int]) -> list[str]:
+        """The FC's command line; ``sim`` is the address the sim binds (a wildcard: loopback)."""
         c = self.cfg
-        host = c.sim_bind.rpartition(":")[0] or "127.0.0.1"
-        if host in ("0.0.0.0", ""):
-            host = "127.0.0.1"
-        argv = [sys.executable, "-m", "fomav", "fc", "--sim", f"{host}:{sim_port}",
+        host = DEFAULT_HOST if sim[0] == "0.0.0.0" else sim[0]
+        argv = [sys.executable, "-m", "fomav", "fc", "--sim", format_hostport(host, sim[1]),
                 "--bind", c.fc_bind, *self._shared_args()]
         if c.controller:
             argv += ["--controller", c.controller]
@@ -299,8 +298,9 @@ class Pair:
         deadline = time.monotonic() + c.start_timeout
         host, port = _sim_endpoint(c.sim_bind)
         try:
-            self.sim = Child("sim", self.sim_argv(f"{host}:{port}"), 0, c.echo, sim_cpu)
-            self.fc = Child("fc", self.fc_argv(port), self.sim.proc.pid, c.echo, fc_cpu)
+            self.sim = Child("sim", self.sim_argv(format_hostport(host, port)), 0, c.echo,
+                             sim_cpu)
+            self.fc = Child("fc", self.fc_argv((host, port)), self.sim.proc.pid, c.echo, fc_cpu)
             m = self.sim.wait_line(READY_RE, deadline)
             if not isinstance(m, re.Match):
                 self._startup_failed(self.sim, "the simulator did not report ready")
@@ -404,7 +404,8 @@ def run_sitl(scenario: Scenario, controller: str | None = None,
              ideal_sensors: bool = False, progress: bool = False,
              duration: float | None = None, timeout: float | None = None,
              log: str | Path | None = None, realtime: bool | None = None,
-             speed: float | None = None) -> RunResult:
+             speed: float | None = None,
+             on_ready: Callable[[], None] | None = None) -> RunResult:
     """Fly ``scenario`` through the SITL pair: lockstep as fast as possible, or real time.
 
     Returns the same :class:`RunResult` as the in-process loop (true state from
@@ -412,7 +413,9 @@ def run_sitl(scenario: Scenario, controller: str | None = None,
     and ``speed``. ``timeout`` bounds the wall time (default: generous).
     ``log``: the FC writes its MCAP flight log there (``meta["log"]``); None: no log.
     Ctrl-C (KeyboardInterrupt) stops both processes cleanly and returns what was
-    recorded so far with ``meta["interrupted"] = True``.
+    recorded so far with ``meta["interrupted"] = True``. ``on_ready`` is called once
+    both processes are up (the flight starts): work meant to overlap the flight but
+    not the pair's start-up (the figure worker's imports) starts there.
     """
     from fomav.scenario.simcheck import check_sim_side
 
@@ -437,6 +440,8 @@ def run_sitl(scenario: Scenario, controller: str | None = None,
         interrupted = False
         try:
             pair.start()
+            if on_ready is not None:
+                on_ready()
             limit = timeout if timeout is not None else 60.0 + 10.0 * horizon / (
                 spd if rt else 1.0)
             _wait_with_progress(pair, limit, bar, horizon, wall0)
@@ -543,7 +548,7 @@ def merge_records(sim_path: Path, fc_path: Path, scenario: Scenario, wall: float
     k_fc = np.rint(fc["time_usec"] / period_us).astype(np.int64)
     k_sim = np.rint(sim_t * scenario.rates.control).astype(np.int64)
     # Sim-link faults leave steps the FC never saw (lost or superseded frames): join as in
-    # real time (sim/linkfaults.py; minimal edit by the sim-side engineer).
+    # real time (sim/linkfaults.py).
     if realtime or any(f.get("link") == "sim" for f in scenario.link_faults):
         fi, si = _join_realtime(k_fc, k_sim)
         n = len(fi)

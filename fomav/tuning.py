@@ -7,10 +7,15 @@ Every controller gets the same treatment, so the comparison in
 * the same cost (:func:`cost`): position ISE + attitude ISE + a small IADU term;
   a lost vehicle or a non-finite score costs :data:`LOST_COST` (large, finite,
   smaller the later the loss, so the optimiser still sees a slope);
-* the same optimiser and budget: ``scipy.optimize.minimize(method="Nelder-Mead",
+* the same optimiser: ``scipy.optimize.minimize(method="Nelder-Mead",
   adaptive=True)`` in normalised coordinates ``u ∈ [0, 1]^d`` with bounds,
-  started from the stored gains, initial simplex steps of :data:`SIMPLEX_STEP`,
-  at most ``budget`` flights;
+  initial simplex steps of :data:`SIMPLEX_STEP`, at most ``budget`` flights
+  per start;
+* the same restarts (:func:`tune_restarts`): start 0 is the stored gains,
+  starts 1..K-1 seeded random points of the normalised box (:func:`random_start`);
+  the lowest final cost is kept, and a budget proportional to the number of
+  searched coordinates (:func:`budget_for`) gives every controller the same
+  search per coordinate;
 * the same search space rule: each controller's ``tunable()`` box, a parameter
   log-scaled when its box spans two decades or more (a zero lower bound is
   replaced by ``hi·1e-6``), and the symmetric axes tied (the vehicle has
@@ -25,6 +30,7 @@ from __future__ import annotations
 
 import math
 import time
+import zlib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -140,16 +146,45 @@ class TuneResult:
     wall_time: float
     horizon: float
     history: list[float] = field(default_factory=list)
+    restart: int = 0
+    start: str = "the stored gains"
+    budget: int = 0
+
+
+def coordinates(name: str) -> int:
+    """How many coordinates ``name``'s tuning searches (ties applied)."""
+    return len(tuning_space(controller_class(name).tunable()))
+
+
+def budget_for(name: str, per_coordinate: int) -> int:
+    """Flights per start: ``per_coordinate`` for each searched coordinate."""
+    return per_coordinate * coordinates(name)
+
+
+def random_start(params: list[Param], seed: int, name: str, restart: int) -> np.ndarray:
+    """A uniform point of the normalised box, drawn from ``(seed, name, restart)`` alone."""
+    ss = np.random.SeedSequence(seed, spawn_key=(zlib.crc32(name.encode()), restart))
+    return np.random.default_rng(ss).random(len(params))
 
 
 def tune(name: str, scenario: Scenario, budget: int, horizon: float | None = None,
-         log: Callable[[str], None] = print) -> TuneResult:
-    """Minimise :func:`cost` over ``name``'s tunable box with at most ``budget`` flights."""
+         log: Callable[[str], None] = print, start: np.ndarray | None = None,
+         restart: int = 0, seed: int = 0) -> TuneResult:
+    """Minimise :func:`cost` over ``name``'s tunable box with at most ``budget`` flights.
+
+    Starts from the stored gains, or from ``start`` (normalised coordinates).
+    """
     cls = controller_class(name)
     base = default_gains(cls)
     params = tuning_space(cls.tunable())
     horizon = scenario.duration if horizon is None else horizon
-    u0 = np.array([p.encode(float(get_path(base, p.path))) for p in params])
+    if start is None:
+        u0 = np.array([p.encode(float(get_path(base, p.path))) for p in params])
+        where = "the stored gains"
+    else:
+        u0 = np.asarray(start, dtype=float)
+        where = f"a random point (seed {seed})"
+    tag = f"tune {name}" + (f" r{restart}" if restart else "")
     history: list[float] = []
     best: dict[str, Any] = {"cost": math.inf, "overrides": {}}
     t0 = time.perf_counter()
@@ -163,7 +198,7 @@ def tune(name: str, scenario: Scenario, budget: int, horizon: float | None = Non
         if j < best["cost"]:
             best.update(cost=j, overrides=overrides)
         if len(history) % 10 == 0 or len(history) == 1:
-            log(f"tune {name}: {len(history)}/{budget} flights, cost {j:.5g}, best "
+            log(f"{tag}: {len(history)}/{budget} flights, cost {j:.5g}, best "
                 f"{best['cost']:.5g} ({time.perf_counter() - t0:.0f} s)")
         return j
 
@@ -173,7 +208,43 @@ def tune(name: str, scenario: Scenario, budget: int, horizon: float | None = Non
                       "xatol": 1e-4, "fatol": 1e-6})
     return TuneResult(name, history[0], best["cost"], best["overrides"],
                       apply_overrides(base, best["overrides"]), len(history),
-                      time.perf_counter() - t0, horizon, history)
+                      time.perf_counter() - t0, horizon, history, restart, where, budget)
+
+
+def tune_restarts(name: str, scenario: Scenario, restarts: int, budget: int,
+                  horizon: float | None = None, seed: int = 0,
+                  log: Callable[[str], None] = print, jobs: int = 1) -> list[TuneResult]:
+    """:func:`tune` from ``restarts`` starts (the stored gains, then seeded random points).
+
+    The starts are independent, so ``jobs > 1`` runs them in worker processes
+    (the same results: each start depends on its own seed only).
+    """
+    params = tuning_space(controller_class(name).tunable())
+    starts = [None] + [random_start(params, seed, name, r) for r in range(1, restarts)]
+    args = [(name, scenario, budget, horizon, starts[r], r, seed) for r in range(restarts)]
+    if jobs <= 1 or restarts == 1:
+        return [tune(*a[:4], log, *a[4:]) for a in args]
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(max_workers=min(jobs, restarts),
+                             mp_context=mp.get_context("spawn")) as pool:
+        return list(pool.map(_tune_in_worker, args))
+
+
+def _tune_in_worker(a: tuple) -> TuneResult:
+    """One start in a worker process, its progress on the worker's stderr."""
+    import sys
+
+    def log(line: str) -> None:
+        print(line, file=sys.stderr, flush=True)
+
+    return tune(*a[:4], log, *a[4:])
+
+
+def best_of(results: list[TuneResult]) -> TuneResult:
+    """The lowest final cost (the first start on a tie)."""
+    return min(results, key=lambda r: (r.best_cost, r.restart))
 
 
 def _vertex(u0: np.ndarray, i: int) -> np.ndarray:
@@ -196,20 +267,26 @@ TUNED_MARK = "# Tuned by `fomav tune`"
 TUNED_END = "# The disturbed scenarios use these gains unchanged."
 
 
-def gains_header(result: TuneResult, scenario: Scenario, budget: int) -> str:
-    """The comment block that says how a gains file was tuned."""
-    return "\n".join([
+def gains_header(result: TuneResult, scenario: Scenario, budget: int,
+                 restarts: list[TuneResult] | None = None) -> str:
+    """The comment block that says how a gains file was tuned (and, kept, of which start)."""
+    lines = [
         f"{TUNED_MARK} ({time.strftime('%Y-%m-%d')}): scipy.optimize {METHOD} (adaptive),",
         f"# {result.evaluations} of {budget} flights of {Path(scenario.source).name} over "
-        f"{result.horizon:.4g} s,",
+        f"{result.horizon:.4g} s ({budget / coordinates(result.controller):.3g} per searched "
+        "coordinate),",
         f"# cost = ISE(x,y,z) + {W_ATT:g} ISE(phi,theta,psi) + {W_IADU_THRUST:g} IADU_thrust + "
         f"{W_IADU_TORQUE:g} IADU_torques",
         f"# (fomav/tuning.py): {result.start_cost:.5g} at the start, {result.best_cost:.5g} "
         "tuned.",
-        "# Started from the stored gains; searched this controller's tunable() box",
+        f"# Started from {result.start}; searched this controller's tunable() box",
         "# (log-scaled), y tied to x, theta to phi, PITCH to ROLL.",
-        TUNED_END,
-    ])
+    ]
+    if restarts and len(restarts) > 1:
+        costs = ", ".join(f"r{r.restart} {r.best_cost:.5g}" for r in restarts)
+        lines += [f"# Best of {len(restarts)} starts (r0 the stored gains, the others random "
+                  "points of the box):", f"# final costs {costs}; r{result.restart} kept."]
+    return "\n".join([*lines, TUNED_END])
 
 
 def write_gains(result: TuneResult, header: str, path: Path | None = None) -> Path:

@@ -1,9 +1,18 @@
 """``fomav results --out docs/results.md``: the paper's comparison, measured here.
 
-Flies FORITSM, Feng 2014 and PID with their stored (tuned) gains on the paper's
-three scenarios in process, and writes the ISE and IADU tables beside the
-paper's Tables 2 and 3, with the paper's claims checked one by one against the
-measured numbers (the verdicts are computed, not written by hand).
+``--transport in-process`` (the default) flies FORITSM, Feng 2014 and PID with
+their stored (tuned) gains on the paper's three scenarios in process, once each,
+and writes the ISE and IADU tables beside the paper's Tables 2 and 3, with the
+paper's claims checked one by one against the measured numbers (the verdicts
+are computed, not written by hand).
+
+``--transport sitl --seeds N`` flies every scenario x controller x seed through
+the lockstep SITL pair (:mod:`fomav.scenario.verdicts`) and writes medians with
+95 % intervals, the paired ratios and a three-word verdict per claim
+(:mod:`fomav.scenario.verdict_table`).
+
+Each transport writes its own section of ``--out`` (between marker comments)
+and keeps the other's, so both live in one ``docs/results.md``.
 """
 
 from __future__ import annotations
@@ -15,6 +24,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from fomav.errors import UserError
 from fomav.scenario.schema import load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -30,12 +40,35 @@ PAPER_ISE = {
     "psi": (0.1111, 0.2822), "theta": (0.0348, 0.0373), "phi": (0.0234, 0.0344),
 }
 PAPER_IADU = {"torque": (0.0954, 0.1033), "thrust": (6.3070, 7.476)}
+DEFAULT_SEEDS = 20
+SITL_ONLY = ("seeds", "scenarios", "controllers", "duration", "restarts", "jobs", "scheduler",
+             "rows")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("results", help="fly the paper's comparison and write the tables")
     p.add_argument("--out", default=str(ROOT / "docs" / "results.md"), metavar="FILE",
-                   help="markdown file to write (default docs/results.md)")
+                   help="markdown file whose section to write (default docs/results.md)")
+    p.add_argument("--transport", choices=("in-process", "sitl"), default="in-process",
+                   help="one in-process run per scenario and controller (default), or "
+                   "--seeds runs of each through the lockstep SITL pair")
+    p.add_argument("--seeds", type=int, metavar="N", help="sitl: seeds per scenario and "
+                   f"controller (default {DEFAULT_SEEDS})")
+    p.add_argument("--scenarios", metavar="A,B", help="sitl: scenario names (default: the "
+                   "paper's three)")
+    p.add_argument("--controllers", metavar="A,B", help="sitl: foritsm, feng2014, pid "
+                   "(default: all three)")
+    p.add_argument("--duration", type=float, metavar="S", help="sitl: fly S simulated "
+                   "seconds of each scenario instead of its duration")
+    p.add_argument("--restarts", type=Path, metavar="DIR", help="sitl: also fly every "
+                   "restart's gains from `fomav tune --restarts` (DIR/restarts.json) and say "
+                   "which verdicts are robust to tuning")
+    p.add_argument("--jobs", type=int, metavar="J", help="sitl: local worker processes "
+                   "(default: every core)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="sitl: fly on this Dask scheduler "
+                   "(tcp://HOST:PORT) instead of local processes")
+    p.add_argument("--rows", type=Path, metavar="CSV", help="sitl: also write one row per "
+                   "flight (seed, error, every scored metric)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars on stderr")
     p.set_defaults(func=cmd_results)
 
@@ -178,13 +211,15 @@ def caveats(res: dict[str, dict[str, dict[str, Any]]],
     from fomav.tuning import tuning_space
 
     dims = {c: len(tuning_space(controller_class(c).tunable())) for c in CONTROLLERS}
+    budgets = _budgets()
     t2, f2 = floor["paper-increasing-amplitude"]
     return [
-        "* **Same budget, different dimensions.** Every controller got the same optimiser "
-        "and number of flights, but searched "
-        + ", ".join(f"{LABELS[c]} {dims[c]}" for c in CONTROLLERS)
-        + " coordinates: the controller with the most parameters gets the least search per "
-        "parameter (the tuning headers above give each cost reduction).",
+        "* **Search per coordinate.** Every controller got the same optimiser and cost; "
+        + ", ".join(f"{LABELS[c]} searched {dims[c]} coordinates"
+                    + (f" with {budgets[c]} flights per start ({budgets[c] / dims[c]:.3g} per "
+                       "coordinate)" if budgets[c] else "") for c in CONTROLLERS)
+        + " (the tuning headers above give each cost reduction). `fomav tune "
+        "--per-coordinate F` gives every controller the same flights per coordinate.",
         "* **IADU magnitudes.** Cancelling the scenario-2 disturbances alone needs torques "
         "and thrust that vary about as much as `J·D_φ,θ,ψ` and `m·D_z`: their IADU over "
         f"the run is {t2:.3g} N m and {f2:.3g} N (computed from the applied disturbance). "
@@ -225,19 +260,32 @@ def _commit() -> str:
         return "unknown"
 
 
-def _gains_headers() -> list[str]:
+def _header(c: str) -> list[str]:
+    """The tuning header of the stored gains of ``c``, without the comment marks."""
     from fomav.control import GAINS_DIR
     from fomav.tuning import TUNED_END
 
-    lines = []
+    head = []
+    for ln in (GAINS_DIR / f"{c}.yaml").read_text().splitlines():
+        if not ln.startswith("#") or ln == TUNED_END:
+            break
+        head.append(ln[2:])
+    return head
+
+
+def _budgets() -> dict[str, int | None]:
+    """Flights per start of each stored gains file (``N of M flights`` in its header)."""
+    import re
+
+    out: dict[str, int | None] = {}
     for c in CONTROLLERS:
-        head = []
-        for ln in (GAINS_DIR / f"{c}.yaml").read_text().splitlines():
-            if not ln.startswith("#") or ln == TUNED_END:
-                break
-            head.append(ln[2:])
-        lines.append(f"* `{c}.yaml`: " + (" ".join(head) or "(no header)"))
-    return lines
+        m = re.search(r"\d+ of (\d+) flights", " ".join(_header(c)))
+        out[c] = int(m.group(1)) if m else None
+    return out
+
+
+def _gains_headers() -> list[str]:
+    return [f"* `{c}.yaml`: " + (" ".join(_header(c)) or "(no header)") for c in CONTROLLERS]
 
 
 def render(res: dict[str, dict[str, dict[str, Any]]], wall: float) -> str:
@@ -261,6 +309,10 @@ def render(res: dict[str, dict[str, dict[str, Any]]], wall: float) -> str:
         "error. Compare the **ratios** FORITSM / Feng 2014 instead. The paper compares with "
         "two further controllers (its refs. 48, 49) that are not implemented here; the PID "
         "column is our own baseline, not the paper's.",
+        "",
+        "One run per scenario and controller with ideal sensors: the section *Through the "
+        "SITL pair* below flies the comparison over many seeds with noisy sensors and the "
+        "estimator, and gives each claim a verdict with a 95 % interval.",
         "",
         "## What holds and what does not",
         "",
@@ -291,11 +343,242 @@ def render(res: dict[str, dict[str, dict[str, Any]]], wall: float) -> str:
 
 
 def cmd_results(args: argparse.Namespace) -> int:
+    if args.transport == "sitl":
+        return cmd_results_sitl(args)
+    for name in SITL_ONLY:
+        if getattr(args, name) is not None:
+            raise UserError(f"--{name}: only with --transport sitl")
     t0 = time.perf_counter()
     res = fly_all(progress=not args.no_progress)
     text = render(res, time.perf_counter() - t0)
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(text)
+    out = write_section(Path(args.out), "in-process", text)
     print(f"wrote {out}")
     return 0
+
+
+# --- the SITL transport -------------------------------------------------------------
+
+def _sitl_plan(args: argparse.Namespace) -> Any:
+    """The flights the options ask for; every bad option is one line (nothing flown)."""
+    from fomav.scenario import verdicts
+
+    seeds = DEFAULT_SEEDS if args.seeds is None else args.seeds
+    if not 1 <= seeds <= 100_000:
+        raise UserError(f"--seeds {seeds}: must be in 1..100000")
+    if args.jobs is not None and not 1 <= args.jobs <= 1024:
+        raise UserError(f"--jobs {args.jobs}: must be in 1..1024")
+    if args.jobs is not None and args.scheduler:
+        raise UserError("--jobs: the Dask scheduler decides the parallelism; give one of "
+                        "--jobs or --scheduler")
+    scenarios = verdicts.parse_names(args.scenarios, verdicts.known_scenarios(), "--scenarios")
+    controllers = verdicts.parse_names(args.controllers, verdicts.CONTROLLERS, "--controllers")
+    restarts = (verdicts.load_restarts(args.restarts, controllers)
+                if args.restarts is not None else None)
+    p = verdicts.plan(scenarios, controllers, seeds, args.duration, restarts)
+    verdicts.validate(p)
+    return p
+
+
+def cmd_results_sitl(args: argparse.Namespace) -> int:
+    from fomav.scenario import verdicts
+    from fomav.scenario.sweep import progress_bar
+
+    p = _sitl_plan(args)
+    t0 = time.perf_counter()
+    bar = None
+
+    def on_start(n: int) -> None:
+        nonlocal bar
+        bar = progress_bar(n, not args.no_progress)
+
+    def on_row(row: dict[str, Any]) -> None:
+        if bar is not None:
+            bar.update(1)
+
+    try:
+        rows = verdicts.fly(p, args.jobs, args.scheduler, on_start, on_row)
+    finally:
+        if bar is not None:
+            bar.close()
+    wall = time.perf_counter() - t0
+    outcome = verdicts.evaluate(p, rows)
+    text = render_sitl(outcome, args, wall)
+    out = write_section(Path(args.out), "sitl", text)
+    if args.rows is not None:
+        write_rows(args.rows, rows)
+    errors = outcome.errors()
+    print(f"results: {len(rows)} flights through the SITL pair in {wall:.0f} s "
+          f"({wall / max(len(rows), 1):.2f} s per flight, {_workers(args)}), "
+          f"{len(errors)} could not fly; wrote {out}", file=sys.stderr)
+    for r in errors[:5]:
+        print(f"results: {r['point']}, seed {r['seed']}: {r['error']}", file=sys.stderr)
+    return 0
+
+
+def _workers(args: argparse.Namespace) -> str:
+    if args.scheduler:
+        return f"Dask scheduler {args.scheduler}"
+    from fomav.scenario.sweep import local_cpus
+
+    return f"{args.jobs or len(local_cpus())} local workers"
+
+
+def sitl_command(args: argparse.Namespace) -> str:
+    """The command line that regenerates the section (options that change numbers only)."""
+    parts = ["fomav results --transport sitl", f"--seeds {args.seeds or DEFAULT_SEEDS}"]
+    for opt in ("scenarios", "controllers", "duration", "restarts"):
+        v = getattr(args, opt)
+        if v is not None:
+            parts.append(f"--{opt} {v:g}" if isinstance(v, float) else f"--{opt} {v}")
+    return " ".join(parts + [f"--out {args.out}"])
+
+
+def _machine() -> str:
+    import os
+    import platform
+
+    model = "unknown CPU"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return (f"{platform.system()} {platform.machine()}, {os.cpu_count()} CPUs ({model}), "
+            f"Python {platform.python_version()}")
+
+
+def render_sitl(out: Any, args: argparse.Namespace, wall: float) -> str:
+    """The SITL section: how it was made, the claims, the restarts, one table per scenario."""
+    import json
+
+    from fomav import stats
+    from fomav.scenario import verdict_table as vt
+
+    p = out.plan
+    n = len(p.instances)
+    horizon = f"the first {p.duration:g} s of each scenario" if p.duration else \
+        "each scenario's full duration"
+    lines = [
+        f"## Through the SITL pair: {p.seeds} seeds per scenario and controller",
+        "",
+        f"Generated by `{sitl_command(args)}` at commit `{_commit()}`, "
+        f"{time.strftime('%Y-%m-%d')}: {n} flights in {wall:.0f} s ({wall / max(n, 1):.2f} s "
+        f"per flight with {_workers(args)}; {_machine()}).",
+        "",
+        f"Each flight is the lockstep SITL pair (`fomav.scenario.sitl_runner.run_sitl`: noisy "
+        f"sensors, the estimator, motor limits; no log) over {horizon}, with the stored gains "
+        "unless a restart is named. Seed k is the scenario's seed + k for every controller: "
+        "the same sensor noise and turbulence whichever controller flies. Cells give the "
+        "median over the seeds and its 95 % interval `[lo, hi]`; comparisons the ratio "
+        "FORITSM / other seed by seed (paired), its median and 95 % interval. The intervals "
+        "are the distribution-free ones for a median (binomial order statistics, the "
+        f"sign-test interval, `fomav/stats.py`): for {p.seeds} seeds "
+        + (f"`[x_({stats.rank_k(p.seeds)}), x_({p.seeds + 1 - stats.rank_k(p.seeds)})]` of "
+           f"the sorted values, coverage {100 * stats.coverage(p.seeds):.1f} % for any "
+           "distribution" if stats.rank_k(p.seeds) else
+           "unbounded: fewer than 6 seeds cannot bound a median at 95 %, so every verdict "
+           "is undecided")
+        + ". A percentile bootstrap was the alternative: on lognormal samples it covered "
+        "the median 93-95 % of the time for 6-20 samples and 75 % for 3 (it bounds an "
+        "interval that the data cannot). A lost vehicle counts as worse than any flight "
+        "that stayed up (+∞ on every metric), a flight that never settles within 0.05 m "
+        "as +∞ settling time; a pair where both are +∞ has no order and is left out "
+        "(the ratio's n says so).",
+        "",
+        "Verdict, for a ratio whose paper side is below 1 (FORITSM lower): **holds** when "
+        "the whole interval lies below 1, **does not hold** when it lies at or above 1, "
+        "**undecided** otherwise. A claim over several metrics holds when each holds and "
+        "does not hold when one does not.",
+        "",
+        "### The paper's claims",
+        "",
+        *vt.claim_lines(out),
+        "",
+    ]
+    if args.restarts is not None:
+        f = args.restarts / "restarts.json" if args.restarts.is_dir() else args.restarts
+        data = json.loads(f.read_text())
+        lines += [
+            "### Robust to tuning?",
+            "",
+            f"`fomav tune --restarts` (`{f}`): {_restart_summary(data)} Every claim above "
+            "was also scored with every restart's final gains, FORITSM's restart i against "
+            "the other controller's restart j for every i and j: **robust** when each "
+            "combination gives the verdict of the stored gains, **depends on tuning** "
+            "otherwise.",
+            "",
+            *vt.restarts_table(data, p.controllers),
+            "",
+        ]
+    for s in p.scenarios:
+        lines += [f"### {s}", "", *vt.scenario_table(out, s), ""]
+    lines += ["### Flights that could not be flown", "", *vt.error_lines(out), ""]
+    return "\n".join(lines)
+
+
+def _restart_summary(data: dict[str, Any]) -> str:
+    """What the restarts were, in one sentence per distinct setting."""
+    said: dict[str, list[str]] = {}
+    for c, e in data["controllers"].items():
+        per = (f"{e['per_coordinate']} flights per searched coordinate and start"
+               if e.get("per_coordinate") else f"{e['budget']} flights per start")
+        text = (f"{e['restarts']} starts (the stored gains and {e['restarts'] - 1} seeded "
+                f"random points of the tunable box, seed {e['seed']}), {per}, on "
+                f"{e['scenario']} over {e['horizon']:.4g} s")
+        said.setdefault(text, []).append(c)
+    if len(said) == 1:
+        return f"per controller {next(iter(said))}; the best kept."
+    return " ".join(f"{', '.join(cs)}: {t}." for t, cs in said.items()) + " The best kept."
+
+
+def write_rows(path: Path, rows: list[dict[str, Any]]) -> None:
+    """One CSV row per flight: cell, seed, error, wall time and every scored metric."""
+    import csv
+
+    from fomav.scenario.verdicts import METRICS, metric_value
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["scenario", "controller", "gains", "seed", "error", "lost", "wall_s",
+                    *(k for k, _ in METRICS)])
+        for r in rows:
+            m = r["metrics"]
+            w.writerow([r["point"]["scenario"], r["point"]["controller"], r["point"]["gains"],
+                        r["seed"], r["error"] or "", bool(m and m.get("diverged")),
+                        f"{r['wall']:.3f}",
+                        *(repr(metric_value(m, k)) if m else "" for k, _ in METRICS)])
+
+
+# --- one file, a section per transport ------------------------------------------------
+
+def _markers(key: str) -> tuple[str, str]:
+    return (f"<!-- fomav results --transport {key}: begin -->",
+            f"<!-- fomav results --transport {key}: end -->")
+
+
+SECTION_ORDER = ("in-process", "sitl")
+
+
+def write_section(path: Path, key: str, text: str) -> Path:
+    """Put ``text`` in ``path`` as section ``key``; the other sections are kept as they are.
+
+    A file without markers (an old one, or none) keeps nothing but the new section.
+    """
+    old = path.read_text() if path.exists() else ""
+    parts = {}
+    for k in SECTION_ORDER:
+        begin, end = _markers(k)
+        if begin in old and end in old:
+            parts[k] = old[old.index(begin) + len(begin):old.index(end)].strip("\n")
+    parts[key] = text.strip("\n")
+    body = []
+    for k in SECTION_ORDER:
+        if k in parts:
+            begin, end = _markers(k)
+            body += [begin, parts[k], end, ""]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("\n".join(body))
+    return path

@@ -105,22 +105,33 @@ def expand(path: str | Path, seeds: int | None = None) -> tuple[Scenario, list[I
     if n_seeds < 1:
         raise UserError(f"--seeds {n_seeds}: must be >= 1")
     grid = spec.grid if spec else {}
-    tree = dict(tree)
-    tree.pop("sweep", None)
-    _absolute_paths(tree, source.resolve().parent)
+    tree = instance_tree(tree, source)
     keys = list(grid)
     out: list[Instance] = []
     for values in itertools.product(*(grid[k] for k in keys)):
         point = tuple(zip(keys, values, strict=True))
+        inst = copy.deepcopy(tree)
+        for k, v in point:
+            _set(inst, k, v, source)
         for j in range(n_seeds):
-            inst = copy.deepcopy(tree)
-            for k, v in point:
-                _set(inst, k, v, source)
-            inst["seed"] = (base.seed + j) % 2**32
-            name = f"{len(out):04d}"
-            out.append(Instance(len(out), point, inst["seed"], yaml.safe_dump(inst,
-                                sort_keys=False), name))
+            out.append(make_instance(inst, point, base.seed + j, len(out)))
     return base, out
+
+
+def instance_tree(tree: dict[str, Any], source: Path) -> dict[str, Any]:
+    """A scenario file's tree ready to copy into instances: no ``sweep``, absolute paths."""
+    tree = copy.deepcopy(tree)
+    tree.pop("sweep", None)
+    _absolute_paths(tree, source.resolve().parent)
+    return tree
+
+
+def make_instance(tree: dict[str, Any], point: tuple[tuple[str, Any], ...], seed: int,
+                  index: int) -> Instance:
+    """Instance ``index`` of ``tree`` (an :func:`instance_tree`) with its own ``seed``."""
+    inst = dict(tree, seed=seed % 2**32)
+    return Instance(index, point, inst["seed"], yaml.safe_dump(inst, sort_keys=False),
+                    f"{index:04d}")
 
 
 def validate(instances: Sequence[Instance], folder: Path, source: Path) -> None:
@@ -217,12 +228,13 @@ def run_dask(instances: Sequence[Instance], in_process: bool,
              scheduler: str) -> Iterator[dict[str, Any]]:
     """Rows as instances finish on the Dask cluster at ``scheduler`` (``tcp://HOST:PORT``).
 
+    Connects at once (an unreachable scheduler is a :class:`UserError` before anything
+    is submitted or any progress shown); the rows come as the returned iterator is read.
     Workers need fomav installed and the vehicle (and gains) files at the paths the
     instances name (the same checkout, or a shared file system).
     """
     try:
         from distributed import Client
-        from distributed import as_completed as dask_completed
     except ImportError:
         raise UserError("--scheduler: Dask is not installed; pip install 'fomav[dask]' "
                         "(dask[distributed])") from None
@@ -230,6 +242,13 @@ def run_dask(instances: Sequence[Instance], in_process: bool,
         client = Client(scheduler, timeout="10s")
     except (OSError, TimeoutError, ValueError) as exc:
         raise UserError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+    return _dask_rows(client, instances, in_process)
+
+
+def _dask_rows(client: Any, instances: Sequence[Instance],
+               in_process: bool) -> Iterator[dict[str, Any]]:
+    from distributed import as_completed as dask_completed
+
     try:
         futures = client.map(run_instance, list(instances), in_process=in_process, pure=False)
         for f in dask_completed(futures):
@@ -342,11 +361,11 @@ def run_sweep(path: str | Path, out: Path, seeds: int | None = None, jobs: int |
     """
     base, instances = expand(path, seeds)
     validate(instances, out / "instances", Path(path))
+    stream = (run_dask(instances, in_process, scheduler) if scheduler
+              else run_local(instances, in_process, jobs))
     if on_start is not None:
         on_start(len(instances))
     rows: list[dict[str, Any]] = []
-    stream = (run_dask(instances, in_process, scheduler) if scheduler
-              else run_local(instances, in_process, jobs))
     for row in stream:
         rows.append(row)
         if on_row is not None:

@@ -4,7 +4,7 @@ VENV    := .venv
 BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 
-.PHONY: sitl test lint bench results core clean
+.PHONY: sitl test lint bench results verdicts core clean
 
 $(STAMP): pyproject.toml setup.py
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -32,6 +32,11 @@ bench: core
 
 results: core
 	$(BIN)/fomav results --out docs/results.md
+
+# The SITL section of docs/results.md: 20 seeds x the paper's scenarios x 3 controllers,
+# every restart of `fomav tune --restarts` (tuning/) too (docs/runner.md).
+verdicts: core
+	$(BIN)/fomav results --transport sitl --seeds 20 --restarts tuning --out docs/results.md
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache

@@ -133,6 +133,14 @@ def test_robust_and_depends_on_tuning(tmp_path):
     assert c.robustness == "depends on tuning"
 
 
+def test_default_names_are_the_papers():
+    known = verdicts.known_scenarios()
+    assert verdicts.parse_names(None, known, "--scenarios", verdicts.PAPER_SCENARIOS) == list(
+        verdicts.PAPER_SCENARIOS) and len(known) > 3
+    assert verdicts.parse_names("pid,foritsm,pid", verdicts.CONTROLLERS, "--c") == ["pid",
+                                                                                    "foritsm"]
+
+
 def test_sections_of_one_file_are_kept(tmp_path):
     from fomav.commands.results import write_section
 
@@ -174,6 +182,27 @@ def test_sitl_results_twice_same_numbers(tmp_path):
     assert "*: **undecided**" in md and not re.search(r"\*: \*\*(holds|does not hold)", md)
     assert "| holds |" not in md and "| does not hold |" not in md
     assert "Every instance flew." in md
+
+
+def test_sitl_results_on_a_dask_local_cluster(tmp_path):
+    """The same flights on a Dask cluster give the local executor's numbers."""
+    distributed = pytest.importorskip("distributed")
+    args = ("results", "--transport", "sitl", "--seeds", "1", "--scenarios", "paper-nominal",
+            "--controllers", "pid", "--duration", "0.5", "--no-progress")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        p = fomav(*args, "--scheduler", cluster.scheduler_address, "--out",
+                  str(tmp_path / "d.md"), "--rows", str(tmp_path / "d.csv"))
+    assert p.returncode == 0, p.stderr
+    assert f"Dask scheduler {cluster.scheduler_address}" in p.stderr
+    p = fomav(*args, "--jobs", "1", "--out", str(tmp_path / "l.md"), "--rows",
+              str(tmp_path / "l.csv"))
+    assert p.returncode == 0, p.stderr
+    dask_rows, local_rows = (list(csv.DictReader((tmp_path / f).open()))
+                             for f in ("d.csv", "l.csv"))
+    for row in (*dask_rows, *local_rows):
+        row.pop("wall_s")
+    assert dask_rows == local_rows and len(dask_rows) == 1
 
 
 @pytest.mark.parametrize("args,needle", [

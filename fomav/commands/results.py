@@ -41,6 +41,9 @@ PAPER_ISE = {
 }
 PAPER_IADU = {"torque": (0.0954, 0.1033), "thrust": (6.3070, 7.476)}
 DEFAULT_SEEDS = 20
+# What regenerates the SITL section of docs/results.md (the Makefile's `verdicts`).
+FULL_SITL_COMMAND = ("fomav results --transport sitl --seeds 20 --restarts tuning "
+                     "--out docs/results.md")
 SITL_ONLY = ("seeds", "scenarios", "controllers", "duration", "restarts", "jobs", "scheduler",
              "rows")
 
@@ -298,7 +301,7 @@ def render(res: dict[str, dict[str, dict[str, Any]]], wall: float) -> str:
         "(physics 1 kHz RK4, control 500 Hz, ideal sensors), the paper's three scenarios "
         "(`scenarios/paper-*.yaml`, choices in `docs/scenarios.md`), metrics as defined in "
         "`docs/metrics.md`. Gains: each controller tuned on the nominal scenario by the same "
-        "optimiser, cost and budget (`fomav tune`, `fomav/tuning.py`), used unchanged on the "
+        "optimiser and cost (`fomav tune`, `fomav/tuning.py`), used unchanged on the "
         "disturbed scenarios:",
         "",
         *_gains_headers(),
@@ -312,7 +315,8 @@ def render(res: dict[str, dict[str, dict[str, Any]]], wall: float) -> str:
         "",
         "One run per scenario and controller with ideal sensors: the section *Through the "
         "SITL pair* below flies the comparison over many seeds with noisy sensors and the "
-        "estimator, and gives each claim a verdict with a 95 % interval.",
+        "estimator, and gives each claim a verdict with a 95 % interval (`make verdicts`: "
+        f"`{FULL_SITL_COMMAND}`, after `fomav tune --restarts 3`).",
         "",
         "## What holds and what does not",
         "",
@@ -370,7 +374,8 @@ def _sitl_plan(args: argparse.Namespace) -> Any:
     if args.jobs is not None and args.scheduler:
         raise UserError("--jobs: the Dask scheduler decides the parallelism; give one of "
                         "--jobs or --scheduler")
-    scenarios = verdicts.parse_names(args.scenarios, verdicts.known_scenarios(), "--scenarios")
+    scenarios = verdicts.parse_names(args.scenarios, verdicts.known_scenarios(), "--scenarios",
+                                     verdicts.PAPER_SCENARIOS)
     controllers = verdicts.parse_names(args.controllers, verdicts.CONTROLLERS, "--controllers")
     restarts = (verdicts.load_restarts(args.restarts, controllers)
                 if args.restarts is not None else None)
@@ -524,8 +529,9 @@ def _restart_summary(data: dict[str, Any]) -> str:
     for c, e in data["controllers"].items():
         per = (f"{e['per_coordinate']} flights per searched coordinate and start"
                if e.get("per_coordinate") else f"{e['budget']} flights per start")
-        text = (f"{e['restarts']} starts (the stored gains and {e['restarts'] - 1} seeded "
-                f"random points of the tunable box, seed {e['seed']}), {per}, on "
+        k = e["restarts"] - 1
+        text = (f"{e['restarts']} starts (the stored gains and {k} seeded random "
+                f"point{'s' if k != 1 else ''} of the tunable box, seed {e['seed']}), {per}, on "
                 f"{e['scenario']} over {e['horizon']:.4g} s")
         said.setdefault(text, []).append(c)
     if len(said) == 1:

@@ -68,7 +68,7 @@ def num(v: float, digits: int = 4) -> str:
 def estimate(e: stats.Estimate, digits: int = 4) -> str:
     """``median [lo, hi]``."""
     if e.n == 0:
-        return "— (no flights)"
+        return "—"
     return f"{num(e.median, digits)} [{num(e.lo, 3)}, {num(e.hi, 3)}]"
 
 

@@ -59,10 +59,12 @@ METRICS: tuple[tuple[str, str], ...] = (
 
 # --- planning --------------------------------------------------------------------------
 
-def parse_names(text: str | None, known: Sequence[str], option: str) -> list[str]:
-    """``a,b`` -> names, each one of ``known``; a bad one is one line naming it."""
+def parse_names(text: str | None, known: Sequence[str], option: str,
+                default: Sequence[str] | None = None) -> list[str]:
+    """``a,b`` -> names, each one of ``known`` (None: ``default``, else all); a bad one is
+    one line naming it."""
     if text is None:
-        return list(known)
+        return list(default if default is not None else known)
     names = [n.strip() for n in text.split(",") if n.strip()]
     if not names:
         raise UserError(f"{option}: empty list; expected some of {', '.join(known)}")

@@ -148,7 +148,6 @@ class TuneResult:
     history: list[float] = field(default_factory=list)
     restart: int = 0
     start: str = "the stored gains"
-    budget: int = 0
 
 
 def coordinates(name: str) -> int:
@@ -208,7 +207,7 @@ def tune(name: str, scenario: Scenario, budget: int, horizon: float | None = Non
                       "xatol": 1e-4, "fatol": 1e-6})
     return TuneResult(name, history[0], best["cost"], best["overrides"],
                       apply_overrides(base, best["overrides"]), len(history),
-                      time.perf_counter() - t0, horizon, history, restart, where, budget)
+                      time.perf_counter() - t0, horizon, history, restart, where)
 
 
 def tune_restarts(name: str, scenario: Scenario, restarts: int, budget: int,

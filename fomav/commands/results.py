@@ -365,15 +365,10 @@ def cmd_results(args: argparse.Namespace) -> int:
 def _sitl_plan(args: argparse.Namespace) -> Any:
     """The flights the options ask for; every bad option is one line (nothing flown)."""
     from fomav.scenario import verdicts
+    from fomav.scenario.sweep import check_executor
 
     seeds = DEFAULT_SEEDS if args.seeds is None else args.seeds
-    if not 1 <= seeds <= 100_000:
-        raise UserError(f"--seeds {seeds}: must be in 1..100000")
-    if args.jobs is not None and not 1 <= args.jobs <= 1024:
-        raise UserError(f"--jobs {args.jobs}: must be in 1..1024")
-    if args.jobs is not None and args.scheduler:
-        raise UserError("--jobs: the Dask scheduler decides the parallelism; give one of "
-                        "--jobs or --scheduler")
+    check_executor(seeds, args.jobs, args.scheduler)
     scenarios = verdicts.parse_names(args.scenarios, verdicts.known_scenarios(), "--scenarios",
                                      verdicts.PAPER_SCENARIOS)
     controllers = verdicts.parse_names(args.controllers, verdicts.CONTROLLERS, "--controllers")
@@ -519,7 +514,8 @@ def render_sitl(out: Any, args: argparse.Namespace, wall: float) -> str:
         ]
     for s in p.scenarios:
         lines += [f"### {s}", "", *vt.scenario_table(out, s), ""]
-    lines += ["### Flights that could not be flown", "", *vt.error_lines(out), ""]
+    lines += ["### Flights that could not be flown", "", *vt.error_lines(out), "",
+              vt.repeated_line(out), ""]
     return "\n".join(lines)
 
 
@@ -549,12 +545,12 @@ def write_rows(path: Path, rows: list[dict[str, Any]]) -> None:
     with path.open("w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["scenario", "controller", "gains", "seed", "error", "lost", "wall_s",
-                    *(k for k, _ in METRICS)])
+                    "repeated_frames", *(k for k, _ in METRICS)])
         for r in rows:
             m = r["metrics"]
             w.writerow([r["point"]["scenario"], r["point"]["controller"], r["point"]["gains"],
                         r["seed"], r["error"] or "", bool(m and m.get("diverged")),
-                        f"{r['wall']:.3f}",
+                        f"{r['wall']:.3f}", r.get("repeated_frames") or 0,
                         *(repr(metric_value(m, k)) if m else "" for k, _ in METRICS)])
 
 

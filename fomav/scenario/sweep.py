@@ -152,13 +152,25 @@ def validate(instances: Sequence[Instance], folder: Path, source: Path) -> None:
                             f"{inst.seed}): {exc}") from None
 
 
+def check_executor(seeds: int | None, jobs: int | None, scheduler: str | None) -> None:
+    """The ``--seeds``/``--jobs``/``--scheduler`` options of a sweep: one line when bad."""
+    if seeds is not None and not 1 <= seeds <= 100_000:
+        raise UserError(f"--seeds {seeds}: must be in 1..100000")
+    if jobs is not None and not 1 <= jobs <= 1024:
+        raise UserError(f"--jobs {jobs}: must be in 1..1024")
+    if jobs is not None and scheduler:
+        raise UserError("--jobs: the Dask scheduler decides the parallelism; give one of "
+                        "--jobs or --scheduler")
+
+
 # --- one instance (runs in a worker: a top-level function, plain data in and out) ---------
 
 def run_instance(inst: Instance, in_process: bool) -> dict[str, Any]:
     """Fly one instance; a row of plain data (an exception becomes ``error``, never raised)."""
     row: dict[str, Any] = {"index": inst.index, "name": inst.name, "seed": inst.seed,
                            "point": dict(inst.point), "passed": False, "failed": [],
-                           "error": None, "metrics": None, "wall": 0.0}
+                           "error": None, "metrics": None, "wall": 0.0,
+                           "repeated_frames": None}  # sensor frames the FC saw twice (SITL)
     w0 = time.perf_counter()
     try:
         with tempfile.TemporaryDirectory(prefix="fomav-sweep-") as tmp:
@@ -177,7 +189,8 @@ def run_instance(inst: Instance, in_process: bool) -> dict[str, Any]:
 
             summary = summarize(result, scenario)
         row.update(passed=summary["passed"], failed=[c["name"] for c in failed(summary)],
-                   metrics=summary["metrics"], controller=summary["controller"])
+                   metrics=summary["metrics"], controller=summary["controller"],
+                   repeated_frames=(summary["run"].get("fc") or {}).get("stale_sensor"))
     except Exception as exc:  # a failed instance is data for the table, not a crash
         lines = [ln for ln in traceback.format_exception_only(exc) if ln.strip()]
         row["error"] = lines[-1].strip() if lines else type(exc).__name__

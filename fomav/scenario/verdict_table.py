@@ -180,3 +180,14 @@ def error_lines(out: Outcome) -> list[str]:
         return ["Every instance flew."]
     return [f"* {r['point']['scenario']}, {r['point']['controller']} ({r['point']['gains']} "
             f"gains), seed {r['seed']}: {r['error']}" for r in errs]
+
+
+def repeated_line(out: Outcome) -> str:
+    """How many flights saw a sensor frame twice (the simulator re-sent it: a slow answer)."""
+    hit = [r for r in out.rows if r.get("repeated_frames")]
+    if not hit:
+        return "No flight saw a re-sent sensor frame."
+    return (f"{len(hit)} of {len(out.rows)} flights saw re-sent sensor frames (the FC answered "
+            "later than the simulator's re-send timeout); the FC fuses a repeated GPS fix "
+            "again, so their numbers can differ from run to run (docs/runner.md, "
+            "\"Reproducibility\").")

@@ -3,13 +3,30 @@ PY      ?= python3
 VENV    := .venv
 BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
+PYTEST  := $(BIN)/python -m pytest -q
+JOBS    ?= 2
+FAST    := not sitl and not gcs and not realtime
 
-.PHONY: sitl test lint bench results verdicts core clean
+.PHONY: sitl test test-fast lint bench results verdicts core clean
 
+# What the suite's processes import, compiled once after the install: uv compiles no
+# bytecode (pip's compiling every installed module is most of its install time), and where
+# PYTHONDONTWRITEBYTECODE is set each process would compile pymavlink's dialect anew.
+WARM    := fomav.cli fomav.commands.fc fomav.commands.sim fomav.commands.sitl \
+	fomav.commands.scenario fomav.commands.replay fomav.commands.log fomav.commands.sweep \
+	fomav.commands.tune fomav.commands.results fomav.fc.process fomav.scenario.sitl_runner \
+	fomav.scenario.inprocess fomav.scenario.report fomav.scenario.plots fomav.scenario.sweep \
+	fomav.log.tools fomav.log.plot fomav.replay.player sim.server sim.cli pymavlink.mavutil \
+	pymavlink.dialects.v20.ardupilotmega pymavlink.dialects.v10.ardupilotmega \
+	matplotlib.pyplot scipy.integrate scipy.optimize scipy.special
+
+# uv installs the same releases as pip 3-4x faster; pip is the fallback when uv cannot be had.
 $(STAMP): pyproject.toml setup.py
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
-	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -e '.[test]'
+	($(BIN)/python -m pip install -q uv && $(BIN)/uv pip install -q --python $(BIN)/python \
+		-e '.[test]') || $(BIN)/python -m pip install -q -e '.[test]'
+	env -u PYTHONDONTWRITEBYTECODE MPLBACKEND=Agg $(BIN)/python -c \
+		"import importlib, sys; [importlib.import_module(m) for m in sys.argv[1:]]" $(WARM)
 	touch $(STAMP)
 
 # The compiled per-step core (setup.py, docs/performance.md): rebuilds the modules whose
@@ -20,9 +37,20 @@ core: $(STAMP)
 sitl: core
 	$(BIN)/fomav sitl $(ARGS)
 
+# Everything: all but the realtime tests on $(JOBS) workers (a core each, tests/conftest.py),
+# then the realtime tests alone, since their assertions time the wall clock. Exit 5 (no test
+# selected) of one part is fine when the other ran tests.
 test: core
 	$(BIN)/ruff check .
-	$(BIN)/python -m pytest -q $(PYTEST_ARGS)
+	$(PYTEST) -n $(JOBS) --dist loadfile -m "not realtime" $(PYTEST_ARGS); a=$$?; \
+	$(PYTEST) -m realtime $(PYTEST_ARGS); b=$$?; \
+	if [ $$a = 5 ] && [ $$b != 5 ]; then a=0; fi; \
+	if [ $$b = 5 ] && [ $$a != 5 ]; then b=0; fi; \
+	exit $$(( a > b ? a : b ))
+
+# No real processes: under a minute.
+test-fast: core
+	$(PYTEST) -n $(JOBS) -m "$(FAST)" $(PYTEST_ARGS)
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

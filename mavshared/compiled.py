@@ -18,7 +18,7 @@ any core module. ``python -m mavshared`` prints the state of each.
 
 from __future__ import annotations
 
-import importlib.abc
+import importlib
 import importlib.machinery
 import importlib.util
 import os
@@ -33,6 +33,26 @@ ENV_PURE = "FOMAV_PURE_PYTHON"
 CORE_MODULES: tuple[str, ...] = (
     "sim.model",
     "sim.rotors",
+    "sim.sensors",
+    "mavshared.codec",
+    "mavshared.frames",
+    "mavshared.scaling",
+    "mavshared.units",
+    "fomav.fractional.operators",
+    "fomav.control.sliding",
+    "fomav.control.foritsm",
+    "fomav.control.feng2014",
+    "fomav.control.pid",
+    "fomav.control.mixer",
+    "fomav.control.stack",
+    "fomav.estimator.rate_derivative",
+    "fomav.estimator.attitude",
+    "fomav.estimator.position",
+    "fomav.estimator.estimator",
+    "fomav.estimator.state",
+    "fomav.scenario.reference",
+    "fomav.scenario.result",
+    "fomav.scenario.inprocess",
 )
 
 
@@ -41,8 +61,12 @@ def pure_python_forced() -> bool:
     return os.environ.get(ENV_PURE, "") not in ("", "0")
 
 
-class _CoreFinder(importlib.abc.MetaPathFinder):
-    """Finds a core module's compiled extension, or its source where that must win."""
+class _CoreFinder:
+    """Finds a core module's compiled extension, or its source where that must win.
+
+    A meta path finder by protocol (``find_spec``): ``importlib.abc`` would cost
+    every process ~10-40 ms of imports (``importlib.resources``, ``tempfile``).
+    """
 
     def __init__(self, pure: bool) -> None:
         self.pure = pure

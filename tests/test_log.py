@@ -55,24 +55,26 @@ def test_decoded_mavlink_matches_pymavlink_and_its_schema(flight) -> None:
     parser = mav.MAVLink(None)
     log = open_log(flight.path)
     raws = [m for m in log.decoded(["/mavlink/gcs/out/raw"])]
-    decoded = {t: [] for t in ("ATTITUDE", "HEARTBEAT", "LOCAL_POSITION_NED")}
+    decoded: dict[tuple[str, int], dict] = {}  # (name, log time): message
     schemas: dict[str, dict] = {}
     with open(flight.path, "rb") as f:
         r = make_reader(f)
         for schema, channel, msg in r.iter_messages():
             name = channel.topic.rsplit("/", 1)[-1]
-            if channel.topic.startswith("/mavlink/gcs/out/") and name in decoded:
-                decoded[name].append(json.loads(msg.data))
+            if channel.topic.startswith("/mavlink/gcs/out/") and name != "raw":
+                decoded[name, msg.log_time] = json.loads(msg.data)
                 schemas[name] = json.loads(schema.data)
-    seen = {k: 0 for k in decoded}
-    for _, _, obj in raws:
+    checked = {}
+    for _, t_ns, obj in raws:
         ref = parser.decode(bytearray(base64.b64decode(obj["frame"])))
-        got = decoded[ref.get_type()][seen[ref.get_type()]]
-        seen[ref.get_type()] += 1
+        got = decoded.get((ref.get_type(), t_ns))
+        assert got is not None, (ref.get_type(), t_ns)  # the GCS link is not decimated
+        checked[ref.get_type()] = checked.get(ref.get_type(), 0) + 1
         assert got["_sysid"] == 1 and got["_compid"] == 1
         for field in ref.get_fieldnames():
             assert got[field] == pytest.approx(getattr(ref, field)), field
         jsonschema.validate(got, schemas[ref.get_type()])
+    assert checked.keys() == {"ATTITUDE", "HEARTBEAT", "LOCAL_POSITION_NED"}
     assert schemas["ATTITUDE"]["properties"]["roll"]["description"].endswith("[rad]")
     assert schemas["HEARTBEAT"]["properties"]["type"]["maximum"] == 255
 
@@ -253,6 +255,7 @@ def test_bad_input_one_line_exit_2(kind: str, command: str, bad_files, tmp_path:
     assert "Traceback" not in err
 
 
+@pytest.mark.sitl
 def test_bad_input_from_a_real_process(bad_files) -> None:
     p = subprocess.run([PY, "-m", "fomav", "log", "info", str(bad_files["foreign"])],
                        capture_output=True, text=True, timeout=60, cwd=REPO)
@@ -292,6 +295,7 @@ def _chunks_on_disk(path: Path) -> int:
         return sum(1 for r in scan_records(f, ScanResult()) if isinstance(r, Message))
 
 
+@pytest.mark.sitl
 def test_kill_9_then_info_and_recover(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     path = tmp_path / "crash.mcap"
     code = WRITER.format(tests=str(Path(__file__).parent), path=str(path))

@@ -14,6 +14,7 @@ from __future__ import annotations
 import base64
 import json
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -30,6 +31,8 @@ from fomav.log import open_log
 from fomav.log.schemas import FOMAV_SCHEMAS, foxglove_schema
 from fomav.log.tools import info
 from fomav.scenario.sitl_runner import Pair, PairConfig
+
+pytestmark = pytest.mark.sitl
 
 REPO = Path(__file__).resolve().parents[1]
 NOMINAL = REPO / "scenarios" / "paper-nominal.yaml"
@@ -160,6 +163,7 @@ def test_log_plot_makes_figures(flight, tmp_path: Path) -> None:
     assert all((tmp_path / "fig" / n).stat().st_size > 10_000 for n in pngs)
 
 
+@pytest.mark.realtime  # 5000 datagrams/s paced by the wall clock, and the span timed
 def test_replay_of_the_sim_link_to_a_listener(flight) -> None:
     path, _, msgs = flight
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -188,12 +192,35 @@ def test_replay_of_the_sim_link_to_a_listener(flight) -> None:
 
 # --- crashes ------------------------------------------------------------------------------
 
+# "fc: progress t=1.500" or later: 750 steps of the flight are logged
+FLOWN = re.compile(r"^fc: progress t=(1\.[5-9]|[2-9]\.|[1-9][0-9]+\.)")
+
+
+def _logged_s(log: Path) -> float:
+    """How far the log being written reaches (s of sim time; 0 before its first chunk)."""
+    try:
+        return info(log)["end_s"]
+    except Exception:  # noqa: BLE001 - not there yet, or its header still being written
+        return 0.0
+
+
 def _start_long_pair(tmp_path: Path) -> tuple[Pair, Path]:
+    """A 120 s flight with its log, returned once it has flown 1.5 s and its writer has
+    written the first second to disk (it starts after the FC: its imports, its schemas)."""
     log = tmp_path / "crash.mcap"
     pair = Pair(PairConfig(scenario=NOMINAL, duration=120.0, echo=False, log=log,
-                           sim_extra=["--loss-timeout", "1"], fc_extra=["--quiet"]))
+                           sim_extra=["--loss-timeout", "1"],
+                           fc_extra=["--quiet", "--progress", "0.25"]))
     pair.start()
-    return pair, log
+    assert pair.fc is not None
+    end = time.monotonic() + 60
+    flying = pair.fc.wait_line(FLOWN, end) is not None
+    while flying and time.monotonic() < end:
+        if _logged_s(log) >= 1.0:
+            return pair, log
+        time.sleep(0.05)
+    pair.stop()
+    raise AssertionError(f"not 1.5 s flown and 1 s logged within 60 s (flying: {flying})")
 
 
 def _sim_progress(pair: Pair) -> float:
@@ -222,7 +249,6 @@ def _wait_complete(path: Path, timeout: float = 20.0) -> dict:
 def test_kill_9_fc_mid_flight_writer_finishes_the_log(tmp_path: Path) -> None:
     pair, log = _start_long_pair(tmp_path)
     try:
-        time.sleep(1.5)
         assert pair.fc is not None
         os.kill(pair.fc.proc.pid, signal.SIGKILL)
         progress = _sim_progress(pair)
@@ -250,7 +276,6 @@ def test_kill_9_fc_mid_flight_writer_finishes_the_log(tmp_path: Path) -> None:
 def test_kill_9_fc_and_writer_info_reads_to_the_last_chunk_and_recover(tmp_path: Path) -> None:
     pair, log = _start_long_pair(tmp_path)
     try:
-        time.sleep(1.5)
         assert pair.fc is not None
         fc_pid = pair.fc.proc.pid
         writers = _children(fc_pid)
@@ -288,7 +313,6 @@ def test_kill_9_fc_and_writer_info_reads_to_the_last_chunk_and_recover(tmp_path:
 def test_kill_9_sim_fc_exits_3_and_finalises_the_log(tmp_path: Path) -> None:
     pair, log = _start_long_pair(tmp_path)
     try:
-        time.sleep(1.5)
         assert pair.sim is not None and pair.fc is not None
         os.kill(pair.sim.proc.pid, signal.SIGKILL)
         code = pair.fc.proc.wait(20)
@@ -309,12 +333,15 @@ def _hooked_log(path: Path, process: bool) -> None:
     """A FlightController without a sim, driven through every FcLog hook."""
     from fomav.control.base import VehicleState
     from fomav.fc.flightlog import FcLog
+    from fomav.fc.logmeta import fc_metadata
     from fomav.fc.process import FcOptions, FlightController
     from fomav.scenario.schema import load_scenario
     from mavshared.codec import SIM_COMPID, SIM_SYSID, Encoder
 
     fc = FlightController(FcOptions(scenario=load_scenario(NOMINAL), quiet=True))
-    flog = fc.flog = FcLog.open(fc, path, process=process)
+    flog = fc.flog = FcLog.open(path, fc_metadata(fc.opts, fc.airframe, fc.rate, fc.home),
+                                 home=fc.home, nominal=None, sim_link=fc.link, gcs=fc.gcs,
+                                 process=process)
     sim = Encoder(SIM_SYSID, SIM_COMPID)
     gcs = mav.MAVLink(None, srcSystem=1, srcComponent=1)
     state = VehicleState(0.0, (0.0, 0.0, 1.0))

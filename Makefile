@@ -7,7 +7,7 @@ PYTEST  := $(BIN)/python -m pytest -q
 JOBS    ?= 2
 FAST    := not sitl and not gcs and not realtime
 
-.PHONY: sitl test test-fast lint bench results core clean
+.PHONY: sitl test test-fast lint bench results verdicts core clean
 
 # What the suite's processes import, compiled once after the install: uv compiles no
 # bytecode (pip's compiling every installed module is most of its install time), and where
@@ -60,6 +60,11 @@ bench: core
 
 results: core
 	$(BIN)/fomav results --out docs/results.md
+
+# The SITL section of docs/results.md: 20 seeds x the paper's scenarios x 3 controllers,
+# every restart of `fomav tune --restarts` (tuning/) too (docs/runner.md).
+verdicts: core
+	$(BIN)/fomav results --transport sitl --seeds 20 --restarts tuning --out docs/results.md
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache

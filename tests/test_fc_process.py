@@ -322,3 +322,25 @@ def test_record_has_the_documented_series(fake_sim, tmp_path):
     # estimator at a level hover: attitude within a degree, height from GPS + baro
     assert np.abs(series["est_euler"][-1, :2]).max() < math.radians(1.0)
     assert abs(series["est_pos"][-1, 2] - 1.0) < 0.2
+
+
+def test_a_resent_step_fuses_its_gps_fix_once(fake_sim, tmp_path):
+    """The sim re-sends a step's frames when an answer is late (its watchdog); the FC drops
+    the repeated sensor frame and the repeated GPS fix, so a late answer cannot change the
+    flight (a repeated fix used to be fused twice)."""
+    sim, procs = fake_sim
+    rec = tmp_path / "fc.npz"
+    fc = start_fc(sim.port, "--scenario", str(SCENARIO), "--duration", "0.4",
+                  "--record", str(rec), "--home", "47.397742,8.545594,488")
+    procs.append(fc)
+    sim.recv_until(codec.MSG_HEARTBEAT, timeout=20)
+    for k in range(200):
+        if k % 50 == 0 and k:  # the step's datagram arrives twice, as after a re-send
+            sim.sock.sendto(sim.sensor_frame(k), sim.peer)
+        m = sim.step(k)
+        assert m.time_usec == k * 2000
+    out, err = fc.communicate(timeout=10)
+    assert fc.returncode == 0, err
+    summary = load_record(rec)[2]["summary"]
+    assert summary["gps"] == 4 and summary["stale_gps"] == 3
+    assert summary["stale_sensor"] == 3

@@ -165,13 +165,14 @@ class FlightController:
         self.recorder = FcRecorder() if opts.record else None
         self.stop_reason: str | None = None
         self.failsafe = False
-        self.counters = {"steps": 0, "stale_sensor": 0, "not_ready": 0, "truth_late": 0,
-                         "heartbeats_in": 0, "gps": 0}
+        self.counters = {"steps": 0, "stale_sensor": 0, "stale_gps": 0, "not_ready": 0,
+                         "truth_late": 0, "heartbeats_in": 0, "gps": 0}
         # arrays, not lists: the cyclic GC walks every float of a list (docs/fc.md, "Clock")
         self.est_err = {"pos": array("d"), "vel": array("d"), "att": array("d")}
         self.last_sensor_usec = -1
         self.last_sensor_wall: float | None = None
         self._pending_gps: list[Any] = []
+        self._last_gps_usec = -1
         self._truth_by_usec: dict[int, Any] = {}
         self._pending_sensor: Any = None
         self._truth_seen = False
@@ -239,6 +240,10 @@ class FlightController:
                 if m.time_usec not in self._truth_by_usec:  # ODOMETRY, if sent, wins
                     self._on_truth(m)
             elif mid == MSG_HIL_GPS:
+                if m.time_usec <= self._last_gps_usec:  # a re-sent step's fix, fused already
+                    self.counters["stale_gps"] += 1
+                    continue
+                self._last_gps_usec = m.time_usec
                 self.counters["gps"] += 1
                 self._pending_gps.append(m)
             elif mid == MSG_HEARTBEAT:

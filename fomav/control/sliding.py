@@ -394,7 +394,7 @@ class CascadedSlidingMode:
 
     name: ClassVar[str] = "sliding"
     # The gains file (subclasses): per-axis key -> (lo, hi), and the keys an optimiser moves.
-    AXIS_BOUNDS: ClassVar[Mapping[str, Sequence[float]]] = {}  # (lo, hi) per key
+    AXIS_BOUNDS: ClassVar[dict[str, Any]] = {}  # per key: (lo, hi)
     TUNED: ClassVar[tuple[str, ...]] = ()
 
     af = cython.declare(object, visibility="public")

@@ -9,7 +9,7 @@ its ``controls[0..n-1]`` (zero unless ``mode`` has the armed bit), integrate to
 answer is in force is asked of a :class:`LockstepLink` (:class:`CleanLink`
 here; :class:`sim.linkfaults.FaultedLink` with link faults, one datagram a
 frame). Waiting is a bounded spin (an answer usually comes within ~100 µs, and
-a blocking wake-up from the other core costs ~80 µs: ARCHITECTURE.md) and then
+a blocking wake-up from the other core costs ~80 µs: docs/architecture.md) and then
 a blocking poll with a timeout; a real-time watchdog re-sends the last
 datagram after ``resend_timeout`` and gives up after ``loss_timeout`` (exit, or
 free-run in real time). Never a silent hang, never an unbounded busy loop.

@@ -37,7 +37,11 @@ from fomav.control.sliding import (
     thrust_attitude,
     torque_limits,
 )
-from mavshared.frames import wrap_pi
+
+if cython.compiled:  # C-level calls (mavshared/frames.pxd); the interpreter imports the same
+    from cython.cimports.mavshared.frames import wrap_pi
+else:
+    from mavshared.frames import wrap_pi
 
 _G = (0.0, 1e3)
 _SCHEMA: dict[str, Any] = {

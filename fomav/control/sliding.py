@@ -28,7 +28,11 @@ from cython.cimports.libc.math import asin, atan2, copysign, cos, fabs, sin, sqr
 
 from fomav.control.airframe import Airframe
 from fomav.control.base import Command, Reference, VehicleState
-from mavshared.frames import wrap_pi
+
+if cython.compiled:  # C-level calls (mavshared/frames.pxd); the interpreter imports the same
+    from cython.cimports.mavshared.frames import wrap_pi
+else:
+    from mavshared.frames import wrap_pi
 
 AXES: tuple[str, ...] = ("x", "y", "z", "phi", "theta", "psi")
 

@@ -30,6 +30,11 @@ from cython.cimports.libc.math import cos, fabs, isfinite, sin, sqrt
 
 from mavshared import frames as fr
 
+if cython.compiled:  # C-level calls (mavshared/frames.pxd); the interpreter imports the same
+    from cython.cimports.mavshared.frames import body_to_world, world_to_body
+else:
+    from mavshared.frames import body_to_world, world_to_body
+
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
 
@@ -188,7 +193,7 @@ class MahonyFilter:
         fz: cython.double = f_body[2]
         fnorm: cython.double = sqrt(fx**2 + fy**2 + fz**2)
         a = self.a_kin
-        expected = fr.world_to_body(r, (a[0], a[1], a[2] + self.g))
+        expected = world_to_body(r, (a[0], a[1], a[2] + self.g))
         x: cython.double = expected[0]
         y: cython.double = expected[1]
         z: cython.double = expected[2]
@@ -210,7 +215,7 @@ class MahonyFilter:
     def _mag_error(self, r: tuple, m_body: Vec3
                    ) -> tuple[cython.double, cython.double, cython.double]:
         """Yaw-only magnetometer error: the horizontal field's heading mismatch."""
-        h = fr.body_to_world(r, m_body)
+        h = body_to_world(r, m_body)
         h0: cython.double = h[0]
         h1: cython.double = h[1]
         hh: cython.double = math.hypot(h0, h1)  # CPython's hypot (not libm's): the same bits

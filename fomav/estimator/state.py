@@ -9,9 +9,19 @@ in-process loop computes it).
 
 from __future__ import annotations
 
+import cython
+
 from fomav.control.base import VehicleState
 from fomav.estimator.attitude import quat_to_matrix
-from mavshared import frames as fr
+
+if cython.compiled:  # C-level calls (mavshared/frames.pxd); the interpreter imports the same
+    from cython.cimports.mavshared.frames import (
+        body_rates_to_euler_rates,
+        body_to_world,
+        quat_to_euler,
+    )
+else:
+    from mavshared.frames import body_rates_to_euler_rates, body_to_world, quat_to_euler
 
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
@@ -19,12 +29,12 @@ Quat = tuple[float, float, float, float]
 
 def world_acc(q: Quat, f_body: Vec3, g: float) -> Vec3:
     """World (NWU) linear acceleration ``R f + (0, 0, -g)`` from the specific force (FLU)."""
-    a = fr.body_to_world(quat_to_matrix(q), f_body)
+    a = body_to_world(quat_to_matrix(q), f_body)
     return (a[0], a[1], a[2] - g)
 
 
 def make_state(t: float, q: Quat, pos: Vec3, vel: Vec3, omega: Vec3, acc: Vec3) -> VehicleState:
     """Paper-frame state from attitude ``q`` (FLU→NWU), body rates ``omega`` (FLU) and the rest."""
-    euler = fr.quat_to_euler(q)
-    rates = fr.body_rates_to_euler_rates(euler[0], euler[1], omega)
+    euler = quat_to_euler(q)
+    rates = body_rates_to_euler_rates(euler[0], euler[1], omega)
     return VehicleState(t=t, pos=pos, vel=vel, acc=acc, euler=euler, euler_rate=rates)

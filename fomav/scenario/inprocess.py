@@ -30,10 +30,14 @@ from fomav.errors import UserError
 from fomav.scenario.result import RunRecorder, RunResult
 from fomav.scenario.schema import Scenario
 from fomav.scenario.simcheck import check_sim_side
-from mavshared.frames import body_to_world, euler_to_matrix
 from sim.disturbances import DisturbanceSet
 from sim.model import Quadrotor
 from sim.vehicle import VehicleParams
+
+if cython.compiled:  # C-level calls (mavshared/frames.pxd); the interpreter imports the same
+    from cython.cimports.mavshared.frames import body_to_world, euler_to_matrix
+else:
+    from mavshared.frames import body_to_world, euler_to_matrix
 
 # The vehicle counts as lost (run stopped, ``diverged_at`` set) beyond these.
 LOST_POSITION_ERROR = 50.0  # m

@@ -122,10 +122,15 @@ def _soe_cached(beta: float, delta: float, t_max: float, tol: float) -> tuple[tu
     s, w = s[keep], w[keep]
     slow = s * t_max < _SLOW
     t_chk = np.geomspace(delta, t_max, 4000)
+    t_quick = t_chk[::20]  # a twentieth of the check points: a lower bound of the error
     for m in range(2, 40):
         gs, gw = _gauss_compress(s[slow], w[slow], m) if slow.sum() > m else (s[slow], w[slow])
         s_all = np.concatenate([gs, s[~slow]])
         w_all = np.concatenate([gw, w[~slow]])
+        # Most m fail already at the quick points (the margin covers the last bits: the
+        # products at a point may round differently in a smaller matrix): same m chosen.
+        if soe_error(s_all, w_all, beta, t_quick) > tol * (1.0 + 1e-6):
+            continue
         if soe_error(s_all, w_all, beta, t_chk) <= tol:
             return tuple(s_all), tuple(w_all)
     raise ValueError(f"SOE: tol={tol:g} not reached for beta={beta:g} on [{delta:g}, {t_max:g}]")

@@ -28,7 +28,11 @@ from cython.cimports.libc.math import asin, atan2, copysign, cos, fabs, sin, sqr
 
 from fomav.control.airframe import Airframe
 from fomav.control.base import Command, Reference, VehicleState
-from mavshared.frames import wrap_pi
+
+if cython.compiled:  # C-level calls (mavshared/frames.pxd); the interpreter imports the same
+    from cython.cimports.mavshared.frames import wrap_pi
+else:
+    from mavshared.frames import wrap_pi
 
 AXES: tuple[str, ...] = ("x", "y", "z", "phi", "theta", "psi")
 
@@ -394,7 +398,7 @@ class CascadedSlidingMode:
 
     name: ClassVar[str] = "sliding"
     # The gains file (subclasses): per-axis key -> (lo, hi), and the keys an optimiser moves.
-    AXIS_BOUNDS: ClassVar[Mapping[str, Sequence[float]]] = {}  # (lo, hi) per key
+    AXIS_BOUNDS: ClassVar[dict[str, Any]] = {}  # per key: (lo, hi)
     TUNED: ClassVar[tuple[str, ...]] = ()
 
     af = cython.declare(object, visibility="public")

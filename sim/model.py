@@ -28,9 +28,15 @@ from collections.abc import Sequence
 import cython
 from cython.cimports.libc.math import cos, fabs, sin
 
-from mavshared.frames import euler_rates_to_body_rates
-from sim.rotors import RotorWrench, hover_speeds, lag_factor, make_wrench
+from sim.rotors import hover_speeds, lag_factor, make_wrench
 from sim.vehicle import VehicleParams
+
+if cython.compiled:  # C-level calls (sim/rotors.pxd, mavshared/frames.pxd)
+    from cython.cimports.mavshared.frames import euler_rates_to_body_rates
+    from cython.cimports.sim.rotors import RotorWrench
+else:
+    from mavshared.frames import euler_rates_to_body_rates
+    from sim.rotors import RotorWrench
 
 Vec3 = tuple[float, float, float]
 _ZERO6 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
@@ -412,6 +418,15 @@ class Eq49:
         r1: cython.double = s[10]
         r2: cython.double = s[11]
         h2: cython.double = 0.5 * h
+        # the stages' accelerations as C doubles (an untyped local would box them)
+        a1: tuple[cython.double, cython.double, cython.double, cython.double, cython.double,
+                  cython.double]
+        a2: tuple[cython.double, cython.double, cython.double, cython.double, cython.double,
+                  cython.double]
+        a3: tuple[cython.double, cython.double, cython.double, cython.double, cython.double,
+                  cython.double]
+        a4: tuple[cython.double, cython.double, cython.double, cython.double, cython.double,
+                  cython.double]
         a1 = self.acc(v0, v1, v2, e0, e1, e2, r0, r1, r2, u0)
         v20: cython.double = v0 + h2 * a1[0]
         v21: cython.double = v1 + h2 * a1[1]

@@ -38,6 +38,7 @@ CORE_MODULES: tuple[str, ...] = (
     "sim.model",
     "sim.rotors",
     "sim.sensors",
+    "sim.stochastic",
     "mavshared.codec",
     "mavshared.frames",
     "mavshared.scaling",

@@ -4,9 +4,9 @@ cdef class RotorWrench:
     cdef Py_ssize_t n
     cdef double b
     cdef bint scaled
-    cdef double[:] cb
-    cdef double[:] cy
-    cdef double[:] cx
-    cdef double[:] cz
-    cdef double[:] cg
+    cdef double cb[16]
+    cdef double cy[16]
+    cdef double cx[16]
+    cdef double cz[16]
+    cdef double cg[16]
     cpdef (double, double, double, double, double) of(self, w)

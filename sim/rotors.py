@@ -20,13 +20,12 @@ plus the reaction torque ``−spin_i d ω_i²`` about z, so ::
 from __future__ import annotations
 
 import math
-from array import array
 from collections.abc import Sequence
 
 import cython
 import numpy as np
 
-from sim.vehicle import VehicleParams
+from sim.vehicle import MAX_ROTORS, VehicleParams
 
 Wrench = tuple[float, float, float, float, float]  # T, τφ, τθ, τψ, Ω_r
 
@@ -110,11 +109,11 @@ class RotorWrench:
     n: cython.Py_ssize_t
     b: cython.double
     scaled: cython.bint  # an efficiency other than 1 on some rotor
-    cb: cython.double[:]
-    cy: cython.double[:]
-    cx: cython.double[:]
-    cz: cython.double[:]
-    cg: cython.double[:]
+    cb: cython.double[16]  # per rotor (MAX_ROTORS), zero beyond n
+    cy: cython.double[16]
+    cx: cython.double[16]
+    cz: cython.double[16]
+    cg: cython.double[16]
 
     def __init__(self, p: VehicleParams, efficiency: Sequence[float] | None = None) -> None:
         b, d = p.b, p.d
@@ -122,14 +121,17 @@ class RotorWrench:
         eff = [1.0] * n if efficiency is None else [float(e) for e in efficiency]
         if len(eff) != n:
             raise ValueError(f"efficiency takes {n} values, got {len(eff)}")
+        if n > MAX_ROTORS:
+            raise ValueError(f"at most {MAX_ROTORS} rotors, got {n}")
         self.n = n
         self.b = b
         self.scaled = any(e != 1.0 for e in eff)
-        self.cb = array("d", [b * e for e in eff])
-        self.cy = array("d", [b * e * r.y for r, e in zip(p.rotors, eff, strict=True)])
-        self.cx = array("d", [-b * e * r.x for r, e in zip(p.rotors, eff, strict=True)])
-        self.cz = array("d", [-d * e * r.spin for r, e in zip(p.rotors, eff, strict=True)])
-        self.cg = array("d", [float(-r.spin) for r in p.rotors])
+        pad = [0.0] * (MAX_ROTORS - n)
+        self.cb = [b * e for e in eff] + pad
+        self.cy = [b * e * r.y for r, e in zip(p.rotors, eff, strict=True)] + pad
+        self.cx = [-b * e * r.x for r, e in zip(p.rotors, eff, strict=True)] + pad
+        self.cz = [-d * e * r.spin for r, e in zip(p.rotors, eff, strict=True)] + pad
+        self.cg = [float(-r.spin) for r in p.rotors] + pad
 
     def __call__(self, w: Sequence[float]) -> Wrench:
         return self.of(w)

@@ -39,6 +39,7 @@ _KEYS: dict[str, tuple[str, ...]] = {
     ),
 }
 _ROTOR_KEYS = ("x", "y", "spin")
+MAX_ROTORS = 16  # HIL_ACTUATOR_CONTROLS carries 16 motor controls
 
 
 @dataclass(frozen=True, slots=True)
@@ -130,6 +131,10 @@ def _rotors(sec: dict[str, Any], source: str) -> tuple[RotorSpec, ...]:
         raise SimConfigError(
             f"{source}: rotors.layout: must list at least 4 rotors {{x, y, spin}}, got {layout!r}"
         )
+    if len(layout) > MAX_ROTORS:
+        raise SimConfigError(f"{source}: rotors.layout: at most {MAX_ROTORS} rotors "
+                             f"(HIL_ACTUATOR_CONTROLS carries {MAX_ROTORS} controls), "
+                             f"got {len(layout)}")
     out = []
     for i, entry in enumerate(layout):
         path = f"rotors.layout[{i}]"

@@ -79,6 +79,8 @@ def _base():
         (lambda t: t["rotors"]["layout"][2].update(spin=2), "rotors.layout[2].spin"),
         (lambda t: t["rotors"]["layout"][1].update(z=0.1), "rotors.layout[1].z: unknown key"),
         (lambda t: t["rotors"].update(layout=[]), "rotors.layout: must list"),
+        (lambda t: t["rotors"].update(layout=t["rotors"]["layout"] * 5),
+         "rotors.layout: at most 16 rotors"),
         (lambda t: t["rotors"].update(time_constant=-0.01), "rotors.time_constant: must be >="),
         (lambda t: t.update(drag=5), "drag: expected a mapping"),
     ],

@@ -237,6 +237,41 @@ def _children(pid: int) -> list[int]:
         return [int(x) for x in f.read().split()]
 
 
+def _pipe_inodes(pid: int, mode: int) -> dict[str, int]:
+    """``pipe:[inode]`` -> fd for the fds >= 3 of ``pid`` open with access ``mode``."""
+    found = {}
+    for fd in os.listdir(f"/proc/{pid}/fd"):
+        try:
+            target = os.readlink(f"/proc/{pid}/fd/{fd}")
+            with open(f"/proc/{pid}/fdinfo/{fd}") as f:
+                flags = int(next(x for x in f if x.startswith("flags:")).split()[1], 8)
+        except (OSError, StopIteration):
+            continue
+        if int(fd) >= 3 and target.startswith("pipe:") and flags & os.O_ACCMODE == mode:
+            found[target] = int(fd)
+    return found
+
+
+def _wait_pipe_drained(fc_pid: int, writer_pid: int, timeout: float = 30.0) -> None:
+    """Wait until the FC-to-writer pipe holds nothing (read through /proc, not consumed)."""
+    import fcntl
+    import termios
+
+    (inode,) = set(_pipe_inodes(fc_pid, os.O_WRONLY)) & set(_pipe_inodes(writer_pid, os.O_RDONLY))
+    fd = os.open(f"/proc/{writer_pid}/fd/{_pipe_inodes(writer_pid, os.O_RDONLY)[inode]}",
+                 os.O_RDONLY | os.O_NONBLOCK)
+    try:
+        end = time.monotonic() + timeout
+        while True:
+            queued = int.from_bytes(fcntl.ioctl(fd, termios.FIONREAD, b"\0" * 4), "little")
+            if queued == 0:
+                return
+            assert time.monotonic() < end, f"the writer left {queued} bytes in its pipe"
+            time.sleep(0.02)
+    finally:
+        os.close(fd)
+
+
 def _wait_complete(path: Path, timeout: float = 20.0) -> dict:
     end = time.monotonic() + timeout
     while True:
@@ -280,6 +315,11 @@ def test_kill_9_fc_and_writer_info_reads_to_the_last_chunk_and_recover(tmp_path:
         fc_pid = pair.fc.proc.pid
         writers = _children(fc_pid)
         assert len(writers) == 1  # the forked log writer
+        # the writer runs at background priority and may lag by a pipe's worth under load:
+        # freeze the FC, let the writer take what the pipe holds, then kill both, so
+        # what is lost is the writer's open chunk and what the FC still held
+        os.kill(fc_pid, signal.SIGSTOP)
+        _wait_pipe_drained(fc_pid, writers[0])
         os.kill(writers[0], signal.SIGKILL)
         os.kill(fc_pid, signal.SIGKILL)
         progress = _sim_progress(pair)

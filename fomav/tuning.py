@@ -12,7 +12,8 @@ Every controller gets the same treatment, so the comparison in
   initial simplex steps of :data:`SIMPLEX_STEP`, at most ``budget`` flights
   per start;
 * the same restarts (:func:`tune_restarts`): start 0 is the stored gains,
-  starts 1..K-1 seeded random points of the normalised box (:func:`random_start`);
+  starts 1..K-1 seeded random points of the normalised box that fly
+  (:func:`flying_start`);
   the lowest final cost is kept, and a budget proportional to the number of
   searched coordinates (:func:`budget_for`) gives every controller the same
   search per coordinate;
@@ -31,7 +32,7 @@ from __future__ import annotations
 import math
 import time
 import zlib
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -50,6 +51,7 @@ W_ATT = 1.0  # per rad² s (a 0.1 rad error counts like a 0.1 m error)
 W_IADU_THRUST = 1e-3  # per N
 W_IADU_TORQUE = 1e-2  # per N m
 LOST_COST = 1e4
+MAX_DRAWS = 200  # random points tried for a start that flies (flight losses end early)
 SIMPLEX_STEP = 0.05  # initial simplex edge in normalised coordinates
 LOG_SPAN = 100.0  # boxes with hi/lo at least this are searched in log scale
 ZERO_FLOOR = 1e-6  # a zero lower bound becomes hi * ZERO_FLOOR in log scale
@@ -160,15 +162,44 @@ def budget_for(name: str, per_coordinate: int) -> int:
     return per_coordinate * coordinates(name)
 
 
-def random_start(params: list[Param], seed: int, name: str, restart: int) -> np.ndarray:
-    """A uniform point of the normalised box, drawn from ``(seed, name, restart)`` alone."""
+def random_starts(params: list[Param], seed: int, name: str, restart: int) -> Iterator[np.ndarray]:
+    """Uniform points of the normalised box, drawn from ``(seed, name, restart)`` alone."""
     ss = np.random.SeedSequence(seed, spawn_key=(zlib.crc32(name.encode()), restart))
-    return np.random.default_rng(ss).random(len(params))
+    rng = np.random.default_rng(ss)
+    while True:
+        yield rng.random(len(params))
+
+
+def random_start(params: list[Param], seed: int, name: str, restart: int) -> np.ndarray:
+    """The first of :func:`random_starts`."""
+    return next(random_starts(params, seed, name, restart))
+
+
+def flying_start(name: str, scenario: Scenario, seed: int, restart: int,
+                 horizon: float | None = None) -> tuple[np.ndarray, int]:
+    """The first of :func:`random_starts` whose flight keeps the vehicle up, and the draws.
+
+    A uniform point of a 14-37 coordinate box mostly loses the vehicle at once,
+    and from there the simplex sees a flat :data:`LOST_COST` and never finds
+    its way back (two FORITSM starts stayed at 1.68e4 for 90 flights). A restart is meant to
+    be another *tuning*, so its start must fly; after :data:`MAX_DRAWS` draws
+    that all fall, the last is used and its cost says so.
+    """
+    cls = controller_class(name)
+    base = default_gains(cls)
+    params = tuning_space(cls.tunable())
+    horizon = scenario.duration if horizon is None else horizon
+    for draw, u in enumerate(random_starts(params, seed, name, restart), 1):
+        run = run_in_process(scenario, controller=name,
+                             gains=apply_overrides(base, decode(params, u)), duration=horizon)
+        if not compute_metrics(run).diverged or draw == MAX_DRAWS:
+            return u, draw
+    raise AssertionError("unreachable")
 
 
 def tune(name: str, scenario: Scenario, budget: int, horizon: float | None = None,
          log: Callable[[str], None] = print, start: np.ndarray | None = None,
-         restart: int = 0, seed: int = 0) -> TuneResult:
+         restart: int = 0, seed: int = 0, draws_note: str = "") -> TuneResult:
     """Minimise :func:`cost` over ``name``'s tunable box with at most ``budget`` flights.
 
     Starts from the stored gains, or from ``start`` (normalised coordinates).
@@ -182,7 +213,7 @@ def tune(name: str, scenario: Scenario, budget: int, horizon: float | None = Non
         where = "the stored gains"
     else:
         u0 = np.asarray(start, dtype=float)
-        where = f"a random point (seed {seed})"
+        where = f"a random point (seed {seed}{draws_note})"
     tag = f"tune {name}" + (f" r{restart}" if restart else "")
     history: list[float] = []
     best: dict[str, Any] = {"cost": math.inf, "overrides": {}}
@@ -218,11 +249,9 @@ def tune_restarts(name: str, scenario: Scenario, restarts: int, budget: int,
     The starts are independent, so ``jobs > 1`` runs them in worker processes
     (the same results: each start depends on its own seed only).
     """
-    params = tuning_space(controller_class(name).tunable())
-    starts = [None] + [random_start(params, seed, name, r) for r in range(1, restarts)]
-    args = [(name, scenario, budget, horizon, starts[r], r, seed) for r in range(restarts)]
+    args = [(name, scenario, budget, horizon, r, seed) for r in range(restarts)]
     if jobs <= 1 or restarts == 1:
-        return [tune(*a[:4], log, *a[4:]) for a in args]
+        return [_tune_start(*a, log) for a in args]
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
@@ -238,7 +267,18 @@ def _tune_in_worker(a: tuple) -> TuneResult:
     def log(line: str) -> None:
         print(line, file=sys.stderr, flush=True)
 
-    return tune(*a[:4], log, *a[4:])
+    return _tune_start(*a, log)
+
+
+def _tune_start(name: str, scenario: Scenario, budget: int, horizon: float | None,
+                restart: int, seed: int, log: Callable[[str], None]) -> TuneResult:
+    """Start ``restart``: the stored gains (0) or a :func:`flying_start`."""
+    if restart == 0:
+        return tune(name, scenario, budget, horizon, log)
+    u0, draws = flying_start(name, scenario, seed, restart, horizon)
+    note = f", the first of {draws} draws that flies" if draws < MAX_DRAWS else \
+        f", none of {draws} draws flew: the last"
+    return tune(name, scenario, budget, horizon, log, u0, restart, seed, note)
 
 
 def best_of(results: list[TuneResult]) -> TuneResult:
@@ -284,7 +324,7 @@ def gains_header(result: TuneResult, scenario: Scenario, budget: int,
     if restarts and len(restarts) > 1:
         costs = ", ".join(f"r{r.restart} {r.best_cost:.5g}" for r in restarts)
         lines += [f"# Best of {len(restarts)} starts (r0 the stored gains, the others random "
-                  "points of the box):", f"# final costs {costs}; r{result.restart} kept."]
+                  "points of the box that fly):", f"# final costs {costs}; r{result.restart} kept."]
     return "\n".join([*lines, TUNED_END])
 
 

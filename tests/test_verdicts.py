@@ -275,3 +275,28 @@ def test_random_starts_are_seeded():
 @pytest.mark.sitl
 def test_tune_bad_restarts():
     one_line_error(fomav("tune", "--restarts", "0"), "--restarts 0")
+
+
+def test_a_random_start_is_one_that_flies():
+    from fomav.control import apply_overrides, controller_class, default_gains
+    from fomav.scenario.inprocess import run_in_process
+    from fomav.scenario.metrics import compute_metrics
+    from fomav.scenario.schema import load_scenario
+    from fomav.tuning import decode, flying_start, random_starts, tuning_space
+
+    scenario = load_scenario(ROOT / "scenarios/paper-nominal.yaml")
+    u, draws = flying_start("feng2014", scenario, 0, 2)
+    assert np.array_equal(u, flying_start("feng2014", scenario, 0, 2)[0])
+    params = tuning_space(controller_class("feng2014").tunable())
+    drawn = random_starts(params, 0, "feng2014", 2)
+    earlier = [next(drawn) for _ in range(draws)]
+    assert np.array_equal(earlier[-1], u)
+    base = default_gains(controller_class("feng2014"))
+
+    def lost(v):
+        run = run_in_process(scenario, controller="feng2014",
+                             gains=apply_overrides(base, decode(params, v)),
+                             duration=scenario.duration)
+        return compute_metrics(run).diverged
+
+    assert draws > 1 and not lost(u) and all(lost(v) for v in earlier[:-1])

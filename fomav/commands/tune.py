@@ -35,7 +35,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="controller to tune (repeatable; default: foritsm, feng2014, pid)")
     p.add_argument("--restarts", type=int, default=1, metavar="K",
                    help="starts per controller: the stored gains and K-1 seeded random "
-                   "points of its tunable box; the best is kept (default 1)")
+                   "points of its tunable box that fly; the best is kept (default 1)")
     p.add_argument("--seed", type=int, default=0, help="seed of the random starts (default 0)")
     budget = p.add_mutually_exclusive_group()
     budget.add_argument("--per-coordinate", type=int, metavar="F",

@@ -162,34 +162,48 @@ def budget_for(name: str, per_coordinate: int) -> int:
     return per_coordinate * coordinates(name)
 
 
-def random_starts(params: list[Param], seed: int, name: str, restart: int) -> Iterator[np.ndarray]:
-    """Uniform points of the normalised box, drawn from ``(seed, name, restart)`` alone."""
+def stored_point(name: str) -> np.ndarray:
+    """``name``'s stored gains in the normalised coordinates of its tunable box."""
+    cls = controller_class(name)
+    base = default_gains(cls)
+    return np.array([p.encode(float(get_path(base, p.path)))
+                     for p in tuning_space(cls.tunable())])
+
+
+def random_starts(params: list[Param], seed: int, name: str, restart: int,
+                  center: np.ndarray | None = None, spread: float = 1.0) -> Iterator[np.ndarray]:
+    """Uniform points of the normalised box, drawn from ``(seed, name, restart)`` alone;
+    with ``center``, of the box cut to ``center +- spread`` (``spread`` 1: the whole box)."""
     ss = np.random.SeedSequence(seed, spawn_key=(zlib.crc32(name.encode()), restart))
     rng = np.random.default_rng(ss)
+    lo = np.zeros(len(params)) if center is None else np.clip(center - spread, 0.0, 1.0)
+    hi = np.ones(len(params)) if center is None else np.clip(center + spread, 0.0, 1.0)
     while True:
-        yield rng.random(len(params))
+        yield lo + (hi - lo) * rng.random(len(params))
 
 
 def random_start(params: list[Param], seed: int, name: str, restart: int) -> np.ndarray:
-    """The first of :func:`random_starts`."""
+    """The first of :func:`random_starts` over the whole box."""
     return next(random_starts(params, seed, name, restart))
 
 
 def flying_start(name: str, scenario: Scenario, seed: int, restart: int,
-                 horizon: float | None = None) -> tuple[np.ndarray, int]:
-    """The first of :func:`random_starts` whose flight keeps the vehicle up, and the draws.
+                 horizon: float | None = None, spread: float = 1.0) -> tuple[np.ndarray, int]:
+    """The first of :func:`random_starts` (within ``spread`` of the stored gains) whose
+    flight keeps the vehicle up, and the draws.
 
     A uniform point of a 14-37 coordinate box mostly loses the vehicle at once,
     and from there the simplex sees a flat :data:`LOST_COST` and never finds
-    its way back (two FORITSM starts stayed at 1.68e4 for 90 flights). A restart is meant to
-    be another *tuning*, so its start must fly; after :data:`MAX_DRAWS` draws
-    that all fall, the last is used and its cost says so.
+    its way back (two FORITSM starts stayed at 1.68e4 for 90 flights). A
+    restart is meant to be another *tuning*, so its start must fly; after
+    :data:`MAX_DRAWS` draws that all fall, the last is used and its cost says so.
     """
     cls = controller_class(name)
     base = default_gains(cls)
     params = tuning_space(cls.tunable())
     horizon = scenario.duration if horizon is None else horizon
-    for draw, u in enumerate(random_starts(params, seed, name, restart), 1):
+    center = stored_point(name) if spread < 1.0 else None
+    for draw, u in enumerate(random_starts(params, seed, name, restart, center, spread), 1):
         run = run_in_process(scenario, controller=name,
                              gains=apply_overrides(base, decode(params, u)), duration=horizon)
         if not compute_metrics(run).diverged or draw == MAX_DRAWS:
@@ -209,7 +223,7 @@ def tune(name: str, scenario: Scenario, budget: int, horizon: float | None = Non
     params = tuning_space(cls.tunable())
     horizon = scenario.duration if horizon is None else horizon
     if start is None:
-        u0 = np.array([p.encode(float(get_path(base, p.path))) for p in params])
+        u0 = stored_point(name)
         where = "the stored gains"
     else:
         u0 = np.asarray(start, dtype=float)
@@ -243,13 +257,14 @@ def tune(name: str, scenario: Scenario, budget: int, horizon: float | None = Non
 
 def tune_restarts(name: str, scenario: Scenario, restarts: int, budget: int,
                   horizon: float | None = None, seed: int = 0,
-                  log: Callable[[str], None] = print, jobs: int = 1) -> list[TuneResult]:
+                  log: Callable[[str], None] = print, jobs: int = 1,
+                  spread: float = 1.0) -> list[TuneResult]:
     """:func:`tune` from ``restarts`` starts (the stored gains, then seeded random points).
 
     The starts are independent, so ``jobs > 1`` runs them in worker processes
     (the same results: each start depends on its own seed only).
     """
-    args = [(name, scenario, budget, horizon, r, seed) for r in range(restarts)]
+    args = [(name, scenario, budget, horizon, r, seed, spread) for r in range(restarts)]
     if jobs <= 1 or restarts == 1:
         return [_tune_start(*a, log) for a in args]
     import multiprocessing as mp
@@ -271,13 +286,15 @@ def _tune_in_worker(a: tuple) -> TuneResult:
 
 
 def _tune_start(name: str, scenario: Scenario, budget: int, horizon: float | None,
-                restart: int, seed: int, log: Callable[[str], None]) -> TuneResult:
+                restart: int, seed: int, spread: float,
+                log: Callable[[str], None]) -> TuneResult:
     """Start ``restart``: the stored gains (0) or a :func:`flying_start`."""
     if restart == 0:
         return tune(name, scenario, budget, horizon, log)
-    u0, draws = flying_start(name, scenario, seed, restart, horizon)
-    note = f", the first of {draws} draws that flies" if draws < MAX_DRAWS else \
-        f", none of {draws} draws flew: the last"
+    u0, draws = flying_start(name, scenario, seed, restart, horizon, spread)
+    within = f", within {spread:g} of the stored gains" if spread < 1.0 else ""
+    note = f"{within}, the first of {draws} draws that flies" if draws < MAX_DRAWS else \
+        f"{within}, none of {draws} draws flew: the last"
     return tune(name, scenario, budget, horizon, log, u0, restart, seed, note)
 
 

@@ -526,8 +526,12 @@ def _restart_summary(data: dict[str, Any]) -> str:
         per = (f"{e['per_coordinate']} flights per searched coordinate and start"
                if e.get("per_coordinate") else f"{e['budget']} flights per start")
         k = e["restarts"] - 1
+        spread = e.get("spread", 1.0)
+        box = ("the tunable box" if spread >= 1.0 else
+               f"the tunable box within {spread:g} of the stored gains (normalised)")
         text = (f"{e['restarts']} starts (the stored gains and {k} seeded random "
-                f"point{'s' if k != 1 else ''} of the tunable box, seed {e['seed']}), {per}, on "
+                f"point{'s' if k != 1 else ''} of {box} whose flight keeps the vehicle up, "
+                f"seed {e['seed']}), {per}, on "
                 f"{e['scenario']} over {e['horizon']:.4g} s")
         said.setdefault(text, []).append(c)
     if len(said) == 1:

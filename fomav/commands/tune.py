@@ -26,6 +26,7 @@ DEFAULT_CONTROLLERS = ("foritsm", "feng2014", "pid")
 # Flights per searched coordinate and start: about what the committed FORITSM gains had
 # (2 passes of 160 flights over its 37 coordinates).
 DEFAULT_PER_COORDINATE = 8
+DEFAULT_SPREAD = 0.2  # docs/runner.md: starts from the whole box did not tune within the budget
 DEFAULT_RESTARTS_DIR = ROOT / "tuning"
 
 
@@ -37,6 +38,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="starts per controller: the stored gains and K-1 seeded random "
                    "points of its tunable box that fly; the best is kept (default 1)")
     p.add_argument("--seed", type=int, default=0, help="seed of the random starts (default 0)")
+    p.add_argument("--spread", type=float, default=DEFAULT_SPREAD, metavar="S",
+                   help="random starts within S of the stored gains in the box's normalised "
+                   f"coordinates, 1 the whole box (default {DEFAULT_SPREAD:g})")
     budget = p.add_mutually_exclusive_group()
     budget.add_argument("--per-coordinate", type=int, metavar="F",
                         help="flights per start: F for each searched coordinate "
@@ -71,6 +75,8 @@ def _check(args: argparse.Namespace) -> None:
         raise UserError(f"--per-coordinate must be at least 1, got {args.per_coordinate}")
     if not 1 <= args.restarts <= 1000:
         raise UserError(f"--restarts {args.restarts}: must be in 1..1000")
+    if not 0.0 < args.spread <= 1.0:
+        raise UserError(f"--spread {args.spread:g}: must be in (0, 1]")
     if not 1 <= args.jobs <= 1024:
         raise UserError(f"--jobs {args.jobs}: must be in 1..1024")
     if not 0 <= args.seed < 2**32:
@@ -102,7 +108,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
         budget = args.budget or budget_for(name, per_coordinate)
         t0 = time.perf_counter()
         results = tune_restarts(name, scenario, args.restarts, budget, args.horizon,
-                                args.seed, log, args.jobs)
+                                args.seed, log, args.jobs, args.spread)
         best = best_of(results)
         for r in results:
             write_gains(r, gains_header(r, scenario, budget),
@@ -138,7 +144,8 @@ def _entry(results: list, best: Any, budget: int, per_coordinate: int | None,
 
     return {
         "coordinates": coordinates(best.controller), "budget": budget,
-        "per_coordinate": per_coordinate, "seed": args.seed, "restarts": len(results),
+        "per_coordinate": per_coordinate, "seed": args.seed, "spread": args.spread,
+        "restarts": len(results),
         "scenario": Path(scenario.source).name, "horizon": best.horizon, "kept": best.restart,
         "starts": [{"restart": r.restart, "start": r.start, "start_cost": r.start_cost,
                     "final_cost": r.best_cost, "flights": r.evaluations,

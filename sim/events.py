@@ -12,6 +12,10 @@ The flight controller is not told (that is the point); the model is:
   thrust and reaction torque from ``start`` until ``end``; 0 is a failed motor,
   whose rotor also spins down (its command reads 0).
 
+Run-time failure injection (``motor off``, ``sim/injection.py``) adds ``motor``
+entries while flying and ends them with ``ok`` (:meth:`EventSchedule.add`,
+:meth:`EventSchedule.end`): the same schedule.
+
 The vehicle's state at any time is a pure function of the entries active
 then (masses and inertias add, efficiencies of one motor multiply), so
 overlapping entries and restarts are exact. The centre of mass is assumed not
@@ -20,6 +24,7 @@ to move (eq. 49 has no offset term).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -121,13 +126,32 @@ class EventSchedule:
     def __init__(self, changes: Sequence[VehicleChange], params: VehicleParams | None,
                  where: str) -> None:
         self.changes = list(changes)
-        self.times = sorted({c.start for c in changes} | {c.end for c in changes
-                                                          if math.isfinite(c.end)})
+        self.times: list[float] = []
+        self._retime()
         if params is not None:
             self._check(params, where)
-        self._model: Any = None
         self._i = 0
         self._t = -math.inf
+
+    def _retime(self) -> None:
+        """The change times, and the vehicle re-derived at the next :meth:`apply_due`."""
+        ch = self.changes
+        self.times = sorted({c.start for c in ch} | {c.end for c in ch if math.isfinite(c.end)})
+        self._model: Any = None
+
+    def add(self, change: VehicleChange) -> None:
+        """One more entry (run-time injection), in force from the next physics step at or
+        after ``change.start``."""
+        self.changes.append(change)
+        self._retime()
+
+    def end(self, change: VehicleChange, t: float) -> VehicleChange:
+        """``change`` (an entry of this schedule) stops at ``t``; returns its new form."""
+        i = self.changes.index(change)
+        ended = dataclasses.replace(change, end=max(min(change.end, t), change.start))
+        self.changes[i] = ended
+        self._retime()
+        return ended
 
     def __len__(self) -> int:
         return len(self.changes)

@@ -16,7 +16,13 @@ window ``[start, end)`` in simulated seconds and an optional ``label``:
 * ``gps_loss``: ``mode: no_fix`` (default: HIL_GPS with ``fix_type`` 0, no
   satellites, unknown accuracy, zero position and velocity) or ``silent`` (no
   HIL_GPS);
-* ``baro_drift``: the pressure altitude drifts by ``rate`` m/s from ``start``.
+* ``baro_drift``: the pressure altitude drifts by ``rate`` m/s from ``start``;
+* ``gps_wrong``: PX4 SITL's wrong GPS (``failure gps wrong``): 1° north and east,
+  100 m up, the velocity off by (+5, -8, +2) m/s NED and the ground speed by -1 m/s.
+
+Run-time failure injection (MAV_CMD_INJECT_FAILURE, ``sim/injection.py``) adds
+entries from the moment it is applied and ends them with ``ok``
+(:meth:`SensorFaults.add`, :meth:`SensorFaults.end`): the same engine.
 
 Faults act on the sensor model's output (sim/sensors.py stays untouched),
 in the order listed; several may be active at once. Noise draws come from
@@ -49,9 +55,14 @@ _FAULT_KEYS = {
     "gps_glitch": ("offset",),
     "gps_loss": ("mode",),
     "baro_drift": ("rate",),
+    "gps_wrong": (),
 }
 FAULT_TYPES = tuple(_FAULT_KEYS)
-_IMPLIED = {"gps_glitch": "gps", "gps_loss": "gps", "baro_drift": "baro"}
+_IMPLIED = {"gps_glitch": "gps", "gps_loss": "gps", "baro_drift": "baro", "gps_wrong": "gps"}
+# gps_wrong, as PX4's simulator_mavlink: lat/lon +1 deg (degE7), alt +100 m (mm), velocity
+# NED +5, -8, +2 m/s and ground speed -1 m/s (cm/s)
+_WRONG_LATLON, _WRONG_ALT = 10_000_000, 100_000
+_WRONG_VEL = (-100, 500, -800, 200)  # HIL_GPS fields 7..10: vel, vn, ve, vd
 _SEED_TAG = 0xFA17
 UINT16_UNKNOWN = 65535
 
@@ -131,6 +142,14 @@ class SensorFaults:
     def __len__(self) -> int:
         return len(self.faults)
 
+    def add(self, fault: Fault) -> None:
+        """One more entry (run-time injection), active from ``fault.start``."""
+        self.faults.append(fault)
+
+    def end(self, fault: Fault, t: float) -> None:
+        """``fault`` stops at ``t`` (run-time ``ok``); a window not begun yet never begins."""
+        fault.end = max(min(fault.end, t), fault.start)
+
     def _normals(self, n: int) -> list[float]:
         return self._rng.standard_normal(n).tolist()
 
@@ -206,6 +225,13 @@ class SensorFaults:
                 out[5] = out[6] = UINT16_UNKNOWN
                 out[7:11] = [0, 0, 0, 0]
                 out[12] = 0  # satellites
+            elif f.kind == "gps_wrong":
+                out[2] += _WRONG_LATLON
+                out[3] += _WRONG_LATLON
+                out[4] += _WRONG_ALT
+                out[7] = max(0, out[7] + _WRONG_VEL[0])  # uint16 ground speed
+                for j in (1, 2, 3):
+                    out[7 + j] += _WRONG_VEL[j]
             elif f.kind in ("bias", "gps_glitch"):
                 dn, de, dd = dn + f.value[0], de + f.value[1], dd + f.value[2]
             elif f.kind == "noise":

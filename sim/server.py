@@ -43,9 +43,12 @@ from typing import Any, Protocol
 import numpy as np
 
 from mavshared import codec
+from mavshared import failure as fl
 from mavshared.rtsched import DEFAULT_RT_PRIORITY, precise_timers, realtime_priority
 from sim.errors import SimConfigError
+from sim.events import EventSchedule
 from sim.faults import SensorFaults
+from sim.injection import FailureInjector
 from sim.linkfaults import FaultedLink, LinkFaultModel, RealtimeLink, Send, TruthFrames
 from sim.model import Quadrotor
 from sim.sensors import Sensors, snapshot
@@ -221,6 +224,8 @@ class SimServer:
         self.recorder = Recorder() if opts.record else None
         self.stop_requested = False
         self.n_motors = len(world.params.rotors)
+        # MAV_CMD_INJECT_FAILURE from the FC: entries of the same engines (sim/injection.py)
+        self.injector = FailureInjector(self.n_motors, self._sensor_faults, self._event_schedule)
         self.period_us = 1_000_000 // opts.rate
         self.substeps = opts.physics_rate // opts.rate
         self.dt = 1.0 / opts.physics_rate
@@ -325,8 +330,43 @@ class SimServer:
             self.stats.foreign_addr += len(msgs)
             return
         for m in msgs:
-            if getattr(m, "msgid", None) == codec.MSG_HIL_ACTUATOR_CONTROLS:
+            mid = getattr(m, "msgid", None)  # hot messages; pymavlink's (the rest) have none
+            if mid == codec.MSG_HIL_ACTUATOR_CONTROLS:
                 self._on_actuator(m)
+            elif mid is None and m.get_type() == "COMMAND_LONG":
+                self._on_command(m)
+
+    def _on_command(self, m: Any) -> None:
+        """COMMAND_LONG for the simulator: MAV_CMD_INJECT_FAILURE (the FC forwards what it
+        accepted), applied from now; one COMMAND_ACK each (other commands: UNSUPPORTED)."""
+        if m.target_system not in (0, codec.SIM_SYSID) or \
+                m.target_component not in (0, codec.SIM_COMPID):
+            return
+        t = self.model.t
+        result = fl.UNSUPPORTED
+        if m.command == fl.MAV_CMD_INJECT_FAILURE:
+            f = fl.decode(m.param1, m.param2, m.param3)
+            result = fl.DENIED if f is None else self.injector.apply(f, t)
+            what = f.describe() if f is not None else "not a number"
+            self._say(f"sim: CMD_INJECT_FAILURE, {what}: "
+                      f"{codec._mav.enums['MAV_RESULT'][result].name} at t = {t:.3f} s")
+        ack = codec._mav.MAVLink_command_ack_message(
+            m.command, result, 0, int(round(t * 1000.0)), m.get_srcSystem(), m.get_srcComponent())
+        self._send(self.enc.encode(ack))
+
+    def _sensor_faults(self) -> SensorFaults:
+        """The run's sensor faults, made empty on the first injection if it had none."""
+        if self.faults is None:
+            self.faults = SensorFaults((), self.world.seed, self.sensors.proj,
+                                       self.world.home.alt)
+        return self.faults
+
+    def _event_schedule(self) -> EventSchedule:
+        """The run's vehicle changes, made empty on the first motor injection if none."""
+        dist = self.world.disturbances
+        if dist.events is None:
+            dist.events = EventSchedule((), None, "MAV_CMD_INJECT_FAILURE")
+        return dist.events
 
     def _on_actuator(self, m: Any) -> None:
         st = self.stats
@@ -617,6 +657,8 @@ class SimServer:
             st.extra["sensor_faults"] = self.faults.counts
         if self.link_faults is not None:
             st.extra["link_faults"] = self.link_faults.counts
+        if self.injector.log:
+            st.extra["failures_injected"] = self.injector.log
         print("sim: stats " + json.dumps(_stats_dict(st)), file=sys.stderr, flush=True)
         if self.recorder is not None and self.opts.record is not None:
             meta = {"rate": self.opts.rate, "physics_rate": self.opts.physics_rate,

@@ -39,14 +39,16 @@ class Sitl:
 
 @contextlib.contextmanager
 def sitl(realtime: bool = False, rate: int | None = None, fc_extra: list[str] | None = None,
-         ideal_sensors: bool = False, fc_record: Path | None = None) -> Iterator[Sitl]:
+         ideal_sensors: bool = False, fc_record: Path | None = None,
+         log: Path | None = None) -> Iterator[Sitl]:
     """A running pair (no scenario: landed at home, ground on) with GCS + offboard links;
-    ``fc_record``: the FC's per-step record (``fomav fc --record``), written at the stop."""
+    ``fc_record``: the FC's per-step record (``fomav fc --record``), written at the stop;
+    ``log``: the FC's MCAP flight log (none by default)."""
     g, o = free_port(), free_port()
     extra = ["--gcs", f"127.0.0.1:{g}", "--offboard", f"127.0.0.1:{o}", *(fc_extra or [])]
     cfg = PairConfig(scenario=None, realtime=realtime, rate=rate, echo=False,
                      ideal_sensors=ideal_sensors, fc_extra=extra, start_timeout=30.0,
-                     fc_record=fc_record)
+                     fc_record=fc_record, log=log)
     pair = Pair(cfg)
     pair.start()
     try:

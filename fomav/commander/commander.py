@@ -62,6 +62,7 @@ from pymavlink.dialects.v20 import common as mav
 
 from fomav.commander import commands
 from fomav.commander.failsafe import Failsafes
+from fomav.commander.failure import FailureRequests
 from fomav.commander.land_detector import LandDetector
 from fomav.commander.mission import MissionRunner
 from fomav.commander.modes import IN_AIR, LANDING, ON_GROUND, TAKING_OFF, Mode
@@ -128,6 +129,7 @@ class Commander:
         self.mission_runner = MissionRunner(self)
         self.offboard = Offboard(self)
         self.failsafes = Failsafes(self)
+        self.failures = FailureRequests(self)  # MAV_CMD_INJECT_FAILURE, to the simulator
 
     # --- identity for the heartbeat --------------------------------------------------
 
@@ -565,6 +567,10 @@ class Commander:
     def command(self, t: float, cmd: int, p: list[float], frame: int | None = None) -> int | None:
         """COMMAND_LONG/INT ``cmd`` with params ``p[0..6]``; None = not the commander's."""
         return commands.command(self, t, cmd, p, frame)
+
+    def inject_failure(self, p: list[float]) -> int:
+        """MAV_CMD_INJECT_FAILURE (:mod:`fomav.commander.failure`)."""
+        return self.failures.command(p)
 
     def set_mode(self, t: float, main: float, sub: float) -> int:
         """DO_SET_MODE / SET_MODE with PX4's main and sub mode."""

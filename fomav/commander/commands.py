@@ -59,6 +59,8 @@ def command(c: CommanderPort, t: float, cmd: int, p: list[float],
             return DENIED if _finite(p[1]) and p[1] != -1 else ACCEPTED
         c.p.set("MPC_XY_CRUISE", p[1])
         return ACCEPTED
+    if cmd == mav.MAV_CMD_INJECT_FAILURE:
+        return c.inject_failure(p)
     if cmd == mav.MAV_CMD_DO_SET_HOME:
         if p[0] == 1.0:
             c.set_home(c.here()[0])

@@ -162,11 +162,16 @@ class FcLog:
 
     def say(self, text: str, err: bool = False) -> None:
         """A line the FC printed, as a ``foxglove.Log`` event (errors at level error)."""
+        self.event("error" if err else "info", text)
+
+    def event(self, level: str, text: str, name: str = "fc") -> None:
+        """A ``foxglove.Log`` event on ``/events`` now: ``level`` debug/info/warning/error/
+        fatal, ``name`` who says it (``fc``, ``commander``, ``sim``)."""
         if self._closed:
             return
         if self._pending:
             self._pack_frames(self.t_ns)
-        self._put_json(R.K_EVENT, self.t_ns, ["error" if err else "info", text])
+        self._put_json(R.K_EVENT, self.t_ns, [level, text, name])
         self.flush()
 
     # --- per step ------------------------------------------------------------------------

@@ -9,7 +9,7 @@ length, log time in ns) and a payload:
 * ``K_STEP``: flags, motor count, then doubles: state, reference, (command,
   attitude target and internals), motors, timing tail (see :data:`N_STATE`...);
 * ``K_KEYS``: the internals' key names (JSON list), whenever they change;
-* ``K_EVENT``, ``K_PARAM``, ``K_META``: JSON ``[level, text]``,
+* ``K_EVENT``, ``K_PARAM``, ``K_META``: JSON ``[level, text, name]``,
   ``[name, value, type]``, ``[name, {key: value}]``.
 """
 

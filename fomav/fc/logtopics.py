@@ -139,8 +139,8 @@ class LogRecorder:
         self.keys = tuple(orjson.loads(payload))
 
     def _event(self, t_ns: int, payload: bytes) -> None:
-        level, text = orjson.loads(payload)
-        self.log.event(level, text, t_ns, name="fc")
+        level, text, *name = orjson.loads(payload)
+        self.log.event(level, text, t_ns, name=name[0] if name else "fc")
 
     def _param(self, t_ns: int, payload: bytes) -> None:
         name, value, kind = orjson.loads(payload)

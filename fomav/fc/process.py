@@ -43,6 +43,7 @@ from fomav.gcs.attach import FcGcs, GcsOptions
 from fomav.link.udp import Address, SimLink
 from fomav.scenario.mission import MissionStart
 from fomav.scenario.schema import Scenario
+from mavshared import failure as fl
 from mavshared import frames as fr
 from mavshared.codec import (
     LOCKSTEP_FLAG,
@@ -51,6 +52,8 @@ from mavshared.codec import (
     MSG_HIL_SENSOR,
     MSG_HIL_STATE_QUATERNION,
     MSG_ODOMETRY,
+    SIM_COMPID,
+    SIM_SYSID,
 )
 from mavshared.rtsched import DEFAULT_RT_PRIORITY, precise_timers, realtime_priority
 
@@ -76,6 +79,11 @@ ALIGN_SKIP, ALIGN_FRAMES, ALIGN_PHASE = 10, 50, 0.25
 # a 0.7 ms spin longer than the 0.67 ms period: never sleeping, throttled at SCHED_FIFO)
 MAX_SPIN_SHARE = 0.35
 GROUND_START_Z = 0.05  # m: a scenario starting this low with ground: true rests on the ground
+# MAV_SEVERITY -> the flight log's event level (foxglove.Log)
+SEVERITY_LEVEL = {mav.MAV_SEVERITY_EMERGENCY: "fatal", mav.MAV_SEVERITY_ALERT: "error",
+                  mav.MAV_SEVERITY_CRITICAL: "error", mav.MAV_SEVERITY_ERROR: "error",
+                  mav.MAV_SEVERITY_WARNING: "warning", mav.MAV_SEVERITY_NOTICE: "info",
+                  mav.MAV_SEVERITY_INFO: "info", mav.MAV_SEVERITY_DEBUG: "debug"}
 
 
 @dataclass
@@ -196,6 +204,8 @@ class FlightController:
                 opts.log, fc_metadata(opts, self.airframe, self.rate, self.home),
                 home=self.home, nominal=self.dt / opts.speed if opts.realtime else None,
                 sim_link=self.link, gcs=self.gcs)
+            self.gcs.event_hook = self._commander_event
+        self.gcs.forward_failure = self._forward_failure  # MAV_CMD_INJECT_FAILURE to the sim
 
     # --- output ---------------------------------------------------------------
 
@@ -218,6 +228,31 @@ class FlightController:
             mav.MAV_TYPE_QUADROTOR, mav.MAV_AUTOPILOT_PX4, self.program.base_mode(),
             self.program.custom_mode(), status))
 
+    def _commander_event(self, severity: int, text: str) -> None:
+        """A commander event (a STATUSTEXT to ground stations) on the log's ``/events``."""
+        if self.flog is not None:
+            self.flog.event(SEVERITY_LEVEL.get(severity, "info"), text, "commander")
+
+    def _forward_failure(self, f: fl.Failure) -> None:
+        """An accepted MAV_CMD_INJECT_FAILURE to the simulator, which applies it."""
+        p1, p2, p3 = fl.params_of(f)
+        self.link.send(self.link.encoder.encode(mav.MAVLink_command_long_message(
+            SIM_SYSID, SIM_COMPID, fl.MAV_CMD_INJECT_FAILURE, 0, p1, p2, p3, 0, 0, 0, 0)))
+        self.say(f"CMD_INJECT_FAILURE, {f.describe()}: sent to the simulator")
+
+    def _on_sim_command_ack(self, m: Any) -> None:
+        """The simulator's answer to a forwarded failure: when it is in force."""
+        if m.command != fl.MAV_CMD_INJECT_FAILURE:
+            return
+        result = mav.enums["MAV_RESULT"][m.result].name.removeprefix("MAV_RESULT_") \
+            if m.result in mav.enums["MAV_RESULT"] else str(m.result)
+        text = (f"simulator: CMD_INJECT_FAILURE {result}, in force from t = "
+                f"{m.result_param2 * 1e-3:.3f} s")
+        if self.flog is not None:
+            self.flog.event("warning" if m.result == fl.ACCEPTED else "error", text, "sim")
+        if not self.opts.quiet:
+            print(f"fc: {text}", flush=True)
+
     def _actuators(self, time_usec: int, motors: list[float], armed: bool) -> None:
         flags = 0 if self.opts.realtime else LOCKSTEP_FLAG
         mode = self.program.base_mode() if armed else (
@@ -230,7 +265,7 @@ class FlightController:
     def _dispatch(self, msgs: list[Any]) -> None:
         """Route messages; sensors become pending control steps (lockstep) or estimates."""
         for m in msgs:
-            mid = m.msgid
+            mid = getattr(m, "msgid", -1)  # hot messages; pymavlink's (the others) have none
             if mid == MSG_HIL_SENSOR:
                 self._on_sensor(m)
             elif mid == MSG_ODOMETRY:
@@ -243,6 +278,8 @@ class FlightController:
                 self._pending_gps.append(m)
             elif mid == MSG_HEARTBEAT:
                 self.counters["heartbeats_in"] += 1
+            elif mid == -1 and m.get_type() == "COMMAND_ACK":
+                self._on_sim_command_ack(m)
 
     def _on_sensor(self, m: Any) -> None:
         if m.time_usec <= self.last_sensor_usec:

@@ -10,7 +10,9 @@ of a fixed flight program. Per control step the FC calls
    target is handed to the stack; it returns the reference;
 2. the controller runs (unless :attr:`idle`);
 3. :meth:`FcGcs.after` with the command: the GCS links are serviced (bounded
-   receive, telemetry on the simulated clock).
+   receive, telemetry on the simulated clock); the commander's events go to
+   :attr:`FcGcs.event_hook` (the flight log's ``/events``) and the failures it
+   accepted (MAV_CMD_INJECT_FAILURE) to :attr:`FcGcs.forward_failure` (the sim link).
 
 Parameter sets are logged: one line on stdout and :attr:`param_log`; a
 ``log_hook(t_ns, name, value, mav_type)`` (the MCAP writer's ``param``) is
@@ -26,6 +28,7 @@ from __future__ import annotations
 
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -87,6 +90,10 @@ class FcGcs:
         self.commander.wall = time.monotonic  # GCS and offboard clients keep wall time
         self.param_log: list[tuple[float, str, float]] = []
         self.log_hook: Any = None
+        # (severity, text) of each commander event (STATUSTEXT), and each accepted failure
+        # injection (a mavshared.failure.Failure): set by the FC (flight log, sim link)
+        self.event_hook: Callable[[int, str], None] | None = None
+        self.forward_failure: Callable[[Any], None] | None = None
         self.restarted: list[str] = []
         opts = opts or GcsOptions(gcs=None, offboard=None)
         if opts.params_file is not None and opts.params_file.exists():
@@ -107,6 +114,8 @@ class FcGcs:
                 raise
         self.server = GcsServer(links, self.commander, self.params, self.geo,
                                 airframe.thrust_max, opts.params_file) if links else None
+        if self.server is not None:
+            self.server.on_event = self._event
         self.t = 0.0
 
     @property
@@ -144,11 +153,23 @@ class FcGcs:
 
     def after(self, t: float, state: VehicleState | None, cmd: Command | None,
               load: float, gps_fix: int) -> None:
+        c = self.commander
         if self.server is not None:
             self.server.service(t, state, cmd, load, gps_fix, self.dt)
         else:
-            self.commander.events.clear()
-            self.commander.reached.clear()
+            while c.events:
+                self._event(*c.events.popleft())
+            c.reached.clear()
+        out, forward = c.failures.outbox, self.forward_failure
+        while out:
+            f = out.popleft()
+            if forward is not None:
+                forward(f)
+
+    def _event(self, severity: int, text: str) -> None:
+        """A commander event (sent as STATUSTEXT when links are up) to :attr:`event_hook`."""
+        if self.event_hook is not None:
+            self.event_hook(severity, text)
 
     def _apply_params(self, t: float, stack: Any) -> None:
         changes = self.params.take_changes()

@@ -98,6 +98,7 @@ class GcsServer:
                          "ftp_nak": 0, "setpoints": 0, "ignored": 0, "foreign_target": 0,
                          "gcs_heartbeats": 0, "timesync": 0, "system_time": 0}
         self.service_us = array("d")  # µs per step (an array: the cyclic GC walks lists)
+        self.on_event: Any = None  # (severity, text) of each commander event as it is sent
 
     # --- the per-step entry ------------------------------------------------------
 
@@ -406,6 +407,8 @@ class GcsServer:
         while c.events:
             severity, text = c.events.popleft()
             self.statustext(text, severity)
+            if self.on_event is not None:
+                self.on_event(severity, text)
         while c.reached:
             self.broadcast(mav.MAVLink_mission_item_reached_message(c.reached.popleft()))
 

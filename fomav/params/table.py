@@ -65,6 +65,8 @@ SYSTEM_PARAMS: tuple[tuple[str, float, int, float, float, str], ...] = (
     ("GF_MAX_HOR_DIST", 0.0, REAL32, 0.0, 10000.0,
      "geofence: max horizontal distance from home (m, 0 off)"),
     ("GF_MAX_VER_DIST", 0.0, REAL32, 0.0, 10000.0, "geofence: max altitude above home (m, 0 off)"),
+    ("SYS_FAILURE_EN", 0, INT32, 0, 1,
+     "failure injection (MAV_CMD_INJECT_FAILURE): 0 DENIED, 1 enabled (PX4)"),
     ("COM_RC_IN_MODE", 4, INT32, 0, 4, "no RC in SITL: 4 = stick input disabled (PX4)"),
     ("MAV_SYS_ID", 1, INT32, 1, 1, "system id (fixed)"),
     ("MAV_COMP_ID", 1, INT32, 1, 1, "component id (fixed)"),

@@ -55,7 +55,6 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
 from pymavlink.dialects.v20 import common as mav
@@ -67,7 +66,8 @@ from fomav.commander.land_detector import LandDetector
 from fomav.commander.mission import MissionRunner
 from fomav.commander.modes import IN_AIR, LANDING, ON_GROUND, TAKING_OFF, Mode
 from fomav.commander.offboard import Offboard
-from fomav.commander.port import ACCEPTED, DENIED, TEMP_REJECTED
+from fomav.commander.port import ACCEPTED, DENIED, TEMP_REJECTED, Health
+from fomav.commander.position_loss import PositionLoss
 from fomav.commander.trajectory import Descent, Hold, Leg, Segment, Vec3
 from fomav.control.base import Reference, VehicleState
 from fomav.mission import plan
@@ -77,16 +77,6 @@ YAW_RATE = 1.0  # rad/s for turns within legs
 ESTIMATOR_SETTLE = 3.0  # s the estimate must have been ready before arming (home is set then)
 SETTLED_SPEED = 0.2  # m/s: a landed vehicle whose estimate moves faster is not converged
 GROUND_REF = 0.1  # m above home: a scenario reference this low and not climbing is "landing"
-
-
-@dataclass(slots=True)
-class Health:
-    """What the pre-arm checks look at (filled by the flight controller every step)."""
-
-    estimator_ready: bool = False
-    sensors_ok: bool = False
-    gps_ok: bool = False
-    failsafe: bool = False
 
 
 class Commander:
@@ -130,6 +120,7 @@ class Commander:
         self.offboard = Offboard(self)
         self.failsafes = Failsafes(self)
         self.failures = FailureRequests(self)  # MAV_CMD_INJECT_FAILURE, to the simulator
+        self.position_loss = PositionLoss(self)  # the global position check, Descend
 
     # --- identity for the heartbeat --------------------------------------------------
 
@@ -210,6 +201,7 @@ class Commander:
         if self.armed and self.health.failsafe:
             self.disarm("failsafe: simulator lost")
         self.failsafes.update(t)
+        self.position_loss.update(t)
         if self.external is not None:  # flying the scenario reference (in OFFBOARD)
             if self.ground_start:
                 self._external_ground(t, state)
@@ -248,7 +240,16 @@ class Commander:
             nxt = self.queue.pop(0)(max(t, self.seg.t_end))
             if nxt is not None:
                 self.seg = nxt
-        return self._ground_contact(self.seg.sample(t))
+        return self._ground_contact(self._no_position(self.seg.sample(t)))
+
+    def _no_position(self, ref: Reference) -> Reference:
+        """The position-loss Descend: no horizontal control (the horizontal reference is the
+        estimate, so the outer loop asks for no tilt), the descent's vertical reference."""
+        s = self.state
+        if not self.position_loss.descending or s is None:
+            return ref
+        return Reference(pos=(s.pos[0], s.pos[1], ref.pos[2]), vel=(s.vel[0], s.vel[1],
+                         ref.vel[2]), acc=(0.0, 0.0, ref.acc[2]), yaw=ref.yaw)
 
     def _ground_contact(self, ref: Reference) -> Reference:
         """With ground contact, PX4's position controller drops its setpoint: no horizontal
@@ -330,7 +331,8 @@ class Commander:
         contact = d.ground_contact
         descending = True if self.external is not None else \
             d.descent_commanded(self.seg.sample(t).vel[2])
-        d.update(t, s, self.thrust, descending, self.alt())
+        d.update(t, s, self.thrust, descending, self.alt(),
+                 xy_known=not self.position_loss.invalid)
         if d.landed:
             self._touchdown(t)
         elif contact and not d.ground_contact and self.external is None:
@@ -386,6 +388,8 @@ class Commander:
         if not h.estimator_ready or self._ready_since is None or \
                 self.t - self._ready_since < ESTIMATOR_SETTLE:
             return "estimator not converged"
+        if self.position_loss.invalid:
+            return "No valid global position estimate"
         s = self.state
         if s is not None and math.sqrt(sum(v * v for v in s.vel)) > SETTLED_SPEED:
             return "estimator not converged (velocity)"
@@ -479,6 +483,11 @@ class Commander:
             self.seg, self.queue = self._descend(t), []
         self.say("Landing")
 
+    def descend(self, t: float) -> None:
+        """Descend from where the vehicle is, in LAND (the position-loss failsafe)."""
+        self._switch(Mode.LAND)
+        self.seg, self.queue = self._descend(t, self.here()), []
+
     def _descend(self, t: float, start: tuple[Vec3, float] | None = None) -> Descent:
         pos, yaw = start or self.ref_end(t)
         self._descending = True
@@ -514,6 +523,8 @@ class Commander:
         failsafe, a scenario mission)."""
         if mode == self.mode and mode != Mode.MISSION:
             return ACCEPTED
+        if self.position_loss.refuses(mode):
+            return TEMP_REJECTED
         flying = self.armed and self.landed != ON_GROUND
         if mode == Mode.OFFBOARD:
             if not self.offboard.stream(t):
@@ -633,6 +644,10 @@ class Commander:
             return False
         self._offboard_setpoint(t, "attitude", dict(euler=euler, rates=rates, thrust=thrust))
         return True
+
+    def offboard_kind(self) -> str:
+        """Kind of the offboard setpoint stream: "position", "attitude" or "" (none)."""
+        return self.offboard.kind
 
     def _offboard_setpoint(self, t: float, kind: str, data: dict[str, Any]) -> None:
         if self.offboard.setpoint(t, kind, data) and self.mode == Mode.OFFBOARD:

@@ -110,13 +110,16 @@ class LandDetector:
         return setpoint_vz <= -DESCENT_SHARE * float(self.p.value("MPC_LAND_SPEED"))
 
     def update(self, t: float, state: VehicleState, thrust: float, descending: bool,
-               height: float = math.inf) -> None:
+               height: float = math.inf, xy_known: bool = True) -> None:
         """One step: ``thrust`` is the last commanded (N), ``descending`` a commanded descent
-        (:meth:`descent_commanded`), ``height`` the altitude above home (m)."""
+        (:meth:`descent_commanded`), ``height`` the altitude above home (m); without a
+        horizontal position (``xy_known`` False) horizontal movement is not tested (PX4: not
+        known, taken as none)."""
         delay = float(self.p.value("LNDMC_TRIG_TIME")) / 3.0
         resting = self._resting(t, state, thrust, height)  # every step: its own hysteresis
         contact = (descending or self.maybe_landed or self.landed) and resting \
-            and math.hypot(state.vel[0], state.vel[1]) <= self.p.value("LNDMC_XY_VEL_MAX")
+            and (not xy_known or math.hypot(state.vel[0], state.vel[1])
+                 <= self.p.value("LNDMC_XY_VEL_MAX"))
         self._contact.update(contact, t, delay)
         self._maybe.update(self.ground_contact and self._settled(state, thrust), t, delay)
         self._landed.update(self.maybe_landed, t, delay)

@@ -39,6 +39,11 @@ class Offboard:
         self._yaw = 0.0
         self._att: list[float] = [0.0, 0.0, 0.0]
 
+    @property
+    def kind(self) -> str:
+        """Kind of the latest setpoint: "position", "attitude" or "" (none yet)."""
+        return self._kind
+
     def stream(self, t: float) -> bool:
         """A setpoint stream to enter ``OFFBOARD`` on."""
         return self._count >= 1 and self.fresh(t)

@@ -12,6 +12,7 @@ So they do not import ``commander.py``, which imports them, and the modules of
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from typing import Protocol
 
 from pymavlink.dialects.v20 import common as mav
@@ -19,6 +20,7 @@ from pymavlink.dialects.v20 import common as mav
 from fomav.commander.modes import Mode
 from fomav.commander.trajectory import Segment, Vec3
 from fomav.control.base import VehicleState
+from fomav.estimator.validity import NavStatus
 from fomav.mission import plan
 from fomav.params.store import ParamStore
 
@@ -26,6 +28,17 @@ from fomav.params.store import ParamStore
 ACCEPTED = mav.MAV_RESULT_ACCEPTED
 TEMP_REJECTED = mav.MAV_RESULT_TEMPORARILY_REJECTED
 DENIED = mav.MAV_RESULT_DENIED
+
+
+@dataclass(slots=True)
+class Health:
+    """What the commander's checks look at (filled by the flight controller every step)."""
+
+    estimator_ready: bool = False
+    sensors_ok: bool = False
+    gps_ok: bool = False  # a 3D fix within the last second
+    failsafe: bool = False  # the simulator is lost
+    nav: NavStatus = field(default_factory=NavStatus)  # the estimate's validity, accuracy
 
 
 class CommanderPort(Protocol):
@@ -44,6 +57,7 @@ class CommanderPort(Protocol):
     home: Vec3
     seg: Segment  # the segment flying now
     wall: Callable[[], float] | None
+    health: Health
 
     @property
     def mission(self) -> list[plan.Item]: ...
@@ -58,6 +72,8 @@ class CommanderPort(Protocol):
 
     def ref_end(self, t: float) -> tuple[Vec3, float]: ...
 
+    def offboard_kind(self) -> str: ...
+
     # --- requests ----------------------------------------------------------------------
     def enter(self, t: float, mode: Mode) -> int: ...
 
@@ -71,6 +87,8 @@ class CommanderPort(Protocol):
                 mode: Mode = ...) -> None: ...
 
     def land(self, t: float, xy: tuple[float, float] | None = None, mode: Mode = ...) -> None: ...
+
+    def descend(self, t: float) -> None: ...
 
     def rtl(self, t: float, mode: Mode = ...) -> None: ...
 

@@ -34,6 +34,7 @@ from fomav.control import build_controller, controller_choice
 from fomav.control.airframe import DEFAULT_VEHICLE, load_airframe
 from fomav.control.base import Command, VehicleState
 from fomav.control.stack import ControlStack
+from fomav.estimator.validity import TRUTH
 from fomav.fc.clock import RealtimeClock, SlackGc, freeze_heap, wait_readable
 from fomav.fc.flightlog import FcLog
 from fomav.fc.logmeta import fc_metadata
@@ -334,8 +335,9 @@ class FlightController:
         t = time_usec * 1e-6
         src = self.source
         state = src.state(t) if src.ready else VehicleState(t=t)
+        health = self._health(src.ready, time_usec)
         ref, self.controller = self.gcs.before(t, state if src.ready else None, self.stack,
-                                               self._health(src.ready), self._last_thrust)
+                                               health, self._last_thrust)
         if self.mission_start is not None:
             self.mission_start.step(self.program, t)
         armed = self.program.armed and not self.failsafe
@@ -356,7 +358,7 @@ class FlightController:
         if cmd is not None:
             self.stack.finish_step()  # the sim integrates meanwhile (docs/sitl.md)
         self.gcs.after(t, state if src.ready else None, cmd, step_us * 1e-6 / self.dt,
-                       3 if self.counters["gps"] else 0)
+                       health["nav"].gps_fix)
         self.counters["steps"] += 1
         if self.opts.progress is not None and t >= self._progress_next:
             self._progress_next = t + self.opts.progress
@@ -369,12 +371,15 @@ class FlightController:
             self.flog.step(time_usec, armed, state, ref, cmd, motors, step_us, lateness_us,
                            self.clock.misses if self.opts.realtime else 0)
 
-    def _health(self, ready: bool) -> dict[str, bool]:
-        """What the pre-arm checks see: estimator, sensor frames in the last 0.5 s, GPS."""
+    def _health(self, ready: bool, time_usec: int) -> dict[str, Any]:
+        """What the commander checks: estimator, sensor frames in the last 0.5 s, a recent
+        3D fix, and the estimate's validity (``nav``, :mod:`fomav.estimator.validity`)."""
         seen = self.last_sensor_wall
+        nav = TRUTH if self.opts.truth else self.estimated.nav(
+            time_usec, int(self.gcs.params.value("EKF2_NOAID_TOUT")))
         return {"ready": ready, "failsafe": self.failsafe,
                 "sensors": seen is not None and time.monotonic() - seen < 0.5,
-                "gps": self.counters["gps"] > 0 or self.opts.truth}
+                "gps": nav.gps_fix is not None and nav.gps_fix >= 3, "nav": nav}
 
     def _truth_for(self, time_usec: int, state: VehicleState) -> tuple | None:
         """Truth (pos, vel, euler) at ``time_usec`` if it is here, and the estimation errors.

@@ -23,6 +23,7 @@ from fomav.control.base import VehicleState
 from fomav.estimator.attitude import quat_to_matrix
 from fomav.estimator.estimator import Estimator
 from fomav.estimator.state import make_state, world_acc
+from fomav.estimator.validity import NavStatus, nav_status
 from mavshared import frames as fr
 from mavshared import scaling as sc
 from mavshared.codec import MSG_ODOMETRY
@@ -73,6 +74,9 @@ class EstimatedSource:
         self.dt = dt
         self.rejected = 0  # frames with a non-finite gyro or accelerometer
         self.held = {"gyro": 0, "accel": 0}  # frames whose bits said "not updated"
+        self.fix_usec: int | None = None  # the last fix fused (EKF2's aiding, validity.py)
+        self.gps_usec: int | None = None  # the last HIL_GPS, and its fix type
+        self.gps_fix = 0
 
     @property
     def ready(self) -> bool:
@@ -98,8 +102,10 @@ class EstimatedSource:
         self.est.sensor(msg.time_usec * 1e-6, gyro, f, m, baro, self.dt)
 
     def gps(self, msg: Any) -> None:
+        self.gps_usec, self.gps_fix = msg.time_usec, msg.fix_type
         if msg.fix_type < 3:
             return
+        self.fix_usec = msg.time_usec
         pos = self.home.to_paper(msg.lat, msg.lon, msg.alt)
         vel = fr.ned_to_paper((sc.cmps_to_mps(msg.vn), sc.cmps_to_mps(msg.ve),
                                sc.cmps_to_mps(msg.vd)))
@@ -111,6 +117,11 @@ class EstimatedSource:
         s = self.est.state()
         s.t = t
         return s
+
+    def nav(self, now_usec: int, noaid_us: int) -> NavStatus:
+        """Validity and accuracy of the estimate (``noaid_us``: ``EKF2_NOAID_TOUT``)."""
+        return nav_status(self.ready, self.est.position, self.fix_usec, self.gps_usec,
+                          self.gps_fix, now_usec, noaid_us)
 
 
 class TruthSource:

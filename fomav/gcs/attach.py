@@ -134,6 +134,8 @@ class FcGcs:
         h.sensors_ok = health.get("sensors", False)
         h.gps_ok = health.get("gps", False)
         h.failsafe = health.get("failsafe", False)
+        if "nav" in health:
+            h.nav = health["nav"]
         self._apply_params(t, stack)
         c.update(t, state, thrust)
         ref = c.reference(t)

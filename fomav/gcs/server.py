@@ -249,7 +249,10 @@ class GcsServer:
             build = tm.BUILDERS.get(int(p[0]))
             if build is None:
                 return mav.MAV_RESULT_DENIED
-            after.append(build(self.snap))
+            msg = build(self.snap)
+            if msg is None:  # nothing to send now (no position, no GPS)
+                return mav.MAV_RESULT_FAILED
+            after.append(msg)
             return mav.MAV_RESULT_ACCEPTED
         if cmd == mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
             after.append(tm.autopilot_version(self.snap))
@@ -425,7 +428,9 @@ class GcsServer:
 
     def _telemetry(self, link: MavEndpoint, t: float) -> None:
         for msgid in self.schedules[id(link)].due(t, TELEMETRY_PER_STEP):
-            link.send(tm.BUILDERS[msgid](self.snap))
+            msg = tm.BUILDERS[msgid](self.snap)
+            if msg is not None:  # None: nothing to say now (PX4 stops such streams)
+                link.send(msg)
 
 
 def ftp_nak(m: Any) -> Any:

@@ -35,7 +35,7 @@ DEFAULT_RATES: dict[str, dict[int, float]] = {
         mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 5.0, mav.MAVLINK_MSG_ID_GPS_RAW_INT: 1.0,
         mav.MAVLINK_MSG_ID_HOME_POSITION: 0.5, mav.MAVLINK_MSG_ID_VFR_HUD: 4.0,
         mav.MAVLINK_MSG_ID_BATTERY_STATUS: 0.5, mav.MAVLINK_MSG_ID_ATTITUDE_TARGET: 2.0,
-        mav.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
+        mav.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0, mav.MAVLINK_MSG_ID_ESTIMATOR_STATUS: 1.0,
     },
     "offboard": {
         mav.MAVLINK_MSG_ID_HEARTBEAT: 1.0, mav.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
@@ -45,7 +45,7 @@ DEFAULT_RATES: dict[str, dict[int, float]] = {
         mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 50.0, mav.MAVLINK_MSG_ID_GPS_RAW_INT: 5.0,
         mav.MAVLINK_MSG_ID_HOME_POSITION: 0.5, mav.MAVLINK_MSG_ID_VFR_HUD: 10.0,
         mav.MAVLINK_MSG_ID_BATTERY_STATUS: 0.5, mav.MAVLINK_MSG_ID_ATTITUDE_TARGET: 10.0,
-        mav.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
+        mav.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0, mav.MAVLINK_MSG_ID_ESTIMATOR_STATUS: 1.0,
     },
 }
 MAX_INTERVAL_S = 100.0
@@ -69,6 +69,11 @@ CAPABILITIES = (mav.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | mav.MAV_PROTOCOL_CAP
                 | mav.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
                 | mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2)
 MSG_ID_PROTOCOL_VERSION = 300  # not in pymavlink's common dialect (MAVLink 2 only)
+# ESTIMATOR_STATUS flags as PX4's EKF2 sets them (get_ekf_soln_status)
+EST_READY = (mav.ESTIMATOR_ATTITUDE | mav.ESTIMATOR_VELOCITY_VERT | mav.ESTIMATOR_POS_VERT_ABS)
+EST_XY = (mav.ESTIMATOR_VELOCITY_HORIZ | mav.ESTIMATOR_POS_HORIZ_REL
+          | mav.ESTIMATOR_POS_HORIZ_ABS | mav.ESTIMATOR_PRED_POS_HORIZ_REL
+          | mav.ESTIMATOR_PRED_POS_HORIZ_ABS)
 
 
 @dataclass(slots=True)
@@ -106,7 +111,7 @@ class Snapshot:
     thrust_max: float = 1.0
     load: float = 0.0  # fraction of the control period used
     battery: Battery = field(default_factory=Battery)
-    gps_fix: int = 0
+    gps_fix: int | None = 0  # of the last HIL_GPS within 1 s; None: no GPS (no GPS_RAW_INT)
 
     @property
     def ms(self) -> int:
@@ -143,7 +148,16 @@ def attitude_quaternion(s: Snapshot) -> Any:
     return mav.MAVLink_attitude_quaternion_message(s.ms, *q, p, qq, r, [0.0] * 4)
 
 
+def _xy_valid(s: Snapshot) -> bool:
+    """The estimate has a horizontal position (:mod:`fomav.estimator.validity`)."""
+    return s.commander is None or s.commander.health.nav.xy_valid
+
+
 def local_position_ned(s: Snapshot) -> Any:
+    """None (not sent) without a horizontal position: PX4's stream needs xy_valid and
+    v_xy_valid."""
+    if not _xy_valid(s):
+        return None
     st = _st(s)
     return mav.MAVLink_local_position_ned_message(s.ms, *fr.paper_to_ned(st.pos),
                                                   *fr.paper_to_ned(st.vel))
@@ -154,6 +168,9 @@ def _heading_cdeg(st: VehicleState) -> int:
 
 
 def global_position_int(s: Snapshot) -> Any:
+    """None (not sent) without a global position, as PX4's EKF2 publishes none then."""
+    if not _xy_valid(s):
+        return None
     st = _st(s)
     lat, lon, alt_rel_origin = s.geo.to_global(st.pos)
     home_z = s.commander.home[2]
@@ -166,12 +183,15 @@ def global_position_int(s: Snapshot) -> Any:
 
 
 def gps_raw_int(s: Snapshot) -> Any:
+    """None (not sent) when no HIL_GPS came for 1 s: PX4 streams it on each GPS sample."""
+    fix = s.gps_fix
+    if fix is None:
+        return None
     st = _st(s)
     lat, lon, alt = s.geo.to_global(st.pos)
     vel = math.hypot(st.vel[0], st.vel[1])
     vn, ve, _ = fr.paper_to_ned(st.vel)
     cog = sc.rad_to_cdeg_heading(math.atan2(ve, vn)) if vel > 0.2 else 65535
-    fix = s.gps_fix
     return mav.MAVLink_gps_raw_int_message(
         s.usec, fix, sc.deg_to_degE7(lat), sc.deg_to_degE7(lon), sc.m_to_mm(s.geo.alt + alt),
         30 if fix >= 3 else 65535, 50 if fix >= 3 else 65535, sc.mps_to_cmps_u16(vel), cog,
@@ -207,7 +227,7 @@ def sys_status(s: Snapshot) -> Any:
     health = SENSORS
     if not h.sensors_ok:
         health &= ~IMU_BITS
-    if not h.gps_ok:
+    if c.position_loss.invalid or not h.nav.xy_valid:  # MAVSDK: is_global_position_ok
         health &= ~mav.MAV_SYS_STATUS_SENSOR_GPS
     if not h.estimator_ready:
         health &= ~mav.MAV_SYS_STATUS_AHRS
@@ -227,6 +247,18 @@ def sys_status(s: Snapshot) -> Any:
         present, enabled | mav.MAV_SYS_STATUS_PREARM_CHECK, health,
         min(1000, int(s.load * 1000)), int(b.cell_v * b.cells * 1000), int(b.current_a * 100),
         int(b.remaining * 100), 0, 0, 0, 0, 0, 0, 0, 0, 0)
+
+
+def estimator_status(s: Snapshot) -> Any:
+    """ESTIMATOR_STATUS: EKF2's solution flags (horizontal ones only while the estimate has a
+    horizontal position, else constant-position mode) and the 1-sigma accuracies."""
+    h = s.commander.health
+    nav = h.nav
+    flags = 0
+    if h.estimator_ready:
+        flags = EST_READY | (EST_XY if nav.xy_valid else mav.ESTIMATOR_CONST_POS_MODE)
+    return mav.MAVLink_estimator_status_message(s.usec, flags, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                                                nav.eph, nav.epv)
 
 
 def battery_status(s: Snapshot) -> Any:
@@ -324,6 +356,7 @@ BUILDERS = {
     mav.MAVLINK_MSG_ID_VFR_HUD: vfr_hud, mav.MAVLINK_MSG_ID_BATTERY_STATUS: battery_status,
     mav.MAVLINK_MSG_ID_ATTITUDE_TARGET: attitude_target,
     mav.MAVLINK_MSG_ID_MISSION_CURRENT: mission_current,
+    mav.MAVLINK_MSG_ID_ESTIMATOR_STATUS: estimator_status,
     mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION: autopilot_version,
     MSG_ID_PROTOCOL_VERSION: protocol_version, mav.MAVLINK_MSG_ID_SYSTEM_TIME: system_time,
 }

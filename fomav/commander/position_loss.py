@@ -1,0 +1,123 @@
+"""PX4's position-loss failsafe: the global position check, the modes it blocks, Descend.
+
+The estimator says whether it has a horizontal position (``EKF2_NOAID_TOUT``,
+:mod:`fomav.estimator.validity`); the commander turns that into PX4's
+``global_position_invalid`` (``EstimatorChecks::checkPosVelValidity``): invalid at
+once when the estimate is, or when its ``eph`` reaches ``COM_POS_FS_EPH`` (2.5 times
+that while valid: PX4's hysteresis), valid again only after the check has passed
+for 1 s (PX4's probation). While invalid:
+
+* modes that need a position (Position, Hold, Takeoff, Mission, Return, and Offboard
+  on position setpoints) refuse to engage: TEMPORARILY_REJECTED, with PX4's
+  "Switching to AUTO_LOITER is currently not available" and the reason
+  "No valid global position estimate";
+* armed in the air in such a mode, ``COM_POS_FS_DELAY`` s after the position was
+  lost, the failsafe takes over. Without RC (``COM_RC_IN_MODE`` 4, always in fomav)
+  PX4's fallbacks for every ``COM_POSCTL_NAVL`` end in Descend: level, no
+  horizontal control, sinking at ``MPC_LAND_SPEED`` until the land detector
+  disarms; PX4 reports it as AUTO.LAND and says "Failsafe activated".
+  When the position returns the descent goes on from where the vehicle is: the
+  failsafe is not undone by itself (a mode the user picks then stands).
+
+It also says "GNSS data fusion stopped" / "started" while armed, as PX4's
+commander does when EKF2 stops and starts fusing GPS.
+"""
+
+from __future__ import annotations
+
+import math
+
+from pymavlink.dialects.v20 import common as mav
+
+from fomav.commander.modes import ON_GROUND, Mode
+from fomav.commander.port import CommanderPort
+
+PROBATION = 1.0  # s the check must pass before the position is valid again (PX4's)
+EPH_HYSTERESIS = 2.5  # PX4: a valid position fails at 2.5 COM_POS_FS_EPH
+NEEDS_POSITION = (Mode.POSCTL, Mode.LOITER, Mode.TAKEOFF, Mode.MISSION, Mode.RTL,
+                  Mode.OFFBOARD)
+NAV_STATE_NAMES = {Mode.POSCTL: "POSCTL", Mode.LOITER: "AUTO_LOITER",
+                   Mode.TAKEOFF: "AUTO_TAKEOFF", Mode.MISSION: "AUTO_MISSION",
+                   Mode.RTL: "AUTO_RTL", Mode.OFFBOARD: "OFFBOARD"}  # PX4's nav_state_names
+NO_POSITION = "No valid global position estimate"
+
+
+class PositionLoss:
+    """The global position check and the position-loss failsafe; see the module docstring."""
+
+    def __init__(self, commander: CommanderPort):
+        self.c = commander
+        self.invalid = False  # PX4's failsafe flag global_position_invalid
+        self.descending = False  # the failsafe's Descend flies, no horizontal control
+        self._seen_valid = False  # a loss counts once the position was valid
+        self._fail_t = -math.inf  # t of the last failed check
+        self._lost_at: float | None = None  # t the position was declared invalid
+        self._acted = False  # the failsafe of this loss was taken
+        self._fused = True  # GNSS fusion as said last
+
+    def update(self, t: float) -> None:
+        """One step: the check, the failsafe when due, the return of the position."""
+        nav = self.c.health.nav
+        self._say_fusion(nav.gps_fused)
+        eph_limit = float(self.c.p.value("COM_POS_FS_EPH"))
+        if eph_limit < 0:
+            eph_limit = math.inf
+        elif not self.invalid:
+            eph_limit *= EPH_HYSTERESIS
+        passed = nav.xy_valid and nav.eph < eph_limit
+        if not passed:
+            self._fail_t = t
+            if not self.invalid and self._seen_valid:
+                self.invalid, self._lost_at, self._acted = True, t, False
+        elif self.invalid and t - self._fail_t > PROBATION:
+            self._regained(t)
+        self._seen_valid = self._seen_valid or passed
+        if self.invalid and not self._acted:
+            self._failsafe(t)
+
+    def _regained(self, t: float) -> None:
+        self.invalid, self._lost_at = False, None
+        if self.descending:  # the Descend goes on, under position control from here
+            self.descending = False
+            if self.c.mode == Mode.LAND and self.c.armed and self.c.landed != ON_GROUND:
+                self.c.descend(t)
+
+    def _failsafe(self, t: float) -> None:
+        """Descend once ``COM_POS_FS_DELAY`` s after the loss, if flying a mode that needs a
+        position (a loss on the ground waits for a takeoff, which is refused)."""
+        c = self.c
+        if self._lost_at is None or t - self._lost_at < float(c.p.value("COM_POS_FS_DELAY")):
+            return
+        if not c.armed or c.landed == ON_GROUND:
+            return
+        self._acted = True
+        if c.mode not in NEEDS_POSITION and c.mode != Mode.LAND:
+            return  # an offboard attitude stream flies without a position
+        if c.mode == Mode.OFFBOARD and c.offboard_kind() == "attitude":
+            return
+        c.say("Failsafe activated: Autopilot disengaged, switching to Descend",
+              mav.MAV_SEVERITY_CRITICAL)
+        self.descending = True
+        c.descend(t)
+
+    def refuses(self, mode: Mode) -> bool:
+        """``mode`` needs a position it does not have: say so (PX4's words); True to refuse."""
+        if not self.invalid or mode not in NEEDS_POSITION:
+            return False
+        if mode == Mode.OFFBOARD and self.c.offboard_kind() == "attitude":
+            return False
+        self.c.say(f"Switching to {NAV_STATE_NAMES[mode]} is currently not available",
+                   mav.MAV_SEVERITY_CRITICAL)
+        self.c.say(NO_POSITION, mav.MAV_SEVERITY_CRITICAL)
+        return True
+
+    def _say_fusion(self, fused: bool) -> None:
+        if fused == self._fused:
+            return
+        self._fused = fused
+        if not self.c.armed:
+            return
+        if fused:
+            self.c.say("GNSS data fusion started")
+        else:
+            self.c.say("GNSS data fusion stopped", mav.MAV_SEVERITY_WARNING)

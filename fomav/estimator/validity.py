@@ -1,0 +1,64 @@
+"""Whether the estimate has a horizontal position, as PX4's EKF2 reports it.
+
+EKF2 dead-reckons on the IMU when its aiding stops, and declares the horizontal
+solution invalid ``EKF2_NOAID_TOUT`` (5 s) after the last fusion of a
+measurement that bounds the velocity drift ("Maximum inertial dead-reckoning
+time"); its ``eph`` / ``epv`` come from the covariance. fomav does the same with
+its one aiding source, the GPS: :func:`nav_status` gives the horizontal
+validity from the time of the last fix the estimator fused, and the accuracies
+from the Kalman filter's position variances.
+
+Why the time bound decides, not the covariance: the per-axis filter does not
+model the attitude error that leaks into the world acceleration during dead
+reckoning (the largest error then, docs/fc.md "GPS loss"), so its variance
+grows far slower than the real error (on the 5 s outage of
+``gps-loss-5s.yaml``: eph 0.3 m from the covariance, 1.1 m off in truth). The
+commander still applies PX4's ``COM_POS_FS_EPH`` to ``eph``, as PX4 does.
+
+Plain Python beside the compiled estimator: a few comparisons per step, on
+values the flight controller already has (:class:`fomav.fc.sources.EstimatedSource`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from fomav.estimator.estimator import GPS_STALE
+
+GPS_SEEN_US = 1_000_000  # µs: HIL_GPS older than this: no GPS (GPS_RAW_INT stops)
+
+
+@dataclass(slots=True)
+class NavStatus:
+    """The estimate's validity at one step (what ESTIMATOR_STATUS and the commander read)."""
+
+    xy_valid: bool = True  # horizontal position and velocity (EKF2's xy_valid, v_xy_valid)
+    gps_fused: bool = True  # a fix fused within GPS_STALE (EKF2's cs_gps)
+    gps_fix: int | None = 3  # fix_type of the last HIL_GPS within GPS_SEEN_US; None: no GPS
+    eph: float = 0.0  # m, 1-sigma horizontal position accuracy
+    epv: float = 0.0  # m, 1-sigma vertical
+
+
+TRUTH = NavStatus()  # flying on ground truth: always valid
+
+
+def nav_status(ready: bool, position: Any, fix_usec: int | None, gps_usec: int | None,
+               gps_fix: int, now_usec: int, noaid_us: int) -> NavStatus:
+    """The estimate's :class:`NavStatus` at ``now_usec``.
+
+    ``position``: the estimator's :class:`~fomav.estimator.position.PositionFilter`;
+    ``fix_usec``: time of the last fix it fused (None: none yet); ``gps_usec`` and
+    ``gps_fix``: time and fix type of the last HIL_GPS; ``noaid_us``: ``EKF2_NOAID_TOUT``.
+    """
+    fused_age = math.inf if fix_usec is None else now_usec - fix_usec
+    x, y, z = position.axes
+    return NavStatus(
+        xy_valid=ready and fused_age <= noaid_us,
+        gps_fused=fused_age <= GPS_STALE * 1e6,
+        gps_fix=gps_fix if gps_usec is not None and now_usec - gps_usec <= GPS_SEEN_US
+        else None,
+        eph=math.sqrt(max(x.P00 + y.P00, 0.0)),
+        epv=math.sqrt(max(z.P00, 0.0)),
+    )

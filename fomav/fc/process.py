@@ -42,8 +42,10 @@ from fomav.fc.record import FcRecorder
 from fomav.fc.sources import EstimatedSource, Home, TruthSource, truth_pose
 from fomav.gcs.attach import FcGcs, GcsOptions
 from fomav.link.udp import Address, SimLink
+from fomav.params.scenario import apply_params
 from fomav.scenario.mission import MissionStart
 from fomav.scenario.schema import Scenario
+from fomav.scenario.validate import Ctx
 from mavshared import failure as fl
 from mavshared import frames as fr
 from mavshared.codec import (
@@ -152,6 +154,10 @@ class FlightController:
                          *controller_choice(sc, opts.controller, opts.gains), self.airframe,
                          self.dt, h, sc.reference if sc else None, opts.quiet)
         self.program = self.gcs.commander
+        if sc is not None and sc.params:  # the scenario's autopilot parameters, before t = 0
+            where = Ctx(sc.source, sc.marks)
+            apply_params(self.gcs.params, sc.params,
+                         lambda name, why: where.error(("params", name), why))
         if sc is not None and sc.reference is not None and sc.ground \
                 and sc.initial_state.position[2] <= GROUND_START_Z:
             self.program.start_on_ground()  # armed at pre-arm; ground hold (docs/fc.md)

@@ -148,6 +148,7 @@ class Scenario:
     sensors: dict[str, Any] = field(default_factory=dict)
     link_faults: list[dict[str, Any]] = field(default_factory=list)
     sweep: SweepSpec | None = None
+    params: dict[str, float] = field(default_factory=dict)  # autopilot parameters (FC)
     marks: dict[Any, int] = field(default_factory=dict, compare=False, repr=False)
 
     @property
@@ -344,6 +345,35 @@ def _sensors(ctx: Ctx, value: Any, path: KeyPath, _: dict) -> dict[str, Any]:
     return value
 
 
+def _params(ctx: Ctx, value: Any, path: KeyPath, _: dict) -> dict[str, float]:
+    """``NAME: value`` autopilot parameters; checked against the table in
+    :func:`_check_params` (fomav/params/scenario.py)."""
+    if value is None:
+        return {}
+    spec = mapping(ctx, value, path, value.keys() if isinstance(value, dict) else ())
+    out: dict[str, float] = {}
+    for name, v in spec.items():
+        if not isinstance(name, str):
+            raise ctx.error(path + (str(name),), "must be a parameter name")
+        out[name] = number(ctx, v, path + (name,), expr=False)
+    return out
+
+
+def _check_params(ctx: Ctx, kwargs: dict[str, Any]) -> None:
+    """``params`` names and ranges against the parameter table of the scenario's controller
+    (a user controller's ``USR_`` gains are the FC's to check)."""
+    from fomav.control import BUILTIN, controller_class, resolve_gains
+    from fomav.params.scenario import check_params
+    from fomav.params.table import build_store, builtin_trees
+
+    name = kwargs.get("controller", ControllerSpec()).name
+    builtin = name if name in BUILTIN else "foritsm"
+    store = build_store(builtin_trees(builtin, resolve_gains(controller_class(builtin), None)),
+                        float(kwargs.get("rates", Rates()).control))
+    check_params(store, kwargs["params"], lambda n, why: ctx.error(("params", n), why),
+                 skip_user=name not in BUILTIN)
+
+
 def _text(ctx: Ctx, value: Any, path: KeyPath, _: dict) -> str:
     if not isinstance(value, str):
         raise ctx.error(path, "must be a string")
@@ -372,6 +402,7 @@ SECTIONS: dict[str, SectionParser] = {
     "sensors": _sensors,
     "link_faults": _typed_list,
     "sweep": _sweep,
+    "params": _params,
 }
 REQUIRED = ("name", "duration")
 
@@ -426,6 +457,8 @@ def parse_scenario(data: Any, ctx: Ctx) -> Scenario:
     for key, value in top.items():
         kwargs[key] = SECTIONS[key](ctx, value, (key,), kwargs)
     _cross_checks(ctx, top, kwargs)
+    if kwargs.get("params"):
+        _check_params(ctx, kwargs)
     return Scenario(source=ctx.source, marks=dict(ctx.marks), **kwargs)
 
 

@@ -11,11 +11,14 @@ for 1 s (PX4's probation). While invalid:
   on position setpoints) refuse to engage: TEMPORARILY_REJECTED, with PX4's
   "Switching to AUTO_LOITER is currently not available" and the reason
   "No valid global position estimate";
-* armed in the air in such a mode, ``COM_POS_FS_DELAY`` s after the position was
-  lost, the failsafe takes over. Without RC (``COM_RC_IN_MODE`` 4, always in fomav)
-  PX4's fallbacks for every ``COM_POSCTL_NAVL`` end in Descend: level, no
-  horizontal control, sinking at ``MPC_LAND_SPEED`` until the land detector
-  disarms; PX4 reports it as AUTO.LAND and says "Failsafe activated".
+* armed in the air in such a mode, once the check has failed for ``COM_POS_FS_DELAY``
+  s in a row (the parameter's meaning: "the position checks need to be failed"; the
+  probation after it passes again does not count), the failsafe takes over. Without
+  RC (``COM_RC_IN_MODE`` 4, always in fomav) PX4's fallbacks for every
+  ``COM_POSCTL_NAVL`` end in Descend: level, no horizontal control, sinking at
+  ``MPC_LAND_SPEED`` until the land detector disarms; PX4 reports it as AUTO.LAND
+  and says "Failsafe activated". A landing asked for while the position is invalid
+  flies the same way (PX4's Land cannot run then: Descend).
   When the position returns the descent goes on from where the vehicle is: the
   failsafe is not undone by itself (a mode the user picks then stands).
 
@@ -48,10 +51,9 @@ class PositionLoss:
     def __init__(self, commander: CommanderPort):
         self.c = commander
         self.invalid = False  # PX4's failsafe flag global_position_invalid
-        self.descending = False  # the failsafe's Descend flies, no horizontal control
         self._seen_valid = False  # a loss counts once the position was valid
         self._fail_t = -math.inf  # t of the last failed check
-        self._lost_at: float | None = None  # t the position was declared invalid
+        self._failing_since: float | None = None  # t the check began failing (None: passes)
         self._acted = False  # the failsafe of this loss was taken
         self._fused = True  # GNSS fusion as said last
 
@@ -67,26 +69,35 @@ class PositionLoss:
         passed = nav.xy_valid and nav.eph < eph_limit
         if not passed:
             self._fail_t = t
+            if self._failing_since is None:
+                self._failing_since = t
             if not self.invalid and self._seen_valid:
-                self.invalid, self._lost_at, self._acted = True, t, False
-        elif self.invalid and t - self._fail_t > PROBATION:
-            self._regained(t)
+                self.invalid, self._acted = True, False
+        else:
+            self._failing_since = None
+            if self.invalid and t - self._fail_t > PROBATION:
+                self._regained(t)
         self._seen_valid = self._seen_valid or passed
         if self.invalid and not self._acted:
             self._failsafe(t)
 
+    @property
+    def descending(self) -> bool:
+        """Landing without a position: PX4's Descend (no horizontal control)."""
+        return self.invalid and self.c.mode == Mode.LAND
+
     def _regained(self, t: float) -> None:
-        self.invalid, self._lost_at = False, None
-        if self.descending:  # the Descend goes on, under position control from here
-            self.descending = False
-            if self.c.mode == Mode.LAND and self.c.armed and self.c.landed != ON_GROUND:
-                self.c.descend(t)
+        c = self.c
+        if self.descending and c.armed and c.landed != ON_GROUND:
+            c.descend(t)  # the descent goes on, under position control from here
+        self.invalid = False
 
     def _failsafe(self, t: float) -> None:
-        """Descend once ``COM_POS_FS_DELAY`` s after the loss, if flying a mode that needs a
-        position (a loss on the ground waits for a takeoff, which is refused)."""
+        """Descend once the check has failed ``COM_POS_FS_DELAY`` s in a row, if flying a mode
+        that needs a position (a loss on the ground waits for a takeoff, which is refused)."""
         c = self.c
-        if self._lost_at is None or t - self._lost_at < float(c.p.value("COM_POS_FS_DELAY")):
+        since = self._failing_since
+        if since is None or t - since < float(c.p.value("COM_POS_FS_DELAY")):
             return
         if not c.armed or c.landed == ON_GROUND:
             return
@@ -97,7 +108,6 @@ class PositionLoss:
             return
         c.say("Failsafe activated: Autopilot disengaged, switching to Descend",
               mav.MAV_SEVERITY_CRITICAL)
-        self.descending = True
         c.descend(t)
 
     def refuses(self, mode: Mode) -> bool:

@@ -8,12 +8,15 @@ its one aiding source, the GPS: :func:`nav_status` gives the horizontal
 validity from the time of the last fix the estimator fused, and the accuracies
 from the Kalman filter's position variances.
 
-Why the time bound decides, not the covariance: the per-axis filter does not
-model the attitude error that leaks into the world acceleration during dead
-reckoning (the largest error then, docs/fc.md "GPS loss"), so its variance
-grows far slower than the real error (on the 5 s outage of
-``gps-loss-5s.yaml``: eph 0.3 m from the covariance, 1.1 m off in truth). The
-commander still applies PX4's ``COM_POS_FS_EPH`` to ``eph``, as PX4 does.
+Both bounds apply, as in PX4: the time bound here (EKF2's), the covariance in
+the commander (``COM_POS_FS_EPH``, :mod:`fomav.commander.position_loss`). With
+PX4's defaults the time bound decides: dead reckoning from a settled hover, eph
+grows 0.10 m -> 1.4 m in 5 s (on ``gps-loss-5s.yaml``'s helix the estimate is
+1.1 m off by then), 4.8 m in 10 s, and reaches the 12.5 m of 2.5 x
+``COM_POS_FS_EPH`` only after 16.4 s, past ``EKF2_NOAID_TOUT``'s 10 s maximum.
+A time bound also does not trust the filter's model of its own drift, which
+leaves out the attitude error leaking into the world acceleration (docs/fc.md,
+"GPS loss").
 
 Plain Python beside the compiled estimator: a few comparisons per step, on
 values the flight controller already has (:class:`fomav.fc.sources.EstimatedSource`).

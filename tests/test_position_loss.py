@@ -78,6 +78,8 @@ def test_loss_then_descend_after_com_pos_fs_delay_level_and_not_undone() -> None
     _step(c, 10.0, LOST)
     assert c.position_loss.invalid and c.mode == Mode.LOITER  # invalid at once
     assert "GNSS data fusion stopped" in _texts(c)
+    assert [text for _, text in c.notes] == [  # for the flight log, not the link
+        "Global position invalid: no aiding for EKF2_NOAID_TOUT"]
     _step(c, 10.98, LOST)
     assert c.mode == Mode.LOITER  # COM_POS_FS_DELAY (1 s) not reached
     ref = _step(c, 11.0, LOST)
@@ -94,6 +96,7 @@ def test_loss_then_descend_after_com_pos_fs_delay_level_and_not_undone() -> None
     assert c.position_loss.invalid
     ref = _step(c, 13.2, GOOD, pos=(1.3, 0.0, 1.7))
     assert not c.position_loss.invalid and c.mode == Mode.LAND  # not undone by itself
+    assert c.notes[-1][1] == "Global position valid again (checks passed for 1 s)"
     assert ref.pos[:2] == (1.3, 0.0)  # the descent goes on from here, under control
     ref = _step(c, 14.0, GOOD, pos=(1.4, 0.1, 1.5))
     assert ref.pos[:2] == (1.3, 0.0)
@@ -124,6 +127,7 @@ def test_com_pos_fs_eph_with_pxs_hysteresis() -> None:
     assert not c.position_loss.invalid
     _step(c, 10.1, NavStatus(eph=12.6))
     assert c.position_loss.invalid
+    assert c.notes[-1][1] == "Global position invalid: eph 12.6 m >= 12.5 m (COM_POS_FS_EPH)"
     _step(c, 10.2, NavStatus(eph=5.1))  # invalid: must pass COM_POS_FS_EPH itself
     _step(c, 11.5, NavStatus(eph=5.1))
     assert c.position_loss.invalid
@@ -183,6 +187,8 @@ def test_shipped_failsafe_scenario_descends_and_params_switch_it_off(tmp_path) -
               open_log(tmp_path / "on" / "flight.mcap").decoded(["/events"])]
     fs = [t for t, m in events if "switching to Descend" in m]
     assert len(fs) == 1 and fs[0] == pytest.approx(15.9, abs=0.01)
+    lost = [t for t, m in events if m.startswith("Global position invalid: no aiding")]
+    assert len(lost) == 1 and fs[0] - lost[0] == pytest.approx(1.0, abs=0.01)
     assert any(m == "Disarmed by landing" for _, m in events)
     off = tmp_path / "off.yaml"
     text = src.read_text().replace("duration: 35", "duration: 40").replace(
@@ -197,6 +203,26 @@ def test_shipped_failsafe_scenario_descends_and_params_switch_it_off(tmp_path) -
     params = [o for _, t, o in log.decoded(["/fc/params"]) if o.get("name") ==
               "COM_POS_FS_DELAY"]
     assert params[-1]["value"] == 100  # set before the first step
+
+
+@pytest.mark.sitl
+def test_gps_loss_5s_is_at_the_edge_of_ekf2_noaid_tout_and_no_failsafe(tmp_path) -> None:
+    """scenarios/gps-loss-5s.yaml: the last fix before the outage is at 9.9 s, the next at
+    15.0 s: the position is invalid for its last 0.1 s only, the check fails that long (not
+    COM_POS_FS_DELAY), the helix flies on."""
+    short = tmp_path / "g.yaml"
+    text = (ROOT / "scenarios" / "gps-loss-5s.yaml").read_text()
+    short.write_text(text.replace("duration: 25", "duration: 17").replace(
+        "vehicle: vehicles/", f"vehicle: {ROOT}/scenarios/vehicles/"))
+    r = _run(short, tmp_path)
+    assert r.returncode == 0, r.stderr[-2000:]
+    events = [(t * 1e-9, o["message"]) for _, t, o in
+              open_log(tmp_path / "flight.mcap").decoded(["/events"])]
+    lost = [t for t, m in events if m.startswith("Global position invalid")]
+    back = [t for t, m in events if m.startswith("Global position valid again")]
+    assert lost == [pytest.approx(14.902, abs=0.003)]  # 5 s after the fix of 9.9 s
+    assert back == [pytest.approx(16.0, abs=0.01)]  # fix at 15.0 s, then the 1 s probation
+    assert not any("Failsafe" in m for _, m in events)
 
 
 @pytest.mark.parametrize(("entry", "needle"), [

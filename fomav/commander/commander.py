@@ -95,6 +95,7 @@ class Commander:
         self.landed = IN_AIR if external is not None else ON_GROUND
         self.health = Health()
         self.events: deque[tuple[int, str]] = deque(maxlen=64)
+        self.notes: deque[tuple[int, str]] = deque(maxlen=64)  # for the flight log only
         self.reset_pending = False  # the FC resets the control stack when flight begins
         self.ground_start = False  # a scenario reference flown from the ground (start_on_ground)
         self._spool = False  # on the ground, thrust not yet at hover: ground_hold
@@ -145,6 +146,11 @@ class Commander:
     def say(self, text: str, severity: int = mav.MAV_SEVERITY_INFO) -> None:
         """Queue an event for STATUSTEXT."""
         self.events.append((severity, text))
+
+    def note(self, text: str, severity: int = mav.MAV_SEVERITY_INFO) -> None:
+        """Queue an event for the flight log only, where PX4 says nothing on the link (its
+        events' ``LogInternal`` level)."""
+        self.notes.append((severity, text))
 
     # --- per step ------------------------------------------------------------------
 

@@ -23,7 +23,9 @@ for 1 s (PX4's probation). While invalid:
   failsafe is not undone by itself (a mode the user picks then stands).
 
 It also says "GNSS data fusion stopped" / "started" while armed, as PX4's
-commander does when EKF2 stops and starts fusing GPS.
+commander does when EKF2 stops and starts fusing GPS. The check's own transitions
+("Global position invalid: ...", "... valid again") go to the flight log only
+(:meth:`Commander.note`): PX4 sends nothing on the link for them.
 """
 
 from __future__ import annotations
@@ -73,6 +75,7 @@ class PositionLoss:
                 self._failing_since = t
             if not self.invalid and self._seen_valid:
                 self.invalid, self._acted = True, False
+                self._note_lost(nav.xy_valid, nav.eph, eph_limit)
         else:
             self._failing_since = None
             if self.invalid and t - self._fail_t > PROBATION:
@@ -91,6 +94,15 @@ class PositionLoss:
         if self.descending and c.armed and c.landed != ON_GROUND:
             c.descend(t)  # the descent goes on, under position control from here
         self.invalid = False
+        c.note("Global position valid again (checks passed for 1 s)")
+
+    def _note_lost(self, xy_valid: bool, eph: float, limit: float) -> None:
+        """The flight log's event for the loss (PX4 says nothing on the link here)."""
+        if xy_valid:
+            why = f"eph {eph:.1f} m >= {limit:.1f} m (COM_POS_FS_EPH)"
+        else:
+            why = "no aiding for EKF2_NOAID_TOUT"
+        self.c.note(f"Global position invalid: {why}", mav.MAV_SEVERITY_WARNING)
 
     def _failsafe(self, t: float) -> None:
         """Descend once the check has failed ``COM_POS_FS_DELAY`` s in a row, if flying a mode

@@ -10,8 +10,8 @@ of a fixed flight program. Per control step the FC calls
    target is handed to the stack; it returns the reference;
 2. the controller runs (unless :attr:`idle`);
 3. :meth:`FcGcs.after` with the command: the GCS links are serviced (bounded
-   receive, telemetry on the simulated clock); the commander's events go to
-   :attr:`FcGcs.event_hook` (the flight log's ``/events``) and the failures it
+   receive, telemetry on the simulated clock); the commander's events (and its
+   log-only notes) go to :attr:`FcGcs.event_hook` (the flight log's ``/events``) and the failures it
    accepted (MAV_CMD_INJECT_FAILURE) to :attr:`FcGcs.forward_failure` (the sim link).
 
 Parameter sets are logged: one line on stdout and :attr:`param_log`; a
@@ -162,6 +162,8 @@ class FcGcs:
             while c.events:
                 self._event(*c.events.popleft())
             c.reached.clear()
+        while c.notes:
+            self._event(*c.notes.popleft())
         out, forward = c.failures.outbox, self.forward_failure
         while out:
             f = out.popleft()

@@ -3,7 +3,8 @@
 Heartbeat and vehicle detected, every parameter received (MAVProxy tries MAVLink FTP
 first; the NAK sends it to the parameter protocol), a parameter set and read back, a mode
 change, arm, ``takeoff 2`` (climbs to MIS_TAKEOFF_ALT, as on PX4), land (and the
-auto-disarm after it). Bounded; everything is stopped.
+auto-disarm after it); and a GPS failure injected as PX4 SITL users do it from MAVProxy.
+Bounded; everything is stopped.
 
 Two MAVProxy facts shape the commands: its ``mode NAME`` fails for PX4 autopilots
 (``mavutil.set_mode_px4`` is handed the ``px4_map`` tuple: "required argument is not a
@@ -27,9 +28,11 @@ import time
 from pathlib import Path
 
 import pytest
+from pymavlink.dialects.v20 import common as mavlink
 from test_gcs_support import connect, sitl, wait
 
 from fomav.control import controller_class, resolve_gains
+from fomav.log import open_log
 from fomav.params.table import build_store, builtin_trees
 
 MAVPROXY = shutil.which("mavproxy.py", path=str(Path(sys.executable).parent)) or \
@@ -97,6 +100,20 @@ def _climb(m, timeout: float = 30.0) -> list[float]:
     raise AssertionError(f"no climb to 2.5 m: {heights[-5:]}")
 
 
+def _param_set(mp: Proxy, name: str, value: float) -> None:
+    """``param set``, then ``param show`` until the echo (PARAM_VALUE) has updated
+    MAVProxy's table."""
+    mp.send(f"param set {name} {value}")
+    end = time.monotonic() + 10.0
+    while True:
+        mp.send(f"param show {name}")
+        got = float(mp.expect(rf"{name}\s+([-\d.e]+)\s*$").group(1))
+        if abs(got - value) < 1e-6 or time.monotonic() > end:
+            break
+        time.sleep(0.1)
+    assert abs(got - value) < 1e-6, (name, got)
+
+
 def test_mavproxy_flies_the_sitl_pair(tmp_path) -> None:
     tree = resolve_gains(controller_class("foritsm"), None)
     n_params = len(build_store(builtin_trees("foritsm", tree), 250.0))
@@ -107,15 +124,7 @@ def test_mavproxy_flies_the_sitl_pair(tmp_path) -> None:
             mp.expect(r"Detected vehicle 1:1 on link 0")
             got = int(mp.expect(r"Received (\d+) parameters", 30).group(1))
             assert got == n_params
-            mp.send("param set FOR_X_K1 0.75")
-            end = time.monotonic() + 10.0
-            while True:  # until the echo (PARAM_VALUE) has updated MAVProxy's table
-                mp.send("param show FOR_X_K1")
-                value = float(mp.expect(r"FOR_X_K1\s+([-\d.e]+)\s*$").group(1))
-                if abs(value - 0.75) < 1e-6 or time.monotonic() > end:
-                    break
-                time.sleep(0.1)
-            assert abs(value - 0.75) < 1e-6
+            _param_set(mp, "FOR_X_K1", 0.75)
             mp.send("long DO_SET_MODE 1 3 0")  # POSCTL
             mp.expect(r"DO_SET_MODE: ACCEPTED")
             mp.expect(r"POSCTL>")
@@ -137,3 +146,51 @@ def test_mavproxy_flies_the_sitl_pair(tmp_path) -> None:
         finally:
             mp.close()
             watch.close()
+
+
+def test_mavproxy_injects_a_gps_failure_as_on_px4_sitl(tmp_path) -> None:
+    """PX4 SITL's MAVProxy usage: ``param set SYS_FAILURE_EN 1``, then
+    ``long INJECT_FAILURE unit type instance`` (MAV_CMD_INJECT_FAILURE; MAVProxy has no
+    failure command of its own). GPS off in hover: the position-loss failsafe descends and
+    the vehicle disarms by itself; GPS ok is accepted after it."""
+    log = tmp_path / "flight.mcap"
+    with sitl(realtime=True, rate=250, log=log) as s:
+        mp = Proxy(s.gcs_port, tmp_path)
+        watch = connect(s.offboard_port)
+        try:
+            mp.expect(r"Detected vehicle 1:1 on link 0")
+            mp.expect(r"Received \d+ parameters", 30)
+            mp.send("long INJECT_FAILURE 4 1 0")  # GPS off while disabled (PX4's default)
+            mp.expect(r"INJECT_FAILURE: DENIED")
+            _param_set(mp, "SYS_FAILURE_EN", 1)
+            mp.send("long INJECT_FAILURE 4 3 0")  # GPS garbage: not in the catalogue
+            mp.expect(r"INJECT_FAILURE: UNSUPPORTED")
+            mp.send("long DO_SET_MODE 1 4 3")  # Hold
+            mp.expect(r"DO_SET_MODE: ACCEPTED")
+            mp.send("arm throttle")
+            mp.expect(r"ARMED")
+            mp.send("long NAV_TAKEOFF 0 0 0 nan nan nan nan")
+            mp.expect(r"NAV_TAKEOFF: ACCEPTED")
+            mp.expect(r"Mode LOITER", 30)  # at MIS_TAKEOFF_ALT, holding
+            mp.send("long INJECT_FAILURE 4 1 0")
+            mp.expect(r"INJECT_FAILURE: ACCEPTED")
+            mp.expect(r"GNSS data fusion stopped", 5)
+            mp.expect(r"Failsafe activated: Autopilot disengaged, switching to Descend", 10)
+            mp.expect(r"Mode LAND")
+            mp.expect(r"Landing detected", 40)
+            mp.expect(r"DISARMED", 20)
+            mp.send("long INJECT_FAILURE 4 0 0")  # GPS ok
+            mp.expect(r"INJECT_FAILURE: ACCEPTED")
+            wait(watch, "SYS_STATUS", 10, lambda st: st.onboard_control_sensors_health
+                 & mavlink.MAV_SYS_STATUS_SENSOR_GPS)  # the position is back (disarmed: silent)
+        finally:
+            mp.close()
+            watch.close()
+    events = [(o["name"], o["message"]) for _, _, o in open_log(log).decoded(["/events"])]
+    assert [m for n, m in events if n == "fc" and m.startswith("CMD_INJECT")] == [
+        "CMD_INJECT_FAILURE, gps off (instance all): sent to the simulator",
+        "CMD_INJECT_FAILURE, gps ok (instance all): sent to the simulator"]
+    assert sum(n == "sim" and "ACCEPTED" in m for n, m in events) == 2
+    assert ("commander", "Global position invalid: no aiding for EKF2_NOAID_TOUT") in events
+    assert ("commander", "Disarmed by landing") in events
+    assert ("commander", "Global position valid again (checks passed for 1 s)") in events

@@ -6,6 +6,7 @@ flight log, a mode that needs a position refused while the GPS is off.
 from __future__ import annotations
 
 import math
+import time
 
 import pytest
 from pymavlink.dialects.v20 import common as mav
@@ -30,6 +31,24 @@ def _hover_ok(m, alt: float = 1.5) -> None:
     assert hb.custom_mode == (4 << 16 | 3 << 24) and hb.base_mode & 128  # AUTO.LOITER, armed
     est = wait(m, "ESTIMATOR_STATUS", 10)
     assert est.flags & mav.ESTIMATOR_POS_HORIZ_ABS
+
+
+def _position_streams_stopped(m, wall: float = 1.5) -> None:
+    """No GLOBAL_POSITION_INT or LOCAL_POSITION_NED stamped after the next ATTITUDE, no
+    GPS_RAW_INT at all, while ATTITUDE goes on (PX4: no position published, no GPS
+    samples)."""
+    t0 = wait(m, "ATTITUDE", 10).time_boot_ms
+    kinds = ["GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "GPS_RAW_INT", "ATTITUDE"]
+    end, late, attitude = time.monotonic() + wall, [], 0
+    while time.monotonic() < end:
+        msg = m.recv_match(type=kinds, blocking=True, timeout=0.1)
+        if msg is None:
+            continue
+        if msg.get_type() == "ATTITUDE":
+            attitude += 1
+        elif getattr(msg, "time_boot_ms", None) is None or msg.time_boot_ms > t0:
+            late.append(msg.get_type())
+    assert attitude > 5 and not late, (attitude, late)
 
 
 def test_bad_failure_commands_get_pxs_acks_and_the_flight_goes_on(tmp_path) -> None:
@@ -61,6 +80,7 @@ def test_bad_failure_commands_get_pxs_acks_and_the_flight_goes_on(tmp_path) -> N
         wait(m, "ESTIMATOR_STATUS", 30, lambda e: e.flags & mav.ESTIMATOR_CONST_POS_MODE)
         wait(m, "SYS_STATUS", 10,
              lambda st: not st.onboard_control_sensors_health & mav.MAV_SYS_STATUS_SENSOR_GPS)
+        _position_streams_stopped(m)
         assert command(m, mav.MAV_CMD_DO_SET_MODE, 1, 3, 0) == REJECTED  # Position
         wait(m, "STATUSTEXT", 5, lambda t: t.text == "No valid global position estimate")
         assert command(m, mav.MAV_CMD_NAV_RETURN_TO_LAUNCH) == REJECTED

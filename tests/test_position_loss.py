@@ -225,6 +225,20 @@ def test_gps_loss_5s_is_at_the_edge_of_ekf2_noaid_tout_and_no_failsafe(tmp_path)
     assert not any("Failsafe" in m for _, m in events)
 
 
+def test_params_in_process_are_one_warning_line(tmp_path) -> None:
+    path = tmp_path / "s.yaml"
+    path.write_text("name: x\nduration: 0.2\nreference: {type: hover, position: [0, 0, 1]}\n"
+                    "params: {COM_POS_FS_DELAY: 100}\n"
+                    f"vehicle: {ROOT}/scenarios/vehicles/paper-quad.yaml\n")
+    r = subprocess.run([sys.executable, "-m", "fomav", "scenario", "run", str(path),
+                        "--in-process", "--no-plots", "--out", str(tmp_path / "run")],
+                       cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    warn = [line for line in r.stderr.splitlines() if "warning" in line]
+    assert warn == [f"fomav: warning: {path}: params act only in the SITL pair; the "
+                    "in-process loop ignores them"]
+
+
 @pytest.mark.parametrize(("entry", "needle"), [
     ("NOPE: 1", "key 'params.NOPE': unknown parameter"),
     ("COM_POS_FS_DELAY: 0", "key 'params.COM_POS_FS_DELAY': 0 is out of range [1, 100]"),

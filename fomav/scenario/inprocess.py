@@ -55,6 +55,9 @@ def sim_inputs(scenario: Scenario) -> tuple[VehicleParams, DisturbanceSet]:
     if world.sitl_only:  # docs/scenarios.md: the in-process loop has ideal sensors, no link
         print(f"fomav: warning: {scenario.source}: {' and '.join(world.sitl_only)} act only in "
               "the SITL pair; the in-process loop ignores them", file=sys.stderr)
+    if scenario.params:  # autopilot parameters: the FC's commander reads them
+        print(f"fomav: warning: {scenario.source}: params act only in the SITL pair; the "
+              "in-process loop ignores them", file=sys.stderr)
     return world.params, world.disturbances
 
 

@@ -2,6 +2,10 @@
 # dead-reckons on the IMU and the barometer, then recovers. Sensor faults act on
 # the simulated sensors, so this one means something through the SITL pair only
 # (the in-process loop flies on ideal sensors and says so).
+# Position validity (docs/gcs.md, "Position loss"): the last fix before the outage
+# is at 9.9 s, the next at 15.0 s, so the estimate passes EKF2_NOAID_TOUT (5 s) for
+# the last 0.1 s only; the check fails that long, less than COM_POS_FS_DELAY (1 s):
+# no failsafe, the helix flies on. A longer outage descends (gps-loss-failsafe.yaml).
 name: gps-loss-5s
 description: >-
   Paper helix with HIL_GPS reporting no fix from 10 s to 15 s.

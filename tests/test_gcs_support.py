@@ -80,6 +80,19 @@ def wait(m: Any, kind: str | list[str], timeout: float = 10.0, cond: Any = None)
     raise AssertionError(f"no {kind} within {timeout} s")
 
 
+def until(fn: Any, timeout: float, what: str, period: float = 0.1) -> Any:
+    """``fn()``'s first true value, polled every ``period`` wall seconds (a client's state:
+    MAVSDK telemetry); AssertionError naming ``what`` after ``timeout``."""
+    end = time.monotonic() + timeout
+    last = None
+    while time.monotonic() < end:
+        last = fn()
+        if last:
+            return last
+        time.sleep(period)
+    raise AssertionError(f"{what} within {timeout} s (last {last!r})")
+
+
 def command(m: Any, cmd: int, *params: float, timeout: float = 5.0) -> int:
     """COMMAND_LONG to the autopilot; the result of its COMMAND_ACK."""
     p = [*params, *([0.0] * (7 - len(params)))]

@@ -18,22 +18,13 @@ from mavsdk.plugins.action import Action  # noqa: E402
 from mavsdk.plugins.offboard import Attitude, Offboard  # noqa: E402
 from mavsdk.plugins.param import Param  # noqa: E402
 from mavsdk.plugins.telemetry import FlightMode, Telemetry  # noqa: E402
-from test_gcs_support import sitl  # noqa: E402
+from test_gcs_support import sitl, until  # noqa: E402
 
 from fomav.control.airframe import load_airframe  # noqa: E402
 
 pytestmark = [pytest.mark.gcs, pytest.mark.realtime]
 
 
-def _until(fn, timeout: float, what: str, period: float = 0.1):
-    end = time.monotonic() + timeout
-    last = None
-    while time.monotonic() < end:
-        last = fn()
-        if last:
-            return last
-        time.sleep(period)
-    raise AssertionError(f"{what} within {timeout} s (last {last!r})")
 
 
 def test_mavsdk_flies_the_sitl_pair() -> None:
@@ -47,7 +38,7 @@ def test_mavsdk_flies_the_sitl_pair() -> None:
             assert system is not None, "no autopilot discovered"
             tel, action, param = Telemetry(system), Action(system), Param(system)
             off = Offboard(system)
-            _until(lambda: tel.health().is_armable, 30, "armable")
+            until(lambda: tel.health().is_armable, 30, "armable")
             h = tel.health()
             assert h.is_gyrometer_calibration_ok and h.is_accelerometer_calibration_ok
             assert h.is_global_position_ok and h.is_home_position_ok
@@ -62,15 +53,15 @@ def test_mavsdk_flies_the_sitl_pair() -> None:
             assert abs(param.get_param_float("FOR_Z_K1") - 2.2) < 1e-6
             action.set_takeoff_altitude(2.0)  # MIS_TAKEOFF_ALT, used by NAV_TAKEOFF's NaN
             action.arm()
-            _until(tel.armed, 5, "armed")
+            until(tel.armed, 5, "armed")
             action.takeoff()
-            _until(lambda: tel.position().relative_altitude_m > 1.5, 30, "1.5 m")
-            _until(tel.in_air, 5, "in air")
-            _until(lambda: tel.flight_mode() == FlightMode.HOLD, 20, "hold after takeoff")
+            until(lambda: tel.position().relative_altitude_m > 1.5, 30, "1.5 m")
+            until(tel.in_air, 5, "in air")
+            until(lambda: tel.flight_mode() == FlightMode.HOLD, 20, "hold after takeoff")
             z0 = tel.position().relative_altitude_m
             off.set_attitude(Attitude(0.0, 0.0, 0.0, hover))
             off.start()
-            assert tel.flight_mode() == FlightMode.OFFBOARD or _until(
+            assert tel.flight_mode() == FlightMode.OFFBOARD or until(
                 lambda: tel.flight_mode() == FlightMode.OFFBOARD, 3, "offboard")
             t_end = time.monotonic() + 4.0
             rolls = []
@@ -84,7 +75,7 @@ def test_mavsdk_flies_the_sitl_pair() -> None:
             assert z1 > 0.8, (z0, z1)
             off.stop()
             action.land()
-            _until(lambda: not tel.in_air(), 40, "landed")
-            _until(lambda: not tel.armed(), 20, "auto-disarmed")
+            until(lambda: not tel.in_air(), 40, "landed")
+            until(lambda: not tel.armed(), 20, "auto-disarmed")
         finally:
             sdk.destroy()

@@ -29,7 +29,7 @@ from mavsdk.plugins.failure import (  # noqa: E402
 )
 from mavsdk.plugins.param import Param  # noqa: E402
 from mavsdk.plugins.telemetry import FlightMode, Telemetry  # noqa: E402
-from test_gcs_support import sitl  # noqa: E402
+from test_gcs_support import sitl, until  # noqa: E402
 
 from fomav.log import open_log  # noqa: E402
 
@@ -38,15 +38,6 @@ pytestmark = [pytest.mark.gcs, pytest.mark.realtime]
 NOAID_TOUT = 5.0  # s, EKF2_NOAID_TOUT's default
 
 
-def _until(fn, timeout: float, what: str, period: float = 0.05):
-    end = time.monotonic() + timeout
-    last = None
-    while time.monotonic() < end:
-        last = fn()
-        if last:
-            return last
-        time.sleep(period)
-    raise AssertionError(f"{what} within {timeout} s (last {last!r})")
 
 
 def _fly(s, log: Path):
@@ -56,7 +47,7 @@ def _fly(s, log: Path):
     system = sdk.first_autopilot(20.0)
     assert system is not None, "no autopilot discovered"
     tel, action, param = Telemetry(system), Action(system), Param(system)
-    _until(lambda: tel.health().is_armable, 30, "armable")
+    until(lambda: tel.health().is_armable, 30, "armable")
     assert param.get_param_int("SYS_FAILURE_EN") == 0  # PX4's default: disabled
     with pytest.raises(FailureError) as refused:
         Failure(system).inject(FailureUnit.SENSOR_GPS, FailureType.OFF, 0)
@@ -67,8 +58,8 @@ def _fly(s, log: Path):
     action.set_takeoff_altitude(2.0)
     action.arm()
     action.takeoff()
-    _until(lambda: tel.position().relative_altitude_m > 1.7, 30, "1.7 m")
-    _until(lambda: tel.flight_mode() == FlightMode.HOLD, 20, "hold after takeoff")
+    until(lambda: tel.position().relative_altitude_m > 1.7, 30, "1.7 m")
+    until(lambda: tel.flight_mode() == FlightMode.HOLD, 20, "hold after takeoff")
     return sdk, tel, failure
 
 
@@ -88,16 +79,16 @@ def test_gps_off_in_flight_descends_disarms_and_gps_ok_brings_the_position_back(
             t_off = time.monotonic()
             time.sleep(NOAID_TOUT - 1.5)  # dead reckoning: still a position
             assert tel.health().is_global_position_ok and tel.armed()
-            _until(lambda: not tel.health().is_global_position_ok, 2.0 + 1.5 + 1.0,
+            until(lambda: not tel.health().is_global_position_ok, 2.0 + 1.5 + 1.0,
                    "position invalid")
             lost = time.monotonic() - t_off
             assert lost <= NOAID_TOUT + 2.0, lost
-            _until(lambda: tel.flight_mode() == FlightMode.LAND, 5, "Descend (LAND)")
-            _until(lambda: not tel.in_air(), 30, "down")
-            _until(lambda: not tel.armed(), 10, "disarmed by itself")
+            until(lambda: tel.flight_mode() == FlightMode.LAND, 5, "Descend (LAND)")
+            until(lambda: not tel.in_air(), 30, "down")
+            until(lambda: not tel.armed(), 10, "disarmed by itself")
             failure.inject(FailureUnit.SENSOR_GPS, FailureType.OK, 0)
             t_ok = time.monotonic()
-            _until(lambda: tel.health().is_global_position_ok, 5, "position back")
+            until(lambda: tel.health().is_global_position_ok, 5, "position back")
             back = time.monotonic() - t_ok
             assert tel.flight_mode() == FlightMode.LAND  # the failsafe stays
         finally:

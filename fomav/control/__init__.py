@@ -16,7 +16,7 @@ import copy
 import importlib
 from collections.abc import Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 from fomav.control.airframe import Airframe
 from fomav.control.base import gains_schema
@@ -25,7 +25,16 @@ from fomav.yamlfile import read_yaml
 
 if TYPE_CHECKING:
     from fomav.control.base import Controller
-    from fomav.scenario.schema import Scenario
+
+
+class Scenario(Protocol):
+    """What a run's choice reads of a :class:`fomav.scenario.schema.Scenario` (its
+    ``controller``: ``name``, ``gains_file``, ``gains_overrides``). A protocol, not the
+    import: the schema checks a scenario's ``params`` against the parameter table, which
+    is built from the controllers here."""
+
+    @property
+    def controller(self) -> Any: ...
 
 GAINS_DIR = Path(__file__).resolve().parent / "gains"
 BUILTIN: dict[str, str] = {

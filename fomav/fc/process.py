@@ -34,6 +34,7 @@ from fomav.control import build_controller, controller_choice
 from fomav.control.airframe import DEFAULT_VEHICLE, load_airframe
 from fomav.control.base import Command, VehicleState
 from fomav.control.stack import ControlStack
+from fomav.estimator.validity import TRUTH
 from fomav.fc.clock import RealtimeClock, SlackGc, freeze_heap, wait_readable
 from fomav.fc.flightlog import FcLog
 from fomav.fc.logmeta import fc_metadata
@@ -41,8 +42,11 @@ from fomav.fc.record import FcRecorder
 from fomav.fc.sources import EstimatedSource, Home, TruthSource, truth_pose
 from fomav.gcs.attach import FcGcs, GcsOptions
 from fomav.link.udp import Address, SimLink
+from fomav.params.scenario import apply_params
 from fomav.scenario.mission import MissionStart
 from fomav.scenario.schema import Scenario
+from fomav.scenario.validate import Ctx
+from mavshared import failure as fl
 from mavshared import frames as fr
 from mavshared.codec import (
     LOCKSTEP_FLAG,
@@ -51,6 +55,8 @@ from mavshared.codec import (
     MSG_HIL_SENSOR,
     MSG_HIL_STATE_QUATERNION,
     MSG_ODOMETRY,
+    SIM_COMPID,
+    SIM_SYSID,
 )
 from mavshared.rtsched import DEFAULT_RT_PRIORITY, precise_timers, realtime_priority
 
@@ -76,6 +82,11 @@ ALIGN_SKIP, ALIGN_FRAMES, ALIGN_PHASE = 10, 50, 0.25
 # a 0.7 ms spin longer than the 0.67 ms period: never sleeping, throttled at SCHED_FIFO)
 MAX_SPIN_SHARE = 0.35
 GROUND_START_Z = 0.05  # m: a scenario starting this low with ground: true rests on the ground
+# MAV_SEVERITY -> the flight log's event level (foxglove.Log)
+SEVERITY_LEVEL = {mav.MAV_SEVERITY_EMERGENCY: "fatal", mav.MAV_SEVERITY_ALERT: "error",
+                  mav.MAV_SEVERITY_CRITICAL: "error", mav.MAV_SEVERITY_ERROR: "error",
+                  mav.MAV_SEVERITY_WARNING: "warning", mav.MAV_SEVERITY_NOTICE: "info",
+                  mav.MAV_SEVERITY_INFO: "info", mav.MAV_SEVERITY_DEBUG: "debug"}
 
 
 @dataclass
@@ -143,6 +154,10 @@ class FlightController:
                          *controller_choice(sc, opts.controller, opts.gains), self.airframe,
                          self.dt, h, sc.reference if sc else None, opts.quiet)
         self.program = self.gcs.commander
+        if sc is not None and sc.params:  # the scenario's autopilot parameters, before t = 0
+            where = Ctx(sc.source, sc.marks)
+            apply_params(self.gcs.params, sc.params,
+                         lambda name, why: where.error(("params", name), why))
         if sc is not None and sc.reference is not None and sc.ground \
                 and sc.initial_state.position[2] <= GROUND_START_Z:
             self.program.start_on_ground()  # armed at pre-arm; ground hold (docs/fc.md)
@@ -197,6 +212,8 @@ class FlightController:
                 opts.log, fc_metadata(opts, self.airframe, self.rate, self.home),
                 home=self.home, nominal=self.dt / opts.speed if opts.realtime else None,
                 sim_link=self.link, gcs=self.gcs)
+            self.gcs.event_hook = self._commander_event
+        self.gcs.forward_failure = self._forward_failure  # MAV_CMD_INJECT_FAILURE to the sim
 
     # --- output ---------------------------------------------------------------
 
@@ -219,6 +236,31 @@ class FlightController:
             mav.MAV_TYPE_QUADROTOR, mav.MAV_AUTOPILOT_PX4, self.program.base_mode(),
             self.program.custom_mode(), status))
 
+    def _commander_event(self, severity: int, text: str) -> None:
+        """A commander event (a STATUSTEXT to ground stations) on the log's ``/events``."""
+        if self.flog is not None:
+            self.flog.event(SEVERITY_LEVEL.get(severity, "info"), text, "commander")
+
+    def _forward_failure(self, f: fl.Failure) -> None:
+        """An accepted MAV_CMD_INJECT_FAILURE to the simulator, which applies it."""
+        p1, p2, p3 = fl.params_of(f)
+        self.link.send(self.link.encoder.encode(mav.MAVLink_command_long_message(
+            SIM_SYSID, SIM_COMPID, fl.MAV_CMD_INJECT_FAILURE, 0, p1, p2, p3, 0, 0, 0, 0)))
+        self.say(f"CMD_INJECT_FAILURE, {f.describe()}: sent to the simulator")
+
+    def _on_sim_command_ack(self, m: Any) -> None:
+        """The simulator's answer to a forwarded failure: when it is in force."""
+        if m.command != fl.MAV_CMD_INJECT_FAILURE:
+            return
+        result = mav.enums["MAV_RESULT"][m.result].name.removeprefix("MAV_RESULT_") \
+            if m.result in mav.enums["MAV_RESULT"] else str(m.result)
+        text = (f"simulator: CMD_INJECT_FAILURE {result}, in force from t = "
+                f"{m.result_param2 * 1e-3:.3f} s")
+        if self.flog is not None:
+            self.flog.event("warning" if m.result == fl.ACCEPTED else "error", text, "sim")
+        if not self.opts.quiet:
+            print(f"fc: {text}", flush=True)
+
     def _actuators(self, time_usec: int, motors: list[float], armed: bool) -> None:
         flags = 0 if self.opts.realtime else LOCKSTEP_FLAG
         mode = self.program.base_mode() if armed else (
@@ -231,7 +273,7 @@ class FlightController:
     def _dispatch(self, msgs: list[Any]) -> None:
         """Route messages; sensors become pending control steps (lockstep) or estimates."""
         for m in msgs:
-            mid = m.msgid
+            mid = getattr(m, "msgid", -1)  # hot messages; pymavlink's (the others) have none
             if mid == MSG_HIL_SENSOR:
                 self._on_sensor(m)
             elif mid == MSG_ODOMETRY:
@@ -248,6 +290,8 @@ class FlightController:
                 self._pending_gps.append(m)
             elif mid == MSG_HEARTBEAT:
                 self.counters["heartbeats_in"] += 1
+            elif mid == -1 and m.get_type() == "COMMAND_ACK":
+                self._on_sim_command_ack(m)
 
     def _on_sensor(self, m: Any) -> None:
         if m.time_usec <= self.last_sensor_usec:
@@ -302,8 +346,9 @@ class FlightController:
         t = time_usec * 1e-6
         src = self.source
         state = src.state(t) if src.ready else VehicleState(t=t)
+        health = self._health(src.ready, time_usec)
         ref, self.controller = self.gcs.before(t, state if src.ready else None, self.stack,
-                                               self._health(src.ready), self._last_thrust)
+                                               health, self._last_thrust)
         if self.mission_start is not None:
             self.mission_start.step(self.program, t)
         armed = self.program.armed and not self.failsafe
@@ -324,7 +369,7 @@ class FlightController:
         if cmd is not None:
             self.stack.finish_step()  # the sim integrates meanwhile (docs/sitl.md)
         self.gcs.after(t, state if src.ready else None, cmd, step_us * 1e-6 / self.dt,
-                       3 if self.counters["gps"] else 0)
+                       health["nav"].gps_fix)
         self.counters["steps"] += 1
         if self.opts.progress is not None and t >= self._progress_next:
             self._progress_next = t + self.opts.progress
@@ -337,12 +382,15 @@ class FlightController:
             self.flog.step(time_usec, armed, state, ref, cmd, motors, step_us, lateness_us,
                            self.clock.misses if self.opts.realtime else 0)
 
-    def _health(self, ready: bool) -> dict[str, bool]:
-        """What the pre-arm checks see: estimator, sensor frames in the last 0.5 s, GPS."""
+    def _health(self, ready: bool, time_usec: int) -> dict[str, Any]:
+        """What the commander checks: estimator, sensor frames in the last 0.5 s, a recent
+        3D fix, and the estimate's validity (``nav``, :mod:`fomav.estimator.validity`)."""
         seen = self.last_sensor_wall
+        nav = TRUTH if self.opts.truth else self.estimated.nav(
+            time_usec, int(self.gcs.params.value("EKF2_NOAID_TOUT")))
         return {"ready": ready, "failsafe": self.failsafe,
                 "sensors": seen is not None and time.monotonic() - seen < 0.5,
-                "gps": self.counters["gps"] > 0 or self.opts.truth}
+                "gps": nav.gps_fix is not None and nav.gps_fix >= 3, "nav": nav}
 
     def _truth_for(self, time_usec: int, state: VehicleState) -> tuple | None:
         """Truth (pos, vel, euler) at ``time_usec`` if it is here, and the estimation errors.

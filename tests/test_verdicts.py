@@ -300,3 +300,17 @@ def test_a_random_start_is_one_that_flies():
         return compute_metrics(run).diverged
 
     assert draws > 1 and not lost(u) and all(lost(v) for v in earlier[:-1])
+
+
+def test_a_restart_far_above_the_best_is_listed_but_not_flown(tmp_path):
+    from fomav.scenario import verdict_table, verdicts
+
+    costs = [0.106, 0.206, 13.1]  # the kept start, one within 2x, one that did not converge
+    starts = [{"restart": i, "start": "x", "start_cost": 1.0, "final_cost": c, "flights": 1,
+               "gains": f"pid-r{i}.yaml"} for i, c in enumerate(costs)]
+    data = {"controllers": {"pid": {"coordinates": 14, "kept": 0, "starts": starts}}}
+    (tmp_path / "restarts.json").write_text(json.dumps(data))
+    sets = verdicts.load_restarts(tmp_path, ["pid"])["pid"]
+    assert [g.label for g in sets] == ["r0", "r1"]
+    rows = verdict_table.restarts_table(data, ["pid"])[2:]
+    assert [r.rsplit("|", 2)[1].strip() for r in rows] == ["yes", "yes", "no (> 2x the best)"]

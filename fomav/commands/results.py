@@ -455,6 +455,7 @@ def render_sitl(out: Any, args: argparse.Namespace, wall: float) -> str:
 
     from fomav import stats
     from fomav.scenario import verdict_table as vt
+    from fomav.scenario import verdicts
 
     p = out.plan
     n = len(p.instances)
@@ -504,10 +505,12 @@ def render_sitl(out: Any, args: argparse.Namespace, wall: float) -> str:
             "### Robust to tuning?",
             "",
             f"`fomav tune --restarts` (`{f}`): {_restart_summary(data)} Every claim above "
-            "was also scored with every restart's final gains, FORITSM's restart i against "
-            "the other controller's restart j for every i and j: **robust** when each "
-            "combination gives the verdict of the stored gains, **depends on tuning** "
-            "otherwise.",
+            "was also scored with the final gains of every restart that counts as a tuning "
+            f"(final cost within {verdicts.TUNED_FACTOR:g}x its controller's best: one that "
+            "ends far above did not converge within the budget, and is listed but not flown), "
+            "FORITSM's restart i against the other controller's restart j for every i and j: "
+            "**robust** when each combination gives the verdict of the stored gains, "
+            "**depends on tuning** otherwise.",
             "",
             *vt.restarts_table(data, p.controllers),
             "",

@@ -160,17 +160,22 @@ def scenario_table(out: Outcome, scenario: str) -> list[str]:
 
 def restarts_table(restarts: Mapping[str, Any], controllers: Sequence[str]) -> list[str]:
     """Every restart of ``fomav tune --restarts``: where it started, its final cost."""
+    from fomav.scenario.verdicts import TUNED_FACTOR, counts_as_tuning
+
     lines = ["| controller | coordinates | restart | started from | start cost | final cost "
-             "| flights | kept |", "|" + " --- |" * 8]
+             "| flights | kept | a tuning |", "|" + " --- |" * 9]
     for c in controllers:
         entry = restarts["controllers"].get(c)
         if entry is None:
             continue
         for r in entry["starts"]:
+            tuned = ("yes" if counts_as_tuning(r, entry["starts"])
+                     else f"no (> {TUNED_FACTOR:g}x the best)")
             lines.append(f"| {LABELS.get(c, c)} | {entry['coordinates']} | r{r['restart']} | "
                          f"{r['start']} | {num(r['start_cost'], 5)} | "
                          f"{num(r['final_cost'], 5)} | {r['flights']} | "
-                         f"{'yes' if r['restart'] == entry['kept'] else ''} |")
+                         f"{'yes' if r['restart'] == entry['kept'] else ''} | "
+                         f"{tuned} |")
     return lines
 
 

@@ -89,8 +89,23 @@ class GainSet:
     cost: float | None = None  # the restart's final tuning cost
 
 
+TUNED_FACTOR = 2.0  # a restart counts as a tuning when it ends within this of the best
+
+
+def counts_as_tuning(start: Mapping[str, Any], starts: Sequence[Mapping[str, Any]]) -> bool:
+    """A restart whose final cost is within :data:`TUNED_FACTOR` of its controller's best.
+
+    One that ends far above (it did not converge within the budget: a random start
+    of FORITSM ended at 13.1 against 0.106) is a failed search, not another tuning;
+    robustness under it would say nothing about tuning. The table lists it all the same.
+    """
+    best = min(r["final_cost"] for r in starts)
+    return start["final_cost"] <= TUNED_FACTOR * best
+
+
 def load_restarts(path: Path, controllers: Sequence[str]) -> dict[str, list[GainSet]]:
-    """``{controller: [GainSet per restart]}`` from a ``restarts.json`` (or its folder)."""
+    """``{controller: [GainSet per restart that counts as a tuning]}`` from a
+    ``restarts.json`` (or its folder)."""
     f = path / "restarts.json" if path.is_dir() else path
     try:
         data = json.loads(f.read_text())
@@ -102,8 +117,9 @@ def load_restarts(path: Path, controllers: Sequence[str]) -> dict[str, list[Gain
     for c in controllers:
         if c not in table:
             raise UserError(f"--restarts {f}: no restarts of controller '{c}'")
+        starts = table[c]["starts"]
         out[c] = [GainSet(f"r{r['restart']}", (f.parent / r["gains"]).resolve(),
-                          r.get("final_cost")) for r in table[c]["starts"]]
+                          r.get("final_cost")) for r in starts if counts_as_tuning(r, starts)]
     return out
 
 

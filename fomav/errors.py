@@ -12,3 +12,6 @@ class UserError(Exception):
 
 
 EXIT_USAGE = 2
+# The flight controller's exit when its controller gave a command it cannot fly
+# (fomav.control.check.ControllerFault); the scenario runner scores such a run as failed.
+EXIT_CONTROLLER = 5

@@ -2,7 +2,8 @@
 
 Exit codes: 0 stopped normally (duration reached, SIGINT/SIGTERM), 2 bad
 input (file, option, address in use), 3 simulator lost (after the failsafe),
-4 no simulator seen within ``--wait-sim``. See docs/fc.md.
+4 no simulator seen within ``--wait-sim``, 5 the controller gave a command that
+cannot be flown (not a Command, a non-finite value; one line). See docs/fc.md.
 """
 
 from __future__ import annotations

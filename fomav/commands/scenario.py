@@ -197,6 +197,9 @@ def _exit_code(scenario: Scenario, summaries: dict[str, dict[str, Any]],
         for c in summary["run"].get("not_applied", []):
             print(f"fomav: note: {scenario.name}: '{c}' is not applied by the in-process loop "
                   "(ideal sensors, no links)", file=sys.stderr)
+        fault = summary["run"].get("controller_fault")
+        if fault:
+            print(f"fomav: {fault}", file=sys.stderr)
         bad = failed(summary)
         if bad:
             label = f" ({name})" if len(summaries) > 1 else ""

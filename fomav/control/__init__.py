@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Any
 
 from fomav.control.airframe import Airframe
 from fomav.control.base import gains_schema
+from fomav.control.check import check_interface
 from fomav.errors import UserError
 from fomav.yamlfile import read_yaml
 
@@ -54,13 +55,28 @@ def controller_class(spec: str) -> type:
         raise UserError(
             f"controller '{spec}': cannot import module '{module_name}' ({exc})"
         ) from None
+    except Exception as exc:  # noqa: BLE001 - the user's module failed as it loaded
+        raise UserError(f"controller '{spec}': importing module '{module_name}' failed: "
+                        f"{type(exc).__name__}: {exc} ({_where(exc)})") from None
     cls = getattr(module, attr, None)
     if not isinstance(cls, type):
         raise UserError(f"controller '{spec}': module '{module_name}' has no class '{attr}'")
     for method in ("reset", "update"):
         if not callable(getattr(cls, method, None)):
             raise UserError(f"controller '{spec}': class '{attr}' has no method '{method}()'")
+    check_interface(cls, spec)
     return cls
+
+
+def _where(exc: BaseException) -> str:
+    """``file:line`` of the innermost frame of ``exc`` outside the import machinery."""
+    tb, where = exc.__traceback__, "?"
+    while tb is not None:
+        name = tb.tb_frame.f_code.co_filename
+        if not name.startswith("<frozen"):
+            where = f"{name}:{tb.tb_lineno}"
+        tb = tb.tb_next
+    return where
 
 
 def load_gains(path: str | Path) -> dict[str, Any]:
@@ -172,7 +188,9 @@ def load_controller(
     except UserError:
         raise
     except (KeyError, TypeError, ValueError) as exc:
-        raise UserError(f"controller '{spec}': rejected its gains ({exc!r})") from None
+        raise UserError(f"controller '{spec}': {cls.__qualname__}(airframe, gains, dt) "
+                        f"rejected its gains: {type(exc).__name__}: {exc} ({_where(exc)})"
+                        ) from None
 
 
 def controller_choice(

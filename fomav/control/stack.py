@@ -9,7 +9,10 @@ identically. Per step it
    ``state.omega_r`` (Ω_r of eq. 49) from its own first-order model of the
    rotor speeds it commanded (the controller cannot see the real ones);
 2. calls the controller;
-3. mixes ``(T, τ)`` into motor commands with priority saturation and hands the
+3. checks the command (:mod:`fomav.control.check`: the first one in full, every
+   later one a ``Command`` with finite thrust, torques and attitude target) and
+   raises :class:`~fomav.control.check.ControllerFault` on one it cannot fly;
+4. mixes ``(T, τ)`` into motor commands with priority saturation and hands the
    mixer's saturation directions back to the controller (if it has
    ``set_actuator_feedback``) for anti-windup at the next step.
 
@@ -29,9 +32,11 @@ from __future__ import annotations
 import math
 
 import cython
+from cython.cimports.libc.math import isfinite
 
 from fomav.control.airframe import Airframe
 from fomav.control.base import Command, Controller, Reference, VehicleState, controller_hooks
+from fomav.control.check import command_fault, first_command_fault
 from fomav.control.mixer import Mixer
 from fomav.estimator.rate_derivative import DEFAULT_CUTOFF_HZ, RateDerivative
 
@@ -48,6 +53,7 @@ class ControlStack:
     derivative = cython.declare(object, visibility="readonly")
     last_mix = cython.declare(object, visibility="readonly")  # MixResult of the last step
     _hooks: object  # ControllerHooks of the controller
+    _seen: cython.bint  # the controller's first command was checked in full
     _lag: cython.double
     _spin: list
     _omega: list
@@ -63,6 +69,7 @@ class ControlStack:
         self._lag = 1.0 - math.exp(-dt / tau) if tau > 0 else 1.0
         self._spin = [-r.spin for r in airframe.rotors]  # Ω_r = Σ −spin_i ω_i
         self._hooks = controller_hooks(controller)
+        self._seen = False
         self.last_mix = None
         self.reset()
 
@@ -79,6 +86,7 @@ class ControlStack:
         """Fly ``controller`` from the next step (a retune in flight, fomav.params.live)."""
         self.controller = controller
         self._hooks = controller_hooks(controller)
+        self._seen = False
 
     def set_attitude_target(self, target: tuple[float, float, float] | None) -> bool:
         """Offboard attitude: ``(φ_d, θ_d, T)`` into the inner loop at the next update.
@@ -116,7 +124,43 @@ class ControlStack:
         state.euler_acc = self.derivative.step(state.euler_rate)  # type: ignore[assignment]
         omega_r: cython.double = self._omega_r()
         state.omega_r = omega_r
-        return self._output(self.controller.update(state, ref), self._omega, omega_r)
+        cmd = self.controller.update(state, ref)
+        self._check(cmd, state.t)
+        return self._output(cmd, self._omega, omega_r)
+
+    @cython.cfunc
+    def _check(self, cmd: object, t: cython.double) -> cython.void:
+        """A command the stack can fly, or :class:`~fomav.control.check.ControllerFault`.
+
+        The first command of a controller is checked in full (types, lengths); after
+        that a type test and seven ``isfinite`` per step.
+        """
+        if not self._seen:
+            fault = first_command_fault(cmd, self.controller, t)
+            if fault is not None:
+                raise fault
+            self._seen = True
+            return
+        ok: cython.bint = type(cmd) is Command or isinstance(cmd, Command)
+        if ok:
+            try:
+                tq = cmd.torque
+                at = cmd.attitude_target
+                if type(tq) is tuple and type(at) is tuple:
+                    tt: tuple = tq  # the usual case: items read in place
+                    ta: tuple = at
+                    ok = (len(tt) == 3 and len(ta) == 3 and isfinite(cmd.thrust)
+                          and isfinite(tt[0]) and isfinite(tt[1]) and isfinite(tt[2])
+                          and isfinite(ta[0]) and isfinite(ta[1]) and isfinite(ta[2]))
+                else:  # lists, arrays: what the mixer unpacks
+                    a, b, c = tq
+                    p, q, r = at
+                    ok = (isfinite(cmd.thrust) and isfinite(a) and isfinite(b) and isfinite(c)
+                          and isfinite(p) and isfinite(q) and isfinite(r))
+            except (TypeError, ValueError):
+                ok = False
+        if not ok:
+            raise command_fault(cmd, self.controller, t)
 
     def finish_step(self) -> None:
         """The controller's work of this step that only its next step needs, if it has any.
@@ -153,6 +197,7 @@ class ControlStack:
         ctrl = self.controller
         ctrl.reset()
         cmd = ctrl.update(state, ref)
+        self._check(cmd, state.t)
         if self._hooks.attitude_target:
             att = cmd.attitude_target
             vertical = cmd.thrust * math.cos(att[0]) * math.cos(att[1])
@@ -163,6 +208,7 @@ class ControlStack:
                 cmd = ctrl.update(state, ref)
             finally:
                 ctrl.attitude_target = saved  # type: ignore[attr-defined]
+            self._check(cmd, state.t)
         cmd.internals["ground_hold"] = 1.0
         return self._output(cmd, omega, omega_r)
 

@@ -14,7 +14,9 @@ estimate; sensor frames are consumed as they arrive while it waits.
 Sim lost: no sensor frame for ``sim_timeout`` wall seconds → failsafe (motors
 to zero, disarmed), one line on stderr, exit :data:`EXIT_SIM_LOST` after
 ``lost_exit`` more seconds. A sim that never sends anything → exit
-:data:`EXIT_NO_SIM` after ``wait_sim`` seconds.
+:data:`EXIT_NO_SIM` after ``wait_sim`` seconds. A controller command the stack
+cannot fly (:class:`~fomav.control.check.ControllerFault`) → one line on stderr,
+exit :data:`~fomav.errors.EXIT_CONTROLLER` at once (the record and log are kept).
 """
 
 from __future__ import annotations
@@ -33,7 +35,9 @@ from pymavlink.dialects.v20 import common as mav
 from fomav.control import build_controller, controller_choice
 from fomav.control.airframe import DEFAULT_VEHICLE, load_airframe
 from fomav.control.base import Command, VehicleState
+from fomav.control.check import ControllerFault
 from fomav.control.stack import ControlStack
+from fomav.errors import EXIT_CONTROLLER
 from fomav.fc.clock import RealtimeClock, SlackGc, freeze_heap, wait_readable
 from fomav.fc.flightlog import FcLog
 from fomav.fc.logmeta import fc_metadata
@@ -164,6 +168,7 @@ class FlightController:
         self.link = SimLink(opts.sim, opts.bind, spin_s=opts.spin_us * 1e-6)
         self.recorder = FcRecorder() if opts.record else None
         self.stop_reason: str | None = None
+        self.controller_fault: str | None = None  # ControllerFault's line, if one ended the run
         self.failsafe = False
         self.counters = {"steps": 0, "stale_sensor": 0, "not_ready": 0, "truth_late": 0,
                          "heartbeats_in": 0, "gps": 0}
@@ -465,6 +470,11 @@ class FlightController:
                 self.say(line)
             freeze_heap()  # the start-up heap is never garbage; no GC pass walks it again
             code = self._run_realtime() if self.opts.realtime else self._run_lockstep()
+        except ControllerFault as exc:
+            self.controller_fault, self.stop_reason = str(exc), "controller fault"
+            self.say(f"error: {exc}", err=True)
+            self._actuators(max(self.last_sensor_usec, 0), [0.0] * 4, False)
+            code = EXIT_CONTROLLER
         finally:
             for s, h in old.items():
                 signal.signal(s, h)
@@ -611,6 +621,8 @@ class FlightController:
             if self.slack_gc is not None:
                 out["clock"]["gc_collections"] = list(self.slack_gc.collections)
         out["stop"] = self.stop_reason
+        if self.controller_fault is not None:
+            out["controller_fault"] = self.controller_fault
         out["gcs"] = self.gcs.summary()
         return out
 
@@ -634,6 +646,7 @@ class FlightController:
         if self.recorder is not None and self.opts.record is not None:
             meta = {"summary": s, "rate": self.rate, "truth": self.opts.truth,
                     "realtime": self.opts.realtime, "exit_code": code,
+                    "controller_fault": self.controller_fault,
                     "controller": getattr(self.controller, "name", type(self.controller).__name__),
                     "scenario": self.opts.scenario.name if self.opts.scenario else None,
                     **self.opts.extra_meta}

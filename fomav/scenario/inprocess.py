@@ -25,6 +25,7 @@ import cython
 from fomav.control import build_controller
 from fomav.control.airframe import load_airframe
 from fomav.control.base import VehicleState
+from fomav.control.check import ControllerFault
 from fomav.control.stack import ControlStack
 from fomav.errors import UserError
 from fomav.scenario.result import RunRecorder, RunResult
@@ -71,7 +72,8 @@ def run_in_process(scenario: Scenario, controller: str | None = None,
     ``controller`` is ``foritsm|feng2014|pid|pkg.mod:Class`` (default: the
     scenario's), ``gains`` a gains file or mapping, ``duration`` overrides the
     scenario's (tuning uses a shorter horizon). The run stops early, with
-    ``diverged_at`` set, if the vehicle is lost.
+    ``diverged_at`` set, if the vehicle is lost, and with ``meta["controller_fault"]``
+    (one line) at a command the stack cannot fly (:mod:`fomav.control.check`).
     """
     if scenario.mission is not None:
         raise UserError(f"{scenario.source}: key 'mission': missions are flown by the "
@@ -105,6 +107,7 @@ def run_in_process(scenario: Scenario, controller: str | None = None,
     sample = reference.sample
     record = recorder.add
     interrupted = False
+    fault: ControllerFault | None = None
     k: cython.Py_ssize_t
     j: cython.Py_ssize_t
     t: cython.double
@@ -141,6 +144,8 @@ def run_in_process(scenario: Scenario, controller: str | None = None,
                                     refresh=False)
     except KeyboardInterrupt:
         interrupted = True
+    except ControllerFault as exc:  # the run ends at that step and fails (its criteria)
+        fault = exc
     wall = time.perf_counter() - wall0
     if bar is not None:
         bar.close()
@@ -151,12 +156,13 @@ def run_in_process(scenario: Scenario, controller: str | None = None,
         "controller": getattr(ctrl, "name", type(ctrl).__name__),
         "transport": "in-process",
         "rates": {"physics": rates.physics, "control": rates.control},
-        "duration": flown if interrupted else n_steps * dt_ctrl,
+        "duration": flown if interrupted or fault is not None else n_steps * dt_ctrl,
         "seed": scenario.seed,
         "wall_time": wall,
         "real_time_factor": flown / wall if wall > 0 else math.inf,
         "nan_motor_commands": quad.nan_commands,
         "interrupted": interrupted,
+        "controller_fault": None if fault is None else str(fault),
         "not_applied": [key for key in ("sensors", "link_faults") if getattr(scenario, key)],
     }
     return recorder.build(meta, diverged_at)

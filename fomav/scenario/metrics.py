@@ -10,7 +10,7 @@ differences between consecutive control steps. Works on any :class:`RunResult`.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -216,9 +216,15 @@ def check_criteria(m: Metrics, criteria: Criteria,
     """Each limit of the scenario against the metrics; a lost vehicle always fails.
 
     A missing value (no σ, never settled, NaN) fails its limit. ``stays_airborne``
-    and ``lands_within`` need the run's series ``r`` (windows, landing point).
+    and ``lands_within`` need the run's series ``r`` (windows, landing point). A run
+    whose controller gave a command the stack could not fly (``r.meta
+    ["controller_fault"]``, :mod:`fomav.control.check`) fails ``controller_output``
+    and every other criterion with it: what it flew says nothing of the controller.
     """
     results = [CriterionResult("no_divergence", m.diverged_at, 0.0, not m.diverged)]
+    fault = r.meta.get("controller_fault") if r is not None else None
+    if fault:
+        results.append(CriterionResult("controller_output", m.duration_flown, 0.0, False))
     for name, limit in criteria.limits.items():
         value = getattr(m, _LIMIT_METRIC[name])
         ok = value is not None and math.isfinite(value) and value <= limit
@@ -232,6 +238,8 @@ def check_criteria(m: Metrics, criteria: Criteria,
         results.append(_airborne(r, criteria.stays_airborne))
     if criteria.lands_within is not None and r is not None:
         results += _landing(m, r, criteria.lands_within)
+    if fault:
+        results = [replace(c, passed=False) for c in results]
     return results
 
 

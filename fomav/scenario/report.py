@@ -19,6 +19,8 @@ SIGMA_UNITS = "m/s², rad/s²"  # σ = U1 + D: translation and rotation channels
 # settled (a 20 s run "settled at 19.97 s" said nothing about settling)
 SETTLED_HOLD = 1.0
 NOT_SETTLED = "did not settle"
+# Criteria without a limit: the run either has the property or not.
+UNLIMITED = ("no_divergence", "controller_output")
 
 
 def settled_at(metrics: dict[str, Any]) -> float | None:
@@ -101,6 +103,8 @@ def format_table(summary: dict[str, Any]) -> str:
                  f"{_num(m['altitude_min'], ' m')}; landed at {_num(m['landed_at'], ' s')}")
     if m["diverged"]:
         lines.append(f"VEHICLE LOST at t = {m['diverged_at']:.3f} s")
+    if run.get("controller_fault"):
+        lines.append(f"CONTROLLER FAULT: {run['controller_fault']}")
     lines += ["", "criteria:"]
     lines += [f"  {_criterion_line(c)}" for c in summary["criteria"]]
     lines.append("PASSED" if summary["passed"] else
@@ -111,8 +115,8 @@ def format_table(summary: dict[str, Any]) -> str:
 def _criterion_line(c: dict[str, Any] | CriterionResult) -> str:
     c = c if isinstance(c, dict) else asdict(c)
     mark = "ok  " if c["passed"] else "FAIL"
-    if c["name"] == "no_divergence":
-        return f"{mark} no_divergence"
+    if c["name"] in UNLIMITED:
+        return f"{mark} {c['name']}"
     return f"{mark} {c['name']}: {_num(c['value'])} {limit_sign(c['name'])} {c['limit']:g}"
 
 

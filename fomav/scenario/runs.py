@@ -35,6 +35,7 @@ from fomav.scenario.report import (
     AXIS_UNITS,
     NOT_SETTLED,
     SIGMA_UNITS,
+    UNLIMITED,
     failed,
     heading,
     limit_sign,
@@ -169,13 +170,15 @@ def report_markdown(doc: dict[str, Any], figures: Sequence[Path], out: Path) -> 
         "",
         f"Scenario file `{doc['scenario_file']}`; command `{' '.join(doc['command_line'])}`.",
         "",
+        *([f"**Controller fault**: {run['controller_fault']}", ""]
+          if run.get("controller_fault") else []),
         "## Criteria",
         "",
         "| criterion | value | limit | result |",
         "| --- | --- | --- | --- |",
     ]
     for c in doc["criteria"]:
-        limit = "—" if c["name"] == "no_divergence" else f"{limit_sign(c['name'])} {c['limit']:g}"
+        limit = "—" if c["name"] in UNLIMITED else f"{limit_sign(c['name'])} {c['limit']:g}"
         lines.append(_row(c["name"], _fmt(c["value"]), limit,
                           "ok" if c["passed"] else "**FAIL**"))
     lines += ["", "## Metrics", "",

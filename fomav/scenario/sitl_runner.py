@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from fomav.errors import UserError
+from fomav.errors import EXIT_CONTROLLER, UserError
 from fomav.scenario.result import RunResult
 from fomav.scenario.schema import Scenario
 from mavshared.address import DEFAULT_HOST, format_hostport
@@ -495,6 +495,8 @@ def _wait_with_progress(pair: Pair, limit: float, bar: Any, horizon: float,
     while not pair.wait(0.25):
         if time.monotonic() > end:
             raise PairError(f"did not finish within {limit:g} s", EXIT_CHILD_FAILED)
+        if pair.fc is not None and pair.fc.proc.poll() == EXIT_CONTROLLER:
+            return  # the run ends with the controller's fault; the caller stops the sim
         if pair.cfg.realtime and pair.sim is not None and pair.sim.proc.poll() == 0:
             # Real time: the simulator owns time and has finished; the FC's last sensor
             # frame may have been lost on a faulty link, so it would wait and fail over.
@@ -513,8 +515,12 @@ def _wait_with_progress(pair: Pair, limit: float, bar: Any, horizon: float,
 
 
 def _check_exit(pair: Pair) -> None:
+    """A child that failed is a UserError; an FC stopped by its controller's fault is not
+    (the run is scored, and fails: ``meta["controller_fault"]``)."""
     for ch in pair.children():
         code = ch.proc.returncode
+        if ch is pair.fc and code == EXIT_CONTROLLER:
+            continue
         if code not in (0, None):
             line = ch.error_line() or f"exit code {code}"
             raise UserError(f"SITL {ch.name} process failed (exit {code}): {line}")
@@ -590,6 +596,7 @@ def merge_records(sim_path: Path, fc_path: Path, scenario: Scenario, wall: float
         "seed": scenario.seed,
         "wall_time": wall,
         "real_time_factor": flown / wall if wall > 0 else math.inf,
+        "controller_fault": fc_meta.get("controller_fault"),
         "fc": summary,
     }
     est = {f"est_{a}": fc["est_pos"][fi][:, i] for i, a in enumerate("xyz")}

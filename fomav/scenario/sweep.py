@@ -105,22 +105,33 @@ def expand(path: str | Path, seeds: int | None = None) -> tuple[Scenario, list[I
     if n_seeds < 1:
         raise UserError(f"--seeds {n_seeds}: must be >= 1")
     grid = spec.grid if spec else {}
-    tree = dict(tree)
-    tree.pop("sweep", None)
-    _absolute_paths(tree, source.resolve().parent)
+    tree = instance_tree(tree, source)
     keys = list(grid)
     out: list[Instance] = []
     for values in itertools.product(*(grid[k] for k in keys)):
         point = tuple(zip(keys, values, strict=True))
+        inst = copy.deepcopy(tree)
+        for k, v in point:
+            _set(inst, k, v, source)
         for j in range(n_seeds):
-            inst = copy.deepcopy(tree)
-            for k, v in point:
-                _set(inst, k, v, source)
-            inst["seed"] = (base.seed + j) % 2**32
-            name = f"{len(out):04d}"
-            out.append(Instance(len(out), point, inst["seed"], yaml.safe_dump(inst,
-                                sort_keys=False), name))
+            out.append(make_instance(inst, point, base.seed + j, len(out)))
     return base, out
+
+
+def instance_tree(tree: dict[str, Any], source: Path) -> dict[str, Any]:
+    """A scenario file's tree ready to copy into instances: no ``sweep``, absolute paths."""
+    tree = copy.deepcopy(tree)
+    tree.pop("sweep", None)
+    _absolute_paths(tree, source.resolve().parent)
+    return tree
+
+
+def make_instance(tree: dict[str, Any], point: tuple[tuple[str, Any], ...], seed: int,
+                  index: int) -> Instance:
+    """Instance ``index`` of ``tree`` (an :func:`instance_tree`) with its own ``seed``."""
+    inst = dict(tree, seed=seed % 2**32)
+    return Instance(index, point, inst["seed"], yaml.safe_dump(inst, sort_keys=False),
+                    f"{index:04d}")
 
 
 def validate(instances: Sequence[Instance], folder: Path, source: Path) -> None:
@@ -141,13 +152,25 @@ def validate(instances: Sequence[Instance], folder: Path, source: Path) -> None:
                             f"{inst.seed}): {exc}") from None
 
 
+def check_executor(seeds: int | None, jobs: int | None, scheduler: str | None) -> None:
+    """The ``--seeds``/``--jobs``/``--scheduler`` options of a sweep: one line when bad."""
+    if seeds is not None and not 1 <= seeds <= 100_000:
+        raise UserError(f"--seeds {seeds}: must be in 1..100000")
+    if jobs is not None and not 1 <= jobs <= 1024:
+        raise UserError(f"--jobs {jobs}: must be in 1..1024")
+    if jobs is not None and scheduler:
+        raise UserError("--jobs: the Dask scheduler decides the parallelism; give one of "
+                        "--jobs or --scheduler")
+
+
 # --- one instance (runs in a worker: a top-level function, plain data in and out) ---------
 
 def run_instance(inst: Instance, in_process: bool) -> dict[str, Any]:
     """Fly one instance; a row of plain data (an exception becomes ``error``, never raised)."""
     row: dict[str, Any] = {"index": inst.index, "name": inst.name, "seed": inst.seed,
                            "point": dict(inst.point), "passed": False, "failed": [],
-                           "error": None, "metrics": None, "wall": 0.0}
+                           "error": None, "metrics": None, "wall": 0.0,
+                           "repeated_frames": None}  # sensor frames the FC saw twice (SITL)
     w0 = time.perf_counter()
     try:
         with tempfile.TemporaryDirectory(prefix="fomav-sweep-") as tmp:
@@ -166,7 +189,8 @@ def run_instance(inst: Instance, in_process: bool) -> dict[str, Any]:
 
             summary = summarize(result, scenario)
         row.update(passed=summary["passed"], failed=[c["name"] for c in failed(summary)],
-                   metrics=summary["metrics"], controller=summary["controller"])
+                   metrics=summary["metrics"], controller=summary["controller"],
+                   repeated_frames=(summary["run"].get("fc") or {}).get("stale_sensor"))
     except Exception as exc:  # a failed instance is data for the table, not a crash
         lines = [ln for ln in traceback.format_exception_only(exc) if ln.strip()]
         row["error"] = lines[-1].strip() if lines else type(exc).__name__
@@ -217,12 +241,13 @@ def run_dask(instances: Sequence[Instance], in_process: bool,
              scheduler: str) -> Iterator[dict[str, Any]]:
     """Rows as instances finish on the Dask cluster at ``scheduler`` (``tcp://HOST:PORT``).
 
+    Connects at once (an unreachable scheduler is a :class:`UserError` before anything
+    is submitted or any progress shown); the rows come as the returned iterator is read.
     Workers need fomav installed and the vehicle (and gains) files at the paths the
     instances name (the same checkout, or a shared file system).
     """
     try:
         from distributed import Client
-        from distributed import as_completed as dask_completed
     except ImportError:
         raise UserError("--scheduler: Dask is not installed; pip install 'fomav[dask]' "
                         "(dask[distributed])") from None
@@ -230,6 +255,13 @@ def run_dask(instances: Sequence[Instance], in_process: bool,
         client = Client(scheduler, timeout="10s")
     except (OSError, TimeoutError, ValueError) as exc:
         raise UserError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+    return _dask_rows(client, instances, in_process)
+
+
+def _dask_rows(client: Any, instances: Sequence[Instance],
+               in_process: bool) -> Iterator[dict[str, Any]]:
+    from distributed import as_completed as dask_completed
+
     try:
         futures = client.map(run_instance, list(instances), in_process=in_process, pure=False)
         for f in dask_completed(futures):
@@ -342,11 +374,11 @@ def run_sweep(path: str | Path, out: Path, seeds: int | None = None, jobs: int |
     """
     base, instances = expand(path, seeds)
     validate(instances, out / "instances", Path(path))
+    stream = (run_dask(instances, in_process, scheduler) if scheduler
+              else run_local(instances, in_process, jobs))
     if on_start is not None:
         on_start(len(instances))
     rows: list[dict[str, Any]] = []
-    stream = (run_dask(instances, in_process, scheduler) if scheduler
-              else run_local(instances, in_process, jobs))
     for row in stream:
         rows.append(row)
         if on_row is not None:

@@ -64,6 +64,7 @@ class Entry:
 
     type_name = ""
     keys: tuple[str, ...] = ()
+    seeded = False  # draws from the scenario seed's stream (noise): runs differ by seed
 
     def __init__(self, window: Window) -> None:
         self.window = window
@@ -224,6 +225,7 @@ class Noise(Entry):
 
     type_name = "noise"
     keys = ("sigma", "bandwidth")
+    seeded = True
 
     def __init__(self, window: Window, sigma: float, bandwidth: float,
                  seed: np.random.SeedSequence) -> None:
@@ -267,6 +269,12 @@ class DisturbanceSet:
         self._edges = sorted({v for e in self.entries for v in (e.window.start, e.window.end)})
         self._lo, self._hi = math.inf, -math.inf  # empty: the first call refreshes
         self._active: list[tuple[int, float, Callable[[float], float]]] = []
+
+    @property
+    def seeded(self) -> bool:
+        """Whether the scenario seed changes what this set does (noise, Dryden entries)."""
+        return (any(e.seeded for e in self.entries)
+                or (self.wind is not None and self.wind.seeded))
 
     def __len__(self) -> int:
         """Entries of every kind (0: the world does nothing, callers may skip :meth:`apply`)."""

@@ -47,6 +47,8 @@ Z0_FT = 0.15  # surface roughness of MIL-F-8785C's mean-wind profile, Category C
 class WindEntry:
     """One windowed wind source; ``velocity(t)`` inside ``[start, end)``."""
 
+    seeded = False  # draws from the scenario seed's stream (Dryden turbulence)
+
     def __init__(self, start: float, end: float, label: str) -> None:
         self.start, self.end, self.label = start, end, label
 
@@ -136,6 +138,8 @@ class Dryden(WindEntry):
     (autocorrelations ``σ² e^{−|Δt|/τ}`` and ``σ² (1 − |Δt|/(2τ)) e^{−|Δt|/τ}``),
     each sampled exactly on a grid of ``min(10 ms, τ_min/20)``.
     """
+
+    seeded = True
 
     def __init__(self, start: float, end: float, label: str, w20: float, altitude: float,
                  from_deg: float, airspeed: float | None, add_mean: bool,
@@ -236,6 +240,11 @@ class WindField:
 
     def __len__(self) -> int:
         return len(self.entries)
+
+    @property
+    def seeded(self) -> bool:
+        """Whether the scenario seed changes this field (a Dryden entry)."""
+        return any(e.seeded for e in self.entries)
 
     def velocity(self, t: float) -> Vec3:
         x = y = z = 0.0

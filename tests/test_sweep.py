@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from fomav.errors import UserError
-from fomav.scenario.sweep import expand, run_sweep, summary_rows
+from fomav.scenario.sweep import expand, run_sweep, seed_note, summary_rows
 
 ROOT = Path(__file__).resolve().parents[1]
 VEHICLE = ROOT / "scenarios" / "vehicles" / "paper-quad.yaml"
@@ -70,6 +70,10 @@ def test_local_sweep_in_process_tables_and_failures(tmp_path):
     by = {(r["controller"], r["disturbances[0].terms[0].amp"], r["seed"]): r for r in rows}
     # the in-process loop has ideal sensors and no noise: the seed does not matter there
     assert by[("pid", "0.0", "10")]["position_rms"] == by[("pid", "0.0", "11")]["position_rms"]
+    # ... and the user is told so, once
+    notes = [ln for ln in p.stderr.splitlines() if ln.startswith("fomav sweep: note:")]
+    assert len(notes) == 1 and "the seed changes nothing in this file" in notes[0]
+    assert "its 2 seeds fly identical runs" in notes[0]
     assert float(by[("pid", "8.0", "10")]["ise.x"]) > 2 * float(by[("pid", "0.0", "10")]["ise.x"])
     summary = list(csv.DictReader((out / "summary.csv").open()))
     assert len(summary) == 4
@@ -83,6 +87,20 @@ def test_local_sweep_in_process_tables_and_failures(tmp_path):
     md = (out / "summary.md").read_text()
     assert "| controller | disturbances[0].terms[0].amp |" in md and "p5/p50/p95" in md
     assert "# Sweep: tiny" in p.stdout
+
+
+def test_seed_note_only_where_the_seed_changes_nothing(tmp_path):
+    """Noise or Dryden entries follow the seed in process; SITL and one seed need no note."""
+    plain, _ = expand(write(tmp_path, SWEEP))
+    assert seed_note(plain, 2, in_process=True) is not None
+    assert seed_note(plain, 2, in_process=False) is None
+    assert seed_note(plain, 1, in_process=True) is None
+    noisy = SWEEP.replace("criteria:", "  - {type: noise, axis: z, sigma: 0.3, bandwidth: 2}\n"
+                          "criteria:")
+    base, _ = expand(write(tmp_path, noisy, "noisy.yaml"))
+    assert seed_note(base, 2, in_process=True) is None
+    gusts, _ = expand(ROOT / "scenarios" / "wind-dryden-gusts.yaml")
+    assert seed_note(gusts, 3, in_process=True) is None
 
 
 @pytest.mark.sitl

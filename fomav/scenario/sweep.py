@@ -36,6 +36,7 @@ import yaml
 
 from fomav.errors import UserError
 from fomav.scenario.schema import Scenario, load_scenario, parse_key_path
+from fomav.scenario.simcheck import check_sim_side
 from fomav.scenario.validate import format_path, load_yaml
 
 # Metrics summarised per grid point (dotted paths into Metrics.to_dict()).
@@ -374,6 +375,9 @@ def run_sweep(path: str | Path, out: Path, seeds: int | None = None, jobs: int |
     """
     base, instances = expand(path, seeds)
     validate(instances, out / "instances", Path(path))
+    note = seed_note(base, len({i.seed for i in instances}), in_process)
+    if note:
+        print(f"fomav sweep: note: {note}", file=sys.stderr)
     stream = (run_dask(instances, in_process, scheduler) if scheduler
               else run_local(instances, in_process, jobs))
     if on_start is not None:
@@ -387,6 +391,19 @@ def run_sweep(path: str | Path, out: Path, seeds: int | None = None, jobs: int |
     write_tables(out, rows, grid_keys, f"{base.name} ({len(instances)} instances, "
                  f"{'in-process' if in_process else 'SITL lockstep'})")
     return sorted(rows, key=lambda r: r["index"])
+
+
+def seed_note(base: Scenario, n_seeds: int, in_process: bool) -> str | None:
+    """A line when the seeds of an in-process sweep fly identical runs, else None.
+
+    In process the seed drives only the disturbance list's noise and Dryden
+    entries (sensors and link faults act in the SITL pair alone).
+    """
+    if not in_process or n_seeds < 2 or check_sim_side(base).disturbances.seeded:
+        return None
+    return (f"{base.source}: in process the seed changes nothing in this file (no noise or "
+            f"dryden disturbance; sensor noise and link faults act only in SITL): its "
+            f"{n_seeds} seeds fly identical runs; drop --in-process for seeded sensors")
 
 
 def progress_bar(total: int, enabled: bool) -> Any:

@@ -6,8 +6,30 @@ import argparse
 import importlib
 import sys
 
-from fomav import __version__
 from fomav.errors import EXIT_USAGE, UserError
+
+
+def shadowing_line() -> str:
+    """The one line when ``import fomav`` found a folder, not this package.
+
+    A folder named ``fomav`` on ``PYTHONPATH`` without ``__init__.py`` (the
+    clone itself, when PYTHONPATH names the folder that holds it so that one's
+    own controller imports) becomes a namespace package that hides the real one.
+    """
+    import fomav
+
+    where = ", ".join(dict.fromkeys(str(p) for p in getattr(fomav, "__path__", []))) or "?"
+    return (f"fomav: error: the folder {where} hides the fomav package (a folder named "
+            "'fomav' on PYTHONPATH, e.g. the clone); put your own modules in a folder "
+            "without a 'fomav' in it and set PYTHONPATH to that folder (README: Your own "
+            "controller)")
+
+
+try:
+    from fomav import __version__
+except ImportError:  # only the namespace package of a shadowing folder lacks it
+    print(shadowing_line(), file=sys.stderr)
+    sys.exit(EXIT_USAGE)
 
 # Command modules, each exposing ``register(subparsers)``; a module's parser sets
 # ``func(args) -> int``. Imported lazily-by-name so one broken command cannot

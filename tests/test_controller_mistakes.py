@@ -184,6 +184,20 @@ def test_fomav_sitl_reports_the_fc_exit_of_a_faulty_controller():
 
 # --- before anything flies ------------------------------------------------------------------
 
+@pytest.mark.sitl
+def test_a_clone_named_fomav_on_pythonpath_is_one_line(tmp_path):
+    """PYTHONPATH naming the folder that holds a clone called ``fomav``: what to do, exit 2."""
+    (tmp_path / "fomav").symlink_to(ROOT, target_is_directory=True)
+    env = dict(os.environ, PYTHONPATH=str(tmp_path))
+    for argv in (["-m", "fomav", "--version"], ["-m", "fomav", "sitl", "--help"]):
+        p = subprocess.run([sys.executable, *argv], env=env, cwd=tmp_path,
+                           capture_output=True, text=True, timeout=60)
+        assert p.returncode == 2 and p.stdout == "", (p.stdout, p.stderr)
+        (line,) = p.stderr.splitlines()
+        assert line.startswith(f"fomav: error: the folder {tmp_path / 'fomav'} hides the "
+                               "fomav package") and "set PYTHONPATH to that folder" in line
+
+
 @pytest.mark.parametrize("cls,expected", [
     ("OneArgument", "class OneArgument must define __init__(self, airframe, gains, dt) "
                     "(fomav/control/base.py); its __init__ takes (self, airframe)"),

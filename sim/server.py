@@ -27,6 +27,7 @@ Everything malformed on the link is counted (codec stats) and dropped.
 
 from __future__ import annotations
 
+import errno
 import gc
 import json
 import math
@@ -43,6 +44,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from mavshared import codec
+from mavshared.address import in_use_hint
 from mavshared.rtsched import DEFAULT_RT_PRIORITY, precise_timers, realtime_priority
 from sim.errors import SimConfigError
 from sim.faults import SensorFaults
@@ -255,8 +257,10 @@ class SimServer:
             sock.bind(sockaddr)
         except OSError as exc:
             sock.close()
+            hint = (f"; {in_use_hint('--bind', host, port)}"
+                    if exc.errno == errno.EADDRINUSE else "")
             raise SimConfigError(f"--bind: cannot bind UDP {host}:{port}: "
-                                 f"{exc.strerror or exc}") from None
+                                 f"{exc.strerror or exc}{hint}") from None
         sock.setblocking(False)
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
         return sock

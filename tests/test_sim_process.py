@@ -7,6 +7,7 @@ free port, talks MAVLink to it with the codec, and always kills it at the end.
 from __future__ import annotations
 
 import json
+import os
 import random
 import select
 import signal
@@ -342,8 +343,12 @@ def test_port_in_use_is_one_line_and_exit_2() -> None:
         port = busy.getsockname()[1]
         p = run_cli("--bind", f"127.0.0.1:{port}")
         assert p.returncode == 2
-        assert one_line_error(p) == (f"sim: error: --bind: cannot bind UDP 127.0.0.1:{port}: "
-                                     "Address already in use")
+        line = one_line_error(p)
+        assert line.startswith(f"sim: error: --bind: cannot bind UDP 127.0.0.1:{port}: "
+                               "Address already in use; held by pid ")
+        # the way out: what holds it (this test's own process) and a free port
+        assert f"pid {os.getpid()} (" in line
+        assert line.endswith("stop it, or give --bind 127.0.0.1:0 for any free port")
         q = run_cli("sim", "--bind", f"127.0.0.1:{port}",
                     cmd=[sys.executable, "-m", "fomav"])
         assert q.returncode == 2 and one_line_error(q).startswith("fomav: error: --bind:")

@@ -318,6 +318,8 @@ def test_fomav_sitl_port_in_use_is_one_line_and_exit_2(tmp_path):
     lines = err.strip().splitlines()
     assert len(lines) == 1 and "in use" in lines[0] and "Traceback" not in err
     assert lines[0].startswith("fomav: error: --sim-bind: cannot bind UDP")  # the option given
+    assert f"held by pid {os.getpid()} (" in lines[0]
+    assert lines[0].endswith("give --sim-bind 127.0.0.1:0 for any free port")
     assert time.monotonic() - t0 < 15 and _procs_with(marker) == []
 
 
@@ -330,7 +332,10 @@ def test_fomav_sitl_fc_port_in_use_names_fc_bind(tmp_path):
                   f"127.0.0.1:{port}", "--record-dir", marker)
         out, err = p.communicate(timeout=30)
     assert p.returncode == 2
-    assert err.strip() == f"fomav: error: --fc-bind 127.0.0.1:{port}: address already in use"
+    (line,) = err.strip().splitlines()
+    assert line.startswith(f"fomav: error: --fc-bind 127.0.0.1:{port}: address already in use; "
+                           f"held by pid {os.getpid()} (")
+    assert line.endswith("); stop it, or give --fc-bind 127.0.0.1:0 for any free port")
     assert _procs_with(marker) == []
 
 

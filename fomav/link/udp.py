@@ -29,7 +29,13 @@ from collections.abc import Callable
 from typing import Any
 
 from fomav.errors import UserError
-from mavshared.address import DEFAULT_HOST, Address, AddressError, parse_hostport
+from mavshared.address import (
+    DEFAULT_HOST,
+    Address,
+    AddressError,
+    in_use_hint,
+    parse_hostport,
+)
 from mavshared.codec import AUTOPILOT_COMPID, AUTOPILOT_SYSID, SIM_SYSID, Decoder, Encoder
 
 MAX_DATAGRAM = 65535
@@ -64,6 +70,8 @@ def open_udp(bind: Address, option: str = "--bind") -> socket.socket:
             errno.EADDRNOTAVAIL: "address not available on this host",
             errno.EACCES: "permission denied (ports below 1024 need privileges)",
         }.get(exc.errno or 0, exc.strerror or str(exc))
+        if exc.errno == errno.EADDRINUSE:
+            what += f"; {in_use_hint(option, bind[0], bind[1])}"
         raise UserError(f"{option} {bind[0]}:{bind[1]}: {what}") from None
     sock.setblocking(False)
     return sock

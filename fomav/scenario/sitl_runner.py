@@ -323,7 +323,10 @@ class Pair:
             msg = line.split("error: ", 1)[-1]
             option = re.match(r"--[\w-]+", msg)
             ours = PAIR_OPTIONS.get((child.name, option.group())) if option else None
-            raise UserError(ours + msg[option.end():] if option and ours else msg)
+            if option and ours:  # and in the hint at a port in use: "give --bind HOST:0"
+                msg = (ours + msg[option.end():]).replace(f"give {option.group()} ",
+                                                          f"give {ours} ")
+            raise UserError(msg)
         raise PairError(f"{child.name} failed to start: {line}", EXIT_START_TIMEOUT)
 
     def children(self) -> list[Child]:

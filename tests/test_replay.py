@@ -76,6 +76,31 @@ def test_replay_byte_exact_in_order_with_scaled_timing(tmp_path: Path, speed: fl
 
 @pytest.mark.sitl
 @pytest.mark.realtime
+def test_replay_says_what_where_and_how_far(tmp_path: Path) -> None:
+    """Before the first datagram: what, from where, to where; then progress; HOST:PORT works."""
+    made = make_flight_log(tmp_path / "f.mcap", seconds=3.0, rate_hz=50.0, gcs_rate_hz=10.0)
+    sock, port = _listener()
+    proc = subprocess.Popen([PY, "-m", "fomav", "replay", str(made.path), "--to",
+                             f"127.0.0.1:{port}", "--progress", "1"], cwd=REPO,
+                            stdin=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    first = proc.stderr.readline() + proc.stderr.readline()
+    got = _receive(sock, proc, 20)
+    assert proc.wait(timeout=10) == 0
+    sock.close()
+    assert len(got) == len(made.gcs_frames)  # without udp: it is still UDP to that port
+    lines = (first + proc.stderr.read()).splitlines()
+    assert lines[0] == f"fomav replay: reading {made.path}"
+    assert lines[1].startswith(f"fomav replay: {len(made.gcs_frames)} frames of the 'gcs' link")
+    assert f"to udp:127.0.0.1:{port} at 1x" in lines[1]
+    progress = [ln for ln in lines if ln.startswith("fomav replay: log ")]
+    assert len(progress) >= 2 and all("frames sent, 1x" in ln for ln in progress)
+    positions = [float(ln.split()[3]) for ln in progress]
+    assert positions == sorted(positions) and positions[0] < positions[-1]
+    assert lines[-1].startswith(f"replayed {len(made.gcs_frames)} frames")
+
+
+@pytest.mark.sitl
+@pytest.mark.realtime
 def test_replayed_vehicle_is_live_heartbeat_and_params(tmp_path: Path) -> None:
     made = make_flight_log(tmp_path / "f.mcap", seconds=3.0, rate_hz=50.0, gcs_rate_hz=10.0)
     sock, port = _listener()
@@ -182,6 +207,9 @@ def test_bad_replay_options(tmp_path: Path, args: list[str],
     made = make_flight_log(tmp_path / "f.mcap", seconds=0.5, rate_hz=50.0)
     assert cli(["replay", str(made.path), *args]) == 2
     err = capsys.readouterr().err
+    if args[0] == "--start":  # known once the log is read; what it reads was said first
+        reading, _, err = err.partition("\n")
+        assert reading == f"fomav replay: reading {made.path}"
     assert err.startswith("fomav: error: ") and err.count("\n") == 1
 
 

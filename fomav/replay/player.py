@@ -162,9 +162,7 @@ class Player:
                  speed: float = 1.0, start_s: float = 0.0, loop: bool = False,
                  controls: Callable[[], str | None] | None = None,
                  status: Callable[[float, float, bool], None] | None = None) -> None:
-        lo, hi = SPEED_RANGE
-        if not lo <= speed <= hi:
-            raise UserError(f"--speed {speed}: expected {lo} to {hi}")
+        check_speed(speed)
         span = (stream.end_ns - stream.start_ns) / 1e9
         if not 0 <= start_s <= span:
             raise UserError(f"--start {start_s}: expected 0 to {span:.3f} s (the log's length)")
@@ -182,6 +180,11 @@ class Player:
         self._last_hb_wall = -1e9
         self._pos_ns = stream.start_ns + int(start_s * 1e9)
         self._paused = False
+
+    @property
+    def position_s(self) -> float:
+        """Where the replay is in the log (log clock, s)."""
+        return self._pos_ns / 1e9
 
     def _first_heartbeat(self) -> bytes | None:
         for f in self.s.frames:
@@ -304,6 +307,13 @@ class Player:
                                               count, index)
         self.sock.sendto(msg.pack(self._mav), self.dest)
         self.stats.params_sent += 1
+
+
+def check_speed(speed: float) -> None:
+    """``--speed`` within :data:`SPEED_RANGE`, else a one-line UserError."""
+    lo, hi = SPEED_RANGE
+    if not lo <= speed <= hi:
+        raise UserError(f"--speed {speed}: expected {lo} to {hi}")
 
 
 def parse_udp_target(text: str) -> tuple[str, int]:

@@ -270,6 +270,29 @@ def test_realtime_priority_and_busy_wait_are_what_the_summary_says(tmp_path):
 
 
 @pytest.mark.realtime
+def test_make_sitl_ctrl_c_is_a_clean_stop_and_the_stats_go_beside_the_log(tmp_path):
+    """Without --scenario (what `make sitl` runs) Ctrl-C is the normal end: exit 0, so make
+    says nothing; the sim's stats JSON is not shown but written beside the flight log."""
+    log = tmp_path / "f.mcap"
+    marker = str(tmp_path / "rec")
+    p = _sitl("--sim-bind", "127.0.0.1:0", "--record-dir", marker, "--log", str(log),
+              "--no-gcs", "--no-offboard")
+    _wait_for_line(p, "pair up")
+    time.sleep(1.0)
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=30)
+    assert p.returncode == 0, (out, err)
+    assert "fomav sitl: stopped (SIGINT)" in out and "sim: stats" not in err + out
+    stats_file = tmp_path / "f.sim-stats.json"
+    assert f"fomav sitl: flight log {log} (simulator stats: {stats_file})" in out
+    import json
+
+    stats = json.loads(stats_file.read_text())
+    assert stats["steps"] > 100 and stats["exit_code"] == 0
+    assert _procs_with(marker) == []
+
+
+@pytest.mark.realtime
 def test_fomav_sitl_ctrl_c_and_a_killed_parent_leave_nothing_running(tmp_path):
     scen = short_scenario(tmp_path, 60.0)
     marker = str(tmp_path / "a")

@@ -6,14 +6,19 @@ disarmed at home, in real time, and waits for a ground station on the GCS
 link (UDP 14550: QGroundControl, MAVProxy) or the offboard link (UDP 14540:
 MAVSDK); the connection strings are printed (docs/gcs.md).
 
-Exit codes: 0 ran to the end, 2 bad input (file, option, address in use),
-3 a process failed or lost its peer while running, 4 the pair did not come up
-within ``--start-timeout``, 130 stopped by Ctrl-C / SIGTERM.
+Exit codes: 0 ran to the end, or stopped by Ctrl-C / SIGTERM without
+``--scenario`` (the way to end an open-ended pair, so ``make sitl`` ends
+clean), 2 bad input (file, option, address in use), 3 a process failed or
+lost its peer while running, 4 the pair did not come up within
+``--start-timeout``, 130 a ``--scenario`` flight stopped by Ctrl-C / SIGTERM.
+The simulator's stats (one JSON object) are written beside the flight log
+(``<log>.sim-stats.json``) and shown with ``--verbose``.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import signal
 import sys
 import time
@@ -61,6 +66,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "busy; the fewest deadline misses on a VM; docs/fc.md)")
     p.add_argument("--start-timeout", type=float, default=15.0, metavar="S",
                    help="give up if the pair does not see each other in this time")
+    p.add_argument("--verbose", action="store_true",
+                   help="show the simulator's stats JSON at the end (always written beside "
+                        "the flight log)")
     p.set_defaults(func=run)
 
 
@@ -102,7 +110,7 @@ def _config(args: argparse.Namespace):
         fc_record=rec / "fc.npz" if rec else None, start_timeout=args.start_timeout,
         fc_extra=gcs_argv(args) + (['--rt-busy-wait'] if args.rt_busy_wait else []),
         log=log_path(args), rt_priority=args.rt_priority,
-        sim_extra=sim_extra,
+        sim_extra=sim_extra, verbose=args.verbose,
     )
 
 
@@ -150,10 +158,27 @@ def run(args: argparse.Namespace) -> int:
             if all(c == 0 for c in codes):
                 return EXIT_OK
             time.sleep(0.05)
+        if cfg.scenario is None:  # the open-ended pair's normal end
+            print(f"fomav sitl: stopped ({signal.Signals(stop[0]).name})", flush=True)
+            return EXIT_OK
         return EXIT_INTERRUPTED
     finally:
         pair.stop()
         for s, h in old.items():
             signal.signal(s, h)
-        if cfg.log is not None and cfg.log.exists():
-            print(f"fomav sitl: flight log {cfg.log}", flush=True)
+        _keep_stats(pair, cfg.log)
+
+
+def _keep_stats(pair, log: Path | None) -> None:
+    """The sim's stats beside the flight log (``<log>.sim-stats.json``), and where they are."""
+    from fomav.scenario.sitl_runner import sim_stats
+
+    stats = sim_stats(pair)
+    if log is None or not log.exists():
+        return
+    where = ""
+    if stats is not None:
+        path = log.with_name(log.stem + ".sim-stats.json")
+        path.write_text(json.dumps(stats, indent=1) + "\n")
+        where = f" (simulator stats: {path})"
+    print(f"fomav sitl: flight log {log}{where}", flush=True)

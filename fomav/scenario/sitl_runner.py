@@ -17,6 +17,7 @@ Orchestration (it may start both sides; it imports neither's internals):
 from __future__ import annotations
 
 import ctypes
+import json
 import math
 import os
 import re
@@ -64,8 +65,9 @@ class Child:
     """One child process with its output read by threads (kept, optionally echoed)."""
 
     def __init__(self, name: str, argv: Sequence[str], pgid: int, echo: bool,
-                 cpu: int | None = None):
+                 cpu: int | None = None, hide: tuple[str, ...] = ()):
         self.name = name
+        self.hide = hide  # prefixes of lines kept but never echoed
         self.lines: list[str] = []
         self.err_lines: list[str] = []
         self.echo = echo
@@ -101,7 +103,8 @@ class Child:
             with self._cond:
                 store.append(line)
                 self._cond.notify_all()
-                echo = self.echo and (self.echo_err or not is_err)
+                echo = (self.echo and (self.echo_err or not is_err)
+                        and not line.startswith(self.hide))
             if echo:
                 print(line, file=sys.stderr if is_err else sys.stdout, flush=True)
 
@@ -112,7 +115,8 @@ class Child:
             self.echo_err = True
         if self.echo:
             for line in held:
-                print(line, file=sys.stderr, flush=True)
+                if not line.startswith(self.hide):
+                    print(line, file=sys.stderr, flush=True)
 
     def wait_line(self, pattern: re.Pattern[str] | str, deadline: float) -> re.Match | str | None:
         """The first stdout line matching ``pattern`` before ``deadline`` (monotonic), or None."""
@@ -171,8 +175,19 @@ class PairConfig:
     start_timeout: float = 15.0
     grace: float = 3.0
     echo: bool = True
+    verbose: bool = False  # echo the sim's one-line stats JSON too (kept in err_lines always)
     sim_extra: list[str] = field(default_factory=list)
     fc_extra: list[str] = field(default_factory=list)
+
+
+SIM_STATS = "sim: stats "  # the sim's last line: its loop counters as one JSON object
+
+
+def sim_stats(pair: Pair) -> dict[str, Any] | None:
+    """The simulator's stats line as a mapping, once it has exited (None before or without)."""
+    lines = pair.sim.err_lines if pair.sim is not None else []
+    line = next((x for x in reversed(lines) if x.startswith(SIM_STATS)), None)
+    return json.loads(line.removeprefix(SIM_STATS)) if line else None
 
 
 # A child's option under the name the pair's command line gives it (fomav sitl --sim-bind).
@@ -299,7 +314,7 @@ class Pair:
         host, port = _sim_endpoint(c.sim_bind)
         try:
             self.sim = Child("sim", self.sim_argv(format_hostport(host, port)), 0, c.echo,
-                             sim_cpu)
+                             sim_cpu, hide=() if c.verbose else (SIM_STATS,))
             self.fc = Child("fc", self.fc_argv((host, port)), self.sim.proc.pid, c.echo, fc_cpu)
             m = self.sim.wait_line(READY_RE, deadline)
             if not isinstance(m, re.Match):

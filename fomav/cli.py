@@ -91,6 +91,11 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("fomav: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # `fomav log info LOG | head`: the reader had what it wanted
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
 
 
 def _note_plain_core(command: str) -> None:

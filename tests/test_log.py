@@ -167,6 +167,31 @@ def test_chunks_close_by_log_time(tmp_path: Path) -> None:
     assert max(c.message_end_time - c.message_start_time for c in chunks) <= 100_000_000
 
 
+def test_info_folds_gains_and_shows_bursts_as_count_and_span(
+        tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    """~90 gains do not push the topic table off the screen; a parameter download is a burst."""
+    gains = {"controller": "foritsm", **{f"axes.{a}.k{i}": "1.5" for a in "xyz" for i in range(30)}}
+    with FlightLog(tmp_path / "b.mcap", metadata={"gains": gains}, rates={}) as log:
+        for k in range(200):  # 2 s at 100 Hz
+            log.record("/fc/x", k * 10_000_000, {"v": k})
+        for burst in range(3):  # three downloads of 60 values, 1 ms apart, 0.9 s between
+            for i in range(60):
+                log.record("/fc/burst", burst * 900_000_000 + i * 1_000_000, {"v": i})
+    assert cli(["log", "info", str(tmp_path / "b.mcap")]) == 0
+    out = capsys.readouterr().out
+    assert "axes.x.k0" not in out and "controller: foritsm" in out
+    assert "    ... 90 more values (axes.*; --full shows them)" in out
+    rows = {ln.split()[0]: ln.split() for ln in out.splitlines() if ln.startswith("  /fc/")}
+    assert rows["/fc/x"][1:4] == ["200", "100.00", "1.990"]
+    assert rows["/fc/burst"][1:4] == ["180", "burst", "1.859"]  # not 96 Hz
+    assert cli(["log", "info", str(tmp_path / "b.mcap"), "--full"]) == 0
+    assert "    axes.z.k29: 1.5" in capsys.readouterr().out
+    assert cli(["log", "info", str(tmp_path / "b.mcap"), "--json"]) == 0
+    burst = next(t for t in json.loads(capsys.readouterr().out)["topics"]
+                 if t["topic"] == "/fc/burst")
+    assert burst["bursty"] and burst["span_s"] == pytest.approx(1.859)
+
+
 def test_info_export_plot_cli(flight, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     assert cli(["log", "info", str(flight.path), "--json"]) == 0
     d = json.loads(capsys.readouterr().out)

@@ -17,6 +17,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     info = sub.add_parser("info", help="duration, topics, counts, rates, gaps, metadata")
     info.add_argument("log", help="MCAP log file")
     info.add_argument("--json", action="store_true", help="print the summary as JSON")
+    info.add_argument("--full", action="store_true",
+                      help="every metadata value (the controller's gains are folded otherwise)")
     info.set_defaults(func=_info)
 
     exp = sub.add_parser("export", help="topics to CSV or JSON Lines, one file per topic")
@@ -52,7 +54,7 @@ def _info(args: argparse.Namespace) -> int:
     from fomav.log.tools import format_info, info
 
     d = info(args.log)
-    print(json.dumps(d, indent=2) if args.json else format_info(d))
+    print(json.dumps(d, indent=2) if args.json else format_info(d, args.full))
     return 0
 
 

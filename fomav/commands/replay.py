@@ -63,8 +63,9 @@ def _run(args: argparse.Namespace) -> int:
         addr = socket.getaddrinfo(dest[0], dest[1], socket.AF_INET, socket.SOCK_DGRAM)[0][4]
     except socket.gaierror:
         raise UserError(f"--to {args.to!r}: unknown host {dest[0]!r}") from None
+    log = open_log(args.log)  # a file that is not a fomav log: one line, nothing said before
     say(f"reading {args.log}")
-    stream = load_stream(open_log(args.log), args.link)
+    stream = load_stream(log, args.link)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.setblocking(False)
     interactive = sys.stdin.isatty()

@@ -23,6 +23,9 @@ from fomav.log.reader import FomavLog, open_log
 
 GAP_FACTOR = 5.0  # an interval longer than 5 nominal periods (and 10 ms) is a gap
 GAP_MIN_S = 0.010
+# A topic whose median interval is under a fifth of its mean one comes in bursts (a
+# parameter download, a mission upload): a rate over its span says nothing; count and span do.
+BURST_FACTOR = 5.0
 
 
 @dataclass
@@ -40,6 +43,14 @@ class TopicStats:
     def rate_hz(self) -> float:
         span = (self.last_ns - self.first_ns) / 1e9
         return (self.count - 1) / span if span > 0 else 0.0
+
+    @property
+    def bursty(self) -> bool:
+        """Messages in bursts, not at a rate (see :data:`BURST_FACTOR`)."""
+        if len(self.intervals) < 2:
+            return False
+        mean = (self.last_ns - self.first_ns) / len(self.intervals)
+        return sorted(self.intervals)[len(self.intervals) // 2] * BURST_FACTOR < mean
 
     def gaps(self) -> tuple[int, float]:
         """(number of gaps, longest interval in s)."""
@@ -71,7 +82,9 @@ def info(path: str | os.PathLike[str]) -> dict[str, Any]:
         n_gaps, longest = st.gaps()
         topics.append({"topic": st.topic, "schema": st.schema, "count": st.count,
                        "rate_hz": round(st.rate_hz, 3), "gaps": n_gaps,
-                       "max_interval_s": round(longest, 6)})
+                       "max_interval_s": round(longest, 6),
+                       "span_s": round((st.last_ns - st.first_ns) / 1e9, 6),
+                       "bursty": st.bursty})
     return {
         "path": str(log.path),
         "complete": log.complete,
@@ -86,8 +99,13 @@ def info(path: str | os.PathLike[str]) -> dict[str, Any]:
     }
 
 
-def format_info(d: dict[str, Any]) -> str:
-    """Human-readable :func:`info`."""
+def format_info(d: dict[str, Any], full: bool = False) -> str:
+    """Human-readable :func:`info`: the topic table after a short metadata section.
+
+    Dotted metadata keys (the controller's gains, ``axes.x.kappa1``: ~90 of them) are
+    folded into one line per record unless ``full``; a bursty topic or one whose
+    messages share one time shows ``burst`` or ``-`` for its rate (count and span say it).
+    """
     state = "complete" if d["complete"] else (
         f"INCOMPLETE: {d['stop_reason']}; read up to the last complete chunk "
         "(`fomav log recover` writes a clean copy)")
@@ -101,20 +119,34 @@ def format_info(d: dict[str, Any]) -> str:
     ]
     for name, kv in d["metadata"].items():
         lines.append(f"  {name}:")
+        folded = [k for k in kv if "." in k] if not full else []
         for k, v in kv.items():
+            if k in folded:
+                continue
             if "\n" in v.strip():  # file texts (scenario, vehicle, gains YAML)
                 first = v.strip().split("\n", 1)[0]
                 v = f"({v.strip().count(chr(10)) + 1} lines) {first[:70]}..."
             v = v if len(v) <= 100 else v[:97] + "..."
             lines.append(f"    {k}: {v}")
+        if folded:
+            groups = ", ".join(dict.fromkeys(k.split(".", 1)[0] + ".*" for k in folded))
+            lines.append(f"    ... {len(folded)} more values ({groups}; --full shows them)")
     width = max((len(t["topic"]) for t in d["topics"]), default=5)
     lines.append("topics:")
-    lines.append(f"  {'topic':{width}s}  {'count':>8s}  {'rate Hz':>9s}  {'gaps':>5s}  "
-                 f"{'max dt s':>9s}  schema")
+    lines.append(f"  {'topic':{width}s}  {'count':>8s}  {'rate Hz':>9s}  {'span s':>8s}  "
+                 f"{'gaps':>5s}  {'max dt s':>9s}  schema")
     for t in d["topics"]:
-        lines.append(f"  {t['topic']:{width}s}  {t['count']:8d}  {t['rate_hz']:9.2f}  "
-                     f"{t['gaps']:5d}  {t['max_interval_s']:9.4f}  {t['schema']}")
+        lines.append(f"  {t['topic']:{width}s}  {t['count']:8d}  {_rate(t):>9s}  "
+                     f"{t['span_s']:8.3f}  {t['gaps']:5d}  {t['max_interval_s']:9.4f}  "
+                     f"{t['schema']}")
     return "\n".join(lines)
+
+
+def _rate(t: dict[str, Any]) -> str:
+    """The rate column: Hz, ``burst`` (count and span tell), ``-`` (one time only)."""
+    if t["span_s"] <= 0:
+        return "-"
+    return "burst" if t["bursty"] else f"{t['rate_hz']:.2f}"
 
 
 # --- export --------------------------------------------------------------------------------

@@ -51,7 +51,11 @@ def digest(scenario: str, controller: str, duration: float | None = None) -> dic
     for name in sorted(r.internals):
         h.update(name.encode())
         h.update(np.ascontiguousarray(r.internals[name], dtype=float).tobytes())
-    return {"series_sha256": h.hexdigest(), "metrics": _exact(compute_metrics(r).to_dict())}
+    metrics = compute_metrics(r).to_dict()
+    # The per-event windows came after the reference (2f9d6c9) and are computed from the
+    # same series: the reference compares what it has, every metric of the whole run.
+    metrics.pop("events", None)
+    return {"series_sha256": h.hexdigest(), "metrics": _exact(metrics)}
 
 
 def main(argv: list[str]) -> int:

@@ -67,6 +67,13 @@ class Estimator:
         self._gyro = (0.0, 0.0, 0.0)
         self._acc_world = (0.0, 0.0, 0.0)
 
+    def start_in_flight(self, pos: Sequence[float], vel: Sequence[float],
+                        rate_hz: float = 500.0) -> None:
+        """A vehicle already in flight at ``pos``, ``vel``: position filter converged there
+        (:meth:`PositionFilter.start_in_flight`); the attitude initialises from its first
+        accelerometer and magnetometer sample as always (it converges within a step)."""
+        self.position.start_in_flight(pos, vel, rate_hz)
+
     @property
     def ready(self) -> bool:
         """True once attitude and position are initialised (a GPS fix has arrived)."""

@@ -118,6 +118,32 @@ class AxisKF:
         self.P22 -= k2 * h2
 
 
+OFFSET_LEARNED = 100  # fixes after which the baro datum moves as a 1 % average
+STEADY_SECONDS = 10.0  # of filter recursion for the in-flight covariance
+
+
+def steady_covariance(noise: KalmanNoise, rate_hz: float = 500.0, gps_hz: float = 10.0
+                      ) -> list[tuple[float, ...]]:
+    """Per axis ``(P00, P01, P02, P11, P12, P22)`` after :data:`STEADY_SECONDS` of steady
+    flight: the filter's own prediction at ``rate_hz``, fixes at ``gps_hz`` at the eph/epv
+    floor, baro on z every step (the values do not enter a covariance, so zeros serve)."""
+    dt = 1.0 / rate_hz
+    every = max(1, round(rate_hz / gps_hz))
+    var_p, var_v = noise.gps_pos_min**2, noise.gps_vel**2
+    out = []
+    for axis in range(3):
+        ax = AxisKF(noise)
+        for k in range(round(STEADY_SECONDS * rate_hz)):
+            ax.predict(0.0, dt)
+            if axis == 2:
+                ax.update_position(0.0, noise.baro**2)
+            if k % every == 0:
+                ax.update_position(0.0, var_p)
+                ax.update_velocity(0.0, var_v)
+        out.append((ax.P00, ax.P01, ax.P02, ax.P11, ax.P12, ax.P22))
+    return out
+
+
 @cython.final
 @cython.cclass
 class PositionFilter:
@@ -132,6 +158,7 @@ class PositionFilter:
     _z: AxisKF
     _baro_last: object  # float or None
     _offset_n: cython.long
+    _seed_z: object  # in-flight start: the altitude the next baro sample dates, or None
 
     def __init__(self, noise: KalmanNoise | None = None):
         self.noise = noise or KalmanNoise()
@@ -141,6 +168,23 @@ class PositionFilter:
         self.baro_offset = None
         self._baro_last = None
         self._offset_n = 0
+        self._seed_z = None
+
+    def start_in_flight(self, pos: Sequence[float], vel: Sequence[float],
+                        rate_hz: float = 500.0) -> None:
+        """Start as the filter of a vehicle already in flight at ``pos``, ``vel``.
+
+        Its covariance is the one its own recursion reaches in steady flight
+        (:func:`steady_covariance`), and the baro datum is taken as learned from
+        the first baro sample against ``pos[2]`` (weight as after
+        :data:`OFFSET_LEARNED` fixes): the first GPS fix then corrects it as any
+        fix in flight does, instead of defining the height (docs/fc.md).
+        """
+        self.reset(pos, vel)
+        for ax, cov in zip(self.axes, steady_covariance(self.noise, rate_hz), strict=True):
+            a: AxisKF = ax
+            a.P00, a.P01, a.P02, a.P11, a.P12, a.P22 = cov
+        self._seed_z = float(pos[2])
 
     def reset(self, pos: Sequence[float], vel: Sequence[float]) -> None:
         """Start from a GPS fix."""
@@ -171,6 +215,10 @@ class PositionFilter:
     def baro(self, altitude: cython.double) -> None:
         """Barometric altitude (up, metres, any datum): corrects z once its offset is known."""
         self._baro_last = altitude
+        if self._seed_z is not None and self.baro_offset is None:
+            self.baro_offset = altitude - self._seed_z
+            self._offset_n = OFFSET_LEARNED
+            self._seed_z = None
         if not self.initialised or self.baro_offset is None:
             return
         self._z.update_position(altitude - self.baro_offset, self.noise.baro**2)

@@ -147,14 +147,19 @@ class FlightController:
                          *controller_choice(sc, opts.controller, opts.gains), self.airframe,
                          self.dt, h, sc.reference if sc else None, opts.quiet)
         self.program = self.gcs.commander
-        if sc is not None and sc.reference is not None and sc.ground \
-                and sc.initial_state.position[2] <= GROUND_START_Z:
+        on_ground = sc is not None and sc.ground and sc.initial_state.position[2] <= GROUND_START_Z
+        if sc is not None and sc.reference is not None and on_ground:
             self.program.start_on_ground()  # armed at pre-arm; ground hold (docs/fc.md)
         # A scenario mission: armed and started by the commander once pre-arm passes.
         self.mission_start = MissionStart(sc.mission) if sc is not None and sc.mission else None
         self._progress_next = 0.0
         g = self.airframe.g
         self.estimated = EstimatedSource(g, self.home, self.dt, _declination(opts))
+        if sc is not None and sc.mission is None and not on_ground:
+            # A scenario that starts in the air starts as a vehicle already in flight: its
+            # estimator converged where the scenario puts it (docs/fc.md, "In-flight start").
+            init = sc.initial_state
+            self.estimated.est.start_in_flight(init.position, init.velocity, self.rate)
         self.truth_src = TruthSource(g, self.home)
         self.source: EstimatedSource | TruthSource = (
             self.truth_src if opts.truth else self.estimated)

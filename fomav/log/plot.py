@@ -13,7 +13,9 @@ into ``<log name>-plots/`` beside the log.
 
 from __future__ import annotations
 
+import math
 import os
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +25,7 @@ from fomav.errors import UserError
 from fomav.log import topics as T
 from fomav.log.reader import open_log
 from fomav.plotting import BOX_3D, equal_axes_3d, line, new_figure, save, thin_path
+from fomav.scenario.events import events_from, mark_events
 
 PLOT_TOPICS = (T.REFERENCE, T.STATE, T.TRUTH, T.CONTROL, T.MOTORS)
 AXES = ("x", "y", "z")
@@ -112,22 +115,42 @@ def plot(path: str | os.PathLike[str],
         raise UserError(f"--out {out}: cannot create the folder ({exc.strerror})") from None
     label = "truth" if T.TRUTH in s else "estimate"
     ref, ctrl = s.get(T.REFERENCE), s.get(T.CONTROL)
+    events = log_events(log)
     written: list[Path] = []
     if actual is not None:
         _tracking(written, out, "Position (world NWU)", "position.png", actual, "pos", label,
-                  ref, "pos", "reference", AXES, "m", np.asarray)
+                  ref, "pos", "reference", AXES, "m", np.asarray, events)
         _tracking(written, out, "Attitude (ZYX Euler, paper frame)", "attitude.png", actual,
                   "euler", label, ctrl, "attitude_target", "target", ANGLES, "deg",
-                  np.degrees)
+                  np.degrees, events)
         if ref is not None or ctrl is not None:
-            _errors(written, out, actual, ref, ctrl, label)
+            _errors(written, out, actual, ref, ctrl, label, events)
         _path3d(written, out, actual, ref, label)
     if ctrl is not None:
-        _controls(written, out, ctrl, s.get(T.MOTORS))
+        _controls(written, out, ctrl, s.get(T.MOTORS), events)
     return written
 
 
-def _stack(n: int, height: float, title: str) -> tuple[Any, list[Any]]:
+def log_events(log: Any) -> list[dict[str, Any]]:
+    """The scenario's events (:mod:`fomav.scenario.events`) from the scenario text stored in
+    the log's metadata; none for a log without one (a flight from a ground station)."""
+    import yaml
+
+    text = log.metadata.get("scenario", {}).get("text")
+    try:
+        tree = yaml.safe_load(text) if text else None
+    except yaml.YAMLError:
+        return []
+    if not isinstance(tree, dict):
+        return []
+    sensors = tree.get("sensors") if isinstance(tree.get("sensors"), dict) else {}
+    return events_from(tree.get("disturbances") or [], sensors.get("faults") or [],
+                       tree.get("link_faults") or [], math.inf)
+
+
+def _stack(n: int, height: float, title: str, events: Sequence[Mapping] = ()
+           ) -> tuple[Any, list[Any]]:
+    """``n`` stacked time axes; each scenario event a labelled vertical line."""
     fig = new_figure(8, height)
     axs = [fig.add_subplot(n, 1, i + 1) for i in range(n)]
     for ax in axs[1:]:
@@ -136,14 +159,16 @@ def _stack(n: int, height: float, title: str) -> tuple[Any, list[Any]]:
         ax.grid(True)
     axs[-1].set_xlabel("t [s]")
     fig.suptitle(title)
+    mark_events(axs, events)
     return fig, axs
 
 
 def _tracking(written: list[Path], out: Path, title: str, name: str, actual: Series,
               key: str, label: str, target: Series | None, target_key: str,
-              target_label: str, names: tuple[str, ...], unit: str, scale: Any) -> None:
+              target_label: str, names: tuple[str, ...], unit: str, scale: Any,
+              events: Sequence[Mapping] = ()) -> None:
     """Three stacked axes: flown ``key`` solid, ``target_key`` of ``target`` dashed."""
-    fig, axs = _stack(3, 7, title)
+    fig, axs = _stack(3, 7, title, events)
     for i, ax in enumerate(axs):
         line(ax, actual[0], scale(_col(actual[1], key, i)), label=label)
         if target is not None:
@@ -155,9 +180,10 @@ def _tracking(written: list[Path], out: Path, title: str, name: str, actual: Ser
 
 
 def _errors(written: list[Path], out: Path, actual: Series, ref: Series | None,
-            ctrl: Series | None, label: str) -> None:
+            ctrl: Series | None, label: str, events: Sequence[Mapping] = ()) -> None:
     pos, att = tracking_errors(actual, ref, ctrl)
-    fig, axs = _stack(2, 6, f"Tracking errors (reference - {label}, while the controller runs)")
+    fig, axs = _stack(2, 6, f"Tracking errors (reference - {label}, while the controller runs)",
+                      events)
     if ref is not None:
         for i in range(3):
             line(axs[0], actual[0], pos[:, i], label=f"e_{AXES[i]}")
@@ -190,9 +216,10 @@ def _path3d(written: list[Path], out: Path, actual: Series, ref: Series | None,
     written.append(save(fig, out / "path3d.png", BOX_3D))
 
 
-def _controls(written: list[Path], out: Path, ctrl: Series, motors: Series | None) -> None:
+def _controls(written: list[Path], out: Path, ctrl: Series, motors: Series | None,
+              events: Sequence[Mapping] = ()) -> None:
     n = 3 if motors is not None else 2
-    fig, axs = _stack(n, 2.4 * n + 1, "Control inputs")
+    fig, axs = _stack(n, 2.4 * n + 1, "Control inputs", events)
     line(axs[0], *with_gaps(ctrl[0], _col(ctrl[1], "thrust")))
     axs[0].set_ylabel("U1 thrust [N]")
     for i, name in enumerate(("U2", "U3", "U4")):

@@ -28,6 +28,7 @@ from fomav.control.base import VehicleState
 from fomav.control.check import ControllerFault
 from fomav.control.stack import ControlStack
 from fomav.errors import UserError
+from fomav.scenario.events import scenario_events
 from fomav.scenario.result import RunRecorder, RunResult
 from fomav.scenario.schema import Scenario
 from fomav.scenario.simcheck import check_sim_side
@@ -168,5 +169,6 @@ def run_in_process(scenario: Scenario, controller: str | None = None,
         "interrupted": interrupted,
         "controller_fault": None if fault is None else str(fault),
         "not_applied": [key for key in ("sensors", "link_faults") if getattr(scenario, key)],
+        "events": scenario_events(scenario),
     }
     return recorder.build(meta, diverged_at)

@@ -62,6 +62,32 @@ def settling_time(t: np.ndarray, err: np.ndarray, band: float = SETTLING_BAND) -
     return None if last + 1 >= len(t) else float(t[last + 1])
 
 
+def event_metrics(t: np.ndarray, err: np.ndarray, events: list[dict[str, Any]],
+                  end: float, band: float = SETTLING_BAND) -> list[dict[str, Any]]:
+    """After each event (:mod:`fomav.scenario.events`), up to the next one or ``end``: the
+    peak position error and when, the recovery time (from the event until the error is
+    within ``band`` for the rest of the window; None: did not recover), the RMS error.
+
+    ``err`` is the position error norm, NaN where nothing was tracked. An event the run
+    never reached (it ended early) has no window and is left out.
+    """
+    out = []
+    for i, ev in enumerate(events):
+        t0 = float(ev["t"])
+        t1 = float(events[i + 1]["t"]) if i + 1 < len(events) else end
+        sel = (t >= t0) & (t < t1)
+        if not sel.any():
+            continue
+        tw, w = t[sel], err[sel]
+        peak = _nanmax(w)
+        at = float(tw[np.nanargmax(w)]) if math.isfinite(peak) else None
+        back = settling_time(tw, w, band)
+        out.append({"t": t0, "label": ev["label"], "until": t1, "peak_error": peak,
+                    "peak_at": at, "recovery_time": None if back is None else back - t0,
+                    "rms_error": _rms(w), "band": band})
+    return out
+
+
 def landed_at(t: np.ndarray, pos: np.ndarray, vel: np.ndarray) -> float | None:
     """Start of the final stretch on the ground (z <= 5 cm, |v| <= 0.2 m/s); None if airborne."""
     on = (pos[:, 2] <= LANDED_Z) & (np.linalg.norm(vel, axis=1) <= LANDED_SPEED)
@@ -118,6 +144,7 @@ class Metrics:
     duration_flown: float = 0.0
     diverged: bool = False
     diverged_at: float | None = None
+    events: list[dict[str, Any]] = field(default_factory=list)  # event_metrics()
 
     def to_dict(self) -> dict[str, Any]:
         return json_safe(asdict(self))
@@ -161,6 +188,7 @@ def compute_metrics(r: RunResult, settling_band: float = SETTLING_BAND) -> Metri
     sigmas = sigma_channels(r)
     sigma_max = {k: _nanmax(np.abs(v[late])) for k, v in sigmas.items()}
     landed = landed_at(t, r.pos, r.vel)
+    flown = float(t[-1] + r.dt) if len(t) > 1 else 0.0
     return Metrics(
         ise={a: ise(t, e[:, i]) for i, a in enumerate(AXES)},
         iae={a: iae(t, e[:, i]) for i, a in enumerate(AXES)},
@@ -182,9 +210,11 @@ def compute_metrics(r: RunResult, settling_band: float = SETTLING_BAND) -> Metri
         altitude_min=_nanmin(r.pos[:, 2]),
         landed_at=landed,
         landing_xy=(float(r.pos[-1, 0]), float(r.pos[-1, 1])) if landed is not None else None,
-        duration_flown=float(t[-1] + r.dt) if len(t) > 1 else 0.0,
+        duration_flown=flown,
         diverged=r.diverged_at is not None,
         diverged_at=r.diverged_at,
+        events=event_metrics(t, pos_err_nan, r.meta.get("events") or [], flown,
+                             settling_band),
     )
 
 

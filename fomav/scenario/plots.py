@@ -29,6 +29,7 @@ from fomav.plotting import (
     save,
     thin_path,
 )
+from fomav.scenario.events import mark_events
 from fomav.scenario.metrics import sigma_channels, tracking_errors
 from fomav.scenario.result import RunResult
 
@@ -39,8 +40,17 @@ ANG = ("φ", "θ", "ψ")
 DIST = ("D_x", "D_y", "D_z", "D_φ", "D_θ", "D_ψ")
 
 
-def _save(fig, out: Path, name: str, written: list[Path], margins: Margins = STACKED) -> None:
+def _save(fig, out: Path, name: str, written: list[Path], margins: Margins = STACKED,
+          events: Sequence[Mapping] = ()) -> None:
+    """Write ``fig``; on time figures each scenario event is a labelled vertical line."""
+    if events:
+        mark_events(fig.axes, events)
     written.append(save(fig, out / name, margins))
+
+
+def _events(r: RunResult) -> list:
+    """The scenario's events (:mod:`fomav.scenario.events`) as the run recorded them."""
+    return list(r.meta.get("events") or [])
 
 
 def _grid(n: int, title: str, height: float = 2.3) -> tuple[object, list]:
@@ -62,7 +72,7 @@ def _position(r: RunResult, out: Path, w: list[Path]) -> None:
         line(ax, r.t, r.ref_pos[:, i], "--", label="reference")
         ax.set_ylabel(f"{POS[i]} [m]")
     axs[0].legend(loc="upper right")
-    _save(fig, out, "position.png", w)
+    _save(fig, out, "position.png", w, events=_events(r))
 
 
 def _attitude(r: RunResult, out: Path, w: list[Path]) -> None:
@@ -73,7 +83,7 @@ def _attitude(r: RunResult, out: Path, w: list[Path]) -> None:
         line(ax, r.t, np.degrees(targets[:, i]), "--", label="target" if i < 2 else "ψ_d")
         ax.set_ylabel(f"{ANG[i]} [deg]")
     axs[0].legend(loc="upper right")
-    _save(fig, out, "attitude.png", w)
+    _save(fig, out, "attitude.png", w, events=_events(r))
 
 
 def _errors(r: RunResult, out: Path, w: list[Path]) -> None:
@@ -86,7 +96,7 @@ def _errors(r: RunResult, out: Path, w: list[Path]) -> None:
     axs[1].set_ylabel("attitude [deg]")
     for ax in axs:
         ax.legend(loc="upper right")
-    _save(fig, out, "errors.png", w)
+    _save(fig, out, "errors.png", w, events=_events(r))
 
 
 def _thinned(runs: Mapping[str, RunResult]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
@@ -142,7 +152,7 @@ def _controls(r: RunResult, out: Path, w: list[Path]) -> None:
         line(axs[2], r.t, r.motor_cmd[:, j], label=f"motor {j + 1}")
     axs[2].set_ylabel("motor command")
     axs[2].legend(loc="upper right", ncol=4, fontsize="small")
-    _save(fig, out, "controls.png", w)
+    _save(fig, out, "controls.png", w, events=_events(r))
 
 
 def _sliding(r: RunResult, out: Path, w: list[Path]) -> None:
@@ -164,7 +174,7 @@ def _sliding(r: RunResult, out: Path, w: list[Path]) -> None:
     for ax in axs:
         if ax.lines:
             ax.legend(loc="upper right", ncol=3, fontsize="small")
-    _save(fig, out, "sliding.png", w)
+    _save(fig, out, "sliding.png", w, events=_events(r))
 
 
 def _disturbances(r: RunResult, out: Path, w: list[Path]) -> None:
@@ -178,7 +188,7 @@ def _disturbances(r: RunResult, out: Path, w: list[Path]) -> None:
     for ax in axs:
         if ax.lines:
             ax.legend(loc="upper right")
-    _save(fig, out, "disturbances.png", w)
+    _save(fig, out, "disturbances.png", w, events=_events(r))
 
 
 Figure = Callable[[RunResult, Path, list[Path]], None]
@@ -224,7 +234,7 @@ def _errors_compare(runs: Runs, out: Path, w: list[Path]) -> None:
     axs[1].set_ylabel("max |e_φ|, |e_θ| [deg]")
     axs[2].set_ylabel("|e_ψ| [deg]")
     axs[0].legend(loc="upper right")
-    _save(fig, out, "errors_compare.png", w)
+    _save(fig, out, "errors_compare.png", w, events=_events(next(iter(runs.values()))))
 
 
 def _controls_compare(runs: Runs, out: Path, w: list[Path]) -> None:
@@ -235,7 +245,7 @@ def _controls_compare(runs: Runs, out: Path, w: list[Path]) -> None:
     axs[0].set_ylabel("U1 [N]")
     axs[1].set_ylabel("|(U2, U3, U4)| [N m]")
     axs[0].legend(loc="upper right")
-    _save(fig, out, "controls_compare.png", w)
+    _save(fig, out, "controls_compare.png", w, events=_events(next(iter(runs.values()))))
 
 
 COMPARE_FIGURES: dict[str, Callable[[Runs, Path, list[Path]], None]] = {

@@ -101,6 +101,10 @@ def format_table(summary: dict[str, Any]) -> str:
     lines.append(f"control effort: RMS thrust {_num(m['thrust_rms'], ' N')}, RMS torque "
                  f"{_num(m['torque_rms'], ' N m')}; lowest altitude "
                  f"{_num(m['altitude_min'], ' m')}; landed at {_num(m['landed_at'], ' s')}")
+    if m.get("events"):
+        lines += ["", f"after each event, to the next (recovery: back within the "
+                      f"{m['settling_band']:g} m band for the rest of the window):"]
+        lines += [f"  {event_line(ev)}" for ev in m["events"]]
     if m["diverged"]:
         lines.append(f"VEHICLE LOST at t = {m['diverged_at']:.3f} s")
     if run.get("controller_fault"):
@@ -110,6 +114,24 @@ def format_table(summary: dict[str, Any]) -> str:
     lines.append("PASSED" if summary["passed"] else
                  "FAILED: " + ", ".join(c["name"] for c in failed(summary)))
     return "\n".join(lines)
+
+
+NOT_RECOVERED = "did not recover"
+
+
+def recovery_text(ev: dict[str, Any]) -> str:
+    """``"1.23 s"`` or ``"did not recover"`` (within the event's window)."""
+    r = ev.get("recovery_time")
+    return NOT_RECOVERED if r is None else f"{r:.3g} s"
+
+
+def event_line(ev: dict[str, Any]) -> str:
+    """``t = 10 s release (to 20 s): peak 0.1 m at 10.6 s, recovery 1.2 s, RMS 0.03 m``."""
+    at = f" at {ev['peak_at']:.4g} s" if ev.get("peak_at") is not None else ""
+    return (f"t = {ev['t']:.4g} s {ev['label']} (to {ev['until']:.4g} s): peak "
+            f"{_num(ev['peak_error'], ' m')}{at}, "
+            f"{'recovery ' if ev.get('recovery_time') is not None else ''}{recovery_text(ev)}, RMS "
+            f"{_num(ev['rms_error'], ' m')}")
 
 
 def _criterion_line(c: dict[str, Any] | CriterionResult) -> str:

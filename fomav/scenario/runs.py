@@ -33,6 +33,7 @@ from fomav.scenario.report import (
     AXIS_LABELS,
     AXIS_METRICS,
     AXIS_UNITS,
+    NOT_RECOVERED,
     NOT_SETTLED,
     SIGMA_UNITS,
     UNLIMITED,
@@ -200,6 +201,7 @@ def report_markdown(doc: dict[str, Any], figures: Sequence[Path], out: Path) -> 
         + (f"landed at {_fmt(m['landed_at'])} s." if m["landed_at"] is not None
            else "not landed at the end."),
         "",
+        *_events_table(m),
         "Definitions: docs/metrics.md.",
         "",
     ]
@@ -209,6 +211,25 @@ def report_markdown(doc: dict[str, Any], figures: Sequence[Path], out: Path) -> 
             rel = f.relative_to(out) if f.is_relative_to(out) else f
             lines += [f"![{f.stem}]({rel.as_posix()})", ""]
     return "\n".join(lines) + "\n"
+
+
+def _events_table(m: dict[str, Any]) -> list[str]:
+    """After each event, to the next: peak error and when, recovery time, RMS (markdown)."""
+    if not m.get("events"):
+        return []
+    lines = ["## After each event", "",
+             f"Each window runs from the event to the next one (or the end); recovery: back "
+             f"within the {m['settling_band']:g} m band for the rest of the window.", "",
+             _row("t [s]", "event", "until [s]", "peak error [m]", "peak at [s]",
+                  "recovery [s]", "RMS error [m]"),
+             "| --- " * 7 + "|"]
+    for ev in m["events"]:
+        lines.append(_row(_fmt(ev["t"]), ev["label"], _fmt(ev["until"]),
+                          _fmt(ev["peak_error"]), _fmt(ev["peak_at"]),
+                          NOT_RECOVERED if ev["recovery_time"] is None
+                          else _fmt(ev["recovery_time"]),
+                          _fmt(ev["rms_error"])))
+    return [*lines, ""]
 
 
 # --- comparison of several controllers ---------------------------------------------------

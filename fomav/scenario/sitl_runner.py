@@ -37,6 +37,7 @@ import numpy as np
 import yaml
 
 from fomav.errors import EXIT_CONTROLLER, UserError
+from fomav.scenario.events import scenario_events
 from fomav.scenario.result import RunResult
 from fomav.scenario.schema import Scenario
 from mavshared.address import DEFAULT_HOST, format_hostport
@@ -615,6 +616,7 @@ def merge_records(sim_path: Path, fc_path: Path, scenario: Scenario, wall: float
         "wall_time": wall,
         "real_time_factor": flown / wall if wall > 0 else math.inf,
         "controller_fault": fc_meta.get("controller_fault"),
+        "events": scenario_events(scenario),
         "fc": summary,
     }
     est = {f"est_{a}": fc["est_pos"][fi][:, i] for i, a in enumerate("xyz")}

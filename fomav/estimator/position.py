@@ -119,6 +119,7 @@ class AxisKF:
 
 
 OFFSET_LEARNED = 100  # fixes after which the baro datum moves as a 1 % average
+SEED_SAMPLES = 100  # baro samples (0.2 s at 500 Hz) that date the datum at an in-flight start
 STEADY_SECONDS = 10.0  # of filter recursion for the in-flight covariance
 
 
@@ -158,7 +159,8 @@ class PositionFilter:
     _z: AxisKF
     _baro_last: object  # float or None
     _offset_n: cython.long
-    _seed_z: object  # in-flight start: the altitude the next baro sample dates, or None
+    _seed_left: cython.long  # in-flight start: baro samples still dating the datum
+    _seed_k: cython.long
 
     def __init__(self, noise: KalmanNoise | None = None):
         self.noise = noise or KalmanNoise()
@@ -168,23 +170,25 @@ class PositionFilter:
         self.baro_offset = None
         self._baro_last = None
         self._offset_n = 0
-        self._seed_z = None
+        self._seed_left = 0
+        self._seed_k = 0
 
     def start_in_flight(self, pos: Sequence[float], vel: Sequence[float],
                         rate_hz: float = 500.0) -> None:
         """Start as the filter of a vehicle already in flight at ``pos``, ``vel``.
 
         Its covariance is the one its own recursion reaches in steady flight
-        (:func:`steady_covariance`), and the baro datum is taken as learned from
-        the first baro sample against ``pos[2]`` (weight as after
-        :data:`OFFSET_LEARNED` fixes): the first GPS fix then corrects it as any
-        fix in flight does, instead of defining the height (docs/fc.md).
+        (:func:`steady_covariance`), and the baro datum is learned from the first
+        :data:`SEED_SAMPLES` baro samples against the filter's own height (their
+        mean: the height is known from the start), then moves as after
+        :data:`OFFSET_LEARNED` fixes: the first GPS fix corrects the height as any
+        fix in flight does, instead of defining it (docs/fc.md).
         """
         self.reset(pos, vel)
         for ax, cov in zip(self.axes, steady_covariance(self.noise, rate_hz), strict=True):
             a: AxisKF = ax
             a.P00, a.P01, a.P02, a.P11, a.P12, a.P22 = cov
-        self._seed_z = float(pos[2])
+        self._seed_left, self._seed_k = SEED_SAMPLES, 0
 
     def reset(self, pos: Sequence[float], vel: Sequence[float]) -> None:
         """Start from a GPS fix."""
@@ -215,19 +219,30 @@ class PositionFilter:
     def baro(self, altitude: cython.double) -> None:
         """Barometric altitude (up, metres, any datum): corrects z once its offset is known."""
         self._baro_last = altitude
-        if self._seed_z is not None and self.baro_offset is None:
-            self.baro_offset = altitude - self._seed_z
-            self._offset_n = OFFSET_LEARNED
-            self._seed_z = None
+        if self._seed_left > 0:
+            self._seed_baro(altitude)
+            return
         if not self.initialised or self.baro_offset is None:
             return
         self._z.update_position(altitude - self.baro_offset, self.noise.baro**2)
+
+    @cython.cfunc
+    def _seed_baro(self, altitude: cython.double) -> cython.void:
+        """One baro sample of the in-flight start's datum: the running mean of baro minus
+        the filter's height (no baro correction until it is done)."""
+        d: cython.double = altitude - self._z.p
+        self._seed_k += 1
+        self.baro_offset = d if self._seed_k == 1 else (
+            self.baro_offset + (d - self.baro_offset) / self._seed_k)
+        self._seed_left -= 1
+        if self._seed_left == 0:
+            self._offset_n = OFFSET_LEARNED
 
     def _track_baro_offset(self, gps_z: float) -> None:
         """Baro datum minus GPS altitude: a running mean over the first fixes, then a
         10 s (at 10 Hz) exponential average, so one bad fix cannot bias the height
         for good and slow baro drift is followed."""
-        if self._baro_last is None:
+        if self._baro_last is None or self._seed_left > 0:
             return
         d = self._baro_last - gps_z
         self._offset_n += 1

@@ -364,7 +364,9 @@ def test_fomav_sitl_fc_port_in_use_names_fc_bind(tmp_path):
 
 def test_scenario_run_goes_through_the_pair(tmp_path):
     """1 s of the nominal scenario through the pair: the FC flew every step of it, and the
-    nominal's criteria, meant for the whole flight, fail on the initial 0.35 m error."""
+    nominal's attitude criterion, meant for the whole flight, fails on the initial 0.35 m
+    error. Started in flight (estimator converged) the position RMS is the in-process
+    run's (0.2065 against 0.2106 m); from a cold estimator it was over 0.25 m."""
     import json
 
     scen = short_scenario(tmp_path, 1.0)
@@ -373,16 +375,17 @@ def test_scenario_run_goes_through_the_pair(tmp_path):
                        capture_output=True, text=True, cwd=REPO, timeout=120)
     summary = json.loads(p.stdout)
     assert p.returncode == 1, p.stderr  # criteria failed, the run itself ran to its end
-    assert "criteria failed: max_position_rms, max_attitude_error" in p.stderr
+    assert "criteria failed: max_attitude_error" in p.stderr
     assert summary["transport"] == "sitl-lockstep" and summary["passed"] is False
     fc = summary["run"]["fc"]
     assert fc["steps"] == 500 and fc["stop"] == "duration" and fc["stale_sensor"] == 0
     m = summary["metrics"]
     assert m["duration_flown"] == pytest.approx(1.0, abs=0.002) and not m["diverged"]
     assert m["position_max"] == pytest.approx(0.2 * np.sqrt(3), abs=1e-3)  # the start
-    assert 0.25 < m["position_rms"] < m["position_max"]  # converging from it
+    assert 0.18 < m["position_rms"] < 0.23  # converging from it (in process: 0.2106)
+    assert summary["run"]["fc"]["est_pos_max"] < 0.1  # in flight from the start
     verdict = {c["name"]: c["passed"] for c in summary["criteria"]}
-    assert verdict == {"no_divergence": True, "max_position_rms": False,
+    assert verdict == {"no_divergence": True, "max_position_rms": True,
                        "max_position_error": True, "max_attitude_error": False}
 
 

@@ -270,6 +270,29 @@ def test_realtime_priority_and_busy_wait_are_what_the_summary_says(tmp_path):
 
 
 @pytest.mark.realtime
+def test_make_sitl_ctrl_c_is_a_clean_stop_and_the_stats_go_beside_the_log(tmp_path):
+    """Without --scenario (what `make sitl` runs) Ctrl-C is the normal end: exit 0, so make
+    says nothing; the sim's stats JSON is not shown but written beside the flight log."""
+    log = tmp_path / "f.mcap"
+    marker = str(tmp_path / "rec")
+    p = _sitl("--sim-bind", "127.0.0.1:0", "--record-dir", marker, "--log", str(log),
+              "--no-gcs", "--no-offboard")
+    _wait_for_line(p, "pair up")
+    time.sleep(1.0)
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=30)
+    assert p.returncode == 0, (out, err)
+    assert "fomav sitl: stopped (SIGINT)" in out and "sim: stats" not in err + out
+    stats_file = tmp_path / "f.sim-stats.json"
+    assert f"fomav sitl: flight log {log} (simulator stats: {stats_file})" in out
+    import json
+
+    stats = json.loads(stats_file.read_text())
+    assert stats["steps"] > 100 and stats["exit_code"] == 0
+    assert _procs_with(marker) == []
+
+
+@pytest.mark.realtime
 def test_fomav_sitl_ctrl_c_and_a_killed_parent_leave_nothing_running(tmp_path):
     scen = short_scenario(tmp_path, 60.0)
     marker = str(tmp_path / "a")
@@ -318,6 +341,8 @@ def test_fomav_sitl_port_in_use_is_one_line_and_exit_2(tmp_path):
     lines = err.strip().splitlines()
     assert len(lines) == 1 and "in use" in lines[0] and "Traceback" not in err
     assert lines[0].startswith("fomav: error: --sim-bind: cannot bind UDP")  # the option given
+    assert f"held by pid {os.getpid()} (" in lines[0]
+    assert lines[0].endswith("give --sim-bind 127.0.0.1:0 for any free port")
     assert time.monotonic() - t0 < 15 and _procs_with(marker) == []
 
 
@@ -330,13 +355,18 @@ def test_fomav_sitl_fc_port_in_use_names_fc_bind(tmp_path):
                   f"127.0.0.1:{port}", "--record-dir", marker)
         out, err = p.communicate(timeout=30)
     assert p.returncode == 2
-    assert err.strip() == f"fomav: error: --fc-bind 127.0.0.1:{port}: address already in use"
+    (line,) = err.strip().splitlines()
+    assert line.startswith(f"fomav: error: --fc-bind 127.0.0.1:{port}: address already in use; "
+                           f"held by pid {os.getpid()} (")
+    assert line.endswith("); stop it, or give --fc-bind 127.0.0.1:0 for any free port")
     assert _procs_with(marker) == []
 
 
 def test_scenario_run_goes_through_the_pair(tmp_path):
     """1 s of the nominal scenario through the pair: the FC flew every step of it, and the
-    nominal's criteria, meant for the whole flight, fail on the initial 0.35 m error."""
+    nominal's attitude criterion, meant for the whole flight, fails on the initial 0.35 m
+    error. Started in flight (estimator converged) the position RMS is the in-process
+    run's (0.2065 against 0.2106 m); from a cold estimator it was over 0.25 m."""
     import json
 
     scen = short_scenario(tmp_path, 1.0)
@@ -345,16 +375,17 @@ def test_scenario_run_goes_through_the_pair(tmp_path):
                        capture_output=True, text=True, cwd=REPO, timeout=120)
     summary = json.loads(p.stdout)
     assert p.returncode == 1, p.stderr  # criteria failed, the run itself ran to its end
-    assert "criteria failed: max_position_rms, max_attitude_error" in p.stderr
+    assert "criteria failed: max_attitude_error" in p.stderr
     assert summary["transport"] == "sitl-lockstep" and summary["passed"] is False
     fc = summary["run"]["fc"]
     assert fc["steps"] == 500 and fc["stop"] == "duration" and fc["stale_sensor"] == 0
     m = summary["metrics"]
     assert m["duration_flown"] == pytest.approx(1.0, abs=0.002) and not m["diverged"]
     assert m["position_max"] == pytest.approx(0.2 * np.sqrt(3), abs=1e-3)  # the start
-    assert 0.25 < m["position_rms"] < m["position_max"]  # converging from it
+    assert 0.18 < m["position_rms"] < 0.23  # converging from it (in process: 0.2106)
+    assert summary["run"]["fc"]["est_pos_max"] < 0.1  # in flight from the start
     verdict = {c["name"]: c["passed"] for c in summary["criteria"]}
-    assert verdict == {"no_divergence": True, "max_position_rms": False,
+    assert verdict == {"no_divergence": True, "max_position_rms": True,
                        "max_position_error": True, "max_attitude_error": False}
 
 

@@ -17,6 +17,7 @@ Orchestration (it may start both sides; it imports neither's internals):
 from __future__ import annotations
 
 import ctypes
+import json
 import math
 import os
 import re
@@ -35,7 +36,8 @@ from typing import Any
 import numpy as np
 import yaml
 
-from fomav.errors import UserError
+from fomav.errors import EXIT_CONTROLLER, UserError
+from fomav.scenario.events import scenario_events
 from fomav.scenario.result import RunResult
 from fomav.scenario.schema import Scenario
 from mavshared.address import DEFAULT_HOST, format_hostport
@@ -64,8 +66,9 @@ class Child:
     """One child process with its output read by threads (kept, optionally echoed)."""
 
     def __init__(self, name: str, argv: Sequence[str], pgid: int, echo: bool,
-                 cpu: int | None = None):
+                 cpu: int | None = None, hide: tuple[str, ...] = ()):
         self.name = name
+        self.hide = hide  # prefixes of lines kept but never echoed
         self.lines: list[str] = []
         self.err_lines: list[str] = []
         self.echo = echo
@@ -101,7 +104,8 @@ class Child:
             with self._cond:
                 store.append(line)
                 self._cond.notify_all()
-                echo = self.echo and (self.echo_err or not is_err)
+                echo = (self.echo and (self.echo_err or not is_err)
+                        and not line.startswith(self.hide))
             if echo:
                 print(line, file=sys.stderr if is_err else sys.stdout, flush=True)
 
@@ -112,7 +116,8 @@ class Child:
             self.echo_err = True
         if self.echo:
             for line in held:
-                print(line, file=sys.stderr, flush=True)
+                if not line.startswith(self.hide):
+                    print(line, file=sys.stderr, flush=True)
 
     def wait_line(self, pattern: re.Pattern[str] | str, deadline: float) -> re.Match | str | None:
         """The first stdout line matching ``pattern`` before ``deadline`` (monotonic), or None."""
@@ -171,8 +176,19 @@ class PairConfig:
     start_timeout: float = 15.0
     grace: float = 3.0
     echo: bool = True
+    verbose: bool = False  # echo the sim's one-line stats JSON too (kept in err_lines always)
     sim_extra: list[str] = field(default_factory=list)
     fc_extra: list[str] = field(default_factory=list)
+
+
+SIM_STATS = "sim: stats "  # the sim's last line: its loop counters as one JSON object
+
+
+def sim_stats(pair: Pair) -> dict[str, Any] | None:
+    """The simulator's stats line as a mapping, once it has exited (None before or without)."""
+    lines = pair.sim.err_lines if pair.sim is not None else []
+    line = next((x for x in reversed(lines) if x.startswith(SIM_STATS)), None)
+    return json.loads(line.removeprefix(SIM_STATS)) if line else None
 
 
 # A child's option under the name the pair's command line gives it (fomav sitl --sim-bind).
@@ -299,7 +315,7 @@ class Pair:
         host, port = _sim_endpoint(c.sim_bind)
         try:
             self.sim = Child("sim", self.sim_argv(format_hostport(host, port)), 0, c.echo,
-                             sim_cpu)
+                             sim_cpu, hide=() if c.verbose else (SIM_STATS,))
             self.fc = Child("fc", self.fc_argv((host, port)), self.sim.proc.pid, c.echo, fc_cpu)
             m = self.sim.wait_line(READY_RE, deadline)
             if not isinstance(m, re.Match):
@@ -323,7 +339,10 @@ class Pair:
             msg = line.split("error: ", 1)[-1]
             option = re.match(r"--[\w-]+", msg)
             ours = PAIR_OPTIONS.get((child.name, option.group())) if option else None
-            raise UserError(ours + msg[option.end():] if option and ours else msg)
+            if option and ours:  # and in the hint at a port in use: "give --bind HOST:0"
+                msg = (ours + msg[option.end():]).replace(f"give {option.group()} ",
+                                                          f"give {ours} ")
+            raise UserError(msg)
         raise PairError(f"{child.name} failed to start: {line}", EXIT_START_TIMEOUT)
 
     def children(self) -> list[Child]:
@@ -495,6 +514,8 @@ def _wait_with_progress(pair: Pair, limit: float, bar: Any, horizon: float,
     while not pair.wait(0.25):
         if time.monotonic() > end:
             raise PairError(f"did not finish within {limit:g} s", EXIT_CHILD_FAILED)
+        if pair.fc is not None and pair.fc.proc.poll() == EXIT_CONTROLLER:
+            return  # the run ends with the controller's fault; the caller stops the sim
         if pair.cfg.realtime and pair.sim is not None and pair.sim.proc.poll() == 0:
             # Real time: the simulator owns time and has finished; the FC's last sensor
             # frame may have been lost on a faulty link, so it would wait and fail over.
@@ -513,8 +534,12 @@ def _wait_with_progress(pair: Pair, limit: float, bar: Any, horizon: float,
 
 
 def _check_exit(pair: Pair) -> None:
+    """A child that failed is a UserError; an FC stopped by its controller's fault is not
+    (the run is scored, and fails: ``meta["controller_fault"]``)."""
     for ch in pair.children():
         code = ch.proc.returncode
+        if ch is pair.fc and code == EXIT_CONTROLLER:
+            continue
         if code not in (0, None):
             line = ch.error_line() or f"exit code {code}"
             raise UserError(f"SITL {ch.name} process failed (exit {code}): {line}")
@@ -590,6 +615,8 @@ def merge_records(sim_path: Path, fc_path: Path, scenario: Scenario, wall: float
         "seed": scenario.seed,
         "wall_time": wall,
         "real_time_factor": flown / wall if wall > 0 else math.inf,
+        "controller_fault": fc_meta.get("controller_fault"),
+        "events": scenario_events(scenario),
         "fc": summary,
     }
     est = {f"est_{a}": fc["est_pos"][fi][:, i] for i, a in enumerate("xyz")}

@@ -1,0 +1,47 @@
+# Tuned by `fomav tune` (2026-12-20): scipy.optimize Nelder-Mead (adaptive),
+# 112 of 112 flights of paper-nominal.yaml over 25.13 s (8 per searched coordinate),
+# cost = ISE(x,y,z) + 1 ISE(phi,theta,psi) + 0.001 IADU_thrust + 0.01 IADU_torques
+# (fomav/tuning.py): 0.42839 at the start, 0.042535 tuned.
+# Started from a random point (seed 0, within 0.2 of the stored gains, the first of 1 draws that flies); searched this controller's tunable() box
+# (log-scaled), y tied to x, theta to phi, PITCH to ROLL.
+# The disturbed scenarios use these gains unchanged.
+# Cascaded PID like PX4's multicopter controllers (docs/baselines.md).
+# PX4 parameter names, SI units (m, m/s, rad, rad/s); rate-loop gains are
+# angular acceleration per rate error (torque = J x output), not PX4's
+# normalised torque. Hand-chosen start near PX4's defaults; `fomav tune` may
+# rewrite this file.
+limits: {tilt_max: 0.6, thrust_min: 0.05, thrust_max: 0.9}
+MPC_XY_P: 2.63716
+MPC_Z_P: 2.72118
+MPC_XY_VEL_P_ACC: 3.92631
+MPC_XY_VEL_I_ACC: 0.385659
+MPC_XY_VEL_D_ACC: 0.00476439
+MPC_Z_VEL_P_ACC: 17.0883
+MPC_Z_VEL_I_ACC: 2.61865
+MPC_Z_VEL_D_ACC: 0.0
+MPC_XY_VEL_MAX: 12.0
+MPC_Z_VEL_MAX_UP: 3.0
+MPC_Z_VEL_MAX_DN: 1.5
+MPC_XY_VEL_I_LIM: 3.0
+MPC_Z_VEL_I_LIM: 5.0
+MC_ROLL_P: 13.8516
+MC_PITCH_P: 13.8516
+MC_YAW_P: 12.2145
+MC_ROLLRATE_P: 37.093
+MC_ROLLRATE_I: 7.00839
+MC_ROLLRATE_D: 0.00296549
+MC_ROLLRATE_FF: 0.0
+MC_PITCHRATE_P: 37.093
+MC_PITCHRATE_I: 7.00839
+MC_PITCHRATE_D: 0.00296549
+MC_PITCHRATE_FF: 0.0
+MC_YAWRATE_P: 2.63463
+MC_YAWRATE_I: 1.83238
+MC_YAWRATE_D: 0.0
+MC_YAWRATE_FF: 0.0
+MC_RR_INT_LIM: 30.0
+MC_PR_INT_LIM: 30.0
+MC_YR_INT_LIM: 30.0
+MC_ROLLRATE_MAX: 3.84
+MC_PITCHRATE_MAX: 3.84
+MC_YAWRATE_MAX: 3.49

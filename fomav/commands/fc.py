@@ -11,7 +11,10 @@ import argparse
 from pathlib import Path
 
 from fomav.errors import UserError
+from mavshared.address import format_hostport
 from mavshared.rtsched import DEFAULT_RT_PRIORITY
+
+LIVE_DEFAULT = "127.0.0.1:8765"  # Foxglove's default WebSocket connection (fomav.log.live)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -104,7 +107,7 @@ def options_from_args(args: argparse.Namespace):
                 from None
     scenario = load_scenario(args.scenario) if args.scenario is not None else None
     return FcOptions(
-        log=log_path(args),
+        log=log_path(args), foxglove=live_address(args),
         sim=parse_address(args.sim, "--sim"), bind=parse_address(args.bind, "--bind"),
         rate=args.rate, realtime=args.realtime, speed=args.speed, truth=args.truth,
         scenario=scenario, controller=args.controller, gains=args.gains, vehicle=args.vehicle,
@@ -124,6 +127,21 @@ def add_log_arguments(p: argparse.ArgumentParser) -> None:
                      help="the FC's MCAP flight log (default: logs/<UTC time>-fc.mcap; "
                           "docs/log.md)")
     log.add_argument("--no-log", action="store_true", help="write no flight log")
+    p.add_argument("--foxglove", nargs="?", const=LIVE_DEFAULT, default=None,
+                   metavar="HOST:PORT",
+                   help="serve the log's topics live to Foxglove over WebSocket (default "
+                        f"{LIVE_DEFAULT}; port 0: any free one; also with --no-log; "
+                        "docs/log.md, 'Live view')")
+
+
+def live_address(args: argparse.Namespace) -> tuple[str, int] | None:
+    """``--foxglove [HOST:PORT]`` as an address (a malformed one is a UserError), or None."""
+    text = getattr(args, "foxglove", None)
+    if text is None:
+        return None
+    from fomav.link.udp import parse_address
+
+    return parse_address(text, "--foxglove")
 
 
 def log_path(args: argparse.Namespace) -> Path | None:
@@ -146,5 +164,11 @@ def run(args: argparse.Namespace) -> int:
 
     fc = FlightController(options_from_args(args))
     if fc.flog is not None and not args.quiet:
-        print(f"fc: flight log {fc.flog.path}", flush=True)
+        if fc.flog.path is not None:
+            print(f"fc: flight log {fc.flog.path}", flush=True)
+        if fc.flog.live_port is not None:
+            host = fc.opts.foxglove[0] if fc.opts.foxglove else "127.0.0.1"
+            print(f"fc: live view ws://{format_hostport(host, fc.flog.live_port)} "
+                  "(Foxglove: Open connection, Foxglove WebSocket; layout "
+                  "docs/foxglove-layout.json)", flush=True)
     return fc.run()

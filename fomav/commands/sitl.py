@@ -65,7 +65,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _config(args: argparse.Namespace):
-    from fomav.commands.fc import log_path
+    from fomav.commands.fc import live_address, log_path
     from fomav.gcs.cli import gcs_argv, gcs_options_from_args
     from fomav.link.udp import parse_address
     from fomav.scenario.schema import load_scenario
@@ -80,6 +80,7 @@ def _config(args: argparse.Namespace):
     scenario = args.scenario
     realtime = args.realtime
     gcs_options_from_args(args)  # one-line errors before anything starts
+    live = ["--foxglove", args.foxglove] if live_address(args) is not None else []
     if scenario is None:
         if realtime is None:
             realtime = True
@@ -100,7 +101,7 @@ def _config(args: argparse.Namespace):
         truth=args.truth, ideal_sensors=args.ideal_sensors, sim_bind=args.sim_bind,
         fc_bind=args.fc_bind, sim_record=rec / "sim.npz" if rec else None,
         fc_record=rec / "fc.npz" if rec else None, start_timeout=args.start_timeout,
-        fc_extra=gcs_argv(args) + (['--rt-busy-wait'] if args.rt_busy_wait else []),
+        fc_extra=gcs_argv(args) + (['--rt-busy-wait'] if args.rt_busy_wait else []) + live,
         log=log_path(args), rt_priority=args.rt_priority,
         sim_extra=sim_extra,
     )

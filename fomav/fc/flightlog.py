@@ -58,8 +58,9 @@ _NAN = float("nan")
 class FcLog:
     """The FC's side of the log; see the module doc. Build it with :meth:`open`."""
 
-    def __init__(self, path: Path, sink: Sink, flush_steps: int = FLUSH_STEPS):
-        self.path = path
+    def __init__(self, path: Path | None, sink: Sink, flush_steps: int = FLUSH_STEPS):
+        self.path = path  # None: no file, the live view only
+        self.live_port: int | None = getattr(sink, "live_port", None)
         self.t_ns = 0
         self.dropped = 0  # bytes of records dropped because the writer was gone
         self._sink = sink
@@ -74,9 +75,10 @@ class FcLog:
         self._closed = False
 
     @classmethod
-    def open(cls, path: Path, metadata: Mapping[str, Mapping[str, Any]], *, home: Home,
-             nominal: float | None, sim_link: SimLink, gcs: FcGcs | None = None,
-             process: bool = True, flush_steps: int = FLUSH_STEPS, **writer: Any) -> FcLog:
+    def open(cls, path: Path | None, metadata: Mapping[str, Mapping[str, Any]], *,
+             home: Home, nominal: float | None, sim_link: SimLink, gcs: FcGcs | None = None,
+             process: bool = True, flush_steps: int = FLUSH_STEPS,
+             live: tuple[str, int] | None = None, **writer: Any) -> FcLog:
         """Start the run's log at ``path`` (parents created; an unwritable path is a
         UserError) and tap the links.
 
@@ -85,18 +87,23 @@ class FcLog:
         real-time period in s (None in lockstep); ``sim_link`` and ``gcs``: the links
         whose every datagram is logged, and ``gcs``'s parameters (all at start, then
         each change). ``process=False`` writes in this process (tests, benches);
-        ``writer``: :class:`fomav.log.FlightLog` options.
+        ``live``: the address of the live view (:mod:`fomav.log.live`, served by the
+        writer; a taken port is a UserError, no file left); ``path=None`` with ``live``:
+        no file; ``writer``: :class:`fomav.log.FlightLog` options.
         """
-        path = Path(path)
+        path = Path(path) if path is not None else None
+        if path is not None:
+            _touch(path)
+        spec = WriterSpec(str(path) if path is not None else None,
+                          {k: dict(v) for k, v in metadata.items()}, command_line(),
+                          (home.lat, home.lon, home.alt), nominal, writer, live)
         try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            open(path, "wb").close()  # noqa: SIM115 - the error, if any, is the user's
-        except OSError as exc:
-            raise UserError(f"--log {path}: cannot write the log "
-                            f"({exc.strerror or exc})") from None
-        spec = WriterSpec(str(path), {k: dict(v) for k, v in metadata.items()}, command_line(),
-                          (home.lat, home.lon, home.alt), nominal, writer)
-        self = cls(path, open_sink(spec, process), flush_steps)
+            sink = open_sink(spec, process)
+        except UserError:
+            if path is not None:
+                path.unlink(missing_ok=True)
+            raise
+        self = cls(path, sink, flush_steps)
         if gcs is not None:
             self.params_at_start(gcs.params)
             gcs.log_hook = self.param  # parameter changes, as FcGcs applies them
@@ -223,6 +230,16 @@ class FcLog:
         self._put_json(R.K_META, self.t_ns, ["summary", summary_metadata(s)])
         self.flush()
         self._sink.close()
+
+
+def _touch(path: Path) -> None:
+    """Create ``path`` (and its parents) now, so that an unwritable one is the user's error."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        open(path, "wb").close()  # noqa: SIM115 - the error, if any, is the user's
+    except OSError as exc:
+        raise UserError(f"--log {path}: cannot write the log "
+                        f"({exc.strerror or exc})") from None
 
 
 def _as_float(v: Any) -> float:

@@ -12,18 +12,21 @@ what the FC had not yet written to the pipe.
 from __future__ import annotations
 
 import os
+import select
 import signal
 import sys
 import time
 import traceback
 from typing import Protocol
 
+from fomav.errors import UserError
 from fomav.fc.logtopics import LogRecorder, WriterSpec
 from mavshared.rtsched import background_priority
 
 BACKLOG_WAIT = 256 * 1024  # bytes held in the FC while the writer lags; beyond: wait for it
 CLOSE_TIMEOUT = 60.0  # s the FC waits for the writer to finish the file
 PIPE_SIZE = 1 << 20
+LIVE_START_TIMEOUT = 30.0  # s for the writer to import foxglove-sdk and bind (a loaded machine)
 
 
 class Sink(Protocol):
@@ -41,7 +44,11 @@ class Sink(Protocol):
 
 
 def open_sink(spec: WriterSpec, process: bool = True) -> Sink:
-    """A writer process behind a pipe (``process``, where ``fork`` exists), else in process."""
+    """A writer process behind a pipe (``process``, where ``fork`` exists), else in process.
+
+    With a live view (``spec.live``) the writer starts its server before this returns
+    (a taken port is a :class:`~fomav.errors.UserError` here, before the FC flies);
+    the sink's ``live_port`` is the port it listens on."""
     if process and hasattr(os, "fork"):
         return PipeSink(spec)
     return DirectSink(LogRecorder.from_spec(spec))
@@ -54,6 +61,7 @@ class DirectSink:
 
     def __init__(self, recorder: LogRecorder):
         self.recorder = recorder
+        self.live_port = recorder.live.port if recorder.live is not None else None
 
     def write(self, data: bytearray) -> int:
         self.recorder.feed(data)
@@ -100,18 +108,62 @@ class PipeSink:
             fcntl.fcntl(wfd, fcntl.F_SETPIPE_SZ, PIPE_SIZE)
         except (ImportError, AttributeError, OSError):
             pass
+        srfd, swfd = os.pipe() if spec.live is not None else (-1, -1)
         sys.stdout.flush()
         sys.stderr.flush()
         pid = os.fork()
         if pid == 0:  # the writer
             os.close(wfd)
-            writer_main(rfd, spec)  # never returns
+            if srfd >= 0:
+                os.close(srfd)
+            writer_main(rfd, spec, swfd)  # never returns
         os.close(rfd)
         os.set_blocking(wfd, False)
         self.pid = pid
         self.fd: int | None = wfd
         self.backlog = bytearray()
         self.waited = 0.0  # s the FC waited for a lagging writer
+        self.live_port: int | None = None
+        if srfd >= 0:
+            os.close(swfd)
+            self._live_started(srfd)
+
+    def _live_started(self, status_fd: int) -> None:
+        """Wait for the writer's word on its live server: ``ok PORT`` or the one-line error
+        (then the writer has exited and this raises it as a :class:`UserError`)."""
+        end = time.monotonic() + LIVE_START_TIMEOUT
+        got = b""
+        try:
+            while not got.endswith(b"\n") and time.monotonic() < end:
+                if select.select([status_fd], [], [], 0.05)[0]:
+                    chunk = os.read(status_fd, 4096)
+                    if not chunk:
+                        break
+                    got += chunk
+        finally:
+            os.close(status_fd)
+        word, _, rest = got.decode(errors="replace").strip().partition(" ")
+        if word == "ok":
+            self.live_port = int(rest)
+            return
+        self._abandon()
+        raise UserError(rest if word == "error" else
+                        f"--foxglove: the live view did not start within "
+                        f"{LIVE_START_TIMEOUT:g} s")
+
+    def _abandon(self) -> None:
+        """The writer failed to start: close the pipe and reap it (killed if it hangs)."""
+        if self.fd is not None:
+            os.close(self.fd)
+            self.fd = None
+        try:
+            os.kill(self.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        try:
+            os.waitpid(self.pid, 0)
+        except ChildProcessError:
+            pass
 
     def write(self, data: bytearray) -> int:
         """Write what the pipe takes, keep the rest for the next call; when more than
@@ -169,16 +221,38 @@ class PipeSink:
               file=sys.stderr, flush=True)
 
 
-def writer_main(rfd: int, spec: WriterSpec) -> None:
-    """The forked writer: records from ``rfd`` into the MCAP file, until the pipe closes."""
+def _close_fds_but(keep: set[int]) -> None:
+    """Close every descriptor from 3 up except ``keep``: the FC's sockets and files are
+    not the writer's."""
+    low = 3
+    for fd in sorted(k for k in keep if k >= 3):
+        os.closerange(low, fd)
+        low = fd + 1
+    os.closerange(low, 1 << 16)
+
+
+def writer_main(rfd: int, spec: WriterSpec, status_fd: int = -1) -> None:
+    """The forked writer: records from ``rfd`` into the MCAP file, until the pipe closes.
+
+    With a live view it starts the server first and tells the FC on ``status_fd``
+    (``ok PORT`` or ``error MESSAGE``, one line; :meth:`PipeSink._live_started`)."""
     code = 0
     try:
         for sig in (signal.SIGINT, signal.SIGTERM):  # it stops when the FC's pipe closes
             signal.signal(sig, signal.SIG_IGN)
-        os.closerange(3, rfd)  # the FC's sockets and files are not the writer's
-        os.closerange(rfd + 1, 1 << 16)
+        _close_fds_but({rfd, status_fd})
         place_writer(spec.nominal is not None)
-        rec = LogRecorder.from_spec(spec)
+        try:
+            rec = LogRecorder.from_spec(spec)
+        except UserError as exc:
+            if status_fd < 0:
+                raise
+            os.write(status_fd, f"error {exc}\n".encode())
+            code = 2
+            return
+        if status_fd >= 0:
+            os.write(status_fd, f"ok {rec.live.port}\n".encode())
+            os.close(status_fd)
         buf = bytearray()
         while True:
             chunk = os.read(rfd, PIPE_SIZE)

@@ -33,12 +33,13 @@ _SAT_EPS = 1e-9
 class WriterSpec:
     """Everything the writer needs to open the file (picklable: it crosses the fork)."""
 
-    path: str
+    path: str | None  # None: no file (the live view only)
     metadata: dict[str, dict[str, Any]]
     command_line: list[str]
     home: tuple[float, float, float]  # lat, lon, alt of the paper's world origin
     nominal: float | None  # real time: the nominal period (s); lockstep: None
     writer: dict[str, Any] = field(default_factory=dict)  # FlightLog options
+    live: tuple[str, int] | None = None  # the live view's address (--foxglove), or None
 
 
 def split_frames(data: bytes) -> list[bytes]:
@@ -63,6 +64,7 @@ class LogRecorder:
         self.log = log
         self.home = home
         self.nominal = nominal
+        self.live: Any = None  # the live view's LiveServer (from_spec), if any
         self.decoder = Decoder()
         self.keys: tuple[str, ...] = ()
         self._truth_frame: bytes | None = None  # the latest truth frame (decoded when due)
@@ -79,9 +81,18 @@ class LogRecorder:
 
     @classmethod
     def from_spec(cls, spec: WriterSpec) -> LogRecorder:
+        """The file and the live view's server (started first: its address may be taken,
+        a :class:`~fomav.errors.UserError`, and then no file is begun)."""
+        live = None
+        if spec.live is not None:
+            from fomav.log.live import LiveServer
+
+            live = LiveServer(*spec.live)
         log = FlightLog(spec.path, metadata=spec.metadata, command_line=spec.command_line,
-                        **spec.writer)
-        return cls(log, Home(*spec.home), spec.nominal)
+                        live=live, **spec.writer)
+        rec = cls(log, Home(*spec.home), spec.nominal)
+        rec.live = live
+        return rec
 
     def feed(self, buf: bytearray | bytes) -> int:
         """Handle every complete record in ``buf``; returns the bytes used (a record cut
@@ -103,7 +114,10 @@ class LogRecorder:
         return off
 
     def close(self) -> None:
+        """Finish the file; stop the live view, with one line on what its clients did."""
         self.log.close()
+        if self.live is not None:
+            print(f"fc: {self.live.report()}", flush=True)
 
     # --- record kinds ---------------------------------------------------------------------
 

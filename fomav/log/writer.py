@@ -28,6 +28,7 @@ from pymavlink.dialects.v20 import common as _mav
 
 from fomav import __version__
 from fomav.log import topics as T
+from fomav.log.live import LiveServer, LiveWriter
 from fomav.log.mcapio import McapWriter
 from fomav.log.schemas import (
     FOMAV_SCHEMAS,
@@ -129,12 +130,15 @@ class FlightLog:
     are never decimated, so replay stays byte-exact.
     ``chunk_size`` (bytes) and ``flush_interval`` (s, log or wall time) bound
     what a crash can lose. ``decode_mavlink=False`` logs raw frames only.
+    ``live``: a :class:`fomav.log.live.LiveServer` that serves the same channels to
+    Foxglove clients; with ``path=None`` nothing is written to a file and a record
+    no client subscribes to is not built.
     Thread-safe (one lock); bad frames are counted in :attr:`stats`, not raised.
     """
 
     def __init__(
         self,
-        path: str | os.PathLike[str],
+        path: str | os.PathLike[str] | None,
         *,
         metadata: Mapping[str, Mapping[str, Any]] | None = None,
         chunk_size: int = 256 * 1024,
@@ -144,11 +148,20 @@ class FlightLog:
         compression_level: int = 1,
         background: bool = True,
         command_line: Sequence[str] | None = None,
+        live: LiveServer | None = None,
     ) -> None:
-        self.path = Path(path)
-        self._w = McapWriter(path, library=f"{T.LIBRARY_PREFIX}{__version__}",
-                             chunk_size=chunk_size, flush_interval=flush_interval,
-                             compression_level=compression_level, background=background)
+        self.path = Path(path) if path is not None else None
+        mcap = None if path is None else McapWriter(
+            path, library=f"{T.LIBRARY_PREFIX}{__version__}", chunk_size=chunk_size,
+            flush_interval=flush_interval, compression_level=compression_level,
+            background=background)
+        if live is None and mcap is None:
+            raise ValueError("FlightLog: no path and no live server: nowhere to write")
+        self._w: Any = mcap if live is None else LiveWriter(live, mcap)
+        # live only (no file): a record no client subscribes to is not built (wants, frames)
+        self._live_only: LiveWriter | None = self._w if mcap is None else None
+        if self._live_only is not None:
+            self.wants = self._wants_live  # type: ignore[method-assign]
         self._lock = threading.Lock()
         self._rates = dict(rates or {})
         self._decode = decode_mavlink
@@ -211,6 +224,14 @@ class FlightLog:
             return True
         return not ch.period_ns or t_ns - ch.last_ns >= ch.period_ns
 
+    def _wants_live(self, topic: str, t_ns: int) -> bool:
+        """:meth:`wants` without a file: also only while a client subscribes to ``topic``."""
+        ch = self._channels.get(topic)
+        if ch is None:
+            return True  # its first record makes (and advertises) the channel
+        return (not ch.period_ns or t_ns - ch.last_ns >= ch.period_ns) \
+            and self._w.wanted(ch.cid)
+
     def _channel(self, topic: str, schema_name: str, schema: dict[str, Any]) -> _Chan:
         ch = self._channels.get(topic)
         if ch is None:
@@ -243,18 +264,21 @@ class FlightLog:
         Decoded messages are built only when their topic's rate is due (a frame is
         decoded here then, unless ``msgs`` has it already)."""
         stats = self.stats
+        live = self._live_only
         with self._lock:
             lk = self._links.get((link, direction))
             if lk is None:
                 lk = self._link(link, direction)
             types = lk.types
             raw = []
+            keep_raw = live is None or live.wanted(lk.raw_cid)
             for i, frame in enumerate(frames):
                 msgid = frame_msgid(frame)
                 if msgid is None:
                     stats["bad_frames"] += 1
                     continue
-                raw.append(b'{"frame":"' + _B64(frame, newline=False) + b'"}')
+                if keep_raw:
+                    raw.append(b'{"frame":"' + _B64(frame, newline=False) + b'"}')
                 if not self._decode:
                     continue
                 mt = types.get(msgid)
@@ -265,6 +289,8 @@ class FlightLog:
                     continue
                 ch = mt.chan
                 if ch.period_ns and t_ns - ch.last_ns < ch.period_ns:
+                    continue
+                if live is not None and not live.wanted(ch.cid):
                     continue
                 ch.last_ns = t_ns
                 msg = msgs[i] if msgs is not None else None

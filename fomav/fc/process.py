@@ -94,6 +94,7 @@ class FcOptions:
     vehicle: Path | None = None
     record: Path | None = None
     log: Path | None = None  # MCAP flight log (fomav.fc.flightlog); None: no log
+    foxglove: Address | None = None  # the live view's address (fomav.log.live); None: none
     duration: float | None = None  # sim seconds; default: the scenario's
     sim_timeout: float = 1.0
     lost_exit: float = 2.0
@@ -192,11 +193,11 @@ class FlightController:
         self.slack_gc: SlackGc | None = None
         self.scheduling = ""  # what realtime_priority obtained
         self.flog: FcLog | None = None  # last: nothing after it may fail and leave it open
-        if opts.log is not None:
+        if opts.log is not None or opts.foxglove is not None:
             self.flog = FcLog.open(
                 opts.log, fc_metadata(opts, self.airframe, self.rate, self.home),
                 home=self.home, nominal=self.dt / opts.speed if opts.realtime else None,
-                sim_link=self.link, gcs=self.gcs)
+                sim_link=self.link, gcs=self.gcs, live=opts.foxglove)
 
     # --- output ---------------------------------------------------------------
 

@@ -11,7 +11,9 @@ import argparse
 import socket
 import sys
 import time
+from typing import Any
 
+from fomav.commands.fc import LIVE_DEFAULT
 from fomav.errors import UserError
 
 
@@ -29,7 +31,27 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="which link's outgoing frames to replay (default gcs; 'sim' for logs "
                         "made before the GCS link existed)")
     p.add_argument("--tlog", metavar="OUT", help="write the stream as a .tlog and exit")
+    p.add_argument("--foxglove", nargs="?", const=LIVE_DEFAULT, default=None,
+                   metavar="HOST:PORT",
+                   help="also serve every topic of the log to Foxglove over WebSocket, at the "
+                        f"replay's position (default {LIVE_DEFAULT}; docs/log.md)")
     p.set_defaults(func=_run)
+
+
+def _live(args: argparse.Namespace, log: Any) -> Any:
+    """``--foxglove``: the log's topics to a live server (:mod:`fomav.replay.live`), or None."""
+    from fomav.commands.fc import live_address
+
+    address = live_address(args)
+    if address is None:
+        return None
+    from fomav.log.live import LiveServer
+    from fomav.replay.live import LivePlayback
+
+    live = LivePlayback(log, LiveServer(*address))
+    print(f"replay: live view {live.server.url} (Foxglove: Open connection, Foxglove "
+          "WebSocket; layout docs/foxglove-layout.json)", file=sys.stderr, flush=True)
+    return live
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -37,7 +59,8 @@ def _run(args: argparse.Namespace) -> int:
     from fomav.replay.player import Player, load_stream, parse_udp_target, write_tlog
 
     dest = parse_udp_target(args.to)
-    stream = load_stream(open_log(args.log), args.link)
+    log = open_log(args.log)
+    stream = load_stream(log, args.link)
     if args.tlog:
         n = write_tlog(stream, args.tlog)
         print(f"wrote {n} frames to {args.tlog}")
@@ -46,6 +69,7 @@ def _run(args: argparse.Namespace) -> int:
         addr = socket.getaddrinfo(dest[0], dest[1], socket.AF_INET, socket.SOCK_DGRAM)[0][4]
     except socket.gaierror:
         raise UserError(f"--to {args.to!r}: unknown host {dest[0]!r}") from None
+    live = _live(args, log)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.setblocking(False)
     interactive = sys.stdin.isatty()
@@ -63,12 +87,16 @@ def _run(args: argparse.Namespace) -> int:
 
             with TerminalControls() as keys:
                 stats = Player(stream, sock, addr, speed=args.speed, start_s=args.start,
-                               loop=args.loop, controls=keys, status=status).run()
+                               loop=args.loop, controls=keys, status=status,
+                               live=live).run()
         else:
             stats = Player(stream, sock, addr, speed=args.speed, start_s=args.start,
-                           loop=args.loop).run()
+                           loop=args.loop, live=live).run()
     finally:
         sock.close()
+        if live is not None:
+            live.close()
+            print(f"replay: {live.server.report()}", file=sys.stderr)
     print(f"replayed {stats.sent} frames to {addr[0]}:{addr[1]} ({stats.loops} loops, "
           f"{stats.heartbeats_synthesised} heartbeats added, {stats.params_sent} params sent)",
           file=sys.stderr)

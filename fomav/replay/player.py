@@ -7,6 +7,8 @@ heartbeat whenever none was sent for a second of wall time (also while
 paused), PARAM_REQUEST_LIST / PARAM_REQUEST_READ answered from the
 parameters in the log as they stood at the replay position, and MAVLink FTP
 NAK'd as the live autopilot does (so MAVProxy asks for the parameter list at once).
+With ``live`` (``--foxglove``) every topic of the log goes to Foxglove clients at
+the same position (:mod:`fomav.replay.live`).
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ import struct
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import orjson
 from pymavlink.dialects.v20 import common as mav
@@ -29,6 +31,9 @@ from fomav.log.reader import FomavLog
 from fomav.log.writer import frame_msgid
 from mavshared.address import AddressError, parse_hostport
 from mavshared.codec import Decoder
+
+if TYPE_CHECKING:
+    from fomav.replay.live import LivePlayback
 
 HEARTBEAT_EVERY = 1.5  # s of wall time without a heartbeat before one is synthesised
 SPEED_RANGE = (0.1, 50.0)
@@ -161,7 +166,8 @@ class Player:
     def __init__(self, stream: Stream, sock: socket.socket, dest: tuple[str, int], *,
                  speed: float = 1.0, start_s: float = 0.0, loop: bool = False,
                  controls: Callable[[], str | None] | None = None,
-                 status: Callable[[float, float, bool], None] | None = None) -> None:
+                 status: Callable[[float, float, bool], None] | None = None,
+                 live: LivePlayback | None = None) -> None:
         lo, hi = SPEED_RANGE
         if not lo <= speed <= hi:
             raise UserError(f"--speed {speed}: expected {lo} to {hi}")
@@ -176,6 +182,7 @@ class Player:
         self.controls = controls
         self.status = status
         self.stats = ReplayStats()
+        self.live = live  # every topic to Foxglove at the replay's position (--foxglove)
         self._mav = mav.MAVLink(None, srcSystem=stream.sysid, srcComponent=stream.compid)
         self._decoder = Decoder()
         self._last_hb_frame = self._first_heartbeat()
@@ -197,6 +204,7 @@ class Player:
         i = bisect.bisect_left(s.times, self._pos_ns)
         anchor_wall, anchor_log = time.monotonic(), self._pos_ns
         self._last_hb_wall = anchor_wall
+        self._live_seek()
         while True:
             now = time.monotonic()
             cmd = self.controls() if self.controls else None
@@ -210,11 +218,14 @@ class Player:
                                    s.end_ns)
                 i = bisect.bisect_left(s.times, self._pos_ns)
                 anchor_wall, anchor_log = now, self._pos_ns
+                self._live_seek()
             if not self._paused:
                 self._pos_ns = anchor_log + int((now - anchor_wall) * self.speed * 1e9)
                 while i < len(s.times) and s.times[i] <= self._pos_ns:
                     self._send(s.frames[i], now)
                     i += 1
+                if self.live is not None:
+                    self.live.advance(self._pos_ns)
             self._keepalive(now)
             self._serve_requests()
             if self.status:
@@ -225,9 +236,14 @@ class Player:
                 self.stats.loops += 1
                 i, self._pos_ns = 0, s.start_ns
                 anchor_wall, anchor_log = time.monotonic(), s.start_ns
+                self._live_seek()
                 continue
             self._sleep_until_next(i, anchor_wall, anchor_log)
         return self.stats
+
+    def _live_seek(self) -> None:
+        if self.live is not None:
+            self.live.seek(self._pos_ns)
 
     def _sleep_until_next(self, i: int, anchor_wall: float, anchor_log: int) -> None:
         """Sleep to the next frame's wall time, at most 20 ms (to poll keys and the GCS)."""

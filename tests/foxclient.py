@@ -39,9 +39,10 @@ class FoxgloveClient:
     """One connection; :meth:`pump` reads frames, :meth:`subscribe` asks for topics."""
 
     def __init__(self, url: str, subprotocol: str = SUBPROTOCOL, timeout: float = 10.0):
+        # entered as the context manager it is (websockets >= 17.1 warns otherwise)
         self.ws: ClientConnection = connect(url, subprotocols=[subprotocol],
                                             open_timeout=timeout, compression=None,
-                                            max_size=None, ping_interval=None)
+                                            max_size=None, ping_interval=None).__enter__()
         self.server_info: dict[str, Any] = {}
         self.channels: dict[int, dict[str, Any]] = {}  # channel id -> advertised channel
         self.by_topic: dict[str, dict[str, Any]] = {}

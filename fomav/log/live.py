@@ -28,6 +28,8 @@ from __future__ import annotations
 
 import logging
 import re
+import threading
+import time
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -39,16 +41,18 @@ if TYPE_CHECKING:
 DEFAULT_ADDRESS = ("127.0.0.1", 8765)  # Foxglove's default connection string
 SUBPROTOCOL = "foxglove.sdk.v1"  # the WebSocket subprotocol foxglove-sdk 0.30 speaks
 SERVER_NAME = "fomav"
+STOP_LINGER = 0.3  # s the server keeps serving at the end while a client subscribes
+STOP_TIMEOUT = 1.0  # s for the SDK's stop, which waits for every client (a stalled one too)
 
 # SDK log records (logger "foxglove.*") by what a client did
 _KINDS = (("refused", re.compile(r"handshake failed")),  # no (or a wrong) subprotocol, not HTTP
           ("unknown_channel", re.compile(r"unknown channel", re.I)),
           ("invalid", re.compile(r"Invalid message")),  # a well-framed message it cannot read
-          ("vanished", re.compile(r"reset without closing handshake")),
+          ("vanished", re.compile(r"reset without closing handshake|reset by peer|Broken pipe")),
           ("slow_dropped", re.compile(r"backlog|dropped", re.I)),
           ("bad_frames", re.compile(r"Error receiving from client")))  # closed: RFC 6455
 COUNT_KEYS = ("subscriptions", "unsubscriptions", "refused", "invalid", "unknown_channel",
-              "bad_frames", "vanished", "slow_dropped", "other")
+              "bad_frames", "vanished", "slow_dropped", "other", "stalled_at_exit")
 
 
 class _Counter(logging.Handler):
@@ -141,8 +145,18 @@ class LiveServer:
         return (f"live view {self.url}: {c['subscriptions']} subscriptions"
                 + (f"; dropped or answered: {bad}" if bad else ""))
 
-    def stop(self) -> None:
-        self._server.stop()
+    def stop(self, linger: float = 0.0) -> None:
+        """Stop serving; ``linger`` s first, for the server to send what it queued (the SDK
+        drops its queues when it stops). The SDK's stop closes each connection politely and
+        waits for a client that stopped reading forever (measured): it gets
+        :data:`STOP_TIMEOUT` on a thread, then the process goes on (and exits)."""
+        if linger > 0:
+            time.sleep(linger)
+        th = threading.Thread(target=self._server.stop, name="foxglove-stop", daemon=True)
+        th.start()
+        th.join(STOP_TIMEOUT)
+        if th.is_alive():
+            self.counts["stalled_at_exit"] += 1
         logging.getLogger("foxglove").removeHandler(self._counter)
 
 
@@ -215,12 +229,14 @@ class LiveWriter:
             self.mcap.flush()
 
     def close(self) -> None:
-        """Finish the file (with the clients' counts as metadata ``live``); stop the server."""
+        """Stop the server, then finish the file (with the clients' counts as metadata
+        ``live``)."""
         if self._closed:
             return
         self._closed = True
+        subscribed = any(has_sinks() for has_sinks, _ in self._live.values())
+        self.server.stop(linger=STOP_LINGER if subscribed else 0.0)
         if self.mcap is not None:
             self.mcap.add_metadata("live", {"url": self.server.url,
                                             **{k: str(v) for k, v in self.server.counts.items()}})
             self.mcap.close()
-        self.server.stop()

@@ -135,19 +135,23 @@ def watched(tmp_path_factory: pytest.TempPathFactory):
              "--foxglove", f"127.0.0.1:{port}")
     try:
         client = FoxgloveClient.wait_for(f"ws://127.0.0.1:{port}", timeout=60)
+        idle = FoxgloveClient(f"ws://127.0.0.1:{port}")  # connected, never subscribes
+        reader = threading.Thread(target=idle.pump, args=(120,), daemon=True)
+        reader.start()
         assert client.pump_until(lambda c: set(WATCHED) <= set(c.by_topic), 60)
         client.subscribe(list(WATCHED))
         client.pump(120)  # until the server goes away with the flight
         out, err = p.communicate(timeout=60)
+        reader.join(30)
     finally:
         p.kill()
     assert p.returncode == 0, err[-2000:]
-    return path, client, out, mcap_messages(path)
+    return path, client, out, mcap_messages(path), idle
 
 
 @pytest.mark.sitl
 def test_advertised_channels_are_the_logs(watched) -> None:
-    _, client, out, (msgs, channels, _) = watched
+    _, client, out, (msgs, channels, _), _ = watched
     assert client.ws.subprotocol == SUBPROTOCOL
     assert client.server_info["name"] == "fomav" and "time" in client.server_info["capabilities"]
     advertised = {t: (c["encoding"], c["schemaName"], c["schemaEncoding"], c["schema"].encode())
@@ -159,7 +163,7 @@ def test_advertised_channels_are_the_logs(watched) -> None:
 
 @pytest.mark.sitl
 def test_a_subscriber_receives_the_logs_messages_on_the_logs_clock(watched) -> None:
-    path, client, out, (msgs, _, meta) = watched
+    path, client, out, (msgs, _, meta), _ = watched
     for topic in WATCHED:
         got, logged = client.got.messages[topic], msgs[topic]
         assert got, topic
@@ -174,6 +178,17 @@ def test_a_subscriber_receives_the_logs_messages_on_the_logs_clock(watched) -> N
     assert client.got.times[-1] == msgs["/fc/control"][-1][0]
     assert meta["live"]["subscriptions"] == "2"
     assert "live view ws://127.0.0.1:" in out and ": 2 subscriptions" in out
+
+
+@pytest.mark.sitl
+def test_no_data_without_a_subscription_and_no_clock_without_any(watched) -> None:
+    """A client that subscribes to nothing gets the channels and no data; the clock (the
+    protocol's, server-wide) goes out only from the first message a subscriber got on."""
+    _, client, _, _, idle = watched
+    assert idle.closed and set(idle.by_topic) == set(client.by_topic)
+    assert not idle.got.messages
+    first = min(got[0][0] for got in client.got.messages.values())
+    assert client.got.times[0] == first and idle.got.times == client.got.times
 
 
 @pytest.mark.sitl
@@ -199,7 +214,7 @@ def test_no_log_still_serves_and_writes_nothing(tmp_path: Path) -> None:
 
 @pytest.mark.sitl
 def test_replay_serves_every_topic_of_the_log(watched) -> None:
-    path, _, _, (msgs, channels, _) = watched
+    path, _, _, (msgs, channels, _), _ = watched
     port = free_tcp_port()
     p = subprocess.Popen([PY, "-m", "fomav", "replay", str(path), "--link", "sim", "--speed",
                           "10", "--to", f"udp:127.0.0.1:{free_tcp_port()}", "--foxglove",
@@ -466,7 +481,7 @@ def test_the_shipped_layout_is_its_sources_output() -> None:
 
 @pytest.mark.sitl
 def test_the_layout_names_real_topics_and_fields_of_the_log_and_the_live_view(watched) -> None:
-    _, client, _, (msgs, _, _) = watched
+    _, client, _, (msgs, _, _), _ = watched
     layout = json.loads((REPO / "docs" / "foxglove-layout.json").read_text())
     topics: set[str] = set()
     paths: set[str] = set()

@@ -34,6 +34,7 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
 from fomav.errors import UserError
+from mavshared.address import format_hostport
 
 if TYPE_CHECKING:
     from fomav.log.mcapio import McapWriter
@@ -100,14 +101,16 @@ class LiveServer:
                 name=SERVER_NAME, host=host, port=port, capabilities=[Capability.Time],
                 server_listener=self, context=self.context)
         except RuntimeError as exc:
-            raise UserError(f"{option} {host}:{port}: {_bind_reason(str(exc))}") from None
+            sdk_log.removeHandler(self._counter)
+            raise UserError(f"{option} {format_hostport(host, port)}: "
+                            f"{_bind_reason(str(exc))}") from None
         self.host = host
         self.port: int = self._server.port
         self._time_ns = -1
 
     @property
     def url(self) -> str:
-        return f"ws://{self.host}:{self.port}"
+        return f"ws://{format_hostport(self.host, self.port)}"
 
     def channel(self, topic: str, message_encoding: str, schema_name: str,
                 schema_encoding: str, schema: bytes) -> Any:

@@ -11,14 +11,18 @@
    without and with that client. CPU µs per 500 Hz step, all threads.
 3. **The flight, lockstep**: ``fomav sitl`` (the pair) with its log and no
    ``--foxglove``, with ``--foxglove`` and no client, with a client subscribed to
-   the layout's topics (another process, reading); CPU µs per step of each
+   the layout's topics (another process, reading), and with a client subscribed to
+   every topic that never reads (a stalled viewer); CPU µs per step of each
    process (the FC, its writer with its threads, the sim) from
    ``/proc/PID/task/*/schedstat`` between two progress lines of the FC (start-up
    and exit left out), and the window's wall µs per step (context only).
-4. **The flight, real time**: the same three, 10 s at speed 1: deadline misses,
+4. **The flight, real time**: the same four, 10 s at speed 1: deadline misses,
    jitter p99, and CPU µs per step of each process.
 
-CPU time, not wall time, is the figure on this shared, loaded machine.
+Each flight variant's FC CPU and wall time per step is also given as a ratio to
+the flight without ``--foxglove`` of the same round (median of the rounds): the
+control loop's cost of the live view. CPU time, not wall time, is the figure on
+this shared, loaded machine.
 """
 
 from __future__ import annotations
@@ -38,14 +42,18 @@ LAYOUT_TOPICS = ("/pose/estimated", "/pose/truth", "/tf", "/tf/truth", "/fc/cont
                  "/events")  # what Foxglove subscribes to with docs/foxglove-layout.json
 ROUNDS = int(os.environ.get("BENCH_ROUNDS", 5))
 RT_ROUNDS = int(os.environ.get("BENCH_RT_ROUNDS", 3))
+PARTS = os.environ.get("BENCH_LIVE_PARTS", "tee,writer,lockstep,realtime").split(",")
 
 # A client process: connect, subscribe to argv topics (or all with '*') when advertised,
-# read until the server closes; print how many messages it got.
+# read until the server closes (or, with 'stall' first, never read again); print how many
+# messages it got.
 _CLIENT = r'''
 import sys, time
 sys.path.insert(0, sys.argv[1])
 from foxclient import FoxgloveClient
 url, topics = sys.argv[2], sys.argv[3:]
+stall = topics[:1] == ["stall"]
+topics = topics[1:] if stall else topics
 c = FoxgloveClient.wait_for(url, timeout=120)
 want = (lambda c: "/fc/control" in c.by_topic) if topics == ["*"] else \
        (lambda c: set(topics) <= set(c.by_topic))
@@ -53,6 +61,8 @@ c.pump_until(want, 120)
 c.pump(0.2)
 c.subscribe(sorted(c.by_topic) if topics == ["*"] else topics)
 print("subscribed", flush=True)
+if stall:  # websockets stops reading the socket once its queue is full: TCP backs up
+    time.sleep(600)
 c.pump(600)
 print(sum(len(v) for v in c.got.messages.values()), flush=True)
 '''
@@ -247,7 +257,8 @@ def fly(variant: str, realtime: bool, duration: float, tmp: Path) -> dict[str, f
         extra += ["--foxglove", f"127.0.0.1:{port}"]
     pair = Pair(PairConfig(scenario=NOMINAL, duration=duration, realtime=realtime,
                            log=tmp / "flight.mcap", echo=False, fc_extra=extra))
-    client = _client(port, LAYOUT_TOPICS) if variant == "layout client" else None
+    client = (_client(port, LAYOUT_TOPICS) if variant == "layout client" else
+              _client(port, ("stall", "*")) if variant == "stalled client" else None)
     try:
         pair.start()
         if client is not None:
@@ -276,7 +287,7 @@ def fly(variant: str, realtime: bool, duration: float, tmp: Path) -> dict[str, f
     return out
 
 
-FLIGHT_VARIANTS = ("no --foxglove", "no client", "layout client")
+FLIGHT_VARIANTS = ("no --foxglove", "no client", "layout client", "stalled client")
 
 
 def bench_flights(tmp: Path, realtime: bool, rounds: int,
@@ -292,42 +303,63 @@ def _median(rows: list[dict[str, float]], key: str) -> float:
     return statistics.median(r[key] for r in rows if key in r)
 
 
-def main() -> None:
-    from bench.bench_log import capture_stream
+def ratios(res: dict[str, list[dict[str, float]]], key: str) -> dict[str, list[float]]:
+    """Each variant's ``key`` over the no-``--foxglove`` flight's of the same round."""
+    base = res[FLIGHT_VARIANTS[0]]
+    return {v: [r[key] / b[key] for r, b in zip(rows, base, strict=True)]
+            for v, rows in res.items() if v != FLIGHT_VARIANTS[0]}
 
+
+def main() -> None:
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
-        print("the tee, CPU ns per add_message of 1.5 KB (best of 3, all threads):",
-              flush=True)
-        for name, ns in bench_tee(tmp).items():
-            print(f"  {name:34s} {ns:7.0f}", flush=True)
-        print(f"the writer on a captured real stream (CPU µs per 500 Hz step, all threads, "
-              f"{ROUNDS} rounds alternating, medians):", flush=True)
-        stream, steps = capture_stream(tmp)
-        for name, us in bench_writer(stream, steps, tmp).items():
-            print(f"  {name:28s} {statistics.median(us):6.1f}  {[round(x, 1) for x in us]}",
+        if "tee" in PARTS:
+            print("the tee, CPU ns per add_message of 1.5 KB (best of 3, all threads):",
                   flush=True)
-        if os.environ.get("BENCH_CALLGRIND"):
-            print("the writer's instructions per step (callgrind, 90 % of the stream; the "
-                  "client outside valgrind):", flush=True)
-            for name, n in bench_writer_instructions(stream, steps, tmp,
-                                                     tuple(WRITER_CASES)).items():
-                print(f"  {name:28s} {n / 1e3:7.1f} k", flush=True)
+            for name, ns in bench_tee(tmp).items():
+                print(f"  {name:34s} {ns:7.0f}", flush=True)
+        if "writer" in PARTS:
+            writer_report(tmp)
         for realtime, rounds, duration in ((False, ROUNDS, 12.0), (True, RT_ROUNDS, 10.0)):
-            mode = "real time (speed 1)" if realtime else "lockstep"
-            print(f"the pair, {mode}, {duration:g} s of paper-nominal, {rounds} rounds "
-                  "interleaved; CPU µs per step (medians; per round in brackets):",
-                  flush=True)
-            res = bench_flights(tmp, realtime, rounds, duration)
-            for v, rows in res.items():
-                cells = "  ".join(f"{k} {_median(rows, k):6.1f} {[round(r[k], 1) for r in rows]}"
-                                  for k in ("fc", "writer", "sim"))
-                line = f"  {v:14s} {cells}  wall {_median(rows, 'wall'):6.1f}"
-                if realtime:
-                    line += (f"  misses {[int(r.get('misses', -1)) for r in rows]} of "
-                             f"{int(_median(rows, 'rt_steps'))} steps, jitter p99 "
-                             f"{[int(r.get('p99', -1)) for r in rows]} µs")
-                print(line, flush=True)
+            if ("realtime" if realtime else "lockstep") in PARTS:
+                flights_report(tmp, realtime, rounds, duration)
+
+
+def writer_report(tmp: Path) -> None:
+    from bench.bench_log import capture_stream
+
+    print(f"the writer on a captured real stream (CPU µs per 500 Hz step, all threads, "
+          f"{ROUNDS} rounds alternating, medians):", flush=True)
+    stream, steps = capture_stream(tmp)
+    for name, us in bench_writer(stream, steps, tmp).items():
+        print(f"  {name:28s} {statistics.median(us):6.1f}  {[round(x, 1) for x in us]}",
+              flush=True)
+    if os.environ.get("BENCH_CALLGRIND"):
+        print("the writer's instructions per step (callgrind, 90 % of the stream; the "
+              "client outside valgrind):", flush=True)
+        for name, n in bench_writer_instructions(stream, steps, tmp,
+                                                 tuple(WRITER_CASES)).items():
+            print(f"  {name:28s} {n / 1e3:7.1f} k", flush=True)
+
+
+def flights_report(tmp: Path, realtime: bool, rounds: int, duration: float) -> None:
+    mode = "real time (speed 1)" if realtime else "lockstep"
+    print(f"the pair, {mode}, {duration:g} s of paper-nominal, {rounds} rounds "
+          "interleaved; CPU µs per step (medians; per round in brackets):", flush=True)
+    res = bench_flights(tmp, realtime, rounds, duration)
+    for v, rows in res.items():
+        cells = "  ".join(f"{k} {_median(rows, k):6.1f} {[round(r[k], 1) for r in rows]}"
+                          for k in ("fc", "writer", "sim"))
+        line = f"  {v:14s} {cells}  wall {_median(rows, 'wall'):6.1f}"
+        if realtime:
+            line += (f"  misses {[int(r.get('misses', -1)) for r in rows]} of "
+                     f"{int(_median(rows, 'rt_steps'))} steps, jitter p99 "
+                     f"{[int(r.get('p99', -1)) for r in rows]} µs")
+        print(line, flush=True)
+    for key, what in (("fc", "FC CPU"), ("wall", "wall")):
+        for v, rs in ratios(res, key).items():
+            print(f"  {what} per step, {v} / no --foxglove: {statistics.median(rs):.3f} "
+                  f"{[round(x, 3) for x in rs]}", flush=True)
 
 
 if __name__ == "__main__":

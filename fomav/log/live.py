@@ -39,39 +39,49 @@ from mavshared.address import format_hostport
 if TYPE_CHECKING:
     from fomav.log.mcapio import McapWriter
 
-DEFAULT_ADDRESS = ("127.0.0.1", 8765)  # Foxglove's default connection string
 SUBPROTOCOL = "foxglove.sdk.v1"  # the WebSocket subprotocol foxglove-sdk 0.30 speaks
 SERVER_NAME = "fomav"
 STOP_LINGER = 0.3  # s the server keeps serving at the end while a client subscribes
 STOP_TIMEOUT = 1.0  # s for the SDK's stop, which waits for every client (a stalled one too)
 
-# SDK log records (logger "foxglove.*") by what a client did
-_KINDS = (("refused", re.compile(r"handshake failed")),  # no (or a wrong) subprotocol, not HTTP
+# SDK log records (logger "foxglove.*") by what a client did. Its debug records come only
+# with client events (advertise, subscribe, a status sent), never per message (measured);
+# the SDK filters those below the logger's level without calling Python.
+_IGNORED = re.compile(r"^Sending error to client")  # the error's own record counts it
+_KINDS = (("clients", re.compile(r"^Registered client")),
+          ("refused", re.compile(r"handshake failed")),  # no (or a wrong) subprotocol, not HTTP
           ("unknown_channel", re.compile(r"unknown channel", re.I)),
           ("invalid", re.compile(r"Invalid message")),  # a well-framed message it cannot read
+          ("warned", re.compile(r"^Sending warning to client")),  # e.g. a duplicate subscribe
           ("vanished", re.compile(r"reset without closing handshake|reset by peer|Broken pipe")),
-          ("slow_dropped", re.compile(r"backlog|dropped", re.I)),
+          ("slow_dropped", re.compile(r"outbox for client .*full|backlog|dropped", re.I)),
           ("bad_frames", re.compile(r"Error receiving from client")))  # closed: RFC 6455
-COUNT_KEYS = ("subscriptions", "unsubscriptions", "refused", "invalid", "unknown_channel",
-              "bad_frames", "vanished", "slow_dropped", "other", "stalled_at_exit")
+COUNT_KEYS = ("clients", "subscriptions", "unsubscriptions", "refused", "invalid",
+              "unknown_channel", "warned", "bad_frames", "vanished", "slow_dropped", "other",
+              "stalled_at_exit")
 
 
 class _Counter(logging.Handler):
-    """Counts the SDK's log records by kind (and keeps them off the terminal)."""
+    """Counts the SDK's log records by kind (and keeps them off the terminal); a record
+    below WARNING that is none of the kinds is the SDK's chatter, not a client's doing."""
 
     def __init__(self, counts: dict[str, int]):
-        super().__init__(logging.WARNING)
+        super().__init__(logging.DEBUG)
         self.counts = counts
         self.last = ""
 
     def emit(self, record: logging.LogRecord) -> None:
         text = record.getMessage()
-        self.last = text
+        if _IGNORED.search(text):
+            return
         for kind, pattern in _KINDS:
             if pattern.search(text):
                 self.counts[kind] += 1
+                self.last = text
                 return
-        self.counts["other"] += 1
+        if record.levelno >= logging.WARNING:
+            self.counts["other"] += 1
+            self.last = text
 
 
 class LiveServer:
@@ -93,7 +103,7 @@ class LiveServer:
         self._counter = _Counter(self.counts)
         sdk_log = logging.getLogger("foxglove")
         sdk_log.addHandler(self._counter)
-        sdk_log.setLevel(logging.WARNING)  # below that the SDK filters without Python
+        sdk_log.setLevel(logging.DEBUG)  # the duplicate-subscribe warnings are debug records
         sdk_log.propagate = False
         self.context = foxglove.Context()
         try:
@@ -144,8 +154,9 @@ class LiveServer:
     def report(self) -> str:
         """One line: what clients did (for the terminal at exit)."""
         c = self.counts
-        bad = ", ".join(f"{c[k]} {k.replace('_', ' ')}" for k in COUNT_KEYS[2:] if c[k])
-        return (f"live view {self.url}: {c['subscriptions']} subscriptions"
+        bad = ", ".join(f"{c[k]} {k.replace('_', ' ')}" for k in COUNT_KEYS[3:] if c[k])
+        return (f"live view {self.url}: {c['clients']} clients, {c['subscriptions']} "
+                "subscriptions"
                 + (f"; dropped or answered: {bad}" if bad else ""))
 
     def stop(self, linger: float = 0.0) -> None:

@@ -123,6 +123,45 @@ def test_live_only_builds_what_a_client_subscribes_to_and_sends_it() -> None:
         log.close()
 
 
+def test_a_client_that_stops_reading_is_dropped_and_costs_the_writer_nothing() -> None:
+    """The SDK's bounded queue: a subscriber that never reads is disconnected with an error
+    status once its queue is full; a reading one goes on getting everything; no log call
+    waits for either (each well under the 5 ms a GIL hand-off can take). A reader that
+    cannot keep up with the rate is dropped the same way (so the rate here is bounded)."""
+    server = LiveServer("127.0.0.1", 0)
+    log = FlightLog(None, live=server)
+    body = {f"k{i}": 0.123456789 for i in range(60)}  # ~1.2 KB, as /fc/control
+    try:
+        log.record("/fc/state", 1_000_000, body, "fomav.VehicleState")
+        stalled, reading = FoxgloveClient(server.url), FoxgloveClient(server.url)
+        for c in (stalled, reading):
+            assert c.pump_until(lambda c: "/fc/state" in c.by_topic, 10)
+            c.subscribe(["/fc/state"])
+        end = time.monotonic() + 10
+        while not log.wants("/fc/state", 20_000_000) or server.counts["subscriptions"] < 2:
+            assert time.monotonic() < end, "the subscriptions never reached the server"
+            reading.pump(0.02)
+        worst, n = 0.0, 10_000  # ~12 MB: past the stalled one's socket buffers and queue
+        done = lambda c: len(c.got.messages["/fc/state"]) >= n  # noqa: E731
+        reader = threading.Thread(target=reading.pump_until, args=(done, 60), daemon=True)
+        reader.start()  # a fair viewer reads all the time
+        for k in range(n):
+            t0 = time.perf_counter()
+            log.record("/fc/state", 20_000_000 + k * 10_000_000, body, "fomav.VehicleState")
+            worst = max(worst, time.perf_counter() - t0)
+            if k % 10 == 9:
+                time.sleep(0.002)  # ~5 kHz: 10x /fc/control's rate, for a reader in Python
+        reader.join(60)
+        assert done(reading) and not reading.closed
+        stalled.pump(5)  # what the kernel buffered, then the SDK's goodbye
+        assert stalled.closed and len(stalled.got.messages["/fc/state"]) < n
+        assert "message backlog on the server is full" in stalled.got.status[-1]["message"]
+        assert worst < 0.05, worst
+        reading.close()
+    finally:
+        log.close()
+
+
 # --- a flight watched live -------------------------------------------------------------------
 
 @pytest.fixture(scope="module")
@@ -395,9 +434,11 @@ def test_hostile_traffic_is_answered_counted_and_the_flight_goes_on(tmp_path, sc
         flood.ws.send("not json")
         flood.send({"op": "subscribe", "subscriptions": [{"id": 1, "channelId": 999_999}]})
         cid = flood.by_topic["/fc/control"]["id"]
+        flood.subs[10] = "/fc/control"  # the first subscription is real: data comes
         for i in range(2000):  # a subscribe flood: all the same channel
             flood.send({"op": "subscribe", "subscriptions": [{"id": 10 + i, "channelId": cid}]})
-        flood.subs[10] = "/fc/control"
+            if i % 100 == 99:  # read the answers (a flooder that never reads is dropped
+                flood.pump(0.01)  # when its backlog is full: the SDK's bounded queue)
         assert flood.pump_until(lambda c: len(c.got.status) >= 2002, 60), len(flood.got.status)
         seen["status"] = [m["message"] for m in flood.got.status[:3]]
         seen["levels"] = {m["level"] for m in flood.got.status}
@@ -453,6 +494,48 @@ def test_a_port_in_use_is_one_line_exit_2_and_nothing_left(tmp_path: Path) -> No
     assert bad.returncode == 2 and bad.stderr.strip().splitlines() == [
         "fomav: error: --foxglove '127.0.0.1:99999': expected HOST:PORT with an integer "
         "port 0..65535"], bad.stderr
+
+
+def test_the_default_address_is_loopback_on_foxgloves_port() -> None:
+    """``--foxglove`` alone on fc, sitl and replay: 127.0.0.1:8765; and a server bound
+    there listens on the loopback interface only (the kernel's socket table says)."""
+    from fomav.cli import build_parser
+    from fomav.commands.fc import live_address
+
+    for argv in (["fc", "--foxglove"], ["sitl", "--foxglove"],
+                 ["replay", "x.mcap", "--foxglove"]):
+        assert live_address(build_parser(argv[0]).parse_args(argv)) == ("127.0.0.1", 8765)
+        assert live_address(build_parser(argv[0]).parse_args(argv[:-1])) is None
+    host, _ = live_address(build_parser("fc").parse_args(["fc", "--foxglove"]))
+    server = LiveServer(host, 0)
+    try:
+        listening = set()
+        for table in ("/proc/net/tcp", "/proc/net/tcp6"):
+            for row in Path(table).read_text().splitlines()[1:]:
+                local, state = row.split()[1], row.split()[3]
+                address, port = local.rsplit(":", 1)
+                if state == "0A" and int(port, 16) == server.port:  # LISTEN
+                    listening.add(address)
+        assert listening == {"0100007F"}, listening  # 127.0.0.1, and no IPv6 or 0.0.0.0
+    finally:
+        server.stop()
+
+
+@pytest.mark.sitl
+def test_replay_with_a_port_in_use_is_one_line_exit_2(watched) -> None:
+    path = watched[0]
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        p = subprocess.run([PY, "-m", "fomav", "replay", str(path), "--link", "sim", "--to",
+                            f"udp:127.0.0.1:{free_tcp_port()}", "--foxglove",
+                            f"127.0.0.1:{port}"], capture_output=True, text=True, cwd=REPO,
+                           stdin=subprocess.DEVNULL, timeout=60)
+    assert p.returncode == 2, p.stderr
+    assert p.stderr.strip().splitlines() == [
+        f"fomav: error: --foxglove 127.0.0.1:{port}: address already in use"], p.stderr
+    assert not p.stdout
 
 
 # --- the layout ------------------------------------------------------------------------------

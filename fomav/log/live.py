@@ -11,7 +11,7 @@ Foxglove layout serves the file and the live view.
 
 The FC runs this in its log writer process (:mod:`fomav.fc.logpipe`), never on
 the control loop's thread: a slow or vanished client costs the writer at most
-the SDK's bounded per-client queue (it drops the oldest data, or the client).
+the SDK's bounded per-client queue (1024 messages; full, it drops the client).
 
 Time: the server has the ``time`` capability and broadcasts the sim clock with
 each new message time, so Foxglove's timeline and plots run on the log's clock
@@ -44,44 +44,36 @@ SERVER_NAME = "fomav"
 STOP_LINGER = 0.3  # s the server keeps serving at the end while a client subscribes
 STOP_TIMEOUT = 1.0  # s for the SDK's stop, which waits for every client (a stalled one too)
 
-# SDK log records (logger "foxglove.*") by what a client did. Its debug records come only
-# with client events (advertise, subscribe, a status sent), never per message (measured);
-# the SDK filters those below the logger's level without calling Python.
-_IGNORED = re.compile(r"^Sending error to client")  # the error's own record counts it
-_KINDS = (("clients", re.compile(r"^Registered client")),
-          ("refused", re.compile(r"handshake failed")),  # no (or a wrong) subprotocol, not HTTP
+# SDK log records (logger "foxglove.*") by what a client did, WARNING and above only: with the
+# logger at DEBUG (where the SDK reports the warning status each duplicate subscribe gets), a
+# duplicate-subscribe flood while messages flowed hung the writer for good (measured; at
+# WARNING, 3000 unknown-channel or subscribe/unsubscribe requests did not).
+_KINDS = (("refused", re.compile(r"handshake failed")),  # no (or a wrong) subprotocol, not HTTP
           ("unknown_channel", re.compile(r"unknown channel", re.I)),
           ("invalid", re.compile(r"Invalid message")),  # a well-framed message it cannot read
-          ("warned", re.compile(r"^Sending warning to client")),  # e.g. a duplicate subscribe
           ("vanished", re.compile(r"reset without closing handshake|reset by peer|Broken pipe")),
           ("slow_dropped", re.compile(r"outbox for client .*full|backlog|dropped", re.I)),
           ("bad_frames", re.compile(r"Error receiving from client")))  # closed: RFC 6455
-COUNT_KEYS = ("clients", "subscriptions", "unsubscriptions", "refused", "invalid",
-              "unknown_channel", "warned", "bad_frames", "vanished", "slow_dropped", "other",
-              "stalled_at_exit")
+COUNT_KEYS = ("subscriptions", "unsubscriptions", "refused", "invalid", "unknown_channel",
+              "bad_frames", "vanished", "slow_dropped", "other", "stalled_at_exit")
 
 
 class _Counter(logging.Handler):
-    """Counts the SDK's log records by kind (and keeps them off the terminal); a record
-    below WARNING that is none of the kinds is the SDK's chatter, not a client's doing."""
+    """Counts the SDK's log records by kind (and keeps them off the terminal)."""
 
     def __init__(self, counts: dict[str, int]):
-        super().__init__(logging.DEBUG)
+        super().__init__(logging.WARNING)
         self.counts = counts
         self.last = ""
 
     def emit(self, record: logging.LogRecord) -> None:
         text = record.getMessage()
-        if _IGNORED.search(text):
-            return
+        self.last = text
         for kind, pattern in _KINDS:
             if pattern.search(text):
                 self.counts[kind] += 1
-                self.last = text
                 return
-        if record.levelno >= logging.WARNING:
-            self.counts["other"] += 1
-            self.last = text
+        self.counts["other"] += 1
 
 
 class LiveServer:
@@ -103,7 +95,7 @@ class LiveServer:
         self._counter = _Counter(self.counts)
         sdk_log = logging.getLogger("foxglove")
         sdk_log.addHandler(self._counter)
-        sdk_log.setLevel(logging.DEBUG)  # the duplicate-subscribe warnings are debug records
+        sdk_log.setLevel(logging.WARNING)  # never lower: see _KINDS; below, no Python call
         sdk_log.propagate = False
         self.context = foxglove.Context()
         try:
@@ -154,9 +146,8 @@ class LiveServer:
     def report(self) -> str:
         """One line: what clients did (for the terminal at exit)."""
         c = self.counts
-        bad = ", ".join(f"{c[k]} {k.replace('_', ' ')}" for k in COUNT_KEYS[3:] if c[k])
-        return (f"live view {self.url}: {c['clients']} clients, {c['subscriptions']} "
-                "subscriptions"
+        bad = ", ".join(f"{c[k]} {k.replace('_', ' ')}" for k in COUNT_KEYS[2:] if c[k])
+        return (f"live view {self.url}: {c['subscriptions']} subscriptions"
                 + (f"; dropped or answered: {bad}" if bad else ""))
 
     def stop(self, linger: float = 0.0) -> None:

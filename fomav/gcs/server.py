@@ -98,6 +98,7 @@ class GcsServer:
                          "ftp_nak": 0, "setpoints": 0, "ignored": 0, "foreign_target": 0,
                          "gcs_heartbeats": 0, "timesync": 0, "system_time": 0}
         self.service_us = array("d")  # µs per step (an array: the cyclic GC walks lists)
+        self.on_event: Any = None  # (severity, text) of each commander event as it is sent
 
     # --- the per-step entry ------------------------------------------------------
 
@@ -248,7 +249,10 @@ class GcsServer:
             build = tm.BUILDERS.get(int(p[0]))
             if build is None:
                 return mav.MAV_RESULT_DENIED
-            after.append(build(self.snap))
+            msg = build(self.snap)
+            if msg is None:  # nothing to send now (no position, no GPS)
+                return mav.MAV_RESULT_FAILED
+            after.append(msg)
             return mav.MAV_RESULT_ACCEPTED
         if cmd == mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
             after.append(tm.autopilot_version(self.snap))
@@ -406,6 +410,8 @@ class GcsServer:
         while c.events:
             severity, text = c.events.popleft()
             self.statustext(text, severity)
+            if self.on_event is not None:
+                self.on_event(severity, text)
         while c.reached:
             self.broadcast(mav.MAVLink_mission_item_reached_message(c.reached.popleft()))
 
@@ -422,7 +428,9 @@ class GcsServer:
 
     def _telemetry(self, link: MavEndpoint, t: float) -> None:
         for msgid in self.schedules[id(link)].due(t, TELEMETRY_PER_STEP):
-            link.send(tm.BUILDERS[msgid](self.snap))
+            msg = tm.BUILDERS[msgid](self.snap)
+            if msg is not None:  # None: nothing to say now (PX4 stops such streams)
+                link.send(msg)
 
 
 def ftp_nak(m: Any) -> Any:

@@ -86,9 +86,14 @@ def _run(args: argparse.Namespace) -> int:
     except socket.gaierror:
         raise UserError(f"--to {args.to!r}: unknown host {dest[0]!r}") from None
     log = open_log(args.log)  # a file that is not a fomav log: one line, nothing said before
-    say(f"reading {args.log}")
-    stream = load_stream(log, args.link)
-    live = _live(args, log)
+    live = _live(args, log)  # a port in use: one line, nothing said before
+    try:
+        say(f"reading {args.log}")
+        stream = load_stream(log, args.link)
+    except BaseException:
+        if live is not None:
+            live.close()
+        raise
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.setblocking(False)
     interactive = sys.stdin.isatty()

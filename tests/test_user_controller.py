@@ -16,6 +16,9 @@ from pathlib import Path
 import numpy as np
 
 from fomav.control.base import Command, ControllerBase, Reference, VehicleState, controller_hooks
+from fomav.control.feng2014 import Feng2014
+from fomav.control.foritsm import Foritsm
+from fomav.control.pid import CascadedPid
 from fomav.control.stack import ControlStack
 from fomav.scenario.inprocess import run_in_process
 from fomav.scenario.schema import load_scenario
@@ -134,3 +137,37 @@ def test_the_stack_uses_the_declared_hooks_and_goes_without_them():
     # the ground hold's level target, then the offboard one restored
     assert cmd.attitude_target[:2] == (0.0, 0.0) and hooked.attitude_target == (0.1, 0.0, 5.0)
     assert hooked.resets == 1 + 2  # at the stack's start, and twice in the hold
+
+
+
+class _Counting:
+    """A user's tweak of a shipped controller: ``update`` overridden in Python."""
+
+    def update(self, state: VehicleState, ref: Reference) -> Command:
+        self.calls = getattr(self, "calls", 0) + 1
+        c = super().update(state, ref)
+        return Command(c.thrust, c.torque, c.attitude_target,
+                       {**c.internals, "user_calls": float(self.calls)})
+
+
+class MyForitsm(_Counting, Foritsm):
+    pass
+
+
+class MyFeng2014(_Counting, Feng2014):
+    pass
+
+
+class MyPid(_Counting, CascadedPid):
+    pass
+
+
+def test_a_user_subclass_of_each_shipped_controller_flies(tmp_path):
+    """Subclassing a shipped controller works whether it runs compiled or as Python
+    (a final compiled class refused it: "not an acceptable base type")."""
+    for name in ("MyForitsm", "MyFeng2014", "MyPid"):
+        r = run_in_process(_scenario(tmp_path), controller=f"test_user_controller:{name}")
+        assert r.diverged_at is None, name
+        assert np.max(r.internals["user_calls"]) > 100, name  # the override ran
+        late = r.t >= 2.5
+        assert np.max(np.abs(r.pos[late] - [0.0, 0.0, 1.0])) < 0.1, name

@@ -90,8 +90,7 @@ def _clamp(x: cython.double, lim: cython.double) -> cython.double:
     return min(max(x, -lim), lim)
 
 
-@cython.final
-@cython.cclass
+@cython.cclass  # not final: a user's controller may subclass it (tests/test_user_controller.py)
 class CascadedPid:
     """PX4-like cascade; gains in ``gains/pid.yaml``.
 

@@ -12,10 +12,12 @@ load falls on both alike; the ratio is the claim, the seconds are context.
    (``run.wall_time`` of ``--json``);
 4. the lockstep step against the messages-only stage of ``bench sitl``'s
    decomposition (p50 of the live step);
-5. the pair's start-up, spawn to both ready.
+5. the pair's start-up, spawn to both ready;
+6. the FC clock's deadline misses in a 10 s real-time flight with its log.
 
 ``python -m bench targets`` (``BENCH_BASELINE=REV`` to change the baseline,
-``BENCH_ROUNDS=N`` the rounds, default 3). docs/performance.md quotes it.
+``BENCH_ROUNDS=N`` the rounds, default 3; ``BENCH_ONLY=startup,realtime_misses`` some of
+the measures by function name). docs/performance.md quotes it.
 """
 
 from __future__ import annotations
@@ -110,12 +112,32 @@ def startup(root: Path) -> float:
     return float(out.stdout.split()[-1])
 
 
+_REALTIME = """
+import json, tempfile
+from pathlib import Path
+from bench.bench_sitl import realtime
+with tempfile.TemporaryDirectory() as tmp:
+    c = realtime(10.0, Path(tmp), log=True)
+print(json.dumps(c))
+"""
+
+
+def realtime_misses(root: Path) -> float:
+    """Deadline misses of the FC's 500 Hz clock over a 10 s real-time flight with its log
+    (``fomav sitl --realtime`` defaults: the real-time mode's guarantee, before and after)."""
+    out = subprocess.run([sys.executable, "-c", _REALTIME], cwd=root, env=_env(root),
+                         capture_output=True, text=True, timeout=300, check=True).stdout
+    return float(json.loads(out.strip().splitlines()[-1])["misses"])
+
+
 MEASURES: tuple[tuple[str, Callable[[Path], float], str, str], ...] = (
     ("scenario run, defaults (s)", scenario_run, "speed-up", ">= 4x"),
     ("scenario run --in-process --no-plots (s)", in_process, "speed-up", ">= 5x"),
     ("flight with log / --no-log", log_ratio, "value", "<= 1.10"),
     ("lockstep step / messages-only stage", step_ratio, "value", "<= 2"),
     ("pair start-up, spawn to ready (s)", startup, "value", "<= 0.3 s"),
+    ("real time 10 s with log: deadline misses of 5000", realtime_misses, "value",
+     "no more than before"),
 )
 
 
@@ -134,7 +156,10 @@ def main() -> None:
         base = _export(rev, Path(tmp) / "baseline")
         print(f"targets, working tree against {rev}, {rounds} alternating rounds each "
               f"(median; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs)")
+        only = [x for x in os.environ.get("BENCH_ONLY", "").split(",") if x]
         for name, fn, kind, target in MEASURES:
+            if only and fn.__name__ not in only:
+                continue
             figures: dict[str, list[float]] = {"base": [], "work": []}
             for _ in range(rounds):
                 for tree, root in (("base", base), ("work", ROOT)):
@@ -148,6 +173,8 @@ def main() -> None:
             else:
                 verdict = f"(target {target})"
             print(f"  {name:44s} {rev}: {b:7.3f}   now: {w:7.3f}   {verdict}", flush=True)
+            print(f"    rounds {rev}: {', '.join(f'{v:.3g}' for v in figures['base'])}; now: "
+                  f"{', '.join(f'{v:.3g}' for v in figures['work'])}", flush=True)
 
 
 if __name__ == "__main__":

@@ -58,6 +58,9 @@ CORE_MODULES: tuple[str, ...] = (
     "fomav.scenario.reference",
     "fomav.scenario.result",
     "fomav.scenario.inprocess",
+    "fomav.fc.record",
+    "fomav.fc.logrecords",
+    "fomav.fc.flightlog",
 )
 
 

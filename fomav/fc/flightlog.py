@@ -23,17 +23,22 @@ the FC loses the records not yet handed over (at most :data:`FLUSH_STEPS`
 steps, or what it holds while the writer lags: ``logpipe.BACKLOG_WAIT``); the
 writer sees the pipe close and finishes the file. If the writer dies too, the
 file ends with its last complete chunk and ``fomav log recover`` mends it.
+
+The per-step part (the taps, :meth:`FcLog.step` and the packing of frames) is part
+of the per-step core (mavshared.compiled).
 """
 
 from __future__ import annotations
 
-import struct
-import time
-from collections.abc import Iterable, Mapping
+import sys
+from array import array
+from collections.abc import Iterable, Mapping, Sequence
 from functools import partial
 from pathlib import Path
+from time import perf_counter
 from typing import TYPE_CHECKING, Any
 
+import cython
 import orjson
 
 from fomav.errors import UserError
@@ -41,6 +46,7 @@ from fomav.fc import logrecords as R
 from fomav.fc.logmeta import command_line, default_log_path, summary_metadata
 from fomav.fc.logpipe import Sink, open_sink
 from fomav.fc.logtopics import WriterSpec
+from fomav.fc.record import same_keys
 
 if TYPE_CHECKING:
     from fomav.control.base import Command, Reference, VehicleState
@@ -53,24 +59,50 @@ __all__ = ["FLUSH_STEPS", "FcLog", "default_log_path"]
 FLUSH_STEPS = 10  # steps packed at most before they go to the writer (20 ms of sim at 500 Hz)
 FLUSH_BYTES = 256 * 1024
 _NAN = float("nan")
+_BIG_ENDIAN = sys.byteorder == "big"
+# the K_STEP layout as C constants: doubles of every step, and those of a command's part
+_N_FIXED = cython.declare(cython.Py_ssize_t, R.N_STATE + R.N_REF + R.N_TAIL)
+_N_CMD = cython.declare(cython.Py_ssize_t, R.N_CMD)
+_F_ARMED = cython.declare(cython.int, R.F_ARMED)
+_F_CMD = cython.declare(cython.int, R.F_CMD)
 
 
+@cython.final
+@cython.cclass
 class FcLog:
     """The FC's side of the log; see the module doc. Build it with :meth:`open`."""
+
+    path = cython.declare(object, visibility="readonly")
+    t_ns = cython.declare(object, visibility="readonly")  # log time of the last record
+    dropped = cython.declare(object, visibility="readonly")  # bytes dropped: writer gone
+    _sink: object
+    _buf: bytearray
+    _pending: list  # (link code, datagram) seen since the last step
+    _sim_code: dict  # direction -> link code of the sim link
+    _keys: tuple  # the internals' names of the last step with a command
+    _values: object  # array('d'): the doubles of a step record, packed as they are
+    _vals: cython.double[::1]  # a view of it
+    _flush_steps: cython.Py_ssize_t
+    _steps: cython.Py_ssize_t
+    _last_wall: object
+    _sim_link: object
+    _closed: cython.bint
 
     def __init__(self, path: Path, sink: Sink, flush_steps: int = FLUSH_STEPS):
         self.path = path
         self.t_ns = 0
-        self.dropped = 0  # bytes of records dropped because the writer was gone
+        self.dropped = 0
         self._sink = sink
         self._buf = bytearray()
-        self._pending: list[tuple[int, bytes]] = []
-        self._keys: tuple[str, ...] = ()
-        self._structs: dict[tuple[bool, int, int], struct.Struct] = {}
+        self._pending = []
+        self._sim_code = {d: R.LINK_CODE["sim", d] for d in ("in", "out")}
+        self._keys = ()
+        self._values = array("d")
+        self._vals = self._values
         self._flush_steps = flush_steps
         self._steps = 0
-        self._last_wall: float | None = None
-        self._sim_link: SimLink | None = None
+        self._last_wall = None
+        self._sim_link = None
         self._closed = False
 
     @classmethod
@@ -96,7 +128,7 @@ class FcLog:
                             f"({exc.strerror or exc})") from None
         spec = WriterSpec(str(path), {k: dict(v) for k, v in metadata.items()}, command_line(),
                           (home.lat, home.lon, home.alt), nominal, writer)
-        self = cls(path, open_sink(spec, process), flush_steps)
+        self: FcLog = cls(path, open_sink(spec, process), flush_steps)
         if gcs is not None:
             self.params_at_start(gcs.params)
             gcs.log_hook = self.param  # parameter changes, as FcGcs applies them
@@ -125,19 +157,19 @@ class FcLog:
 
     def _tap(self, direction: str, data: bytes, _msgs: list[Any] | None) -> None:
         """SimLink tap: keep the datagram; it is packed after the next actuator send."""
-        self._pending.append((R.LINK_CODE["sim", direction], data))
+        self._pending.append((self._sim_code[direction], data))
 
-    def mavlink(self, link: str, direction: str, frame: bytes, msg: Any = None) -> None:
+    def mavlink(self, link: str, direction: str, frame: bytes | bytearray | memoryview,
+                msg: Any = None) -> None:
         """Frames on another link (``gcs``, ``offboard``; one frame or one datagram),
         logged at the next step (``msg`` is accepted for symmetry; the writer decodes).
         A pymavlink message's frame is ``msg.get_msgbuf()``."""
         self._pending.append((R.LINK_CODE[link, direction], bytes(frame)))
 
+    @cython.ccall
     def _pack_frames(self, t_ns: int) -> None:
         pending, self._pending = self._pending, []
-        buf = self._buf
-        for code, data in pending:
-            R.put(buf, R.K_FRAMES, t_ns, bytes((code,)) + data)
+        R.put_frames(self._buf, t_ns, pending)
 
     def param(self, t_ns: int | None, name: str, value: float, mav_type: int) -> None:
         """A parameter change (``t_ns`` None: now on the sim clock)."""
@@ -160,47 +192,61 @@ class FcLog:
 
     # --- per step ------------------------------------------------------------------------
 
-    def _struct(self, has_cmd: bool, n_motors: int, n_keys: int) -> struct.Struct:
-        key = (has_cmd, n_motors, n_keys)
-        st = self._structs.get(key)
-        if st is None:
-            n = R.N_STATE + R.N_REF + (R.N_CMD + n_keys if has_cmd else 0) + n_motors + R.N_TAIL
-            st = self._structs[key] = struct.Struct(f"<BB{n}d")
-        return st
-
+    @cython.boundscheck(False)
+    @cython.wraparound(False)
     def step(self, time_usec: int, armed: bool, state: VehicleState, ref: Reference,
-             cmd: Command | None, motors: list[float], compute_us: float,
+             cmd: Command | None, motors: Sequence[float], compute_us: float,
              lateness_us: float = 0.0, misses: int = 0) -> None:
         """Pack one control step (call it after the actuator frame was sent);
         ``misses``: the real-time clock's deadline misses so far."""
         t_ns = time_usec * 1000
         self.t_ns = t_ns
-        now = time.perf_counter()
+        now = perf_counter()
         period = now - self._last_wall if self._last_wall is not None else _NAN
         self._last_wall = now
         if self._pending:
             self._pack_frames(t_ns)
-        s, r = state, ref
-        vals = (*s.pos, *s.vel, *s.acc, *s.euler, *s.euler_rate, *s.euler_acc, s.omega_r,
-                *r.pos, *r.vel, *r.acc, r.yaw, r.yaw_rate, r.yaw_acc)
-        flags = R.F_ARMED if armed else 0
-        n_keys = 0
+        flags: cython.int = _F_ARMED if armed else 0
+        internals: Any = None
+        n: cython.Py_ssize_t = _N_FIXED + len(motors)
         if cmd is not None:
             internals = cmd.internals
-            keys = tuple(internals)
-            if keys != self._keys:
-                self._keys = keys
-                self._put_json(R.K_KEYS, t_ns, keys)
-            n_keys = len(keys)
-            flags |= R.F_CMD
-            vals += (cmd.thrust, *cmd.torque, *cmd.attitude_target, *internals.values())
-        vals += (*motors, compute_us, lateness_us, period, misses)
-        st = self._struct(cmd is not None, len(motors), n_keys)
+            if not isinstance(internals, dict):  # a user controller's mapping
+                internals = dict(internals)
+            if not same_keys(internals, self._keys):
+                self._keys = tuple(internals)
+                self._put_json(R.K_KEYS, t_ns, self._keys)
+            flags |= _F_CMD
+            n += _N_CMD + len(self._keys)
+        if n > len(self._values):
+            self._vals = None  # a viewed array cannot grow
+            self._values.frombytes(bytes(8 * (n - len(self._values))))
+            self._vals = self._values
+        s, r = state, ref
+        parts = [s.pos, s.vel, s.acc, s.euler, s.euler_rate, s.euler_acc, (s.omega_r,),
+                 r.pos, r.vel, r.acc, (r.yaw, r.yaw_rate, r.yaw_acc)]
+        if internals is not None:
+            parts += [(cmd.thrust,), cmd.torque, cmd.attitude_target, internals.values()]
+        parts += [motors, (compute_us, lateness_us, period, misses)]
+        v: cython.double[::1] = self._vals
+        k: cython.Py_ssize_t = 0
         try:
-            packed = st.pack(flags, len(motors), *vals)
-        except struct.error:  # a value that is not a number (a user controller's internal)
-            packed = st.pack(flags, len(motors), *map(_as_float, vals))
-        R.put(self._buf, R.K_STEP, t_ns, packed)
+            for part in parts:
+                for x in part:
+                    if k < n:
+                        v[k] = x
+                    k += 1
+        except TypeError:  # a value that is not a number (a user controller's internal)
+            k = 0
+            for part in parts:
+                for x in part:
+                    if k < n:
+                        v[k] = _as_float(x)
+                    k += 1
+        if k != n:
+            raise ValueError(f"a step record of {n} values got {k} (torque, attitude target "
+                             f"and reference vectors take 3)")
+        R.put_step(self._buf, t_ns, flags, len(motors), _little_endian(self._values, n))
         self._steps += 1
         if self._steps >= self._flush_steps or len(self._buf) > FLUSH_BYTES:
             self.flush()
@@ -223,6 +269,15 @@ class FcLog:
         self._put_json(R.K_META, self.t_ns, ["summary", summary_metadata(s)])
         self.flush()
         self._sink.close()
+
+
+def _little_endian(values: array, n: int) -> bytes | memoryview:
+    """The first ``n`` doubles of ``values`` as little-endian bytes (``struct``'s ``<d``)."""
+    if _BIG_ENDIAN:
+        out = values[:n]
+        out.byteswap()
+        return out.tobytes()
+    return memoryview(values)[:n].cast("B")
 
 
 def _as_float(v: Any) -> float:

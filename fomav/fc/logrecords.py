@@ -6,7 +6,7 @@ in the writer and builds the topics. A record is a header (kind, payload
 length, log time in ns) and a payload:
 
 * ``K_FRAMES``: one link code byte, then one datagram as it went over the wire;
-* ``K_STEP``: flags, motor count, then doubles: state, reference, (command,
+* ``K_STEP``: flags, motor count, then (little-endian) doubles: state, reference, (command,
   attitude target and internals), motors, timing tail (see :data:`N_STATE`...);
 * ``K_KEYS``: the internals' key names (JSON list), whenever they change;
 * ``K_EVENT``, ``K_PARAM``, ``K_META``: JSON ``[level, text]``,
@@ -38,3 +38,21 @@ def put(buf: bytearray, kind: int, t_ns: int, payload: bytes) -> None:
     """Append one record to ``buf``."""
     buf += HDR.pack(kind, len(payload), t_ns)
     buf += payload
+
+
+def put_frames(buf: bytearray, t_ns: int, frames: list[tuple[int, bytes]]) -> None:
+    """Append a ``K_FRAMES`` record to ``buf`` for each ``(link code, datagram)``."""
+    pack = HDR.pack
+    for code, datagram in frames:
+        buf += pack(K_FRAMES, len(datagram) + 1, t_ns)
+        buf.append(code)
+        buf += datagram
+
+
+def put_step(buf: bytearray, t_ns: int, flags: int, n_motors: int,
+             doubles: bytes | memoryview) -> None:
+    """Append a ``K_STEP`` record to ``buf``; ``doubles``: little-endian, in payload order."""
+    buf += HDR.pack(K_STEP, 2 + len(doubles), t_ns)
+    buf.append(flags)
+    buf.append(n_motors)
+    buf += doubles

@@ -2,25 +2,34 @@
 
 One row per control step: sensor time, reference, the state the controller
 was given, ground truth when the sim sent it, the command, the motor
-commands, the controller's internals and loop timing. Rows go into one flat
-``array('d')`` during the run, and so do the internals (cheap, and invisible
-to the cyclic GC: row tuples and lists of floats made every collection walk
-each float, 0.25-0.8 ms per young collection and 7-10 ms per generation-1
-collection in the real-time loop); numpy arrays are built once at exit.
+commands, the controller's internals and loop timing. Rows are written in
+place into one flat ``array('d')``, grown by blocks, and so are the internals
+(cheap, and invisible to the cyclic GC: row tuples and lists of floats made
+every collection walk each float, 0.25-0.8 ms per young collection and 7-10 ms
+per generation-1 collection in the real-time loop); numpy arrays are built
+once at exit. Part of the per-step core (mavshared.compiled).
+
+The internals are kept as runs of rows with the same names (a controller's
+names change only when it changes: armed, ground hold), each run one flat
+block of values; :attr:`FcRecorder.internals` makes the per-name series of
+them (NaN where a name was absent), in the order the names first came.
 """
 
 from __future__ import annotations
 
 import json
 from array import array
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import cython
 import numpy as np
 
 from fomav.control.base import Command, Reference, VehicleState
 
 NAN3 = (float("nan"),) * 3
+_NO_INTERNALS: dict[str, float] = {}
 # (series name, width), in row order
 COLUMNS = (
     ("time_usec", 1), ("t", 1), ("armed", 1),
@@ -31,48 +40,138 @@ COLUMNS = (
     ("step_us", 1), ("lateness_us", 1),
 )
 
-_WIDTH = sum(w for _, w in COLUMNS)
-_TRUTH_AT = sum(w for _, w in COLUMNS[: [n for n, _ in COLUMNS].index("truth_pos")])
+_WIDTH: cython.Py_ssize_t = sum(w for _, w in COLUMNS)
+_TRUTH_AT: cython.Py_ssize_t = sum(w for _, w in COLUMNS[: [n for n, _ in COLUMNS].index(
+    "truth_pos")])
+_GROW_ROWS = 1024  # rows of room added at least when the record is full
 
 
+@cython.final
+@cython.cclass
 class FcRecorder:
     """Collects rows; :meth:`save` writes the ``.npz``."""
 
-    def __init__(self) -> None:
-        self.rows = array("d")  # row after row, COLUMNS order
-        self.n = 0
-        self.internals: dict[str, array] = {}  # name -> one value per row (NaN: absent)
+    n = cython.declare(cython.Py_ssize_t, visibility="readonly")  # rows recorded
+    _data: object  # array('d'): COLUMNS, row after row (room for more rows at its end)
+    _rows: cython.double[::1]  # a view of _data, taken again when it grows
+    # runs of rows with the same internals' names, in order: [names, first row, array('d')
+    # of their values row after row (room for more at its end)]
+    _blocks: list
+    _keys: tuple  # names of the last block
+    _first: cython.Py_ssize_t  # its first row
+    _values: object  # its values
+    _vals: cython.double[::1]  # a view of them
 
+    def __init__(self) -> None:
+        self.n = 0
+        self._data = array("d")
+        self._rows = self._data
+        self._blocks = []
+        self._new_block((), 0)
+
+    @cython.cfunc
+    def _new_block(self, keys: tuple, first: cython.Py_ssize_t) -> cython.void:
+        self._keys, self._first = keys, first
+        self._values = array("d")
+        self._vals = self._values
+        self._blocks.append([keys, first, self._values])
+
+    @cython.boundscheck(False)
+    @cython.wraparound(False)
     def add(self, time_usec: int, armed: bool, ref: Reference, s: VehicleState,
-            truth: tuple[Any, Any, Any] | None, cmd: Command | None, motors: list[float],
+            truth: tuple[Any, Any, Any] | None, cmd: Command | None, motors: Sequence[float],
             step_us: float, lateness_us: float) -> None:
         tp, tv, te = truth if truth is not None else (NAN3, NAN3, NAN3)
         if cmd is None:
-            thrust, torque, att, internals = 0.0, (0.0, 0.0, 0.0), NAN3, {}
+            thrust, torque, att, internals = 0.0, (0.0, 0.0, 0.0), NAN3, _NO_INTERNALS
         else:
             thrust, torque, att, internals = cmd.thrust, cmd.torque, cmd.attitude_target, \
                 cmd.internals
-        self.rows.extend((time_usec, s.t, float(armed), *ref.pos, *ref.vel, *ref.acc, ref.yaw,
-                          ref.yaw_rate, *s.pos, *s.vel, *s.acc, *s.euler, *s.euler_rate,
-                          *tp, *tv, *te, thrust, *torque, *att, *motors, step_us, lateness_us))
-        n = self.n
+        n: cython.Py_ssize_t = self.n
+        if (n + 1) * _WIDTH > len(self._rows):
+            self._rows = None  # a viewed array cannot grow
+            _grow(self._data, _WIDTH)
+            self._rows = self._data
+        data: cython.double[::1] = self._rows
+        k: cython.Py_ssize_t = n * _WIDTH
+        data[k] = time_usec
+        data[k + 1] = s.t
+        data[k + 2] = 1.0 if armed else 0.0
+        k = _put(data, k + 3, ref.pos, 3)
+        k = _put(data, k, ref.vel, 3)
+        k = _put(data, k, ref.acc, 3)
+        data[k] = ref.yaw
+        data[k + 1] = ref.yaw_rate
+        k = _put(data, k + 2, s.pos, 3)
+        k = _put(data, k, s.vel, 3)
+        k = _put(data, k, s.acc, 3)
+        k = _put(data, k, s.euler, 3)
+        k = _put(data, k, s.euler_rate, 3)
+        k = _put(data, k, tp, 3)
+        k = _put(data, k, tv, 3)
+        k = _put(data, k, te, 3)
+        data[k] = thrust
+        k = _put(data, k + 1, torque, 3)
+        k = _put(data, k, att, 3)
+        k = _put(data, k, motors, 4)
+        data[k] = step_us
+        data[k + 1] = lateness_us
         self.n = n + 1
-        for name, value in internals.items():
-            series = self.internals.get(name)
-            if series is None:
-                series = self.internals[name] = array("d", NAN3[:1]) * n
-            series.append(value)
-        for series in self.internals.values():
-            if len(series) < n + 1:
-                series.append(float("nan"))
+        if not isinstance(internals, dict):
+            internals = dict(internals)
+        self._add_internals(internals, n)
+
+    @cython.cfunc
+    @cython.boundscheck(False)
+    @cython.wraparound(False)
+    def _add_internals(self, internals: dict, row: cython.Py_ssize_t) -> cython.void:
+        """The internals of row ``row``: into the last block if they have its names, else
+        into a new block."""
+        if not same_keys(internals, self._keys):
+            self._new_block(tuple(internals), row)
+        vals: cython.double[::1] = self._room(row)
+        k: cython.Py_ssize_t = (row - self._first) * len(self._keys)
+        for v in internals.values():
+            vals[k] = v
+            k += 1
+
+    @cython.cfunc
+    def _room(self, row: cython.Py_ssize_t) -> cython.double[::1]:
+        """The last block's values, with room for row ``row``."""
+        w: cython.Py_ssize_t = len(self._keys)
+        if (row - self._first + 1) * w > len(self._vals):
+            self._vals = None  # a viewed array cannot grow
+            _grow(self._values, w)
+            self._vals = self._values
+        return self._vals
 
     def set_truth(self, row: int, pos: Any, vel: Any, euler: Any) -> None:
         """Fill the truth of row ``row`` (added before its truth frame came)."""
-        i = row * _WIDTH + _TRUTH_AT
-        self.rows[i:i + 9] = array("d", (*pos, *vel, *euler))
+        if not 0 <= row < self.n:
+            raise IndexError(f"row {row} of {self.n}")
+        k: cython.Py_ssize_t = row * _WIDTH + _TRUTH_AT
+        k = _put(self._rows, k, pos, 3)
+        k = _put(self._rows, k, vel, 3)
+        _put(self._rows, k, euler, 3)
+
+    @property
+    def internals(self) -> dict[str, array]:
+        """name -> one value per row (NaN where the step had no such internal)."""
+        n = self.n
+        out: dict[str, array] = {}
+        blocks = self._blocks
+        for b, (keys, first, values) in enumerate(blocks):
+            end = blocks[b + 1][1] if b + 1 < len(blocks) else n
+            w = len(keys)
+            for j, name in enumerate(keys):
+                series = out.get(name)
+                if series is None:
+                    series = out[name] = array("d", NAN3[:1]) * n
+                series[first:end] = values[j:(end - first) * w:w]
+        return out
 
     def arrays(self) -> dict[str, np.ndarray]:
-        a = np.array(self.rows, dtype=float).reshape(-1, _WIDTH)
+        a = np.frombuffer(self._data, dtype=float)[: self.n * _WIDTH].reshape(-1, _WIDTH).copy()
         out: dict[str, np.ndarray] = {}
         col = 0
         for name, w in COLUMNS:
@@ -91,6 +190,41 @@ class FcRecorder:
         tmp = target.with_name(target.name + ".tmp.npz")
         np.savez(tmp, **series)
         tmp.replace(target)
+
+
+def _grow(buf: array, width: cython.Py_ssize_t) -> None:
+    """Room in ``buf`` for as many rows of ``width`` again (at least :data:`_GROW_ROWS`)."""
+    buf.frombytes(bytes(8 * width * max(len(buf) // width, _GROW_ROWS)))
+
+
+@cython.cfunc
+@cython.boundscheck(False)
+@cython.wraparound(False)
+def _put(data: cython.double[::1], k: cython.Py_ssize_t, values: Sequence[float],
+         width: cython.Py_ssize_t) -> cython.Py_ssize_t:
+    """``data[k:k + width] = values`` (exactly ``width`` of them); the next free index."""
+    if len(values) != width:
+        raise ValueError(f"a record column takes {width} values, got {len(values)}")
+    i: cython.Py_ssize_t
+    for i in range(width):
+        data[k + i] = values[i]
+    return k + width
+
+
+@cython.ccall
+def same_keys(internals: dict, keys: tuple) -> cython.bint:
+    """The internals have exactly ``keys``, in that order (the same strings, as a
+    controller's literal names are; equal ones count too): their values line up with
+    the last step's (the record's blocks, the log's K_KEYS)."""
+    if len(internals) != len(keys):
+        return False
+    i: cython.Py_ssize_t = 0
+    for name in internals:
+        k = keys[i]
+        if name is not k and name != k:
+            return False
+        i += 1
+    return True
 
 
 def load_record(path: str | Path) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray],

@@ -46,7 +46,6 @@ from fomav.fc import logrecords as R
 from fomav.fc.logmeta import command_line, default_log_path, summary_metadata
 from fomav.fc.logpipe import Sink, open_sink
 from fomav.fc.logtopics import WriterSpec
-from fomav.fc.record import same_keys
 
 if TYPE_CHECKING:
     from fomav.control.base import Command, Reference, VehicleState
@@ -80,6 +79,7 @@ class FcLog:
     _pending: list  # (link code, datagram) seen since the last step
     _sim_code: dict  # direction -> link code of the sim link
     _keys: tuple  # the internals' names of the last step with a command
+    _same_keys: cython.bint  # this step's internals have them (set by _fill)
     _values: object  # array('d'): the doubles of a step record, packed as they are
     _vals: cython.double[::1]  # a view of it
     _flush_steps: cython.Py_ssize_t
@@ -97,6 +97,7 @@ class FcLog:
         self._pending = []
         self._sim_code = {d: R.LINK_CODE["sim", d] for d in ("in", "out")}
         self._keys = ()
+        self._same_keys = True
         self._values = array("d")
         self._vals = self._values
         self._flush_steps = flush_steps
@@ -207,49 +208,65 @@ class FcLog:
         if self._pending:
             self._pack_frames(t_ns)
         flags: cython.int = _F_ARMED if armed else 0
-        internals: Any = None
+        internals: dict = None
         n: cython.Py_ssize_t = _N_FIXED + len(motors)
         if cmd is not None:
-            internals = cmd.internals
-            if not isinstance(internals, dict):  # a user controller's mapping
-                internals = dict(internals)
-            if not same_keys(internals, self._keys):
-                self._keys = tuple(internals)
-                self._put_json(R.K_KEYS, t_ns, self._keys)
+            d = cmd.internals
+            internals = d if type(d) is dict else dict(d)  # a user controller's mapping
             flags |= _F_CMD
-            n += _N_CMD + len(self._keys)
-        if n > len(self._values):
-            self._vals = None  # a viewed array cannot grow
-            self._values.frombytes(bytes(8 * (n - len(self._values))))
+            n += _N_CMD + len(internals)
+        if n != len(self._values):  # the internals' count changed: a record of n doubles
+            self._vals = None  # a viewed array cannot be resized
+            self._values = array("d", bytes(8 * n))
             self._vals = self._values
-        s, r = state, ref
-        parts = [s.pos, s.vel, s.acc, s.euler, s.euler_rate, s.euler_acc, (s.omega_r,),
-                 r.pos, r.vel, r.acc, (r.yaw, r.yaw_rate, r.yaw_acc)]
-        if internals is not None:
-            parts += [(cmd.thrust,), cmd.torque, cmd.attitude_target, internals.values()]
-        parts += [motors, (compute_us, lateness_us, period, misses)]
-        v: cython.double[::1] = self._vals
-        k: cython.Py_ssize_t = 0
         try:
-            for part in parts:
-                for x in part:
-                    if k < n:
-                        v[k] = x
-                    k += 1
+            k = self._fill(n, state, ref, cmd, internals, motors, compute_us, lateness_us,
+                           period, misses, False)
         except TypeError:  # a value that is not a number (a user controller's internal)
-            k = 0
-            for part in parts:
-                for x in part:
-                    if k < n:
-                        v[k] = _as_float(x)
-                    k += 1
+            k = self._fill(n, state, ref, cmd, internals, motors, compute_us, lateness_us,
+                           period, misses, True)
         if k != n:
             raise ValueError(f"a step record of {n} values got {k} (torque, attitude target "
                              f"and reference vectors take 3)")
-        R.put_step(self._buf, t_ns, flags, len(motors), _little_endian(self._values, n))
+        if internals is not None and not self._same_keys:
+            self._keys = tuple(internals)
+            self._put_json(R.K_KEYS, t_ns, self._keys)
+        R.put_step(self._buf, t_ns, flags, len(motors), _little_endian(self._values))
         self._steps += 1
         if self._steps >= self._flush_steps or len(self._buf) > FLUSH_BYTES:
             self.flush()
+
+    @cython.cfunc
+    def _fill(self, n: cython.Py_ssize_t, s: Any, r: Any, cmd: Any, internals: dict | None,
+              motors: Any, compute_us: object, lateness_us: object, period: object,
+              misses: object, convert: cython.bint) -> cython.Py_ssize_t:
+        """The step's doubles into :attr:`_vals` in K_STEP order (``convert``: through
+        :func:`_as_float`); the count of values given (``n`` at most are written)."""
+        v: cython.double[::1] = self._vals
+        k: cython.Py_ssize_t = 0
+        for part in (s.pos, s.vel, s.acc, s.euler, s.euler_rate, s.euler_acc,
+                     (s.omega_r,), r.pos, r.vel, r.acc, (r.yaw, r.yaw_rate, r.yaw_acc)):
+            k = _put_values(v, k, n, part, convert)
+        if internals is not None:
+            k = _put_values(v, k, n, (cmd.thrust,), convert)
+            k = _put_values(v, k, n, cmd.torque, convert)
+            k = _put_values(v, k, n, cmd.attitude_target, convert)
+            keys: tuple = self._keys
+            w: cython.Py_ssize_t = len(keys)
+            same: cython.bint = len(internals) == w
+            i: cython.Py_ssize_t = 0
+            for name, x in internals.items():
+                # the same names in the same order as the last step's (literal names are
+                # the same objects: equal ones count too)
+                if same and name is not keys[i] and name != keys[i]:
+                    same = False
+                i += 1
+                if k < n:
+                    v[k] = _as_float(x) if convert else x
+                k += 1
+            self._same_keys = same
+        k = _put_values(v, k, n, motors, convert)
+        return _put_values(v, k, n, (compute_us, lateness_us, period, misses), convert)
 
     # --- exit ---------------------------------------------------------------------------
 
@@ -271,13 +288,39 @@ class FcLog:
         self._sink.close()
 
 
-def _little_endian(values: array, n: int) -> bytes | memoryview:
-    """The first ``n`` doubles of ``values`` as little-endian bytes (``struct``'s ``<d``)."""
+@cython.cfunc
+@cython.boundscheck(False)
+@cython.wraparound(False)
+def _put_values(v: cython.double[::1], k: cython.Py_ssize_t, n: cython.Py_ssize_t,
+                values: Any, convert: cython.bint) -> cython.Py_ssize_t:
+    """``values`` into ``v`` from ``k`` on (not past ``n``); the next index."""
+    if type(values) is tuple:
+        t: tuple = values
+        for x in t:
+            if k < n:
+                v[k] = _as_float(x) if convert else x
+            k += 1
+    elif type(values) is list:
+        lst: list = values
+        for x in lst:
+            if k < n:
+                v[k] = _as_float(x) if convert else x
+            k += 1
+    else:
+        for x in values:
+            if k < n:
+                v[k] = _as_float(x) if convert else x
+            k += 1
+    return k
+
+
+def _little_endian(values: array) -> bytes | array:
+    """The doubles of ``values`` as little-endian bytes (``struct``'s ``<d``)."""
     if _BIG_ENDIAN:
-        out = values[:n]
+        out = array("d", values)
         out.byteswap()
         return out.tobytes()
-    return memoryview(values)[:n].cast("B")
+    return values
 
 
 def _as_float(v: Any) -> float:

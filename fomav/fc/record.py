@@ -215,7 +215,7 @@ def _put(data: cython.double[::1], k: cython.Py_ssize_t, values: Sequence[float]
 def same_keys(internals: dict, keys: tuple) -> cython.bint:
     """The internals have exactly ``keys``, in that order (the same strings, as a
     controller's literal names are; equal ones count too): their values line up with
-    the last step's (the record's blocks, the log's K_KEYS)."""
+    the last step's (the record's blocks)."""
     if len(internals) != len(keys):
         return False
     i: cython.Py_ssize_t = 0

@@ -293,24 +293,12 @@ class FcLog:
 @cython.wraparound(False)
 def _put_values(v: cython.double[::1], k: cython.Py_ssize_t, n: cython.Py_ssize_t,
                 values: Any, convert: cython.bint) -> cython.Py_ssize_t:
-    """``values`` into ``v`` from ``k`` on (not past ``n``); the next index."""
-    if type(values) is tuple:
-        t: tuple = values
-        for x in t:
-            if k < n:
-                v[k] = _as_float(x) if convert else x
-            k += 1
-    elif type(values) is list:
-        lst: list = values
-        for x in lst:
-            if k < n:
-                v[k] = _as_float(x) if convert else x
-            k += 1
-    else:
-        for x in values:
-            if k < n:
-                v[k] = _as_float(x) if convert else x
-            k += 1
+    """``values`` into ``v`` from ``k`` on (not past ``n``); the next index (a tuple or
+    a list is iterated in C)."""
+    for x in values:
+        if k < n:
+            v[k] = _as_float(x) if convert else x
+        k += 1
     return k
 
 

@@ -1,0 +1,161 @@
+"""The flight controller's own work per lockstep step, counted in instructions.
+
+``python -m bench fcstep`` (``BENCH_BASELINE=REV``, default 2f9d6c9;
+``BENCH_TREES=DIR[:DIR]`` adds checked-out, built trees, e.g. main's):
+
+1. a real lockstep flight (the sim a child, the FC in this process) records the
+   sim's datagrams once;
+2. each tree's :class:`~fomav.fc.process.FlightController` runs its own lockstep
+   loop on them in a fresh process, its sim link fed the recorded datagrams (the
+   same decode, taps and dispatch; its sends go to a socket nobody reads): no sim,
+   no waiting, so only the FC's work counts;
+3. under ``valgrind --tool=callgrind`` (when installed) the instructions of a
+   3 s and a 6 s replay are subtracted and divided by the steps between them
+   (start-up cancels out): instructions a step, repeatable under any load;
+   without valgrind, thread CPU µs a step (noisy on a shared machine).
+
+Modes: ``nolog``; ``log``: the FC's side of the flight log (``FcLog``: taps,
+``step``, packing) with a sink that drops the bytes (the writer process's work
+is ``bench log``'s), for trees whose ``FcLog(path, sink)`` takes a sink.
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+from bench.bench_inprocess import _export
+
+REPO = Path(__file__).resolve().parents[1]
+NOMINAL = REPO / "scenarios" / "paper-nominal.yaml"
+BASELINE = "2f9d6c9"
+CAPTURE_S = 8.0
+SHORT_S, LONG_S = 3.0, 6.0  # replayed sim seconds (callgrind), both in the flight
+
+_REPLAY = r"""
+import os, pickle, socket, sys, tempfile, time
+from pathlib import Path
+grams_file, mode, duration = sys.argv[1], sys.argv[2], float(sys.argv[3])
+from fomav.fc.process import FcOptions, FlightController
+from fomav.scenario.schema import load_scenario
+grams = pickle.loads(Path(grams_file).read_bytes())
+if mode == "log":
+    import inspect
+    from fomav.fc.flightlog import FcLog
+    if list(inspect.signature(FcLog).parameters)[:2] != ["path", "sink"]:
+        sys.exit("its FcLog takes no sink")
+sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+sink.bind(("127.0.0.1", 0))
+fc = FlightController(FcOptions(sim=sink.getsockname(), scenario=load_scenario(
+    "scenarios/paper-nominal.yaml"), quiet=True, duration=duration))
+link = fc.link
+if mode == "log":
+    from fomav.fc.flightlog import FcLog
+    class Null:
+        waited = 0.0
+        def write(self, data): return 0
+        def close(self): pass
+    fc.flog = FcLog(Path(tempfile.mkdtemp()) / "fc.mcap", Null())
+    link.tap = fc.flog._tap
+it, addr = iter(grams), link.sim
+def receive(timeout):
+    out = []
+    try:
+        link._take(next(it), addr, out)
+    except StopIteration:
+        fc.stop_reason = "end of the recording"
+    return out
+link.receive, link.drain = receive, lambda: []
+fc._t_start, fc._w_start = time.monotonic(), time.perf_counter()
+import gc
+gc.collect()
+gc.freeze()  # as FlightController.run does (freeze_heap): no GC pass walks the start-up heap
+c0 = time.thread_time()
+fc._run_lockstep()
+c1 = time.thread_time()
+n = fc.counters["steps"]
+print(f"steps={n} cpu_us={(c1 - c0) / n * 1e6:.2f}")
+"""
+
+
+def capture(path: Path, seconds: float = CAPTURE_S) -> int:
+    """The sim's datagrams of a real lockstep flight of ``seconds``, pickled to ``path``."""
+    from fomav.fc.process import FcOptions, FlightController
+    from fomav.scenario.schema import load_scenario
+    from fomav.scenario.sitl_runner import FC_SPIN_US, _sim_endpoint
+
+    host, port = _sim_endpoint("127.0.0.1:0")
+    sim = subprocess.Popen([sys.executable, "-m", "sim", "--bind", f"{host}:{port}", "--quiet",
+                            "--scenario", str(NOMINAL), "--duration", repr(seconds)], cwd=REPO)
+    try:
+        fc = FlightController(FcOptions(sim=(host, port), scenario=load_scenario(NOMINAL),
+                                        quiet=True, spin_us=FC_SPIN_US, duration=seconds))
+        grams: list[bytes] = []
+        take = fc.link._take
+
+        def keep(data: bytes, addr: tuple, out: list) -> None:
+            grams.append(bytes(data))
+            take(data, addr, out)
+
+        fc.link._take = keep  # type: ignore[method-assign]
+        fc.run()
+    finally:
+        sim.wait(30)
+    path.write_bytes(pickle.dumps(grams))
+    return len(grams)
+
+
+def _replay(root: Path, grams: Path, mode: str, seconds: float,
+            callgrind: Path | None) -> tuple[int, float, int | None]:
+    """(steps, thread CPU µs a step, instructions or None) of one replay of ``root``."""
+    cmd = [sys.executable, "-c", _REPLAY, str(grams), mode, repr(seconds)]
+    if callgrind is not None:
+        cmd = ["valgrind", "--tool=callgrind", f"--callgrind-out-file={callgrind}", *cmd]
+    env = dict(os.environ, PYTHONPATH=str(root))
+    out = subprocess.run(cmd, cwd=root, env=env, capture_output=True, text=True, timeout=1800)
+    m = re.search(r"steps=(\d+) cpu_us=([\d.]+)", out.stdout)
+    if m is None:
+        raise RuntimeError(out.stderr.strip().splitlines()[-1] if out.stderr.strip() else
+                           f"exit {out.returncode}")
+    ir = None
+    if callgrind is not None:
+        for line in callgrind.read_text().splitlines():
+            if line.startswith(("summary:", "totals:")):
+                ir = int(line.split()[1])
+    return int(m.group(1)), float(m.group(2)), ir
+
+
+def per_step(root: Path, grams: Path, mode: str, tmp: Path) -> str:
+    """Instructions a step (callgrind: long minus short replay), else thread CPU µs."""
+    if shutil.which("valgrind") is None:
+        _, us, _ = _replay(root, grams, mode, LONG_S * 3, None)
+        return f"{us:8.1f} µs CPU"
+    n1, _, i1 = _replay(root, grams, mode, SHORT_S, tmp / "short.cg")
+    n2, _, i2 = _replay(root, grams, mode, LONG_S, tmp / "long.cg")
+    assert i1 is not None and i2 is not None
+    return f"{(i2 - i1) / (n2 - n1) / 1000:8.1f} k instructions"
+
+
+def main() -> None:
+    rev = os.environ.get("BENCH_BASELINE", BASELINE)
+    with tempfile.TemporaryDirectory(prefix="bench-fcstep-") as t:
+        tmp = Path(t)
+        trees = {rev: _export(rev, tmp / "baseline"), "working tree": REPO}
+        for extra in filter(None, os.environ.get("BENCH_TREES", "").split(":")):
+            trees[extra] = Path(extra)
+        grams = tmp / "grams.pkl"
+        print(f"FC lockstep loop on {capture(grams)} recorded sim datagrams "
+              f"({CAPTURE_S:g} s nominal flight), per step:")
+        for mode in ("nolog", "log"):
+            for name, root in trees.items():
+                try:
+                    figure = per_step(root, grams, mode, tmp)
+                except RuntimeError as exc:
+                    figure = f"n/a ({str(exc)[-80:]})"
+                print(f"  {mode:5s}  {name:28s} {figure}", flush=True)

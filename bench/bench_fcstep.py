@@ -45,10 +45,15 @@ grams_file, mode, duration = sys.argv[1], sys.argv[2], float(sys.argv[3])
 from fomav.fc.process import FcOptions, FlightController
 from fomav.scenario.schema import load_scenario
 grams = pickle.loads(Path(grams_file).read_bytes())
+class Null:
+    waited = 0.0
+    def write(self, data): return 0
+    def close(self): pass
 if mode == "log":
-    import inspect
     from fomav.fc.flightlog import FcLog
-    if list(inspect.signature(FcLog).parameters)[:2] != ["path", "sink"]:
+    try:
+        FcLog(Path(tempfile.mkdtemp()) / "fc.mcap", Null())
+    except TypeError:
         sys.exit("its FcLog takes no sink")
 sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
 sink.bind(("127.0.0.1", 0))
@@ -56,11 +61,6 @@ fc = FlightController(FcOptions(sim=sink.getsockname(), scenario=load_scenario(
     "scenarios/paper-nominal.yaml"), quiet=True, duration=duration))
 link = fc.link
 if mode == "log":
-    from fomav.fc.flightlog import FcLog
-    class Null:
-        waited = 0.0
-        def write(self, data): return 0
-        def close(self): pass
     fc.flog = FcLog(Path(tempfile.mkdtemp()) / "fc.mcap", Null())
     link.tap = fc.flog._tap
 it, addr = iter(grams), link.sim

@@ -15,7 +15,9 @@ import socket
 import sys
 import time
 from collections.abc import Callable
+from typing import Any
 
+from fomav.commands.fc import LIVE_DEFAULT
 from fomav.errors import UserError
 from mavshared.address import format_hostport
 
@@ -40,7 +42,27 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--progress", type=float, default=PROGRESS_EVERY, metavar="SECONDS",
                    help=f"a progress line every SECONDS of wall time when not in a terminal "
                         f"(default {PROGRESS_EVERY:g}; 0: none)")
+    p.add_argument("--foxglove", nargs="?", const=LIVE_DEFAULT, default=None,
+                   metavar="HOST:PORT",
+                   help="also serve every topic of the log to Foxglove over WebSocket, at the "
+                        f"replay's position (default {LIVE_DEFAULT}; docs/log.md)")
     p.set_defaults(func=_run)
+
+
+def _live(args: argparse.Namespace, log: Any) -> Any:
+    """``--foxglove``: the log's topics to a live server (:mod:`fomav.replay.live`), or None."""
+    from fomav.commands.fc import live_address
+
+    address = live_address(args)
+    if address is None:
+        return None
+    from fomav.log.live import LiveServer
+    from fomav.replay.live import LivePlayback
+
+    live = LivePlayback(log, LiveServer(*address))
+    print(f"replay: live view {live.server.url} (Foxglove: Open connection, Foxglove "
+          "WebSocket; layout docs/foxglove-layout.json)", file=sys.stderr, flush=True)
+    return live
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -64,14 +86,20 @@ def _run(args: argparse.Namespace) -> int:
     except socket.gaierror:
         raise UserError(f"--to {args.to!r}: unknown host {dest[0]!r}") from None
     log = open_log(args.log)  # a file that is not a fomav log: one line, nothing said before
-    say(f"reading {args.log}")
-    stream = load_stream(log, args.link)
+    live = _live(args, log)  # a port in use: one line, nothing said before
+    try:
+        say(f"reading {args.log}")
+        stream = load_stream(log, args.link)
+    except BaseException:
+        if live is not None:
+            live.close()
+        raise
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.setblocking(False)
     interactive = sys.stdin.isatty()
     try:
         player = Player(stream, sock, addr, speed=args.speed, start_s=args.start,
-                        loop=args.loop)
+                        loop=args.loop, live=live)
         say(plan_line(stream, player, format_hostport(*addr)))
         if interactive:
             from fomav.replay.terminal import TerminalControls, status_line
@@ -88,6 +116,9 @@ def _run(args: argparse.Namespace) -> int:
             stats = player.run()
     finally:
         sock.close()
+        if live is not None:
+            live.close()
+            print(f"replay: {live.server.report()}", file=sys.stderr)
     print(f"replayed {stats.sent} frames to {addr[0]}:{addr[1]} ({stats.loops} loops, "
           f"{stats.heartbeats_synthesised} heartbeats added, {stats.params_sent} params sent)",
           file=sys.stderr)

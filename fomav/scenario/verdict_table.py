@@ -193,6 +193,5 @@ def repeated_line(out: Outcome) -> str:
     if not hit:
         return "No flight saw a re-sent sensor frame."
     return (f"{len(hit)} of {len(out.rows)} flights saw re-sent sensor frames (the FC answered "
-            "later than the simulator's re-send timeout); the FC fuses a repeated GPS fix "
-            "again, so their numbers can differ from run to run (docs/runner.md, "
-            "\"Reproducibility\").")
+            "later than the simulator's re-send timeout); the FC takes a re-sent step's "
+            "frames once, so they fly as the others (docs/runner.md, \"Reproducibility\").")

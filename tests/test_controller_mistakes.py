@@ -212,9 +212,9 @@ def test_a_class_the_stack_cannot_call_is_one_line(cls, expected):
 
 
 def test_a_module_that_fails_to_import_is_one_line(tmp_path, monkeypatch):
-    """Subclassing the compiled (final) PID fails at import: the line names the file."""
+    """A module that raises while it is imported: the line names the file and line."""
     (tmp_path / "mine.py").write_text("from fomav.control.pid import CascadedPid\n"
-                                      "class Mine(CascadedPid):\n    pass\n")
+                                      "GAIN = 1.0 / 0\n")
     monkeypatch.syspath_prepend(str(tmp_path))
     with pytest.raises(UserError) as info:
         load_controller("mine:Mine", AF, DT)

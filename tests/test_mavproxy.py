@@ -29,7 +29,7 @@ from pathlib import Path
 
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
-from test_gcs_support import connect, sitl, wait
+from test_gcs_support import connect, sitl, wait, wait_prearm
 
 from fomav.control import controller_class, resolve_gains
 from fomav.log import open_log
@@ -167,6 +167,7 @@ def test_mavproxy_injects_a_gps_failure_as_on_px4_sitl(tmp_path) -> None:
             mp.expect(r"INJECT_FAILURE: UNSUPPORTED")
             mp.send("long DO_SET_MODE 1 4 3")  # Hold
             mp.expect(r"DO_SET_MODE: ACCEPTED")
+            wait_prearm(watch)
             mp.send("arm throttle")
             mp.expect(r"ARMED")
             mp.send("long NAV_TAKEOFF 0 0 0 nan nan nan nan")
@@ -183,6 +184,8 @@ def test_mavproxy_injects_a_gps_failure_as_on_px4_sitl(tmp_path) -> None:
             mp.expect(r"INJECT_FAILURE: ACCEPTED")
             wait(watch, "SYS_STATUS", 10, lambda st: st.onboard_control_sensors_health
                  & mavlink.MAV_SYS_STATUS_SENSOR_GPS)  # the position is back (disarmed: silent)
+            t0 = wait(watch, "ATTITUDE", 5).time_boot_ms  # the global position, stopped
+            wait(watch, "GLOBAL_POSITION_INT", 20, lambda m: m.time_boot_ms > t0)  # while invalid
         finally:
             mp.close()
             watch.close()
@@ -193,4 +196,3 @@ def test_mavproxy_injects_a_gps_failure_as_on_px4_sitl(tmp_path) -> None:
     assert sum(n == "sim" and "ACCEPTED" in m for n, m in events) == 2
     assert ("commander", "Global position invalid: no aiding for EKF2_NOAID_TOUT") in events
     assert ("commander", "Disarmed by landing") in events
-    assert ("commander", "Global position valid again (checks passed for 1 s)") in events

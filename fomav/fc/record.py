@@ -43,7 +43,11 @@ COLUMNS = (
 _WIDTH: cython.Py_ssize_t = sum(w for _, w in COLUMNS)
 _TRUTH_AT: cython.Py_ssize_t = sum(w for _, w in COLUMNS[: [n for n, _ in COLUMNS].index(
     "truth_pos")])
-_GROW_ROWS = 1024  # rows of room added at least when the record is full
+# Rows of room added when the record is full: a fixed block, not a doubling. Doubling
+# wrote and copied megabytes in one step at 2048 and 4096 rows (4.1 s and 8.2 s at
+# 500 Hz: ~1 ms late, a deadline miss in real time); a block of 256 rows is ~0.2 MB,
+# and the array's realloc of a large buffer remaps pages instead of copying them.
+_GROW_ROWS = 256
 
 
 @cython.final
@@ -193,8 +197,8 @@ class FcRecorder:
 
 
 def _grow(buf: array, width: cython.Py_ssize_t) -> None:
-    """Room in ``buf`` for as many rows of ``width`` again (at least :data:`_GROW_ROWS`)."""
-    buf.frombytes(bytes(8 * width * max(len(buf) // width, _GROW_ROWS)))
+    """Room in ``buf`` for :data:`_GROW_ROWS` rows of ``width`` more."""
+    buf.frombytes(bytes(8 * width * _GROW_ROWS))
 
 
 @cython.cfunc

@@ -162,12 +162,17 @@ def budget_for(name: str, per_coordinate: int) -> int:
     return per_coordinate * coordinates(name)
 
 
-def stored_point(name: str) -> np.ndarray:
-    """``name``'s stored gains in the normalised coordinates of its tunable box."""
-    cls = controller_class(name)
-    base = default_gains(cls)
-    return np.array([p.encode(float(get_path(base, p.path)))
-                     for p in tuning_space(cls.tunable())])
+def stored_point(base: Mapping[str, Any], params: list[Param]) -> np.ndarray:
+    """The gains ``base`` in the normalised coordinates of the tuning space ``params``."""
+    return np.array([p.encode(float(get_path(base, p.path))) for p in params])
+
+
+def fly(name: str, scenario: Scenario, base: Mapping[str, Any], overrides: dict[str, float],
+        horizon: float) -> Metrics:
+    """One in-process flight of ``name`` with ``base`` gains changed by ``overrides``."""
+    run = run_in_process(scenario, controller=name, gains=apply_overrides(base, overrides),
+                         duration=horizon)
+    return compute_metrics(run)
 
 
 def random_starts(params: list[Param], seed: int, name: str, restart: int,
@@ -202,11 +207,9 @@ def flying_start(name: str, scenario: Scenario, seed: int, restart: int,
     base = default_gains(cls)
     params = tuning_space(cls.tunable())
     horizon = scenario.duration if horizon is None else horizon
-    center = stored_point(name) if spread < 1.0 else None
+    center = stored_point(base, params) if spread < 1.0 else None
     for draw, u in enumerate(random_starts(params, seed, name, restart, center, spread), 1):
-        run = run_in_process(scenario, controller=name,
-                             gains=apply_overrides(base, decode(params, u)), duration=horizon)
-        if not compute_metrics(run).diverged or draw == MAX_DRAWS:
+        if not fly(name, scenario, base, decode(params, u), horizon).diverged or draw == MAX_DRAWS:
             return u, draw
     raise AssertionError("unreachable")
 
@@ -223,7 +226,7 @@ def tune(name: str, scenario: Scenario, budget: int, horizon: float | None = Non
     params = tuning_space(cls.tunable())
     horizon = scenario.duration if horizon is None else horizon
     if start is None:
-        u0 = stored_point(name)
+        u0 = stored_point(base, params)
         where = "the stored gains"
     else:
         u0 = np.asarray(start, dtype=float)
@@ -235,9 +238,7 @@ def tune(name: str, scenario: Scenario, budget: int, horizon: float | None = Non
 
     def objective(u: np.ndarray) -> float:
         overrides = decode(params, u)
-        run = run_in_process(scenario, controller=name, gains=apply_overrides(base, overrides),
-                             duration=horizon)
-        j = cost(compute_metrics(run), horizon)
+        j = cost(fly(name, scenario, base, overrides, horizon), horizon)
         history.append(j)
         if j < best["cost"]:
             best.update(cost=j, overrides=overrides)

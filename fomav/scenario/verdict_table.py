@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from fomav import stats
-from fomav.scenario.verdicts import AXES, METRICS, SYMBOL, Outcome
+from fomav.scenario.verdicts import AXES, METRICS, SYMBOL, TUNED_FACTOR, Outcome, counts_as_tuning
 
 LABELS = {"foritsm": "FORITSM", "feng2014": "Feng 2014", "pid": "PID"}
 METRIC_LABEL = dict(METRICS)
@@ -160,8 +160,6 @@ def scenario_table(out: Outcome, scenario: str) -> list[str]:
 
 def restarts_table(restarts: Mapping[str, Any], controllers: Sequence[str]) -> list[str]:
     """Every restart of ``fomav tune --restarts``: where it started, its final cost."""
-    from fomav.scenario.verdicts import TUNED_FACTOR, counts_as_tuning
-
     lines = ["| controller | coordinates | restart | started from | start cost | final cost "
              "| flights | kept | a tuning |", "|" + " --- |" * 9]
     for c in controllers:

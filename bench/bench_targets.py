@@ -31,6 +31,7 @@ import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from bench.bench_inprocess import _export
 
@@ -83,11 +84,16 @@ _DECOMPOSITION = ("import json; from bench.bench_sitl import decomposition; "
                   "print(json.dumps(decomposition()))")
 
 
+def _python_json(root: Path, code: str, timeout: float) -> Any:
+    """The JSON that ``python -c code``, run from tree ``root``, prints last."""
+    out = subprocess.run([sys.executable, "-c", code], cwd=root, env=_env(root),
+                         capture_output=True, text=True, timeout=timeout, check=True).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
 def step_ratio(root: Path) -> float:
     """The live lockstep step over the pair's messages-only stage."""
-    out = subprocess.run([sys.executable, "-c", _DECOMPOSITION], cwd=root, env=_env(root),
-                         capture_output=True, text=True, timeout=600, check=True).stdout
-    stages = json.loads(out.strip().splitlines()[-1])
+    stages = _python_json(root, _DECOMPOSITION, 600)
     return stages[-1][1] / stages[0][1]
 
 
@@ -125,9 +131,7 @@ print(json.dumps(c))
 def realtime_misses(root: Path) -> float:
     """Deadline misses of the FC's 500 Hz clock over a 10 s real-time flight with its log
     (``fomav sitl --realtime`` defaults: the real-time mode's guarantee, before and after)."""
-    out = subprocess.run([sys.executable, "-c", _REALTIME], cwd=root, env=_env(root),
-                         capture_output=True, text=True, timeout=300, check=True).stdout
-    return float(json.loads(out.strip().splitlines()[-1])["misses"])
+    return float(_python_json(root, _REALTIME, 300)["misses"])
 
 
 MEASURES: tuple[tuple[str, Callable[[Path], float], str, str], ...] = (

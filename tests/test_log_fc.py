@@ -257,9 +257,9 @@ def _wait_pipe_drained(fc_pid: int, writer_pid: int, timeout: float = 30.0) -> N
     import fcntl
     import termios
 
-    (inode,) = set(_pipe_inodes(fc_pid, os.O_WRONLY)) & set(_pipe_inodes(writer_pid, os.O_RDONLY))
-    fd = os.open(f"/proc/{writer_pid}/fd/{_pipe_inodes(writer_pid, os.O_RDONLY)[inode]}",
-                 os.O_RDONLY | os.O_NONBLOCK)
+    reads = _pipe_inodes(writer_pid, os.O_RDONLY)
+    (inode,) = set(_pipe_inodes(fc_pid, os.O_WRONLY)) & set(reads)
+    fd = os.open(f"/proc/{writer_pid}/fd/{reads[inode]}", os.O_RDONLY | os.O_NONBLOCK)
     try:
         end = time.monotonic() + timeout
         while True:

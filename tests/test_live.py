@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import base64
 import json
+import logging
 import os
 import socket
 import struct
@@ -38,7 +39,7 @@ from mcap.reader import make_reader
 
 from fomav.errors import UserError
 from fomav.log import FlightLog
-from fomav.log.live import LiveServer
+from fomav.log.live import COUNT_KEYS, LiveServer
 from fomav.scenario.sitl_runner import Pair, PairConfig
 
 REPO = Path(__file__).resolve().parents[1]
@@ -66,6 +67,16 @@ def mcap_messages(path: Path) -> tuple[dict[str, list[tuple[int, bytes]]], dict,
                                   bytes(schema.data))
         meta = {r.name: r.metadata for r in reader.iter_metadata()}
     return msgs, channels, meta
+
+
+def live_counts(meta: dict) -> dict[str, int]:
+    """The log's ``live`` metadata: what the live view's clients did, as numbers."""
+    return {k: int(v) for k, v in meta["live"].items() if k != "url"}
+
+
+def only(counts: dict[str, int], **expected: int) -> None:
+    """``counts`` are ``expected`` and every other count is 0."""
+    assert counts == dict.fromkeys(COUNT_KEYS, 0) | expected, counts
 
 
 def procs_with(marker: str) -> list[int]:
@@ -160,6 +171,9 @@ def test_a_client_that_stops_reading_is_dropped_and_costs_the_writer_nothing() -
         reading.close()
     finally:
         log.close()
+    # both connected and subscribed; the SDK shut the stalled one down (its queue full)
+    only(server.counts, connections=2, clients=2, subscriptions=2, subscribe_requests=2,
+         unsubscriptions=2, slow_dropped=1)
 
 
 # --- a flight watched live -------------------------------------------------------------------
@@ -215,8 +229,9 @@ def test_a_subscriber_receives_the_logs_messages_on_the_logs_clock(watched) -> N
     assert {"e_x", "sigma_x", "U1_x", "thrust"} <= set(control)
     assert client.got.times == sorted(client.got.times)
     assert client.got.times[-1] == msgs["/fc/control"][-1][0]
-    assert meta["live"]["subscriptions"] == "2"
-    assert "live view ws://127.0.0.1:" in out and ": 2 subscriptions" in out
+    only(live_counts(meta), connections=2, clients=2, subscriptions=2, subscribe_requests=2,
+         unsubscriptions=2)
+    assert ": 2 connections, 2 clients, 2 subscriptions of 2 asked for\n" in out
 
 
 @pytest.mark.sitl
@@ -352,6 +367,7 @@ def test_vanished_and_stalled_clients_leave_the_flight_unchanged(tmp_path, scena
             assert c.pump_until(lambda c: "/fc/control" in c.by_topic, 60)
             c.pump(0.2)  # the rest of the channels advertised by now
             c.subscribe(sorted(c.by_topic))
+        seen["subscribed"] = len(stalled.subs) + len(vanishing.subs)
         assert vanishing.pump_until(lambda c: len(c.got.messages["/fc/control"]) >= 300, 60)
         seen["before_vanishing"] = len(vanishing.got.messages["/fc/control"])
         vanishing.vanish()  # no close handshake: a killed viewer
@@ -361,8 +377,14 @@ def test_vanished_and_stalled_clients_leave_the_flight_unchanged(tmp_path, scena
     live, lines = fly(tmp_path, "live", scenario, live=True, visitor=visitor)
     assert seen["before_vanishing"] >= 300
     assert_same_flight(clean, live)
+    n = seen["subscribed"]
+    # the vanished one: a reset, no close; the stalled one never read its close at the end
+    counts = live_counts(mcap_messages(tmp_path / "live.mcap")[2])
+    only(counts, connections=2, clients=2, subscriptions=n, subscribe_requests=n,
+         unsubscriptions=n, vanished=1, stalled_at_exit=1)
     report = next(x for x in lines if "live view ws://" in x and "subscriptions" in x)
-    assert "vanished" in report, report
+    assert report.endswith(f": 2 connections, 2 clients, {n} subscriptions of {n} asked for; "
+                           "dropped or answered: 1 vanished, 1 stalled at exit"), report
 
 
 def _handshake(port: int, protocol: str | None) -> tuple[socket.socket, bytes]:
@@ -376,10 +398,11 @@ def _handshake(port: int, protocol: str | None) -> tuple[socket.socket, bytes]:
     return s, s.recv(4096)
 
 
-def _frame(opcode: int, payload: bytes, masked: bool = True, rsv: int = 0) -> bytes:
+def _frame(opcode: int, payload: bytes, masked: bool = True, rsv: int = 0,
+           fin: bool = True) -> bytes:
     """One WebSocket frame as a client sends it (RFC 6455: masked) or, to test, not."""
     n = len(payload)
-    head = bytes([0x80 | rsv | opcode])
+    head = bytes([(0x80 if fin else 0) | rsv | opcode])
     m = 0x80 if masked else 0
     head += bytes([m | n]) if n < 126 else bytes([m | 126]) + struct.pack(">H", n)
     if not masked:
@@ -434,36 +457,157 @@ def test_hostile_traffic_is_answered_counted_and_the_flight_goes_on(tmp_path, sc
         flood.ws.send("not json")
         flood.send({"op": "subscribe", "subscriptions": [{"id": 1, "channelId": 999_999}]})
         cid = flood.by_topic["/fc/control"]["id"]
+        flood.send({"op": "subscribe", "subscriptions": [{"channelId": cid}]})  # no id
         flood.subs[10] = "/fc/control"  # the first subscription is real: data comes
         for i in range(2000):  # a subscribe flood: all the same channel
             flood.send({"op": "subscribe", "subscriptions": [{"id": 10 + i, "channelId": cid}]})
             if i % 100 == 99:  # read the answers (a flooder that never reads is dropped
                 flood.pump(0.01)  # when its backlog is full: the SDK's bounded queue)
-        assert flood.pump_until(lambda c: len(c.got.status) >= 2002, 60), len(flood.got.status)
-        seen["status"] = [m["message"] for m in flood.got.status[:3]]
+        assert flood.pump_until(lambda c: len(c.got.status) >= 2003, 60), len(flood.got.status)
+        seen["status"] = [m["message"] for m in flood.got.status[:4]]
         seen["levels"] = {m["level"] for m in flood.got.status}
         # and a fair client still gets its data afterwards
         watcher.subscribe(["/fc/control"])
         assert watcher.pump_until(lambda c: len(c.got.messages["/fc/control"]) >= 50, 60)
         seen["served_after"] = len(watcher.got.messages["/fc/control"])
-        flood.close()
-        done.wait(120)
+        # its close can wait 10 s: websockets stops reading at 16 unread frames (its
+        # max_queue), and data flows to the flooder; the watcher reads on meanwhile
+        threading.Thread(target=flood.close, daemon=True).start()
+        while not done.is_set():  # a fair viewer reads to the end
+            watcher.pump(0.1)
         watcher.close()
 
     live, lines = fly(tmp_path, "hostile", scenario, live=True, visitor=visitor)
     assert seen["served_after"] >= 50
     status = seen["status"]
     assert "Unknown binary opcode" in status[0] and "Invalid message" in status[1]
-    assert "Unknown channel ID: 999999" in status[2]
+    assert "Unknown channel ID: 999999" in status[2] and "missing field `id`" in status[3]
     assert seen["levels"] == {1, 2}  # errors for the garbage, warnings for the duplicates
     assert_same_flight(clean, live)
-    _, _, meta = mcap_messages(tmp_path / "hostile.mcap")
-    counts = {k: int(v) for k, v in meta["live"].items() if k != "url"}
-    assert counts["refused"] >= 4 and counts["bad_frames"] >= 4, counts
-    assert counts["invalid"] >= 2 and counts["unknown_channel"] >= 1, counts
-    assert counts["subscriptions"] >= 2, counts
+    counts = live_counts(mcap_messages(tmp_path / "hostile.mcap")[2])
+    # 10 connections: the watcher, 3 handshakes refused, 1 not HTTP, 4 bad frames, the
+    # flooder; 6 of them clients (past the handshake). Asked for: 1 unknown channel, 2000 of
+    # /fc/control by the flooder (1 taken, 1999 duplicates), 1 by the watcher.
+    only(counts, connections=10, clients=6, subscriptions=2, unsubscriptions=2,
+         subscribe_requests=2002, refused=4, bad_frames=4, invalid=3, unknown_channel=1,
+         duplicate_subscribes=1999)
     report = next(x for x in lines if "live view ws://" in x and "subscriptions" in x)
-    assert "refused" in report and "invalid" in report, report
+    assert report.endswith(": 10 connections, 6 clients, 2 subscriptions of 2002 asked for; "
+                           "dropped or answered: 4 refused, 3 invalid, 1 unknown channel, "
+                           "1999 duplicate subscribes, 4 bad frames"), report
+
+
+# --- the relay: what it counts, and why it is there -----------------------------------------
+
+def flood_while_messages_flow() -> None:
+    """A client floods duplicate subscribes while messages flow to it, with the SDK's Python
+    logger at DEBUG (which once hung the writer: the SDK's debug records are made under the
+    client's lock); prints what happened as JSON. Run in its own process by the test below,
+    so that a hang cannot take pytest with it."""
+    server = LiveServer("127.0.0.1", 0)
+    below_info: list[str] = []
+
+    class Seen(logging.Handler):
+        def emit(self, record: logging.LogRecord) -> None:
+            if record.levelno < logging.INFO:
+                below_info.append(record.getMessage())
+
+    sdk = logging.getLogger("foxglove")
+    sdk.setLevel(logging.DEBUG)  # after LiveServer: before the SDK's first debug record
+    sdk.addHandler(Seen(logging.DEBUG))
+    log = FlightLog(None, live=server)
+    body = {f"k{i}": 0.123456789 for i in range(60)}
+    log.record("/fc/state", 1_000_000, body, "fomav.VehicleState")
+    client = FoxgloveClient(server.url)
+    assert client.pump_until(lambda c: "/fc/state" in c.by_topic, 10)
+    client.subscribe(["/fc/state"])
+    while not log.wants("/fc/state", 20_000_000):
+        client.pump(0.02)
+    stop, fed = threading.Event(), [0]
+
+    def feed() -> None:
+        while not stop.is_set():
+            fed[0] += 1
+            log.record("/fc/state", 20_000_000 + fed[0] * 10_000_000, body, "fomav.VehicleState")
+            time.sleep(0.0005)
+
+    feeder = threading.Thread(target=feed, daemon=True)
+    feeder.start()
+    cid = client.by_topic["/fc/state"]["id"]
+    for i in range(2000):
+        client.send({"op": "subscribe", "subscriptions": [{"id": 2 + i, "channelId": cid}]})
+        if i % 100 == 99:
+            client.pump(0.01)
+    client.pump_until(lambda c: len(c.got.status) >= 2000, 30)
+    before = fed[0]
+    client.pump(0.5)
+    stop.set()
+    feeder.join(10)
+    client.close()
+    log.close()
+    print(json.dumps({"fed_after_flood": fed[0] - before, "status": len(client.got.status),
+                      "below_info": len(below_info), "counts": server.counts}))
+
+
+def test_a_duplicate_flood_neither_hangs_the_writer_nor_goes_uncounted() -> None:
+    p = subprocess.run([PY, "-c", "import sys; sys.path.insert(0, sys.argv[1]); "
+                        "import test_live; test_live.flood_while_messages_flow()",
+                        str(REPO / "tests")], capture_output=True, text=True, cwd=REPO,
+                       timeout=120)
+    assert p.returncode == 0, p.stderr[-2000:]
+    got = json.loads(p.stdout.strip().splitlines()[-1])
+    assert got["fed_after_flood"] > 50 and got["below_info"] == 0, got  # no record below INFO
+    assert got["status"] == 2000, got  # one warning for each duplicate
+    only(got["counts"], connections=1, clients=1, subscriptions=1, unsubscriptions=1,
+         subscribe_requests=2001, duplicate_subscribes=2000)
+
+
+def test_a_subscribe_in_fragments_and_single_bytes_is_read_as_the_sdk_reads_it() -> None:
+    """The relay reads frames across TCP segments and a text message across fragments
+    (RFC 6455 5.4), with pings between; what it counts as asked for, the SDK took."""
+    server = LiveServer("127.0.0.1", 0)
+    try:
+        cid = server.channel("/a", "json", "x", "jsonschema", b"{}").base.id()
+        s, reply = _handshake(server.port, SUBPROTOCOL)
+        assert reply.startswith(b"HTTP/1.1 101")
+        text = json.dumps({"op": "subscribe", "subscriptions": [{"id": 7, "channelId": cid}]})
+        frames = (_frame(1, text[:9].encode(), fin=False) + _frame(9, b"ping")
+                  + _frame(0, text[9:20].encode(), fin=False) + _frame(0, text[20:].encode())
+                  + _frame(2, bytes(300)))  # a binary message (the SDK: an unknown opcode)
+        for i in range(len(frames)):
+            s.sendall(frames[i:i + 1])
+        end = time.monotonic() + 10
+        while server.counts["subscriptions"] < 1:
+            assert time.monotonic() < end, "the subscription never reached the SDK"
+            time.sleep(0.01)
+        s.sendall(_frame(8, b""))
+        assert _closed_by_server(s)
+        s.close()
+    finally:
+        server.stop()
+    only(server.counts, connections=1, clients=1, subscriptions=1, unsubscriptions=1,
+         subscribe_requests=1, invalid=1)
+
+
+def test_connections_over_the_limit_are_closed_at_once_and_counted(monkeypatch) -> None:
+    import fomav.log.liverelay as relay
+
+    monkeypatch.setattr(relay, "MAX_CONNECTIONS", 2)
+    server = LiveServer("127.0.0.1", 0)
+    try:
+        clients = [FoxgloveClient(server.url) for _ in range(2)]
+        try:  # the third: reset at once (connect() may see it already)
+            with socket.create_connection(("127.0.0.1", server.port), timeout=5) as s:
+                assert _closed_by_server(s)
+        except ConnectionResetError:
+            pass
+        clients[0].close()
+        late = FoxgloveClient.wait_for(server.url, timeout=10)  # room again
+        for c in (clients[1], late):
+            c.close()
+    finally:
+        server.stop()
+    only(server.counts, connections=3, clients=3, over_limit=1)
 
 
 # --- bad input -------------------------------------------------------------------------------
@@ -498,7 +642,8 @@ def test_a_port_in_use_is_one_line_exit_2_and_nothing_left(tmp_path: Path) -> No
 
 def test_the_default_address_is_loopback_on_foxgloves_port() -> None:
     """``--foxglove`` alone on fc, sitl and replay: 127.0.0.1:8765; and a server bound
-    there listens on the loopback interface only (the kernel's socket table says)."""
+    there listens on the loopback interface only, the SDK behind its relay too (the
+    kernel's socket table says)."""
     from fomav.cli import build_parser
     from fomav.commands.fc import live_address
 
@@ -509,14 +654,15 @@ def test_the_default_address_is_loopback_on_foxgloves_port() -> None:
     host, _ = live_address(build_parser("fc").parse_args(["fc", "--foxglove"]))
     server = LiveServer(host, 0)
     try:
-        listening = set()
+        listening: dict[int, set[str]] = {server.port: set(), server.sdk_port: set()}
         for table in ("/proc/net/tcp", "/proc/net/tcp6"):
             for row in Path(table).read_text().splitlines()[1:]:
                 local, state = row.split()[1], row.split()[3]
                 address, port = local.rsplit(":", 1)
-                if state == "0A" and int(port, 16) == server.port:  # LISTEN
-                    listening.add(address)
-        assert listening == {"0100007F"}, listening  # 127.0.0.1, and no IPv6 or 0.0.0.0
+                if state == "0A" and int(port, 16) in listening:  # LISTEN
+                    listening[int(port, 16)].add(address)
+        # 127.0.0.1, and no IPv6 or 0.0.0.0
+        assert list(listening.values()) == [{"0100007F"}] * 2, listening
     finally:
         server.stop()
 

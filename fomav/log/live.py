@@ -13,15 +13,23 @@ The FC runs this in its log writer process (:mod:`fomav.fc.logpipe`), never on
 the control loop's thread: a slow or vanished client costs the writer at most
 the SDK's bounded per-client queue (1024 messages; full, it drops the client).
 
+Clients reach the SDK through :class:`fomav.log.liverelay.Relay`, which listens on
+the address given and passes each connection through unchanged; the SDK listens
+on a loopback port of its own. The relay exists to count what the SDK cannot
+report safely (why: :mod:`fomav.log.liverelay`).
+
 Time: the server has the ``time`` capability and broadcasts the sim clock with
 each new message time, so Foxglove's timeline and plots run on the log's clock
 (a lockstep flight faster than real time plots as it does from the file).
 
 Clients speak the subprotocol the SDK accepts (``foxglove.sdk.v1``; the SDK
 refuses ``foxglove.websocket.v1``-only clients at the handshake). What clients
-do that the SDK reports (refused handshakes, invalid messages, unknown
-channels, slow clients dropped) is counted in :attr:`LiveServer.counts` from the
-SDK's log records; ``docs/log.md`` ("Live view") has the whole story.
+do is counted in :attr:`LiveServer.counts` (:data:`COUNT_KEYS`): connections and
+subscribe requests by the relay; clients, refused handshakes, invalid messages,
+unknown channels, bad frames, vanished and slow clients from the SDK's log
+records; subscriptions from its listener callbacks; duplicate subscribes as the
+requests it neither took nor refused. ``docs/log.md`` ("Live view") has the
+whole story.
 """
 
 from __future__ import annotations
@@ -34,6 +42,7 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
 from fomav.errors import UserError
+from fomav.log.liverelay import Relay
 from mavshared.address import format_hostport
 
 if TYPE_CHECKING:
@@ -43,31 +52,50 @@ SUBPROTOCOL = "foxglove.sdk.v1"  # the WebSocket subprotocol foxglove-sdk 0.30 s
 SERVER_NAME = "fomav"
 STOP_LINGER = 0.3  # s the server keeps serving at the end while a client subscribes
 STOP_TIMEOUT = 1.0  # s for the SDK's stop, which waits for every client (a stalled one too)
+STOP_GRACE = 0.5  # s the relay then gives its connections to finish closing
 
-# SDK log records (logger "foxglove.*") by what a client did, WARNING and above only: with the
-# logger at DEBUG (where the SDK reports the warning status each duplicate subscribe gets), a
-# duplicate-subscribe flood while messages flowed hung the writer for good (measured; at
-# WARNING, 3000 unknown-channel or subscribe/unsubscribe requests did not).
+# SDK log records (logger "foxglove.*") by what a client did, at WARNING and above; the
+# records of a client's coming and going (INFO, below) are read by _Counter.client_event.
+# None below INFO leaves the SDK (_info_and_above): its debug records of a client's doings
+# are emitted while it holds that client's lock, and one taken to Python (for the GIL)
+# while the writer's thread waits for that lock, holding the GIL, hangs both for good
+# (measured: a duplicate-subscribe flood while messages flowed). The relay counts those.
 _KINDS = (("refused", re.compile(r"handshake failed")),  # no (or a wrong) subprotocol, not HTTP
-          ("unknown_channel", re.compile(r"unknown channel", re.I)),
-          ("invalid", re.compile(r"Invalid message")),  # a well-framed message it cannot read
+          ("unknown_channel", re.compile(r"subscribe to unknown channel")),
+          ("invalid", re.compile(r"Invalid message|message for unknown channel")),
           ("vanished", re.compile(r"reset without closing handshake|reset by peer|Broken pipe")),
-          ("slow_dropped", re.compile(r"outbox for client .*full|backlog|dropped", re.I)),
           ("bad_frames", re.compile(r"Error receiving from client")))  # closed: RFC 6455
-COUNT_KEYS = ("subscriptions", "unsubscriptions", "refused", "invalid", "unknown_channel",
-              "bad_frames", "vanished", "slow_dropped", "other", "stalled_at_exit")
+_REGISTERED = re.compile(r"^Registered client (\S+)")  # foxglove.websocket.server, INFO
+_UNREGISTERED = re.compile(r"^Unregistered client (\S+)")  # ... its connection ended
+_CLOSED = re.compile(r"^Connection closed by client (\S+)")  # ...connected_client.poller, INFO
+_INFO_LOGGERS = ("foxglove.websocket.server", "foxglove.websocket.connected_client.poller")
+COUNT_KEYS = ("connections", "clients", "subscriptions", "unsubscriptions",
+              "subscribe_requests", "refused", "invalid", "unknown_channel",
+              "duplicate_subscribes", "bad_frames", "vanished", "slow_dropped", "over_limit",
+              "other", "stalled_at_exit")
+_SHOWN = COUNT_KEYS[5:]  # the report's "dropped or answered" part
 
 
 class _Counter(logging.Handler):
-    """Counts the SDK's log records by kind (and keeps them off the terminal)."""
+    """Counts the SDK's log records by kind (and keeps them off the terminal).
+
+    A client whose connection ends without the SDK having seen the client close it
+    (``Unregistered client`` with no ``Connection closed by client`` before), while the
+    server is not stopping, was shut down by the SDK, and the SDK shuts a client down
+    for one reason only: its queue to that client was full (``slow_dropped``)."""
 
     def __init__(self, counts: dict[str, int]):
-        super().__init__(logging.WARNING)
+        super().__init__(logging.INFO)
         self.counts = counts
         self.last = ""
+        self.stopping = False
+        self._open: dict[str, bool] = {}  # a registered client's address -> it closed
 
     def emit(self, record: logging.LogRecord) -> None:
         text = record.getMessage()
+        if record.levelno < logging.WARNING:
+            self.client_event(text)
+            return
         self.last = text
         for kind, pattern in _KINDS:
             if pattern.search(text):
@@ -75,9 +103,22 @@ class _Counter(logging.Handler):
                 return
         self.counts["other"] += 1
 
+    def client_event(self, text: str) -> None:
+        if m := _REGISTERED.match(text):
+            self._open[m[1]] = False
+            self.counts["clients"] += 1
+        elif (m := _CLOSED.match(text)) and m[1] in self._open:
+            self._open[m[1]] = True
+        elif m := _UNREGISTERED.match(text):
+            closed = self._open.pop(m[1], True)
+            if not closed and not self.stopping:
+                self.counts["slow_dropped"] += 1
+
 
 class LiveServer:
-    """foxglove-sdk's WebSocket server on ``host:port`` (port 0: any free one).
+    """foxglove-sdk's WebSocket server, reached on ``host:port`` (port 0: any free one)
+    through a :class:`~fomav.log.liverelay.Relay` (the SDK itself listens on a loopback
+    port of its own: :attr:`sdk_port`).
 
     A port that cannot be bound, or foxglove-sdk missing, is a :class:`UserError`
     naming ``option``. It is its own ``ServerListener`` only to count subscriptions:
@@ -93,21 +134,31 @@ class LiveServer:
         self._foxglove = foxglove
         self.counts = dict.fromkeys(COUNT_KEYS, 0)
         self._counter = _Counter(self.counts)
+        _info_and_above(foxglove)
         sdk_log = logging.getLogger("foxglove")
         sdk_log.addHandler(self._counter)
-        sdk_log.setLevel(logging.WARNING)  # never lower: see _KINDS; below, no Python call
+        sdk_log.setLevel(logging.WARNING)
+        for name in _INFO_LOGGERS:  # before the SDK's first record: it caches the level
+            logging.getLogger(name).setLevel(logging.INFO)
         sdk_log.propagate = False
         self.context = foxglove.Context()
+        where = f"{option} {format_hostport(host, port)}"
         try:
             self._server = foxglove.start_server(
-                name=SERVER_NAME, host=host, port=port, capabilities=[Capability.Time],
+                name=SERVER_NAME, host="127.0.0.1", port=0, capabilities=[Capability.Time],
                 server_listener=self, context=self.context)
         except RuntimeError as exc:
             sdk_log.removeHandler(self._counter)
-            raise UserError(f"{option} {format_hostport(host, port)}: "
-                            f"{_bind_reason(str(exc))}") from None
+            raise UserError(f"{where}: {_bind_reason(str(exc))}") from None
+        self.sdk_port: int = self._server.port
+        try:
+            self._relay = Relay(host, port, self.sdk_port)
+        except OSError as exc:
+            self._server.stop()
+            sdk_log.removeHandler(self._counter)
+            raise UserError(f"{where}: {(exc.strerror or str(exc)).lower()}") from None
         self.host = host
-        self.port: int = self._server.port
+        self.port: int = self._relay.port
         self._time_ns = -1
 
     @property
@@ -146,23 +197,49 @@ class LiveServer:
     def report(self) -> str:
         """One line: what clients did (for the terminal at exit)."""
         c = self.counts
-        bad = ", ".join(f"{c[k]} {k.replace('_', ' ')}" for k in COUNT_KEYS[2:] if c[k])
-        return (f"live view {self.url}: {c['subscriptions']} subscriptions"
-                + (f"; dropped or answered: {bad}" if bad else ""))
+        bad = ", ".join(f"{c[k]} {k.replace('_', ' ')}" for k in _SHOWN if c[k])
+        return (f"live view {self.url}: {c['connections']} connections, {c['clients']} "
+                f"clients, {c['subscriptions']} subscriptions of {c['subscribe_requests']} "
+                "asked for" + (f"; dropped or answered: {bad}" if bad else ""))
 
     def stop(self, linger: float = 0.0) -> None:
         """Stop serving; ``linger`` s first, for the server to send what it queued (the SDK
         drops its queues when it stops). The SDK's stop closes each connection politely and
         waits for a client that stopped reading forever (measured): it gets
-        :data:`STOP_TIMEOUT` on a thread, then the process goes on (and exits)."""
+        :data:`STOP_TIMEOUT` on a thread; then the relay resets the connections still open
+        (counted ``stalled_at_exit``), which ends the SDK's wait too."""
         if linger > 0:
             time.sleep(linger)
+        self._counter.stopping = True  # from now on the SDK ends connections itself
+        self._relay.stop_listening()
         th = threading.Thread(target=self._server.stop, name="foxglove-stop", daemon=True)
         th.start()
         th.join(STOP_TIMEOUT)
-        if th.is_alive():
-            self.counts["stalled_at_exit"] += 1
+        stopped = not th.is_alive()
+        self.counts["stalled_at_exit"] += self._relay.close(STOP_GRACE if stopped else 0.0)
+        th.join(STOP_TIMEOUT)
         logging.getLogger("foxglove").removeHandler(self._counter)
+        r, c = self._relay, self.counts
+        c["connections"] += r.connections
+        c["over_limit"] += r.over_limit
+        c["subscribe_requests"] += r.subscribe_requests
+        # asked for, and neither taken nor refused as unknown: the SDK answered each with a
+        # warning ("already subscribed") or an error ("Subscription ID was already used")
+        c["duplicate_subscribes"] = max(0, c["subscribe_requests"] - c["subscriptions"]
+                                        - c["unknown_channel"])
+
+
+def _info_and_above(foxglove: Any) -> None:
+    """Keep the SDK's records below INFO in Rust, whatever Python's logging says: its
+    ``set_log_level`` sets the maximum level of Rust's ``log`` crate, which its log
+    macros check before calling the Python bridge (pyo3-log). It also runs
+    ``logging.basicConfig`` (a root handler on stderr, the root at INFO): undone."""
+    root = logging.getLogger()
+    level, handlers = root.level, list(root.handlers)
+    foxglove.set_log_level(logging.INFO)
+    root.setLevel(level)
+    for handler in [h for h in root.handlers if h not in handlers]:
+        root.removeHandler(handler)
 
 
 def _bind_reason(text: str) -> str:

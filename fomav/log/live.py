@@ -65,6 +65,8 @@ _KINDS = (("refused", re.compile(r"handshake failed")),  # no (or a wrong) subpr
           ("invalid", re.compile(r"Invalid message|message for unknown channel")),
           ("vanished", re.compile(r"reset without closing handshake|reset by peer|Broken pipe")),
           ("bad_frames", re.compile(r"Error receiving from client")))  # closed: RFC 6455
+_ONCE = {"vanished", "bad_frames"}  # once per connection (each failed send says it again)
+_CLIENT = re.compile(r"client (\S+): ")  # the address in "... from client ADDR: ..."
 _REGISTERED = re.compile(r"^Registered client (\S+)")  # foxglove.websocket.server, INFO
 _UNREGISTERED = re.compile(r"^Unregistered client (\S+)")  # ... its connection ended
 _CLOSED = re.compile(r"^Connection closed by client (\S+)")  # ...connected_client.poller, INFO
@@ -90,6 +92,7 @@ class _Counter(logging.Handler):
         self.last = ""
         self.stopping = False
         self._open: dict[str, bool] = {}  # a registered client's address -> it closed
+        self._said: set[tuple[str, str]] = set()  # (kind, address) counted (_ONCE)
 
     def emit(self, record: logging.LogRecord) -> None:
         text = record.getMessage()
@@ -99,6 +102,10 @@ class _Counter(logging.Handler):
         self.last = text
         for kind, pattern in _KINDS:
             if pattern.search(text):
+                if kind in _ONCE and (m := _CLIENT.search(text)):
+                    if (kind, m[1]) in self._said:
+                        return
+                    self._said.add((kind, m[1]))
                 self.counts[kind] += 1
                 return
         self.counts["other"] += 1
@@ -110,6 +117,7 @@ class _Counter(logging.Handler):
         elif (m := _CLOSED.match(text)) and m[1] in self._open:
             self._open[m[1]] = True
         elif m := _UNREGISTERED.match(text):
+            self._said -= {(kind, m[1]) for kind in _ONCE}  # the address may come again
             closed = self._open.pop(m[1], True)
             if not closed and not self.stopping:
                 self.counts["slow_dropped"] += 1

@@ -29,8 +29,8 @@ import threading
 import time
 from typing import Any
 
-CHUNK = 1 << 16  # bytes read at a time, and the most held per direction
-SOCKET_BUFFER = 1 << 16  # SO_SNDBUF to the client, SO_RCVBUF from the SDK (the kernel doubles)
+CHUNK = 1 << 18  # bytes read at a time, and the most held per direction
+SOCKET_BUFFER = 1 << 18  # SO_SNDBUF to the client, SO_RCVBUF from the SDK (the kernel doubles)
 MAX_CONNECTIONS = 256
 MAX_TEXT = 16 << 20  # the longest text message read (the SDK's frame limit, tungstenite's)
 MAX_HEAD = 64 << 10  # an HTTP request head longer than this is not read (the SDK refuses it)

@@ -8,7 +8,8 @@
 2. **The writer on a captured real stream**: one lockstep flight's FC-to-writer
    bytes fed to ``LogRecorder`` in fresh processes: no live view; live, no client;
    live with a client subscribed to the layout's topics; live only (``--no-log``)
-   without and with that client. CPU µs per 500 Hz step, all threads.
+   without and with that client. CPU µs per 500 Hz step, all threads, and of them the
+   live view relay's thread (fomav.log.liverelay).
 3. **The flight, lockstep**: ``fomav sitl`` (the pair) with its log and no
    ``--foxglove``, with ``--foxglove`` and no client, with a client subscribed to
    the layout's topics (another process, reading), and with a client subscribed to
@@ -144,12 +145,17 @@ if client:
         time.sleep(0.01)
     time.sleep(0.3)  # the rest of its subscriptions
 print("ready", flush=True)
+relay = rec.live._relay._thread.native_id if rec.live is not None else None
+def thread_s(tid):  # CPU s of one thread of this process (schedstat: ns)
+    return int(open(f"/proc/self/task/{tid}/schedstat").read().split()[0]) / 1e9
+r0 = thread_s(relay) if relay else 0.0
 c0 = time.process_time()
 if not head_only:
     feed(head, len(data))
 cpu = time.process_time() - c0
+relay_cpu = thread_s(relay) - r0 if relay else 0.0
 rec.close()
-print(cpu, 0.9)
+print(cpu, relay_cpu, 0.9)
 '''
 
 WRITER_CASES = {  # name -> (file, live, client)
@@ -162,8 +168,10 @@ WRITER_CASES = {  # name -> (file, live, client)
 
 
 def bench_writer(stream: Path, steps: int, tmp: Path,
-                 rounds: int = ROUNDS) -> dict[str, list[float]]:
-    out: dict[str, list[float]] = {c: [] for c in WRITER_CASES}
+                 rounds: int = ROUNDS) -> dict[str, list[tuple[float, float]]]:
+    """Per case and round: the writer's CPU µs per step (all threads) and its relay
+    thread's (fomav.log.liverelay)."""
+    out: dict[str, list[tuple[float, float]]] = {c: [] for c in WRITER_CASES}
     names = list(WRITER_CASES)
     for r in range(rounds):
         for name in (names if r % 2 == 0 else names[::-1]):
@@ -177,8 +185,8 @@ def bench_writer(stream: Path, steps: int, tmp: Path,
             lines = p.communicate(timeout=300)[0].split()
             if cl is not None:
                 cl.wait(30)
-            cpu, share = float(lines[-2]), float(lines[-1])
-            out[name].append(cpu / (steps * share) * 1e6)
+            cpu, relay, share = (float(x) for x in lines[-3:])
+            out[name].append((cpu / (steps * share) * 1e6, relay / (steps * share) * 1e6))
     return out
 
 
@@ -331,9 +339,10 @@ def writer_report(tmp: Path) -> None:
     print(f"the writer on a captured real stream (CPU µs per 500 Hz step, all threads, "
           f"{ROUNDS} rounds alternating, medians):", flush=True)
     stream, steps = capture_stream(tmp)
-    for name, us in bench_writer(stream, steps, tmp).items():
-        print(f"  {name:28s} {statistics.median(us):6.1f}  {[round(x, 1) for x in us]}",
-              flush=True)
+    for name, rows in bench_writer(stream, steps, tmp).items():
+        us, relay = [r[0] for r in rows], [r[1] for r in rows]
+        print(f"  {name:28s} {statistics.median(us):6.1f}  {[round(x, 1) for x in us]}"
+              f"  of which the relay thread {statistics.median(relay):4.1f}", flush=True)
     if os.environ.get("BENCH_CALLGRIND"):
         print("the writer's instructions per step (callgrind, 90 % of the stream; the "
               "client outside valgrind):", flush=True)

@@ -564,7 +564,8 @@ def test_a_duplicate_flood_neither_hangs_the_writer_nor_goes_uncounted() -> None
 
 def test_a_subscribe_in_fragments_and_single_bytes_is_read_as_the_sdk_reads_it() -> None:
     """The relay reads frames across TCP segments and a text message across fragments
-    (RFC 6455 5.4), with pings between; what it counts as asked for, the SDK took."""
+    (RFC 6455 5.4), with pings between, and JSON as the SDK does (escapes decoded, a key
+    twice invalid); what it counts as asked for, the SDK took."""
     server = LiveServer("127.0.0.1", 0)
     try:
         cid = server.channel("/a", "json", "x", "jsonschema", b"{}").base.id()
@@ -576,17 +577,23 @@ def test_a_subscribe_in_fragments_and_single_bytes_is_read_as_the_sdk_reads_it()
                   + _frame(2, bytes(300)))  # a binary message (the SDK: an unknown opcode)
         for i in range(len(frames)):
             s.sendall(frames[i:i + 1])
+        other = server.channel("/b", "json", "x", "jsonschema", b"{}").base.id()
+        for text in ('{"op":"\\u0073ubscribe","subscriptions":[{"id":8,"channelId":%d}]}',
+                     '{"op":"subscribe","subscriptions":[{"id":9,"id":9,"channelId":%d}]}',
+                     '{"op":"subscribe","op":"subscribe","subscriptions":[{"id":10,'
+                     '"channelId":%d}]}'):
+            s.sendall(_frame(1, (text % other).encode()))  # taken; twice "duplicate field"
         end = time.monotonic() + 10
-        while server.counts["subscriptions"] < 1:
-            assert time.monotonic() < end, "the subscription never reached the SDK"
+        while server.counts["subscriptions"] < 2 or server.counts["invalid"] < 3:
+            assert time.monotonic() < end, "the subscriptions never reached the SDK"
             time.sleep(0.01)
         s.sendall(_frame(8, b""))
         assert _closed_by_server(s)
         s.close()
     finally:
         server.stop()
-    only(server.counts, connections=1, clients=1, subscriptions=1, unsubscriptions=1,
-         subscribe_requests=1, invalid=1)
+    only(server.counts, connections=1, clients=1, subscriptions=2, unsubscriptions=2,
+         subscribe_requests=2, invalid=3)
 
 
 def test_connections_over_the_limit_are_closed_at_once_and_counted(monkeypatch) -> None:

@@ -9,14 +9,17 @@ listens on the address the user gave: each connection is passed through byte for
 byte, both ways, and only the client-to-server bytes are read on the way
 (:class:`ClientReader`: the HTTP upgrade, then RFC 6455 frames, unmasked; the
 ``subscribe`` requests in its text messages are counted). The server-to-client
-stream, the data, is copied in chunks of up to 64 KiB and never parsed.
+stream, the data, is copied in chunks of up to :data:`CHUNK` and never parsed.
 
-The relay adds little buffering (64 KiB socket buffers on its side and one 64 KiB
-chunk each way), so the SDK's bounded queue per client stays what bounds a slow
-client. A client that resets its connection gets its upstream reset too, a
-half-close is passed on as one: the SDK sees what it would see without the relay.
-One thread, one ``selectors`` loop, for every connection; at most
-:data:`MAX_CONNECTIONS` at once (more are closed at once and counted).
+The relay adds little buffering (256 KiB socket buffers on its side and one chunk
+each way), so the SDK's bounded queues per client stay what bounds a slow client;
+smaller (64 KiB) starved it: it needs the GIL between its system calls, and a busy
+writer thread holds it, so a client subscribed to the layout's topics lost
+messages it gets without the relay (docs/log.md, "Live view"). A client that
+resets its connection gets its upstream reset too, a half-close is passed on as
+one: the SDK sees what it would see without the relay. One thread, one
+``selectors`` loop, for every connection; at most :data:`MAX_CONNECTIONS` at once
+(more are reset at once and counted).
 """
 
 from __future__ import annotations
@@ -31,9 +34,9 @@ from typing import Any
 
 CHUNK = 1 << 18  # bytes read at a time, and the most held per direction
 SOCKET_BUFFER = 1 << 18  # SO_SNDBUF to the client, SO_RCVBUF from the SDK (the kernel doubles)
-MAX_CONNECTIONS = 256
-MAX_TEXT = 16 << 20  # the longest text message read (the SDK's frame limit, tungstenite's)
-MAX_HEAD = 64 << 10  # an HTTP request head longer than this is not read (the SDK refuses it)
+MAX_CONNECTIONS = 128
+MAX_TEXT = 16 << 20  # the longest frame or text message read (tungstenite's frame limit)
+MAX_HEAD = 64 << 10  # an HTTP request head longer than this: not a WebSocket client, not read
 CLOSE_LINGER = 2.0  # s a connection the SDK closed waits for its client to close too
 ACCEPT_PAUSE = 0.5  # s without accepting after accept() failed (out of descriptors)
 
@@ -52,13 +55,20 @@ def _no_constant(name: str) -> Any:
     raise ValueError(name)  # NaN, Infinity: not JSON, the SDK refuses them
 
 
+def _no_repeats(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    obj = dict(pairs)
+    if len(obj) != len(pairs):
+        raise ValueError("a key twice")  # the SDK: "Invalid message: duplicate field"
+    return obj
+
+
 def subscribe_entries(text: bytes) -> int:
     """How many subscriptions a client's text message asks for: the entries of a
-    well-formed ``subscribe`` op, else 0 (what the SDK reads as invalid asks for none)."""
-    if b'"subscribe"' not in text:
-        return 0
+    well-formed ``subscribe`` op, else 0 (what the SDK reads as invalid asks for none).
+    Read as the SDK reads it: JSON in UTF-8, escapes decoded, no key twice."""
     try:
-        msg = json.loads(text.decode("utf-8"), parse_constant=_no_constant)
+        msg = json.loads(text.decode("utf-8"), parse_constant=_no_constant,
+                         object_pairs_hook=_no_repeats)
     except ValueError:
         return 0
     if not isinstance(msg, dict) or msg.get("op") != "subscribe":
@@ -291,8 +301,10 @@ class Relay:
             pass
 
     def _expire(self, now: float) -> None:
+        """Close (not reset: the kernel still delivers what it holds) the connections
+        whose client has not closed in :data:`CLOSE_LINGER` after the SDK did."""
         for conn in [c for c in self._conns if c.linger_until and now >= c.linger_until]:
-            self._end(conn, reset=True)
+            self._end(conn, reset=False)
 
     def _accept(self) -> None:
         while True:
@@ -344,10 +356,9 @@ class Relay:
                     self._from_server(conn)
                 if events & selectors.EVENT_WRITE:
                     self._flush(conn.u, conn.up)
+            self._settle(conn)
         except OSError:  # a reset (either side), a broken pipe: the other side gets a reset
             self._end(conn, reset=True)
-            return
-        self._settle(conn)
 
     def _from_client(self, conn: _Conn) -> None:
         data = conn.c.recv(CHUNK)
@@ -356,7 +367,10 @@ class Relay:
             return
         if conn.u_eof:
             return  # the SDK closed: what the client says now goes nowhere
-        self.subscribe_requests += conn.reader.feed(data)
+        try:
+            self.subscribe_requests += conn.reader.feed(data)
+        except Exception:  # noqa: BLE001 - never the relay's end: this one is not read on
+            conn.reader.done = True
         conn.up += data
         self._flush(conn.u, conn.up)
 
@@ -437,7 +451,7 @@ def _listen(host: str, port: int) -> socket.socket:
         try:
             sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
             sock.bind(address)
-            sock.listen(128)
+            sock.listen(1024)  # tokio's backlog
         except OSError as exc:
             sock.close()
             error = exc

@@ -13,6 +13,11 @@ the ``mcap`` package. What is checked:
 * hostile traffic (wrong subprotocol, not HTTP, bad frames, garbage, unknown
   channels, a subscribe flood) is answered or dropped as the protocol says,
   counted, and the flight goes on, bit-identical;
+* every count of what clients did (``LiveServer.counts``, the log's ``live``
+  metadata, the exit line) is asserted to its exact value; a duplicate flood with
+  the SDK's Python logger at DEBUG hangs nothing (its own process); the relay reads
+  subscribes across fragments and TCP segments as the SDK does, and turns away
+  connections over its limit;
 * a port in use is one line and exit 2 with nothing left running or written;
 * the shipped layout is its source's output and names only real topics and fields.
 """

@@ -2,8 +2,8 @@
 
 * a normal ``fomav sitl`` run: topics, counts against the rates, Foxglove and fomav
   schemas, metadata, ``fomav log plot``, ``fomav replay --link sim`` to a listener;
-* ``kill -9`` of the FC mid-flight (its writer finishes the file), of the FC and its
-  writer together (a cut file: ``fomav log info`` and ``recover``), and of the sim
+* ``kill -9`` of the FC mid-flight (its writer builds the file), of the FC and its
+  writer together (the spooled records: ``fomav log info`` and ``recover``), and of the sim
   (the FC detects the loss, exits 3, and the log is finalised);
 * the FC-side hooks (other links, parameters, events) in process and through the
   writer process give the same log; bad ``--log`` paths are one line and exit 2.
@@ -27,6 +27,8 @@ import pytest
 from mcap.reader import make_reader
 from pymavlink.dialects.v20 import common as mav
 
+from fomav.errors import UserError
+from fomav.fc.logspool import spool_path, spooled_until
 from fomav.log import open_log
 from fomav.log.schemas import FOMAV_SCHEMAS, foxglove_schema
 from fomav.log.tools import info
@@ -197,16 +199,18 @@ FLOWN = re.compile(r"^fc: progress t=(1\.[5-9]|[2-9]\.|[1-9][0-9]+\.)")
 
 
 def _logged_s(log: Path) -> float:
-    """How far the log being written reaches (s of sim time; 0 before its first chunk)."""
+    """How far the lockstep flight's records spooled beside the log reach (s of sim time;
+    0 before the first)."""
     try:
-        return info(log)["end_s"]
+        t_ns = spooled_until(spool_path(log))
     except Exception:  # noqa: BLE001 - not there yet, or its header still being written
         return 0.0
+    return 0.0 if t_ns is None else t_ns * 1e-9
 
 
 def _start_long_pair(tmp_path: Path) -> tuple[Pair, Path]:
     """A 120 s flight with its log, returned once it has flown 1.5 s and its writer has
-    written the first second to disk (it starts after the FC: its imports, its schemas)."""
+    spooled the first second to disk (it starts after the FC)."""
     log = tmp_path / "crash.mcap"
     pair = Pair(PairConfig(scenario=NOMINAL, duration=120.0, echo=False, log=log,
                            sim_extra=["--loss-timeout", "1"],
@@ -275,9 +279,13 @@ def _wait_pipe_drained(fc_pid: int, writer_pid: int, timeout: float = 30.0) -> N
 def _wait_complete(path: Path, timeout: float = 20.0) -> dict:
     end = time.monotonic() + timeout
     while True:
-        d = info(path)
-        if d["complete"] or time.monotonic() > end:
-            return d
+        try:
+            d = info(path)
+        except UserError:  # not built yet (its records are in the spool)
+            assert time.monotonic() < end, f"{path} not built within {timeout:g} s"
+        else:
+            if d["complete"] or time.monotonic() > end:
+                return d
         time.sleep(0.1)
 
 
@@ -308,16 +316,16 @@ def test_kill_9_fc_mid_flight_writer_finishes_the_log(tmp_path: Path) -> None:
         assert len(late) == 51  # 0.1 s of 500 Hz steps, found by seeking
 
 
-def test_kill_9_fc_and_writer_info_reads_to_the_last_chunk_and_recover(tmp_path: Path) -> None:
+def test_kill_9_fc_and_writer_leaves_the_records_and_recover_builds_the_log(
+        tmp_path: Path) -> None:
     pair, log = _start_long_pair(tmp_path)
     try:
         assert pair.fc is not None
         fc_pid = pair.fc.proc.pid
         writers = _children(fc_pid)
         assert len(writers) == 1  # the forked log writer
-        # the writer runs at background priority and may lag by a pipe's worth under load:
-        # freeze the FC, let the writer take what the pipe holds, then kill both, so
-        # what is lost is the writer's open chunk and what the FC still held
+        # freeze the FC, let the writer spool what the pipe holds, then kill both, so what
+        # is lost is what the FC still held (at most 10 steps)
         os.kill(fc_pid, signal.SIGSTOP)
         _wait_pipe_drained(fc_pid, writers[0])
         os.kill(writers[0], signal.SIGKILL)
@@ -325,19 +333,21 @@ def test_kill_9_fc_and_writer_info_reads_to_the_last_chunk_and_recover(tmp_path:
         progress = _sim_progress(pair)
     finally:
         pair.stop()
+    assert log.stat().st_size == 0  # a lockstep log is built after the flight
     p = _cli("log", "info", str(log))
-    assert p.returncode == 0, p.stderr
-    assert "INCOMPLETE" in p.stdout
-    d = info(log)
-    print(f"kill -9 fc + writer: sim at {progress:.3f} s, log ends at {d['end_s']:.3f} s")
-    assert not d["complete"] and d["messages"] > 1000
-    assert 0.0 <= progress - d["end_s"] < 1.2  # the open chunk (0.5 s) and what was in flight
-    with pytest.raises(Exception):  # noqa: B017, PT011 - a cut file has no summary to seek
-        with open(log, "rb") as f:
-            list(make_reader(f).iter_messages())
+    assert p.returncode == 2
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and f"{log}.records" in lines[0] and "recover" in lines[0], p.stderr
+    assert pair.wait_log(5.0) is not None  # the runner's wait says the same
     fixed = tmp_path / "fixed.mcap"
     p = _cli("log", "recover", str(log), str(fixed))
     assert p.returncode == 0, p.stderr
+    assert "from the flight's records" in p.stdout
+    d = info(fixed)
+    print(f"kill -9 fc + writer: sim at {progress:.3f} s, recovered log ends at "
+          f"{d['end_s']:.3f} s")
+    assert d["complete"] and d["messages"] > 1000
+    assert 0.0 <= progress - d["end_s"] < 0.1  # what the FC held: 10 steps, 20 ms
     with open(fixed, "rb") as f:
         r = make_reader(f)
         summary = r.get_summary()

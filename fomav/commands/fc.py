@@ -77,6 +77,9 @@ def add_fc_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--declination", type=float, default=None, metavar="DEG",
                    help="magnetic declination, east positive (default from the scenario/WMM)")
     p.add_argument("--quiet", action="store_true", help="only errors on the terminal")
+    p.add_argument("--log-detach", action="store_true",
+                   help="exit without waiting for the log's writer to finish the file (the "
+                   "scenario runner waits for it after its figures; docs/log.md)")
     p.add_argument("--progress", type=float, default=None, metavar="S",
                    help="print 'fc: progress t=...' every S sim seconds, even with --quiet "
                    "(the scenario runner's progress bar)")
@@ -108,7 +111,7 @@ def options_from_args(args: argparse.Namespace):
                 from None
     scenario = load_scenario(args.scenario) if args.scenario is not None else None
     return FcOptions(
-        log=log_path(args), foxglove=live_address(args),
+        log=log_path(args), foxglove=live_address(args), log_detach=args.log_detach,
         sim=parse_address(args.sim, "--sim"), bind=parse_address(args.bind, "--bind"),
         rate=args.rate, realtime=args.realtime, speed=args.speed, truth=args.truth,
         scenario=scenario, controller=args.controller, gains=args.gains, vehicle=args.vehicle,

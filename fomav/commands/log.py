@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 
 from fomav.errors import UserError
 
@@ -80,6 +81,9 @@ def _plot(args: argparse.Namespace) -> int:
 def _recover(args: argparse.Namespace) -> int:
     from fomav.log.tools import recover
 
+    spool = _spool_of(Path(args.input))
+    if spool is not None:
+        return _build_from_spool(spool, Path(args.output))
     try:
         r = recover(args.input, args.output)
     except OSError as exc:
@@ -87,4 +91,38 @@ def _recover(args: argparse.Namespace) -> int:
     state = "complete" if r["input_complete"] else f"incomplete: {r['input_stop_reason']}"
     print(f"recovered {r['messages']} messages on {r['channels']} channels into {args.output} "
           f"(input {state})")
+    return 0
+
+
+def _spool_of(path: Path) -> Path | None:
+    """The records spool to build from: ``path`` itself (``LOG.records``), or the spool of
+    a log its writer never built (an empty ``LOG`` beside ``LOG.records``)."""
+    from fomav.log.topics import SPOOL_SUFFIX
+
+    if path.name.endswith(SPOOL_SUFFIX) and path.is_file():
+        return path
+    spool = Path(f"{path}{SPOOL_SUFFIX}")
+    if spool.is_file() and path.is_file() and path.stat().st_size == 0:
+        return spool
+    return None
+
+
+def _build_from_spool(spool: Path, out: Path) -> int:
+    """``fomav log recover`` of a lockstep flight whose log was never built."""
+    from fomav.fc.logspool import build
+    from fomav.log.tools import info
+
+    if out.resolve() in (spool.resolve(), spool.with_suffix("").resolve()):
+        raise UserError(f"{out}: recover writes a new file; give an output path other than "
+                        "the input")
+    if not out.parent.is_dir():
+        raise UserError(f"{out}: folder {out.parent} does not exist")
+    try:
+        cut = build(spool, out)
+    except OSError as exc:
+        raise UserError(f"{out}: cannot write ({exc.strerror or exc})") from None
+    d = info(out)
+    dropped = f"; a cut last record of {len(cut)} bytes dropped" if cut else ""
+    print(f"built {d['messages']} messages on {len(d['topics'])} topics into {out} from the "
+          f"flight's records in {spool}{dropped}")
     return 0

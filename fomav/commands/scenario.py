@@ -7,8 +7,9 @@ model and the flight stack in one Python process, no network). The run folder
 ``metrics.json``, the figures and ``report.md``; ``--controller a,b,c`` flies
 the scenario with each and adds a comparison. Prints a table, or one JSON
 object with ``--json``. Exit 0 when the criteria pass, 1 when one fails (named
-on stderr), 2 on bad input (nothing started), 130 when stopped with Ctrl-C
-(what was flown is scored and written).
+on stderr), 2 on bad input (nothing started), 3 when a flight log could not be
+finished (named on stderr, its records kept), 130 when stopped with Ctrl-C (what
+was flown is scored and written).
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
@@ -24,6 +25,7 @@ from fomav.errors import UserError
 from fomav.scenario.schema import MODES, Scenario, load_scenario
 
 EXIT_CRITERIA = 1
+EXIT_LOG = 3  # a flight log its writer could not finish (sitl_runner.EXIT_CHILD_FAILED)
 EXIT_INTERRUPTED = 130
 
 
@@ -100,6 +102,7 @@ def fly(scenario: Scenario, controller: str, args: argparse.Namespace,
     """One flight of ``scenario`` with ``controller``: the :class:`RunResult`.
 
     ``on_ready`` is called when the flight starts (the pair is up, or the loop begins).
+    A SITL flight's log may still be being built: :func:`finish_logs` waits for it.
     """
     progress = not args.no_progress
     if args.in_process:
@@ -115,7 +118,8 @@ def fly(scenario: Scenario, controller: str, args: argparse.Namespace,
     log = None if args.no_log else (args.log or out / LOG_NAME)
     realtime = None if args.mode is None else args.mode == "realtime"
     return run_sitl(scenario, controller=controller, gains=args.gains, progress=progress,
-                    log=log, realtime=realtime, speed=args.speed, on_ready=on_ready)
+                    log=log, realtime=realtime, speed=args.speed, on_ready=on_ready,
+                    wait_log=False)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -158,11 +162,28 @@ def cmd_run(args: argparse.Namespace) -> int:
                              figures_by=figures.drawer)
             if not args.json:
                 print(f"comparison: {root / 'comparison.md'}", file=sys.stderr)
+    log_failed = finish_logs(results.values())
     if args.json:
         doc = next(iter(summaries.values())) if len(names) == 1 else {
             "scenario": scenario.name, "out": str(root), "runs": summaries}
         print(json.dumps(doc, allow_nan=False))
-    return _exit_code(scenario, summaries, interrupted)
+    code = _exit_code(scenario, summaries, interrupted)
+    return code or (EXIT_LOG if log_failed else 0)
+
+
+def finish_logs(results: Iterable[Any]) -> bool:
+    """Wait for the flight logs of ``results`` (built by their writers while the figures
+    were drawn); one line for each that could not be finished. True if any."""
+    from fomav.fc.logspool import wait_built
+
+    failed = False
+    for result in results:
+        log = result.meta.get("log")
+        why = wait_built(log) if log else None
+        if why is not None:
+            print(f"fomav: {why}", file=sys.stderr)
+            failed = True
+    return failed
 
 
 class _figures:

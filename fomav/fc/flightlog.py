@@ -112,7 +112,8 @@ class FcLog:
     def open(cls, path: Path | None, metadata: Mapping[str, Mapping[str, Any]], *,
              home: Home, nominal: float | None, sim_link: SimLink, gcs: FcGcs | None = None,
              process: bool = True, flush_steps: int = FLUSH_STEPS,
-             live: tuple[str, int] | None = None, **writer: Any) -> FcLog:
+             live: tuple[str, int] | None = None, detach: bool = False,
+             **writer: Any) -> FcLog:
         """Start the run's log at ``path`` (parents created; an unwritable path is a
         UserError) and tap the links.
 
@@ -123,7 +124,12 @@ class FcLog:
         each change). ``process=False`` writes in this process (tests, benches);
         ``live``: the address of the live view (:mod:`fomav.log.live`, served by the
         writer; a taken port is a UserError, no file left); ``path=None`` with ``live``:
-        no file; ``writer``: :class:`fomav.log.FlightLog` options.
+        no file; ``detach``: :meth:`close` does not wait for a spooled file to be built
+        (:func:`fomav.fc.logspool.wait_built` does); ``writer``:
+        :class:`fomav.log.FlightLog` options.
+
+        A lockstep writer process without a live view spools the records and builds the
+        file after the flight (:mod:`fomav.fc.logspool`); otherwise it builds it as it goes.
         """
         path = Path(path) if path is not None else None
         if path is not None:
@@ -131,6 +137,9 @@ class FcLog:
         spec = WriterSpec(str(path) if path is not None else None,
                           {k: dict(v) for k, v in metadata.items()}, command_line(),
                           (home.lat, home.lon, home.alt), nominal, writer, live)
+        # lockstep without a live view: spooled, built after the flight, maybe detached
+        spec.spool = process and path is not None and nominal is None and live is None
+        spec.detach = detach and spec.spool
         try:
             sink = open_sink(spec, process)
         except UserError:

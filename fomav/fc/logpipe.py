@@ -5,8 +5,15 @@ Why a process: in the lockstep pair each process has a core (docs/sitl.md), and
 building the topics (JSON, base64, compression) on the FC's thread would add to
 every step. The writer is forked at start, placed on the other core(s) at a
 background priority (:func:`place_writer`), and reads until the FC's end of the
-pipe closes; then it finishes the file. A ``kill -9`` of the FC loses only
-what the FC had not yet written to the pipe.
+pipe closes. In lockstep without a live view it only spools the records during
+the flight and builds the file from them after it (:mod:`fomav.fc.logspool`);
+otherwise it builds the file as the records come. A ``kill -9`` of the FC loses
+only what the FC had not yet written to the pipe.
+
+The writer holds an ``flock`` on the log file while it works and leaves the FC's
+process group: it may outlive the FC (``--log-detach``, or an FC killed by the
+pair's stop), and whoever waits for the file waits for the lock
+(:func:`~fomav.fc.logspool.wait_built`).
 """
 
 from __future__ import annotations
@@ -20,6 +27,7 @@ import traceback
 from typing import Protocol
 
 from fomav.errors import UserError
+from fomav.fc import logspool
 from fomav.fc.logtopics import LogRecorder, WriterSpec
 from mavshared.rtsched import background_priority
 
@@ -109,6 +117,7 @@ class PipeSink:
         except (ImportError, AttributeError, OSError):
             pass
         srfd, swfd = os.pipe() if spec.live is not None else (-1, -1)
+        lock_fd = logspool.lock(spec.path) if spec.path is not None else -1
         sys.stdout.flush()
         sys.stderr.flush()
         pid = os.fork()
@@ -116,8 +125,11 @@ class PipeSink:
             os.close(wfd)
             if srfd >= 0:
                 os.close(srfd)
-            writer_main(rfd, spec, swfd)  # never returns
+            writer_main(rfd, spec, swfd, lock_fd)  # never returns
         os.close(rfd)
+        if lock_fd >= 0:
+            os.close(lock_fd)  # the writer's copy holds the lock
+        self.detach = spec.detach
         os.set_blocking(wfd, False)
         self.pid = pid
         self.fd: int | None = wfd
@@ -197,7 +209,9 @@ class PipeSink:
         return 0
 
     def close(self) -> None:
-        """Send the rest (blocking, bounded), close the pipe, wait for the writer."""
+        """Send the rest (blocking, bounded), close the pipe, wait for the writer (not
+        when detached: the pipe holds the rest, the writer builds the file after the FC
+        is gone, and :func:`~fomav.fc.logspool.wait_built` waits for it)."""
         fd = self.fd
         if fd is not None:
             os.set_blocking(fd, True)
@@ -208,6 +222,8 @@ class PipeSink:
                 pass
             os.close(fd)
             self.fd = None
+        if self.detach:
+            return
         end = time.monotonic() + CLOSE_TIMEOUT
         while time.monotonic() < end:
             try:
@@ -231,17 +247,23 @@ def _close_fds_but(keep: set[int]) -> None:
     os.closerange(low, 1 << 16)
 
 
-def writer_main(rfd: int, spec: WriterSpec, status_fd: int = -1) -> None:
-    """The forked writer: records from ``rfd`` into the MCAP file, until the pipe closes.
+def writer_main(rfd: int, spec: WriterSpec, status_fd: int = -1, lock_fd: int = -1) -> None:
+    """The forked writer: records from ``rfd`` into the MCAP file, until the pipe closes
+    (``spec.spool``: into the spool, then the file from it; :mod:`fomav.fc.logspool`).
 
     With a live view it starts the server first and tells the FC on ``status_fd``
-    (``ok PORT`` or ``error MESSAGE``, one line; :meth:`PipeSink._live_started`)."""
+    (``ok PORT`` or ``error MESSAGE``, one line; :meth:`PipeSink._live_started`).
+    ``lock_fd`` holds the log's lock until the writer exits."""
     code = 0
     try:
         for sig in (signal.SIGINT, signal.SIGTERM):  # it stops when the FC's pipe closes
             signal.signal(sig, signal.SIG_IGN)
-        _close_fds_but({rfd, status_fd})
+        _close_fds_but({rfd, status_fd, lock_fd})
+        os.setpgid(0, 0)  # it may outlive the FC: out of the group the pair's stop kills
         place_writer(spec.nominal is not None)
+        if spec.spool:
+            _spool_then_build(rfd, spec)
+            return
         try:
             rec = LogRecorder.from_spec(spec)
         except UserError as exc:
@@ -253,18 +275,71 @@ def writer_main(rfd: int, spec: WriterSpec, status_fd: int = -1) -> None:
         if status_fd >= 0:
             os.write(status_fd, f"ok {rec.live.port}\n".encode())
             os.close(status_fd)
-        buf = bytearray()
-        while True:
-            chunk = os.read(rfd, PIPE_SIZE)
-            if not chunk:
-                break
-            buf += chunk
-            used = rec.feed(buf)
-            del buf[:used]
-        rec.close()
+        _feed_until_closed(rfd, rec)
     except BaseException:  # noqa: BLE001 - one report, then out without the FC's cleanup
-        print("fc: log writer failed:", traceback.format_exc().strip().splitlines()[-1],
-              file=sys.stderr, flush=True)
+        line = traceback.format_exc().strip().splitlines()[-1]
+        print("fc: log writer failed:", line, file=sys.stderr, flush=True)
+        if spec.detach and spec.path is not None:
+            logspool.error_path(spec.path).write_text(f"log writer failed: {line}\n")
         code = 1
     finally:
         os._exit(code)
+
+
+def _feed_until_closed(rfd: int, rec: LogRecorder, buf: bytes = b"") -> None:
+    """Records from ``rfd`` into ``rec`` as they come (``buf``: a cut record before them);
+    the file is finished when the pipe closes."""
+    pending = bytearray(buf)
+    while True:
+        chunk = os.read(rfd, PIPE_SIZE)
+        if not chunk:
+            break
+        pending += chunk
+        del pending[:rec.feed(pending)]
+    _after_flight()
+    rec.close()
+
+
+def _spool_then_build(rfd: int, spec: WriterSpec) -> None:
+    """Lockstep: copy the records to the spool while the pair flies (the writer costs
+    the pair a ``read`` and a ``write`` per batch), then build the file from the spool.
+    Past :data:`~fomav.fc.logspool.LIMIT` the spool is built and the rest goes live."""
+    assert spec.path is not None
+    fd = logspool.open_spool(spec)
+    size = 0
+    try:
+        while size <= logspool.LIMIT:
+            chunk = os.read(rfd, PIPE_SIZE)
+            if not chunk:
+                break
+            view = memoryview(chunk)
+            while view:
+                view = view[os.write(fd, view):]
+            size += len(chunk)
+    finally:
+        os.close(fd)
+    spool = logspool.spool_path(spec.path)
+    if size <= logspool.LIMIT:  # the flight is over
+        if spec.detach:  # the FC is gone: its terminal's pipes must close with it
+            null = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(null, 1)
+            os.dup2(null, 2)
+            os.close(null)
+        _after_flight()
+        logspool.build(spool)
+        spool.unlink()
+        return
+    rec = LogRecorder.from_spec(spec)
+    rest = logspool.build(spool, recorder=rec)
+    spool.unlink()  # its records are in the file's closed chunks now
+    _feed_until_closed(rfd, rec, rest)
+
+
+def _after_flight() -> None:
+    """The pipe has closed, the loop is over: the writer finishes at normal priority on
+    every core (a background writer starved by other work would keep the file waiting)."""
+    try:
+        os.sched_setaffinity(0, range(os.cpu_count() or 1))
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    except (AttributeError, OSError):
+        pass

@@ -40,6 +40,8 @@ class WriterSpec:
     nominal: float | None  # real time: the nominal period (s); lockstep: None
     writer: dict[str, Any] = field(default_factory=dict)  # FlightLog options
     live: tuple[str, int] | None = None  # the live view's address (--foxglove), or None
+    spool: bool = False  # lockstep: spool the records, build the log after the flight
+    detach: bool = False  # the FC does not wait for the file (``fomav fc --log-detach``)
 
 
 def split_frames(data: bytes) -> list[bytes]:

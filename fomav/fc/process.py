@@ -110,6 +110,7 @@ class FcOptions:
     record: Path | None = None
     log: Path | None = None  # MCAP flight log (fomav.fc.flightlog); None: no log
     foxglove: Address | None = None  # the live view's address (fomav.log.live); None: none
+    log_detach: bool = False  # exit without waiting for the log's writer (logspool.wait_built)
     duration: float | None = None  # sim seconds; default: the scenario's
     sim_timeout: float = 1.0
     lost_exit: float = 2.0
@@ -222,7 +223,8 @@ class FlightController:
             self.flog = FcLog.open(
                 opts.log, fc_metadata(opts, self.airframe, self.rate, self.home),
                 home=self.home, nominal=self.dt / opts.speed if opts.realtime else None,
-                sim_link=self.link, gcs=self.gcs, live=opts.foxglove)
+                sim_link=self.link, gcs=self.gcs, live=opts.foxglove,
+                detach=opts.log_detach)
             self.gcs.event_hook = self._commander_event
         self.gcs.forward_failure = self._forward_failure  # MAV_CMD_INJECT_FAILURE to the sim
 

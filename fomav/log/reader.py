@@ -90,6 +90,11 @@ def _check_file(path: Path) -> None:
     if path.is_dir():
         raise UserError(f"{path}: is a directory; expected an MCAP log file")
     if path.stat().st_size == 0:
+        spool = Path(f"{path}{T.SPOOL_SUFFIX}")
+        if spool.exists():
+            raise UserError(f"{path}: not built yet, or its writer was stopped; the flight's "
+                            f"records are in {spool}: `fomav log recover {path} OUT.mcap` "
+                            "builds the log from them")
         raise UserError(f"{path}: empty file; expected an MCAP log written by fomav")
     if not os.access(path, os.R_OK):
         raise UserError(f"{path}: not readable")

@@ -29,6 +29,7 @@ TRUTH_BODY_FRAME = "base_link_truth"  # body FLU of the true pose (/tf/truth)
 
 FOMAV_METADATA = "fomav"  # metadata record every fomav log starts with
 LIBRARY_PREFIX = "fomav "  # MCAP header 'library' of a fomav log
+SPOOL_SUFFIX = ".records"  # LOG.records: a lockstep flight's records until LOG is built
 
 
 def mavlink_topic(link: str, direction: str, msgname: str) -> str:

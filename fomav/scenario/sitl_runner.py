@@ -276,7 +276,9 @@ class Pair:
             argv.append("--truth")
         if c.fc_record is not None:
             argv += ["--record", str(c.fc_record)]
-        argv += ["--log", str(c.log)] if c.log is not None else ["--no-log"]
+        # the FC leaves when its flight ends; the log's writer finishes the file after it
+        # (lockstep: builds it from the spool) and wait_log waits for that
+        argv += ["--log", str(c.log), "--log-detach"] if c.log is not None else ["--no-log"]
         if self._two_cores():
             argv += ["--spin-us", repr(FC_SPIN_US)]
         return argv + c.fc_extra
@@ -359,8 +361,10 @@ class Pair:
                 return False
         return True
 
-    def stop(self, sig: int = signal.SIGINT) -> None:
-        """Ask both to stop (``sig``), then kill the group after the grace period."""
+    def stop(self, sig: int = signal.SIGINT, wait_log: bool = True) -> None:
+        """Ask both to stop (``sig``), then kill the group after the grace period; then
+        (``wait_log``) wait for the flight log, which its writer finishes after the FC
+        (:meth:`wait_log`; a log it could not finish is said on stderr)."""
         kids = [ch for ch in self.children() if ch.proc.poll() is None]
         for ch in kids:
             try:
@@ -384,6 +388,19 @@ class Pair:
             except subprocess.TimeoutExpired:
                 pass
             ch.join_output()
+        if wait_log:
+            why = self.wait_log()
+            if why is not None:
+                print(f"fomav: {why}", file=sys.stderr, flush=True)
+
+    def wait_log(self, timeout: float = 120.0) -> str | None:
+        """Wait until the flight log is finished (its writer outlives the FC); None when
+        it is (or there is none), else one line on what is left."""
+        if self.cfg.log is None or not self.cfg.log.exists():
+            return None
+        from fomav.fc.logspool import wait_built
+
+        return wait_built(self.cfg.log, timeout)
 
     def __enter__(self) -> Pair:
         self.start()
@@ -424,7 +441,7 @@ def run_sitl(scenario: Scenario, controller: str | None = None,
              duration: float | None = None, timeout: float | None = None,
              log: str | Path | None = None, realtime: bool | None = None,
              speed: float | None = None,
-             on_ready: Callable[[], None] | None = None) -> RunResult:
+             on_ready: Callable[[], None] | None = None, wait_log: bool = True) -> RunResult:
     """Fly ``scenario`` through the SITL pair: lockstep as fast as possible, or real time.
 
     Returns the same :class:`RunResult` as the in-process loop (true state from
@@ -434,7 +451,10 @@ def run_sitl(scenario: Scenario, controller: str | None = None,
     Ctrl-C (KeyboardInterrupt) stops both processes cleanly and returns what was
     recorded so far with ``meta["interrupted"] = True``. ``on_ready`` is called once
     both processes are up (the flight starts): work meant to overlap the flight but
-    not the pair's start-up (the figure worker's imports) starts there.
+    not the pair's start-up (the figure worker's imports) starts there. The log's
+    writer finishes the file after the pair (``run.wall_time`` is the flight's);
+    ``wait_log=False`` returns without waiting for it: call
+    :func:`fomav.fc.logspool.wait_built` on the log before reading it.
     """
     from fomav.scenario.simcheck import check_sim_side
 
@@ -471,7 +491,7 @@ def run_sitl(scenario: Scenario, controller: str | None = None,
         finally:
             if bar is not None:
                 bar.close()
-            pair.stop()
+            pair.stop(wait_log=False)  # the flight is over; its log is finished below
         wall = time.perf_counter() - wall0
         if not interrupted:
             _check_exit(pair)
@@ -480,6 +500,10 @@ def run_sitl(scenario: Scenario, controller: str | None = None,
         result = merge_records(tmp / "sim.npz", tmp / "fc.npz", scenario, wall, truth,
                                ideal_sensors, realtime=rt)
         result.meta["log"] = str(log) if log is not None else None
+        if wait_log:
+            why = pair.wait_log()
+            if why is not None:
+                raise UserError(f"scenario {scenario.name}: {why}")
         result.meta["interrupted"] = interrupted
         if rt:
             result.meta["speed"] = spd

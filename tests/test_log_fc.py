@@ -434,6 +434,25 @@ def test_hooks_in_process_and_through_the_writer_give_the_same_log(tmp_path: Pat
     assert texts == ["armed", "something happened"]  # armed at step 5, said at step 10
 
 
+def test_a_spool_past_its_limit_is_built_and_the_rest_goes_live(tmp_path: Path,
+                                                                 monkeypatch) -> None:
+    """The lockstep writer spools at most logspool.LIMIT bytes, then builds the file from
+    them and goes on as the records come (the forked writer inherits the patched limit)."""
+    from fomav.fc import logspool
+
+    a, b = tmp_path / "direct.mcap", tmp_path / "limited.mcap"
+    _hooked_log(a, process=False)
+    monkeypatch.setattr(logspool, "LIMIT", 4096)  # past it within the first steps
+    _hooked_log(b, process=True)
+    assert not spool_path(b).exists()
+    ma, mb = _messages(a), _messages(b)
+    assert set(ma) == set(mb)
+    for topic in ma:
+        if topic in ("/fc/timing", "/mavlink/sim/out/raw", "/mavlink/sim/out/HEARTBEAT"):
+            continue  # wall-clock periods; the FC's own heartbeat depends on timing
+        assert ma[topic] == mb[topic], topic
+
+
 @pytest.mark.parametrize("bad", ["dir", "/proc/no/such/x.mcap"])
 def test_bad_log_path_is_one_line_and_exit_2(tmp_path: Path, bad: str) -> None:
     target = str(tmp_path) if bad == "dir" else bad

@@ -416,16 +416,22 @@ def _hooked_log(path: Path, process: bool) -> None:
     fc.gcs.close()
 
 
-def test_hooks_in_process_and_through_the_writer_give_the_same_log(tmp_path: Path) -> None:
-    a, b = tmp_path / "direct.mcap", tmp_path / "process.mcap"
-    _hooked_log(a, process=False)
-    _hooked_log(b, process=True)
+def _same_messages(a: Path, b: Path) -> dict[str, list[tuple[int, dict]]]:
+    """Assert the two logs hold the same messages (but wall-clock ones); ``a``'s."""
     ma, mb = _messages(a), _messages(b)
     assert set(ma) == set(mb)
     for topic in ma:
         if topic in ("/fc/timing", "/mavlink/sim/out/raw", "/mavlink/sim/out/HEARTBEAT"):
             continue  # wall-clock periods; the FC's own heartbeat depends on timing
         assert ma[topic] == mb[topic], topic
+    return ma
+
+
+def test_hooks_in_process_and_through_the_writer_give_the_same_log(tmp_path: Path) -> None:
+    a, b = tmp_path / "direct.mcap", tmp_path / "process.mcap"
+    _hooked_log(a, process=False)
+    _hooked_log(b, process=True)
+    ma = _same_messages(a, b)
     assert len(ma["/mavlink/gcs/out/raw"]) == 30
     assert len(ma["/fc/control"]) == 25  # no command while disarmed
     changes = [o for _, o in ma["/fc/params"] if o["name"] == "MIS_TAKEOFF_ALT"]
@@ -445,12 +451,7 @@ def test_a_spool_past_its_limit_is_built_and_the_rest_goes_live(tmp_path: Path,
     monkeypatch.setattr(logspool, "LIMIT", 4096)  # past it within the first steps
     _hooked_log(b, process=True)
     assert not spool_path(b).exists()
-    ma, mb = _messages(a), _messages(b)
-    assert set(ma) == set(mb)
-    for topic in ma:
-        if topic in ("/fc/timing", "/mavlink/sim/out/raw", "/mavlink/sim/out/HEARTBEAT"):
-            continue  # wall-clock periods; the FC's own heartbeat depends on timing
-        assert ma[topic] == mb[topic], topic
+    _same_messages(a, b)
 
 
 @pytest.mark.parametrize("bad", ["dir", "/proc/no/such/x.mcap"])

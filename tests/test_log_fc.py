@@ -360,6 +360,33 @@ def test_kill_9_fc_and_writer_leaves_the_records_and_recover_builds_the_log(
         assert {m.name for m in r.iter_metadata()} >= {"fomav", "scenario", "gains"}
 
 
+def test_a_log_its_writer_cannot_build_is_one_line_and_its_records_are_kept(
+        tmp_path: Path) -> None:
+    """The log's path turned into a folder mid-flight: the writer cannot build the file
+    after the flight; waiting for it says so in one line, and recover builds it."""
+    log = tmp_path / "f.mcap"
+    pair = Pair(PairConfig(scenario=NOMINAL, duration=1.0, echo=False, log=log,
+                           fc_extra=["--quiet"]))
+    pair.start()
+    try:
+        log.unlink()  # the writer's lock stays on the file it opened
+        log.mkdir()
+        assert pair.wait(60)
+    finally:
+        pair.stop(wait_log=False)
+    end = time.monotonic() + 30  # the lock was on the file replaced: wait for the failure
+    while not Path(f"{log}.error").exists() and time.monotonic() < end:
+        time.sleep(0.05)
+    why = pair.wait_log(30.0)
+    assert why is not None and "log writer failed" in why and "IsADirectoryError" in why, why
+    assert f"{log}.records" in why and "recover" in why
+    fixed = tmp_path / "fixed.mcap"
+    p = _cli("log", "recover", f"{log}.records", str(fixed))
+    assert p.returncode == 0, p.stderr
+    d = info(fixed)
+    assert d["complete"] and abs(d["end_s"] - 1.0) < 0.01
+
+
 def test_kill_9_sim_fc_exits_3_and_finalises_the_log(tmp_path: Path) -> None:
     pair, log = _start_long_pair(tmp_path)
     try:

@@ -277,11 +277,14 @@ def writer_main(rfd: int, spec: WriterSpec, status_fd: int = -1, lock_fd: int = 
             os.close(status_fd)
         _feed_until_closed(rfd, rec)
     except BaseException:  # noqa: BLE001 - one report, then out without the FC's cleanup
+        code = 1
         line = traceback.format_exc().strip().splitlines()[-1]
         print("fc: log writer failed:", line, file=sys.stderr, flush=True)
-        if spec.detach and spec.path is not None:
-            logspool.error_path(spec.path).write_text(f"log writer failed: {line}\n")
-        code = 1
+        if spec.detach and spec.path is not None:  # its stderr may be gone: for wait_built
+            try:
+                logspool.error_path(spec.path).write_text(f"log writer failed: {line}\n")
+            except OSError:
+                pass
     finally:
         os._exit(code)
 

@@ -73,6 +73,21 @@ def test_payload_drop_scores_the_release_in_its_own_window(tmp_path):
     assert "## After each event" in md and "| 10 | release | 20 |" in md
 
 
+def test_a_comparison_has_each_events_window_per_controller(tmp_path):
+    from fomav.scenario.runs import write_comparison
+
+    sc = load_scenario(SCEN / "payload-drop.yaml")
+    results = {n: run_in_process(sc, controller=n) for n in ("pid", "feng2014")}
+    summaries = {n: json.loads(json.dumps(summarize(r, sc))) for n, r in results.items()}
+    write_comparison(tmp_path, summaries, results, plots=False)
+    md = (tmp_path / "comparison.md").read_text()
+    assert "### t = 10 s: release (to 20 s)" in md
+    row = next(x for x in md.splitlines() if x.startswith("| peak error [m] |"))
+    peaks = [summaries[n]["metrics"]["events"][0]["peak_error"] for n in ("pid", "feng2014")]
+    cells = [c.strip() for c in row.strip("|").split("|")][1:]
+    assert len(cells) == 2 and cells[peaks.index(min(peaks))].startswith("**")
+
+
 def test_every_time_figure_marks_the_events():
     fig = new_figure(8, 4)
     axs = [fig.add_subplot(2, 1, i + 1) for i in range(2)]

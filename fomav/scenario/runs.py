@@ -291,6 +291,7 @@ def write_comparison(out: Path, summaries: Mapping[str, dict[str, Any]],
         lines.append(_row(label, *cells))
     lines += ["", "Bold: the lowest value of a row. Per-controller folders hold each run's "
               "report, metrics and figures.", ""]
+    lines += _compare_events(summaries, names)
     for n in names:
         lines.append(f"* [{n}]({controller_folder(n)}/report.md)")
     lines.append("")
@@ -299,6 +300,34 @@ def write_comparison(out: Path, summaries: Mapping[str, dict[str, Any]],
     md = out / "comparison.md"
     md.write_text("\n".join(lines) + "\n")
     return [csv_path, md, *figures]
+
+
+_EVENT_ROWS = (("peak_error", "peak error [m]"), ("peak_at", "peak at [s]"),
+               ("recovery_time", "recovery [s]"), ("rms_error", "RMS error [m]"))
+
+
+def _compare_events(summaries: Mapping[str, dict[str, Any]], names: list[str]) -> list[str]:
+    """One table per scenario event (the same events for every run): each controller's
+    peak error, its time, recovery and RMS in that event's window (bold: the lowest)."""
+    runs = [summaries[n]["metrics"].get("events") or [] for n in names]
+    if not runs[0] or any(len(r) != len(runs[0]) for r in runs):
+        return []
+    m = summaries[names[0]]["metrics"]
+    lines = ["## After each event", "",
+             f"Each window runs from the event to the next one (or the end); recovery: back "
+             f"within the {m['settling_band']:g} m band for the rest of the window.", ""]
+    for i, ev in enumerate(runs[0]):
+        lines += [f"### t = {_fmt(ev['t'])} s: {ev['label']} (to {_fmt(ev['until'])} s)", "",
+                  _row("", *names), "| --- |" + " --- |" * len(names)]
+        for key, label in _EVENT_ROWS:
+            vals = [r[i][key] for r in runs]
+            nums = [v for v in vals if isinstance(v, int | float)]
+            best = min(nums) if len(nums) > 1 and key != "peak_at" else None
+            cells = [(NOT_RECOVERED if key == "recovery_time" else "—") if v is None
+                     else f"**{_fmt(v)}**" if v == best else _fmt(v) for v in vals]
+            lines.append(_row(label, *cells))
+        lines.append("")
+    return lines
 
 
 def _csv(v: Any) -> Any:

@@ -35,6 +35,9 @@ BACKLOG_WAIT = 256 * 1024  # bytes held in the FC while the writer lags; beyond:
 CLOSE_TIMEOUT = 60.0  # s the FC waits for the writer to finish the file
 PIPE_SIZE = 1 << 20
 LIVE_START_TIMEOUT = 30.0  # s for the writer to import foxglove-sdk and bind (a loaded machine)
+# The spooled log is built after the flight at nice 10: beside the scenario runner's figures
+# and report (nice 0) it takes the CPU they leave, and the runner waits for it last.
+BUILD_NICE = 10
 
 
 class Sink(Protocol):
@@ -328,7 +331,7 @@ def _spool_then_build(rfd: int, spec: WriterSpec) -> None:
             os.dup2(null, 1)
             os.dup2(null, 2)
             os.close(null)
-        _after_flight()
+        _after_flight(BUILD_NICE)
         logspool.build(spool)
         spool.unlink()
         return
@@ -338,11 +341,13 @@ def _spool_then_build(rfd: int, spec: WriterSpec) -> None:
     _feed_until_closed(rfd, rec, rest)
 
 
-def _after_flight() -> None:
-    """The pipe has closed, the loop is over: the writer finishes at normal priority on
-    every core (a background writer starved by other work would keep the file waiting)."""
+def _after_flight(nice: int = 0) -> None:
+    """The pipe has closed, the loop is over: the writer finishes on every core in the
+    normal class (a background writer starved by other work would keep the file waiting),
+    at ``nice``."""
     try:
         os.sched_setaffinity(0, range(os.cpu_count() or 1))
         os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+        os.setpriority(os.PRIO_PROCESS, 0, nice)
     except (AttributeError, OSError):
         pass

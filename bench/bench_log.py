@@ -95,11 +95,24 @@ from pathlib import Path
 try:
     from fomav.fc.logtopics import LogRecorder, WriterSpec
     spec = WriterSpec(sys.argv[2], {}, ["bench"], (47.397742, 8.545594, 488.0), None, {})
+    old = False
 except ImportError:  # before the split of fomav/fc/flightlog.py
     from fomav.fc.flightlog import LogRecorder
     spec = {"path": sys.argv[2], "metadata": {}, "command_line": ["bench"],
             "home": (47.397742, 8.545594, 488.0), "nominal": None, "writer": {}}
+    old = True
 data = Path(sys.argv[1]).read_bytes()
+if old:  # its events were [level, text]: drop the speaker's name (not timed)
+    import struct, orjson
+    hdr, out, off = struct.Struct("<BIQ"), bytearray(), 0
+    while off + hdr.size <= len(data):
+        kind, n, t = hdr.unpack_from(data, off)
+        payload = data[off + hdr.size:off + hdr.size + n]
+        if kind == 4:
+            payload = orjson.dumps(orjson.loads(payload)[:2])
+        out += hdr.pack(kind, len(payload), t) + payload
+        off += hdr.size + n
+    data = bytes(out)
 c0 = time.process_time()
 rec = LogRecorder.from_spec(spec)
 buf = bytearray()

@@ -18,7 +18,7 @@ from mavshared.rtsched import DEFAULT_RT_PRIORITY
 from sim.errors import SimConfigError
 
 if TYPE_CHECKING:  # the server (numpy, the model) loads only when the command runs
-    from sim.server import ServerOptions
+    from sim.server import ServerOptions, SimServer
     from sim.world import World
 
 EXIT_CONFIG = 2
@@ -107,20 +107,28 @@ def options_from_args(args: argparse.Namespace, world: World) -> ServerOptions:
     )
 
 
-def run(argv: list[str] | None = None) -> int:
-    """Parse, build and serve; :class:`SimConfigError` propagates (callers print it)."""
+def _build(args: argparse.Namespace) -> SimServer:
+    """The :class:`~sim.server.SimServer` of the parsed options (the world loaded)."""
     from dataclasses import replace
 
     from sim.server import SimServer
     from sim.world import load_world
 
-    args = build_parser().parse_args(argv)
     world = load_world(args.scenario, args.vehicle)
     if args.seed is not None:
         if not 0 <= args.seed < 2**32:
             raise SimConfigError(f"--seed: must be 0..2**32-1, got {args.seed}")
         world = replace(world, seed=args.seed)
-    server = SimServer(world, options_from_args(args, world), ideal_sensors=args.ideal_sensors)
+    return SimServer(world, options_from_args(args, world), ideal_sensors=args.ideal_sensors)
+
+
+def run(argv: list[str] | None = None) -> int:
+    """Parse, build and serve; :class:`SimConfigError` propagates (callers print it)."""
+    from mavshared.heap import startup_heap
+
+    args = build_parser().parse_args(argv)
+    with startup_heap():  # no GC passes over the imports and the build; frozen after
+        server = _build(args)
 
     def stop(_signum: int, _frame: object) -> None:
         server.stop_requested = True

@@ -28,7 +28,6 @@ Everything malformed on the link is counted (codec stats) and dropped.
 from __future__ import annotations
 
 import errno
-import gc
 import json
 import math
 import os
@@ -46,6 +45,7 @@ import numpy as np
 from mavshared import codec
 from mavshared import failure as fl
 from mavshared.address import in_use_hint
+from mavshared.heap import freeze_heap
 from mavshared.rtsched import DEFAULT_RT_PRIORITY, precise_timers, realtime_priority
 from sim.errors import SimConfigError
 from sim.events import EventSchedule
@@ -589,8 +589,7 @@ class SimServer:
             self._rt_link = RealtimeLink(self.link_faults)
         precise_timers()
         self.stats.extra["scheduling"] = realtime_priority(self.opts.rt_priority)
-        gc.collect()
-        gc.freeze()  # the start-up heap is never garbage: no GC pass walks it again
+        freeze_heap()  # the start-up heap is never garbage: no GC pass walks it again
         wall_period = self.period_us * 1e-6 / self.opts.speed
         spin = self.opts.spin_us * 1e-6
         lost = from_lockstep

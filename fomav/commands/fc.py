@@ -147,12 +147,12 @@ def live_address(args: argparse.Namespace) -> tuple[str, int] | None:
 
 def log_path(args: argparse.Namespace) -> Path | None:
     """``--log PATH``, none with ``--no-log``, else a new ``logs/<UTC time>-fc.mcap``."""
-    from fomav.fc.flightlog import default_log_path
-
     if getattr(args, "no_log", False):
         return None
     path = getattr(args, "log", None)
     if path is None:
+        from fomav.fc.logmeta import default_log_path  # not the log's writer side: start-up
+
         return default_log_path()
     if path.is_dir():
         raise UserError(f"--log {path}: is a directory; expected a file path such as "
@@ -161,9 +161,12 @@ def log_path(args: argparse.Namespace) -> Path | None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from fomav.fc.process import FlightController
+    from mavshared.heap import startup_heap
 
-    fc = FlightController(options_from_args(args))
+    with startup_heap():  # no GC passes over the imports and the build; frozen after
+        from fomav.fc.process import FlightController
+
+        fc = FlightController(options_from_args(args))
     if fc.flog is not None and not args.quiet:
         if fc.flog.path is not None:
             print(f"fc: flight log {fc.flog.path}", flush=True)

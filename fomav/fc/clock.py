@@ -21,10 +21,10 @@ are handled here:
   ``mavshared.rtsched.precise_timers`` (shared with the sim) drops the kernel's
   50 µs timer slack;
 * Python's cyclic GC ran inside steps, and a generation-2 pass over the
-  start-up heap took 25-40 ms (a dozen missed releases): :func:`freeze_heap`
-  after start-up, and :class:`SlackGc` runs the young collections in the
-  clock's slack (its ``idle`` hook) instead of wherever an allocation tips
-  the threshold.
+  start-up heap took 25-40 ms (a dozen missed releases): the heap is frozen
+  after start-up (:mod:`mavshared.heap`), and :class:`SlackGc` runs the young
+  collections in the clock's slack (its ``idle`` hook) instead of wherever an
+  allocation tips the threshold.
 """
 
 from __future__ import annotations
@@ -50,17 +50,6 @@ def wait_readable(sock: Any, seconds: float) -> bool:
         return bool(select.select((sock,), (), (), seconds)[0])
     except InterruptedError:
         return False
-
-
-def freeze_heap() -> None:
-    """Collect once, then move every object alive after start-up out of the GC's reach.
-
-    Imports, the controller's kernel tables and the parameter store make a heap
-    of a few 10^5 objects that never becomes garbage; a generation-2 collection
-    walked all of it (25-40 ms measured) every few 10^4 surviving allocations.
-    """
-    gc.collect()
-    gc.freeze()
 
 
 class SlackGc:

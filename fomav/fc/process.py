@@ -28,7 +28,7 @@ import time
 from array import array
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from pymavlink.dialects.v20 import common as mav
 
@@ -39,10 +39,7 @@ from fomav.control.check import ControllerFault
 from fomav.control.stack import ControlStack
 from fomav.errors import EXIT_CONTROLLER
 from fomav.estimator.validity import TRUTH
-from fomav.fc.clock import RealtimeClock, SlackGc, freeze_heap, wait_readable
-from fomav.fc.flightlog import FcLog
-from fomav.fc.logmeta import fc_metadata
-from fomav.fc.record import FcRecorder
+from fomav.fc.clock import RealtimeClock, SlackGc, wait_readable
 from fomav.fc.sources import EstimatedSource, Home, TruthSource, truth_pose
 from fomav.gcs.attach import FcGcs, GcsOptions
 from fomav.link.udp import Address, SimLink
@@ -62,7 +59,11 @@ from mavshared.codec import (
     SIM_COMPID,
     SIM_SYSID,
 )
+from mavshared.heap import freeze_heap
 from mavshared.rtsched import DEFAULT_RT_PRIORITY, precise_timers, realtime_priority
+
+if TYPE_CHECKING:  # the log's side and the record load only when asked for (start-up)
+    from fomav.fc.flightlog import FcLog
 
 EXIT_OK = 0
 EXIT_SIM_LOST = 3
@@ -187,7 +188,11 @@ class FlightController:
         self.end_usec = None if self.duration is None else \
             (max(1, round(self.duration * self.rate)) - 1) * period_us
         self.link = SimLink(opts.sim, opts.bind, spin_s=opts.spin_us * 1e-6)
-        self.recorder = FcRecorder() if opts.record else None
+        self.recorder = None
+        if opts.record:
+            from fomav.fc.record import FcRecorder
+
+            self.recorder = FcRecorder()
         self.stop_reason: str | None = None
         self.controller_fault: str | None = None  # ControllerFault's line, if one ended the run
         self.failsafe = False
@@ -219,6 +224,9 @@ class FlightController:
         self.scheduling = ""  # what realtime_priority obtained
         self.flog: FcLog | None = None  # last: nothing after it may fail and leave it open
         if opts.log is not None or opts.foxglove is not None:
+            from fomav.fc.flightlog import FcLog
+            from fomav.fc.logmeta import fc_metadata
+
             self.flog = FcLog.open(
                 opts.log, fc_metadata(opts, self.airframe, self.rate, self.home),
                 home=self.home, nominal=self.dt / opts.speed if opts.realtime else None,

@@ -31,20 +31,22 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from pymavlink.dialects.v20 import common as mav
 
 from fomav.commander.commander import Commander
 from fomav.control import controller_class, resolve_gains
 from fomav.control.base import Command, Reference, VehicleState, controller_hooks, gains_schema
-from fomav.gcs.link import MavEndpoint, load_key
-from fomav.gcs.server import GcsServer
 from fomav.link.udp import Address
 from fomav.mission.plan import Geo
 from fomav.params.live import LiveGains
 from fomav.params.table import build_store, builtin_trees
 from mavshared.linkfaults import LinkFault, LinkFaultModel
+
+if TYPE_CHECKING:  # the links and their server load only when a link is asked for
+    from fomav.gcs.link import MavEndpoint
+    from fomav.gcs.server import GcsServer
 
 GCS_TARGET: Address = ("127.0.0.1", 14550)
 GCS_BIND: Address = ("127.0.0.1", 18570)  # PX4 SITL's own GCS port
@@ -98,10 +100,21 @@ class FcGcs:
         opts = opts or GcsOptions(gcs=None, offboard=None)
         if opts.params_file is not None and opts.params_file.exists():
             self.params.load_yaml(opts.params_file, strict=False)  # applied at the first step
-        key = load_key(opts.signing_key) if opts.signing_key is not None else None
-        links = []
         self.link_faults = (LinkFaultModel(opts.link_faults, opts.seed, "gcs")
                             if opts.link_faults else None)
+        self.server = self._serve(opts) if opts.gcs is not None or opts.offboard is not None \
+            else None
+        if self.server is not None:
+            self.server.on_event = self._event
+        self.t = 0.0
+
+    def _serve(self, opts: GcsOptions) -> GcsServer:
+        """The server of the links asked for (imported only then: the pair's FC has none)."""
+        from fomav.gcs.link import MavEndpoint, load_key
+        from fomav.gcs.server import GcsServer
+
+        key = load_key(opts.signing_key) if opts.signing_key is not None else None
+        links = []
         if opts.gcs is not None:
             links.append(MavEndpoint("gcs", opts.gcs_bind, opts.gcs, key, 0,
                                      self.link_faults, lambda: self.t))
@@ -112,11 +125,8 @@ class FcGcs:
                 for ln in links:
                     ln.close()
                 raise
-        self.server = GcsServer(links, self.commander, self.params, self.geo,
-                                airframe.thrust_max, opts.params_file) if links else None
-        if self.server is not None:
-            self.server.on_event = self._event
-        self.t = 0.0
+        return GcsServer(links, self.commander, self.params, self.geo,
+                         self.airframe.thrust_max, opts.params_file)
 
     @property
     def links(self) -> list[MavEndpoint]:

@@ -88,7 +88,6 @@ def gcs_options_from_args(args: argparse.Namespace, scenario: Any = None) -> Any
     faults and seed come along.
     """
     from fomav.gcs.attach import GcsOptions
-    from fomav.gcs.link import load_key
     from fomav.link.udp import parse_address
 
     gcs = parse_address(args.gcs, "--gcs") if args.gcs else None
@@ -96,6 +95,8 @@ def gcs_options_from_args(args: argparse.Namespace, scenario: Any = None) -> Any
     gb = parse_address(args.gcs_bind, "--gcs-bind")
     ob = parse_address(args.offboard_bind, "--offboard-bind")
     if args.signing_key is not None:
+        from fomav.gcs.link import load_key
+
         load_key(args.signing_key)  # one-line error now rather than later
     faults = gcs_link_faults(scenario) if scenario is not None else ()  # checked, link or not
     if gcs is None and off is None:

@@ -31,7 +31,8 @@ def in_process(steps: int = 5000) -> None:
     from fomav.control.airframe import load_airframe
     from fomav.control.base import Reference, VehicleState
     from fomav.control.stack import ControlStack
-    from fomav.gcs.attach import FcGcs, GcsOptions
+    from fomav.gcs.attach import FcGcs
+    from fomav.gcs.cli import GcsOptions
 
     dt = 1.0 / 500
     af = load_airframe()

@@ -31,7 +31,7 @@ def test_hostport_rejects(text):
 def test_both_processes_read_addresses_alike():
     """The sim's --bind and the FC's --sim take the same forms (``:PORT`` = 127.0.0.1)."""
     from fomav.errors import UserError
-    from fomav.link.udp import parse_address
+    from fomav.link.address import parse_address
     from sim.cli import build_parser
 
     assert build_parser().parse_args(["--bind", ":0"]).bind == parse_address(":0", "--sim")

@@ -89,7 +89,7 @@ def options_from_args(args: argparse.Namespace):
     """Validated :class:`~fomav.fc.process.FcOptions` from parsed arguments."""
     from fomav.fc.process import FcOptions
     from fomav.gcs.cli import gcs_options_from_args
-    from fomav.link.udp import parse_address
+    from fomav.link.address import parse_address
     from fomav.scenario.schema import load_scenario
 
     for name in ("rate", "speed", "sim_timeout", "lost_exit", "wait_sim", "progress"):
@@ -140,7 +140,7 @@ def live_address(args: argparse.Namespace) -> tuple[str, int] | None:
     text = getattr(args, "foxglove", None)
     if text is None:
         return None
-    from fomav.link.udp import parse_address
+    from fomav.link.address import parse_address
 
     return parse_address(text, "--foxglove")
 

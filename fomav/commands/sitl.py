@@ -75,7 +75,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def _config(args: argparse.Namespace):
     from fomav.commands.fc import live_address, log_path
     from fomav.gcs.cli import gcs_argv, gcs_options_from_args
-    from fomav.link.udp import parse_address
+    from fomav.link.address import parse_address
     from fomav.scenario.schema import load_scenario
     from fomav.scenario.sitl_runner import PairConfig
 

@@ -41,7 +41,8 @@ from fomav.errors import EXIT_CONTROLLER
 from fomav.estimator.validity import TRUTH
 from fomav.fc.clock import RealtimeClock, SlackGc, wait_readable
 from fomav.fc.sources import EstimatedSource, Home, TruthSource, truth_pose
-from fomav.gcs.attach import FcGcs, GcsOptions
+from fomav.gcs.attach import FcGcs
+from fomav.gcs.cli import GcsOptions
 from fomav.link.udp import Address, SimLink
 from fomav.params.scenario import apply_params
 from fomav.scenario.mission import MissionStart

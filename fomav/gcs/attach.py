@@ -29,8 +29,6 @@ from __future__ import annotations
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from pymavlink.dialects.v20 import common as mav
@@ -38,35 +36,15 @@ from pymavlink.dialects.v20 import common as mav
 from fomav.commander.commander import Commander
 from fomav.control import controller_class, resolve_gains
 from fomav.control.base import Command, Reference, VehicleState, controller_hooks, gains_schema
-from fomav.link.udp import Address
+from fomav.gcs.cli import GcsOptions
 from fomav.mission.plan import Geo
 from fomav.params.live import LiveGains
 from fomav.params.table import build_store, builtin_trees
-from mavshared.linkfaults import LinkFault, LinkFaultModel
+from mavshared.linkfaults import LinkFaultModel
 
 if TYPE_CHECKING:  # the links and their server load only when a link is asked for
     from fomav.gcs.link import MavEndpoint
     from fomav.gcs.server import GcsServer
-
-GCS_TARGET: Address = ("127.0.0.1", 14550)
-GCS_BIND: Address = ("127.0.0.1", 18570)  # PX4 SITL's own GCS port
-OFFBOARD_TARGET: Address = ("127.0.0.1", 14540)
-OFFBOARD_BIND: Address = ("127.0.0.1", 14580)  # PX4 SITL's own offboard port
-
-
-@dataclass
-class GcsOptions:
-    """Links and files of the ground-station side (``--gcs``, ``--offboard``, ...)."""
-
-    gcs: Address | None = GCS_TARGET
-    gcs_bind: Address = GCS_BIND
-    offboard: Address | None = OFFBOARD_TARGET
-    offboard_bind: Address = OFFBOARD_BIND
-    signing_key: Path | None = None
-    params_file: Path | None = None  # loaded at start if it exists; PREFLIGHT_STORAGE saves
-    link_faults: tuple[LinkFault, ...] = ()  # the scenario's ``link: gcs`` ones
-    seed: int = 0  # the scenario seed: the link faults' decisions
-
 
 class FcGcs:
     """Commander + parameters + GCS server for one FC run."""

@@ -11,13 +11,37 @@ With a scenario, its ``link: gcs`` faults go into the options
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from mavshared.address import format_hostport, parse_hostport
 
+if TYPE_CHECKING:
+    from mavshared.address import Address
+    from mavshared.linkfaults import LinkFault
+
 GCS_DEFAULT = "127.0.0.1:14550"
 OFFBOARD_DEFAULT = "127.0.0.1:14540"
+
+GCS_TARGET: Address = ("127.0.0.1", 14550)
+GCS_BIND: Address = ("127.0.0.1", 18570)  # PX4 SITL's own GCS port
+OFFBOARD_TARGET: Address = ("127.0.0.1", 14540)
+OFFBOARD_BIND: Address = ("127.0.0.1", 14580)  # PX4 SITL's own offboard port
+
+
+@dataclass
+class GcsOptions:
+    """Links and files of the ground-station side (``--gcs``, ``--offboard``, ...)."""
+
+    gcs: Address | None = GCS_TARGET
+    gcs_bind: Address = GCS_BIND
+    offboard: Address | None = OFFBOARD_TARGET
+    offboard_bind: Address = OFFBOARD_BIND
+    signing_key: Path | None = None
+    params_file: Path | None = None  # loaded at start if it exists; PREFLIGHT_STORAGE saves
+    link_faults: tuple[LinkFault, ...] = ()  # the scenario's ``link: gcs`` ones
+    seed: int = 0  # the scenario seed: the link faults' decisions
 
 
 def add_gcs_arguments(p: argparse.ArgumentParser, default_on: bool) -> None:
@@ -82,13 +106,12 @@ def gcs_link_faults(scenario: Any) -> tuple[Any, ...]:
 
 
 def gcs_options_from_args(args: argparse.Namespace, scenario: Any = None) -> Any:
-    """Validated :class:`~fomav.gcs.attach.GcsOptions`, or None when no link is asked for.
+    """Validated :class:`GcsOptions`, or None when no link is asked for.
 
     With a ``scenario`` (:class:`fomav.scenario.schema.Scenario`), its GCS-link
     faults and seed come along.
     """
-    from fomav.gcs.attach import GcsOptions
-    from fomav.link.udp import parse_address
+    from fomav.link.address import parse_address
 
     gcs = parse_address(args.gcs, "--gcs") if args.gcs else None
     off = parse_address(args.offboard, "--offboard") if args.offboard else None

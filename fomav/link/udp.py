@@ -29,32 +29,10 @@ from collections.abc import Callable
 from typing import Any
 
 from fomav.errors import UserError
-from mavshared.address import (
-    DEFAULT_HOST,
-    Address,
-    AddressError,
-    in_use_hint,
-    parse_hostport,
-)
+from mavshared.address import Address, in_use_hint
 from mavshared.codec import AUTOPILOT_COMPID, AUTOPILOT_SYSID, SIM_SYSID, Decoder, Encoder
 
 MAX_DATAGRAM = 65535
-
-
-def parse_address(text: str, option: str, default_host: str = DEFAULT_HOST) -> Address:
-    """``HOST:PORT`` (or ``:PORT`` / ``PORT``, :mod:`mavshared.address`) whose host resolves.
-
-    A bad one is a :class:`UserError` naming ``option`` and the text.
-    """
-    try:
-        host, port = parse_hostport(text, default_host)
-    except AddressError as exc:
-        raise UserError(f"{option} {text!r}: {exc}") from None
-    try:
-        socket.getaddrinfo(host, port, socket.AF_INET, socket.SOCK_DGRAM)
-    except socket.gaierror:
-        raise UserError(f"{option} {text!r}: unknown host {host!r}") from None
-    return host, port
 
 
 def open_udp(bind: Address, option: str = "--bind") -> socket.socket:

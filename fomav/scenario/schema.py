@@ -21,10 +21,8 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from fomav.mission.plan import Item
-from fomav.scenario.mission import parse_mission
 from fomav.scenario.reference import Helix, ReferenceGenerator, TakeoffLand, parse_reference
 from fomav.scenario.validate import (
     Ctx,
@@ -39,6 +37,9 @@ from fomav.scenario.validate import (
     string,
     vec3,
 )
+
+if TYPE_CHECKING:
+    from fomav.mission.plan import Item
 
 AXES = ("x", "y", "z", "phi", "theta", "psi")
 DEFAULT_VEHICLE = "vehicles/paper-quad.yaml"
@@ -374,6 +375,12 @@ def _check_params(ctx: Ctx, kwargs: dict[str, Any]) -> None:
                  skip_user=name not in BUILTIN)
 
 
+def _mission(ctx: Ctx, value: Any, path: KeyPath, _: dict) -> tuple[Item, ...]:
+    from fomav.scenario.mission import parse_mission  # MAVLink's items: only with a mission
+
+    return parse_mission(ctx, value, path)
+
+
 def _text(ctx: Ctx, value: Any, path: KeyPath, _: dict) -> str:
     if not isinstance(value, str):
         raise ctx.error(path, "must be a string")
@@ -395,7 +402,7 @@ SECTIONS: dict[str, SectionParser] = {
     "initial_state": _initial_state,
     "ground": _flag,
     "reference": lambda c, v, p, _: parse_reference(c, v, p),
-    "mission": lambda c, v, p, _: parse_mission(c, v, p),
+    "mission": _mission,
     "controller": _controller,
     "disturbances": _typed_list,
     "criteria": _criteria,

@@ -31,16 +31,16 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
-
-import numpy as np
-import yaml
+from typing import TYPE_CHECKING, Any
 
 from fomav.errors import EXIT_CONTROLLER, UserError
-from fomav.scenario.events import scenario_events
-from fomav.scenario.result import RunResult
-from fomav.scenario.schema import Scenario
 from mavshared.address import DEFAULT_HOST, format_hostport
+
+if TYPE_CHECKING:  # numpy and the results load only to merge the records after a flight:
+    import numpy as np  # `fomav sitl` starts the pair without them
+
+    from fomav.scenario.result import RunResult
+    from fomav.scenario.schema import Scenario
 
 READY_RE = re.compile(r"^sim: ready on (\S+):(\d+)")
 FC_UP = "fc: sim link up"
@@ -203,7 +203,7 @@ def _sim_endpoint(bind: str) -> tuple[str, int]:
     malformed address is a :class:`UserError`; one that cannot be bound is left
     for the sim to report (its own one-line error).
     """
-    from fomav.link.udp import parse_address  # the codec: not needed before the pair starts
+    from fomav.link.address import parse_address
 
     host, port = parse_address(bind, "--sim-bind")
     if port != 0:
@@ -407,6 +407,8 @@ def _gains_file(gains: str | Path | Mapping[str, Any] | None, tmp: Path) -> Path
     if gains is None:
         return None
     if isinstance(gains, Mapping):
+        import yaml
+
         path = tmp / "gains.yaml"
         path.write_text(yaml.safe_dump(dict(gains)))
         return path
@@ -551,6 +553,8 @@ def _join_realtime(k_fc: np.ndarray, k_sim: np.ndarray) -> tuple[np.ndarray, np.
     The FC runs on its own clock with the latest sensor frame, so a step may be
     controlled twice or not at all (link faults, jitter): samples are uneven.
     """
+    import numpy as np
+
     last = len(k_fc) - 1 - np.unique(k_fc[::-1], return_index=True)[1]
     last = np.sort(last)
     sim_of = {int(k): i for i, k in enumerate(k_sim)}
@@ -563,8 +567,12 @@ def _join_realtime(k_fc: np.ndarray, k_sim: np.ndarray) -> tuple[np.ndarray, np.
 def merge_records(sim_path: Path, fc_path: Path, scenario: Scenario, wall: float,
                   truth: bool, ideal_sensors: bool, realtime: bool = False) -> RunResult:
     """One :class:`RunResult` from the sim's truth record and the FC's record."""
+    import numpy as np
+
     from fomav.fc.record import load_record
+    from fomav.scenario.events import scenario_events
     from fomav.scenario.inprocess import LOST_POSITION_ERROR, LOST_TILT
+    from fomav.scenario.result import RunResult
 
     with np.load(sim_path, allow_pickle=False) as z:
         sim_t, state, dist = z["t"], z["state"], z["disturbance"]

@@ -119,22 +119,25 @@ def fly(scenario: Scenario, controller: str, args: argparse.Namespace,
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from fomav.scenario.report import format_table, summarize  # numpy, metrics: not at start-up
-    from fomav.scenario.runs import (
-        controller_folder,
-        default_out_dir,
-        prepare_out_dir,
-        write_comparison,
-        write_run,
-    )
-    from fomav.scenario.simcheck import check_controllers, check_sim_side
+    from mavshared.heap import startup_heap
 
-    scenario = load_scenario(args.file)
-    names = controller_list(args.controller, scenario)
-    _options(args, scenario, names)
-    check_sim_side(scenario)
-    check_controllers(scenario, names, args.gains)
-    root = prepare_out_dir(args.out or default_out_dir(scenario.name))
+    with startup_heap():  # imports and pre-flight checks: no GC passes over them, frozen after
+        from fomav.scenario.report import format_table, summarize  # numpy, metrics: not at start-up
+        from fomav.scenario.runs import (
+            controller_folder,
+            default_out_dir,
+            prepare_out_dir,
+            write_comparison,
+            write_run,
+        )
+        from fomav.scenario.simcheck import check_controllers, check_sim_side
+
+        scenario = load_scenario(args.file)
+        names = controller_list(args.controller, scenario)
+        _options(args, scenario, names)
+        check_sim_side(scenario)
+        check_controllers(scenario, names, args.gains)
+        root = prepare_out_dir(args.out or default_out_dir(scenario.name))
     summaries: dict[str, dict[str, Any]] = {}
     results: dict[str, Any] = {}
     interrupted = False

@@ -123,8 +123,10 @@ def run(args: argparse.Namespace) -> int:
         Pair,
         PairError,
     )
+    from mavshared.heap import startup_heap
 
-    cfg = _config(args)
+    with startup_heap():  # the checks' imports: no GC passes over them, frozen after
+        cfg = _config(args)
     pair = Pair(cfg)
     stop: list[int] = []
 

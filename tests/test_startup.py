@@ -1,0 +1,61 @@
+"""What the SITL pair loads to start: only what the run needs (docs/sitl.md, "Start-up").
+
+The pair's two children run for real with ``PYTHONPROFILEIMPORTTIME=1`` (inherited), so
+each prints every module it imports; the parent of ``fomav sitl`` is checked up to the
+moment it would spawn them.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from fomav.scenario.sitl_runner import Pair, PairConfig
+
+pytestmark = pytest.mark.sitl
+
+ROOT = Path(__file__).resolve().parents[1]
+NOMINAL = ROOT / "scenarios" / "paper-nominal.yaml"
+
+# loaded only for a flight log, a --record file, GCS/offboard links, or figures
+FC_NOT_NEEDED = {"mcap", "zstandard", "lz4", "orjson", "fomav.log.mcapio", "fomav.log.writer",
+                 "fomav.fc.logtopics", "fomav.fc.logpipe", "fomav.fc.flightlog",
+                 "fomav.fc.record", "fomav.gcs.server", "fomav.gcs.link", "scipy",
+                 "matplotlib", "pandas"}
+
+
+def _imported(lines: list[str]) -> set[str]:
+    """Module names in ``-X importtime`` lines (``import time: self | cumulative | name``)."""
+    return {ln.rsplit("|", 1)[1].strip() for ln in lines
+            if ln.startswith("import time:") and "imported package" not in ln}
+
+
+def test_the_pair_without_log_record_or_links_loads_none_of_them(monkeypatch) -> None:
+    monkeypatch.setenv("PYTHONPROFILEIMPORTTIME", "1")
+    with Pair(PairConfig(scenario=NOMINAL, duration=0.1, echo=False)) as pair:
+        assert pair.wait(60)
+    assert pair.fc is not None and pair.sim is not None
+    assert (pair.sim.proc.returncode, pair.fc.proc.returncode) == (0, 0), pair.fc.err_lines[-3:]
+    fc, sim = _imported(pair.fc.err_lines), _imported(pair.sim.err_lines)
+    assert {"fomav.fc.process", "numpy", "pymavlink.dialects.v20.common"} <= fc  # it did run
+    assert fc & FC_NOT_NEEDED == set()
+    assert "sim.server" in sim and sim & {"fomav", "scipy", "matplotlib", "pandas"} == set()
+
+
+def test_fomav_sitl_checks_its_options_without_numpy_or_mavlink() -> None:
+    # everything `fomav sitl` does before it spawns the pair, in a fresh interpreter
+    code = ("import sys\n"
+            "from fomav.cli import build_parser\n"
+            "from fomav.commands.sitl import _config\n"
+            f"args = build_parser('sitl').parse_args(['sitl', '--scenario', {str(NOMINAL)!r},\n"
+            "                                         '--no-log'])\n"
+            "cfg = _config(args)\n"
+            "heavy = {'numpy', 'pymavlink', 'mavshared.codec', 'fomav.gcs.attach',\n"
+            "         'fomav.control.stack', 'fomav.fc.flightlog'}\n"
+            "print('LOADED', sorted(heavy & set(sys.modules)), cfg.sim_extra)\n")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT,
+                       timeout=60)
+    assert "LOADED [] ['--no-ground']" in p.stdout, p.stderr

@@ -40,7 +40,6 @@ from fomav.gcs.cli import GcsOptions
 from fomav.mission.plan import Geo
 from fomav.params.live import LiveGains
 from fomav.params.table import build_store, builtin_trees
-from mavshared.linkfaults import LinkFaultModel
 
 if TYPE_CHECKING:  # the links and their server load only when a link is asked for
     from fomav.gcs.link import MavEndpoint
@@ -78,8 +77,11 @@ class FcGcs:
         opts = opts or GcsOptions(gcs=None, offboard=None)
         if opts.params_file is not None and opts.params_file.exists():
             self.params.load_yaml(opts.params_file, strict=False)  # applied at the first step
-        self.link_faults = (LinkFaultModel(opts.link_faults, opts.seed, "gcs")
-                            if opts.link_faults else None)
+        self.link_faults = None
+        if opts.link_faults:  # the scenario's link: gcs faults (numpy: only for them)
+            from mavshared.linkfaults import LinkFaultModel
+
+            self.link_faults = LinkFaultModel(opts.link_faults, opts.seed, "gcs")
         self.server = self._serve(opts) if opts.gcs is not None or opts.offboard is not None \
             else None
         if self.server is not None:

@@ -93,11 +93,12 @@ def gcs_link_faults(scenario: Any) -> tuple[Any, ...]:
     as expressions such as ``'5/7*pi'``; here they are plain numbers).
     """
     from fomav.errors import UserError
-    from mavshared.linkfaults import parse_link_fault
 
     out = []
     for i, raw in enumerate(scenario.link_faults or ()):
         if isinstance(raw, dict) and raw.get("link") == "gcs":
+            from mavshared.linkfaults import parse_link_fault  # numpy: only for such faults
+
             try:
                 out.append(parse_link_fault(raw, f"{scenario.source}: link_faults[{i}]"))
             except ValueError as exc:

@@ -303,20 +303,21 @@ class Pair:
     def start(self) -> None:
         """Start both at once, wait until the sim is ready and the FC sees it.
 
-        Both processes start together (their imports and set-up, ~0.3 s each, overlap):
-        the sim's port is fixed beforehand (a free one when the bind port is 0), and
-        the FC greets it every few ms until it answers. Raises :class:`UserError`
-        (a child's own one-line message when it exits with 2, e.g. an address in
-        use) or :class:`PairError` on a timeout; in every case nothing is left running.
+        Both processes start together, the FC first (their imports and set-up overlap;
+        the FC's are the longer): the sim's port is fixed beforehand (a free one when
+        the bind port is 0), and the FC greets it every 20 ms until it answers. Raises
+        :class:`UserError` (a child's own one-line message when it exits with 2, e.g. an
+        address in use) or :class:`PairError` on a timeout; in every case nothing is
+        left running.
         """
         c = self.cfg
         sim_cpu, fc_cpu = self._placement()
         deadline = time.monotonic() + c.start_timeout
         host, port = _sim_endpoint(c.sim_bind)
-        try:
-            self.sim = Child("sim", self.sim_argv(format_hostport(host, port)), 0, c.echo,
-                             sim_cpu, hide=() if c.verbose else (SIM_STATS,))
-            self.fc = Child("fc", self.fc_argv((host, port)), self.sim.proc.pid, c.echo, fc_cpu)
+        try:  # the FC first: its start-up is the longer (it greets the sim until it answers)
+            self.fc = Child("fc", self.fc_argv((host, port)), 0, c.echo, fc_cpu)
+            self.sim = Child("sim", self.sim_argv(format_hostport(host, port)), self.fc.proc.pid,
+                             c.echo, sim_cpu, hide=() if c.verbose else (SIM_STATS,))
             m = self.sim.wait_line(READY_RE, deadline)
             if not isinstance(m, re.Match):
                 self._startup_failed(self.sim, "the simulator did not report ready")
@@ -373,9 +374,9 @@ class Pair:
                 ch.proc.wait(max(0.0, end - time.monotonic()))
             except subprocess.TimeoutExpired:
                 pass
-        if self.sim is not None:
+        if self.fc is not None:  # the group's leader
             try:
-                os.killpg(self.sim.proc.pid, signal.SIGKILL)
+                os.killpg(self.fc.proc.pid, signal.SIGKILL)
             except (ProcessLookupError, PermissionError):
                 pass
         for ch in self.children():

@@ -109,10 +109,7 @@ with Pair(PairConfig(scenario=Path("scenarios/paper-nominal.yaml"), duration=0.5
 
 
 def startup(root: Path) -> float:
-    """Spawn to both processes ready (the sim bound, the FC's link up), one pair.
-
-    (Until this was fixed the measure started a second pair inside the first's ``with``,
-    which also starts it: two start-ups, the second beside the first one's flight.)"""
+    """Spawn to both processes ready (the sim bound, the FC's link up), one pair."""
     out = subprocess.run([sys.executable, "-c", _STARTUP], cwd=root, env=_env(root),
                          capture_output=True, text=True, timeout=120)
     if out.returncode != 0:

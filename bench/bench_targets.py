@@ -103,14 +103,13 @@ from pathlib import Path
 from fomav.scenario.sitl_runner import Pair, PairConfig
 t0 = time.perf_counter()
 with Pair(PairConfig(scenario=Path("scenarios/paper-nominal.yaml"), duration=0.5,
-                     echo=False)) as pair:
-    pair.start()
+                     echo=False)):  # entering starts the pair
     print(time.perf_counter() - t0)
 """
 
 
 def startup(root: Path) -> float:
-    """Spawn to both processes ready (the sim bound, the FC's link up)."""
+    """Spawn to both processes ready (the sim bound, the FC's link up), one pair."""
     out = subprocess.run([sys.executable, "-c", _STARTUP], cwd=root, env=_env(root),
                          capture_output=True, text=True, timeout=120)
     if out.returncode != 0:

@@ -29,42 +29,21 @@ from __future__ import annotations
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
-from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from pymavlink.dialects.v20 import common as mav
 
 from fomav.commander.commander import Commander
 from fomav.control import controller_class, resolve_gains
 from fomav.control.base import Command, Reference, VehicleState, controller_hooks, gains_schema
-from fomav.gcs.link import MavEndpoint, load_key
-from fomav.gcs.server import GcsServer
-from fomav.link.udp import Address
+from fomav.gcs.cli import GcsOptions
 from fomav.mission.plan import Geo
 from fomav.params.live import LiveGains
 from fomav.params.table import build_store, builtin_trees
-from mavshared.linkfaults import LinkFault, LinkFaultModel
 
-GCS_TARGET: Address = ("127.0.0.1", 14550)
-GCS_BIND: Address = ("127.0.0.1", 18570)  # PX4 SITL's own GCS port
-OFFBOARD_TARGET: Address = ("127.0.0.1", 14540)
-OFFBOARD_BIND: Address = ("127.0.0.1", 14580)  # PX4 SITL's own offboard port
-
-
-@dataclass
-class GcsOptions:
-    """Links and files of the ground-station side (``--gcs``, ``--offboard``, ...)."""
-
-    gcs: Address | None = GCS_TARGET
-    gcs_bind: Address = GCS_BIND
-    offboard: Address | None = OFFBOARD_TARGET
-    offboard_bind: Address = OFFBOARD_BIND
-    signing_key: Path | None = None
-    params_file: Path | None = None  # loaded at start if it exists; PREFLIGHT_STORAGE saves
-    link_faults: tuple[LinkFault, ...] = ()  # the scenario's ``link: gcs`` ones
-    seed: int = 0  # the scenario seed: the link faults' decisions
-
+if TYPE_CHECKING:  # the links and their server load only when a link is asked for
+    from fomav.gcs.link import MavEndpoint
+    from fomav.gcs.server import GcsServer
 
 class FcGcs:
     """Commander + parameters + GCS server for one FC run."""
@@ -98,10 +77,24 @@ class FcGcs:
         opts = opts or GcsOptions(gcs=None, offboard=None)
         if opts.params_file is not None and opts.params_file.exists():
             self.params.load_yaml(opts.params_file, strict=False)  # applied at the first step
+        self.link_faults = None
+        if opts.link_faults:  # the scenario's link: gcs faults (numpy: only for them)
+            from mavshared.linkfaults import LinkFaultModel
+
+            self.link_faults = LinkFaultModel(opts.link_faults, opts.seed, "gcs")
+        self.server = self._serve(opts) if opts.gcs is not None or opts.offboard is not None \
+            else None
+        if self.server is not None:
+            self.server.on_event = self._event
+        self.t = 0.0
+
+    def _serve(self, opts: GcsOptions) -> GcsServer:
+        """The server of the links asked for (imported only then: the pair's FC has none)."""
+        from fomav.gcs.link import MavEndpoint, load_key
+        from fomav.gcs.server import GcsServer
+
         key = load_key(opts.signing_key) if opts.signing_key is not None else None
         links = []
-        self.link_faults = (LinkFaultModel(opts.link_faults, opts.seed, "gcs")
-                            if opts.link_faults else None)
         if opts.gcs is not None:
             links.append(MavEndpoint("gcs", opts.gcs_bind, opts.gcs, key, 0,
                                      self.link_faults, lambda: self.t))
@@ -112,11 +105,8 @@ class FcGcs:
                 for ln in links:
                     ln.close()
                 raise
-        self.server = GcsServer(links, self.commander, self.params, self.geo,
-                                airframe.thrust_max, opts.params_file) if links else None
-        if self.server is not None:
-            self.server.on_event = self._event
-        self.t = 0.0
+        return GcsServer(links, self.commander, self.params, self.geo,
+                         self.airframe.thrust_max, opts.params_file)
 
     @property
     def links(self) -> list[MavEndpoint]:

@@ -31,16 +31,16 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
-
-import numpy as np
-import yaml
+from typing import TYPE_CHECKING, Any
 
 from fomav.errors import EXIT_CONTROLLER, UserError
-from fomav.scenario.events import scenario_events
-from fomav.scenario.result import RunResult
-from fomav.scenario.schema import Scenario
 from mavshared.address import DEFAULT_HOST, format_hostport
+
+if TYPE_CHECKING:  # numpy and the results load only to merge the records after a flight:
+    import numpy as np  # `fomav sitl` starts the pair without them
+
+    from fomav.scenario.result import RunResult
+    from fomav.scenario.schema import Scenario
 
 READY_RE = re.compile(r"^sim: ready on (\S+):(\d+)")
 FC_UP = "fc: sim link up"
@@ -203,7 +203,7 @@ def _sim_endpoint(bind: str) -> tuple[str, int]:
     malformed address is a :class:`UserError`; one that cannot be bound is left
     for the sim to report (its own one-line error).
     """
-    from fomav.link.udp import parse_address  # the codec: not needed before the pair starts
+    from fomav.link.address import parse_address
 
     host, port = parse_address(bind, "--sim-bind")
     if port != 0:
@@ -305,20 +305,21 @@ class Pair:
     def start(self) -> None:
         """Start both at once, wait until the sim is ready and the FC sees it.
 
-        Both processes start together (their imports and set-up, ~0.3 s each, overlap):
-        the sim's port is fixed beforehand (a free one when the bind port is 0), and
-        the FC greets it every few ms until it answers. Raises :class:`UserError`
-        (a child's own one-line message when it exits with 2, e.g. an address in
-        use) or :class:`PairError` on a timeout; in every case nothing is left running.
+        Both processes start together, the FC first (their imports and set-up overlap;
+        the FC's are the longer): the sim's port is fixed beforehand (a free one when
+        the bind port is 0), and the FC greets it every 20 ms until it answers. Raises
+        :class:`UserError` (a child's own one-line message when it exits with 2, e.g. an
+        address in use) or :class:`PairError` on a timeout; in every case nothing is
+        left running.
         """
         c = self.cfg
         sim_cpu, fc_cpu = self._placement()
         deadline = time.monotonic() + c.start_timeout
         host, port = _sim_endpoint(c.sim_bind)
-        try:
-            self.sim = Child("sim", self.sim_argv(format_hostport(host, port)), 0, c.echo,
-                             sim_cpu, hide=() if c.verbose else (SIM_STATS,))
-            self.fc = Child("fc", self.fc_argv((host, port)), self.sim.proc.pid, c.echo, fc_cpu)
+        try:  # the FC first: its start-up is the longer (it greets the sim until it answers)
+            self.fc = Child("fc", self.fc_argv((host, port)), 0, c.echo, fc_cpu)
+            self.sim = Child("sim", self.sim_argv(format_hostport(host, port)), self.fc.proc.pid,
+                             c.echo, sim_cpu, hide=() if c.verbose else (SIM_STATS,))
             m = self.sim.wait_line(READY_RE, deadline)
             if not isinstance(m, re.Match):
                 self._startup_failed(self.sim, "the simulator did not report ready")
@@ -377,9 +378,9 @@ class Pair:
                 ch.proc.wait(max(0.0, end - time.monotonic()))
             except subprocess.TimeoutExpired:
                 pass
-        if self.sim is not None:
+        if self.fc is not None:  # the group's leader
             try:
-                os.killpg(self.sim.proc.pid, signal.SIGKILL)
+                os.killpg(self.fc.proc.pid, signal.SIGKILL)
             except (ProcessLookupError, PermissionError):
                 pass
         for ch in self.children():
@@ -424,6 +425,8 @@ def _gains_file(gains: str | Path | Mapping[str, Any] | None, tmp: Path) -> Path
     if gains is None:
         return None
     if isinstance(gains, Mapping):
+        import yaml
+
         path = tmp / "gains.yaml"
         path.write_text(yaml.safe_dump(dict(gains)))
         return path
@@ -575,6 +578,8 @@ def _join_realtime(k_fc: np.ndarray, k_sim: np.ndarray) -> tuple[np.ndarray, np.
     The FC runs on its own clock with the latest sensor frame, so a step may be
     controlled twice or not at all (link faults, jitter): samples are uneven.
     """
+    import numpy as np
+
     last = len(k_fc) - 1 - np.unique(k_fc[::-1], return_index=True)[1]
     last = np.sort(last)
     sim_of = {int(k): i for i, k in enumerate(k_sim)}
@@ -587,8 +592,12 @@ def _join_realtime(k_fc: np.ndarray, k_sim: np.ndarray) -> tuple[np.ndarray, np.
 def merge_records(sim_path: Path, fc_path: Path, scenario: Scenario, wall: float,
                   truth: bool, ideal_sensors: bool, realtime: bool = False) -> RunResult:
     """One :class:`RunResult` from the sim's truth record and the FC's record."""
+    import numpy as np
+
     from fomav.fc.record import load_record
+    from fomav.scenario.events import scenario_events
     from fomav.scenario.inprocess import LOST_POSITION_ERROR, LOST_TILT
+    from fomav.scenario.result import RunResult
 
     with np.load(sim_path, allow_pickle=False) as z:
         sim_t, state, dist = z["t"], z["state"], z["disturbance"]

@@ -45,6 +45,25 @@ def test_the_pair_without_log_record_or_links_loads_none_of_them(monkeypatch) ->
     assert "sim.server" in sim and sim & {"fomav", "scipy", "matplotlib", "pandas"} == set()
 
 
+def test_a_lockstep_fc_with_its_log_leaves_the_writers_side_to_the_writer(tmp_path,
+                                                                         monkeypatch) -> None:
+    """The FC packs records and forks the writer; building topics and the MCAP file is
+    the writer's (imported there, after the flight), so the FC loads none of it."""
+    monkeypatch.setenv("PYTHONPROFILEIMPORTTIME", "1")
+    log = tmp_path / "f.mcap"
+    with Pair(PairConfig(scenario=NOMINAL, duration=0.1, echo=False, log=log)) as pair:
+        assert pair.wait(60)
+    assert pair.fc is not None and pair.fc.proc.returncode == 0, pair.fc.err_lines[-3:]
+    fc = _imported(pair.fc.err_lines)
+    assert {"fomav.fc.flightlog", "fomav.fc.logpipe", "fomav.fc.logspool"} <= fc
+    writer_side = {"mcap", "zstandard", "lz4", "fomav.log.mcapio", "fomav.log.writer",
+                   "fomav.fc.logtopics"}
+    assert fc & writer_side == set()
+    from fomav.log.tools import info
+
+    assert info(log)["complete"]  # and the writer built the file
+
+
 def test_fomav_sitl_checks_its_options_without_numpy_or_mavlink() -> None:
     # everything `fomav sitl` does before it spawns the pair, in a fresh interpreter
     code = ("import sys\n"

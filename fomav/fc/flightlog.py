@@ -45,7 +45,7 @@ from fomav.errors import UserError
 from fomav.fc import logrecords as R
 from fomav.fc.logmeta import command_line, default_log_path, summary_metadata
 from fomav.fc.logpipe import Sink, open_sink
-from fomav.fc.logtopics import WriterSpec
+from fomav.fc.logspec import WriterSpec
 
 if TYPE_CHECKING:
     from fomav.control.base import Command, Reference, VehicleState

@@ -24,12 +24,15 @@ import signal
 import sys
 import time
 import traceback
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 from fomav.errors import UserError
 from fomav.fc import logspool
-from fomav.fc.logtopics import LogRecorder, WriterSpec
+from fomav.fc.logspec import WriterSpec
 from mavshared.rtsched import background_priority
+
+if TYPE_CHECKING:
+    from fomav.fc.logtopics import LogRecorder
 
 BACKLOG_WAIT = 256 * 1024  # bytes held in the FC while the writer lags; beyond: wait for it
 CLOSE_TIMEOUT = 60.0  # s the FC waits for the writer to finish the file
@@ -62,6 +65,8 @@ def open_sink(spec: WriterSpec, process: bool = True) -> Sink:
     the sink's ``live_port`` is the port it listens on."""
     if process and hasattr(os, "fork"):
         return PipeSink(spec)
+    from fomav.fc.logtopics import LogRecorder
+
     return DirectSink(LogRecorder.from_spec(spec))
 
 
@@ -268,6 +273,8 @@ def writer_main(rfd: int, spec: WriterSpec, status_fd: int = -1, lock_fd: int = 
             _spool_then_build(rfd, spec)
             return
         try:
+            from fomav.fc.logtopics import LogRecorder  # the writer's side: after the fork
+
             rec = LogRecorder.from_spec(spec)
         except UserError as exc:
             if status_fd < 0:
@@ -335,6 +342,8 @@ def _spool_then_build(rfd: int, spec: WriterSpec) -> None:
         logspool.build(spool)
         spool.unlink()
         return
+    from fomav.fc.logtopics import LogRecorder
+
     rec = LogRecorder.from_spec(spec)
     rest = logspool.build(spool, recorder=rec)
     spool.unlink()  # its records are in the file's closed chunks now

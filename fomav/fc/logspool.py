@@ -9,7 +9,7 @@ from its pipe to ``LOG.records`` beside the log; when the pipe closes it
 builds the MCAP file from them with the same :class:`~fomav.fc.logtopics.LogRecorder`
 that builds it live (real time, the live view), and removes the spool.
 
-The spool is a header (:data:`MAGIC`, the :class:`~fomav.fc.logtopics.WriterSpec`
+The spool is a header (:data:`MAGIC`, the :class:`~fomav.fc.logspec.WriterSpec`
 as JSON) and the record stream as it came over the pipe: what the page cache
 holds survives a ``kill -9`` of the FC and the writer, and ``fomav log recover
 LOG.records OUT`` builds the log from it (every complete record; a record cut
@@ -22,12 +22,16 @@ import os
 import struct
 from dataclasses import asdict
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import orjson
 
 from fomav.errors import UserError
-from fomav.fc.logtopics import LogRecorder, WriterSpec
+from fomav.fc.logspec import WriterSpec
 from fomav.log.topics import SPOOL_SUFFIX as SUFFIX
+
+if TYPE_CHECKING:
+    from fomav.fc.logtopics import LogRecorder
 
 MAGIC = b"FOMAV-RECORDS 1\n"
 LIMIT = 512 * 1024 * 1024  # spool bytes at most (~5 min of sim at 500 Hz): then built as it goes
@@ -68,6 +72,8 @@ def build(spool: str | os.PathLike[str], out: str | os.PathLike[str] | None = No
     """Build the log of ``spool`` at ``out`` (default: the path it was spooled for), or
     feed it into ``recorder`` (left open); returns what follows the last complete record
     (a record the pipe or a kill cut)."""
+    from fomav.fc.logtopics import LogRecorder  # the writer's side, imported to build
+
     with open(spool, "rb") as f:
         spec = read_spec(f, os.fspath(spool))
         if out is not None:

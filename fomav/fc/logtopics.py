@@ -10,13 +10,13 @@ Topics and rates: ``docs/log.md``.
 from __future__ import annotations
 
 import struct
-from dataclasses import dataclass, field
 from typing import Any
 
 import orjson
 
 from fomav.control.base import Reference, VehicleState
 from fomav.fc import logrecords as R
+from fomav.fc.logspec import WriterSpec
 from fomav.fc.sources import Home, truth_pose
 from fomav.log import FlightLog
 from fomav.log import topics as T
@@ -27,21 +27,6 @@ from mavshared.codec import MSG_HIL_GPS, MSG_HIL_STATE_QUATERNION, MSG_ODOMETRY,
 MISS_EVENT_PERIOD_NS = 1_000_000_000  # at most one deadline-miss event per sim second
 _NAN = float("nan")
 _SAT_EPS = 1e-9
-
-
-@dataclass
-class WriterSpec:
-    """Everything the writer needs to open the file (picklable: it crosses the fork)."""
-
-    path: str | None  # None: no file (the live view only)
-    metadata: dict[str, dict[str, Any]]
-    command_line: list[str]
-    home: tuple[float, float, float]  # lat, lon, alt of the paper's world origin
-    nominal: float | None  # real time: the nominal period (s); lockstep: None
-    writer: dict[str, Any] = field(default_factory=dict)  # FlightLog options
-    live: tuple[str, int] | None = None  # the live view's address (--foxglove), or None
-    spool: bool = False  # lockstep: spool the records, build the log after the flight
-    detach: bool = False  # the FC does not wait for the file (``fomav fc --log-detach``)
 
 
 def split_frames(data: bytes) -> list[bytes]:

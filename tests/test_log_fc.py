@@ -28,10 +28,12 @@ from mcap.reader import make_reader
 from pymavlink.dialects.v20 import common as mav
 
 from fomav.errors import UserError
-from fomav.fc.logspool import spool_path, spooled_until
+from fomav.fc.logrecords import HDR
+from fomav.fc.logspool import read_spec
 from fomav.log import open_log
 from fomav.log.schemas import FOMAV_SCHEMAS, foxglove_schema
 from fomav.log.tools import info
+from fomav.log.topics import spool_path
 from fomav.scenario.sitl_runner import Pair, PairConfig
 
 pytestmark = pytest.mark.sitl
@@ -198,11 +200,26 @@ def test_replay_of_the_sim_link_to_a_listener(flight) -> None:
 FLOWN = re.compile(r"^fc: progress t=(1\.[5-9]|[2-9]\.|[1-9][0-9]+\.)")
 
 
+def _spooled_until(spool: Path) -> int | None:
+    """The log time (ns) of the last complete record of ``spool``, None if none."""
+    last = None
+    with open(spool, "rb") as f:
+        read_spec(f, os.fspath(spool))
+        while True:
+            head = f.read(HDR.size)
+            if len(head) < HDR.size:
+                return last
+            _, length, t_ns = HDR.unpack(head)
+            if len(f.read(length)) < length:
+                return last
+            last = t_ns
+
+
 def _logged_s(log: Path) -> float:
     """How far the lockstep flight's records spooled beside the log reach (s of sim time;
     0 before the first)."""
     try:
-        t_ns = spooled_until(spool_path(log))
+        t_ns = _spooled_until(spool_path(log))
     except Exception:  # noqa: BLE001 - not there yet, or its header still being written
         return 0.0
     return 0.0 if t_ns is None else t_ns * 1e-9

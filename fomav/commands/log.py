@@ -97,11 +97,11 @@ def _recover(args: argparse.Namespace) -> int:
 def _spool_of(path: Path) -> Path | None:
     """The records spool to build from: ``path`` itself (``LOG.records``), or the spool of
     a log its writer never built (an empty ``LOG`` beside ``LOG.records``)."""
-    from fomav.log.topics import SPOOL_SUFFIX
+    from fomav.log.topics import SPOOL_SUFFIX, spool_path
 
     if path.name.endswith(SPOOL_SUFFIX) and path.is_file():
         return path
-    spool = Path(f"{path}{SPOOL_SUFFIX}")
+    spool = spool_path(path)
     if spool.is_file() and path.is_file() and path.stat().st_size == 0:
         return spool
     return None
@@ -110,13 +110,9 @@ def _spool_of(path: Path) -> Path | None:
 def _build_from_spool(spool: Path, out: Path) -> int:
     """``fomav log recover`` of a lockstep flight whose log was never built."""
     from fomav.fc.logspool import build
-    from fomav.log.tools import info
+    from fomav.log.tools import check_new_output, info
 
-    if out.resolve() in (spool.resolve(), spool.with_suffix("").resolve()):
-        raise UserError(f"{out}: recover writes a new file; give an output path other than "
-                        "the input")
-    if not out.parent.is_dir():
-        raise UserError(f"{out}: folder {out.parent} does not exist")
+    check_new_output(out, spool, spool.with_suffix(""))
     try:
         cut = build(spool, out)
     except OSError as exc:

@@ -302,13 +302,7 @@ def writer_main(rfd: int, spec: WriterSpec, status_fd: int = -1, lock_fd: int = 
 def _feed_until_closed(rfd: int, rec: LogRecorder, buf: bytes = b"") -> None:
     """Records from ``rfd`` into ``rec`` as they come (``buf``: a cut record before them);
     the file is finished when the pipe closes."""
-    pending = bytearray(buf)
-    while True:
-        chunk = os.read(rfd, PIPE_SIZE)
-        if not chunk:
-            break
-        pending += chunk
-        del pending[:rec.feed(pending)]
+    logspool.feed(lambda: os.read(rfd, PIPE_SIZE), rec, buf)
     _after_flight()
     rec.close()
 

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import os
 import struct
+from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -28,7 +29,7 @@ import orjson
 
 from fomav.errors import UserError
 from fomav.fc.logspec import WriterSpec
-from fomav.log.topics import SPOOL_SUFFIX as SUFFIX
+from fomav.log.topics import spool_path
 
 if TYPE_CHECKING:
     from fomav.fc.logtopics import LogRecorder
@@ -37,11 +38,6 @@ MAGIC = b"FOMAV-RECORDS 1\n"
 LIMIT = 512 * 1024 * 1024  # spool bytes at most (~5 min of sim at 500 Hz): then built as it goes
 _LEN = struct.Struct("<I")
 READ_SIZE = 1 << 20
-
-
-def spool_path(log: str | os.PathLike[str]) -> Path:
-    """Where the records of the log at ``log`` are spooled."""
-    return Path(os.fspath(log) + SUFFIX)
 
 
 def open_spool(spec: WriterSpec) -> int:
@@ -79,16 +75,22 @@ def build(spool: str | os.PathLike[str], out: str | os.PathLike[str] | None = No
         if out is not None:
             spec.path = os.fspath(out)
         rec = recorder if recorder is not None else LogRecorder.from_spec(spec)
-        buf = bytearray()
-        while True:
-            chunk = f.read(READ_SIZE)
-            if not chunk:
-                break
-            buf += chunk
-            del buf[:rec.feed(buf)]
+        rest = feed(lambda: f.read(READ_SIZE), rec)
     if recorder is None:
         rec.close()
-    return bytes(buf)
+    return rest
+
+
+def feed(read: Callable[[], bytes], rec: LogRecorder, pending: bytes = b"") -> bytes:
+    """Every record ``read()`` gives, until it gives nothing, into ``rec`` (``pending``:
+    a cut record before them); returns what follows the last complete record."""
+    buf = bytearray(pending)
+    while True:
+        chunk = read()
+        if not chunk:
+            return bytes(buf)
+        buf += chunk
+        del buf[:rec.feed(buf)]
 
 
 def error_path(log: str | os.PathLike[str]) -> Path:
@@ -108,12 +110,15 @@ def lock(path: str) -> int:
 
 def wait_built(log: str | os.PathLike[str], timeout: float = 120.0) -> str | None:
     """Wait until the writer of ``log`` is done (its lock is released; a writer killed
-    releases it too). None if it finished the file, else one line saying what is left."""
+    releases it too). None if it finished the file (or there is no file: no log was
+    begun), else one line saying what is left."""
     import fcntl
     import time
 
     try:
         fd = os.open(log, os.O_RDONLY)
+    except FileNotFoundError:
+        return None
     except OSError as exc:
         return f"{log}: {exc.strerror or exc}"
     try:
@@ -136,19 +141,3 @@ def wait_built(log: str | os.PathLike[str], timeout: float = 120.0) -> str | Non
     return (f"{log}: not built ({why}); the flight's records are in {spool}: "
             f"`fomav log recover {spool} OUT.mcap` builds the log from them")
 
-
-def spooled_until(spool: str | os.PathLike[str]) -> int | None:
-    """The log time (ns) of the last complete record of ``spool``, None if none."""
-    from fomav.fc.logrecords import HDR
-
-    last = None
-    with open(spool, "rb") as f:
-        read_spec(f, os.fspath(spool))
-        while True:
-            head = f.read(HDR.size)
-            if len(head) < HDR.size:
-                return last
-            _, length, t_ns = HDR.unpack(head)
-            if len(f.read(length)) < length:
-                return last
-            last = t_ns

@@ -90,7 +90,7 @@ def _check_file(path: Path) -> None:
     if path.is_dir():
         raise UserError(f"{path}: is a directory; expected an MCAP log file")
     if path.stat().st_size == 0:
-        spool = Path(f"{path}{T.SPOOL_SUFFIX}")
+        spool = T.spool_path(path)
         if spool.exists():
             raise UserError(f"{path}: not built yet, or its writer was stopped; the flight's "
                             f"records are in {spool}: `fomav log recover {path} OUT.mcap` "

@@ -228,15 +228,21 @@ def _write_jsonl(path: Path, topic: str, rows: list[tuple[int, Any]]) -> Path:
 
 # --- recover -----------------------------------------------------------------------------
 
-def recover(src: str | os.PathLike[str], dst: str | os.PathLike[str]) -> dict[str, Any]:
-    """Copy every readable record of ``src`` into a clean, indexed MCAP ``dst``."""
-    if Path(dst).resolve() == Path(src).resolve():
+def check_new_output(dst: str | os.PathLike[str], *inputs: str | os.PathLike[str]) -> None:
+    """``dst`` may be written by recover: not one of its ``inputs``, in a folder that exists
+    (else a UserError)."""
+    if Path(dst).resolve() in {Path(p).resolve() for p in inputs}:
         raise UserError(f"{dst}: recover writes a new file; give an output path other than "
                         "the input")
-    log = open_log(src)
     out_dir = Path(dst).parent
     if not out_dir.is_dir():
         raise UserError(f"{dst}: folder {out_dir} does not exist")
+
+
+def recover(src: str | os.PathLike[str], dst: str | os.PathLike[str]) -> dict[str, Any]:
+    """Copy every readable record of ``src`` into a clean, indexed MCAP ``dst``."""
+    check_new_output(dst, src)
+    log = open_log(src)
     w = McapWriter(dst, library=log.library, background=False)
     schema_map: dict[int, int] = {}
     channel_map: dict[int, int] = {}

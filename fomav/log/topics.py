@@ -5,6 +5,9 @@ Documented for users in ``docs/log.md``.
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
 LINKS = ("sim", "gcs", "offboard")
 DIRECTIONS = ("in", "out")
 
@@ -40,3 +43,9 @@ def mavlink_topic(link: str, direction: str, msgname: str) -> str:
 def raw_topic(link: str, direction: str) -> str:
     """Raw frames of one link and direction: ``/mavlink/{link}/{in|out}/raw``."""
     return f"/mavlink/{link}/{direction}/raw"
+
+
+def spool_path(log: str | os.PathLike[str]) -> Path:
+    """Where a lockstep flight's records wait for the log at ``log`` to be built
+    (``LOG.records``; :mod:`fomav.fc.logspool`)."""
+    return Path(os.fspath(log) + SPOOL_SUFFIX)

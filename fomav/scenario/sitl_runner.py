@@ -397,7 +397,7 @@ class Pair:
     def wait_log(self, timeout: float = 120.0) -> str | None:
         """Wait until the flight log is finished (its writer outlives the FC); None when
         it is (or there is none), else one line on what is left."""
-        if self.cfg.log is None or not self.cfg.log.exists():
+        if self.cfg.log is None:
             return None
         from fomav.fc.logspool import wait_built
 

@@ -213,13 +213,18 @@ def report_markdown(doc: dict[str, Any], figures: Sequence[Path], out: Path) -> 
     return "\n".join(lines) + "\n"
 
 
+def _events_heading(m: Mapping[str, Any]) -> list[str]:
+    """The section's title and what its windows are (a run's report, a comparison)."""
+    return ["## After each event", "",
+            f"Each window runs from the event to the next one (or the end); recovery: back "
+            f"within the {m['settling_band']:g} m band for the rest of the window.", ""]
+
+
 def _events_table(m: dict[str, Any]) -> list[str]:
     """After each event, to the next: peak error and when, recovery time, RMS (markdown)."""
     if not m.get("events"):
         return []
-    lines = ["## After each event", "",
-             f"Each window runs from the event to the next one (or the end); recovery: back "
-             f"within the {m['settling_band']:g} m band for the rest of the window.", "",
+    lines = [*_events_heading(m),
              _row("t [s]", "event", "until [s]", "peak error [m]", "peak at [s]",
                   "recovery [s]", "RMS error [m]"),
              "| --- " * 7 + "|"]
@@ -312,10 +317,7 @@ def _compare_events(summaries: Mapping[str, dict[str, Any]], names: list[str]) -
     runs = [summaries[n]["metrics"].get("events") or [] for n in names]
     if not runs[0] or any(len(r) != len(runs[0]) for r in runs):
         return []
-    m = summaries[names[0]]["metrics"]
-    lines = ["## After each event", "",
-             f"Each window runs from the event to the next one (or the end); recovery: back "
-             f"within the {m['settling_band']:g} m band for the rest of the window.", ""]
+    lines = _events_heading(summaries[names[0]]["metrics"])
     for i, ev in enumerate(runs[0]):
         lines += [f"### t = {_fmt(ev['t'])} s: {ev['label']} (to {_fmt(ev['until'])} s)", "",
                   _row("", *names), "| --- |" + " --- |" * len(names)]

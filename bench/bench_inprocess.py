@@ -102,7 +102,11 @@ ROUNDS = 3  # baseline and working tree alternate, best of the rounds
 
 
 def _export(rev: str, into: Path) -> Path:
-    """The tree of git revision ``rev`` unpacked under ``into``."""
+    """The tree of git revision ``rev`` unpacked under ``into``, its compiled core built.
+
+    A revision with a compiled core (``mavshared/compiled.py``) is built in place, as
+    ``make core`` does, so that it is measured as its users run it, not as plain Python.
+    """
     tar = subprocess.run(["git", "-C", str(ROOT), "archive", "--format=tar", rev],
                          check=True, capture_output=True).stdout
     with tarfile.open(fileobj=io.BytesIO(tar)) as t:
@@ -110,6 +114,11 @@ def _export(rev: str, into: Path) -> Path:
             t.extractall(into, filter="data")
         else:
             t.extractall(into)
+    if (into / "mavshared" / "compiled.py").exists():
+        print(f"building the compiled core of {rev} ...", file=sys.stderr, flush=True)
+        subprocess.run([sys.executable, "setup.py", "-q", "build_ext", "--inplace"], cwd=into,
+                       env=dict(os.environ, PYTHONWARNINGS="ignore"), check=True,
+                       capture_output=True)
     return into
 
 

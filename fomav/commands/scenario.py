@@ -177,12 +177,14 @@ def cmd_run(args: argparse.Namespace) -> int:
 def finish_logs(results: Iterable[Any]) -> bool:
     """Wait for the flight logs of ``results`` (built by their writers while the figures
     were drawn); one line for each that could not be finished. True if any."""
-    from fomav.fc.logspool import wait_built
-
     failed = False
     for result in results:
         log = result.meta.get("log")
-        why = wait_built(log) if log else None
+        if not log:  # in process, or --no-log: nothing to wait for (nor its modules to load)
+            continue
+        from fomav.fc.logspool import wait_built
+
+        why = wait_built(log)
         if why is not None:
             print(f"fomav: {why}", file=sys.stderr)
             failed = True

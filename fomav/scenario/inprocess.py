@@ -110,6 +110,8 @@ def run_in_process(scenario: Scenario, controller: str | None = None,
     diverged_at = None
     wall0 = time.perf_counter()
     apply = dist.apply  # the simulator's own per-step hook: wind, payload, motors, D
+    calm: cython.bint = len(dist) == 0  # nothing to apply (sim.server skips it alike)
+    still = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     step = quad.step
     update = stack.update
     sample = reference.sample
@@ -139,10 +141,10 @@ def run_in_process(scenario: Scenario, controller: str | None = None,
             aw = body_to_world(euler_to_matrix(s[6], s[7], s[8]), fb)
             state = VehicleState(t, pos, vel, (aw[0], aw[1], aw[2] - g), euler, euler_rate)
             motors, cmd = update(state, ref)
-            d0 = apply(quad, t)
+            d0 = still if calm else apply(quad, t)
             step(dt_phys, motors, d0)
             for j in range(1, n_sub):
-                step(dt_phys, motors, apply(quad, t + j * dt_phys))
+                step(dt_phys, motors, still if calm else apply(quad, t + j * dt_phys))
             record(t, pos, vel, euler, euler_rate, ref, cmd.attitude_target, cmd.thrust,
                    cmd.torque, motors, d0, cmd.internals)
             if bar is not None and (k + 1) % every == 0:

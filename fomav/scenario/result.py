@@ -74,6 +74,9 @@ class RunRecorder:
     internal_names = cython.declare(object, visibility="public")  # list[str] or None
     _data: object  # array('d'): ROW_LAYOUT columns, row after row (capacity _cap rows)
     _internal: object  # array('d'): internal_names columns, row after row
+    # Views of the two buffers, taken again by _grow only (one per row cost ~7k instructions)
+    _data_view: cython.double[::1]
+    _internal_view: cython.double[::1]
     _rows: cython.Py_ssize_t  # complete rows
     _cap: cython.Py_ssize_t
     _iw: cython.Py_ssize_t  # len(internal_names)
@@ -115,7 +118,7 @@ class RunRecorder:
         n: cython.Py_ssize_t = self._rows
         if n == self._cap:
             self._grow()
-        data: cython.double[::1] = self._data
+        data: cython.double[::1] = self._data_view
         k: cython.Py_ssize_t = n * _WIDTH  # in ROW_LAYOUT's order
         data[k] = t
         k = _put(data, k + 1, pos)
@@ -131,7 +134,7 @@ class RunRecorder:
         k = _put(data, k, motor_cmd)
         _put(data, k, disturbance)
         iw: cython.Py_ssize_t = self._iw
-        table: cython.double[::1] = self._internal
+        table: cython.double[::1] = self._internal_view
         k = n * iw
         values = (internals.values() if list(internals) == names
                   else [internals.get(name, math.nan) for name in names])
@@ -150,8 +153,10 @@ class RunRecorder:
     def _grow(self) -> cython.void:
         """Room for as many rows again as there are (at least 1024)."""
         more: cython.Py_ssize_t = max(self._cap, 1024)
+        self._data_view = self._internal_view = None  # an array with a view cannot grow
         self._data.frombytes(bytes(8 * more * _WIDTH))
         self._internal.frombytes(bytes(8 * more * self._iw))
+        self._data_view, self._internal_view = self._data, self._internal
         self._cap += more
 
     def build(self, meta: dict[str, Any], diverged_at: float | None = None) -> RunResult:

@@ -77,6 +77,7 @@ def _command(argv: list[str]) -> str | None:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
+    _one_blas_thread()
     parser = build_parser(_command(argv))
     args = parser.parse_args(argv)
     if not hasattr(args, "func"):
@@ -96,6 +97,23 @@ def main(argv: list[str] | None = None) -> int:
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+
+
+BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS")
+
+
+def _one_blas_thread() -> None:
+    """One OpenBLAS thread for numpy, unless the environment chose (``BLAS_THREADS``).
+
+    numpy's OpenBLAS starts a thread per core when numpy is imported: ~30 ms of CPU in
+    every fomav process, 60 ms of wall on a loaded 2-core machine (docs/performance.md),
+    while fomav's arrays are too small for a BLAS call to gain from threads. Set before
+    numpy is imported; the processes a command starts inherit it.
+    """
+    import os
+
+    if not any(os.environ.get(name) for name in BLAS_THREADS):
+        os.environ["OPENBLAS_NUM_THREADS"] = "1"
 
 
 def _note_plain_core(command: str) -> None:

@@ -30,9 +30,12 @@ $(STAMP): pyproject.toml setup.py
 	touch $(STAMP)
 
 # The compiled per-step core (setup.py, docs/performance.md): rebuilds the modules whose
-# source changed since the last build (a no-op takes under a second).
+# source changed since the last build (a no-op takes under a second). Then the bytecode of
+# every module of ours: WARM reaches only what is imported at import time, and where no
+# bytecode is written a run would compile each lazily imported or edited module anew.
 core: $(STAMP)
 	PYTHONWARNINGS=ignore $(BIN)/python setup.py -q build_ext --inplace
+	$(BIN)/python -m compileall -q fomav sim mavshared
 
 sitl: core
 	$(BIN)/fomav sitl $(ARGS)

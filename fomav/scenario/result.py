@@ -136,14 +136,12 @@ class RunRecorder:
         iw: cython.Py_ssize_t = self._iw
         table: cython.double[::1] = self._internal_view
         k = n * iw
-        values = (internals.values() if list(internals) == names
-                  else [internals.get(name, math.nan) for name in names])
         try:
-            for v in values:
-                table[k] = v
-                k += 1
+            if not _put_in_order(table, k, internals, names):
+                _put(table, k, [internals.get(name, math.nan) for name in names])
         except TypeError:  # not a number (None reads as NaN, as np.asarray(dtype=float) did)
-            k = n * iw
+            values = (internals.values() if list(internals) == names
+                      else [internals.get(name, math.nan) for name in names])
             for v in values:
                 table[k] = math.nan if v is None else float(v)
                 k += 1
@@ -178,6 +176,23 @@ class RunRecorder:
 
 
 _WIDTH: cython.Py_ssize_t = sum(w for _, w in ROW_LAYOUT)
+
+
+@cython.cfunc
+@cython.boundscheck(False)
+@cython.wraparound(False)
+def _put_in_order(data: cython.double[::1], k: cython.Py_ssize_t, internals: Any,
+                  names: list) -> cython.bint:
+    """``internals``' values from ``data[k]`` on if its keys are ``names`` in order, in one
+    pass over its items (no list of its keys each row); False at the first other key."""
+    n: cython.Py_ssize_t = len(names)
+    i: cython.Py_ssize_t = 0
+    for key, v in internals.items():
+        if i == n or key != names[i]:
+            return False
+        data[k + i] = v
+        i += 1
+    return i == n
 
 
 @cython.cfunc

@@ -78,8 +78,11 @@ def _command(argv: list[str]) -> str | None:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     _one_blas_thread()
-    parser = build_parser(_command(argv))
-    args = parser.parse_args(argv)
+    from mavshared.heap import startup_heap
+
+    with startup_heap():  # the parser imports the command's modules: no GC passes over them
+        parser = build_parser(_command(argv))
+        args = parser.parse_args(argv)
     if not hasattr(args, "func"):
         parser.print_help(sys.stderr)
         return EXIT_USAGE

@@ -407,8 +407,6 @@ def seed_note(base: Scenario, n_seeds: int, in_process: bool) -> str | None:
 
 
 def progress_bar(total: int, enabled: bool) -> Any:
-    if not enabled:
-        return None
-    from tqdm import tqdm
+    from fomav import progress
 
-    return tqdm(total=total, unit="run", file=sys.stderr, leave=False)
+    return progress.progress_bar(total, "{n:.0f}/{total:.0f} runs", enabled)

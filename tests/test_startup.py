@@ -78,3 +78,24 @@ def test_fomav_sitl_checks_its_options_without_numpy_or_mavlink() -> None:
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT,
                        timeout=60)
     assert "LOADED [] ['--no-ground']" in p.stdout, p.stderr
+
+
+# an in-process run needs numpy, the model and the stack; none of these
+IN_PROCESS_NOT_NEEDED = {"tqdm", "importlib.metadata", "email", "zipfile", "scipy",
+                         "matplotlib", "pymavlink", "mcap", "zstandard", "orjson",
+                         "fomav.fc.logspool", "fomav.scenario.plots", "fomav.scenario.figworker",
+                         "fomav.scenario.sitl_runner"}
+
+
+def test_an_in_process_run_loads_no_log_mavlink_figures_or_package_metadata(tmp_path) -> None:
+    """``fomav scenario run --in-process --no-plots`` with its progress bar, to exit."""
+    out = tmp_path / "run"
+    p = subprocess.run([sys.executable, "-X", "importtime", "-m", "fomav", "scenario", "run",
+                        str(NOMINAL), "--controller", "foritsm", "--in-process", "--no-plots",
+                        "--out", str(out)], capture_output=True, text=True, cwd=ROOT,
+                       timeout=120)
+    assert p.returncode == 0, p.stderr[-2000:]
+    loaded = _imported(p.stderr.splitlines())
+    assert {"numpy", "fomav.scenario.inprocess", "fomav.fractional.operators"} <= loaded  # flown
+    assert "s sim" in p.stderr and (out / "metrics.json").exists()
+    assert loaded & IN_PROCESS_NOT_NEEDED == set()

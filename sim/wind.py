@@ -216,7 +216,9 @@ def _dryden(f: Fields, start: float, end: float, label: str,
                   f.flag("mean", True), seed)
 
 
-WindParser = Callable[[Fields, float, float, str, np.random.SeedSequence], WindEntry]
+# np.random quoted: evaluated here it would import numpy.random (~17 ms of CPU) into
+# every process that reads a scenario, wind or not
+WindParser = Callable[[Fields, float, float, str, "np.random.SeedSequence"], WindEntry]
 WIND_TYPES: dict[str, WindParser] = {
     "wind_constant": _constant, "wind_gust": _gust, "dryden": _dryden,
 }

@@ -80,8 +80,9 @@ def test_fomav_sitl_checks_its_options_without_numpy_or_mavlink() -> None:
     assert "LOADED [] ['--no-ground']" in p.stdout, p.stderr
 
 
-# an in-process run needs numpy, the model and the stack; none of these
-IN_PROCESS_NOT_NEEDED = {"tqdm", "importlib.metadata", "email", "zipfile", "scipy",
+# an in-process run needs numpy, the model and the stack; none of these (numpy.random: the
+# nominal scenario has no noise, wind or random disturbance)
+IN_PROCESS_NOT_NEEDED = {"tqdm", "importlib.metadata", "email", "zipfile", "scipy", "numpy.random",
                          "matplotlib", "pymavlink", "mcap", "zstandard", "orjson",
                          "fomav.fc.logspool", "fomav.scenario.plots", "fomav.scenario.figworker",
                          "fomav.scenario.sitl_runner"}

@@ -130,6 +130,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         from fomav.scenario.runs import (
             controller_folder,
             default_out_dir,
+            prefetch_versions,
             prepare_out_dir,
             write_comparison,
             write_run,
@@ -142,6 +143,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         check_sim_side(scenario)
         check_controllers(scenario, names, args.gains)
         root = prepare_out_dir(args.out or default_out_dir(scenario.name))
+    prefetch_versions()  # for metrics.json, while the first flight runs
     summaries: dict[str, dict[str, Any]] = {}
     results: dict[str, Any] = {}
     interrupted = False
@@ -177,12 +179,14 @@ def cmd_run(args: argparse.Namespace) -> int:
 def finish_logs(results: Iterable[Any]) -> bool:
     """Wait for the flight logs of ``results`` (built by their writers while the figures
     were drawn); one line for each that could not be finished. True if any."""
-    from fomav.fc.logspool import wait_built
-
     failed = False
     for result in results:
         log = result.meta.get("log")
-        why = wait_built(log) if log else None
+        if not log:  # in process, or --no-log: nothing to wait for (nor its modules to load)
+            continue
+        from fomav.fc.logspool import wait_built
+
+        why = wait_built(log)
         if why is not None:
             print(f"fomav: {why}", file=sys.stderr)
             failed = True

@@ -28,6 +28,7 @@ from fomav.control.base import VehicleState
 from fomav.control.check import ControllerFault
 from fomav.control.stack import ControlStack
 from fomav.errors import UserError
+from fomav.progress import progress_bar
 from fomav.scenario.events import scenario_events
 from fomav.scenario.result import RunRecorder, RunResult
 from fomav.scenario.schema import Scenario
@@ -64,12 +65,7 @@ def sim_inputs(scenario: Scenario) -> tuple[VehicleParams, DisturbanceSet]:
 
 
 def _progress_bar(duration: float, enabled: bool):
-    if not enabled:
-        return None
-    from tqdm import tqdm
-
-    return tqdm(total=round(duration, 3), unit="s", file=sys.stderr, leave=False,
-                bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} s sim [{elapsed}{postfix}]")
+    return progress_bar(round(duration, 3), "{n:.1f}/{total:.1f} s sim", enabled)
 
 
 def run_in_process(scenario: Scenario, controller: str | None = None,
@@ -110,6 +106,8 @@ def run_in_process(scenario: Scenario, controller: str | None = None,
     diverged_at = None
     wall0 = time.perf_counter()
     apply = dist.apply  # the simulator's own per-step hook: wind, payload, motors, D
+    calm: cython.bint = len(dist) == 0  # nothing to apply (sim.server skips it alike)
+    still = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     step = quad.step
     update = stack.update
     sample = reference.sample
@@ -139,10 +137,10 @@ def run_in_process(scenario: Scenario, controller: str | None = None,
             aw = body_to_world(euler_to_matrix(s[6], s[7], s[8]), fb)
             state = VehicleState(t, pos, vel, (aw[0], aw[1], aw[2] - g), euler, euler_rate)
             motors, cmd = update(state, ref)
-            d0 = apply(quad, t)
+            d0 = still if calm else apply(quad, t)
             step(dt_phys, motors, d0)
             for j in range(1, n_sub):
-                step(dt_phys, motors, apply(quad, t + j * dt_phys))
+                step(dt_phys, motors, still if calm else apply(quad, t + j * dt_phys))
             record(t, pos, vel, euler, euler_rate, ref, cmd.attitude_target, cmd.thrust,
                    cmd.torque, motors, d0, cmd.internals)
             if bar is not None and (k + 1) % every == 0:

@@ -15,7 +15,6 @@ from typing import TextIO
 
 BAR_WIDTH = 10
 _EIGHTHS = " ▏▎▍▌▋▊▉"
-_ASCII = " 123456789"  # tenths, where the stream cannot encode the blocks (tqdm's fallback)
 
 
 class ProgressBar:
@@ -36,7 +35,6 @@ class ProgressBar:
         self._drawn_at = -math.inf
         self._postfix = ""
         self._width = 0  # of the line on screen
-        self._unicode = _encodes(self._file, "█" + _EIGHTHS)
         self._draw()
 
     def update(self, n: float) -> None:
@@ -58,9 +56,9 @@ class ProgressBar:
     def line(self) -> str:
         """What the bar shows now."""
         frac = min(max(self.n / self.total, 0.0), 1.0) if self.total > 0 else 1.0
-        block, parts = ("█", _EIGHTHS) if self._unicode else ("#", _ASCII)
-        full, part = divmod(int(frac * BAR_WIDTH * len(parts)), len(parts))
-        bar = block * full + (parts[part] if full < BAR_WIDTH else "")
+        eighths = int(frac * BAR_WIDTH * 8)
+        full, part = divmod(eighths, 8)
+        bar = "█" * full + (_EIGHTHS[part] if full < BAR_WIDTH else "")
         postfix = f", {self._postfix}" if self._postfix else ""
         counts = self._counts.format(n=self.n, total=self.total)
         return (f"{frac * 100:3.0f}%|{bar:<{BAR_WIDTH}}| {counts} "
@@ -72,14 +70,6 @@ class ProgressBar:
         self._file.flush()
         self._width = max(self._width, len(text))
         self._drawn_at = time.monotonic()
-
-
-def _encodes(file: TextIO, text: str) -> bool:
-    try:
-        text.encode(getattr(file, "encoding", None) or "ascii")
-    except (UnicodeEncodeError, LookupError):
-        return False
-    return True
 
 
 def _clock(seconds: float) -> str:

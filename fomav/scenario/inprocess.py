@@ -28,7 +28,6 @@ from fomav.control.base import VehicleState
 from fomav.control.check import ControllerFault
 from fomav.control.stack import ControlStack
 from fomav.errors import UserError
-from fomav.progress import progress_bar
 from fomav.scenario.events import scenario_events
 from fomav.scenario.result import RunRecorder, RunResult
 from fomav.scenario.schema import Scenario
@@ -65,7 +64,12 @@ def sim_inputs(scenario: Scenario) -> tuple[VehicleParams, DisturbanceSet]:
 
 
 def _progress_bar(duration: float, enabled: bool):
-    return progress_bar(round(duration, 3), "{n:.1f}/{total:.1f} s sim", enabled)
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=round(duration, 3), unit="s", file=sys.stderr, leave=False,
+                bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} s sim [{elapsed}{postfix}]")
 
 
 def run_in_process(scenario: Scenario, controller: str | None = None,

@@ -514,9 +514,13 @@ def run_sitl(scenario: Scenario, controller: str | None = None,
 
 
 def _bar(total: float, enabled: bool) -> Any:
-    from fomav.progress import progress_bar
+    if not enabled:
+        return None
+    from tqdm import tqdm
 
-    return progress_bar(round(total, 3), "{n:.1f}/{total:.1f} s sim (SITL)", enabled)
+    return tqdm(total=round(total, 3), unit="s", file=sys.stderr, leave=False,
+                bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} s sim (SITL) "
+                           "[{elapsed}{postfix}]")
 
 
 def _sim_time(child: Child | None) -> float | None:

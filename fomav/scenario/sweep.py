@@ -407,6 +407,8 @@ def seed_note(base: Scenario, n_seeds: int, in_process: bool) -> str | None:
 
 
 def progress_bar(total: int, enabled: bool) -> Any:
-    from fomav import progress
+    if not enabled:
+        return None
+    from tqdm import tqdm
 
-    return progress.progress_bar(total, "{n:.0f}/{total:.0f} runs", enabled)
+    return tqdm(total=total, unit="run", file=sys.stderr, leave=False)

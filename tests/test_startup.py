@@ -80,15 +80,16 @@ def test_fomav_sitl_checks_its_options_without_numpy_or_mavlink() -> None:
     assert "LOADED [] ['--no-ground']" in p.stdout, p.stderr
 
 
-# an in-process run needs numpy, the model and the stack; none of these (numpy.random: the
-# nominal scenario has no noise, wind or random disturbance)
-IN_PROCESS_NOT_NEEDED = {"tqdm", "importlib.metadata", "email", "zipfile", "scipy", "numpy.random",
+# an in-process run needs numpy, the model, the stack and tqdm (its progress bar, which loads
+# importlib.metadata); none of these (numpy.random: the nominal scenario has no noise, wind or
+# random disturbance)
+IN_PROCESS_NOT_NEEDED = {"scipy", "numpy.random",
                          "matplotlib", "pymavlink", "mcap", "zstandard", "orjson",
                          "fomav.fc.logspool", "fomav.scenario.plots", "fomav.scenario.figworker",
                          "fomav.scenario.sitl_runner"}
 
 
-def test_an_in_process_run_loads_no_log_mavlink_figures_or_package_metadata(tmp_path) -> None:
+def test_an_in_process_run_loads_no_log_mavlink_or_figures(tmp_path) -> None:
     """``fomav scenario run --in-process --no-plots`` with its progress bar, to exit."""
     out = tmp_path / "run"
     p = subprocess.run([sys.executable, "-X", "importtime", "-m", "fomav", "scenario", "run",

@@ -47,6 +47,9 @@ from fomav.fc.logmeta import command_line, default_log_path, summary_metadata
 from fomav.fc.logpipe import Sink, open_sink
 from fomav.fc.logspec import WriterSpec
 
+if cython.compiled:  # a C copy into the buffer; the interpreter copies by slice assignment
+    from cython.cimports.libc.string import memcpy
+
 if TYPE_CHECKING:
     from fomav.control.base import Command, Reference, VehicleState
     from fomav.fc.sources import Home
@@ -58,34 +61,50 @@ __all__ = ["FLUSH_STEPS", "FcLog", "default_log_path"]
 FLUSH_STEPS = 10  # steps packed at most before they go to the writer (20 ms of sim at 500 Hz)
 FLUSH_BYTES = 256 * 1024
 _NAN = float("nan")
-_BIG_ENDIAN = sys.byteorder == "big"
-# the K_STEP layout as C constants: doubles of every step, and those of a command's part
+_BIG_ENDIAN = cython.declare(cython.bint, sys.byteorder == "big")
+# the record layout (fomav.fc.logrecords) as C constants: the header, what a K_FRAMES and a
+# K_STEP payload begin with, the doubles of every step and of a command's part, the flags
+_HDR = cython.declare(cython.Py_ssize_t, R.HDR.size)  # kind u8, payload length u32, t_ns u64
+_T_AT = cython.declare(cython.Py_ssize_t, 5)  # where t_ns is in the header
+_K_FRAMES = cython.declare(cython.int, R.K_FRAMES)
+_K_STEP = cython.declare(cython.int, R.K_STEP)
 _N_FIXED = cython.declare(cython.Py_ssize_t, R.N_STATE + R.N_REF + R.N_TAIL)
 _N_CMD = cython.declare(cython.Py_ssize_t, R.N_CMD)
 _F_ARMED = cython.declare(cython.int, R.F_ARMED)
 _F_CMD = cython.declare(cython.int, R.F_CMD)
+assert R.HDR.format == "<BIQ"  # the header written below by hand
 
 
 @cython.final
 @cython.cclass
 class FcLog:
-    """The FC's side of the log; see the module doc. Build it with :meth:`open`."""
+    """The FC's side of the log; see the module doc. Build it with :meth:`open`.
+
+    Records are written straight into one buffer by typed stores and ``memcpy``-like
+    slice copies (no ``struct`` call, no Python-level call per record). A frame is
+    written when its tap sees it, its time stamped at the next step (the step's time,
+    as the format says): :attr:`_stamped` is where the frames not yet stamped begin,
+    and any other record goes before them."""
 
     path = cython.declare(object, visibility="readonly")  # None: no file, the live view only
     live_port = cython.declare(object, visibility="readonly")  # the live view's, or None
     t_ns = cython.declare(object, visibility="readonly")  # log time of the last record
     dropped = cython.declare(object, visibility="readonly")  # bytes dropped: writer gone
     _sink: object
-    _buf: bytearray
-    _pending: list  # (link code, datagram) seen since the last step
-    _sim_code: dict  # direction -> link code of the sim link
+    _out: bytearray  # the records packed since the last flush: _pos bytes of it
+    _o: cython.uchar[::1]  # a view of it
+    _pos: cython.Py_ssize_t
+    _stamped: cython.Py_ssize_t  # frames from here to _pos wait for the next step's time
+    _sim_in: cython.int  # link codes of the sim link's directions
+    _sim_out: cython.int
     _keys: tuple  # the internals' names of the last step with a command
     _same_keys: cython.bint  # this step's internals have them (set by _fill)
     _values: object  # array('d'): the doubles of a step record, packed as they are
     _vals: cython.double[::1]  # a view of it
     _flush_steps: cython.Py_ssize_t
     _steps: cython.Py_ssize_t
-    _last_wall: object
+    _last_wall: cython.double  # perf_counter() at the last step
+    _walled: cython.bint  # a step was seen (the period is known)
     _sim_link: object
     _closed: cython.bint
 
@@ -95,19 +114,22 @@ class FcLog:
         self.t_ns = 0
         self.dropped = 0
         self._sink = sink
-        self._buf = bytearray()
-        self._pending = []
-        self._sim_code = {d: R.LINK_CODE["sim", d] for d in ("in", "out")}
+        self._out = bytearray(FLUSH_BYTES + 64 * 1024)
+        self._o = self._out
+        self._pos = 0
+        self._stamped = 0
+        self._sim_in = R.LINK_CODE["sim", "in"]
+        self._sim_out = R.LINK_CODE["sim", "out"]
         self._keys = ()
         self._same_keys = True
         self._values = array("d")
         self._vals = self._values
         self._flush_steps = flush_steps
         self._steps = 0
-        self._last_wall = None
+        self._last_wall = 0.0
+        self._walled = False
         self._sim_link = None
         self._closed = False
-
     @classmethod
     def open(cls, path: Path | None, metadata: Mapping[str, Mapping[str, Any]], *,
              home: Home, nominal: float | None, sim_link: SimLink, gcs: FcGcs | None = None,
@@ -158,36 +180,119 @@ class FcLog:
 
     # --- records ---------------------------------------------------------------------------
 
+    @cython.cfunc
+    def _room(self, n: cython.Py_ssize_t) -> cython.Py_ssize_t:
+        """Where ``n`` more bytes go (the buffer grows if it must); they are counted used."""
+        p: cython.Py_ssize_t = self._pos
+        if p + n > len(self._o):
+            self._o = None  # a viewed bytearray cannot be resized
+            self._out.extend(bytes(max(p + n, 2 * len(self._out)) - len(self._out)))
+            self._o = self._out
+        self._pos = p + n
+        return p
+
+    @cython.cfunc
+    @cython.boundscheck(False)
+    @cython.wraparound(False)
+    def _head(self, p: cython.Py_ssize_t, kind: cython.int, length: cython.Py_ssize_t,
+              t_ns: cython.ulonglong) -> cython.Py_ssize_t:
+        """A record header at ``p`` (``R.HDR``, little-endian); the payload's offset."""
+        o: cython.uchar[::1] = self._o
+        o[p] = kind
+        o[p + 1] = length & 0xFF
+        o[p + 2] = (length >> 8) & 0xFF
+        o[p + 3] = (length >> 16) & 0xFF
+        o[p + 4] = (length >> 24) & 0xFF
+        self._time(p, t_ns)
+        return p + _HDR
+
+    @cython.cfunc
+    @cython.boundscheck(False)
+    @cython.wraparound(False)
+    def _time(self, p: cython.Py_ssize_t, t_ns: cython.ulonglong) -> cython.void:
+        """The log time of the record at ``p``."""
+        o: cython.uchar[::1] = self._o
+        i: cython.int
+        for i in range(8):
+            o[p + _T_AT + i] = (t_ns >> (8 * i)) & 0xFF
+
+    @cython.cfunc
+    @cython.boundscheck(False)
+    @cython.wraparound(False)
+    def _stamp(self, t_ns: cython.ulonglong) -> cython.void:
+        """The frames seen since the last step get the log time ``t_ns``."""
+        o: cython.uchar[::1] = self._o
+        q: cython.Py_ssize_t = self._stamped
+        end: cython.Py_ssize_t = self._pos
+        while q < end:
+            self._time(q, t_ns)
+            q += _HDR + (o[q + 1] | (o[q + 2] << 8) | (o[q + 3] << 16)
+                         | (cython.cast(cython.Py_ssize_t, o[q + 4]) << 24))
+        self._stamped = end
+
+    @cython.cfunc
+    def _frame(self, code: cython.int, data: bytes) -> cython.void:
+        """A K_FRAMES record of one datagram (its time stamped at the next step)."""
+        n: cython.Py_ssize_t = len(data)
+        p: cython.Py_ssize_t = self._head(self._room(_HDR + 1 + n), _K_FRAMES, n + 1, 0)
+        self._o[p] = code
+        self._copy(p + 1, data)
+
+    @cython.cfunc
+    def _copy(self, p: cython.Py_ssize_t, data: bytes) -> cython.void:
+        """``data`` into the buffer at ``p`` (room made)."""
+        if cython.compiled:
+            memcpy(cython.address(self._o[p]), cython.cast(cython.p_const_char, data), len(data))
+        else:
+            self._out[p:p + len(data)] = data
+
+    @cython.ccall
+    def _put(self, kind: cython.int, t_ns: cython.ulonglong, payload: bytes) -> None:
+        """A record other than frames: before the frames that wait for the next step."""
+        held: bytearray = None
+        if self._stamped < self._pos:  # (a parameter set between two steps)
+            held = self._out[self._stamped:self._pos]
+            self._pos = self._stamped
+        n: cython.Py_ssize_t = len(payload)
+        self._copy(self._head(self._room(_HDR + n), kind, n, t_ns), payload)
+        self._stamped = self._pos
+        if held is not None:
+            self._copy(self._room(len(held)), bytes(held))
+
     def _put_json(self, kind: int, t_ns: int, obj: Any) -> None:
-        R.put(self._buf, kind, t_ns,
-              orjson.dumps(obj, default=str, option=orjson.OPT_SERIALIZE_NUMPY))
+        self._put(kind, t_ns, orjson.dumps(obj, default=str, option=orjson.OPT_SERIALIZE_NUMPY))
 
     def flush(self) -> None:
         """Hand what is packed to the writer (never blocks; a lagging writer is buffered)."""
-        if self._pending:
-            self._pack_frames(self.t_ns)
-        if self._buf:
-            data, self._buf = self._buf, bytearray()
-            self.dropped += self._sink.write(data)
+        self._stamp(self.t_ns)
+        if self._pos:
+            view = memoryview(self._out)[:self._pos]  # the sink copies what it keeps
+            try:
+                self.dropped += self._sink.write(view)
+            finally:
+                view.release()
+            self._pos = self._stamped = 0
         self._steps = 0
 
     # --- hooks for links and parameters ---------------------------------------------------
 
-    def _tap(self, direction: str, data: bytes, _msgs: list[Any] | None) -> None:
-        """SimLink tap: keep the datagram; it is packed after the next actuator send."""
-        self._pending.append((self._sim_code[direction], data))
+    def _tap(self, direction: str, data: bytes | bytearray, _msgs: list[Any] | None) -> None:
+        """SimLink tap: the datagram into the buffer, stamped after the next actuator send."""
+        if type(data) is not bytes:
+            data = bytes(data)
+        if direction == "in":
+            self._frame(self._sim_in, data)
+        elif direction == "out":
+            self._frame(self._sim_out, data)
+        else:
+            raise KeyError(direction)
 
     def mavlink(self, link: str, direction: str, frame: bytes | bytearray | memoryview,
                 msg: Any = None) -> None:
         """Frames on another link (``gcs``, ``offboard``; one frame or one datagram),
         logged at the next step (``msg`` is accepted for symmetry; the writer decodes).
         A pymavlink message's frame is ``msg.get_msgbuf()``."""
-        self._pending.append((R.LINK_CODE[link, direction], bytes(frame)))
-
-    @cython.ccall
-    def _pack_frames(self, t_ns: int) -> None:
-        pending, self._pending = self._pending, []
-        R.put_frames(self._buf, t_ns, pending)
+        self._frame(R.LINK_CODE[link, direction], bytes(frame))
 
     def param(self, t_ns: int | None, name: str, value: float, mav_type: int) -> None:
         """A parameter change (``t_ns`` None: now on the sim clock)."""
@@ -208,8 +313,7 @@ class FcLog:
         fatal, ``name`` who says it (``fc``, ``commander``, ``sim``)."""
         if self._closed:
             return
-        if self._pending:
-            self._pack_frames(self.t_ns)
+        self._stamp(self.t_ns)
         self._put_json(R.K_EVENT, self.t_ns, [level, text, name])
         self.flush()
 
@@ -223,21 +327,23 @@ class FcLog:
         """Pack one control step (call it after the actuator frame was sent);
         ``misses``: the real-time clock's deadline misses so far."""
         t_ns = time_usec * 1000
+        t: cython.ulonglong = t_ns
         self.t_ns = t_ns
-        now = perf_counter()
-        period = now - self._last_wall if self._last_wall is not None else _NAN
+        now: cython.double = perf_counter()
+        period: cython.double = now - self._last_wall if self._walled else _NAN
         self._last_wall = now
-        if self._pending:
-            self._pack_frames(t_ns)
+        self._walled = True
+        self._stamp(t)
         flags: cython.int = _F_ARMED if armed else 0
         internals: dict = None
-        n: cython.Py_ssize_t = _N_FIXED + len(motors)
+        n_motors: cython.Py_ssize_t = len(motors)
+        n: cython.Py_ssize_t = _N_FIXED + n_motors
         if cmd is not None:
             d = cmd.internals
             internals = d if type(d) is dict else dict(d)  # a user controller's mapping
             flags |= _F_CMD
             n += _N_CMD + len(internals)
-        if n != len(self._values):  # the internals' count changed: a record of n doubles
+        if n != len(self._vals):  # the internals' count changed: a record of n doubles
             self._vals = None  # a viewed array cannot be resized
             self._values = array("d", bytes(8 * n))
             self._vals = self._values
@@ -253,29 +359,50 @@ class FcLog:
         if internals is not None and not self._same_keys:
             self._keys = tuple(internals)
             self._put_json(R.K_KEYS, t_ns, self._keys)
-        R.put_step(self._buf, t_ns, flags, len(motors), _little_endian(self._values))
+        m: cython.Py_ssize_t = 8 * n
+        p: cython.Py_ssize_t = self._head(self._room(_HDR + 2 + m), _K_STEP, 2 + m, t)
+        self._o[p] = flags
+        self._o[p + 1] = n_motors
+        if _BIG_ENDIAN:  # the format's doubles are little-endian (filled anew each step)
+            self._values.byteswap()
+        if cython.compiled:
+            memcpy(cython.address(self._o[p + 2]), cython.address(self._vals[0]), m)
+        else:
+            self._out[p + 2:p + 2 + m] = self._values.tobytes()
+        self._stamped = self._pos
         self._steps += 1
-        if self._steps >= self._flush_steps or len(self._buf) > FLUSH_BYTES:
+        if self._steps >= self._flush_steps or self._pos > FLUSH_BYTES:
             self.flush()
 
     @cython.cfunc
+    @cython.boundscheck(False)
+    @cython.wraparound(False)
     def _fill(self, n: cython.Py_ssize_t, s: Any, r: Any, cmd: Any, internals: dict | None,
-              motors: Any, compute_us: object, lateness_us: object, period: object,
+              motors: Any, compute_us: object, lateness_us: object, period: cython.double,
               misses: object, convert: cython.bint) -> cython.Py_ssize_t:
         """The step's doubles into :attr:`_vals` in K_STEP order (``convert``: through
         :func:`_as_float`); the count of values given (``n`` at most are written)."""
         v: cython.double[::1] = self._vals
         k: cython.Py_ssize_t = 0
-        for part in (s.pos, s.vel, s.acc, s.euler, s.euler_rate, s.euler_acc,
-                     (s.omega_r,), r.pos, r.vel, r.acc, (r.yaw, r.yaw_rate, r.yaw_acc)):
-            k = _put_values(v, k, n, part, convert)
+        k = _put_values(v, k, n, s.pos, convert)
+        k = _put_values(v, k, n, s.vel, convert)
+        k = _put_values(v, k, n, s.acc, convert)
+        k = _put_values(v, k, n, s.euler, convert)
+        k = _put_values(v, k, n, s.euler_rate, convert)
+        k = _put_values(v, k, n, s.euler_acc, convert)
+        k = _put_value(v, k, n, s.omega_r, convert)
+        k = _put_values(v, k, n, r.pos, convert)
+        k = _put_values(v, k, n, r.vel, convert)
+        k = _put_values(v, k, n, r.acc, convert)
+        k = _put_value(v, k, n, r.yaw, convert)
+        k = _put_value(v, k, n, r.yaw_rate, convert)
+        k = _put_value(v, k, n, r.yaw_acc, convert)
         if internals is not None:
-            k = _put_values(v, k, n, (cmd.thrust,), convert)
+            k = _put_value(v, k, n, cmd.thrust, convert)
             k = _put_values(v, k, n, cmd.torque, convert)
             k = _put_values(v, k, n, cmd.attitude_target, convert)
             keys: tuple = self._keys
-            w: cython.Py_ssize_t = len(keys)
-            same: cython.bint = len(internals) == w
+            same: cython.bint = len(internals) == len(keys)
             i: cython.Py_ssize_t = 0
             for name, x in internals.items():
                 # the same names in the same order as the last step's (literal names are
@@ -288,7 +415,12 @@ class FcLog:
                 k += 1
             self._same_keys = same
         k = _put_values(v, k, n, motors, convert)
-        return _put_values(v, k, n, (compute_us, lateness_us, period, misses), convert)
+        k = _put_value(v, k, n, compute_us, convert)
+        k = _put_value(v, k, n, lateness_us, convert)
+        if k < n:
+            v[k] = period
+        k += 1
+        return _put_value(v, k, n, misses, convert)
 
     # --- exit ---------------------------------------------------------------------------
 
@@ -327,6 +459,14 @@ def _put_values(v: cython.double[::1], k: cython.Py_ssize_t, n: cython.Py_ssize_
                 values: Any, convert: cython.bint) -> cython.Py_ssize_t:
     """``values`` into ``v`` from ``k`` on (not past ``n``); the next index (a tuple or
     a list is iterated in C)."""
+    if type(values) is tuple and not convert:
+        t: tuple = values
+        m: cython.Py_ssize_t = len(t)
+        if k + m <= n:
+            i: cython.Py_ssize_t
+            for i in range(m):
+                v[k + i] = t[i]
+            return k + m
     for x in values:
         if k < n:
             v[k] = _as_float(x) if convert else x
@@ -334,13 +474,16 @@ def _put_values(v: cython.double[::1], k: cython.Py_ssize_t, n: cython.Py_ssize_
     return k
 
 
-def _little_endian(values: array) -> bytes | array:
-    """The doubles of ``values`` as little-endian bytes (``struct``'s ``<d``)."""
-    if _BIG_ENDIAN:
-        out = array("d", values)
-        out.byteswap()
-        return out.tobytes()
-    return values
+@cython.cfunc
+@cython.inline
+@cython.boundscheck(False)
+@cython.wraparound(False)
+def _put_value(v: cython.double[::1], k: cython.Py_ssize_t, n: cython.Py_ssize_t,
+               x: object, convert: cython.bint) -> cython.Py_ssize_t:
+    """One value into ``v[k]`` (if ``k < n``); the next index."""
+    if k < n:
+        v[k] = _as_float(x) if convert else x
+    return k + 1
 
 
 def _as_float(v: Any) -> float:

@@ -47,7 +47,10 @@ from fomav.fc.logmeta import command_line, default_log_path, summary_metadata
 from fomav.fc.logpipe import Sink, open_sink
 from fomav.fc.logspec import WriterSpec
 
-if cython.compiled:  # a C copy into the buffer; the interpreter copies by slice assignment
+if cython.compiled:  # C copies into the buffer, a C walk of the internals (borrowed
+    # references); the interpreter copies by slice assignment and walks items()
+    from cython.cimports.cpython.dict import PyDict_Next
+    from cython.cimports.cpython.object import PyObject
     from cython.cimports.libc.string import memcpy
 
 if TYPE_CHECKING:
@@ -194,16 +197,15 @@ class FcLog:
     @cython.cfunc
     @cython.boundscheck(False)
     @cython.wraparound(False)
-    def _head(self, p: cython.Py_ssize_t, kind: cython.int, length: cython.Py_ssize_t,
-              t_ns: cython.ulonglong) -> cython.Py_ssize_t:
-        """A record header at ``p`` (``R.HDR``, little-endian); the payload's offset."""
-        o: cython.uchar[::1] = self._o
-        o[p] = kind
-        o[p + 1] = length & 0xFF
-        o[p + 2] = (length >> 8) & 0xFF
-        o[p + 3] = (length >> 16) & 0xFF
-        o[p + 4] = (length >> 24) & 0xFF
-        self._time(p, t_ns)
+    def _head(self, p: cython.Py_ssize_t, kind: cython.int,
+              length: cython.Py_ssize_t) -> cython.Py_ssize_t:
+        """A record header at ``p`` (``R.HDR``, little-endian) but its time (:meth:`_time`);
+        the payload's offset."""
+        self._o[p] = kind
+        self._o[p + 1] = length & 0xFF
+        self._o[p + 2] = (length >> 8) & 0xFF
+        self._o[p + 3] = (length >> 16) & 0xFF
+        self._o[p + 4] = (length >> 24) & 0xFF
         return p + _HDR
 
     @cython.cfunc
@@ -211,30 +213,30 @@ class FcLog:
     @cython.wraparound(False)
     def _time(self, p: cython.Py_ssize_t, t_ns: cython.ulonglong) -> cython.void:
         """The log time of the record at ``p``."""
-        o: cython.uchar[::1] = self._o
         i: cython.int
         for i in range(8):
-            o[p + _T_AT + i] = (t_ns >> (8 * i)) & 0xFF
+            self._o[p + _T_AT + i] = (t_ns >> (8 * i)) & 0xFF
 
     @cython.cfunc
     @cython.boundscheck(False)
     @cython.wraparound(False)
     def _stamp(self, t_ns: cython.ulonglong) -> cython.void:
         """The frames seen since the last step get the log time ``t_ns``."""
-        o: cython.uchar[::1] = self._o
         q: cython.Py_ssize_t = self._stamped
         end: cython.Py_ssize_t = self._pos
         while q < end:
             self._time(q, t_ns)
-            q += _HDR + (o[q + 1] | (o[q + 2] << 8) | (o[q + 3] << 16)
-                         | (cython.cast(cython.Py_ssize_t, o[q + 4]) << 24))
+            q += _HDR + (self._o[q + 1] | (self._o[q + 2] << 8) | (self._o[q + 3] << 16)
+                         | (cython.cast(cython.Py_ssize_t, self._o[q + 4]) << 24))
         self._stamped = end
 
     @cython.cfunc
+    @cython.boundscheck(False)
+    @cython.wraparound(False)
     def _frame(self, code: cython.int, data: bytes) -> cython.void:
         """A K_FRAMES record of one datagram (its time stamped at the next step)."""
         n: cython.Py_ssize_t = len(data)
-        p: cython.Py_ssize_t = self._head(self._room(_HDR + 1 + n), _K_FRAMES, n + 1, 0)
+        p: cython.Py_ssize_t = self._head(self._room(_HDR + 1 + n), _K_FRAMES, n + 1)
         self._o[p] = code
         self._copy(p + 1, data)
 
@@ -254,7 +256,9 @@ class FcLog:
             held = self._out[self._stamped:self._pos]
             self._pos = self._stamped
         n: cython.Py_ssize_t = len(payload)
-        self._copy(self._head(self._room(_HDR + n), kind, n, t_ns), payload)
+        p: cython.Py_ssize_t = self._room(_HDR + n)
+        self._time(p, t_ns)
+        self._copy(self._head(p, kind, n), payload)
         self._stamped = self._pos
         if held is not None:
             self._copy(self._room(len(held)), bytes(held))
@@ -360,7 +364,9 @@ class FcLog:
             self._keys = tuple(internals)
             self._put_json(R.K_KEYS, t_ns, self._keys)
         m: cython.Py_ssize_t = 8 * n
-        p: cython.Py_ssize_t = self._head(self._room(_HDR + 2 + m), _K_STEP, 2 + m, t)
+        p: cython.Py_ssize_t = self._room(_HDR + 2 + m)
+        self._time(p, t)
+        p = self._head(p, _K_STEP, 2 + m)
         self._o[p] = flags
         self._o[p + 1] = n_motors
         if _BIG_ENDIAN:  # the format's doubles are little-endian (filled anew each step)
@@ -401,19 +407,22 @@ class FcLog:
             k = _put_value(v, k, n, cmd.thrust, convert)
             k = _put_values(v, k, n, cmd.torque, convert)
             k = _put_values(v, k, n, cmd.attitude_target, convert)
-            keys: tuple = self._keys
-            same: cython.bint = len(internals) == len(keys)
-            i: cython.Py_ssize_t = 0
-            for name, x in internals.items():
-                # the same names in the same order as the last step's (literal names are
-                # the same objects: equal ones count too)
-                if same and name is not keys[i] and name != keys[i]:
-                    same = False
-                i += 1
-                if k < n:
-                    v[k] = _as_float(x) if convert else x
-                k += 1
-            self._same_keys = same
+            if cython.compiled and not convert:
+                k = self._internals(k, n, internals)
+            else:
+                keys: tuple = self._keys
+                same: cython.bint = len(internals) == len(keys)
+                i: cython.Py_ssize_t = 0
+                for name, x in internals.items():
+                    # the same names in the same order as the last step's (literal names
+                    # are the same objects: equal ones count too)
+                    if same and name is not keys[i] and name != keys[i]:
+                        same = False
+                    i += 1
+                    if k < n:
+                        v[k] = _as_float(x) if convert else x
+                    k += 1
+                self._same_keys = same
         k = _put_values(v, k, n, motors, convert)
         k = _put_value(v, k, n, compute_us, convert)
         k = _put_value(v, k, n, lateness_us, convert)
@@ -421,6 +430,30 @@ class FcLog:
             v[k] = period
         k += 1
         return _put_value(v, k, n, misses, convert)
+
+    @cython.cfunc
+    @cython.boundscheck(False)
+    @cython.wraparound(False)
+    def _internals(self, k: cython.Py_ssize_t, n: cython.Py_ssize_t,
+                   internals: dict) -> cython.Py_ssize_t:
+        """:meth:`_fill`'s loop over the internals as a C walk (compiled only)."""
+        keys: tuple = self._keys
+        same: cython.bint = len(internals) == len(keys)
+        pos: cython.Py_ssize_t = 0
+        i: cython.Py_ssize_t = 0
+        name: cython.pointer(PyObject) = cython.NULL
+        x: cython.pointer(PyObject) = cython.NULL
+        while PyDict_Next(internals, cython.address(pos), cython.address(name),
+                          cython.address(x)):
+            if same and name != cython.cast(cython.pointer(PyObject), keys[i]) \
+                    and cython.cast(object, name) != keys[i]:
+                same = False
+            i += 1
+            if k < n:
+                self._vals[k] = cython.cast(object, x)
+            k += 1
+        self._same_keys = same
+        return k
 
     # --- exit ---------------------------------------------------------------------------
 

@@ -2,7 +2,7 @@
 :class:`~fomav.fc.process.FlightController` calls.
 
 The FC does not build the log. It packs what each step saw into compact binary
-records (:mod:`fomav.fc.logrecords`, a few µs a step) and hands batches to a
+records (:mod:`fomav.fc.logrecords`, ~12 k instructions a step) and hands batches to a
 writer (:mod:`fomav.fc.logpipe`: a forked process on the other core), which
 turns them into topics (:mod:`fomav.fc.logtopics`) of a
 :class:`fomav.log.FlightLog`. ``docs/log.md`` describes the file.
@@ -25,7 +25,12 @@ writer sees the pipe close and finishes the file. If the writer dies too, the
 file ends with its last complete chunk and ``fomav log recover`` mends it.
 
 The per-step part (the taps, :meth:`FcLog.step` and the packing of frames) is part
-of the per-step core (mavshared.compiled).
+of the per-step core (mavshared.compiled): records go straight into one buffer by
+typed stores (a frame when its tap sees it, its time stamped at the next step), the
+step's doubles from the objects' slots (:class:`_Fields`) and the internals' dict
+(``PyDict_Next``) into an ``array('d')`` copied in with ``memcpy``; the interpreter
+runs the same code with slice copies, ``getattr`` and ``items()``, to the same bytes
+(``tests/test_flightlog_bytes.py``).
 """
 
 from __future__ import annotations
@@ -36,6 +41,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from functools import partial
 from pathlib import Path
 from time import perf_counter
+from types import MemberDescriptorType
 from typing import TYPE_CHECKING, Any
 
 import cython
@@ -50,7 +56,7 @@ from fomav.fc.logspec import WriterSpec
 if cython.compiled:  # C copies into the buffer, a C walk of the internals (borrowed
     # references); the interpreter copies by slice assignment and walks items()
     from cython.cimports.cpython.dict import PyDict_Next
-    from cython.cimports.cpython.object import PyObject
+    from cython.cimports.cpython.object import PyObject, PyTypeObject
     from cython.cimports.libc.string import memcpy
 
 if TYPE_CHECKING:
@@ -76,6 +82,64 @@ _N_CMD = cython.declare(cython.Py_ssize_t, R.N_CMD)
 _F_ARMED = cython.declare(cython.int, R.F_ARMED)
 _F_CMD = cython.declare(cython.int, R.F_CMD)
 assert R.HDR.format == "<BIQ"  # the header written below by hand
+
+
+@cython.final
+@cython.cclass
+class _Fields:
+    """Reads the named fields of objects: through the member descriptors of their type
+    when each name is a plain slot (the dataclasses of :mod:`fomav.control.base`), else by
+    ``getattr``. Compiled, a slot is read by its descriptor's C getter: no attribute
+    lookup (type cache, MRO) per field and step."""
+
+    _names: tuple
+    _type: object  # the type learnt last
+    _slots: list  # its member descriptors, one per name, or None: getattr
+
+    def __init__(self, *names: str):
+        self._names = names
+        self._type = None
+        self._slots = None
+
+    @cython.cfunc
+    @cython.boundscheck(False)
+    @cython.wraparound(False)
+    def get(self, obj: object, i: cython.Py_ssize_t) -> object:
+        """``getattr(obj, names[i])``."""
+        if type(obj) is not self._type:
+            self._learn(type(obj))
+        if self._slots is None:
+            return getattr(obj, self._names[i])
+        d = self._slots[i]
+        if cython.compiled:
+            member: type = type(d)
+            value = cython.cast(cython.pointer(PyTypeObject), member).tp_descr_get(
+                d, obj, self._type)
+        else:
+            value = d.__get__(obj, self._type)
+        return value
+
+    @cython.cfunc
+    def _learn(self, cls: type) -> cython.void:
+        """Whether ``getattr`` on a ``cls`` is its member descriptors' ``__get__`` for every
+        name (found along the MRO as ``getattr`` finds them; no ``__getattribute__`` or
+        ``__getattr__`` of its own)."""
+        self._type = cls
+        self._slots = None
+        if cls.__getattribute__ is not object.__getattribute__ or hasattr(cls, "__getattr__"):
+            return
+        slots: list = []
+        for name in self._names:
+            d = next((c.__dict__[name] for c in cls.__mro__ if name in c.__dict__), None)
+            if type(d) is not MemberDescriptorType:
+                return
+            slots.append(d)
+        self._slots = slots
+
+
+_STATE = _Fields("pos", "vel", "acc", "euler", "euler_rate", "euler_acc", "omega_r")
+_REF = _Fields("pos", "vel", "acc", "yaw", "yaw_rate", "yaw_acc")
+_CMD = _Fields("thrust", "torque", "attitude_target", "internals")
 
 
 @cython.final
@@ -343,7 +407,8 @@ class FcLog:
         n_motors: cython.Py_ssize_t = len(motors)
         n: cython.Py_ssize_t = _N_FIXED + n_motors
         if cmd is not None:
-            d = cmd.internals
+            fields: _Fields = _CMD
+            d = fields.get(cmd, 3)
             internals = d if type(d) is dict else dict(d)  # a user controller's mapping
             flags |= _F_CMD
             n += _N_CMD + len(internals)
@@ -390,23 +455,26 @@ class FcLog:
         :func:`_as_float`); the count of values given (``n`` at most are written)."""
         v: cython.double[::1] = self._vals
         k: cython.Py_ssize_t = 0
-        k = _put_values(v, k, n, s.pos, convert)
-        k = _put_values(v, k, n, s.vel, convert)
-        k = _put_values(v, k, n, s.acc, convert)
-        k = _put_values(v, k, n, s.euler, convert)
-        k = _put_values(v, k, n, s.euler_rate, convert)
-        k = _put_values(v, k, n, s.euler_acc, convert)
-        k = _put_value(v, k, n, s.omega_r, convert)
-        k = _put_values(v, k, n, r.pos, convert)
-        k = _put_values(v, k, n, r.vel, convert)
-        k = _put_values(v, k, n, r.acc, convert)
-        k = _put_value(v, k, n, r.yaw, convert)
-        k = _put_value(v, k, n, r.yaw_rate, convert)
-        k = _put_value(v, k, n, r.yaw_acc, convert)
+        S: _Fields = _STATE
+        F: _Fields = _REF
+        C: _Fields = _CMD
+        k = _put_values(v, k, n, S.get(s, 0), convert)
+        k = _put_values(v, k, n, S.get(s, 1), convert)
+        k = _put_values(v, k, n, S.get(s, 2), convert)
+        k = _put_values(v, k, n, S.get(s, 3), convert)
+        k = _put_values(v, k, n, S.get(s, 4), convert)
+        k = _put_values(v, k, n, S.get(s, 5), convert)
+        k = _put_value(v, k, n, S.get(s, 6), convert)
+        k = _put_values(v, k, n, F.get(r, 0), convert)
+        k = _put_values(v, k, n, F.get(r, 1), convert)
+        k = _put_values(v, k, n, F.get(r, 2), convert)
+        k = _put_value(v, k, n, F.get(r, 3), convert)
+        k = _put_value(v, k, n, F.get(r, 4), convert)
+        k = _put_value(v, k, n, F.get(r, 5), convert)
         if internals is not None:
-            k = _put_value(v, k, n, cmd.thrust, convert)
-            k = _put_values(v, k, n, cmd.torque, convert)
-            k = _put_values(v, k, n, cmd.attitude_target, convert)
+            k = _put_value(v, k, n, C.get(cmd, 0), convert)
+            k = _put_values(v, k, n, C.get(cmd, 1), convert)
+            k = _put_values(v, k, n, C.get(cmd, 2), convert)
             if cython.compiled and not convert:
                 k = self._internals(k, n, internals)
             else:

@@ -1,8 +1,8 @@
 """The records the flight controller hands its log writer: one format, both ends.
 
-:class:`~fomav.fc.flightlog.FcLog` packs them on the FC's side (cheap: a
-``struct.pack`` per step); :class:`~fomav.fc.logtopics.LogRecorder` reads them
-in the writer and builds the topics. A record is a header (kind, payload
+:class:`~fomav.fc.flightlog.FcLog` writes them on the FC's side (by typed stores
+into its buffer, the header as :data:`HDR` packs it); :class:`~fomav.fc.logtopics.LogRecorder`
+reads them in the writer and builds the topics. A record is a header (kind, payload
 length, log time in ns) and a payload:
 
 * ``K_FRAMES``: one link code byte, then one datagram as it went over the wire;

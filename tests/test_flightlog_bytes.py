@@ -4,10 +4,11 @@ stores (``SHA256``, made by the ``struct``-packing ``FcLog`` of main at f1031a9)
 
 A scripted run drives every hook the FC uses (sim taps both ways, a GCS frame as a
 memoryview, a parameter set between the taps and the step, events, steps without and
-with a command, internals whose names change, a non-number internal, a mapping that is
-not a dict, a record larger than the buffer, flushes by step count) in a fresh
-interpreter, compiled and under ``FOMAV_PURE_PYTHON=1``. The timing tail's wall clock
-is replaced by a counter so that the bytes are reproducible.
+with a command, a state that is not a dataclass, internals whose names change, a
+non-number internal, a mapping that is not a dict, a record larger than the buffer,
+flushes by step count) in a fresh interpreter, compiled and under
+``FOMAV_PURE_PYTHON=1``. The timing tail's wall clock is replaced by a counter so that the
+bytes are reproducible.
 """
 
 from __future__ import annotations
@@ -27,6 +28,8 @@ SIZE = 448_051
 _SCRIPT = r"""
 import hashlib, itertools, json, sys
 from collections import UserDict
+from dataclasses import fields
+from types import SimpleNamespace
 from fomav.control.base import Command, Reference, VehicleState
 from fomav.fc import flightlog
 from fomav.fc.flightlog import FcLog
@@ -58,6 +61,8 @@ for k in range(60):
                          (1e-5, 2e-5, -3e-5), omega_r=3.0 * k)
     ref = Reference((1.0, 2.0, 0.5 * k), (0.0, 0.1, 0.0), (0.0, 0.0, -0.01), yaw=0.1 * k,
                     yaw_rate=0.01, yaw_acc=-0.001)
+    if k in (50, 51):  # any object with the fields will do (read by getattr)
+        state = SimpleNamespace(**{f.name: getattr(state, f.name) for f in fields(state)})
     log._tap("in", bytes(range(k % 50 + 10)), None)
     log._tap("in", bytearray(b"\xfd" * 30), None)
     if k % 9 == 4:  # set between the sim's frames and the step: it goes before them

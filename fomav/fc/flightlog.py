@@ -2,7 +2,7 @@
 :class:`~fomav.fc.process.FlightController` calls.
 
 The FC does not build the log. It packs what each step saw into compact binary
-records (:mod:`fomav.fc.logrecords`, ~12 k instructions a step) and hands batches to a
+records (:mod:`fomav.fc.logrecords`, ~13 k instructions a step) and hands batches to a
 writer (:mod:`fomav.fc.logpipe`: a forked process on the other core), which
 turns them into topics (:mod:`fomav.fc.logtopics`) of a
 :class:`fomav.log.FlightLog`. ``docs/log.md`` describes the file.
@@ -458,19 +458,14 @@ class FcLog:
         S: _Fields = _STATE
         F: _Fields = _REF
         C: _Fields = _CMD
-        k = _put_values(v, k, n, S.get(s, 0), convert)
-        k = _put_values(v, k, n, S.get(s, 1), convert)
-        k = _put_values(v, k, n, S.get(s, 2), convert)
-        k = _put_values(v, k, n, S.get(s, 3), convert)
-        k = _put_values(v, k, n, S.get(s, 4), convert)
-        k = _put_values(v, k, n, S.get(s, 5), convert)
-        k = _put_value(v, k, n, S.get(s, 6), convert)
-        k = _put_values(v, k, n, F.get(r, 0), convert)
-        k = _put_values(v, k, n, F.get(r, 1), convert)
-        k = _put_values(v, k, n, F.get(r, 2), convert)
-        k = _put_value(v, k, n, F.get(r, 3), convert)
-        k = _put_value(v, k, n, F.get(r, 4), convert)
-        k = _put_value(v, k, n, F.get(r, 5), convert)
+        j: cython.Py_ssize_t
+        for j in range(6):  # pos, vel, acc, euler, euler_rate, euler_acc
+            k = _put_values(v, k, n, S.get(s, j), convert)
+        k = _put_value(v, k, n, S.get(s, 6), convert)  # omega_r
+        for j in range(3):  # pos, vel, acc
+            k = _put_values(v, k, n, F.get(r, j), convert)
+        for j in range(3, 6):  # yaw, yaw_rate, yaw_acc
+            k = _put_value(v, k, n, F.get(r, j), convert)
         if internals is not None:
             k = _put_value(v, k, n, C.get(cmd, 0), convert)
             k = _put_values(v, k, n, C.get(cmd, 1), convert)

@@ -48,6 +48,8 @@ def in_process(steps: int = 5000) -> None:
     frame = mav.MAVLink_command_long_message(1, 1, mav.MAV_CMD_DO_SET_SERVO, 0, 1, 1500, 0, 0,
                                              0, 0, 0).pack(client)
     ref = Reference(pos=(0.0, 0.0, 1.0))
+    h = g.health
+    h.estimator_ready = h.sensors_ok = h.gps_ok = True
     results = {}
     for label, flood in (("idle", 0), ("flood", 16)):
         ctl, srv = [], []
@@ -57,7 +59,7 @@ def in_process(steps: int = 5000) -> None:
                 sink.sendto(frame, link.address)
             st = VehicleState(t=t, pos=(0.0, 0.0, 0.98))
             w0 = time.perf_counter()
-            r, _ = g.before(t, st, stack, {"ready": True, "sensors": True, "gps": True}, 4.7)
+            r, _ = g.before(t, st, stack, 4.7)
             _, cmd = stack.update(st, ref)
             w1 = time.perf_counter()
             g.after(t, st, cmd, 0.1, 3)

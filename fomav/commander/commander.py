@@ -64,7 +64,7 @@ from fomav.commander.failsafe import Failsafes
 from fomav.commander.failure import FailureRequests
 from fomav.commander.land_detector import LandDetector
 from fomav.commander.mission import MissionRunner
-from fomav.commander.modes import IN_AIR, LANDING, ON_GROUND, TAKING_OFF, Mode
+from fomav.commander.modes import IN_AIR, LANDING, MAIN_AUTO, ON_GROUND, TAKING_OFF, Mode
 from fomav.commander.offboard import Offboard
 from fomav.commander.port import ACCEPTED, DENIED, TEMP_REJECTED, Health
 from fomav.commander.position_loss import PositionLoss
@@ -76,6 +76,11 @@ from fomav.params.store import ParamStore
 YAW_RATE = 1.0  # rad/s for turns within legs
 ESTIMATOR_SETTLE = 3.0  # s the estimate must have been ready before arming (home is set then)
 SETTLED_SPEED = 0.2  # m/s: a landed vehicle whose estimate moves faster is not converged
+# base_mode's flags (every step's HIL_ACTUATOR_CONTROLS carries them): always set, and AUTO's
+BASE_MODE = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mav.MAV_MODE_FLAG_STABILIZE_ENABLED | \
+    mav.MAV_MODE_FLAG_GUIDED_ENABLED
+BASE_MODE_AUTO = BASE_MODE | mav.MAV_MODE_FLAG_AUTO_ENABLED
+AUTO_MODES = frozenset(m for m in Mode if m.value[0] == MAIN_AUTO)
 GROUND_REF = 0.1  # m above home: a scenario reference this low and not climbing is "landing"
 
 
@@ -130,13 +135,8 @@ class Commander:
 
     def base_mode(self) -> int:
         """PX4's ``base_mode`` flags for the current mode and arming state."""
-        m = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mav.MAV_MODE_FLAG_STABILIZE_ENABLED | \
-            mav.MAV_MODE_FLAG_GUIDED_ENABLED
-        if self.mode.value[0] == 4:  # AUTO
-            m |= mav.MAV_MODE_FLAG_AUTO_ENABLED
-        if self.armed:
-            m |= mav.MAV_MODE_FLAG_SAFETY_ARMED
-        return m
+        m = BASE_MODE_AUTO if self.mode in AUTO_MODES else BASE_MODE
+        return (m | mav.MAV_MODE_FLAG_SAFETY_ARMED) if self.armed else m
 
     def system_status(self) -> int:
         if self.health.failsafe:

@@ -37,6 +37,7 @@ class Failsafes:
         self.gcs_lost = False
         self._dll_done = False  # the action of this loss was taken (or had nothing to do)
         self.fence_breached = False  # outside GF_MAX_HOR_DIST / GF_MAX_VER_DIST (acted on)
+        self._fence_seen, self._fence = -1, (0.0, 0.0)  # the limits at params version seen
 
     def update(self, t: float) -> None:
         """The checks of one step: the GCS link once a ground station was seen, the
@@ -115,8 +116,11 @@ class Failsafes:
         """
         c = self.c
         s = c.state
-        hor = float(c.p.value("GF_MAX_HOR_DIST"))
-        ver = float(c.p.value("GF_MAX_VER_DIST"))
+        p = c.p
+        if p.version != self._fence_seen:  # the limits, read again when a parameter was set
+            self._fence_seen = p.version
+            self._fence = (float(p.value("GF_MAX_HOR_DIST")), float(p.value("GF_MAX_VER_DIST")))
+        hor, ver = self._fence
         if s is None or (hor <= 0.0 and ver <= 0.0):
             self.fence_breached = False
             return

@@ -58,12 +58,16 @@ class PositionLoss:
         self._failing_since: float | None = None  # t the check began failing (None: passes)
         self._acted = False  # the failsafe of this loss was taken
         self._fused = True  # GNSS fusion as said last
+        self._eph_seen, self._eph_param = -1, 0.0  # COM_POS_FS_EPH at params version seen
 
     def update(self, t: float) -> None:
         """One step: the check, the failsafe when due, the return of the position."""
         nav = self.c.health.nav
         self._say_fusion(nav.gps_fused)
-        eph_limit = float(self.c.p.value("COM_POS_FS_EPH"))
+        p = self.c.p
+        if p.version != self._eph_seen:  # read again when a parameter was set
+            self._eph_seen, self._eph_param = p.version, float(p.value("COM_POS_FS_EPH"))
+        eph_limit = self._eph_param
         if eph_limit < 0:
             eph_limit = math.inf
         elif not self.invalid:

@@ -31,6 +31,7 @@ from typing import Any
 from fomav.estimator.estimator import GPS_STALE
 
 GPS_SEEN_US = 1_000_000  # µs: HIL_GPS older than this: no GPS (GPS_RAW_INT stops)
+GPS_STALE_US = GPS_STALE * 1e6
 
 
 @dataclass(slots=True)
@@ -55,13 +56,20 @@ def nav_status(ready: bool, position: Any, fix_usec: int | None, gps_usec: int |
     ``fix_usec``: time of the last fix it fused (None: none yet); ``gps_usec`` and
     ``gps_fix``: time and fix type of the last HIL_GPS; ``noaid_us``: ``EKF2_NOAID_TOUT``.
     """
+    return update_nav(NavStatus(), ready, position, fix_usec, gps_usec, gps_fix, now_usec,
+                      noaid_us)
+
+
+def update_nav(out: NavStatus, ready: bool, position: Any, fix_usec: int | None,
+               gps_usec: int | None, gps_fix: int, now_usec: int, noaid_us: int) -> NavStatus:
+    """:func:`nav_status` written into ``out``, which it returns: the flight controller
+    keeps one for its run (building a dataclass every step cost more than the check)."""
     fused_age = math.inf if fix_usec is None else now_usec - fix_usec
     x, y, z = position.axes
-    return NavStatus(
-        xy_valid=ready and fused_age <= noaid_us,
-        gps_fused=fused_age <= GPS_STALE * 1e6,
-        gps_fix=gps_fix if gps_usec is not None and now_usec - gps_usec <= GPS_SEEN_US
-        else None,
-        eph=math.sqrt(max(x.P00 + y.P00, 0.0)),
-        epv=math.sqrt(max(z.P00, 0.0)),
-    )
+    out.xy_valid = ready and fused_age <= noaid_us
+    out.gps_fused = fused_age <= GPS_STALE_US
+    out.gps_fix = gps_fix if gps_usec is not None and now_usec - gps_usec <= GPS_SEEN_US \
+        else None
+    out.eph = math.sqrt(max(x.P00 + y.P00, 0.0))
+    out.epv = math.sqrt(max(z.P00, 0.0))
+    return out

@@ -38,7 +38,7 @@ from fomav.control.base import Command, VehicleState
 from fomav.control.check import ControllerFault
 from fomav.control.stack import ControlStack
 from fomav.errors import EXIT_CONTROLLER
-from fomav.estimator.validity import TRUTH
+from fomav.estimator.validity import TRUTH, NavStatus
 from fomav.fc.clock import RealtimeClock, SlackGc, wait_readable
 from fomav.fc.sources import EstimatedSource, Home, TruthSource, truth_pose
 from fomav.gcs.attach import FcGcs
@@ -87,6 +87,7 @@ ALIGN_SKIP, ALIGN_FRAMES, ALIGN_PHASE = 10, 50, 0.25
 # The real-time clock spins at most this share of a period before a release (--speed 3 made
 # a 0.7 ms spin longer than the 0.67 ms period: never sleeping, throttled at SCHED_FIFO)
 MAX_SPIN_SHARE = 0.35
+NO_CONTROLS = (0.0,) * 16  # HIL_ACTUATOR_CONTROLS disarmed
 GROUND_START_Z = 0.05  # m: a scenario starting this low with ground: true rests on the ground
 # MAV_SEVERITY -> the flight log's event level (foxglove.Log)
 SEVERITY_LEVEL = {mav.MAV_SEVERITY_EMERGENCY: "fatal", mav.MAV_SEVERITY_ALERT: "error",
@@ -162,6 +163,8 @@ class FlightController:
                          *controller_choice(sc, opts.controller, opts.gains), self.airframe,
                          self.dt, h, sc.reference if sc else None, opts.quiet)
         self.program = self.gcs.commander
+        self._commander_health = self.gcs.health  # filled every step (_health)
+        self._noaid_seen, self._noaid_us = -1, 0  # EKF2_NOAID_TOUT at params version seen
         if sc is not None and sc.params:  # the scenario's autopilot parameters, before t = 0
             where = Ctx(sc.source, sc.marks)
             apply_params(self.gcs.params, sc.params,
@@ -190,6 +193,7 @@ class FlightController:
         self.end_usec = None if self.duration is None else \
             (max(1, round(self.duration * self.rate)) - 1) * period_us
         self.link = SimLink(opts.sim, opts.bind, spin_s=opts.spin_us * 1e-6)
+        self._actuator_flags = 0 if opts.realtime else LOCKSTEP_FLAG
         self.recorder = None
         if opts.record:
             from fomav.fc.record import FcRecorder
@@ -284,11 +288,15 @@ class FlightController:
             print(f"fc: {text}", flush=True)
 
     def _actuators(self, time_usec: int, motors: list[float], armed: bool) -> None:
-        flags = 0 if self.opts.realtime else LOCKSTEP_FLAG
-        mode = self.program.base_mode() if armed else (
-            self.program.base_mode() & ~mav.MAV_MODE_FLAG_SAFETY_ARMED)
-        controls = (*motors, *(0.0,) * (16 - len(motors))) if armed else (0.0,) * 16
-        self.link.send(self.link.encoder.hil_actuator_controls(time_usec, controls, mode, flags))
+        mode = self.program.base_mode()
+        if armed:
+            controls = motors  # the encoder pads the 16 controls with zeros
+        else:
+            mode &= ~mav.MAV_MODE_FLAG_SAFETY_ARMED
+            controls = NO_CONTROLS
+        link = self.link
+        link.send(link.encoder.hil_actuator_controls(time_usec, controls, mode,
+                                                     self._actuator_flags))
 
     # --- input ----------------------------------------------------------------
 
@@ -367,31 +375,33 @@ class FlightController:
         w0 = time.perf_counter()
         t = time_usec * 1e-6
         src = self.source
-        state = src.state(t) if src.ready else VehicleState(t=t)
-        health = self._health(src.ready, time_usec)
-        ref, self.controller = self.gcs.before(t, state if src.ready else None, self.stack,
-                                               health, self._last_thrust)
+        ready = src.ready
+        state = src.state(t) if ready else VehicleState(t=t)
+        nav = self._health(ready, time_usec)
+        known = state if ready else None
+        program = self.program
+        ref, self.controller = self.gcs.before(t, known, self.stack, self._last_thrust)
         if self.mission_start is not None:
-            self.mission_start.step(self.program, t)
-        armed = self.program.armed and not self.failsafe
+            self.mission_start.step(program, t)
+        armed = program.armed and not self.failsafe
+        idle = program.idle
         cmd: Command | None = None
-        if armed and src.ready and not self.gcs.idle:
-            step = self.stack.hold if self.program.ground_hold else self.stack.update
+        if armed and ready and not idle:
+            step = self.stack.hold if program.ground_hold else self.stack.update
             motors, cmd = step(state, ref)
             self._last_thrust = cmd.thrust
         else:
             n = len(self.airframe.rotors)
-            motors = ([self.gcs.idle_command] * n if self.gcs.idle else list(self._hover)) \
+            motors = ([self.gcs.idle_command] * n if idle else list(self._hover)) \
                 if armed else [0.0] * n
             self._last_thrust = 0.0
-            if armed and not src.ready:
+            if armed and not ready:
                 self.counters["not_ready"] += 1
         self._actuators(time_usec, motors, armed)
         step_us = (time.perf_counter() - w0) * 1e6
         if cmd is not None:
             self.stack.finish_step()  # the sim integrates meanwhile (docs/sitl.md)
-        self.gcs.after(t, state if src.ready else None, cmd, step_us * 1e-6 / self.dt,
-                       health["nav"].gps_fix)
+        self.gcs.after(t, known, cmd, step_us * 1e-6 / self.dt, nav.gps_fix)
         self.counters["steps"] += 1
         if self.opts.progress is not None and t >= self._progress_next:
             self._progress_next = t + self.opts.progress
@@ -404,15 +414,23 @@ class FlightController:
             self.flog.step(time_usec, armed, state, ref, cmd, motors, step_us, lateness_us,
                            self.clock.misses if self.opts.realtime else 0)
 
-    def _health(self, ready: bool, time_usec: int) -> dict[str, Any]:
-        """What the commander checks: estimator, sensor frames in the last 0.5 s, a recent
-        3D fix, and the estimate's validity (``nav``, :mod:`fomav.estimator.validity`)."""
+    def _health(self, ready: bool, time_usec: int) -> NavStatus:
+        """What the commander checks, into :attr:`FcGcs.health`: the estimator, sensor frames
+        in the last 0.5 s, a recent 3D fix, and the estimate's validity (``nav``,
+        :mod:`fomav.estimator.validity`), which it returns."""
+        params = self.gcs.params
+        if params.version != self._noaid_seen:  # EKF2_NOAID_TOUT, read again when set
+            self._noaid_seen = params.version
+            self._noaid_us = int(params.value("EKF2_NOAID_TOUT"))
+        nav = TRUTH if self.opts.truth else self.estimated.nav(time_usec, self._noaid_us)
         seen = self.last_sensor_wall
-        nav = TRUTH if self.opts.truth else self.estimated.nav(
-            time_usec, int(self.gcs.params.value("EKF2_NOAID_TOUT")))
-        return {"ready": ready, "failsafe": self.failsafe,
-                "sensors": seen is not None and time.monotonic() - seen < 0.5,
-                "gps": nav.gps_fix is not None and nav.gps_fix >= 3, "nav": nav}
+        h = self._commander_health
+        h.estimator_ready = ready
+        h.sensors_ok = seen is not None and time.monotonic() - seen < 0.5
+        h.gps_ok = nav.gps_fix is not None and nav.gps_fix >= 3
+        h.failsafe = self.failsafe
+        h.nav = nav
+        return nav
 
     def _truth_for(self, time_usec: int, state: VehicleState) -> tuple | None:
         """Truth (pos, vel, euler) at ``time_usec`` if it is here, and the estimation errors.

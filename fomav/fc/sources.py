@@ -23,7 +23,7 @@ from fomav.control.base import VehicleState
 from fomav.estimator.attitude import quat_to_matrix
 from fomav.estimator.estimator import Estimator
 from fomav.estimator.state import make_state, world_acc
-from fomav.estimator.validity import NavStatus, nav_status
+from fomav.estimator.validity import NavStatus, update_nav
 from mavshared import frames as fr
 from mavshared import scaling as sc
 from mavshared.codec import MSG_ODOMETRY
@@ -77,6 +77,7 @@ class EstimatedSource:
         self.fix_usec: int | None = None  # the last fix fused (EKF2's aiding, validity.py)
         self.gps_usec: int | None = None  # the last HIL_GPS, and its fix type
         self.gps_fix = 0
+        self._nav = NavStatus()  # updated in place by nav()
 
     @property
     def ready(self) -> bool:
@@ -119,8 +120,10 @@ class EstimatedSource:
         return s
 
     def nav(self, now_usec: int, noaid_us: int) -> NavStatus:
-        """Validity and accuracy of the estimate (``noaid_us``: ``EKF2_NOAID_TOUT``)."""
-        return nav_status(self.ready, self.est.position, self.fix_usec, self.gps_usec,
+        """Validity and accuracy of the estimate (``noaid_us``: ``EKF2_NOAID_TOUT``): one
+        :class:`NavStatus` per source, updated in place (the last step's is the same object)."""
+        est = self.est
+        return update_nav(self._nav, est.ready, est.position, self.fix_usec, self.gps_usec,
                           self.gps_fix, now_usec, noaid_us)
 
 

@@ -3,8 +3,8 @@
 :class:`FcGcs` is what :class:`fomav.fc.process.FlightController` holds instead
 of a fixed flight program. Per control step the FC calls
 
-1. :meth:`FcGcs.before` with the state: parameter changes are applied (gains
-   into the flying controller via :class:`fomav.params.live.LiveGains`,
+1. :meth:`FcGcs.before` with the state, :attr:`FcGcs.health` filled: parameter changes
+   are applied (gains into the flying controller via :class:`fomav.params.live.LiveGains`,
    everything else is read from the store where it is used), the commander
    advances, the stack is reset when a flight begins, the offboard attitude
    target is handed to the stack; it returns the reference;
@@ -34,6 +34,7 @@ from typing import TYPE_CHECKING, Any
 from pymavlink.dialects.v20 import common as mav
 
 from fomav.commander.commander import Commander
+from fomav.commander.port import Health
 from fomav.control import controller_class, resolve_gains
 from fomav.control.base import Command, Reference, VehicleState, controller_hooks, gains_schema
 from fomav.gcs.cli import GcsOptions
@@ -60,6 +61,7 @@ class FcGcs:
             else {controller_name: (tree, _schema(controller_name)), **builtin_trees(
                 "foritsm", resolve_gains(controller_class("foritsm"), None))}
         self.params = build_store(trees, 1.0 / dt)
+        self._params_seen = -1  # the store's version at the last before(): -1 drains the first
         self.live = LiveGains(controller_name, tree, airframe, dt)
         self.prefix = controller_name + ":"
         self.geo = Geo(*home)
@@ -114,19 +116,17 @@ class FcGcs:
 
     # --- per step ---------------------------------------------------------------------
 
-    def before(self, t: float, state: VehicleState | None, stack: Any, health: dict[str, bool],
+    def before(self, t: float, state: VehicleState | None, stack: Any,
                thrust: float) -> tuple[Reference, Any]:
-        """Apply parameter changes, advance the commander; the reference (and the controller)."""
+        """Apply parameter changes, advance the commander; the reference (and the controller).
+
+        The caller has filled :attr:`health` (the commander's checks) for this step.
+        """
         self.t = t
         c = self.commander
-        h = c.health
-        h.estimator_ready = health.get("ready", False)
-        h.sensors_ok = health.get("sensors", False)
-        h.gps_ok = health.get("gps", False)
-        h.failsafe = health.get("failsafe", False)
-        if "nav" in health:
-            h.nav = health["nav"]
-        self._apply_params(t, stack)
+        if self.params.version != self._params_seen:  # a set since the last step
+            self._params_seen = self.params.version
+            self._apply_params(t, stack)
         c.update(t, state, thrust)
         ref = c.reference(t)
         if c.reset_pending:
@@ -134,6 +134,12 @@ class FcGcs:
             stack.reset()
         stack.set_attitude_target(c.attitude_target)
         return ref, stack.controller
+
+    @property
+    def health(self) -> Health:
+        """What the commander checks (:class:`~fomav.commander.port.Health`), filled by the
+        flight controller before each :meth:`before`."""
+        return self.commander.health
 
     @property
     def idle(self) -> bool:

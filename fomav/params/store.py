@@ -69,6 +69,8 @@ class ParamStore:
         self._list: list[Param] = []
         self._by_name: dict[str, int] = {}
         self._changes: list[Param] = []
+        # counts every change of a value: a per-step reader keeps what it read until it moves
+        self.version = 0
         self.listeners: list[Callable[[Param], None]] = []
         for p in params:
             self.add(p)
@@ -129,6 +131,7 @@ class ParamStore:
         new: float | int = int(value) if p.kind == INT32 else f32(float(value))
         if new != p.value:
             p.value = new
+            self.version += 1
             self._changes.append(p)
             for fn in self.listeners:
                 fn(p)
@@ -153,6 +156,8 @@ class ParamStore:
 
     def take_changes(self) -> list[Param]:
         """Parameters changed since the last call (each once, latest value)."""
+        if not self._changes:
+            return []
         out, seen = [], set()
         for p in reversed(self._changes):
             if p.name not in seen:

@@ -70,6 +70,8 @@ def update_nav(out: NavStatus, ready: bool, position: Any, fix_usec: int | None,
     out.gps_fused = fused_age <= GPS_STALE_US
     out.gps_fix = gps_fix if gps_usec is not None and now_usec - gps_usec <= GPS_SEEN_US \
         else None
-    out.eph = math.sqrt(max(x.P00 + y.P00, 0.0))
-    out.epv = math.sqrt(max(z.P00, 0.0))
+    h, v = x.P00 + y.P00, z.P00
+    # max(h, 0.0), spelled out: the builtin cost ~0.5 µs a call
+    out.eph = math.sqrt(0.0 if h < 0.0 else h)
+    out.epv = math.sqrt(0.0 if v < 0.0 else v)
     return out

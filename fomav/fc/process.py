@@ -79,7 +79,7 @@ HEARTBEAT_PERIOD = 1.0  # s, wall clock
 CONNECT_PERIOD = 0.02
 TRUTH_WAIT = 0.2  # s, longest wait for the truth frame of a sensor step in --truth
 TRUTH_EVERY = 5  # estimation errors vs truth every 5th control step (100 Hz at 500 Hz)
-TRUTH_KEPT = 32  # truth frames kept by time (the newest; _on_truth), steps waiting for one
+TRUTH_KEPT = 32  # truth frames kept by time (the newest; _forget_truth), steps waiting for one
 # Real time: the clock is phased to the sim's frames once, after ALIGN_SKIP + ALIGN_FRAMES
 # sensor frames read the moment they came (while the clock waits), so that each release
 # comes ALIGN_PHASE of a period after a frame.
@@ -221,6 +221,7 @@ class FlightController:
         self._pending_since = 0.0
         self._hb_next = 0.0
         self._n_steps = 0
+        self._step_kept: tuple[Any, ...] = ()  # the last step's state and reference (_control)
         self._hover = self.stack.mixer.mix(self.airframe.hover_thrust, (0.0, 0.0, 0.0)).motors
         self._last_thrust = 0.0
         # real time only (_run_realtime sets them); the summary reports them when a clock ran
@@ -343,8 +344,12 @@ class FlightController:
         self._truth_seen = True
         if self.opts.realtime:
             self.truth_src.on_truth(m)
+        self._truth_by_usec[m.time_usec] = m  # the old ones go after the send (_forget_truth)
+
+    def _forget_truth(self) -> None:
+        """Keep the newest :data:`TRUTH_KEPT` truth frames once twice as many are in (after a
+        step's send: freeing frames is no work the sim should wait for)."""
         tb = self._truth_by_usec
-        tb[m.time_usec] = m
         if len(tb) > 2 * TRUTH_KEPT:
             for k in sorted(tb)[:-TRUTH_KEPT]:
                 del tb[k]
@@ -413,6 +418,9 @@ class FlightController:
         if self.flog is not None:  # after the actuator send: the sim integrates meanwhile
             self.flog.step(time_usec, armed, state, ref, cmd, motors, step_us, lateness_us,
                            self.clock.misses if self.opts.realtime else 0)
+        # The commander holds this step's state and reference until the next step replaces
+        # them, before its send; held here too, they are freed after it, now.
+        self._step_kept = (state, ref)
 
     def _health(self, ready: bool, time_usec: int) -> NavStatus:
         """What the commander checks, into :attr:`FcGcs.health`: the estimator, sensor frames
@@ -446,6 +454,7 @@ class FlightController:
         in the sensors' datagram. A truth frame that never comes leaves the step
         unscored and its row NaN.
         """
+        self._forget_truth()
         if self.opts.truth:
             return state.pos, state.vel, state.euler
         if self._truth_late:
@@ -587,6 +596,7 @@ class FlightController:
                 self._control(m.time_usec)
                 if self._finished(m.time_usec):
                     self.stop_reason = "duration"
+                del m  # freed now, after the send, not when the next frame replaces it
         self._last_truth()
         return EXIT_OK
 

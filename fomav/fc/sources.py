@@ -84,11 +84,12 @@ class EstimatedSource:
         return self.est.ready
 
     def sensor(self, msg: Any) -> None:
-        vectors = sensor_vectors(msg)
+        # sensor_vectors' conversions, each done only when its bit says the field counts
         bits = msg.fields_updated
-        gyro: Vec3 | None = vectors[0] if bits & GYRO_BITS else None
-        f: Vec3 | None = vectors[1] if bits & ACC_BITS else None
-        mag = vectors[2]
+        gyro: Vec3 | None = fr.frd_to_flu((msg.xgyro, msg.ygyro, msg.zgyro)) \
+            if bits & GYRO_BITS else None
+        f: Vec3 | None = fr.frd_to_flu((msg.xacc, msg.yacc, msg.zacc)) if bits & ACC_BITS \
+            else None
         if (gyro is not None and not _finite(gyro)) or (f is not None and not _finite(f)):
             self.rejected += 1
             return
@@ -96,7 +97,11 @@ class EstimatedSource:
             self.held["gyro"] += 1
         if f is None:
             self.held["accel"] += 1
-        m = mag if bits & MAG_BITS and _finite(mag) else None
+        m: Vec3 | None = None
+        if bits & MAG_BITS:
+            m = fr.frd_to_flu((msg.xmag, msg.ymag, msg.zmag))
+            if not _finite(m):
+                m = None
         baro = msg.pressure_alt - self.home.alt if bits & PRESSURE_ALT_BIT else None
         if baro is not None and not math.isfinite(baro):
             baro = None

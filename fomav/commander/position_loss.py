@@ -63,7 +63,8 @@ class PositionLoss:
     def update(self, t: float) -> None:
         """One step: the check, the failsafe when due, the return of the position."""
         nav = self.c.health.nav
-        self._say_fusion(nav.gps_fused)
+        if nav.gps_fused != self._fused:
+            self._say_fusion(nav.gps_fused)
         p = self.c.p
         if p.version != self._eph_seen:  # read again when a parameter was set
             self._eph_seen, self._eph_param = p.version, float(p.value("COM_POS_FS_EPH"))

@@ -37,4 +37,5 @@ def make_state(t: float, q: Quat, pos: Vec3, vel: Vec3, omega: Vec3, acc: Vec3) 
     """Paper-frame state from attitude ``q`` (FLU→NWU), body rates ``omega`` (FLU) and the rest."""
     euler = quat_to_euler(q)
     rates = body_rates_to_euler_rates(euler[0], euler[1], omega)
-    return VehicleState(t=t, pos=pos, vel=vel, acc=acc, euler=euler, euler_rate=rates)
+    # positional (t, pos, vel, acc, euler, euler_rate): keywords cost ~1 µs, every step
+    return VehicleState(t, pos, vel, acc, euler, rates)

@@ -87,7 +87,7 @@ ALIGN_SKIP, ALIGN_FRAMES, ALIGN_PHASE = 10, 50, 0.25
 # The real-time clock spins at most this share of a period before a release (--speed 3 made
 # a 0.7 ms spin longer than the 0.67 ms period: never sleeping, throttled at SCHED_FIFO)
 MAX_SPIN_SHARE = 0.35
-NO_CONTROLS = (0.0,) * 16  # HIL_ACTUATOR_CONTROLS disarmed
+NO_CONTROLS = (0.0,) * 16  # HIL_ACTUATOR_CONTROLS disarmed (and the padding of the motors)
 GROUND_START_Z = 0.05  # m: a scenario starting this low with ground: true rests on the ground
 # MAV_SEVERITY -> the flight log's event level (foxglove.Log)
 SEVERITY_LEVEL = {mav.MAV_SEVERITY_EMERGENCY: "fatal", mav.MAV_SEVERITY_ALERT: "error",
@@ -291,7 +291,7 @@ class FlightController:
     def _actuators(self, time_usec: int, motors: list[float], armed: bool) -> None:
         mode = self.program.base_mode()
         if armed:
-            controls = motors  # the encoder pads the 16 controls with zeros
+            controls = (*motors, *NO_CONTROLS[len(motors):])  # 16; the encoder's padding costs more
         else:
             mode &= ~mav.MAV_MODE_FLAG_SAFETY_ARMED
             controls = NO_CONTROLS
@@ -331,14 +331,14 @@ class FlightController:
         if self.last_sensor_wall is None:
             self.say("sim link up", always=True)  # fomav sitl waits for this line
         self.last_sensor_usec = m.time_usec
-        self.last_sensor_wall = time.monotonic()
+        self.last_sensor_wall = now = time.monotonic()
         if self.opts.realtime:
             self._consume_sensor(m)
         else:
             if self._pending_sensor is not None:  # superseded before it was answered
                 self.counters["stale_sensor"] += 1
             self._pending_sensor = m
-            self._pending_since = time.monotonic()
+            self._pending_since = now
 
     def _on_truth(self, m: Any) -> None:
         self._truth_seen = True

@@ -59,6 +59,7 @@ CORE_MODULES: tuple[str, ...] = (
     "fomav.scenario.result",
     "fomav.scenario.inprocess",
     "fomav.fc.record",
+    "fomav.fc.sources",
     "fomav.fc.logrecords",
     "fomav.fc.flightlog",
 )

@@ -1,3 +1,4 @@
+# cython: annotation_typing=False
 """From sim-link messages to the controller's state: the FC's frame boundary.
 
 HIL_SENSOR, HIL_GPS and HIL_STATE_QUATERNION arrive in MAVLink's frames (NED /
@@ -19,6 +20,9 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import cython
+from cython.cimports.libc.math import isfinite
+
 from fomav.control.base import VehicleState
 from fomav.estimator.attitude import quat_to_matrix
 from fomav.estimator.estimator import Estimator
@@ -29,6 +33,11 @@ from mavshared import scaling as sc
 from mavshared.codec import MSG_ODOMETRY
 from mavshared.units import MapProjection
 
+if cython.compiled:  # a C-level call (mavshared/frames.pxd); the interpreter imports the same
+    from cython.cimports.mavshared.frames import flip_yz as frd_to_flu
+else:
+    from mavshared.frames import frd_to_flu
+
 Vec3 = tuple[float, float, float]
 
 MAV_FRAME_LOCAL_NED = 1
@@ -37,6 +46,10 @@ ACC_BITS = 0b111
 GYRO_BITS = 0b111 << 3
 MAG_BITS = 0b111 << 6
 PRESSURE_ALT_BIT = 1 << 11
+_ACC = cython.declare(cython.long, ACC_BITS)  # the same as C constants
+_GYRO = cython.declare(cython.long, GYRO_BITS)
+_MAG = cython.declare(cython.long, MAG_BITS)
+_BARO = cython.declare(cython.long, PRESSURE_ALT_BIT)
 
 
 class Home:
@@ -52,44 +65,51 @@ class Home:
         return fr.ned_to_paper((n, e, -(sc.mm_to_m(alt_mm) - self.alt)))
 
 
-def sensor_vectors(msg: Any) -> tuple[Vec3, Vec3, Vec3]:
-    """HIL_SENSOR -> gyro (rad/s), specific force (m/s²), field (gauss), all body FLU."""
-    gyro = fr.frd_to_flu((msg.xgyro, msg.ygyro, msg.zgyro))
-    f = fr.frd_to_flu((msg.xacc, msg.yacc, msg.zacc))
-    mag = fr.frd_to_flu((msg.xmag, msg.ymag, msg.zmag))
-    return gyro, f, mag
-
-
+@cython.cfunc
+@cython.inline
+@cython.locals(v=tuple)
+@cython.returns(cython.bint)
 def _finite(v: Vec3) -> bool:
     # spelled out: a generator over the components cost ~1 µs a vector, every sensor frame
-    return math.isfinite(v[0]) and math.isfinite(v[1]) and math.isfinite(v[2])
+    return isfinite(v[0]) and isfinite(v[1]) and isfinite(v[2])
 
 
+@cython.cclass
 class EstimatedSource:
-    """The estimator fed from HIL_SENSOR and HIL_GPS."""
+    """The estimator fed from HIL_SENSOR and HIL_GPS (compiled: its ``sensor`` runs every
+    step before the actuator send)."""
+
+    est = cython.declare(object, visibility="readonly")  # the Estimator
+    home = cython.declare(object, visibility="readonly")
+    dt = cython.declare(cython.double, visibility="readonly")
+    rejected = cython.declare(object, visibility="public")  # non-finite gyro/accelerometer
+    held = cython.declare(dict, visibility="readonly")  # frames whose bits said "not updated"
+    fix_usec = cython.declare(object, visibility="public")  # last fix fused (validity.py)
+    gps_usec = cython.declare(object, visibility="public")  # the last HIL_GPS, its fix type
+    gps_fix = cython.declare(object, visibility="public")
+    _nav = cython.declare(object)  # the NavStatus nav() updates in place
 
     def __init__(self, g: float, home: Home, dt: float, declination: float = 0.0):
         self.est = Estimator(g, declination=declination)
         self.home = home
         self.dt = dt
-        self.rejected = 0  # frames with a non-finite gyro or accelerometer
-        self.held = {"gyro": 0, "accel": 0}  # frames whose bits said "not updated"
-        self.fix_usec: int | None = None  # the last fix fused (EKF2's aiding, validity.py)
-        self.gps_usec: int | None = None  # the last HIL_GPS, and its fix type
+        self.rejected = 0
+        self.held = {"gyro": 0, "accel": 0}
+        self.fix_usec = None
+        self.gps_usec = None
         self.gps_fix = 0
-        self._nav = NavStatus()  # updated in place by nav()
+        self._nav = NavStatus()
 
     @property
     def ready(self) -> bool:
         return self.est.ready
 
+    @cython.locals(bits=cython.long)
     def sensor(self, msg: Any) -> None:
-        # sensor_vectors' conversions, each done only when its bit says the field counts
         bits = msg.fields_updated
-        gyro: Vec3 | None = fr.frd_to_flu((msg.xgyro, msg.ygyro, msg.zgyro)) \
-            if bits & GYRO_BITS else None
-        f: Vec3 | None = fr.frd_to_flu((msg.xacc, msg.yacc, msg.zacc)) if bits & ACC_BITS \
-            else None
+        gyro: Vec3 | None = frd_to_flu((msg.xgyro, msg.ygyro, msg.zgyro)) \
+            if bits & _GYRO else None
+        f: Vec3 | None = frd_to_flu((msg.xacc, msg.yacc, msg.zacc)) if bits & _ACC else None
         if (gyro is not None and not _finite(gyro)) or (f is not None and not _finite(f)):
             self.rejected += 1
             return
@@ -98,12 +118,12 @@ class EstimatedSource:
         if f is None:
             self.held["accel"] += 1
         m: Vec3 | None = None
-        if bits & MAG_BITS:
-            m = fr.frd_to_flu((msg.xmag, msg.ymag, msg.zmag))
+        if bits & _MAG:
+            m = frd_to_flu((msg.xmag, msg.ymag, msg.zmag))
             if not _finite(m):
                 m = None
-        baro = msg.pressure_alt - self.home.alt if bits & PRESSURE_ALT_BIT else None
-        if baro is not None and not math.isfinite(baro):
+        baro = msg.pressure_alt - self.home.alt if bits & _BARO else None
+        if baro is not None and not isfinite(baro):
             baro = None
         self.est.sensor(msg.time_usec * 1e-6, gyro, f, m, baro, self.dt)
 
@@ -146,7 +166,7 @@ class TruthSource:
         return self.truth is not None
 
     def sensor(self, msg: Any) -> None:
-        f = fr.frd_to_flu((msg.xacc, msg.yacc, msg.zacc))
+        f = frd_to_flu((msg.xacc, msg.yacc, msg.zacc))
         if _finite(f):
             self.f = f
 

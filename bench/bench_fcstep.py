@@ -16,7 +16,12 @@
 
 Modes: ``nolog``; ``log``: the FC's side of the flight log (``FcLog``: taps,
 ``step``, packing) with a sink that drops the bytes (the writer process's work
-is ``bench log``'s), for trees whose ``FcLog(path, sink)`` takes a sink.
+is ``bench log``'s), for trees whose ``FcLog(path, sink)`` takes a sink;
+``presend``: what the sim waits for, from a HIL_SENSOR datagram's arrival (its
+decode, dispatch, the estimator, the commander, the controller) to the
+HIL_ACTUATOR_CONTROLS send, without the log: callgrind collects only there (a
+client request toggles it; built with the C compiler when valgrind's
+``callgrind.h`` is installed), the instructions of a 3 s replay per step.
 """
 
 from __future__ import annotations
@@ -64,10 +69,25 @@ if mode == "log":
     fc.flog = FcLog(Path(tempfile.mkdtemp()) / "fc.mcap", Null())
     link.tap = fc.flog._tap
 it, addr = iter(grams), link.sim
+on = None  # presend: collecting from a HIL_SENSOR datagram's arrival to the actuator send
+if mode == "presend":
+    sys.path.insert(0, os.environ["FCSTEP_TOGGLE"])
+    from fcstep_toggle import toggle
+    on, send = [False], link.send
+    def sent(frame):
+        send(frame)
+        if on[0] and frame[7] == 93:  # HIL_ACTUATOR_CONTROLS
+            toggle()
+            on[0] = False
+    link.send = sent
 def receive(timeout):
     out = []
     try:
-        link._take(next(it), addr, out)
+        data = next(it)
+        if on is not None and data[7] == 107 and not on[0]:  # HIL_SENSOR
+            toggle()
+            on[0] = True
+        link._take(data, addr, out)
     except StopIteration:
         fc.stop_reason = "end of the recording"
     return out
@@ -111,13 +131,46 @@ def capture(path: Path, seconds: float = CAPTURE_S) -> int:
     return len(grams)
 
 
+_TOGGLE_C = r"""
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <valgrind/callgrind.h>
+static PyObject *toggle(PyObject *self, PyObject *args) {
+    CALLGRIND_TOGGLE_COLLECT;
+    Py_RETURN_NONE;
+}
+static PyMethodDef methods[] = {{"toggle", toggle, METH_NOARGS, NULL}, {NULL, NULL, 0, NULL}};
+static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "fcstep_toggle", NULL, -1, methods};
+PyMODINIT_FUNC PyInit_fcstep_toggle(void) { return PyModule_Create(&module); }
+"""
+
+
+def build_toggle(into: Path) -> Path | None:
+    """A tiny extension whose ``toggle()`` switches callgrind's collection (None: no compiler
+    or no valgrind header)."""
+    import sysconfig
+
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if cc is None or not Path("/usr/include/valgrind/callgrind.h").exists():
+        return None
+    src = into / "fcstep_toggle.c"
+    src.write_text(_TOGGLE_C)
+    so = into / f"fcstep_toggle{sysconfig.get_config_var('EXT_SUFFIX')}"
+    done = subprocess.run([cc, "-O2", "-shared", "-fPIC", f"-I{sysconfig.get_paths()['include']}",
+                           str(src), "-o", str(so)], capture_output=True)
+    return into if done.returncode == 0 else None
+
+
 def _replay(root: Path, grams: Path, mode: str, seconds: float,
-            callgrind: Path | None) -> tuple[int, float, int | None]:
+            callgrind: Path | None, toggle: Path | None = None) -> tuple[int, float, int | None]:
     """(steps, thread CPU µs a step, instructions or None) of one replay of ``root``."""
     cmd = [sys.executable, "-c", _REPLAY, str(grams), mode, repr(seconds)]
     if callgrind is not None:
-        cmd = ["valgrind", "--tool=callgrind", f"--callgrind-out-file={callgrind}", *cmd]
+        cmd = ["valgrind", "--tool=callgrind", f"--callgrind-out-file={callgrind}",
+               *(["--collect-atstart=no"] if mode == "presend" else []), *cmd]
     env = dict(os.environ, PYTHONPATH=str(root))
+    if toggle is not None:
+        env["FCSTEP_TOGGLE"] = str(toggle)
     out = subprocess.run(cmd, cwd=root, env=env, capture_output=True, text=True, timeout=1800)
     m = re.search(r"steps=(\d+) cpu_us=([\d.]+)", out.stdout)
     if m is None:
@@ -133,6 +186,13 @@ def _replay(root: Path, grams: Path, mode: str, seconds: float,
 
 def per_step(root: Path, grams: Path, mode: str, tmp: Path) -> str:
     """Instructions a step (callgrind: long minus short replay), else thread CPU µs."""
+    if mode == "presend":
+        toggle = build_toggle(tmp) if shutil.which("valgrind") else None
+        if toggle is None:
+            return "n/a (needs valgrind, its callgrind.h and a C compiler)"
+        n, _, i = _replay(root, grams, mode, SHORT_S, tmp / "presend.cg", toggle)
+        assert i is not None
+        return f"{i / n / 1000:8.1f} k instructions"
     if shutil.which("valgrind") is None:
         _, us, _ = _replay(root, grams, mode, LONG_S * 3, None)
         return f"{us:8.1f} µs CPU"
@@ -152,7 +212,7 @@ def main() -> None:
         grams = tmp / "grams.pkl"
         print(f"FC lockstep loop on {capture(grams)} recorded sim datagrams "
               f"({CAPTURE_S:g} s nominal flight), per step:")
-        for mode in ("nolog", "log"):
+        for mode in ("nolog", "log", "presend"):
             for name, root in trees.items():
                 try:
                     figure = per_step(root, grams, mode, tmp)

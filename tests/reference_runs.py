@@ -39,11 +39,27 @@ def _exact(value: Any) -> Any:
 def digest(scenario: str, controller: str, duration: float | None = None) -> dict[str, Any]:
     """Metrics and a hash of the series of one in-process flight."""
     from fomav.scenario.inprocess import run_in_process
-    from fomav.scenario.metrics import compute_metrics
     from fomav.scenario.schema import load_scenario
 
     sc = load_scenario(ROOT / "scenarios" / f"{scenario}.yaml")
-    r = run_in_process(sc, controller, duration=duration)
+    return _digest(run_in_process(sc, controller, duration=duration))
+
+
+def sitl_digest(scenario: str, controller: str, duration: float, log: str | None = None
+                ) -> dict[str, Any]:
+    """The same for a lockstep flight of the real SITL pair (both processes in this
+    interpreter's mode: they inherit ``FOMAV_PURE_PYTHON``), with its flight log at ``log``."""
+    from fomav.scenario.schema import load_scenario
+    from fomav.scenario.sitl_runner import run_sitl
+
+    sc = load_scenario(ROOT / "scenarios" / f"{scenario}.yaml")
+    return _digest(run_sitl(sc, controller, duration=duration, log=log))
+
+
+def _digest(r: Any) -> dict[str, Any]:
+    """Metrics (exact) and one SHA-256 over every recorded series of the RunResult ``r``."""
+    from fomav.scenario.metrics import compute_metrics
+
     h = hashlib.sha256()
     for name in ("t", "pos", "vel", "euler", "euler_rate", "att_target", "thrust", "torque",
                  "motor_cmd", "disturbance"):

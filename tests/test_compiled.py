@@ -208,3 +208,28 @@ def test_the_estimator_agrees_plain_and_compiled() -> None:
                                       cwd=ROOT, capture_output=True, text=True, timeout=300,
                                       check=True).stdout) for pure in (True, False)]
     assert runs[0] == runs[1]
+
+
+def _sitl_digest(pure: bool, log: Path) -> dict:
+    """The digest of a 2 s lockstep flight; the pair's processes inherit the mode."""
+    code = ("import json, sys; from tests.reference_runs import sitl_digest; "
+            "from mavshared.compiled import status; "
+            f"d = sitl_digest('paper-nominal', 'foritsm', 2.0, {str(log)!r}); "
+            "json.dump({'status': status(), 'digest': d}, sys.stdout)")
+    out = subprocess.run([sys.executable, "-c", code], env=_env(pure), cwd=ROOT,
+                         capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-2000:]
+    result = json.loads(out.stdout)
+    assert all(v is (not pure) for v in result["status"].values()) or not _compiler(), \
+        result["status"]
+    return result["digest"]
+
+
+@pytest.mark.sitl
+def test_the_lockstep_pair_flies_the_same_plain_and_compiled(tmp_path: Path) -> None:
+    """The sim's and the FC's per-step path (frames, sources, estimator, commander, control,
+    the FC's side of the log) through the real pair: the same flight, bit for bit."""
+    compiled = _sitl_digest(False, tmp_path / "compiled.mcap")
+    plain = _sitl_digest(True, tmp_path / "plain.mcap")
+    assert plain == compiled
+    assert (tmp_path / "compiled.mcap").stat().st_size > 0 and (tmp_path / "plain.mcap").exists()

@@ -27,21 +27,30 @@ from mavshared.codec import MSG_HIL_GPS, MSG_HIL_STATE_QUATERNION, MSG_ODOMETRY,
 MISS_EVENT_PERIOD_NS = 1_000_000_000  # at most one deadline-miss event per sim second
 _NAN = float("nan")
 _SAT_EPS = 1e-9
+_SIM_IN = R.LINK_CODE[("sim", "in")]
+# the decimated topics of a step (FlightLog.next_due: none is due before it) and of truth
+_STEP_TOPICS = (T.STATE, T.REFERENCE, T.MOTORS, T.TIMING, T.POSE_ESTIMATED, T.TF)
+_TRUTH_TOPICS = (T.TRUTH, T.POSE_TRUTH, T.TF_TRUTH)
 
 
-def split_frames(data: bytes) -> list[bytes]:
-    """The MAVLink 2 frames of one datagram (the sim packs several into one), by length."""
-    out = []
-    i, n = 0, len(data)
+def split_frames(data: bytes, start: int = 0) -> tuple[list[bytes], list[int | None]]:
+    """The MAVLink 2 frames of one datagram (the sim packs several into one), by length,
+    from ``data[start:]``; and their message ids (None: not a frame)."""
+    out: list[bytes] = []
+    ids: list[int | None] = []
+    i, n = start, len(data)
     while i + 12 <= n and data[i] == 0xFD:
         end = i + 12 + data[i + 1] + (13 if data[i + 2] & 1 else 0)
         if end > n:
             break
         out.append(data[i:end])
+        ids.append(data[i + 7] | (data[i + 8] << 8) | (data[i + 9] << 16))
         i = end
     if i < n:
-        out.append(data[i:])  # not a frame: the writer counts it as bad
-    return out
+        rest = data[i:]
+        out.append(rest)  # not a frame: the writer counts it as bad
+        ids.append(frame_msgid(rest))
+    return out, ids
 
 
 class LogRecorder:
@@ -62,6 +71,7 @@ class LogRecorder:
         self._period_max = 0.0
         self._misses = 0
         self._miss_event_ns = -MISS_EVENT_PERIOD_NS
+        self._quiet_until = 0  # log time before which no decimated step topic is due
         self._handlers = {R.K_FRAMES: self._frames, R.K_STEP: self._step,
                           R.K_KEYS: self._set_keys, R.K_EVENT: self._event,
                           R.K_PARAM: self._param, R.K_META: self._meta}
@@ -112,17 +122,19 @@ class LogRecorder:
         """One datagram: every frame raw (decoded topics as their rates fall due, decoded
         by the log); on the sim link the latest truth frame is kept (decoded only when a
         truth record is due) and each GPS fix becomes ``/gps``."""
-        link, direction = R.CODE_LINK[payload[0]]
-        frames = split_frames(payload[1:])
-        self.log.mavlink_frames(link, direction, t_ns, frames)
-        if link != "sim" or direction != "in":
+        code = payload[0]
+        link, direction = R.CODE_LINK[code]
+        frames, msgids = split_frames(payload, 1)
+        self.log.mavlink_frames(link, direction, t_ns, frames, msgids=msgids)
+        if code != _SIM_IN:
             return
-        for f in frames:
-            mid = frame_msgid(f)
-            if mid == MSG_ODOMETRY:
-                self._truth_frame, self._truth_msg, self._truth_odometry = f, None, True
-            elif mid == MSG_HIL_STATE_QUATERNION and not self._truth_odometry:
+        for f, mid in zip(frames, msgids, strict=True):
+            if mid == MSG_ODOMETRY or (mid == MSG_HIL_STATE_QUATERNION
+                                       and not self._truth_odometry):
+                if self._truth_frame is None:
+                    self._quiet_until = 0  # the truth topics are due now
                 self._truth_frame, self._truth_msg = f, None
+                self._truth_odometry = self._truth_odometry or mid == MSG_ODOMETRY
             elif mid == MSG_HIL_GPS:
                 for m in self.decoder.feed(f):
                     self._gps(t_ns, m)
@@ -172,6 +184,11 @@ class LogRecorder:
                 log.control_values(t_ns, v[i], v[i + 1:i + 4], v[i + 4:i + 7], self.keys,
                                    v[i + 7:i + 7 + k])
             i += R.N_CMD + k
+        if t_ns < self._quiet_until:  # none of the decimated topics below is due
+            tail = i + n_motors
+            compute_us, lateness_us, period, misses = v[tail:tail + R.N_TAIL]
+            self._timing(t_ns, period, compute_us, lateness_us, int(misses))
+            return
         if wants(T.STATE, t_ns):
             log.record(T.STATE, t_ns, state_dict(VehicleState(
                 t_ns * 1e-9, v[0:3], v[3:6], v[6:9], v[9:12], v[12:15], v[15:18], v[18])),
@@ -194,6 +211,9 @@ class LogRecorder:
             log.transform(t_ns, T.WORLD_FRAME, T.BODY_FRAME, pos, q)
         if self._truth_frame is not None:
             self._truth_records(t_ns)
+            self._quiet_until = log.next_due(_STEP_TOPICS + _TRUTH_TOPICS)
+        else:
+            self._quiet_until = log.next_due(_STEP_TOPICS)
 
     def _timing(self, t_ns: int, period: float, compute_us: float, lateness_us: float,
                 misses: int) -> None:

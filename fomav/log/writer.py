@@ -224,6 +224,21 @@ class FlightLog:
             return True
         return not ch.period_ns or t_ns - ch.last_ns >= ch.period_ns
 
+    def next_due(self, topics: Iterable[str]) -> int:
+        """The earliest log time at which :meth:`wants` can say yes for any of ``topics``
+        (0: at any time, e.g. a topic without a channel yet or not decimated): a caller
+        skips asking about each of them before it."""
+        t = 2**63
+        channels = self._channels
+        for topic in topics:
+            ch = channels.get(topic)
+            if ch is None or not ch.period_ns:
+                return 0
+            due = ch.last_ns + ch.period_ns
+            if due < t:
+                t = due
+        return t
+
     def _wants_live(self, topic: str, t_ns: int) -> bool:
         """:meth:`wants` without a file: also only while a client subscribes to ``topic``."""
         ch = self._channels.get(topic)
@@ -258,11 +273,13 @@ class FlightLog:
         self.mavlink_frames(link, direction, t_ns, (frame,), (msg,))
 
     def mavlink_frames(self, link: str, direction: str, t_ns: int, frames: Sequence[bytes],
-                       msgs: Sequence[Any] | None = None) -> None:
+                       msgs: Sequence[Any] | None = None,
+                       msgids: Sequence[int | None] | None = None) -> None:
         """:meth:`mavlink` for several frames at one time (one datagram), under one lock.
 
         Decoded messages are built only when their topic's rate is due (a frame is
-        decoded here then, unless ``msgs`` has it already)."""
+        decoded here then, unless ``msgs`` has it already). ``msgids``: the frames'
+        :func:`frame_msgid`, when the caller has them."""
         stats = self.stats
         live = self._live_only
         with self._lock:
@@ -272,8 +289,10 @@ class FlightLog:
             types = lk.types
             raw = []
             keep_raw = live is None or live.wanted(lk.raw_cid)
-            for i, frame in enumerate(frames):
-                msgid = frame_msgid(frame)
+            if msgids is None:
+                msgids = [frame_msgid(f) for f in frames]
+            for i, msgid in enumerate(msgids):
+                frame = frames[i]
                 if msgid is None:
                     stats["bad_frames"] += 1
                     continue

@@ -1,0 +1,87 @@
+"""Building a lockstep flight's log from its spool (``fomav.fc.logspool.build``): the
+build's shortcuts give the file the generic path gives.
+
+The spool of a real 1 s SITL flight is kept (its log's path turned into a folder, so the
+writer cannot build it), then built twice: as the writer does after a flight, and
+through the generic path (``FlightLog.wants`` asked for every topic at every step, each
+frame's message id found by ``frame_msgid``), the records fed in small pieces as a pipe
+brings them to a writer that builds as they come. Every message, read back with the real
+``mcap`` reader, is the same: topic, schema, log time, publish time, data bytes.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import pytest
+from mcap.reader import make_reader
+
+from fomav.fc import logspool
+from fomav.fc.logtopics import LogRecorder
+from fomav.log import FlightLog
+from fomav.log.topics import spool_path
+from fomav.scenario.sitl_runner import Pair, PairConfig
+
+pytestmark = pytest.mark.sitl
+
+NOMINAL = Path(__file__).resolve().parents[1] / "scenarios" / "paper-nominal.yaml"
+
+
+def _spool_of_a_real_flight(tmp_path: Path) -> Path:
+    """The records of a 1 s lockstep flight, left as its writer spooled them."""
+    log = tmp_path / "flight.mcap"
+    pair = Pair(PairConfig(scenario=NOMINAL, duration=1.0, echo=False, log=log,
+                           fc_extra=["--quiet"]))
+    pair.start()
+    try:
+        log.unlink()  # the writer cannot build the file: its records stay in the spool
+        log.mkdir()
+        assert pair.wait(60)
+    finally:
+        pair.stop(wait_log=False)
+    assert pair.wait_log(30.0) is not None
+    spool = spool_path(log)
+    end = time.monotonic() + 10
+    while not spool.exists() and time.monotonic() < end:
+        time.sleep(0.05)
+    return spool
+
+
+def _messages(path: Path) -> list[tuple]:
+    with open(path, "rb") as f:
+        return [(ch.topic, ch.message_encoding, s.name, s.encoding, s.data, m.log_time,
+                 m.publish_time, m.data)
+                for s, ch, m in make_reader(f).iter_messages(log_time_order=False)]
+
+
+def _generic_build(spool: Path, out: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The same records through the generic path, fed 4 KiB at a time."""
+    monkeypatch.setattr(FlightLog, "next_due", lambda self, topics: 0)
+    mavlink_frames = FlightLog.mavlink_frames
+    monkeypatch.setattr(FlightLog, "mavlink_frames",
+                        lambda self, link, direction, t_ns, frames, msgs=None, msgids=None:
+                        mavlink_frames(self, link, direction, t_ns, frames, msgs))
+    with open(spool, "rb") as f:
+        spec = logspool.read_spec(f, str(spool))
+        spec.path = str(out)
+        rec = LogRecorder.from_spec(spec)
+        rest = logspool.feed(lambda: f.read(4096), rec)
+    rec.close()
+    assert rest == b""
+    monkeypatch.undo()
+
+
+def test_the_build_of_a_real_spool_is_the_generic_path_message_for_message(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    spool = _spool_of_a_real_flight(tmp_path)
+    built, generic = tmp_path / "built.mcap", tmp_path / "generic.mcap"
+    assert logspool.build(spool, built) == b""
+    _generic_build(spool, generic, monkeypatch)
+    a, b = _messages(built), _messages(generic)
+    topics = {m[0] for m in a}
+    assert {"/fc/control", "/fc/state", "/sim/truth", "/pose/truth", "/tf", "/gps",
+            "/mavlink/sim/in/raw", "/mavlink/sim/in/HIL_SENSOR"} <= topics
+    assert sum(m[0] == "/fc/control" for m in a) >= 400  # ~1 s of 500 Hz steps
+    key = lambda m: (m[0], m[5])  # noqa: E731 - chunking may order topics differently
+    assert sorted(a, key=key) == sorted(b, key=key)

@@ -61,6 +61,7 @@ CORE_MODULES: tuple[str, ...] = (
     "fomav.fc.record",
     "fomav.fc.logrecords",
     "fomav.fc.flightlog",
+    "fomav.log.jsonjoin",
 )
 
 

@@ -153,23 +153,7 @@ class McapWriter:
     def add_message(self, channel_id: int, t_ns: int, data: bytes) -> None:
         """Append one message to the open chunk: the hot path, kept to a few operations
         (counts and time bounds come from the index when the chunk closes)."""
-        c = self._chunk
-        if c.index and (t_ns - c.t_first >= self._interval_ns
-                        or time.monotonic() - c.wall_start >= self._interval_wall):
-            self.flush()
-            c = self._chunk
-        idx = c.index.get(channel_id)
-        if idx is None:
-            if not c.index:
-                c.t_first = t_ns
-            idx = c.index[channel_id] = array("Q")
-        buf = c.buf
-        idx.append(t_ns)
-        idx.append(len(buf))
-        buf += _MSG.pack(5, _MSG_FIXED + len(data), channel_id, 0, t_ns, t_ns)
-        buf += data
-        if len(buf) > self._chunk_size:
-            self.flush()
+        self.add_messages(channel_id, t_ns, (data,))
 
     def add_messages(self, channel_id: int, t_ns: int, datas: Sequence[bytes]) -> None:
         """Append messages of one channel at one log time (e.g. the frames of a datagram)."""

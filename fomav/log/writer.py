@@ -442,8 +442,8 @@ class FlightLog:
     def control_values(self, t_ns: int, thrust: float, torque: Sequence[float],
                        attitude_target: Sequence[float], keys: Iterable[str],
                        values: Iterable[Any]) -> None:
-        """``/fc/control`` from a command's parts, its internals as keys and values (the
-        writer process's form: one dict and one orjson call, every control step)."""
+        """``/fc/control`` from a command's parts, its internals as keys and values (one
+        dict and one orjson call; the writer's form is :meth:`control_flat`)."""
         with self._lock:
             ch = self._channels.get(T.CONTROL)
             if ch is None:

@@ -27,30 +27,24 @@ from mavshared.codec import MSG_HIL_GPS, MSG_HIL_STATE_QUATERNION, MSG_ODOMETRY,
 MISS_EVENT_PERIOD_NS = 1_000_000_000  # at most one deadline-miss event per sim second
 _NAN = float("nan")
 _SAT_EPS = 1e-9
-_SIM_IN = R.LINK_CODE[("sim", "in")]
 # the decimated topics of a step (FlightLog.next_due: none is due before it) and of truth
 _STEP_TOPICS = (T.STATE, T.REFERENCE, T.MOTORS, T.TIMING, T.POSE_ESTIMATED, T.TF)
 _TRUTH_TOPICS = (T.TRUTH, T.POSE_TRUTH, T.TF_TRUTH)
 
 
-def split_frames(data: bytes, start: int = 0) -> tuple[list[bytes], list[int | None]]:
-    """The MAVLink 2 frames of one datagram (the sim packs several into one), by length,
-    from ``data[start:]``; and their message ids (None: not a frame)."""
-    out: list[bytes] = []
-    ids: list[int | None] = []
-    i, n = start, len(data)
+def split_frames(data: bytes) -> list[bytes]:
+    """The MAVLink 2 frames of one datagram (the sim packs several into one), by length."""
+    out = []
+    i, n = 0, len(data)
     while i + 12 <= n and data[i] == 0xFD:
         end = i + 12 + data[i + 1] + (13 if data[i + 2] & 1 else 0)
         if end > n:
             break
         out.append(data[i:end])
-        ids.append(data[i + 7] | (data[i + 8] << 8) | (data[i + 9] << 16))
         i = end
     if i < n:
-        rest = data[i:]
-        out.append(rest)  # not a frame: the writer counts it as bad
-        ids.append(frame_msgid(rest))
-    return out, ids
+        out.append(data[i:])  # not a frame: the writer counts it as bad
+    return out
 
 
 class LogRecorder:
@@ -122,13 +116,13 @@ class LogRecorder:
         """One datagram: every frame raw (decoded topics as their rates fall due, decoded
         by the log); on the sim link the latest truth frame is kept (decoded only when a
         truth record is due) and each GPS fix becomes ``/gps``."""
-        code = payload[0]
-        link, direction = R.CODE_LINK[code]
-        frames, msgids = split_frames(payload, 1)
-        self.log.mavlink_frames(link, direction, t_ns, frames, msgids=msgids)
-        if code != _SIM_IN:
+        link, direction = R.CODE_LINK[payload[0]]
+        frames = split_frames(payload[1:])
+        self.log.mavlink_frames(link, direction, t_ns, frames)
+        if link != "sim" or direction != "in":
             return
-        for f, mid in zip(frames, msgids, strict=True):
+        for f in frames:
+            mid = frame_msgid(f)
             if mid == MSG_ODOMETRY or (mid == MSG_HIL_STATE_QUATERNION
                                        and not self._truth_odometry):
                 if self._truth_frame is None:

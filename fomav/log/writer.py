@@ -275,13 +275,11 @@ class FlightLog:
         self.mavlink_frames(link, direction, t_ns, (frame,), (msg,))
 
     def mavlink_frames(self, link: str, direction: str, t_ns: int, frames: Sequence[bytes],
-                       msgs: Sequence[Any] | None = None,
-                       msgids: Sequence[int | None] | None = None) -> None:
+                       msgs: Sequence[Any] | None = None) -> None:
         """:meth:`mavlink` for several frames at one time (one datagram), under one lock.
 
         Decoded messages are built only when their topic's rate is due (a frame is
-        decoded here then, unless ``msgs`` has it already). ``msgids``: the frames'
-        :func:`frame_msgid`, when the caller has them."""
+        decoded here then, unless ``msgs`` has it already)."""
         stats = self.stats
         live = self._live_only
         with self._lock:
@@ -291,10 +289,8 @@ class FlightLog:
             types = lk.types
             raw = []
             keep_raw = live is None or live.wanted(lk.raw_cid)
-            if msgids is None:
-                msgids = [frame_msgid(f) for f in frames]
-            for i, msgid in enumerate(msgids):
-                frame = frames[i]
+            for i, frame in enumerate(frames):
+                msgid = frame_msgid(frame)
                 if msgid is None:
                     stats["bad_frames"] += 1
                     continue

@@ -38,7 +38,7 @@ from fomav.control.base import Command, VehicleState
 from fomav.control.check import ControllerFault
 from fomav.control.stack import ControlStack
 from fomav.errors import EXIT_CONTROLLER
-from fomav.estimator.validity import TRUTH
+from fomav.estimator.validity import TRUTH, NavStatus
 from fomav.fc.clock import RealtimeClock, SlackGc, wait_readable
 from fomav.fc.sources import EstimatedSource, Home, TruthSource, truth_pose
 from fomav.gcs.attach import FcGcs
@@ -79,7 +79,7 @@ HEARTBEAT_PERIOD = 1.0  # s, wall clock
 CONNECT_PERIOD = 0.02
 TRUTH_WAIT = 0.2  # s, longest wait for the truth frame of a sensor step in --truth
 TRUTH_EVERY = 5  # estimation errors vs truth every 5th control step (100 Hz at 500 Hz)
-TRUTH_KEPT = 32  # truth frames kept by time (the newest; _on_truth), steps waiting for one
+TRUTH_KEPT = 32  # truth frames kept by time (the newest; _forget_truth), steps waiting for one
 # Real time: the clock is phased to the sim's frames once, after ALIGN_SKIP + ALIGN_FRAMES
 # sensor frames read the moment they came (while the clock waits), so that each release
 # comes ALIGN_PHASE of a period after a frame.
@@ -87,6 +87,7 @@ ALIGN_SKIP, ALIGN_FRAMES, ALIGN_PHASE = 10, 50, 0.25
 # The real-time clock spins at most this share of a period before a release (--speed 3 made
 # a 0.7 ms spin longer than the 0.67 ms period: never sleeping, throttled at SCHED_FIFO)
 MAX_SPIN_SHARE = 0.35
+NO_CONTROLS = (0.0,) * 16  # HIL_ACTUATOR_CONTROLS disarmed (and the padding of the motors)
 GROUND_START_Z = 0.05  # m: a scenario starting this low with ground: true rests on the ground
 # MAV_SEVERITY -> the flight log's event level (foxglove.Log)
 SEVERITY_LEVEL = {mav.MAV_SEVERITY_EMERGENCY: "fatal", mav.MAV_SEVERITY_ALERT: "error",
@@ -162,6 +163,8 @@ class FlightController:
                          *controller_choice(sc, opts.controller, opts.gains), self.airframe,
                          self.dt, h, sc.reference if sc else None, opts.quiet)
         self.program = self.gcs.commander
+        self._commander_health = self.gcs.health  # filled every step (_health)
+        self._noaid_seen, self._noaid_us = -1, 0  # EKF2_NOAID_TOUT at params version seen
         if sc is not None and sc.params:  # the scenario's autopilot parameters, before t = 0
             where = Ctx(sc.source, sc.marks)
             apply_params(self.gcs.params, sc.params,
@@ -190,6 +193,7 @@ class FlightController:
         self.end_usec = None if self.duration is None else \
             (max(1, round(self.duration * self.rate)) - 1) * period_us
         self.link = SimLink(opts.sim, opts.bind, spin_s=opts.spin_us * 1e-6)
+        self._actuator_flags = 0 if opts.realtime else LOCKSTEP_FLAG
         self.recorder = None
         if opts.record:
             from fomav.fc.record import FcRecorder
@@ -217,6 +221,7 @@ class FlightController:
         self._pending_since = 0.0
         self._hb_next = 0.0
         self._n_steps = 0
+        self._step_kept: tuple[Any, ...] = ()  # the last step's state and reference (_control)
         self._hover = self.stack.mixer.mix(self.airframe.hover_thrust, (0.0, 0.0, 0.0)).motors
         self._last_thrust = 0.0
         # real time only (_run_realtime sets them); the summary reports them when a clock ran
@@ -284,11 +289,15 @@ class FlightController:
             print(f"fc: {text}", flush=True)
 
     def _actuators(self, time_usec: int, motors: list[float], armed: bool) -> None:
-        flags = 0 if self.opts.realtime else LOCKSTEP_FLAG
-        mode = self.program.base_mode() if armed else (
-            self.program.base_mode() & ~mav.MAV_MODE_FLAG_SAFETY_ARMED)
-        controls = (*motors, *(0.0,) * (16 - len(motors))) if armed else (0.0,) * 16
-        self.link.send(self.link.encoder.hil_actuator_controls(time_usec, controls, mode, flags))
+        mode = self.program.base_mode()
+        if armed:
+            controls = (*motors, *NO_CONTROLS[len(motors):])  # 16; the encoder's padding costs more
+        else:
+            mode &= ~mav.MAV_MODE_FLAG_SAFETY_ARMED
+            controls = NO_CONTROLS
+        link = self.link
+        link.send(link.encoder.hil_actuator_controls(time_usec, controls, mode,
+                                                     self._actuator_flags))
 
     # --- input ----------------------------------------------------------------
 
@@ -322,21 +331,25 @@ class FlightController:
         if self.last_sensor_wall is None:
             self.say("sim link up", always=True)  # fomav sitl waits for this line
         self.last_sensor_usec = m.time_usec
-        self.last_sensor_wall = time.monotonic()
+        self.last_sensor_wall = now = time.monotonic()
         if self.opts.realtime:
             self._consume_sensor(m)
         else:
             if self._pending_sensor is not None:  # superseded before it was answered
                 self.counters["stale_sensor"] += 1
             self._pending_sensor = m
-            self._pending_since = time.monotonic()
+            self._pending_since = now
 
     def _on_truth(self, m: Any) -> None:
         self._truth_seen = True
         if self.opts.realtime:
             self.truth_src.on_truth(m)
+        self._truth_by_usec[m.time_usec] = m  # the old ones go after the send (_forget_truth)
+
+    def _forget_truth(self) -> None:
+        """Keep the newest :data:`TRUTH_KEPT` truth frames once twice as many are in (after a
+        step's send: freeing frames is no work the sim should wait for)."""
         tb = self._truth_by_usec
-        tb[m.time_usec] = m
         if len(tb) > 2 * TRUTH_KEPT:
             for k in sorted(tb)[:-TRUTH_KEPT]:
                 del tb[k]
@@ -367,31 +380,33 @@ class FlightController:
         w0 = time.perf_counter()
         t = time_usec * 1e-6
         src = self.source
-        state = src.state(t) if src.ready else VehicleState(t=t)
-        health = self._health(src.ready, time_usec)
-        ref, self.controller = self.gcs.before(t, state if src.ready else None, self.stack,
-                                               health, self._last_thrust)
+        ready = src.ready
+        state = src.state(t) if ready else VehicleState(t=t)
+        nav = self._health(ready, time_usec)
+        known = state if ready else None
+        program = self.program
+        ref, self.controller = self.gcs.before(t, known, self.stack, self._last_thrust)
         if self.mission_start is not None:
-            self.mission_start.step(self.program, t)
-        armed = self.program.armed and not self.failsafe
+            self.mission_start.step(program, t)
+        armed = program.armed and not self.failsafe
+        idle = program.idle
         cmd: Command | None = None
-        if armed and src.ready and not self.gcs.idle:
-            step = self.stack.hold if self.program.ground_hold else self.stack.update
+        if armed and ready and not idle:
+            step = self.stack.hold if program.ground_hold else self.stack.update
             motors, cmd = step(state, ref)
             self._last_thrust = cmd.thrust
         else:
             n = len(self.airframe.rotors)
-            motors = ([self.gcs.idle_command] * n if self.gcs.idle else list(self._hover)) \
+            motors = ([self.gcs.idle_command] * n if idle else list(self._hover)) \
                 if armed else [0.0] * n
             self._last_thrust = 0.0
-            if armed and not src.ready:
+            if armed and not ready:
                 self.counters["not_ready"] += 1
         self._actuators(time_usec, motors, armed)
         step_us = (time.perf_counter() - w0) * 1e6
         if cmd is not None:
             self.stack.finish_step()  # the sim integrates meanwhile (docs/sitl.md)
-        self.gcs.after(t, state if src.ready else None, cmd, step_us * 1e-6 / self.dt,
-                       health["nav"].gps_fix)
+        self.gcs.after(t, known, cmd, step_us * 1e-6 / self.dt, nav.gps_fix)
         self.counters["steps"] += 1
         if self.opts.progress is not None and t >= self._progress_next:
             self._progress_next = t + self.opts.progress
@@ -403,16 +418,27 @@ class FlightController:
         if self.flog is not None:  # after the actuator send: the sim integrates meanwhile
             self.flog.step(time_usec, armed, state, ref, cmd, motors, step_us, lateness_us,
                            self.clock.misses if self.opts.realtime else 0)
+        # The commander holds this step's state and reference until the next step replaces
+        # them, before its send; held here too, they are freed after it, now.
+        self._step_kept = (state, ref)
 
-    def _health(self, ready: bool, time_usec: int) -> dict[str, Any]:
-        """What the commander checks: estimator, sensor frames in the last 0.5 s, a recent
-        3D fix, and the estimate's validity (``nav``, :mod:`fomav.estimator.validity`)."""
+    def _health(self, ready: bool, time_usec: int) -> NavStatus:
+        """What the commander checks, into :attr:`FcGcs.health`: the estimator, sensor frames
+        in the last 0.5 s, a recent 3D fix, and the estimate's validity (``nav``,
+        :mod:`fomav.estimator.validity`), which it returns."""
+        params = self.gcs.params
+        if params.version != self._noaid_seen:  # EKF2_NOAID_TOUT, read again when set
+            self._noaid_seen = params.version
+            self._noaid_us = int(params.value("EKF2_NOAID_TOUT"))
+        nav = TRUTH if self.opts.truth else self.estimated.nav(time_usec, self._noaid_us)
         seen = self.last_sensor_wall
-        nav = TRUTH if self.opts.truth else self.estimated.nav(
-            time_usec, int(self.gcs.params.value("EKF2_NOAID_TOUT")))
-        return {"ready": ready, "failsafe": self.failsafe,
-                "sensors": seen is not None and time.monotonic() - seen < 0.5,
-                "gps": nav.gps_fix is not None and nav.gps_fix >= 3, "nav": nav}
+        h = self._commander_health
+        h.estimator_ready = ready
+        h.sensors_ok = seen is not None and time.monotonic() - seen < 0.5
+        h.gps_ok = nav.gps_fix is not None and nav.gps_fix >= 3
+        h.failsafe = self.failsafe
+        h.nav = nav
+        return nav
 
     def _truth_for(self, time_usec: int, state: VehicleState) -> tuple | None:
         """Truth (pos, vel, euler) at ``time_usec`` if it is here, and the estimation errors.
@@ -428,6 +454,7 @@ class FlightController:
         in the sensors' datagram. A truth frame that never comes leaves the step
         unscored and its row NaN.
         """
+        self._forget_truth()
         if self.opts.truth:
             return state.pos, state.vel, state.euler
         if self._truth_late:
@@ -569,6 +596,7 @@ class FlightController:
                 self._control(m.time_usec)
                 if self._finished(m.time_usec):
                     self.stop_reason = "duration"
+                del m  # freed now, after the send, not when the next frame replaces it
         self._last_truth()
         return EXIT_OK
 

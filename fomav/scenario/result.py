@@ -74,6 +74,9 @@ class RunRecorder:
     internal_names = cython.declare(object, visibility="public")  # list[str] or None
     _data: object  # array('d'): ROW_LAYOUT columns, row after row (capacity _cap rows)
     _internal: object  # array('d'): internal_names columns, row after row
+    # Views of the two buffers, taken again by _grow only (one per row cost ~7k instructions)
+    _data_view: cython.double[::1]
+    _internal_view: cython.double[::1]
     _rows: cython.Py_ssize_t  # complete rows
     _cap: cython.Py_ssize_t
     _iw: cython.Py_ssize_t  # len(internal_names)
@@ -115,7 +118,7 @@ class RunRecorder:
         n: cython.Py_ssize_t = self._rows
         if n == self._cap:
             self._grow()
-        data: cython.double[::1] = self._data
+        data: cython.double[::1] = self._data_view
         k: cython.Py_ssize_t = n * _WIDTH  # in ROW_LAYOUT's order
         data[k] = t
         k = _put(data, k + 1, pos)
@@ -131,16 +134,14 @@ class RunRecorder:
         k = _put(data, k, motor_cmd)
         _put(data, k, disturbance)
         iw: cython.Py_ssize_t = self._iw
-        table: cython.double[::1] = self._internal
+        table: cython.double[::1] = self._internal_view
         k = n * iw
-        values = (internals.values() if list(internals) == names
-                  else [internals.get(name, math.nan) for name in names])
         try:
-            for v in values:
-                table[k] = v
-                k += 1
+            if not _put_in_order(table, k, internals, names):
+                _put(table, k, [internals.get(name, math.nan) for name in names])
         except TypeError:  # not a number (None reads as NaN, as np.asarray(dtype=float) did)
-            k = n * iw
+            values = (internals.values() if list(internals) == names
+                      else [internals.get(name, math.nan) for name in names])
             for v in values:
                 table[k] = math.nan if v is None else float(v)
                 k += 1
@@ -150,8 +151,10 @@ class RunRecorder:
     def _grow(self) -> cython.void:
         """Room for as many rows again as there are (at least 1024)."""
         more: cython.Py_ssize_t = max(self._cap, 1024)
+        self._data_view = self._internal_view = None  # an array with a view cannot grow
         self._data.frombytes(bytes(8 * more * _WIDTH))
         self._internal.frombytes(bytes(8 * more * self._iw))
+        self._data_view, self._internal_view = self._data, self._internal
         self._cap += more
 
     def build(self, meta: dict[str, Any], diverged_at: float | None = None) -> RunResult:
@@ -173,6 +176,23 @@ class RunRecorder:
 
 
 _WIDTH: cython.Py_ssize_t = sum(w for _, w in ROW_LAYOUT)
+
+
+@cython.cfunc
+@cython.boundscheck(False)
+@cython.wraparound(False)
+def _put_in_order(data: cython.double[::1], k: cython.Py_ssize_t, internals: Any,
+                  names: list) -> cython.bint:
+    """``internals``' values from ``data[k]`` on if its keys are ``names`` in order, in one
+    pass over its items (no list of its keys each row); False at the first other key."""
+    n: cython.Py_ssize_t = len(names)
+    i: cython.Py_ssize_t = 0
+    for key, v in internals.items():
+        if i == n or key != names[i]:
+            return False
+        data[k + i] = v
+        i += 1
+    return i == n
 
 
 @cython.cfunc

@@ -62,6 +62,7 @@ CORE_MODULES: tuple[str, ...] = (
     "fomav.fc.sources",
     "fomav.fc.logrecords",
     "fomav.fc.flightlog",
+    "fomav.log.jsonjoin",
 )
 
 

@@ -27,6 +27,9 @@ from mavshared.codec import MSG_HIL_GPS, MSG_HIL_STATE_QUATERNION, MSG_ODOMETRY,
 MISS_EVENT_PERIOD_NS = 1_000_000_000  # at most one deadline-miss event per sim second
 _NAN = float("nan")
 _SAT_EPS = 1e-9
+# the decimated topics of a step (FlightLog.next_due: none is due before it) and of truth
+_STEP_TOPICS = (T.STATE, T.REFERENCE, T.MOTORS, T.TIMING, T.POSE_ESTIMATED, T.TF)
+_TRUTH_TOPICS = (T.TRUTH, T.POSE_TRUTH, T.TF_TRUTH)
 
 
 def split_frames(data: bytes) -> list[bytes]:
@@ -62,6 +65,7 @@ class LogRecorder:
         self._period_max = 0.0
         self._misses = 0
         self._miss_event_ns = -MISS_EVENT_PERIOD_NS
+        self._quiet_until = 0  # log time before which no decimated step topic is due
         self._handlers = {R.K_FRAMES: self._frames, R.K_STEP: self._step,
                           R.K_KEYS: self._set_keys, R.K_EVENT: self._event,
                           R.K_PARAM: self._param, R.K_META: self._meta}
@@ -119,10 +123,12 @@ class LogRecorder:
             return
         for f in frames:
             mid = frame_msgid(f)
-            if mid == MSG_ODOMETRY:
-                self._truth_frame, self._truth_msg, self._truth_odometry = f, None, True
-            elif mid == MSG_HIL_STATE_QUATERNION and not self._truth_odometry:
+            if mid == MSG_ODOMETRY or (mid == MSG_HIL_STATE_QUATERNION
+                                       and not self._truth_odometry):
+                if self._truth_frame is None:
+                    self._quiet_until = 0  # the truth topics are due now
                 self._truth_frame, self._truth_msg = f, None
+                self._truth_odometry = self._truth_odometry or mid == MSG_ODOMETRY
             elif mid == MSG_HIL_GPS:
                 for m in self.decoder.feed(f):
                     self._gps(t_ns, m)
@@ -169,9 +175,13 @@ class LogRecorder:
         if flags & R.F_CMD:
             k = len(self.keys)
             if wants(T.CONTROL, t_ns):
-                log.control_values(t_ns, v[i], v[i + 1:i + 4], v[i + 4:i + 7], self.keys,
-                                   v[i + 7:i + 7 + k])
+                log.control_flat(t_ns, self.keys, v[i:i + 7 + k])
             i += R.N_CMD + k
+        if t_ns < self._quiet_until:  # none of the decimated topics below is due
+            tail = i + n_motors
+            compute_us, lateness_us, period, misses = v[tail:tail + R.N_TAIL]
+            self._timing(t_ns, period, compute_us, lateness_us, int(misses))
+            return
         if wants(T.STATE, t_ns):
             log.record(T.STATE, t_ns, state_dict(VehicleState(
                 t_ns * 1e-9, v[0:3], v[3:6], v[6:9], v[9:12], v[12:15], v[15:18], v[18])),
@@ -194,6 +204,9 @@ class LogRecorder:
             log.transform(t_ns, T.WORLD_FRAME, T.BODY_FRAME, pos, q)
         if self._truth_frame is not None:
             self._truth_records(t_ns)
+            self._quiet_until = log.next_due(_STEP_TOPICS + _TRUTH_TOPICS)
+        else:
+            self._quiet_until = log.next_due(_STEP_TOPICS)
 
     def _timing(self, t_ns: int, period: float, compute_us: float, lateness_us: float,
                 misses: int) -> None:

@@ -62,7 +62,6 @@ CORE_MODULES: tuple[str, ...] = (
     "fomav.fc.sources",
     "fomav.fc.logrecords",
     "fomav.fc.flightlog",
-    "fomav.log.jsonjoin",
 )
 
 

@@ -3,10 +3,10 @@ build's shortcuts give the file the generic path gives.
 
 The spool of a real 1 s SITL flight is kept (its log's path turned into a folder, so the
 writer cannot build it), then built twice: as the writer does after a flight, and
-through the generic path (``FlightLog.wants`` asked for every topic at every step,
-``/fc/control`` built as a dict), the records fed in small pieces as a pipe brings them
-to a writer that builds as they come. Every message, read back with the real ``mcap``
-reader, is the same: topic, schema, log time, publish time, data bytes.
+through the generic path (``FlightLog.wants`` asked for every topic at every step), the
+records fed in small pieces as a pipe brings them to a writer that builds as they come.
+Every message, read back with the real ``mcap`` reader, is the same: topic, schema, log
+time, publish time, data bytes.
 """
 
 from __future__ import annotations
@@ -58,9 +58,6 @@ def _messages(path: Path) -> list[tuple]:
 def _generic_build(spool: Path, out: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """The same records through the generic path, fed 4 KiB at a time."""
     monkeypatch.setattr(FlightLog, "next_due", lambda self, topics: 0)
-    monkeypatch.setattr(FlightLog, "control_flat", lambda self, t_ns, keys, flat:
-                        self.control_values(t_ns, flat[0], flat[1:4], flat[4:7], keys,
-                                            flat[7:]))
     with open(spool, "rb") as f:
         spec = logspool.read_spec(f, str(spool))
         spec.path = str(out)

@@ -175,7 +175,8 @@ class LogRecorder:
         if flags & R.F_CMD:
             k = len(self.keys)
             if wants(T.CONTROL, t_ns):
-                log.control_flat(t_ns, self.keys, v[i:i + 7 + k])
+                log.control_values(t_ns, v[i], v[i + 1:i + 4], v[i + 4:i + 7], self.keys,
+                                   v[i + 7:i + 7 + k])
             i += R.N_CMD + k
         if t_ns < self._quiet_until:  # none of the decimated topics below is due
             tail = i + n_motors

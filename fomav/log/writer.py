@@ -28,7 +28,6 @@ from pymavlink.dialects.v20 import common as _mav
 
 from fomav import __version__
 from fomav.log import topics as T
-from fomav.log.jsonjoin import Template
 from fomav.log.live import LiveServer, LiveWriter
 from fomav.log.mcapio import McapWriter
 from fomav.log.schemas import (
@@ -170,7 +169,6 @@ class FlightLog:
         self._schema_ids: dict[str, int] = {}
         self._channels: dict[str, _Chan] = {}
         self._links: dict[tuple[str, str], _Link] = {}
-        self._control_templates: dict[tuple[str, ...], Any] = {}
         # bad_frames: not a MAVLink frame (dropped); unknown_id: a frame of a message this
         # dialect lacks (e.g. PROTOCOL_VERSION, 300): kept raw, no decoded topic
         self.stats = {"bad_frames": 0, "undecodable": 0, "unknown_id": 0}
@@ -449,41 +447,10 @@ class FlightLog:
                 d.update(zip(keys, values, strict=True))
                 self._w.add_message(ch.cid, t_ns, dumps(d))
 
-    def control_flat(self, t_ns: int, keys: tuple[str, ...], flat: Sequence[float]) -> None:
-        """:meth:`control_values` from one flat sequence of floats (thrust, torque,
-        attitude target, then the internals named by ``keys``), the writer's form: one
-        orjson call of the numbers, copied into the object's text made once per key set
-        (:class:`fomav.log.jsonjoin.Template`; the same bytes as the dict)."""
-        tmpl = self._control_templates.get(keys)
-        if tmpl is None:
-            tmpl = self._control_templates[keys] = _control_template(keys)
-        if tmpl is _NO_TEMPLATE or len(flat) != tmpl.count:
-            self.control_values(t_ns, flat[0], flat[1:4], flat[4:7], keys, flat[7:])
-            return
-        with self._lock:
-            ch = self._channels.get(T.CONTROL)
-            if ch is None:
-                ch = self._channel(T.CONTROL, "fomav.Control", FOMAV_SCHEMAS["fomav.Control"])
-            if self._due(ch, t_ns):
-                self._w.add_message(ch.cid, t_ns, tmpl.fill(_DUMPS(flat)))
-
     def param(self, t_ns: int, name: str, value: float, mav_type: int) -> None:
         """A parameter value (log every parameter at start, then each change)."""
         self.record(T.PARAMS, t_ns, {"name": name, "value": value, "type": mav_type},
                     "fomav.ParamChange")
-
-
-_CONTROL_FIELDS = (("thrust", 0), ("torque", 3), ("attitude_target", 3))
-_NO_TEMPLATE: Any = object()  # internals that a dict would merge: built as a dict
-
-
-def _control_template(keys: tuple[str, ...]) -> Any:
-    """``/fc/control``'s :class:`~fomav.log.jsonjoin.Template` for internals ``keys``, or
-    :data:`_NO_TEMPLATE` when a key repeats or is one of the command's own."""
-    names = [k for k, _ in _CONTROL_FIELDS] + list(keys)
-    if len(set(names)) != len(names) or not all(isinstance(k, str) for k in keys):
-        return _NO_TEMPLATE
-    return Template(_CONTROL_FIELDS + tuple((k, 0) for k in keys))
 
 
 def state_dict(state: Any) -> dict[str, Any]:

@@ -437,7 +437,7 @@ class FlightLog:
                        attitude_target: Sequence[float], keys: Iterable[str],
                        values: Iterable[Any]) -> None:
         """``/fc/control`` from a command's parts, its internals as keys and values (one
-        dict and one orjson call; the writer's form is :meth:`control_flat`)."""
+        dict and one orjson call)."""
         with self._lock:
             ch = self._channels.get(T.CONTROL)
             if ch is None:

@@ -130,7 +130,6 @@ def cmd_run(args: argparse.Namespace) -> int:
         from fomav.scenario.runs import (
             controller_folder,
             default_out_dir,
-            prefetch_versions,
             prepare_out_dir,
             write_comparison,
             write_run,
@@ -143,7 +142,6 @@ def cmd_run(args: argparse.Namespace) -> int:
         check_sim_side(scenario)
         check_controllers(scenario, names, args.gains)
         root = prepare_out_dir(args.out or default_out_dir(scenario.name))
-    prefetch_versions()  # for metrics.json, while the first flight runs
     summaries: dict[str, dict[str, Any]] = {}
     results: dict[str, Any] = {}
     interrupted = False

@@ -16,14 +16,12 @@ overlay figures beside them. ``docs/runner.md`` describes the files.
 from __future__ import annotations
 
 import csv
-import functools
 import hashlib
 import json
 import os
 import platform
 import re
 import sys
-import threading
 from collections.abc import Mapping, Sequence
 from datetime import UTC, datetime
 from pathlib import Path
@@ -87,25 +85,10 @@ def prepare_out_dir(path: str | Path) -> Path:
 
 def versions() -> dict[str, str]:
     """Python, platform and the versions of the packages a result depends on."""
-    return dict(_versions())
-
-
-@functools.cache
-def _versions() -> tuple[tuple[str, str], ...]:
     out = {"python": platform.python_version(), "platform": platform.platform()}
     for name in PACKAGES:
         out[name] = _installed_version(name) or _metadata_version(name)
-    return tuple(out.items())
-
-
-def prefetch_versions() -> None:
-    """Find :func:`versions` in the background, e.g. while a flight runs.
-
-    ``platform.platform()`` runs ``uname -p`` in a child process (~15-20 ms of wall,
-    mostly waiting); the metadata files are read from disk. Either thread may finish
-    first: both compute the same answer, kept once.
-    """
-    threading.Thread(target=_versions, name="versions", daemon=True).start()
+    return out
 
 
 _NAME_SEPARATORS = re.compile(r"[-_.]+")

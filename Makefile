@@ -41,13 +41,12 @@ sitl: core
 	$(BIN)/fomav sitl $(ARGS)
 
 # Everything: all but the realtime tests on $(JOBS) workers (a core each, tests/conftest.py),
-# then the realtime tests alone, since their assertions time the wall clock; `sync` first, so
-# that the kernel's writing back of what the install and the first part wrote (logs, figures)
-# does not fall inside them. Exit 5 (no test selected) of one part is fine when the other ran.
+# then the realtime tests alone, since their assertions time the wall clock. Exit 5 (no test
+# selected) of one part is fine when the other ran tests.
 test: core
 	$(BIN)/ruff check .
 	$(PYTEST) -n $(JOBS) --dist loadfile -m "not realtime" $(PYTEST_ARGS); a=$$?; \
-	sync; $(PYTEST) -m realtime $(PYTEST_ARGS); b=$$?; \
+	$(PYTEST) -m realtime $(PYTEST_ARGS); b=$$?; \
 	if [ $$a = 5 ] && [ $$b != 5 ]; then a=0; fi; \
 	if [ $$b = 5 ] && [ $$a != 5 ]; then b=0; fi; \
 	exit $$(( a > b ? a : b ))

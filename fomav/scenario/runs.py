@@ -18,7 +18,6 @@ from __future__ import annotations
 import csv
 import hashlib
 import json
-import os
 import platform
 import re
 import sys
@@ -85,63 +84,15 @@ def prepare_out_dir(path: str | Path) -> Path:
 
 def versions() -> dict[str, str]:
     """Python, platform and the versions of the packages a result depends on."""
+    from importlib import metadata  # only to write a run's metrics.json
+
     out = {"python": platform.python_version(), "platform": platform.platform()}
     for name in PACKAGES:
-        out[name] = _installed_version(name) or _metadata_version(name)
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "not installed"
     return out
-
-
-_NAME_SEPARATORS = re.compile(r"[-_.]+")
-
-
-def _installed_version(name: str) -> str | None:
-    """``importlib.metadata.version(name)``, read where it reads it, or None if not seen.
-
-    The first ``*.dist-info`` / ``*.egg-info`` folder of distribution ``name`` in the
-    ``sys.path`` folders, in their order, and its ``Version:`` header (``METADATA``,
-    else ``PKG-INFO``). Importing importlib.metadata (email, zipfile, tempfile) and
-    its lookups cost an in-process run ~6 % of its instructions.
-    """
-    want = _NAME_SEPARATORS.sub("_", name).lower()
-    for entry in sys.path:
-        try:
-            children = os.listdir(entry or ".")
-        except OSError:  # a zip file, a path hook's marker, a missing folder
-            continue
-        for child in children:
-            low = child.lower()
-            if not low.endswith((".dist-info", ".egg-info")):
-                continue
-            if _NAME_SEPARATORS.sub("_", low.rpartition(".")[0].partition("-")[0]) != want:
-                continue
-            return _version_header(os.path.join(entry or ".", child))
-    return None
-
-
-def _version_header(folder: str) -> str | None:
-    """The ``Version:`` header of a distribution's metadata folder (None: unreadable)."""
-    for leaf in ("METADATA", "PKG-INFO"):
-        try:
-            with open(os.path.join(folder, leaf), encoding="utf-8") as f:
-                for line in f:
-                    if not line.strip():
-                        return None  # the headers end: no version
-                    if line.startswith("Version:"):
-                        return line[len("Version:"):].strip()
-            return None
-        except OSError:
-            continue
-    return None
-
-
-def _metadata_version(name: str) -> str:
-    """importlib.metadata's answer, for what :func:`_installed_version` did not read."""
-    from importlib import metadata
-
-    try:
-        return metadata.version(name)
-    except metadata.PackageNotFoundError:
-        return "not installed"
 
 
 def _sha256(path: Path) -> str | None:

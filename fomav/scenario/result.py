@@ -140,9 +140,8 @@ class RunRecorder:
             if not _put_in_order(table, k, internals, names):
                 _put(table, k, [internals.get(name, math.nan) for name in names])
         except TypeError:  # not a number (None reads as NaN, as np.asarray(dtype=float) did)
-            values = (internals.values() if list(internals) == names
-                      else [internals.get(name, math.nan) for name in names])
-            for v in values:
+            for name in names:
+                v = internals.get(name, math.nan)
                 table[k] = math.nan if v is None else float(v)
                 k += 1
         self._rows = n + 1  # counted once both parts are in

@@ -17,6 +17,7 @@ from pymavlink.dialects.v20 import common as mav
 
 from fomav.commander.modes import ON_GROUND, Mode
 from fomav.commander.port import CommanderPort
+from fomav.params.store import ParamWatch
 
 # Failsafe actions -> mode: NAV_DLL_ACT (GCS link loss) and GF_ACTION (geofence; 1 = warning
 # only, 4 = PX4's flight termination, which fomav does not do: land). PX4's failsafe severity
@@ -37,7 +38,7 @@ class Failsafes:
         self.gcs_lost = False
         self._dll_done = False  # the action of this loss was taken (or had nothing to do)
         self.fence_breached = False  # outside GF_MAX_HOR_DIST / GF_MAX_VER_DIST (acted on)
-        self._fence_seen, self._fence = -1, (0.0, 0.0)  # the limits at params version seen
+        self._fence = ParamWatch("GF_MAX_HOR_DIST", "GF_MAX_VER_DIST")
 
     def update(self, t: float) -> None:
         """The checks of one step: the GCS link once a ground station was seen, the
@@ -116,11 +117,7 @@ class Failsafes:
         """
         c = self.c
         s = c.state
-        p = c.p
-        if p.version != self._fence_seen:  # the limits, read again when a parameter was set
-            self._fence_seen = p.version
-            self._fence = (float(p.value("GF_MAX_HOR_DIST")), float(p.value("GF_MAX_VER_DIST")))
-        hor, ver = self._fence
+        hor, ver = self._fence.read(c.p)
         if s is None or (hor <= 0.0 and ver <= 0.0):
             self.fence_breached = False
             return

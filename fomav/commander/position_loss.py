@@ -36,6 +36,7 @@ from pymavlink.dialects.v20 import common as mav
 
 from fomav.commander.modes import ON_GROUND, Mode
 from fomav.commander.port import CommanderPort
+from fomav.params.store import ParamWatch
 
 PROBATION = 1.0  # s the check must pass before the position is valid again (PX4's)
 EPH_HYSTERESIS = 2.5  # PX4: a valid position fails at 2.5 COM_POS_FS_EPH
@@ -58,17 +59,14 @@ class PositionLoss:
         self._failing_since: float | None = None  # t the check began failing (None: passes)
         self._acted = False  # the failsafe of this loss was taken
         self._fused = True  # GNSS fusion as said last
-        self._eph_seen, self._eph_param = -1, 0.0  # COM_POS_FS_EPH at params version seen
+        self._eph = ParamWatch("COM_POS_FS_EPH")
 
     def update(self, t: float) -> None:
         """One step: the check, the failsafe when due, the return of the position."""
         nav = self.c.health.nav
         if nav.gps_fused != self._fused:
             self._say_fusion(nav.gps_fused)
-        p = self.c.p
-        if p.version != self._eph_seen:  # read again when a parameter was set
-            self._eph_seen, self._eph_param = p.version, float(p.value("COM_POS_FS_EPH"))
-        eph_limit = self._eph_param
+        (eph_limit,) = self._eph.read(self.c.p)
         if eph_limit < 0:
             eph_limit = math.inf
         elif not self.invalid:

@@ -45,6 +45,7 @@ from fomav.gcs.attach import FcGcs
 from fomav.gcs.cli import GcsOptions
 from fomav.link.udp import Address, SimLink
 from fomav.params.scenario import apply_params
+from fomav.params.store import ParamWatch
 from fomav.scenario.mission import MissionStart
 from fomav.scenario.schema import Scenario
 from fomav.scenario.validate import Ctx
@@ -164,7 +165,7 @@ class FlightController:
                          self.dt, h, sc.reference if sc else None, opts.quiet)
         self.program = self.gcs.commander
         self._commander_health = self.gcs.health  # filled every step (_health)
-        self._noaid_seen, self._noaid_us = -1, 0  # EKF2_NOAID_TOUT at params version seen
+        self._noaid = ParamWatch("EKF2_NOAID_TOUT", kind=int)
         if sc is not None and sc.params:  # the scenario's autopilot parameters, before t = 0
             where = Ctx(sc.source, sc.marks)
             apply_params(self.gcs.params, sc.params,
@@ -426,11 +427,8 @@ class FlightController:
         """What the commander checks, into :attr:`FcGcs.health`: the estimator, sensor frames
         in the last 0.5 s, a recent 3D fix, and the estimate's validity (``nav``,
         :mod:`fomav.estimator.validity`), which it returns."""
-        params = self.gcs.params
-        if params.version != self._noaid_seen:  # EKF2_NOAID_TOUT, read again when set
-            self._noaid_seen = params.version
-            self._noaid_us = int(params.value("EKF2_NOAID_TOUT"))
-        nav = TRUTH if self.opts.truth else self.estimated.nav(time_usec, self._noaid_us)
+        (noaid_us,) = self._noaid.read(self.gcs.params)
+        nav = TRUTH if self.opts.truth else self.estimated.nav(time_usec, noaid_us)
         seen = self.last_sensor_wall
         h = self._commander_health
         h.estimator_ready = ready

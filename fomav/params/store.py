@@ -62,6 +62,26 @@ class Param:
         return int_to_wire(int(self.value)) if self.kind == INT32 else f32(float(self.value))
 
 
+class ParamWatch:
+    """Parameters a step reads, read again only when a value was set since (the store's
+    :attr:`~ParamStore.version` moved): a lookup by name every step costs more than the
+    check it feeds."""
+
+    __slots__ = ("_names", "_kind", "_seen", "_values")
+
+    def __init__(self, *names: str, kind: Callable[[float], float] = float) -> None:
+        self._names, self._kind = names, kind
+        self._seen = -1
+        self._values: tuple = ()
+
+    def read(self, store: ParamStore) -> tuple:
+        """The values of the names, in their order, each as ``kind``."""
+        if store.version != self._seen:
+            self._seen = store.version
+            self._values = tuple(self._kind(store.value(n)) for n in self._names)
+        return self._values
+
+
 class ParamStore:
     """Ordered parameters; index = position in insertion order (the protocol's index)."""
 
@@ -69,8 +89,7 @@ class ParamStore:
         self._list: list[Param] = []
         self._by_name: dict[str, int] = {}
         self._changes: list[Param] = []
-        # counts every change of a value: a per-step reader keeps what it read until it moves
-        self.version = 0
+        self.version = 0  # counts every change of a value (ParamWatch, FcGcs.before)
         self.listeners: list[Callable[[Param], None]] = []
         for p in params:
             self.add(p)

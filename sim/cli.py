@@ -53,7 +53,9 @@ def build_parser() -> argparse.ArgumentParser:
     a("--physics-rate", type=int, default=None, help="RK4 rate in Hz (default 1000)")
     a("--realtime", action="store_true", help="pace to the wall clock (default: lockstep)")
     a("--lockstep", dest="realtime", action="store_false", help="lockstep (the default)")
-    a("--speed", type=float, default=1.0, help="real-time speed factor (default 1.0)")
+    a("--speed", type=float, default=None, help="real time: speed factor (default 1.0); "
+      "lockstep: at most this many times real time, the same flight (default: as fast as "
+      "possible)")
     a("--duration", type=float, default=None, help="sim seconds to run (default: the "
       "scenario's, else until stopped)")
     a("--seed", type=int, default=None, help="noise seed (default: the scenario's, else 0)")

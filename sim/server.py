@@ -36,6 +36,7 @@ import socket
 import sys
 import time
 from array import array
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
@@ -75,7 +76,7 @@ class ServerOptions:
     rate: int = 500  # sensor/control rate, Hz
     physics_rate: int = 1000  # RK4 rate, Hz; a multiple of rate
     realtime: bool = False
-    speed: float = 1.0
+    speed: float | None = None  # real time: 1.0 unless given; lockstep: a pace (None: none)
     duration: float | None = None  # sim seconds
     resend_timeout: float = 0.25  # s of wall time
     loss_timeout: float = 5.0
@@ -98,7 +99,7 @@ class ServerOptions:
         if self.physics_rate < 1000 or self.physics_rate % self.rate:
             raise SimConfigError(f"--physics-rate: must be >= 1000 and a multiple of --rate "
                                  f"({self.rate}), got {self.physics_rate}")
-        if not (self.speed > 0 and math.isfinite(self.speed)):
+        if self.speed is not None and not (self.speed > 0 and math.isfinite(self.speed)):
             raise SimConfigError(f"--speed: must be > 0, got {self.speed}")
         for name in ("resend_timeout", "loss_timeout", "wait_peer"):
             if not getattr(self, name) > 0:
@@ -483,8 +484,11 @@ class SimServer:
         """
         total = self._steps_total()
         link = self._lockstep_link()
+        pace = self._lockstep_pace()
         k = 0
         while not self.stop_requested and (total is None or k < total):
+            if pace is not None:
+                pace(k)
             snap = snapshot(self.model)
             sensors = self._sensor_frames(k, snap)
             self._heartbeat()
@@ -503,6 +507,29 @@ class SimServer:
             if code is not None:
                 return code
         return EXIT_OK
+
+    def _lockstep_pace(self) -> Callable[[int], None] | None:
+        """With ``speed`` in lockstep: hold step ``k`` until ``t_1 + (k - 1) T / speed``.
+
+        At most ``speed`` times real time, as PX4's lockstep with
+        ``PX4_SIM_SPEED_FACTOR``: the clock is still the sensor timestamps, so the
+        flight is the same as unpaced, only slow enough for a viewer or a ground
+        station to follow. ``t_1``: when step 1 is due (the controller's first answer).
+        """
+        if self.opts.speed is None:
+            return None
+        period = self.period_us * 1e-6 / self.opts.speed
+        spin = self.opts.spin_us * 1e-6
+        start: list[float] = []
+
+        def pace(k: int) -> None:
+            if k == 0:
+                return
+            if not start:
+                start.append(time.monotonic())
+            self._wait_until(start[0] + (k - 1) * period, spin)
+
+        return pace
 
     def _lockstep_link(self) -> LockstepLink:
         """The link the loop asks: clean, or with this run's ``link: sim`` faults."""
@@ -590,7 +617,7 @@ class SimServer:
         precise_timers()
         self.stats.extra["scheduling"] = realtime_priority(self.opts.rt_priority)
         freeze_heap()  # the start-up heap is never garbage: no GC pass walks it again
-        wall_period = self.period_us * 1e-6 / self.opts.speed
+        wall_period = self.period_us * 1e-6 / (self.opts.speed or 1.0)
         spin = self.opts.spin_us * 1e-6
         lost = from_lockstep
         if not from_lockstep:

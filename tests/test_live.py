@@ -296,14 +296,20 @@ def test_replay_serves_every_topic_of_the_log(watched) -> None:
 
 # --- the flight is the flight: vanished, stalled and hostile clients -------------------------
 
+LIVE_SPEED = 2.0  # a live flight's lockstep pace: clients connect while it flies
+
+
 def fly(tmp: Path, tag: str, scenario: Path, live: bool, visitor=None) -> tuple[dict, list]:
     """A lockstep pair flying ``scenario`` with records (and ``--foxglove`` when ``live``);
     ``visitor(url, done)`` runs in a thread meanwhile. Returns the records' arrays (all
-    but their metadata) and the FC's stdout lines."""
+    but their metadata) and the FC's stdout lines. A live flight is paced to at most
+    ``LIVE_SPEED`` times real time (unpaced, 6 s flew in under a second, over before a
+    viewer had subscribed); the clean one is not, so each comparison with it also holds
+    the paced flight to the unpaced one."""
     port = free_tcp_port()
     cfg = PairConfig(scenario=scenario, sim_record=tmp / f"{tag}-sim.npz",
                      fc_record=tmp / f"{tag}-fc.npz", echo=False, sim_bind="127.0.0.1:0",
-                     log=tmp / f"{tag}.mcap",
+                     log=tmp / f"{tag}.mcap", speed=LIVE_SPEED if live else None,
                      fc_extra=["--foxglove", f"127.0.0.1:{port}"] if live else [])
     pair = Pair(cfg)
     done = threading.Event()

@@ -532,6 +532,7 @@ def test_gcs_link_traffic_is_logged_both_ways_and_replays(tmp_path: Path) -> Non
     path = tmp_path / "gcs.mcap"
     p = subprocess.Popen(
         [PY, "-m", "fomav", "sitl", "--scenario", str(NOMINAL), "--duration", "6",
+         "--speed", "2",  # lockstep paced: the GCS asks while it flies (unpaced: < 1 s)
          "--sim-bind", "127.0.0.1:0", "--gcs", f"127.0.0.1:{port}", "--no-offboard",
          "--log", str(path)], cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:

@@ -230,6 +230,17 @@ def test_fomav_sitl_duration_starts_and_stops_both(tmp_path):
     assert meta["realtime"] and abs(series["t"][-1] - 2.998) < 1e-9
 
 
+def test_lockstep_with_a_speed_is_paced_and_flies_the_same_flight(tmp_path):
+    """``speed`` in lockstep (PX4's lockstep with a speed factor): at most that many times
+    real time, and the very same flight, since the sensor timestamps are still the clock."""
+    scenario = load_scenario(short_scenario(tmp_path, 1.5))
+    fast = run_sitl(scenario)
+    paced = run_sitl(scenario, speed=2.0)
+    assert paced.meta["wall_time"] >= 1.5 / 2.0, paced.meta["wall_time"]
+    for name in ("t", "pos", "euler", "thrust", "torque", "motor_cmd"):
+        assert np.array_equal(getattr(fast, name), getattr(paced, name)), name
+
+
 def test_lockstep_estimator_record_has_the_truth_of_every_step(tmp_path):
     """The truth frame of a step comes after the step ran (sent after its sensors);
     the FC's record fills the row in at the next step, the last one at the end."""

@@ -36,7 +36,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                            "with --scenario)")
     mode.add_argument("--realtime", dest="realtime", action="store_true", default=None,
                       help="both paced to the wall clock (default without --scenario)")
-    p.add_argument("--speed", type=float, default=1.0, help="real-time speed factor")
+    p.add_argument("--speed", type=float, default=None,
+                   help="real time: speed factor (default 1); lockstep: at most this many "
+                        "times real time, the same flight (default: as fast as possible)")
     p.add_argument("--rate", type=int, default=None, metavar="HZ",
                    help="sensor and control rate (default: the scenario's, 500)")
     p.add_argument("--scenario", type=Path, default=None, metavar="FILE",
@@ -81,7 +83,7 @@ def _config(args: argparse.Namespace):
 
     parse_address(args.sim_bind, "--sim-bind")
     parse_address(args.fc_bind, "--fc-bind")
-    if not args.speed > 0:
+    if args.speed is not None and not args.speed > 0:
         raise UserError(f"--speed {args.speed:g}: must be > 0")
     if args.duration is not None and not args.duration > 0:
         raise UserError(f"--duration {args.duration:g}: must be > 0")

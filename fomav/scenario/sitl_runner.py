@@ -156,7 +156,7 @@ class PairConfig:
 
     scenario: Path | None = None
     realtime: bool = False
-    speed: float = 1.0
+    speed: float | None = None  # real time: 1.0 unless given; lockstep: the sim's pace
     rate: int | None = None
     duration: float | None = None
     controller: str | None = None
@@ -243,7 +243,7 @@ class Pair:
         if c.rate is not None:
             argv += ["--rate", str(c.rate)]
         if c.realtime:
-            argv += ["--realtime", "--speed", repr(c.speed)]
+            argv += ["--realtime", "--speed", repr(c.speed or 1.0)]
         if c.duration is not None:
             argv += ["--duration", repr(c.duration)]
         if c.rt_priority is not None:
@@ -258,6 +258,8 @@ class Pair:
             argv.append("--ideal-sensors")
         if c.sim_record is not None:
             argv += ["--record", str(c.sim_record)]
+        if c.speed is not None and not c.realtime:  # lockstep paced: the sim's alone
+            argv += ["--speed", repr(c.speed)]
         if self._one_core():
             argv += ["--spin-us", "0"]
         return argv + c.sim_extra
@@ -449,7 +451,8 @@ def run_sitl(scenario: Scenario, controller: str | None = None,
 
     Returns the same :class:`RunResult` as the in-process loop (true state from
     the sim's record). ``realtime``/``speed`` default to the scenario's ``mode``
-    and ``speed``. ``timeout`` bounds the wall time (default: generous).
+    and ``speed`` (a ``speed`` given for a lockstep flight paces it: the same flight,
+    at most that many times real time). ``timeout`` bounds the wall time (default: generous).
     ``log``: the FC writes its MCAP flight log there (``meta["log"]``); None: no log.
     Ctrl-C (KeyboardInterrupt) stops both processes cleanly and returns what was
     recorded so far with ``meta["interrupted"] = True``. ``on_ready`` is called once
@@ -464,7 +467,7 @@ def run_sitl(scenario: Scenario, controller: str | None = None,
     check_sim_side(scenario)  # the simulator's half: one line, nothing started
     horizon = scenario.duration if duration is None else duration
     rt = scenario.realtime if realtime is None else realtime
-    spd = scenario.speed if speed is None else speed
+    spd = (scenario.speed if rt else None) if speed is None else speed
     with tempfile.TemporaryDirectory(prefix="fomav-sitl-") as tmpdir:
         tmp = Path(tmpdir)
         cfg = PairConfig(scenario=scenario.source, rate=scenario.rates.control,
@@ -484,8 +487,7 @@ def run_sitl(scenario: Scenario, controller: str | None = None,
             pair.start()
             if on_ready is not None:
                 on_ready()
-            limit = timeout if timeout is not None else 60.0 + 10.0 * horizon / (
-                spd if rt else 1.0)
+            limit = timeout if timeout is not None else 60.0 + 10.0 * horizon / (spd or 1.0)
             _wait_with_progress(pair, limit, bar, horizon, wall0)
         except KeyboardInterrupt:
             interrupted = True  # stop below; keep what both have recorded

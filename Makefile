@@ -18,7 +18,7 @@ WARM    := fomav.cli fomav.commands.fc fomav.commands.sim fomav.commands.sitl \
 	fomav.scenario.inprocess fomav.scenario.report fomav.scenario.plots fomav.scenario.sweep \
 	fomav.log.tools fomav.log.plot fomav.replay.player sim.server sim.cli pymavlink.mavutil \
 	pymavlink.dialects.v20.ardupilotmega pymavlink.dialects.v10.ardupilotmega \
-	matplotlib.pyplot scipy.integrate scipy.optimize scipy.special
+	matplotlib.pyplot scipy.integrate scipy.optimize scipy.special tqdm
 
 # uv installs the same releases as pip 3-4x faster; pip is the fallback when uv cannot be had.
 $(STAMP): pyproject.toml setup.py

@@ -23,6 +23,7 @@ docs/model.md gives the equations, the choices and the measured accuracy.
 from __future__ import annotations
 
 import dataclasses
+from array import array
 from collections.abc import Sequence
 
 import cython
@@ -47,17 +48,23 @@ MAX_DT = 1e-3  # s: the 100 rad/s scenario disturbances need a step of 1 ms or l
 class Quadrotor:
     """Rigid body of eq. (49) with rotors and motors; ``step`` advances it by ``dt``."""
 
-    params = cython.declare(object, visibility="public")
-    nominal = cython.declare(object, visibility="public")  # the vehicle file's values
-    state = cython.declare(list, visibility="public")  # x y z ẋ ẏ ż φ θ ψ φ̇ θ̇ ψ̇
-    rotor_speeds = cython.declare(list, visibility="public")
-    motor_cmd = cython.declare(list, visibility="public")
-    disturbance = cython.declare(tuple, visibility="public")
-    wind = cython.declare(tuple, visibility="public")  # air velocity, world NWU
-    efficiency = cython.declare(tuple, visibility="public")
-    nan_commands = cython.declare(cython.long, visibility="public")
-    ground_z = cython.declare(object, visibility="public")  # float or None
-    on_ground = cython.declare(cython.bint, visibility="public")
+    # public to Python where sim/model.pxd says so (the declarations compiled callers cimport)
+    params: object
+    nominal: object  # the vehicle file's values
+    disturbance: tuple
+    wind: tuple  # air velocity, world NWU
+    efficiency: tuple
+    nan_commands: cython.long
+    ground_z: object  # float or None
+    on_ground: cython.bint
+    # x y z ẋ ẏ ż φ θ ψ φ̇ θ̇ ψ̇ as C doubles (the ``state`` property's values), read in place
+    # by compiled callers (sim/model.pxd); the rotor speeds, commands and a step's
+    # commanded and half-step speeds beside them, one array('d') each
+    x: cython.double[::1]
+    _w: cython.double[::1]  # rotor speeds ω_i
+    _u: cython.double[::1]  # motor commands in [0, 1]
+    _wc: cython.double[::1]  # this step's ω_c
+    _wh: cython.double[::1]  # ω at t0 + h/2
     _dead: object  # list of bools (failed motors: command reads 0) or None
     _wrench: RotorWrench
     _c: Eq49
@@ -87,14 +94,16 @@ class Quadrotor:
         state = [float(v) for v in (*pos, *vel, *euler, *euler_rate)]
         if len(state) != 12:
             raise ValueError("pos, vel, euler and euler_rate take 3 values each")
-        self.state = state
+        self.x = array("d", state)
         n = len(p.rotors)
         speeds = hover_speeds(p) if rotor_speeds is None else [float(w) for w in rotor_speeds]
         if len(speeds) != n:
             raise ValueError(f"rotor_speeds takes {n} values, got {len(speeds)}")
-        self.rotor_speeds = [min(max(p.omega_min, w), p.omega_max) for w in speeds]
+        w = [min(max(p.omega_min, w), p.omega_max) for w in speeds]
         span = p.omega_max - p.omega_min
-        self.motor_cmd = [(w - p.omega_min) / span for w in self.rotor_speeds]
+        self._w = array("d", w)
+        self._u = array("d", [(wi - p.omega_min) / span for wi in w])
+        self._wc, self._wh = array("d", w), array("d", w)
         self.disturbance = _ZERO6
         # The world's changes (sim/disturbances.py DisturbanceSet.apply): the vehicle file's
         # values, the air's velocity (world NWU; its drag enters D), motor efficiencies.
@@ -119,6 +128,8 @@ class Quadrotor:
     # --- integration ------------------------------------------------------------
 
     @cython.ccall
+    @cython.boundscheck(False)
+    @cython.wraparound(False)
     def step(self, dt: cython.double, motor_cmd: Sequence[float],
              disturbance: Sequence[float]) -> None:
         """Advance by ``dt`` (≤ 1 ms) with motor commands in [0, 1] and ``D_x..D_ψ`` held."""
@@ -126,9 +137,7 @@ class Quadrotor:
             self._set_dt(dt)
         if len(motor_cmd) != self._n:
             raise ValueError(f"motor_cmd takes {self._n} values, got {len(motor_cmd)}")
-        if self._dead is not None:
-            motor_cmd = [0.0 if dead else u for u, dead in zip(motor_cmd, self._dead,
-                                                                strict=True)]
+        dead = self._dead
         wmin: cython.double = self._wmin
         span: cython.double = self._span
         eh: cython.double = self._e_half
@@ -137,29 +146,32 @@ class Quadrotor:
         w: cython.double
         c: cython.double
         i: cython.Py_ssize_t
-        cu, wc, wh, we = [], [], [], []
-        w0: list = self.rotor_speeds
+        dist = tuple(disturbance)
+        if len(dist) != 6:
+            raise ValueError(f"disturbance takes 6 values D_x..D_ψ, got {len(dist)}")
+        w0: cython.double[::1] = self._w
+        wc: cython.double[::1] = self._wc
+        wh: cython.double[::1] = self._wh
+        cu: cython.double[::1] = self._u
         for i in range(self._n):
-            u = motor_cmd[i]
-            w = w0[i]
+            u = 0.0 if dead is not None and dead[i] else motor_cmd[i]
             if not 0.0 <= u <= 1.0:  # rotors.clip_command, inlined; NaN reads as 0
                 if u != u:
                     self.nan_commands += 1
                 u = 1.0 if u > 1.0 else 0.0
             c = wmin + u * span
-            cu.append(u)
-            wc.append(c)
-            wh.append(c + (w - c) * eh)
-            we.append(c + (w - c) * ef)
-        wrench = self._wrench
-        dist = tuple(disturbance)
-        if len(dist) != 6:
-            raise ValueError(f"disturbance takes 6 values D_x..D_ψ, got {len(dist)}")
+            cu[i] = u
+            wc[i] = c
+            wh[i] = c + (w0[i] - c) * eh
+        wrench: RotorWrench = self._wrench
+        u0: tuple[cython.double, cython.double, cython.double, cython.double, cython.double]
+        u0 = wrench.of_speeds(w0 if self._lagged else wc)
+        for i in range(self._n):  # ω at t0 + h: the rotor speeds from now on
+            w = w0[i]
+            c = wc[i]
+            w0[i] = c + (w - c) * ef
         self._c.hold(dist)
-        self.state = self._c.rk4(self.state, dt, wrench.of(w0 if self._lagged else wc),
-                                 wrench.of(wh), wrench.of(we))
-        self.rotor_speeds = we
-        self.motor_cmd = cu
+        self._c.rk4(self.x, dt, u0, wrench.of_speeds(wh), wrench.of_speeds(w0))
         self.disturbance = dist
         if self.ground_z is not None:
             self._contact(self.ground_z)
@@ -174,7 +186,7 @@ class Quadrotor:
         vehicle it rests level (friction stops it, the landing gear levels it,
         ψ kept) and :meth:`accel` reports the ground's reaction (zero acceleration).
         """
-        s = self.state
+        s: cython.double[::1] = self.x
         if s[2] > z0:
             self.on_ground = False
             return
@@ -231,11 +243,33 @@ class Quadrotor:
         self._t = self._t_ref = float(value)
         self._k = 0
 
+    @property
+    def state(self) -> list[float]:
+        """``[x, y, z, ẋ, ẏ, ż, φ, θ, ψ, φ̇, θ̇, ψ̇]`` (a new list: the model's values now)."""
+        return _floats(self.x, 12)
+
+    @state.setter
+    def state(self, values: Sequence[float]) -> None:
+        v = [float(x) for x in values]
+        if len(v) != 12:
+            raise ValueError(f"state takes 12 values, got {len(v)}")
+        self.x = array("d", v)
+
+    @property
+    def rotor_speeds(self) -> list[float]:
+        """``ω_1..ω_n``, rad/s (a new list)."""
+        return _floats(self._w, self._n)
+
+    @property
+    def motor_cmd(self) -> list[float]:
+        """The last step's commands as applied (clipped; NaN and failed motors read 0)."""
+        return _floats(self._u, self._n)
+
     # --- outputs at the current state and inputs --------------------------------
 
     def thrust_torques(self) -> tuple[float, Vec3, float]:
         """``T``, ``(τφ, τθ, τψ)`` and ``Ω_r`` from the actual rotor speeds."""
-        t, tp, tt, ts, om = self._wrench.of(self.rotor_speeds)
+        t, tp, tt, ts, om = self._wrench.of_speeds(self._w)
         return t, (tp, tt, ts), om
 
     @cython.cfunc
@@ -245,11 +279,13 @@ class Quadrotor:
         return self._free_acc6()
 
     @cython.cfunc
+    @cython.boundscheck(False)
+    @cython.wraparound(False)
     def _free_acc6(self) -> tuple:
-        s = self.state
+        s: cython.double[::1] = self.x
         self._c.hold(self.disturbance)
         return self._c.acc(s[3], s[4], s[5], s[6], s[7], s[8], s[9], s[10], s[11],
-                           self._wrench.of(self.rotor_speeds))
+                           self._wrench.of_speeds(self._w))
 
     def accel(self) -> Vec3:
         """World linear acceleration ``(ẍ, ÿ, z̈)`` of eq. (49), m/s²."""
@@ -261,13 +297,16 @@ class Quadrotor:
         a = self._acc6()
         return a[3], a[4], a[5]
 
-    def specific_force_body(self) -> Vec3:
+    @cython.ccall
+    @cython.boundscheck(False)
+    @cython.wraparound(False)
+    def specific_force_body(self) -> tuple[cython.double, cython.double, cython.double]:
         """Ideal accelerometer, body FLU: ``Rᵀ (a + (0, 0, g))``; (0, 0, +g) at hover."""
         a = self._acc6()  # accel(), one call less (every control step)
         ax: cython.double = a[0]
         ay: cython.double = a[1]
-        az: cython.double = a[2] + self.params.g
-        s: list = self.state
+        az: cython.double = a[2] + self._c.g
+        s: cython.double[::1] = self.x
         phi: cython.double = s[6]
         theta: cython.double = s[7]
         psi: cython.double = s[8]
@@ -286,29 +325,29 @@ class Quadrotor:
 
     def body_rates(self) -> Vec3:
         """Body FLU rates ``(p, q, r)`` from the Euler rates (ZYX kinematics)."""
-        s = self.state
+        s: cython.double[::1] = self.x
         return euler_rates_to_body_rates(s[6], s[7], (s[9], s[10], s[11]))
 
     # --- convenience ------------------------------------------------------------
 
     @property
     def pos(self) -> Vec3:
-        s = self.state
+        s: cython.double[::1] = self.x
         return s[0], s[1], s[2]
 
     @property
     def vel(self) -> Vec3:
-        s = self.state
+        s: cython.double[::1] = self.x
         return s[3], s[4], s[5]
 
     @property
     def euler(self) -> Vec3:
-        s = self.state
+        s: cython.double[::1] = self.x
         return s[6], s[7], s[8]
 
     @property
     def euler_rate(self) -> Vec3:
-        s = self.state
+        s: cython.double[::1] = self.x
         return s[9], s[10], s[11]
 
 
@@ -392,14 +431,16 @@ class Eq49:
         )
 
     @cython.ccall
-    def rk4(self, s: list, h: cython.double,
+    @cython.boundscheck(False)
+    @cython.wraparound(False)
+    def rk4(self, s: cython.double[::1], h: cython.double,
             u0: tuple[cython.double, cython.double, cython.double, cython.double,
                       cython.double],
             uh: tuple[cython.double, cython.double, cython.double, cython.double,
                       cython.double],
             ue: tuple[cython.double, cython.double, cython.double, cython.double,
-                      cython.double]) -> list:
-        """One classical RK4 step of eq. (49) from state ``s`` with ``D`` held.
+                      cython.double]) -> None:
+        """One classical RK4 step of eq. (49) of the state ``s`` (in place) with ``D`` held.
 
         The wrench is known at the stage times: ``u0`` at t0, ``uh`` at t0 + h/2
         (stages 2 and 3), ``ue`` at t0 + h. Stage k evaluates eq. (49) at
@@ -453,17 +494,23 @@ class Eq49:
         a4 = self.acc(v40, v41, v42, e0 + h * r30, e1 + h * r31, e2 + h * r32,
                       r40, r41, r42, ue)
         h6: cython.double = h / 6.0
-        return [
-            x + h6 * (v0 + 2.0 * (v20 + v30) + v40),
-            y + h6 * (v1 + 2.0 * (v21 + v31) + v41),
-            z + h6 * (v2 + 2.0 * (v22 + v32) + v42),
-            v0 + h6 * (a1[0] + 2.0 * (a2[0] + a3[0]) + a4[0]),
-            v1 + h6 * (a1[1] + 2.0 * (a2[1] + a3[1]) + a4[1]),
-            v2 + h6 * (a1[2] + 2.0 * (a2[2] + a3[2]) + a4[2]),
-            e0 + h6 * (r0 + 2.0 * (r20 + r30) + r40),
-            e1 + h6 * (r1 + 2.0 * (r21 + r31) + r41),
-            e2 + h6 * (r2 + 2.0 * (r22 + r32) + r42),
-            r0 + h6 * (a1[3] + 2.0 * (a2[3] + a3[3]) + a4[3]),
-            r1 + h6 * (a1[4] + 2.0 * (a2[4] + a3[4]) + a4[4]),
-            r2 + h6 * (a1[5] + 2.0 * (a2[5] + a3[5]) + a4[5]),
-        ]
+        s[0] = x + h6 * (v0 + 2.0 * (v20 + v30) + v40)
+        s[1] = y + h6 * (v1 + 2.0 * (v21 + v31) + v41)
+        s[2] = z + h6 * (v2 + 2.0 * (v22 + v32) + v42)
+        s[3] = v0 + h6 * (a1[0] + 2.0 * (a2[0] + a3[0]) + a4[0])
+        s[4] = v1 + h6 * (a1[1] + 2.0 * (a2[1] + a3[1]) + a4[1])
+        s[5] = v2 + h6 * (a1[2] + 2.0 * (a2[2] + a3[2]) + a4[2])
+        s[6] = e0 + h6 * (r0 + 2.0 * (r20 + r30) + r40)
+        s[7] = e1 + h6 * (r1 + 2.0 * (r21 + r31) + r41)
+        s[8] = e2 + h6 * (r2 + 2.0 * (r22 + r32) + r42)
+        s[9] = r0 + h6 * (a1[3] + 2.0 * (a2[3] + a3[3]) + a4[3])
+        s[10] = r1 + h6 * (a1[4] + 2.0 * (a2[4] + a3[4]) + a4[4])
+        s[11] = r2 + h6 * (a1[5] + 2.0 * (a2[5] + a3[5]) + a4[5])
+
+
+@cython.cfunc
+@cython.boundscheck(False)
+@cython.wraparound(False)
+def _floats(v: cython.double[::1], n: cython.Py_ssize_t) -> list:
+    """The first ``n`` values of ``v`` as a new list of floats."""
+    return [v[i] for i in range(n)]

@@ -10,3 +10,4 @@ cdef class RotorWrench:
     cdef double cz[16]
     cdef double cg[16]
     cpdef (double, double, double, double, double) of(self, w)
+    cdef (double, double, double, double, double) of_speeds(self, double[::1] w)

@@ -20,6 +20,7 @@ plus the reaction torque ``−spin_i d ω_i²`` about z, so ::
 from __future__ import annotations
 
 import math
+from array import array
 from collections.abc import Sequence
 
 import cython
@@ -137,9 +138,19 @@ class RotorWrench:
         return self.of(w)
 
     @cython.ccall
-    def of(self, w: list | tuple) -> tuple[cython.double, cython.double, cython.double,
-                                            cython.double, cython.double]:
+    def of(self, w: Sequence[float]) -> tuple[cython.double, cython.double, cython.double,
+                                               cython.double, cython.double]:
         """The wrench of rotor speeds ``w`` (one value per rotor)."""
+        if len(w) != self.n:
+            raise ValueError(f"takes {self.n} rotor speeds, got {len(w)}")
+        return self.of_speeds(array("d", w))
+
+    @cython.cfunc
+    @cython.boundscheck(False)
+    @cython.wraparound(False)
+    def of_speeds(self, w: cython.double[::1]) -> tuple[
+            cython.double, cython.double, cython.double, cython.double, cython.double]:
+        """:meth:`of` on C doubles (the model's rotor speeds, three times an RK4 step)."""
         i: cython.Py_ssize_t
         wi: cython.double
         a: cython.double

@@ -29,17 +29,24 @@ from fomav.control.check import ControllerFault
 from fomav.control.stack import ControlStack
 from fomav.errors import UserError
 from fomav.scenario.events import scenario_events
-from fomav.scenario.result import RunRecorder, RunResult
+from fomav.scenario.result import RunResult
 from fomav.scenario.schema import Scenario
 from fomav.scenario.simcheck import check_sim_side
 from sim.disturbances import DisturbanceSet
-from sim.model import Quadrotor
 from sim.vehicle import VehicleParams
 
-if cython.compiled:  # C-level calls (mavshared/frames.pxd); the interpreter imports the same
+if cython.compiled:  # C-level calls and state reads (the .pxd files); the interpreter
+    # imports the same
+    from cython.cimports.fomav.scenario.result import RunRecorder
+    from cython.cimports.libc.math import fabs
     from cython.cimports.mavshared.frames import body_to_world, euler_to_matrix
+    from cython.cimports.sim.model import Quadrotor
 else:
+    from math import fabs
+
+    from fomav.scenario.result import RunRecorder
     from mavshared.frames import body_to_world, euler_to_matrix
+    from sim.model import Quadrotor
 
 # The vehicle counts as lost (run stopped, ``diverged_at`` set) beyond these.
 LOST_POSITION_ERROR = 50.0  # m
@@ -96,26 +103,26 @@ def run_in_process(scenario: Scenario, controller: str | None = None,
     ctrl = build_controller(scenario, airframe, dt_ctrl, controller, gains)
     stack = ControlStack(ctrl, airframe, dt_ctrl)
     init = scenario.initial_state
-    quad = Quadrotor(params, init.position, init.velocity, init.euler, init.euler_rate)
+    quad: Quadrotor = Quadrotor(params, init.position, init.velocity, init.euler,
+                                init.euler_rate)
     if scenario.ground:
         quad.ground_z = 0.0
     reference = scenario.reference
     horizon = scenario.duration if duration is None else duration
     n_steps: cython.Py_ssize_t = max(1, round(horizon * rates.control))
-    recorder = RunRecorder()
+    recorder: RunRecorder = RunRecorder(n_steps)
     bar = _progress_bar(n_steps * dt_ctrl, progress)
     every: cython.Py_ssize_t = max(1, round(PROGRESS_EVERY * rates.control))
     g: cython.double = params.g
     lost_e2: cython.double = LOST_POSITION_ERROR**2
+    lost_tilt: cython.double = LOST_TILT
     diverged_at = None
     wall0 = time.perf_counter()
     apply = dist.apply  # the simulator's own per-step hook: wind, payload, motors, D
     calm: cython.bint = len(dist) == 0  # nothing to apply (sim.server skips it alike)
     still = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    step = quad.step
     update = stack.update
     sample = reference.sample
-    record = recorder.add
     interrupted = False
     fault: ControllerFault | None = None
     k: cython.Py_ssize_t
@@ -124,29 +131,32 @@ def run_in_process(scenario: Scenario, controller: str | None = None,
     ex: cython.double
     ey: cython.double
     ez: cython.double
+    x: cython.double[::1]
+    fb: tuple[cython.double, cython.double, cython.double]
+    aw: tuple[cython.double, cython.double, cython.double]
     try:  # Ctrl-C: stop here and keep what was flown (the runner scores and writes it)
         for k in range(n_steps):
             t = k * dt_ctrl
-            s: list = quad.state
-            pos, vel = (s[0], s[1], s[2]), (s[3], s[4], s[5])
-            euler, euler_rate = (s[6], s[7], s[8]), (s[9], s[10], s[11])
+            x = quad.x  # the model's state in place: x y z ẋ ẏ ż φ θ ψ φ̇ θ̇ ψ̇
+            pos, vel = (x[0], x[1], x[2]), (x[3], x[4], x[5])
+            euler, euler_rate = (x[6], x[7], x[8]), (x[9], x[10], x[11])
             ref = sample(t)
             rp = ref.pos
-            ex, ey, ez = pos[0] - rp[0], pos[1] - rp[1], pos[2] - rp[2]
+            ex, ey, ez = x[0] - rp[0], x[1] - rp[1], x[2] - rp[2]
             if not (ex * ex + ey * ey + ez * ez < lost_e2
-                    and abs(s[6]) < LOST_TILT and abs(s[7]) < LOST_TILT):
+                    and fabs(x[6]) < lost_tilt and fabs(x[7]) < lost_tilt):
                 diverged_at = t  # NaN fails every comparison above and lands here too
                 break
             fb = quad.specific_force_body()
-            aw = body_to_world(euler_to_matrix(s[6], s[7], s[8]), fb)
+            aw = body_to_world(euler_to_matrix(x[6], x[7], x[8]), fb)
             state = VehicleState(t, pos, vel, (aw[0], aw[1], aw[2] - g), euler, euler_rate)
             motors, cmd = update(state, ref)
             d0 = still if calm else apply(quad, t)
-            step(dt_phys, motors, d0)
+            quad.step(dt_phys, motors, d0)
             for j in range(1, n_sub):
-                step(dt_phys, motors, still if calm else apply(quad, t + j * dt_phys))
-            record(t, pos, vel, euler, euler_rate, ref, cmd.attitude_target, cmd.thrust,
-                   cmd.torque, motors, d0, cmd.internals)
+                quad.step(dt_phys, motors, still if calm else apply(quad, t + j * dt_phys))
+            recorder.add(t, pos, vel, euler, euler_rate, ref, cmd.attitude_target, cmd.thrust,
+                         cmd.torque, motors, d0, cmd.internals)
             if bar is not None and (k + 1) % every == 0:
                 wall = time.perf_counter() - wall0
                 bar.update(round((k + 1) * dt_ctrl - bar.n, 6))

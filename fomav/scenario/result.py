@@ -71,7 +71,8 @@ class RunRecorder:
     walk, and :meth:`build` is a reshape instead of a conversion of 80,000 tuples.
     """
 
-    internal_names = cython.declare(object, visibility="public")  # list[str] or None
+    # declared for the compiled callers in result.pxd (internal_names public to Python)
+    internal_names: object  # list[str] or None
     _data: object  # array('d'): ROW_LAYOUT columns, row after row (capacity _cap rows)
     _internal: object  # array('d'): internal_names columns, row after row
     # Views of the two buffers, taken again by _grow only (one per row cost ~7k instructions)
@@ -80,22 +81,27 @@ class RunRecorder:
     _rows: cython.Py_ssize_t  # complete rows
     _cap: cython.Py_ssize_t
     _iw: cython.Py_ssize_t  # len(internal_names)
+    _first: cython.Py_ssize_t  # rows the first growth makes room for
 
-    def __init__(self) -> None:
+    def __init__(self, rows: int = 1024) -> None:
+        """``rows``: how many rows to make room for at the first one (a run knows its
+        length: one allocation instead of growing by copies); it grows beyond."""
         self._data = array("d")
         self._internal = array("d")
         self.internal_names = None
         self._rows = self._cap = self._iw = 0
+        self._first = max(int(rows), 1)
 
     def __len__(self) -> int:
         """Rows recorded (an interrupted :meth:`add` does not count)."""
         return self._rows
 
+    @cython.ccall
     @cython.boundscheck(False)
     @cython.wraparound(False)
-    def add(self, t: float, pos: Sequence[float], vel: Sequence[float],
+    def add(self, t: cython.double, pos: Sequence[float], vel: Sequence[float],
             euler: Sequence[float], euler_rate: Sequence[float], ref: Any,
-            att_target: Sequence[float], thrust: float, torque: Sequence[float],
+            att_target: Sequence[float], thrust: cython.double, torque: Sequence[float],
             motor_cmd: Sequence[float], disturbance: Sequence[float],
             internals: Mapping[str, float]) -> None:
         """Record control step ``t``; sequences of floats, ``ref`` a control Reference.
@@ -137,7 +143,7 @@ class RunRecorder:
         table: cython.double[::1] = self._internal_view
         k = n * iw
         try:
-            if not _put_in_order(table, k, internals, names):
+            if type(internals) is not dict or not _put_in_order(table, k, internals, names):
                 _put(table, k, [internals.get(name, math.nan) for name in names])
         except TypeError:  # not a number (None reads as NaN, as np.asarray(dtype=float) did)
             for name in names:
@@ -148,8 +154,8 @@ class RunRecorder:
 
     @cython.cfunc
     def _grow(self) -> cython.void:
-        """Room for as many rows again as there are (at least 1024)."""
-        more: cython.Py_ssize_t = max(self._cap, 1024)
+        """Room for as many rows again as there are (at first, for the rows asked for)."""
+        more: cython.Py_ssize_t = self._cap if self._cap else self._first
         self._data_view = self._internal_view = None  # an array with a view cannot grow
         self._data.frombytes(bytes(8 * more * _WIDTH))
         self._internal.frombytes(bytes(8 * more * self._iw))
@@ -180,14 +186,15 @@ _WIDTH: cython.Py_ssize_t = sum(w for _, w in ROW_LAYOUT)
 @cython.cfunc
 @cython.boundscheck(False)
 @cython.wraparound(False)
-def _put_in_order(data: cython.double[::1], k: cython.Py_ssize_t, internals: Any,
+def _put_in_order(data: cython.double[::1], k: cython.Py_ssize_t, internals: dict,
                   names: list) -> cython.bint:
     """``internals``' values from ``data[k]`` on if its keys are ``names`` in order, in one
-    pass over its items (no list of its keys each row); False at the first other key."""
+    pass over its items (no list of its keys each row); False at the first other key.
+    A controller's literal names are the first row's objects: identity decides first."""
     n: cython.Py_ssize_t = len(names)
     i: cython.Py_ssize_t = 0
     for key, v in internals.items():
-        if i == n or key != names[i]:
+        if i == n or (key is not names[i] and key != names[i]):
             return False
         data[k + i] = v
         i += 1

@@ -82,8 +82,8 @@ def test_fomav_sitl_checks_its_options_without_numpy_or_mavlink() -> None:
 
 # an in-process run needs numpy, the model, the stack and tqdm (its progress bar, which loads
 # importlib.metadata); none of these (numpy.random: the nominal scenario has no noise, wind or
-# random disturbance)
-IN_PROCESS_NOT_NEEDED = {"scipy", "numpy.random",
+# random disturbance; multiprocessing: the bar's lock is a thread lock)
+IN_PROCESS_NOT_NEEDED = {"scipy", "numpy.random", "multiprocessing",
                          "matplotlib", "pymavlink", "mcap", "zstandard", "orjson",
                          "fomav.fc.logspool", "fomav.scenario.plots", "fomav.scenario.figworker",
                          "fomav.scenario.sitl_runner"}

@@ -73,8 +73,13 @@ def sim_inputs(scenario: Scenario) -> tuple[VehicleParams, DisturbanceSet]:
 def _progress_bar(duration: float, enabled: bool):
     if not enabled:
         return None
+    import threading
+
     from tqdm import tqdm
 
+    # one process, one bar: a thread lock (tqdm's default lock also makes a multiprocessing
+    # one, whose imports cost more than the bar)
+    tqdm.set_lock(threading.RLock())
     return tqdm(total=round(duration, 3), unit="s", file=sys.stderr, leave=False,
                 bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} s sim [{elapsed}{postfix}]")
 

@@ -79,15 +79,9 @@ class YawProfile:
     omega: float = 0.0
     phase: float = 0.0
 
-    @cython.annotation_typing(True)
     def at(self, t: float) -> tuple[float, float, float]:
         """``(ψ_d, ψ̇_d, ψ̈_d)`` at ``t``."""
-        w: cython.double = self.omega
-        amp: cython.double = self.amplitude
-        a: cython.double = w * t + self.phase
-        s: cython.double = sin(a)
-        c: cython.double = cos(a)
-        return (self.offset + amp * s, amp * w * c, -amp * w * w * s)
+        return _yaw_at(self, t)
 
     @classmethod
     def parse(cls, ctx: Ctx, value: Any, path: KeyPath) -> YawProfile:
@@ -100,6 +94,19 @@ class YawProfile:
             omega=number(ctx, spec.get("omega", 0.0), path + ("omega",), 0, RATE_BOUND),
             phase=number(ctx, spec.get("phase", 0.0), path + ("phase",)),
         )
+
+
+@cython.cfunc
+@cython.annotation_typing(True)
+def _yaw_at(y: YawProfile, t: cython.double) -> tuple[cython.double, cython.double,
+                                                       cython.double]:
+    """:meth:`YawProfile.at` on C doubles (the moving references call it every step)."""
+    w: cython.double = y.omega
+    amp: cython.double = y.amplitude
+    a: cython.double = w * t + y.phase
+    s: cython.double = sin(a)
+    c: cython.double = cos(a)
+    return (y.offset + amp * s, amp * w * c, -amp * w * w * s)
 
 
 # --- the entry types -------------------------------------------------------------
@@ -198,7 +205,10 @@ class Helix(ReferenceGenerator):
         a: cython.double = w * t + self.phase
         c: cython.double = cos(a)
         s: cython.double = sin(a)
-        psi, dpsi, ddpsi = self.yaw.at(t)
+        psi: cython.double
+        dpsi: cython.double
+        ddpsi: cython.double
+        psi, dpsi, ddpsi = _yaw_at(self.yaw, t)
         cx: cython.double
         cy: cython.double
         cx, cy = self.center
@@ -247,7 +257,10 @@ class FigureEight(ReferenceGenerator):
         c1: cython.double = cos(w * t)
         s2: cython.double = sin(2 * w * t)
         c2: cython.double = cos(2 * w * t)
-        psi, dpsi, ddpsi = self.yaw.at(t)
+        psi: cython.double
+        dpsi: cython.double
+        ddpsi: cython.double
+        psi, dpsi, ddpsi = _yaw_at(self.yaw, t)
         cx, cy, cz = self.center
         return Reference(  # positional (pos, vel, acc, ψ, ψ̇, ψ̈)
             (cx + self.a * s1, cy + self.b * s2, cz),

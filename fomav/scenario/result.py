@@ -18,6 +18,11 @@ from typing import Any
 import cython
 import numpy as np
 
+if cython.compiled:  # the internals' walk in C (borrowed references); the interpreter
+    # walks items()
+    from cython.cimports.cpython.dict import PyDict_Next
+    from cython.cimports.cpython.object import PyObject
+
 # Column layout of a recorded row, in RunRecorder.add's order: (series name, width).
 ROW_LAYOUT = (
     ("t", 1), ("pos", 3), ("vel", 3), ("euler", 3), ("euler_rate", 3), ("ref_pos", 3),
@@ -192,13 +197,28 @@ def _put_in_order(data: cython.double[::1], k: cython.Py_ssize_t, internals: dic
     pass over its items (no list of its keys each row); False at the first other key.
     A controller's literal names are the first row's objects: identity decides first."""
     n: cython.Py_ssize_t = len(names)
+    if len(internals) != n:
+        return False
     i: cython.Py_ssize_t = 0
+    if cython.compiled:
+        pos: cython.Py_ssize_t = 0
+        key: cython.pointer(PyObject) = cython.NULL
+        v: cython.pointer(PyObject) = cython.NULL
+        while PyDict_Next(internals, cython.address(pos), cython.address(key),
+                          cython.address(v)):
+            name = names[i]
+            if key != cython.cast(cython.pointer(PyObject), name) \
+                    and cython.cast(object, key) != name:
+                return False
+            data[k + i] = cython.cast(object, v)
+            i += 1
+        return True
     for key, v in internals.items():
-        if i == n or (key is not names[i] and key != names[i]):
+        if key is not names[i] and key != names[i]:
             return False
         data[k + i] = v
         i += 1
-    return i == n
+    return True
 
 
 @cython.cfunc

@@ -37,7 +37,6 @@ from typing import Any
 
 import numpy as np
 
-from sim import events, wind
 from sim.errors import SimConfigError
 from sim.fields import Fields
 from sim.vehicle import VehicleParams
@@ -362,6 +361,8 @@ def parse_entry(raw: Any, where: str, params: VehicleParams | None = None,
 
 def all_type_names() -> list[str]:
     """Every entry type the ``disturbances:`` list takes, sorted."""
+    from sim import events, wind
+
     return sorted([*ENTRY_TYPES, *wind.WIND_TYPES, *events.EVENT_TYPES])
 
 
@@ -381,6 +382,10 @@ def parse_disturbances(entries: Any, source: str, params: VehicleParams | None =
         return DisturbanceSet()
     if not isinstance(entries, list):
         raise SimConfigError(f"{source}: {path}: must be a list of entries (got {entries!r})")
+    if not entries:  # a world without disturbances loads neither wind nor vehicle changes
+        return DisturbanceSet()
+    from sim import events, wind
+
     forces: list[Entry] = []
     winds: list[wind.WindEntry] = []
     changes: list[events.VehicleChange] = []

@@ -46,6 +46,6 @@ cdef class Quadrotor:
     cdef double _e_half
     cdef double _e_full
     cpdef step(self, double dt, motor_cmd, disturbance)
-    cdef tuple _acc6(self)
-    cdef tuple _free_acc6(self)
+    cdef (double, double, double, double, double, double) _acc6(self)
+    cdef (double, double, double, double, double, double) _free_acc6(self)
     cpdef (double, double, double) specific_force_body(self)

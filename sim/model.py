@@ -273,15 +273,17 @@ class Quadrotor:
         return t, (tp, tt, ts), om
 
     @cython.cfunc
-    def _acc6(self) -> tuple:
+    def _acc6(self) -> tuple[cython.double, cython.double, cython.double, cython.double,
+                             cython.double, cython.double]:
         if self.on_ground:  # the ground's reaction balances every force (see _contact)
-            return _ZERO6
+            return (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         return self._free_acc6()
 
     @cython.cfunc
     @cython.boundscheck(False)
     @cython.wraparound(False)
-    def _free_acc6(self) -> tuple:
+    def _free_acc6(self) -> tuple[cython.double, cython.double, cython.double,
+                                  cython.double, cython.double, cython.double]:
         s: cython.double[::1] = self.x
         self._c.hold(self.disturbance)
         return self._c.acc(s[3], s[4], s[5], s[6], s[7], s[8], s[9], s[10], s[11],
@@ -289,12 +291,14 @@ class Quadrotor:
 
     def accel(self) -> Vec3:
         """World linear acceleration ``(ẍ, ÿ, z̈)`` of eq. (49), m/s²."""
-        a = self._acc6()
+        a: tuple[cython.double, cython.double, cython.double, cython.double, cython.double,
+                 cython.double] = self._acc6()
         return a[0], a[1], a[2]
 
     def euler_acc(self) -> Vec3:
         """``(φ̈, θ̈, ψ̈)`` of eq. (49), rad/s²."""
-        a = self._acc6()
+        a: tuple[cython.double, cython.double, cython.double, cython.double, cython.double,
+                 cython.double] = self._acc6()
         return a[3], a[4], a[5]
 
     @cython.ccall
@@ -302,7 +306,8 @@ class Quadrotor:
     @cython.wraparound(False)
     def specific_force_body(self) -> tuple[cython.double, cython.double, cython.double]:
         """Ideal accelerometer, body FLU: ``Rᵀ (a + (0, 0, g))``; (0, 0, +g) at hover."""
-        a = self._acc6()  # accel(), one call less (every control step)
+        a: tuple[cython.double, cython.double, cython.double, cython.double, cython.double,
+                 cython.double] = self._acc6()  # accel(), one call less (every control step)
         ax: cython.double = a[0]
         ay: cython.double = a[1]
         az: cython.double = a[2] + self._c.g

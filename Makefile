@@ -21,10 +21,14 @@ WARM    := fomav.cli fomav.commands.fc fomav.commands.sim fomav.commands.sitl \
 	matplotlib.pyplot scipy.integrate scipy.optimize scipy.special
 
 # uv installs the same releases as pip 3-4x faster; pip is the fallback when uv cannot be had.
+# The install compiles nothing (FOMAV_NO_COMPILE): `make core` builds the core in place, once;
+# the install's build runs in a directory of its own that `make core` never sees, so the
+# core would be compiled twice.
 $(STAMP): pyproject.toml setup.py
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
-	($(BIN)/python -m pip install -q uv && $(BIN)/uv pip install -q --python $(BIN)/python \
-		-e '.[test]') || $(BIN)/python -m pip install -q -e '.[test]'
+	($(BIN)/python -m pip install -q uv && FOMAV_NO_COMPILE=1 $(BIN)/uv pip install -q \
+		--python $(BIN)/python -e '.[test]') || \
+		FOMAV_NO_COMPILE=1 $(BIN)/python -m pip install -q -e '.[test]'
 	env -u PYTHONDONTWRITEBYTECODE MPLBACKEND=Agg $(BIN)/python -c \
 		"import importlib, sys; [importlib.import_module(m) for m in sys.argv[1:]]" $(WARM)
 	touch $(STAMP)

@@ -32,7 +32,8 @@ def _extensions():
                       # no debug information (a third of the build time)
                       extra_compile_args=["-O2", "-ffp-contract=off", "-g0"])
             for name in CORE]
-    return cythonize(exts, language_level=3, quiet=True,
+    # translated on every core too (serially ~19 s of CPU for the whole core)
+    return cythonize(exts, language_level=3, quiet=True, nthreads=os.cpu_count() or 1,
                      compiler_directives={"binding": True, "embedsignature": False})
 
 

@@ -34,6 +34,11 @@ from fomav.control.airframe import Airframe
 from fomav.control.sliding import AXES, CascadedSlidingMode
 from fomav.fractional import FractionalIntegral
 
+if cython.compiled:  # C-level calls (fomav/fractional/operators.pxd)
+    from cython.cimports.fomav.fractional.operators import _IntegralHistory
+else:
+    from fomav.fractional.operators import _IntegralHistory
+
 _AXIS_BOUNDS: dict[str, tuple[float, float]] = {
     "kappa1": (0.0, 1e4),
     "kappa2": (0.0, 1e4),
@@ -91,6 +96,7 @@ class FractionalBank:
     _half_dt: cython.double
     _n: cython.long
     _pending: cython.bint  # the last step's inputs are not in the memory yet
+    _kern: _IntegralHistory  # the bank's compiled history update (None: interpreted)
 
     def __init__(self, beta: list[float], lam: list[float], T: list[float], dt: float) -> None:
         self.dt = dt
@@ -107,6 +113,7 @@ class FractionalBank:
             self._v, self._g, self._o = self._in, self._g_arr, self._o_arr
         else:
             self._v = [0.0] * 18
+        self._kern = self.bank._history()
         self.reset()
 
     def reset(self) -> None:
@@ -122,6 +129,13 @@ class FractionalBank:
         """Take the last step's inputs into the memory; prepare the next step's affine map."""
         if self._pending:
             self._pending = False
+            kern: _IntegralHistory = self._kern
+            if kern is not None:  # compiled: the input is finite (filter_list checked it)
+                bank = self.bank
+                n: cython.long = bank._n
+                kern.take_affine(self._v, n, self._g, self._o)
+                bank._n = n + 1
+                return
             if not cython.compiled:
                 self._in[:] = self._v
             self.bank.advance(self._in)

@@ -60,7 +60,7 @@ DEFAULT_T_MAX = 1e4
 # numbers (< 2.2e-308) is ~100x slower, so tiny states are zeroed every few steps.
 _FLUSH_EVERY = 64
 _TINY = 1e-200
-# OpenBLAS's dgemv_t works on row blocks of this many rows (see _row_sums)
+# OpenBLAS's dgemv_t works on row blocks of this many rows (see _advance_rows)
 _BLAS_NBMAX = 2048
 
 
@@ -436,7 +436,7 @@ class _IntegralHistory:
     :meth:`FractionalIntegral._advance` and :meth:`FractionalIntegral.affine`
     (elementwise products and sums are exactly rounded either way; no fused
     multiply-add in the build), and the row sums in the order numpy's ``np.dot``
-    gets from OpenBLAS (:func:`_row_sums`), so results are bit-identical.
+    gets from OpenBLAS (:func:`_advance_rows`), so results are bit-identical.
     Built only when compiled: interpreted, numpy is the faster form.
     """
 
@@ -462,26 +462,14 @@ class _IntegralHistory:
     def take(self, f: cython.double[:], n: cython.long) -> None:
         """Sample ``f`` (``channels`` finite values) at step ``n`` into the memory."""
         st: cython.double[:, ::1] = self.state
-        decay: cython.double[:, ::1] = self.decay
-        g_prev: cython.double[:, ::1] = self.g_prev
-        g_new: cython.double[:, ::1] = self.g_new
         prev: cython.double[::1] = self.prev
         ch: cython.Py_ssize_t = prev.shape[0]
         k: cython.Py_ssize_t = st.shape[1]
         c: cython.Py_ssize_t
         j: cython.Py_ssize_t
-        p: cython.double
-        x: cython.double
-        v: cython.double
         if n > 0:
-            for c in range(ch):
-                p = prev[c]
-                x = f[c]
-                for j in range(k):  # st *= decay; st += g_prev prev; st += g_new f
-                    v = st[c, j] * decay[c, j]
-                    v = v + g_prev[c, j] * p
-                    st[c, j] = v + g_new[c, j] * x
-            _row_sums(st, self.hist)
+            # st = st*decay + g_prev prev + g_new f, summed into hist in the same pass
+            _advance_rows(st, self.decay, self.g_prev, self.g_new, prev, f, self.hist)
             if n % _FLUSH_EVERY == 0:
                 for c in range(ch):
                     for j in range(k):
@@ -489,6 +477,16 @@ class _IntegralHistory:
                             st[c, j] = 0.0
         for c in range(ch):
             prev[c] = f[c]
+
+    @cython.cfunc
+    @cython.boundscheck(False)
+    @cython.wraparound(False)
+    @cython.initializedcheck(False)
+    def take_affine(self, f: cython.double[::1], n: cython.long, gain: cython.double[::1],
+                    offset: cython.double[::1]) -> cython.void:
+        """:meth:`take` then :meth:`affine` (the step after ``n``): one C call a step."""
+        self.take(f, n)
+        self.affine(gain, offset)
 
     @cython.ccall
     @cython.boundscheck(False)
@@ -527,17 +525,22 @@ class _IntegralHistory:
 @cython.boundscheck(False)
 @cython.wraparound(False)
 @cython.initializedcheck(False)
-def _row_sums(st: cython.double[:, ::1], out: cython.double[::1]) -> cython.void:
-    """``out = st @ ones`` summed in the order of numpy's ``np.dot`` with OpenBLAS.
+def _advance_rows(st: cython.double[:, ::1], decay: cython.double[:, ::1],
+                  g_prev: cython.double[:, ::1], g_new: cython.double[:, ::1],
+                  prev: cython.double[::1], f: cython.double[:],
+                  out: cython.double[::1]) -> cython.void:
+    """``st = (st·decay + g_prev·prev) + g_new·f`` per term, then ``out = st @ ones``.
 
-    numpy hands a C-ordered (channels, K) matrix times a vector to OpenBLAS's
-    ``dgemv_t`` (kernel/x86_64/dgemv_t_4.c with the Haswell micro-kernel, which
-    OpenBLAS runs on Haswell, Zen and SkylakeX cores): rows ``j < K - K % 4`` go
-    through vector kernels, channels four at a time (four lanes per channel
-    ``j % 4``, added ``(l0 + l2) + (l1 + l3)``), then a pair of channels (two
-    lanes ``j % 2``) and a last single channel (four lanes again); each result is
-    added to the zeroed output, then the last ``K % 4`` terms, summed left to
-    right, are added. Checked against ``np.dot`` bit for bit
+    The row sums come in the order of numpy's ``np.dot`` with OpenBLAS, taken in
+    the same pass as the update (each new term is added to its lane as it is
+    stored). numpy hands a C-ordered (channels, K) matrix times a vector to
+    OpenBLAS's ``dgemv_t`` (kernel/x86_64/dgemv_t_4.c with the Haswell
+    micro-kernel, which OpenBLAS runs on Haswell, Zen and SkylakeX cores): terms
+    ``j < K - K % 4`` go through vector kernels, channels four at a time (four
+    lanes per channel ``j % 4``, added ``(l0 + l2) + (l1 + l3)``), then a pair of
+    channels (two lanes ``j % 2``) and a last single channel (four lanes again);
+    each result is added to the zeroed output, then the last ``K % 4`` terms,
+    summed left to right, are added. Checked against ``np.dot`` bit for bit
     (tests/test_compiled.py); another BLAS kernel would need its own order.
     """
     ch: cython.Py_ssize_t = st.shape[0]
@@ -546,31 +549,59 @@ def _row_sums(st: cython.double[:, ::1], out: cython.double[::1]) -> cython.void
     pair: cython.Py_ssize_t = ch - ch % 4 if ch % 4 >= 2 else ch  # first channel of the pair
     c: cython.Py_ssize_t
     j: cython.Py_ssize_t
+    s: cython.p_double
+    d: cython.p_double
+    gp: cython.p_double
+    gn: cython.p_double
+    p: cython.double
+    x: cython.double
+    v0: cython.double
+    v1: cython.double
+    v2: cython.double
+    v3: cython.double
     l0: cython.double
     l1: cython.double
     l2: cython.double
     l3: cython.double
     y: cython.double
     for c in range(ch):
+        s, d = cython.address(st[c, 0]), cython.address(decay[c, 0])
+        gp, gn = cython.address(g_prev[c, 0]), cython.address(g_new[c, 0])
+        p = prev[c]
+        x = f[c]
         l0 = l1 = l2 = l3 = 0.0
         if pair <= c < pair + 2:
             for j in range(0, nb, 2):
-                l0 += st[c, j]
-                l1 += st[c, j + 1]
+                v0 = (s[j] * d[j] + gp[j] * p) + gn[j] * x
+                v1 = (s[j + 1] * d[j + 1] + gp[j + 1] * p) + gn[j + 1] * x
+                s[j] = v0
+                s[j + 1] = v1
+                l0 += v0
+                l1 += v1
             y = 0.0 + (l0 + l1)
         else:
             for j in range(0, nb, 4):
-                l0 += st[c, j]
-                l1 += st[c, j + 1]
-                l2 += st[c, j + 2]
-                l3 += st[c, j + 3]
+                v0 = (s[j] * d[j] + gp[j] * p) + gn[j] * x
+                v1 = (s[j + 1] * d[j + 1] + gp[j + 1] * p) + gn[j + 1] * x
+                v2 = (s[j + 2] * d[j + 2] + gp[j + 2] * p) + gn[j + 2] * x
+                v3 = (s[j + 3] * d[j + 3] + gp[j + 3] * p) + gn[j + 3] * x
+                s[j] = v0
+                s[j + 1] = v1
+                s[j + 2] = v2
+                s[j + 3] = v3
+                l0 += v0
+                l1 += v1
+                l2 += v2
+                l3 += v3
             y = 0.0 + ((l0 + l2) + (l1 + l3))
+        for j in range(nb, k):
+            s[j] = (s[j] * d[j] + gp[j] * p) + gn[j] * x
         if k - nb == 3:
-            y = y + ((st[c, nb] + st[c, nb + 1]) + st[c, nb + 2])
+            y = y + ((s[nb] + s[nb + 1]) + s[nb + 2])
         elif k - nb == 2:
-            y = y + (st[c, nb] + st[c, nb + 1])
+            y = y + (s[nb] + s[nb + 1])
         elif k - nb == 1:
-            y = y + st[c, nb]
+            y = y + s[nb]
         out[c] = y
 
 
@@ -611,7 +642,7 @@ class FractionalIntegral(_SoeOperator):
         self._c_new = c
         self._start_history(rates, weights, "integral", corrections, exponent)
         # The compiled history update (_history), built on first use. Only where np.dot goes
-        # to OpenBLAS's dgemv_t, whose order _row_sums reproduces: not for one channel or
+        # to OpenBLAS's dgemv_t, whose order _advance_rows reproduces: not for one channel or
         # one SOE term (numpy takes a dot or a scalar product there), nor beyond the first
         # row block.
         ch, k = self._state.shape

@@ -31,12 +31,14 @@ import numpy as np
 from cython.cimports.libc.math import copysign, fabs, isfinite
 
 from fomav.control.airframe import Airframe
-from fomav.control.sliding import AXES, CascadedSlidingMode
+from fomav.control.sliding import AXES
 from fomav.fractional import FractionalIntegral
 
-if cython.compiled:  # C-level calls (fomav/fractional/operators.pxd)
+if cython.compiled:  # C-level base class and calls (sliding.pxd, fractional/operators.pxd)
+    from cython.cimports.fomav.control.sliding import CascadedSlidingMode
     from cython.cimports.fomav.fractional.operators import _IntegralHistory
 else:
+    from fomav.control.sliding import CascadedSlidingMode
     from fomav.fractional.operators import _IntegralHistory
 
 _AXIS_BOUNDS: dict[str, tuple[float, float]] = {
@@ -207,12 +209,36 @@ class FractionalBank:
         return u
 
 
+@cython.cclass
 class Foritsm(CascadedSlidingMode):
-    """FORITSM on x, y, z, φ, θ, ψ; gains in ``gains/foritsm.yaml``."""
+    """FORITSM on x, y, z, φ, θ, ψ; gains in ``gains/foritsm.yaml``.
+
+    A compiled subclass of :class:`CascadedSlidingMode` (its hooks are C calls);
+    a user's Python subclass may override any of them.
+    """
 
     name: ClassVar[str] = "foritsm"
     AXIS_BOUNDS = _AXIS_BOUNDS
     TUNED = _TUNED
+
+    alpha = cython.declare(list, visibility="public")
+    beta = cython.declare(list, visibility="public")
+    lam_ = cython.declare(list, visibility="public")  # Λ
+    lam = cython.declare(list, visibility="public")  # λ
+    T = cython.declare(list, visibility="public")
+    gain_sw = cython.declare(list, visibility="public")  # Υ_d + Υ_T + ζ_0
+    kf = cython.declare(list, visibility="public")
+    # the memories a retune carries over (fomav.params.live)
+    _ops = cython.declare(FractionalBank, visibility="public")
+    _s_i = cython.declare(list, visibility="public")
+    # per channel: α, the core width of sig() and its slope eps^(α-1) (see sig()); Λ, the
+    # switching gain and K_f
+    _alpha: cython.double[6]
+    _sig_eps: cython.double[6]
+    _slope: cython.double[6]
+    _lam_c: cython.double[6]
+    _gsw: cython.double[6]
+    _kf: cython.double[6]
 
     def __init__(self, airframe: Airframe, gains: Mapping[str, Any], dt: float) -> None:
         ax = [gains["axes"][a] for a in AXES]
@@ -227,10 +253,12 @@ class Foritsm(CascadedSlidingMode):
         self._ops = FractionalBank(self.beta, self.lam, self.T, dt)
         self._s_i = [0.0] * 6
         super().__init__(airframe, gains, dt)
-        # per channel: α, the core width of sig() and its slope eps^(α-1) (see sig())
-        self._sig_par = [(a, e, e ** (a - 1.0) if e > 0 else 0.0)
-                         for a, e in zip(self.alpha, self.eps, strict=True)]
+        self._alpha, self._sig_eps = self.alpha, self.eps
+        self._slope = [e ** (a - 1.0) if e > 0 else 0.0
+                       for a, e in zip(self.alpha, self.eps, strict=True)]
+        self._lam_c, self._gsw, self._kf = self.lam_, self.gain_sw, self.kf
 
+    @cython.ccall
     def _reset_operators(self) -> None:
         self._ops.reset()
         self._s_i[:] = [0.0] * 6
@@ -239,6 +267,7 @@ class Foritsm(CascadedSlidingMode):
         """This step's work that only the next step needs (:meth:`FractionalBank.finish`)."""
         self._ops.finish()
 
+    @cython.ccall
     def _integral(self, s: list, sat: list) -> list:
         """``Λ I^(1-β) S_I`` with ``S_I = I^β sig(S)^α`` (eqs. 17, 65-66; NOTES 1, 7).
 
@@ -246,62 +275,55 @@ class Foritsm(CascadedSlidingMode):
         (it enters U0 with a minus sign) is replaced by 0.
         """
         x: list = [0.0] * 6
-        par: list = self._sig_par
         i: cython.Py_ssize_t
-        alpha: cython.double
-        eps: cython.double
-        slope: cython.double
         si: cython.double
         a: cython.double
         v: cython.double
         d: cython.double
         for i in range(6):
-            alpha, eps, slope = par[i]
             si = s[i]  # sig(S)^α, inlined (see sig())
             a = fabs(si)
-            if a >= eps:
-                v = a**alpha
+            if a >= self._sig_eps[i]:
+                v = a ** self._alpha[i]
                 v = copysign(v, si)
             else:
-                v = si * slope
+                v = si * self._slope[i]
             d = sat[i]
             x[i] = v if v * d >= 0.0 else 0.0
-        ops: FractionalBank = self._ops
-        s_i, j = ops.integrals_list(x)
-        self._s_i[:] = s_i  # in place: the instance dict stays as it is (the base's hook
-        # lookups are cached on its version)
-        lam: list = self.lam_
+        s_i: list
+        j: list
+        s_i, j = self._ops.integrals_list(x)
+        self._s_i[:] = s_i  # in place: a retune may hold the list
         out: list = [0.0] * 6
         for i in range(6):
-            a, v = lam[i], j[i]
-            out[i] = a * v
+            v = j[i]
+            out[i] = self._lam_c[i] * v
         return out
 
+    @cython.ccall
     def _switching(self, sigma: list, sat: list) -> list:
         """``U1 = s^(λ-1)/(s^λ+T) ε``, ``ε = -((Υ_d+Υ_T+ζ_0) sign σ + K_f σ)`` (eqs. 22, 48)."""
         x: list = [0.0] * 6
-        gs: list = self.gain_sw
-        kf: list = self.kf
         i: cython.Py_ssize_t
         si: cython.double
-        gi: cython.double
-        ki: cython.double
         v: cython.double
         d: cython.double
         for i in range(6):
-            si, gi, ki = sigma[i], gs[i], kf[i]
-            v = -(gi * (1.0 if si > 0.0 else (-1.0 if si < 0.0 else 0.0)) + ki * si)
+            si = sigma[i]
+            v = -(self._gsw[i] * (1.0 if si > 0.0 else (-1.0 if si < 0.0 else 0.0))
+                  + self._kf[i] * si)
             d = sat[i]
             x[i] = v if v * d <= 0.0 else 0.0
-        ops: FractionalBank = self._ops
-        return ops.filter_list(x)
+        return self._ops.filter_list(x)
 
+    @cython.ccall
     def _add_internals(self, internals: dict) -> None:
         """``SI_x ... SI_psi`` (``S_I``) after the base names."""
         s_i: list = self._s_i
+        names: tuple = _SI_NAMES
         i: cython.Py_ssize_t
         for i in range(6):
-            internals[_SI_NAMES[i]] = s_i[i]
+            internals[names[i]] = s_i[i]
 
 
 _SI_NAMES: tuple[str, ...] = tuple(f"SI_{a}" for a in AXES)

@@ -221,13 +221,13 @@ class CommandFilter:
     The state ``x, v, u`` (lists) may be set from outside (a retune carries it over).
     """
 
-    omega = cython.declare(cython.double, visibility="readonly")
-    zeta = cython.declare(cython.double, visibility="readonly")
-    dt = cython.declare(cython.double, visibility="readonly")
-    n = cython.declare(cython.Py_ssize_t, visibility="readonly")
-    x = cython.declare(list, visibility="public")
-    v = cython.declare(list, visibility="public")
-    u = cython.declare(list, visibility="public")
+    omega: cython.double  # readonly (sliding.pxd)
+    zeta: cython.double  # readonly (sliding.pxd)
+    dt: cython.double  # readonly (sliding.pxd)
+    n: cython.Py_ssize_t  # readonly (sliding.pxd)
+    x: list  # public (sliding.pxd)
+    v: list  # public (sliding.pxd)
+    u: list  # public (sliding.pxd)
     _a11: cython.double
     _a12: cython.double
     _a21: cython.double
@@ -401,27 +401,27 @@ class CascadedSlidingMode:
     AXIS_BOUNDS: ClassVar[dict[str, Any]] = {}  # per key: (lo, hi)
     TUNED: ClassVar[tuple[str, ...]] = ()
 
-    af = cython.declare(object, visibility="public")
-    gains = cython.declare(object, visibility="public")
-    dt = cython.declare(cython.double, visibility="public")
-    k1 = cython.declare(list, visibility="public")
-    k2 = cython.declare(list, visibility="public")
-    mu1 = cython.declare(list, visibility="public")
-    mu2 = cython.declare(list, visibility="public")
-    eps = cython.declare(list, visibility="public")
-    tilt_max = cython.declare(cython.double, visibility="public")
-    thrust_min = cython.declare(cython.double, visibility="public")
-    thrust_max = cython.declare(cython.double, visibility="public")
-    tau_max = cython.declare(tuple, visibility="public")
-    J = cython.declare(tuple, visibility="public")
-    cmd_filter = cython.declare(CommandFilter, visibility="public")
+    af: object  # public (sliding.pxd)
+    gains: object  # public (sliding.pxd)
+    dt: cython.double  # public (sliding.pxd)
+    k1: list  # public (sliding.pxd)
+    k2: list  # public (sliding.pxd)
+    mu1: list  # public (sliding.pxd)
+    mu2: list  # public (sliding.pxd)
+    eps: list  # public (sliding.pxd)
+    tilt_max: cython.double  # public (sliding.pxd)
+    thrust_min: cython.double  # public (sliding.pxd)
+    thrust_max: cython.double  # public (sliding.pxd)
+    tau_max: tuple  # public (sliding.pxd)
+    J: tuple  # public (sliding.pxd)
+    cmd_filter: CommandFilter  # public (sliding.pxd)
     # Offboard attitude (φ_d, θ_d, T) replacing the outer loop's output; ψ_d stays ref.yaw.
     # Set through ControlStack.set_attitude_target (fomav.commander's SET_ATTITUDE_TARGET).
-    attitude_target = cython.declare(object, visibility="public")
+    attitude_target: object  # public (sliding.pxd)
     # memories carried over by a retune (fomav.params.live): steps, own and mixer saturation
-    _k = cython.declare(cython.long, visibility="public")
-    sat = cython.declare(list, visibility="public")
-    mixer_sat = cython.declare(list, visibility="public")
+    _k: cython.long  # public (sliding.pxd)
+    sat: list  # public (sliding.pxd)
+    mixer_sat: list  # public (sliding.pxd)
     _drift: DriftModel
     _g: cython.double  # the airframe's g and mass
     _mass: cython.double

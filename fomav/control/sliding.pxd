@@ -1,0 +1,56 @@
+# C-level declarations of fomav/control/sliding.py for the compiled core
+# (fomav/control/foritsm.py cimports CascadedSlidingMode, so FORITSM is a compiled
+# subclass whose hooks are C calls); the definitions are in sliding.py.
+cdef class DriftModel:
+    cdef double kx, ky, kz, jx, jy, jz, cyz, czx, cxy, gx, gy, cp, ct, cs
+    cdef bint use_abs
+    cpdef (double, double, double, double, double, double) terms(
+        self, double vx, double vy, double vz, double dp, double dt_, double ds, double omega_r)
+
+cdef class CommandFilter:
+    cdef readonly double omega
+    cdef readonly double zeta
+    cdef readonly double dt
+    cdef readonly Py_ssize_t n
+    cdef public list x
+    cdef public list v
+    cdef public list u
+    cdef double _a11, _a12, _a21, _a22, _b1, _b2
+    cpdef (double, double, double) output(self, Py_ssize_t i)
+    cpdef push(self, values)
+
+cdef class CascadedSlidingMode:
+    cdef public object af
+    cdef public object gains
+    cdef public double dt
+    cdef public list k1
+    cdef public list k2
+    cdef public list mu1
+    cdef public list mu2
+    cdef public list eps
+    cdef public double tilt_max
+    cdef public double thrust_min
+    cdef public double thrust_max
+    cdef public tuple tau_max
+    cdef public tuple J
+    cdef public CommandFilter cmd_filter
+    cdef public object attitude_target
+    cdef public long _k
+    cdef public list sat
+    cdef public list mixer_sat
+    cdef DriftModel _drift
+    cdef double _g, _mass
+    cdef double _k1[6]
+    cdef double _k2[6]
+    cdef double _mu1[6]
+    cdef double _mu2[6]
+    cdef double _eps[6]
+    cdef double _sl1[6]
+    cdef double _sl2[6]
+    cpdef _reset_operators(self)
+    cpdef list _integral(self, list s, list sat)
+    cpdef list _switching(self, list sigma, list sat)
+    cpdef _add_internals(self, dict internals)
+    cpdef (double, double, double, double, double, double) drift(
+        self, tuple vel, tuple rates, double omega_r)
+    cpdef list _sat_directions(self)

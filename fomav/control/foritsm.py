@@ -228,6 +228,8 @@ class Foritsm(CascadedSlidingMode):
     T = cython.declare(list, visibility="public")
     gain_sw = cython.declare(list, visibility="public")  # Υ_d + Υ_T + ζ_0
     kf = cython.declare(list, visibility="public")
+    # an instance dict, as a Python class has: tests and users set attributes on one
+    __dict__: dict
     # the memories a retune carries over (fomav.params.live)
     _ops = cython.declare(FractionalBank, visibility="public")
     _s_i = cython.declare(list, visibility="public")

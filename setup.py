@@ -30,7 +30,9 @@ def _extensions():
     exts = [Extension(name, [name.replace(".", "/") + ".py"],
                       # bit-identical to the interpreter: no fused multiply-add contraction;
                       # no debug information (a third of the build time)
-                      extra_compile_args=["-O2", "-ffp-contract=off", "-g0"])
+                      extra_compile_args=["-O2", "-ffp-contract=off", "-g0",
+                                          # Cython's ctuple returns: false alarms
+                                          "-Wno-maybe-uninitialized"])
             for name in CORE]
     # translated on every core too (serially ~19 s of CPU for the whole core)
     return cythonize(exts, language_level=3, quiet=True, nthreads=os.cpu_count() or 1,

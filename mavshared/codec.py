@@ -579,6 +579,25 @@ class DecoderStats:
 
 
 @cython.final
+@cython.ccall
+def holds_only(datagram: bytes, a: cython.int, b: cython.int) -> cython.bint:
+    """True when ``datagram`` is whole MAVLink 2 frames, each of message id ``a`` or ``b``,
+    by their headers alone (nothing is checked or counted: :meth:`Decoder.feed` does that
+    when it is fed the datagram). The FC keeps such truth datagrams for after its send."""
+    p: cython.p_const_uchar = datagram
+    n: cython.Py_ssize_t = len(datagram)
+    i: cython.Py_ssize_t = 0
+    msgid: cython.int
+    while i < n:
+        if p[i] != _STX2 or n - i < _HLEN2 + _CRCLEN:
+            return False
+        msgid = p[i + 7] | (p[i + 8] << 8) | (p[i + 9] << 16)
+        if msgid != a and msgid != b:
+            return False
+        i += _HLEN2 + p[i + 1] + _CRCLEN + (_SIGLEN if p[i + 2] & _SIGNED else 0)
+    return i == n and n > 0
+
+
 @cython.cclass
 class Decoder:
     """Decodes datagrams into messages; counts and drops everything malformed.

@@ -80,7 +80,6 @@ SETTLED_SPEED = 0.2  # m/s: a landed vehicle whose estimate moves faster is not 
 BASE_MODE = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mav.MAV_MODE_FLAG_STABILIZE_ENABLED | \
     mav.MAV_MODE_FLAG_GUIDED_ENABLED
 BASE_MODE_AUTO = BASE_MODE | mav.MAV_MODE_FLAG_AUTO_ENABLED
-AUTO_MODES = frozenset(m for m in Mode if m.value[0] == MAIN_AUTO)
 GROUND_REF = 0.1  # m above home: a scenario reference this low and not climbing is "landing"
 
 
@@ -135,7 +134,9 @@ class Commander:
 
     def base_mode(self) -> int:
         """PX4's ``base_mode`` flags for the current mode and arming state."""
-        m = BASE_MODE_AUTO if self.mode in AUTO_MODES else BASE_MODE
+        # the member's _value_, not `in` a set of modes or .value: both are Python-level calls
+        # (Enum.__hash__, the value property), ~2 k instructions every step's actuator send
+        m = BASE_MODE_AUTO if self.mode._value_[0] == MAIN_AUTO else BASE_MODE
         return (m | mav.MAV_MODE_FLAG_SAFETY_ARMED) if self.armed else m
 
     def system_status(self) -> int:

@@ -194,6 +194,9 @@ class FlightController:
         self.end_usec = None if self.duration is None else \
             (max(1, round(self.duration * self.rate)) - 1) * period_us
         self.link = SimLink(opts.sim, opts.bind, spin_s=opts.spin_us * 1e-6)
+        # lockstep on the estimator: a step's truth datagram, read with its sensors, is
+        # decoded after the actuator send (_control; fomav.link.udp, "Truth after the send")
+        self.link.hold_truth = not opts.realtime and not opts.truth
         self._actuator_flags = 0 if opts.realtime else LOCKSTEP_FLAG
         self.recorder = None
         if opts.record:
@@ -405,6 +408,8 @@ class FlightController:
                 self.counters["not_ready"] += 1
         self._actuators(time_usec, motors, armed)
         step_us = (time.perf_counter() - w0) * 1e6
+        if self.link.held:  # this step's truth, read before the send (fomav.link.udp)
+            self._dispatch(self.link.take_held())
         if cmd is not None:
             self.stack.finish_step()  # the sim integrates meanwhile (docs/sitl.md)
         self.gcs.after(t, known, cmd, step_us * 1e-6 / self.dt, nav.gps_fix)

@@ -17,6 +17,14 @@ blocking receive woken from the other core against ~5 µs spinning; the spin
 is bounded (``spin_s``, well under a millisecond) so that an idle link never
 burns a core. With both processes on one core, spinning only steals the time
 the peer needs: use ``spin_s = 0`` there.
+
+Truth after the send (:attr:`SimLink.hold_truth`, the FC's lockstep on the
+estimator): the sim sends a step's truth datagram (HIL_STATE_QUATERNION,
+ODOMETRY) just after its sensors, so it usually comes in the same read. A
+datagram of truth frames only that follows a HIL_SENSOR in one read is kept
+undecoded in :attr:`SimLink.held`; the FC takes it (:meth:`SimLink.take_held`:
+decoded, filtered, tapped as any other) after its actuator send, before the
+step is logged, so the log, the record and the scores see what they saw before.
 """
 
 from __future__ import annotations
@@ -30,9 +38,27 @@ from typing import Any
 
 from fomav.errors import UserError
 from mavshared.address import Address, in_use_hint
-from mavshared.codec import AUTOPILOT_COMPID, AUTOPILOT_SYSID, SIM_SYSID, Decoder, Encoder
+from mavshared.codec import (
+    AUTOPILOT_COMPID,
+    AUTOPILOT_SYSID,
+    MSG_HIL_SENSOR,
+    MSG_HIL_STATE_QUATERNION,
+    MSG_ODOMETRY,
+    SIM_SYSID,
+    Decoder,
+    Encoder,
+    holds_only,
+)
 
 MAX_DATAGRAM = 65535
+
+
+def _has_sensor(msgs: list[Any]) -> bool:
+    """A HIL_SENSOR among ``msgs`` (pymavlink's messages have no ``msgid``)."""
+    for m in msgs:
+        if getattr(m, "msgid", -1) == MSG_HIL_SENSOR:
+            return True
+    return False
 
 
 def open_udp(bind: Address, option: str = "--bind") -> socket.socket:
@@ -70,6 +96,8 @@ class SimLink:
         self.sent = 0
         # (direction 'in'|'out', datagram, messages or None): the flight log's tap
         self.tap: Callable[[str, bytes, list[Any] | None], None] | None = None
+        self.hold_truth = False  # keep truth datagrams read after a sensor frame (docstring)
+        self.held: list[bytes] = []  # those datagrams, undecoded, in their order
         self._poll = select.poll()
         self._poll.register(self.sock, select.POLLIN)
 
@@ -98,10 +126,23 @@ class SimLink:
         if self.tap is not None:
             self.tap("in", data, msgs)
 
-    def drain(self) -> list[Any]:
-        """Every message already waiting, without blocking."""
+    def take_held(self) -> list[Any]:
+        """The messages of the datagrams :attr:`held` back (decoded now, in their order)."""
         out: list[Any] = []
+        held, sim = self.held, self.sim
+        self.held = []
+        for data in held:
+            self._take(data, sim, out)
+        return out
+
+    def drain(self, out: list[Any] | None = None) -> list[Any]:
+        """Every message already waiting, without blocking (appended to ``out``)."""
+        if out is None:
+            out = []
+        if self.held:  # not taken after a send (the sensor frame was stale): first, in order
+            out.extend(self.take_held())
         recv = self.sock.recvfrom
+        hold = self.hold_truth and _has_sensor(out)
         while True:
             try:
                 data, addr = recv(MAX_DATAGRAM)
@@ -110,7 +151,13 @@ class SimLink:
             except OSError:  # ICMP port unreachable surfaces here on Linux
                 self.send_errors += 1
                 continue
+            if hold and addr == self.sim and holds_only(data, MSG_HIL_STATE_QUATERNION,
+                                                       MSG_ODOMETRY):
+                self.held.append(data)
+                continue
             self._take(data, addr, out)
+            if self.hold_truth and not hold:
+                hold = _has_sensor(out)
 
     def receive(self, timeout: float) -> list[Any]:
         """Messages from the sim: spin up to ``spin_s``, then block up to ``timeout`` seconds.
@@ -133,7 +180,7 @@ class SimLink:
                     self.send_errors += 1
                     continue
                 self._take(data, addr, out)
-                return out + self.drain()
+                return self.drain(out)
         if timeout > 0.0 and self._poll.poll(timeout * 1000.0):
             return self.drain()
         return out

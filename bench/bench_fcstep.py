@@ -21,7 +21,10 @@ is ``bench log``'s), for trees whose ``FcLog(path, sink)`` takes a sink;
 decode, dispatch, the estimator, the commander, the controller) to the
 HIL_ACTUATOR_CONTROLS send, without the log: callgrind collects only there (a
 client request toggles it; built with the C compiler when valgrind's
-``callgrind.h`` is installed), the instructions of a 3 s replay per step.
+``callgrind.h`` is installed), the instructions of a 3 s replay per step;
+``presend+truth``: the same with each step's truth datagram (HIL_STATE_QUATERNION,
+ODOMETRY) waiting on the socket behind its sensors, read by the link's own drain, as
+in a live pair, where it usually comes in the same read.
 """
 
 from __future__ import annotations
@@ -70,6 +73,9 @@ if mode == "log":
     link.tap = fc.flog._tap
 it, addr = iter(grams), link.sim
 on = None  # presend: collecting from a HIL_SENSOR datagram's arrival to the actuator send
+batched = mode == "presend+truth"
+if batched:
+    mode = "presend"
 if mode == "presend":
     sys.path.insert(0, os.environ["FCSTEP_TOGGLE"])
     from fcstep_toggle import toggle
@@ -91,7 +97,35 @@ def receive(timeout):
     except StopIteration:
         fc.stop_reason = "end of the recording"
     return out
-link.receive, link.drain = receive, lambda: []
+class Queue:  # presend+truth: the socket, holding a sensor datagram and the truth after it
+    def __init__(self, sock):
+        self.sock, self.q = sock, []
+    def recvfrom(self, n):
+        if not self.q:
+            raise BlockingIOError
+        return self.q.pop(0), addr
+    def sendto(self, data, to):
+        return self.sock.sendto(data, to)
+if batched:  # as in a live pair, where the truth usually comes in the sensors' read
+    link.sock = queue = Queue(link.sock)
+    ahead, link_receive = [next(it, None)], link.receive
+    def receive(timeout):
+        data = ahead[0]
+        if data is None:
+            fc.stop_reason = "end of the recording"
+            return []
+        if data[7] == 107 and not on[0]:
+            toggle()
+            on[0] = True
+        queue.q.append(data)
+        ahead[0] = next(it, None)
+        if data[7] == 107 and ahead[0] is not None and ahead[0][7] == 115:
+            queue.q.append(ahead[0])  # the step's HIL_STATE_QUATERNION + ODOMETRY
+            ahead[0] = next(it, None)
+        return link_receive(0.0)
+    link.receive = receive
+else:
+    link.receive, link.drain = receive, lambda: []
 fc._t_start, fc._w_start = time.monotonic(), time.perf_counter()
 import gc
 gc.collect()
@@ -167,7 +201,7 @@ def _replay(root: Path, grams: Path, mode: str, seconds: float,
     cmd = [sys.executable, "-c", _REPLAY, str(grams), mode, repr(seconds)]
     if callgrind is not None:
         cmd = ["valgrind", "--tool=callgrind", f"--callgrind-out-file={callgrind}",
-               *(["--collect-atstart=no"] if mode == "presend" else []), *cmd]
+               *(["--collect-atstart=no"] if mode.startswith("presend") else []), *cmd]
     env = dict(os.environ, PYTHONPATH=str(root))
     if toggle is not None:
         env["FCSTEP_TOGGLE"] = str(toggle)
@@ -186,7 +220,7 @@ def _replay(root: Path, grams: Path, mode: str, seconds: float,
 
 def per_step(root: Path, grams: Path, mode: str, tmp: Path) -> str:
     """Instructions a step (callgrind: long minus short replay), else thread CPU µs."""
-    if mode == "presend":
+    if mode.startswith("presend"):
         toggle = build_toggle(tmp) if shutil.which("valgrind") else None
         if toggle is None:
             return "n/a (needs valgrind, its callgrind.h and a C compiler)"
@@ -212,10 +246,10 @@ def main() -> None:
         grams = tmp / "grams.pkl"
         print(f"FC lockstep loop on {capture(grams)} recorded sim datagrams "
               f"({CAPTURE_S:g} s nominal flight), per step:")
-        for mode in ("nolog", "log", "presend"):
+        for mode in ("nolog", "log", "presend", "presend+truth"):
             for name, root in trees.items():
                 try:
                     figure = per_step(root, grams, mode, tmp)
                 except RuntimeError as exc:
                     figure = f"n/a ({str(exc)[-80:]})"
-                print(f"  {mode:5s}  {name:28s} {figure}", flush=True)
+                print(f"  {mode:13s}  {name:28s} {figure}", flush=True)

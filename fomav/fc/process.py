@@ -578,6 +578,8 @@ class FlightController:
         finally:
             for s, h in old.items():
                 signal.signal(s, h)
+            if self.link.held:  # a step that ended before its send: its truth is logged too
+                self._dispatch(self.link.take_held())
             self._report(code)
             if self.flog is not None:
                 self.flog.close(code, self.summary())

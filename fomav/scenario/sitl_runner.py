@@ -174,7 +174,7 @@ class PairConfig:
     # this process may use just one (a sweep worker), else one core each.
     one_core: bool | None = None
     start_timeout: float = 15.0
-    grace: float = 3.0
+    grace: float = 10.0  # SIGINT to SIGKILL: an FC writing a long record under load needs seconds
     echo: bool = True
     verbose: bool = False  # echo the sim's one-line stats JSON too (kept in err_lines always)
     sim_extra: list[str] = field(default_factory=list)

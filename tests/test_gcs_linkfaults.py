@@ -237,18 +237,23 @@ def test_gcs_sees_the_losses_and_the_latency_in_real_time(tmp_path):
     assert [ch.proc.returncode for ch in pair.children()] == [0, 0]
 
     # Telemetry: each message is one datagram, stamped with the FC time it was sent at.
+    # Counted before the window from 1 s, or from when this GCS began to listen (its two
+    # commands answered) if that was later: what came before it cannot be counted.
+    listening = min(rows[0][0] for rows in gcs.stamps.values()) + 0.02
+    start = max(1.0, listening)
+    assert start <= 2.0, f"the GCS listened only from {listening:.2f} s (FC time)"
     n_in = n_before = 0
     offsets_before, offsets_in = [], []
     for rows in gcs.stamps.values():
         t = np.array([r[0] for r in rows])
         wall = np.array([r[1] for r in rows])
-        before, inside = (t >= 1.0) & (t < 3.0), (t >= 3.0) & (t < 7.0)
+        before, inside = (t >= start) & (t < 3.0), (t >= 3.0) & (t < 7.0)
         n_before += int(before.sum())
         n_in += int(inside.sum())
         offsets_before += list((wall - t)[before])
         offsets_in += list((wall - t)[inside])
     expected_in = 2 * 100 * 4.0
-    rate_before = n_before / (2 * 100 * 2.0)
+    rate_before = n_before / (2 * 100 * (3.0 - start))
     loss = 1.0 - n_in / expected_in
     added = np.median(offsets_in) - np.median(offsets_before)
     hb_before = sum(1 for t in gcs.heartbeats if 1.0 <= t < 3.0)
@@ -257,7 +262,7 @@ def test_gcs_sees_the_losses_and_the_latency_in_real_time(tmp_path):
     base = [d for t, d in gcs.acks if t < 2.8 or t > 7.3]
     inside_acks = [d for t, d in gcs.acks if 3.1 <= t < 6.8]
     ok_in = [d for d in inside_acks if d is not None]
-    print(f"\nGCS: telemetry before {rate_before:.3f} of 200 Hz, inside loss {loss:.3f} "
+    print(f"\nGCS: telemetry before (from {start:.2f} s) {rate_before:.3f} of 200 Hz, inside loss {loss:.3f} "
           f"(0.3 asked), added delay {added * 1e3:.1f} ms (50 asked); heartbeats "
           f"{hb_before}/2 before, {hb_in}/4 inside; acks {len(ok_base)}/{len(base)} outside, "
           f"latency median {np.median(ok_base) * 1e3:.1f} ms; inside {len(ok_in)}/"

@@ -262,8 +262,8 @@ def test_gcs_sees_the_losses_and_the_latency_in_real_time(tmp_path):
     base = [d for t, d in gcs.acks if t < 2.8 or t > 7.3]
     inside_acks = [d for t, d in gcs.acks if 3.1 <= t < 6.8]
     ok_in = [d for d in inside_acks if d is not None]
-    print(f"\nGCS: telemetry before (from {start:.2f} s) {rate_before:.3f} of 200 Hz, inside loss {loss:.3f} "
-          f"(0.3 asked), added delay {added * 1e3:.1f} ms (50 asked); heartbeats "
+    print(f"\nGCS: telemetry before (from {start:.2f} s) {rate_before:.3f} of 200 Hz, inside "
+          f"loss {loss:.3f} (0.3 asked), added delay {added * 1e3:.1f} ms (50 asked); heartbeats "
           f"{hb_before}/2 before, {hb_in}/4 inside; acks {len(ok_base)}/{len(base)} outside, "
           f"latency median {np.median(ok_base) * 1e3:.1f} ms; inside {len(ok_in)}/"
           f"{len(inside_acks)} (0.49 expected), latency median {np.median(ok_in) * 1e3:.1f} ms "

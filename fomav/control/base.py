@@ -153,13 +153,33 @@ class ControllerHooks:
     feedback: Callable[[Sequence[int]], None] | None
     finish_step: Callable[[], None] | None
     attitude_target: bool  # the controller honours ``attitude_target``
+    # ``update_deferred`` and ``fill_internals`` (:func:`defers_internals`), or None
+    update_deferred: Callable[[VehicleState, Reference], Command] | None = None
+    fill_internals: Callable[[], None] | None = None
 
 
 def controller_hooks(controller: Any) -> ControllerHooks:
     """What of :class:`ControllerBase`'s optional part ``controller`` has (any object)."""
+    deferred = defers_internals(controller)
     return ControllerHooks(
         _callable(controller, "set_actuator_feedback"), _callable(controller, "finish_step"),
-        hasattr(controller, "attitude_target"))
+        hasattr(controller, "attitude_target"),
+        controller.update_deferred if deferred else None,
+        controller.fill_internals if deferred else None)
+
+
+def defers_internals(controller: Any) -> bool:
+    """Whether ``controller`` can leave its internals to after the actuator send.
+
+    Such a controller's ``update_deferred(state, ref)`` is its ``update`` with the
+    command's ``internals`` left empty; ``fill_internals()`` (after the send, or at
+    the next step at the latest) fills that dict with what ``update`` would have put
+    in it, in the same order. Only a class that says so itself
+    (``DEFERS_INTERNALS = True`` in its own body, the built-in controllers): a
+    subclass's overrides (``update``, ``_add_internals``) may read or write the
+    internals during the step, so it does not inherit the promise.
+    """
+    return vars(type(controller)).get("DEFERS_INTERNALS") is True
 
 
 def gains_schema(cls: type) -> Mapping[str, Any] | None:

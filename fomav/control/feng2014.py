@@ -42,6 +42,7 @@ class Feng2014(CascadedSlidingMode):
     """Full-order SMC of Feng et al. 2014; gains in ``gains/feng2014.yaml``."""
 
     name: ClassVar[str] = "feng2014"
+    DEFERS_INTERNALS: ClassVar[bool] = True  # fomav.control.base.defers_internals
     AXIS_BOUNDS = _AXIS_BOUNDS
     TUNED = _TUNED
 

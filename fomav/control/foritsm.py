@@ -218,6 +218,7 @@ class Foritsm(CascadedSlidingMode):
     """
 
     name: ClassVar[str] = "foritsm"
+    DEFERS_INTERNALS: ClassVar[bool] = True  # fomav.control.base.defers_internals
     AXIS_BOUNDS = _AXIS_BOUNDS
     TUNED = _TUNED
 

@@ -47,6 +47,19 @@ cdef class CascadedSlidingMode:
     cdef double _eps[6]
     cdef double _sl1[6]
     cdef double _sl2[6]
+    # the last step's internals, kept in C until fill_internals() (update_deferred)
+    cdef double _ie[6]
+    cdef double _ide[6]
+    cdef double _is[6]
+    cdef double _isig[6]
+    cdef double _iu0[6]
+    cdef double _iu1[6]
+    cdef double _iu[6]
+    cdef list _isat
+    cdef double _isat_thrust
+    cdef dict _pending
+    cpdef _step(self, object state, object ref, bint defer)
+    cpdef fill_internals(self)
     cpdef _reset_operators(self)
     cpdef list _integral(self, list s, list sat)
     cpdef list _switching(self, list sigma, list sat)

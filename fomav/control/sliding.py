@@ -433,6 +433,17 @@ class CascadedSlidingMode:
     _eps: cython.double[6]
     _sl1: cython.double[6]
     _sl2: cython.double[6]
+    # the last step's internals, kept until fill_internals() (update_deferred)
+    _ie: cython.double[6]
+    _ide: cython.double[6]
+    _is: cython.double[6]
+    _isig: cython.double[6]
+    _iu0: cython.double[6]
+    _iu1: cython.double[6]
+    _iu: cython.double[6]
+    _isat: list
+    _isat_thrust: cython.double
+    _pending: dict  # the dict the last update_deferred returned, None once filled
 
     @classmethod
     def schema(cls) -> dict[str, Any]:
@@ -470,6 +481,10 @@ class CascadedSlidingMode:
         self._drift = drift_model(airframe)
         self._g, self._mass = airframe.g, airframe.mass
         self.attitude_target = None
+        self._pending = None
+        self._ie, self._ide, self._is = [0.0] * 6, [0.0] * 6, [0.0] * 6
+        self._isig, self._iu0, self._iu1, self._iu = [0.0] * 6, [0.0] * 6, [0.0] * 6, [0.0] * 6
+        self._isat = [0] * 6
         self.reset()
 
     # subclass hooks ----------------------------------------------------------
@@ -501,6 +516,7 @@ class CascadedSlidingMode:
 
     # -------------------------------------------------------------------------
     def reset(self) -> None:
+        self.fill_internals()  # the last step's, if any, from the memories they came from
         self._k = 0
         self.sat = [0] * 6
         self.mixer_sat = [0, 0, 0, 0]
@@ -519,10 +535,49 @@ class CascadedSlidingMode:
         return [own[0], own[1], own[2] or ms[0], own[3] or ms[1], own[4] or ms[2],
                 own[5] or ms[3]]
 
-    @cython.boundscheck(False)
-    @cython.wraparound(False)
     def update(self, state: VehicleState, ref: Reference) -> Command:
         """One step of eqs. (53)-(84) for all six channels."""
+        return self._step(state, ref, False)
+
+    def update_deferred(self, state: VehicleState, ref: Reference) -> Command:
+        """:meth:`update` with the command's internals left empty until :meth:`fill_internals`.
+
+        The values stay in C arrays; the flight controller fills the dict after its
+        actuator send (``ControlStack.update(..., defer=True)``,
+        :func:`fomav.control.base.defers_internals`).
+        """
+        return self._step(state, ref, True)
+
+    @cython.ccall
+    def fill_internals(self) -> None:
+        """Fill the internals of the last :meth:`update_deferred`, as :meth:`update` does."""
+        internals: dict = self._pending
+        if internals is None:
+            return
+        self._pending = None
+        internals.update(_INTERNALS)  # all names, in order (an empty dict takes the copy)
+        _put6(internals, INTERNAL_NAMES[0], self._ie)
+        _put6(internals, INTERNAL_NAMES[1], self._ide)
+        _put6(internals, INTERNAL_NAMES[2], self._is)
+        _put6(internals, INTERNAL_NAMES[3], self._isig)
+        _put6(internals, INTERNAL_NAMES[4], self._iu0)
+        _put6(internals, INTERNAL_NAMES[5], self._iu1)
+        _put6(internals, INTERNAL_NAMES[6], self._iu)
+        names: tuple = INTERNAL_NAMES[7]
+        sat: list = self._isat
+        i: cython.Py_ssize_t
+        for i in range(6):  # sat as -1/0/+1 floats
+            internals[names[i]] = float(sat[i])
+        self._add_internals(internals)
+        internals["sat_thrust"] = self._isat_thrust
+
+    @cython.ccall
+    @cython.boundscheck(False)
+    @cython.wraparound(False)
+    def _step(self, state: VehicleState, ref: Reference, defer: cython.bint) -> Command:
+        """:meth:`update`; with ``defer`` the internals wait for :meth:`fill_internals`."""
+        if self._pending is not None:  # the last step's, if nobody filled them
+            self.fill_internals()
         cf: CommandFilter = self.cmd_filter
         euler: tuple = state.euler
         if self._k == 0:  # start the command filter at the measured attitude: e_φ(0) = 0
@@ -603,19 +658,20 @@ class CascadedSlidingMode:
         tz: cython.double = min(max(wz, -lz), lz)
         own = self.sat = [sat_dir(u[0], pax, g), sat_dir(u[1], pay, g), sat_dir(u[2], paz, g),
                           sat_dir(wx, tx, lx), sat_dir(wy, ty, ly), sat_dir(wz, tz, lz)]
-        internals: dict = _INTERNALS.copy()
-        _put6(internals, INTERNAL_NAMES[0], e)
-        _put6(internals, INTERNAL_NAMES[1], de)
-        _put6(internals, INTERNAL_NAMES[2], s)
-        _put6(internals, INTERNAL_NAMES[3], sigma)
-        _put6(internals, INTERNAL_NAMES[4], u0)
-        _put6(internals, INTERNAL_NAMES[5], u1)
-        _put6(internals, INTERNAL_NAMES[6], u)
-        names: tuple = INTERNAL_NAMES[7]
-        for i in range(6):  # sat as -1/0/+1 floats
-            internals[names[i]] = float(sat[i])
-        self._add_internals(internals)
-        internals["sat_thrust"] = float(self.mixer_sat[0] != 0 or own[2] != 0)
+        for i in range(6):  # the internals' values, kept for fill_internals()
+            self._ie[i] = e[i]
+            self._ide[i] = de[i]
+            self._is[i] = s[i]
+            self._isig[i] = sigma[i]
+            self._iu0[i] = u0[i]
+            self._iu1[i] = u1[i]
+            self._iu[i] = u[i]
+        self._isat = sat
+        self._isat_thrust = float(self.mixer_sat[0] != 0 or own[2] != 0)
+        internals: dict = {}
+        self._pending = internals
+        if not defer:
+            self.fill_internals()
         return Command(thrust, (tx, ty, tz), (phi_d, theta_d, ref.yaw), internals)
 
 

@@ -57,6 +57,9 @@ class ControlStack:
     _lag: cython.double
     _spin: list
     _omega: list
+    _pending: object  # the Command whose internals wait for finish_step (update(defer=True))
+    _pending_fill: cython.bint  # ... and the controller fills its own part first
+    _pending_omega_r: cython.double
 
     def __init__(
         self, controller: Controller, airframe: Airframe, dt: float,
@@ -71,10 +74,12 @@ class ControlStack:
         self._hooks = controller_hooks(controller)
         self._seen = False
         self.last_mix = None
+        self._pending = None
         self.reset()
 
     def reset(self) -> None:
         """Forget filters and the rotor model (rotors assumed at hover speed)."""
+        self._fill_internals()
         self.controller.reset()
         self.derivative.reset()
         af = self.af
@@ -84,6 +89,7 @@ class ControlStack:
 
     def set_controller(self, controller: Controller) -> None:
         """Fly ``controller`` from the next step (a retune in flight, fomav.params.live)."""
+        self._fill_internals()
         self.controller = controller
         self._hooks = controller_hooks(controller)
         self._seen = False
@@ -120,13 +126,31 @@ class ControlStack:
             total += s * w
         return total
 
-    def update(self, state: VehicleState, ref: Reference) -> tuple[list[float], Command]:
+    def update(self, state: VehicleState, ref: Reference, defer: cython.bint = False
+               ) -> tuple[list[float], Command]:
+        """One step: ``(motor commands, Command)``.
+
+        With ``defer`` the command's ``internals`` stay empty until :meth:`finish_step`
+        (the flight controller's path: nothing before its actuator send reads them),
+        which fills them with the same values in the same order; the controller leaves
+        its own part to then if it can (:func:`fomav.control.base.defers_internals`).
+        """
+        self._fill_internals()  # the last step's, if finish_step was not called
         state.euler_acc = self.derivative.step(state.euler_rate)  # type: ignore[assignment]
         omega_r: cython.double = self._omega_r()
         state.omega_r = omega_r
-        cmd = self.controller.update(state, ref)
+        deferred = self._hooks.update_deferred if defer else None
+        cmd = (self.controller.update(state, ref) if deferred is None
+               else deferred(state, ref))
         self._check(cmd, state.t)
-        return self._output(cmd, self._omega, omega_r)
+        motors = self._output(cmd, self._omega, omega_r)
+        if defer:
+            self._pending = cmd
+            self._pending_fill = deferred is not None
+            self._pending_omega_r = omega_r
+        else:
+            self._add_internals(cmd, omega_r)
+        return motors, cmd
 
     @cython.cfunc
     def _check(self, cmd: object, t: cython.double) -> cython.void:
@@ -171,9 +195,22 @@ class ControlStack:
         controller calls this once the actuator frame is sent, so it overlaps
         the simulator's integration instead of adding to the lockstep step.
         """
+        self._fill_internals()
         finish = self._hooks.finish_step
         if finish is not None:
             finish()
+
+    @cython.cfunc
+    def _fill_internals(self) -> cython.void:
+        """The internals of the last ``update(defer=True)``: the controller's, then the stack's."""
+        cmd = self._pending
+        if cmd is None:
+            return
+        self._pending = None
+        if self._pending_fill:
+            fill = self._hooks.fill_internals
+            fill()
+        self._add_internals(cmd, self._pending_omega_r)
 
     def hold(self, state: VehicleState, ref: Reference) -> tuple[list[float], Command]:
         """One step on the ground below hover thrust: no memory builds up (docs/fc.md).
@@ -190,6 +227,7 @@ class ControlStack:
         the hold once that thrust reaches hover (the vehicle then lifts off).
         Controllers without ``attitude_target`` are only reset.
         """
+        self._fill_internals()
         state.euler_acc = self.derivative.step(state.euler_rate)  # type: ignore[assignment]
         omega = self._omega
         omega_r: cython.double = self._omega_r()
@@ -210,12 +248,13 @@ class ControlStack:
                 ctrl.attitude_target = saved  # type: ignore[attr-defined]
             self._check(cmd, state.t)
         cmd.internals["ground_hold"] = 1.0
-        return self._output(cmd, omega, omega_r)
+        motors = self._output(cmd, omega, omega_r)
+        self._add_internals(cmd, omega_r)
+        return motors, cmd
 
     @cython.cfunc
-    def _output(self, cmd: Command, omega: list,
-                omega_r: cython.double) -> tuple:
-        """Mix, feed the saturation back, advance the rotor model; log the mixer."""
+    def _output(self, cmd: object, omega: list, omega_r: cython.double) -> list:
+        """Mix, feed the saturation back, advance the rotor model: the motor commands."""
         mix = self.mixer.mix(cmd.thrust, cmd.torque)
         feedback = self._hooks.feedback
         if feedback is not None:
@@ -234,6 +273,12 @@ class ControlStack:
             new[i] = w + lag * (wc - w)
         self._omega = new
         self.last_mix = mix
+        return mix.motors
+
+    @cython.cfunc
+    def _add_internals(self, cmd: object, omega_r: cython.double) -> cython.void:
+        """The mixer's part of the step's internals (after the controller's)."""
+        mix = self.last_mix
         internals = cmd.internals
         achieved = mix.achieved
         internals["mix_thrust"] = achieved[0]
@@ -244,4 +289,3 @@ class ControlStack:
         internals["mix_sat_thrust"] = 1.0 if mix.sat_thrust else 0.0
         internals["mix_sat_yaw"] = 1.0 if mix.sat_yaw else 0.0
         internals["omega_r"] = omega_r
-        return mix.motors, cmd

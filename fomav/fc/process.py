@@ -396,8 +396,10 @@ class FlightController:
         idle = program.idle
         cmd: Command | None = None
         if armed and ready and not idle:
-            step = self.stack.hold if program.ground_hold else self.stack.update
-            motors, cmd = step(state, ref)
+            if program.ground_hold:
+                motors, cmd = self.stack.hold(state, ref)
+            else:  # its internals filled by finish_step, after the send
+                motors, cmd = self.stack.update(state, ref, True)
             self._last_thrust = cmd.thrust
         else:
             n = len(self.airframe.rotors)
@@ -411,7 +413,7 @@ class FlightController:
         if self.link.held:  # this step's truth, read before the send (fomav.link.udp)
             self._dispatch(self.link.take_held())
         if cmd is not None:
-            self.stack.finish_step()  # the sim integrates meanwhile (docs/sitl.md)
+            self.stack.finish_step()  # the internals, the memories; the sim integrates meanwhile
         self.gcs.after(t, known, cmd, step_us * 1e-6 / self.dt, nav.gps_fix)
         self.counters["steps"] += 1
         if self.opts.progress is not None and t >= self._progress_next:

@@ -223,3 +223,44 @@ def test_expm_small_against_scipy() -> None:
         m = np.zeros((3, 3))
         m[0, 1], m[1, 0], m[1, 1], m[1, 2] = 1.0, -omega**2, -2 * zeta * omega, omega**2
         assert np.abs(expm_small(m * dt) - expm(m * dt)).max() < 1e-13
+
+
+class _OwnInternals:
+    """A user's subclass adding its own internals through the hook."""
+
+    def _add_internals(self, internals: dict) -> None:
+        internals["user_k"] = float(self._k)
+
+
+def _subclass(name: str) -> type:
+    return type(f"My{name}", (_OwnInternals, controller_class(name)), {})
+
+
+@pytest.mark.parametrize("make", [
+    *(lambda n=n: load_controller(n, AF, DT) for n in ("foritsm", "feng2014", "pid")),
+    *(lambda n=n: _subclass(n)(AF, default_gains(n), DT) for n in ("foritsm", "feng2014")),
+], ids=["foritsm", "feng2014", "pid", "foritsm-subclass", "feng2014-subclass"])
+def test_deferred_internals_are_the_same_dict_after_finish_step(make):
+    """``update(defer=True)`` (the FC's path) leaves the internals to ``finish_step``: then
+    the same names in the same order with the same values as ``update`` gives at once,
+    and the same motors; a built-in controller really leaves them (empty before), a
+    Python subclass (its hooks may read the step) builds them in its update."""
+    now, later = ControlStack(make(), AF, DT), ControlStack(make(), AF, DT)
+    deferring = type(later.controller).__name__ in ("Foritsm", "Feng2014")
+    for k in range(300):
+        t = k * DT
+        state = (VehicleState(t=t, pos=(0.3 * math.sin(t), 0.1, 0.8), vel=(0.3 * math.cos(t),
+                              0.0, 0.1), euler=(0.02, -0.01, 0.1 * t), euler_rate=(0.0, 0.01, 0.1)))
+        ref = Reference(pos=(0.0, 0.0, 1.0), yaw=0.2)
+        m1, c1 = now.update(state, ref)
+        m2, c2 = later.update(VehicleState(**{f: getattr(state, f) for f in state.__slots__}),
+                              ref, True)
+        if deferring:
+            assert c2.internals == {}
+        later.finish_step()
+        now.finish_step()
+        assert m1 == m2 and c1.thrust == c2.thrust and c1.torque == c2.torque
+        assert list(c1.internals.items()) == list(c2.internals.items()), k
+    assert "mix_thrust" in c2.internals and "omega_r" in c2.internals
+    if isinstance(later.controller, _OwnInternals):
+        assert c2.internals["user_k"] == 300.0

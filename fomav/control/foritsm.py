@@ -218,7 +218,7 @@ class Foritsm(CascadedSlidingMode):
     """
 
     name: ClassVar[str] = "foritsm"
-    DEFERS_INTERNALS: ClassVar[bool] = True  # fomav.control.base.defers_internals
+    DEFERS_INTERNALS = True  # fomav.control.base.defers_internals (a C bool if annotated)
     AXIS_BOUNDS = _AXIS_BOUNDS
     TUNED = _TUNED
 

@@ -7,12 +7,16 @@
 (:class:`~fomav.commander.port.CommanderPort`) for the failsafe: a hold where
 the vehicle is, or a mode through ``enter``. The simulator-link failsafe
 (disarm when the simulator is lost) is the commander's own, with arming.
+
+Compiled with the per-step core (:mod:`mavshared.compiled`): :meth:`Failsafes.update`
+runs every step.
 """
 
 from __future__ import annotations
 
 import math
 
+import cython
 from pymavlink.dialects.v20 import common as mav
 
 from fomav.commander.modes import ON_GROUND, Mode
@@ -27,20 +31,32 @@ GF_ACTIONS = {2: Mode.LOITER, 3: Mode.RTL, 4: Mode.LAND, 5: Mode.LAND}
 FAILSAFE_SEVERITY = {Mode.LOITER: 1, Mode.RTL: 2, Mode.LAND: 3}  # hold < return < land
 
 
+@cython.final
+@cython.cclass
 class Failsafes:
     """The GCS link and geofence failsafes of a commander; see the module docstring."""
 
+    c = cython.declare(object)  # the commander (a CommanderPort)
+    # GCS link (PX4's data-link-loss failsafe, NAV_DLL_ACT / COM_DL_LOSS_T)
+    _gcs_last = cython.declare(object)  # t of the last ground-station HEARTBEAT (None: none)
+    _gcs_last_wall = cython.declare(cython.double)  # and its wall time (Commander.wall)
+    gcs_lost = cython.declare(cython.bint, visibility="public")
+    _dll_done = cython.declare(cython.bint)  # the action of this loss was taken (or not due)
+    # outside GF_MAX_HOR_DIST / GF_MAX_VER_DIST (acted on)
+    fence_breached = cython.declare(cython.bint, visibility="public")
+    _fence = cython.declare(object)  # ParamWatch of the two limits
+
     def __init__(self, commander: CommanderPort):
         self.c = commander
-        # GCS link (PX4's data-link-loss failsafe, NAV_DLL_ACT / COM_DL_LOSS_T)
-        self._gcs_last: float | None = None  # t of the last ground-station HEARTBEAT
-        self._gcs_last_wall = 0.0  # and its wall time (Commander.wall)
+        self._gcs_last = None
+        self._gcs_last_wall = 0.0
         self.gcs_lost = False
-        self._dll_done = False  # the action of this loss was taken (or had nothing to do)
-        self.fence_breached = False  # outside GF_MAX_HOR_DIST / GF_MAX_VER_DIST (acted on)
+        self._dll_done = False
+        self.fence_breached = False
         self._fence = ParamWatch("GF_MAX_HOR_DIST", "GF_MAX_VER_DIST")
 
-    def update(self, t: float) -> None:
+    @cython.ccall
+    def update(self, t: cython.double) -> None:
         """The checks of one step: the GCS link once a ground station was seen, the
         geofence while armed and off the ground."""
         c = self.c
@@ -107,7 +123,8 @@ class Failsafes:
         p = self.c.p
         return p.value("GF_MAX_HOR_DIST") > 0 or p.value("GF_MAX_VER_DIST") > 0
 
-    def _check_geofence(self, t: float) -> None:
+    @cython.cfunc
+    def _check_geofence(self, t: cython.double) -> None:
         """PX4's simple geofence: ``GF_MAX_HOR_DIST`` from home, ``GF_MAX_VER_DIST`` above it.
 
         Checked while armed and off the ground (0 disables a limit). A breach says
@@ -117,7 +134,9 @@ class Failsafes:
         """
         c = self.c
         s = c.state
-        hor, ver = self._fence.read(c.p)
+        limits = self._fence.read(c.p)
+        hor: cython.double = limits[0]
+        ver: cython.double = limits[1]
         if s is None or (hor <= 0.0 and ver <= 0.0):
             self.fence_breached = False
             return

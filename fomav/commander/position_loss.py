@@ -26,12 +26,16 @@ It also says "GNSS data fusion stopped" / "started" while armed, as PX4's
 commander does when EKF2 stops and starts fusing GPS. The check's own transitions
 ("Global position invalid: ...", "... valid again") go to the flight log only
 (:meth:`Commander.note`): PX4 sends nothing on the link for them.
+
+Compiled with the per-step core (:mod:`mavshared.compiled`): :meth:`PositionLoss.update`
+runs every step.
 """
 
 from __future__ import annotations
 
 import math
 
+import cython
 from pymavlink.dialects.v20 import common as mav
 
 from fomav.commander.modes import ON_GROUND, Mode
@@ -48,39 +52,56 @@ NAV_STATE_NAMES = {Mode.POSCTL: "POSCTL", Mode.LOITER: "AUTO_LOITER",
 NO_POSITION = "No valid global position estimate"
 
 
+@cython.final
+@cython.cclass
 class PositionLoss:
     """The global position check and the position-loss failsafe; see the module docstring."""
 
+    c = cython.declare(object)  # the commander (a CommanderPort)
+    invalid = cython.declare(cython.bint, visibility="public")  # PX4's global_position_invalid
+    _seen_valid = cython.declare(cython.bint)  # a loss counts once the position was valid
+    _fail_t = cython.declare(cython.double)  # t of the last failed check
+    _failing = cython.declare(cython.bint)  # the check fails now, and has since _failing_since
+    _failing_since = cython.declare(cython.double)
+    _acted = cython.declare(cython.bint)  # the failsafe of this loss was taken
+    _fused = cython.declare(cython.bint)  # GNSS fusion as said last
+    _eph = cython.declare(object)  # ParamWatch of COM_POS_FS_EPH
+
     def __init__(self, commander: CommanderPort):
         self.c = commander
-        self.invalid = False  # PX4's failsafe flag global_position_invalid
-        self._seen_valid = False  # a loss counts once the position was valid
-        self._fail_t = -math.inf  # t of the last failed check
-        self._failing_since: float | None = None  # t the check began failing (None: passes)
-        self._acted = False  # the failsafe of this loss was taken
-        self._fused = True  # GNSS fusion as said last
+        self.invalid = False
+        self._seen_valid = False
+        self._fail_t = -math.inf
+        self._failing = False
+        self._failing_since = 0.0
+        self._acted = False
+        self._fused = True
         self._eph = ParamWatch("COM_POS_FS_EPH")
 
-    def update(self, t: float) -> None:
+    @cython.ccall
+    def update(self, t: cython.double) -> None:
         """One step: the check, the failsafe when due, the return of the position."""
         nav = self.c.health.nav
-        if nav.gps_fused != self._fused:
-            self._say_fusion(nav.gps_fused)
-        (eph_limit,) = self._eph.read(self.c.p)
+        fused: cython.bint = nav.gps_fused
+        if fused != self._fused:
+            self._say_fusion(fused)
+        eph_limit: cython.double = self._eph.read(self.c.p)[0]
         if eph_limit < 0:
             eph_limit = math.inf
         elif not self.invalid:
             eph_limit *= EPH_HYSTERESIS
-        passed = nav.xy_valid and nav.eph < eph_limit
+        xy_valid: cython.bint = nav.xy_valid
+        eph: cython.double = nav.eph
+        passed: cython.bint = xy_valid and eph < eph_limit
         if not passed:
             self._fail_t = t
-            if self._failing_since is None:
-                self._failing_since = t
+            if not self._failing:
+                self._failing, self._failing_since = True, t
             if not self.invalid and self._seen_valid:
                 self.invalid, self._acted = True, False
-                self._note_lost(nav.xy_valid, nav.eph, eph_limit)
+                self._note_lost(xy_valid, eph, eph_limit)
         else:
-            self._failing_since = None
+            self._failing = False
             if self.invalid and t - self._fail_t > PROBATION:
                 self._regained(t)
         self._seen_valid = self._seen_valid or passed
@@ -111,8 +132,7 @@ class PositionLoss:
         """Descend once the check has failed ``COM_POS_FS_DELAY`` s in a row, if flying a mode
         that needs a position (a loss on the ground waits for a takeoff, which is refused)."""
         c = self.c
-        since = self._failing_since
-        if since is None or t - since < float(c.p.value("COM_POS_FS_DELAY")):
+        if not self._failing or t - self._failing_since < float(c.p.value("COM_POS_FS_DELAY")):
             return
         if not c.armed or c.landed == ON_GROUND:
             return

@@ -18,15 +18,19 @@ A time bound also does not trust the filter's model of its own drift, which
 leaves out the attitude error leaking into the world acceleration (docs/fc.md,
 "GPS loss").
 
-Plain Python beside the compiled estimator: a few comparisons per step, on
-values the flight controller already has (:class:`fomav.fc.sources.EstimatedSource`).
+Compiled with the per-step core (:mod:`mavshared.compiled`): a few comparisons per
+step on values the flight controller already has
+(:class:`fomav.fc.sources.EstimatedSource`), which as interpreted Python, with the
+call, cost more than the check.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Any
+
+import cython
+from cython.cimports.libc.math import sqrt
 
 from fomav.estimator.estimator import GPS_STALE
 
@@ -34,15 +38,27 @@ GPS_SEEN_US = 1_000_000  # µs: HIL_GPS older than this: no GPS (GPS_RAW_INT sto
 GPS_STALE_US = GPS_STALE * 1e6
 
 
-@dataclass(slots=True)
+@cython.final
+@cython.cclass
 class NavStatus:
     """The estimate's validity at one step (what ESTIMATOR_STATUS and the commander read)."""
 
-    xy_valid: bool = True  # horizontal position and velocity (EKF2's xy_valid, v_xy_valid)
-    gps_fused: bool = True  # a fix fused within GPS_STALE (EKF2's cs_gps)
-    gps_fix: int | None = 3  # fix_type of the last HIL_GPS within GPS_SEEN_US; None: no GPS
-    eph: float = 0.0  # m, 1-sigma horizontal position accuracy
-    epv: float = 0.0  # m, 1-sigma vertical
+    # horizontal position and velocity (EKF2's xy_valid, v_xy_valid)
+    xy_valid = cython.declare(cython.bint, visibility="public")
+    gps_fused = cython.declare(cython.bint, visibility="public")  # a fix fused within GPS_STALE
+    # fix_type of the last HIL_GPS within GPS_SEEN_US; None: no GPS
+    gps_fix = cython.declare(object, visibility="public")
+    eph = cython.declare(cython.double, visibility="public")  # m, 1-sigma horizontal accuracy
+    epv = cython.declare(cython.double, visibility="public")  # m, 1-sigma vertical
+
+    @cython.annotation_typing(False)
+    def __init__(self, xy_valid=True, gps_fused=True, gps_fix=3, eph=0.0, epv=0.0):
+        self.xy_valid, self.gps_fused, self.gps_fix = xy_valid, gps_fused, gps_fix
+        self.eph, self.epv = eph, epv
+
+    def __repr__(self) -> str:
+        return (f"NavStatus(xy_valid={self.xy_valid!r}, gps_fused={self.gps_fused!r}, "
+                f"gps_fix={self.gps_fix!r}, eph={self.eph!r}, epv={self.epv!r})")
 
 
 TRUTH = NavStatus()  # flying on ground truth: always valid
@@ -60,18 +76,27 @@ def nav_status(ready: bool, position: Any, fix_usec: int | None, gps_usec: int |
                       noaid_us)
 
 
-def update_nav(out: NavStatus, ready: bool, position: Any, fix_usec: int | None,
-               gps_usec: int | None, gps_fix: int, now_usec: int, noaid_us: int) -> NavStatus:
+@cython.ccall
+@cython.annotation_typing(False)
+def update_nav(out: NavStatus, ready, position: Any, fix_usec, gps_usec, gps_fix,
+               now_usec, noaid_us) -> NavStatus:
     """:func:`nav_status` written into ``out``, which it returns: the flight controller
-    keeps one for its run (building a dataclass every step cost more than the check)."""
-    fused_age = math.inf if fix_usec is None else now_usec - fix_usec
+    keeps one for its run (building an object every step cost more than the check).
+
+    The times are µs counts far below 2**53, exact as doubles: the comparisons give what
+    Python's int comparisons give."""
+    now: cython.double = now_usec
+    fused_age: cython.double = math.inf if fix_usec is None else now - float(fix_usec)
     x, y, z = position.axes
-    out.xy_valid = ready and fused_age <= noaid_us
+    out.xy_valid = bool(ready) and fused_age <= float(noaid_us)
     out.gps_fused = fused_age <= GPS_STALE_US
-    out.gps_fix = gps_fix if gps_usec is not None and now_usec - gps_usec <= GPS_SEEN_US \
+    out.gps_fix = gps_fix if gps_usec is not None and now - float(gps_usec) <= GPS_SEEN_US \
         else None
-    h, v = x.P00 + y.P00, z.P00
+    px: cython.double = x.P00
+    py: cython.double = y.P00
+    h: cython.double = px + py
+    v: cython.double = z.P00
     # max(h, 0.0), spelled out: the builtin cost ~0.5 µs a call
-    out.eph = math.sqrt(0.0 if h < 0.0 else h)
-    out.epv = math.sqrt(0.0 if v < 0.0 else v)
+    out.eph = sqrt(0.0 if h < 0.0 else h)
+    out.epv = sqrt(0.0 if v < 0.0 else v)
     return out

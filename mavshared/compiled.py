@@ -58,6 +58,7 @@ CORE_MODULES: tuple[str, ...] = (
     "fomav.estimator.validity",
     "fomav.commander.failsafe",
     "fomav.commander.position_loss",
+    "fomav.params.store",
     "fomav.scenario.reference",
     "fomav.scenario.result",
     "fomav.scenario.inprocess",

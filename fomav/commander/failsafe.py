@@ -37,6 +37,7 @@ class Failsafes:
     """The GCS link and geofence failsafes of a commander; see the module docstring."""
 
     c = cython.declare(object)  # the commander (a CommanderPort)
+    _p = cython.declare(object)  # its ParamStore (bound for its life)
     # GCS link (PX4's data-link-loss failsafe, NAV_DLL_ACT / COM_DL_LOSS_T)
     _gcs_last = cython.declare(object)  # t of the last ground-station HEARTBEAT (None: none)
     _gcs_last_wall = cython.declare(cython.double)  # and its wall time (Commander.wall)
@@ -48,6 +49,7 @@ class Failsafes:
 
     def __init__(self, commander: CommanderPort):
         self.c = commander
+        self._p = commander.p
         self._gcs_last = None
         self._gcs_last_wall = 0.0
         self.gcs_lost = False
@@ -134,7 +136,7 @@ class Failsafes:
         """
         c = self.c
         s = c.state
-        limits = self._fence.read(c.p)
+        limits = self._fence.read(self._p)
         hor: cython.double = limits[0]
         ver: cython.double = limits[1]
         if s is None or (hor <= 0.0 and ver <= 0.0):

@@ -58,6 +58,8 @@ class PositionLoss:
     """The global position check and the position-loss failsafe; see the module docstring."""
 
     c = cython.declare(object)  # the commander (a CommanderPort)
+    _p = cython.declare(object)  # its ParamStore and Health (bound for its life)
+    _health = cython.declare(object)
     invalid = cython.declare(cython.bint, visibility="public")  # PX4's global_position_invalid
     _seen_valid = cython.declare(cython.bint)  # a loss counts once the position was valid
     _fail_t = cython.declare(cython.double)  # t of the last failed check
@@ -69,6 +71,7 @@ class PositionLoss:
 
     def __init__(self, commander: CommanderPort):
         self.c = commander
+        self._p, self._health = commander.p, commander.health
         self.invalid = False
         self._seen_valid = False
         self._fail_t = -math.inf
@@ -81,11 +84,11 @@ class PositionLoss:
     @cython.ccall
     def update(self, t: cython.double) -> None:
         """One step: the check, the failsafe when due, the return of the position."""
-        nav = self.c.health.nav
+        nav = self._health.nav
         fused: cython.bint = nav.gps_fused
         if fused != self._fused:
             self._say_fusion(fused)
-        eph_limit: cython.double = self._eph.read(self.c.p)[0]
+        eph_limit: cython.double = self._eph.read(self._p)[0]
         if eph_limit < 0:
             eph_limit = math.inf
         elif not self.invalid:

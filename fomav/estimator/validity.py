@@ -77,9 +77,9 @@ def nav_status(ready: bool, position: Any, fix_usec: int | None, gps_usec: int |
 
 
 @cython.ccall
-@cython.annotation_typing(False)
-def update_nav(out: NavStatus, ready, position: Any, fix_usec, gps_usec, gps_fix,
-               now_usec, noaid_us) -> NavStatus:
+def update_nav(out: NavStatus, ready: object, position: Any, fix_usec: object,
+               gps_usec: object, gps_fix: object, now_usec: object,
+               noaid_us: object) -> NavStatus:
     """:func:`nav_status` written into ``out``, which it returns: the flight controller
     keeps one for its run (building an object every step cost more than the check).
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import random
 import socket
+import struct
 import subprocess
 import sys
 import time
@@ -267,6 +268,18 @@ def test_realtime_clock_align_delays_the_schedule_onto_a_phase():
     assert clock.align(clock.release(3) - 1e-15) < 1e-9  # not a whole period for rounding
 
 
+SO_TIMESTAMP = getattr(socket, "SO_TIMESTAMP", 29)  # Linux's value; Python does not name it
+
+
+def _arrival(ancillary: list) -> float:
+    """A datagram's arrival (wall clock, s) from its SO_TIMESTAMP ``struct timeval``."""
+    for level, kind, data in ancillary:
+        if level == socket.SOL_SOCKET and kind == SO_TIMESTAMP:
+            sec, usec = struct.unpack("ll", data[:struct.calcsize("ll")])
+            return sec + usec * 1e-6
+    raise AssertionError("the kernel stamped no arrival time")
+
+
 @pytest.mark.realtime
 def test_realtime_fc_phases_its_clock_after_the_sims_frames(fake_sim):
     """The fake sim sends level-hover frames every 2 ms on its own clock; once phased,
@@ -277,6 +290,9 @@ def test_realtime_fc_phases_its_clock_after_the_sims_frames(fake_sim):
                   "--duration", "1.0", "--rt-priority", "0")
     procs.append(fc)
     sim.recv_until(codec.MSG_HEARTBEAT, timeout=20)
+    # each answer's arrival as the kernel stamped it: a test process descheduled for a
+    # while (other load on the 2 cores) reads its socket late, but the FC answered on time
+    sim.sock.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMP, 1)
     sim.sock.setblocking(False)
     sent: dict[int, float] = {}
     delays: list[float] = []
@@ -285,15 +301,15 @@ def test_realtime_fc_phases_its_clock_after_the_sims_frames(fake_sim):
         release = t0 + k * 0.002
         while time.perf_counter() < release:
             try:
-                data, _ = sim.sock.recvfrom(65535)
+                data, ancillary, _, _ = sim.sock.recvmsg(65535, 64)
             except BlockingIOError:
                 continue
-            now = time.perf_counter()
+            now = _arrival(ancillary)
             for m in sim.dec.feed(data):
                 if m.msgid == codec.MSG_HIL_ACTUATOR_CONTROLS and m.time_usec in sent \
                         and k > 100:  # phased after 60 frames
                     delays.append(now - sent[m.time_usec])
-        sent[k * 2000] = time.perf_counter()
+        sent[k * 2000] = time.time()
         sim.sock.sendto(sim.sensor_frame(k), sim.peer)
     sim.sock.setblocking(True)
     out, _ = fc.communicate(timeout=20)

@@ -578,7 +578,6 @@ class DecoderStats:
         return "DecoderStats(" + ", ".join(f"{k}={v}" for k, v in self.as_dict().items()) + ")"
 
 
-@cython.final
 @cython.ccall
 def holds_only(datagram: bytes, a: cython.int, b: cython.int) -> cython.bint:
     """True when ``datagram`` is whole MAVLink 2 frames, each of message id ``a`` or ``b``,
@@ -598,6 +597,7 @@ def holds_only(datagram: bytes, a: cython.int, b: cython.int) -> cython.bint:
     return i == n and n > 0
 
 
+@cython.final
 @cython.cclass
 class Decoder:
     """Decodes datagrams into messages; counts and drops everything malformed.

@@ -520,14 +520,14 @@ class SimServer:
             return None
         period = self.period_us * 1e-6 / self.opts.speed
         spin = self.opts.spin_us * 1e-6
-        start: list[float] = []
+        t1 = 0.0
 
         def pace(k: int) -> None:
-            if k == 0:
-                return
-            if not start:
-                start.append(time.monotonic())
-            self._wait_until(start[0] + (k - 1) * period, spin)
+            nonlocal t1
+            if k == 1:
+                t1 = time.monotonic()
+            elif k > 1:
+                self._wait_until(t1 + (k - 1) * period, spin)
 
         return pace
 

@@ -272,13 +272,19 @@ def test_gcs_sees_the_losses_and_the_latency_in_real_time(tmp_path):
     assert abs(loss - 0.3) < 4 * (0.3 * 0.7 / expected_in) ** 0.5 + 0.02
     assert 0.045 < added < 0.06
     assert len(ok_base) == len(base) > 10 and np.median(ok_base) < 0.03
-    assert len(inside_acks) >= 10 and 0.15 < len(ok_in) / len(inside_acks) < 0.85
+    # Which way they were lost, should this fail: only commands go in, so the FC's in_lost
+    # are commands, and its count of commands handled against the number sent.
+    meta = _fc_meta(tmp_path / "rt-fc.npz")
+    lf = meta["summary"]["gcs"]["gcs_link_faults"]
+    sent = 2 + len(gcs.acks) + (gcs._pending is not None)
+    why = (f"commands sent {sent}, handled by the FC {meta['summary']['gcs']['gcs']['commands']}"
+           f", lost inbound {lf['in_lost']}; FC link stats {meta['summary']['gcs']['links']}")
+    print(f"FC: {why}")
+    assert len(inside_acks) >= 10 and 0.15 < len(ok_in) / len(inside_acks) < 0.85, why
     assert 0.099 < np.median(ok_in) < 0.13 and min(ok_in) >= 0.1
     assert gcs.late == 0
 
     # The FC counted the same faults; the flight itself is undisturbed.
-    meta = _fc_meta(tmp_path / "rt-fc.npz")
-    lf = meta["summary"]["gcs"]["gcs_link_faults"]
     assert meta["summary"]["stop"] == "duration"
     assert lf["out_lost"] > 0.2 * n_in and lf["in_lost"] > 0 and lf["out_delayed"] > n_in
     with np.load(tmp_path / "rt-sim.npz") as z:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
+from array import array
 from pathlib import Path
 
 import pytest
@@ -264,3 +265,35 @@ def test_deferred_internals_are_the_same_dict_after_finish_step(make):
     assert "mix_thrust" in c2.internals and "omega_r" in c2.internals
     if isinstance(later.controller, _OwnInternals):
         assert c2.internals["user_k"] == 300.0
+
+
+@pytest.mark.parametrize("name", ["foritsm", "feng2014", "pid"])
+def test_taken_internals_are_the_dicts_names_and_values(name):
+    """``take_internals`` (the in-process recorder's path) writes what ``update`` puts in
+    the dict: the same names in the same order, the same values; only a built-in
+    sliding-mode controller offers it, and its command's dict then stays empty."""
+    now = ControlStack(load_controller(name, AF, DT), AF, DT)
+    taken = ControlStack(load_controller(name, AF, DT), AF, DT)
+    user = ControlStack(_subclass("foritsm")(AF, default_gains("foritsm"), DT), AF, DT)
+    assert not user.takes_internals()
+    if name == "pid":
+        assert not taken.takes_internals()
+        return
+    assert taken.takes_internals()
+    names = taken.internal_names()
+    out = array("d", bytes(8 * (len(names) + 2)))
+    for k in range(300):
+        t = k * DT
+        state = (VehicleState(t=t, pos=(0.3 * math.sin(t), 0.1, 0.8), vel=(0.3 * math.cos(t),
+                              0.0, 0.1), euler=(0.02, -0.01, 0.1 * t), euler_rate=(0.0, 0.01, 0.1)))
+        ref = Reference(pos=(0.0, 0.0, 1.0), yaw=0.2)
+        m1, c1 = now.update(state, ref)
+        m2, c2 = taken.update(VehicleState(**{f: getattr(state, f) for f in state.__slots__}),
+                              ref, True)
+        assert taken.take_internals(out, 1) == 1 + len(names)
+        assert c2.internals == {}
+        assert m1 == m2 and c1.thrust == c2.thrust and c1.torque == c2.torque
+        assert list(c1.internals) == list(names)
+        assert list(c1.internals.values()) == out[1:1 + len(names)].tolist(), k
+    with pytest.raises(ValueError, match="no deferred step"):
+        taken.take_internals(out, 0)  # taken already

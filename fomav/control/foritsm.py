@@ -320,13 +320,20 @@ class Foritsm(CascadedSlidingMode):
         return self._ops.filter_list(x)
 
     @cython.ccall
-    def _add_internals(self, internals: dict) -> None:
+    def _own_internal_names(self) -> tuple:
         """``SI_x ... SI_psi`` (``S_I``) after the base names."""
+        return _SI_NAMES
+
+    @cython.ccall
+    @cython.boundscheck(False)
+    @cython.wraparound(False)
+    def _take_own_internals(self, out: cython.double[::1], k: cython.Py_ssize_t
+                            ) -> cython.Py_ssize_t:
         s_i: list = self._s_i
-        names: tuple = _SI_NAMES
         i: cython.Py_ssize_t
         for i in range(6):
-            internals[names[i]] = s_i[i]
+            out[k + i] = s_i[i]
+        return k + 6
 
 
 _SI_NAMES: tuple[str, ...] = tuple(f"SI_{a}" for a in AXES)

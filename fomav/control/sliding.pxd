@@ -58,11 +58,17 @@ cdef class CascadedSlidingMode:
     cdef list _isat
     cdef double _isat_thrust
     cdef dict _pending
+    cdef tuple _inames
+    cdef dict _itemplate
+    cdef double[::1] _ibuf
     cpdef _step(self, object state, object ref, bint defer)
+    cpdef Py_ssize_t take_internals(self, double[::1] out, Py_ssize_t k)
     cpdef fill_internals(self)
     cpdef _reset_operators(self)
     cpdef list _integral(self, list s, list sat)
     cpdef list _switching(self, list sigma, list sat)
+    cpdef tuple _own_internal_names(self)
+    cpdef Py_ssize_t _take_own_internals(self, double[::1] out, Py_ssize_t k)
     cpdef _add_internals(self, dict internals)
     cpdef (double, double, double, double, double, double) drift(
         self, tuple vel, tuple rates, double omega_r)

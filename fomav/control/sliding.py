@@ -20,6 +20,7 @@ the fractional banks.
 from __future__ import annotations
 
 import math
+from array import array
 from collections.abc import Mapping, Sequence
 from typing import Any, ClassVar
 
@@ -359,9 +360,7 @@ def sat_dir(wanted: cython.double, achieved: cython.double, scale: cython.double
 _GROUPS = ("e", "de", "S", "sigma", "U0", "U1", "U", "sat")
 INTERNAL_NAMES: tuple[tuple[str, ...], ...] = tuple(
     tuple(f"{g}_{a}" for a in AXES) for g in _GROUPS)
-# Each step's internals start as a copy of this (all names, in order) and get every value:
-# about half the cost of inserting 48 keys into a new dict, same keys in the same order.
-_INTERNALS = dict.fromkeys([n for group in INTERNAL_NAMES for n in group], 0.0)
+_BASE_NAMES: tuple[str, ...] = tuple(n for group in INTERNAL_NAMES for n in group)
 
 
 @cython.cclass
@@ -444,6 +443,9 @@ class CascadedSlidingMode:
     _isat: list
     _isat_thrust: cython.double
     _pending: dict  # the dict the last update_deferred returned, None once filled
+    _inames: tuple  # internal_names(), once asked for
+    _itemplate: dict  # those names in order (each step's dict starts as its copy)
+    _ibuf: cython.double[::1]  # fill_internals' values, in that order
 
     @classmethod
     def schema(cls) -> dict[str, Any]:
@@ -485,6 +487,7 @@ class CascadedSlidingMode:
         self._ie, self._ide, self._is = [0.0] * 6, [0.0] * 6, [0.0] * 6
         self._isig, self._iu0, self._iu1, self._iu = [0.0] * 6, [0.0] * 6, [0.0] * 6, [0.0] * 6
         self._isat = [0] * 6
+        self._inames = None
         self.reset()
 
     # subclass hooks ----------------------------------------------------------
@@ -503,8 +506,19 @@ class CascadedSlidingMode:
         raise NotImplementedError
 
     @cython.ccall
+    def _own_internal_names(self) -> tuple:
+        """The names of a compiled subclass's own internals (after ``e_x`` ... ``sat_psi``)."""
+        return ()
+
+    @cython.ccall
+    def _take_own_internals(self, out: cython.double[::1], k: cython.Py_ssize_t
+                            ) -> cython.Py_ssize_t:
+        """Their values into ``out[k:]``, in that order; the index after them."""
+        return k
+
+    @cython.ccall
     def _add_internals(self, internals: dict) -> None:
-        """Add the subclass's own internals after the base ones (``e_x`` ... ``sat_psi``)."""
+        """A Python subclass's own internals, added to the dict after all the others."""
 
     @cython.ccall
     def drift(self, vel: tuple, rates: tuple, omega_r: cython.double
@@ -548,28 +562,59 @@ class CascadedSlidingMode:
         """
         return self._step(state, ref, True)
 
+    def internal_names(self) -> tuple:
+        """The names of a step's internals, in the order :meth:`take_internals` writes them."""
+        if self._inames is None:
+            names: tuple = _BASE_NAMES + self._own_internal_names() + ("sat_thrust",)
+            self._inames, self._itemplate = names, dict.fromkeys(names, 0.0)
+            self._ibuf = array("d", bytes(8 * len(names)))
+        return self._inames
+
     @cython.ccall
+    @cython.boundscheck(False)
+    @cython.wraparound(False)
+    def take_internals(self, out: cython.double[::1], k: cython.Py_ssize_t
+                       ) -> cython.Py_ssize_t:
+        """The internals of the last :meth:`update_deferred` into ``out[k:]`` instead of its
+        dict (which stays empty), in :meth:`internal_names` order; the index after them.
+
+        The one place their order is written: :meth:`fill_internals` fills the dict
+        from here, and the in-process recorder takes them straight into its table.
+        """
+        if self._pending is None:
+            raise ValueError("take_internals: no step's internals to take")
+        self._pending = None
+        k = _take6(out, k, self._ie)
+        k = _take6(out, k, self._ide)
+        k = _take6(out, k, self._is)
+        k = _take6(out, k, self._isig)
+        k = _take6(out, k, self._iu0)
+        k = _take6(out, k, self._iu1)
+        k = _take6(out, k, self._iu)
+        sat: list = self._isat
+        i: cython.Py_ssize_t
+        for i in range(6):  # sat as -1/0/+1 floats
+            out[k + i] = sat[i]
+        k = self._take_own_internals(out, k + 6)
+        out[k] = self._isat_thrust
+        return k + 1
+
+    @cython.ccall
+    @cython.boundscheck(False)
+    @cython.wraparound(False)
     def fill_internals(self) -> None:
         """Fill the internals of the last :meth:`update_deferred`, as :meth:`update` does."""
         internals: dict = self._pending
         if internals is None:
             return
-        self._pending = None
-        internals.update(_INTERNALS)  # all names, in order (an empty dict takes the copy)
-        _put6(internals, INTERNAL_NAMES[0], self._ie)
-        _put6(internals, INTERNAL_NAMES[1], self._ide)
-        _put6(internals, INTERNAL_NAMES[2], self._is)
-        _put6(internals, INTERNAL_NAMES[3], self._isig)
-        _put6(internals, INTERNAL_NAMES[4], self._iu0)
-        _put6(internals, INTERNAL_NAMES[5], self._iu1)
-        _put6(internals, INTERNAL_NAMES[6], self._iu)
-        names: tuple = INTERNAL_NAMES[7]
-        sat: list = self._isat
-        i: cython.Py_ssize_t
-        for i in range(6):  # sat as -1/0/+1 floats
-            internals[names[i]] = float(sat[i])
+        names: tuple = self.internal_names()
+        buf: cython.double[::1] = self._ibuf
+        n: cython.Py_ssize_t = self.take_internals(buf, 0)
+        internals.update(self._itemplate)  # all names in order: about half the cost of
+        i: cython.Py_ssize_t  # inserting them into an empty dict
+        for i in range(n):
+            internals[names[i]] = buf[i]
         self._add_internals(internals)
-        internals["sat_thrust"] = self._isat_thrust
 
     @cython.ccall
     @cython.boundscheck(False)
@@ -677,8 +722,12 @@ class CascadedSlidingMode:
 
 @cython.cfunc
 @cython.inline
-def _put6(internals: dict, names: tuple, values: cython.p_double) -> cython.void:
-    """``internals[names[i]] = values[i]`` for the six channels."""
+@cython.boundscheck(False)
+@cython.wraparound(False)
+def _take6(out: cython.double[::1], k: cython.Py_ssize_t, values: cython.p_double
+           ) -> cython.Py_ssize_t:
+    """``out[k:k + 6] = values`` for the six channels; the index after them."""
     i: cython.Py_ssize_t
     for i in range(6):
-        internals[names[i]] = values[i]
+        out[k + i] = values[i]
+    return k + 6

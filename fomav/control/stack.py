@@ -40,18 +40,28 @@ from fomav.control.check import command_fault, first_command_fault
 from fomav.control.mixer import Mixer
 from fomav.estimator.rate_derivative import DEFAULT_CUTOFF_HZ, RateDerivative
 
+if cython.compiled:  # C-level calls of the built-in controllers' take_internals (sliding.pxd)
+    from cython.cimports.fomav.control.sliding import CascadedSlidingMode
+else:
+    from fomav.control.sliding import CascadedSlidingMode
+
+# The mixer's internals, after the controller's: what it achieved, its limits, Ω_r.
+MIX_NAMES: tuple[str, ...] = ("mix_thrust", "mix_tau_phi", "mix_tau_theta", "mix_tau_psi",
+                              "mix_sat_rp", "mix_sat_thrust", "mix_sat_yaw", "omega_r")
+
 
 @cython.final
 @cython.cclass
 class ControlStack:
     """``update(state, ref) -> (motor commands in [0, 1], Command)``."""
 
-    controller = cython.declare(object, visibility="readonly")  # set_controller() changes it
-    af = cython.declare(object, visibility="readonly")
-    dt = cython.declare(cython.double, visibility="readonly")
-    mixer = cython.declare(object, visibility="readonly")
-    derivative = cython.declare(object, visibility="readonly")
-    last_mix = cython.declare(object, visibility="readonly")  # MixResult of the last step
+    # declared for the compiled callers in stack.pxd (the first six readonly to Python)
+    controller: object  # set_controller() changes it
+    af: object
+    dt: cython.double
+    mixer: object
+    derivative: object
+    last_mix: object  # MixResult of the last step
     _hooks: object  # ControllerHooks of the controller
     _seen: cython.bint  # the controller's first command was checked in full
     _lag: cython.double
@@ -276,16 +286,62 @@ class ControlStack:
         return mix.motors
 
     @cython.cfunc
+    def _mix_internals(self, omega_r: cython.double
+                       ) -> tuple[cython.double, cython.double, cython.double, cython.double,
+                                  cython.double, cython.double, cython.double, cython.double]:
+        """The mixer's part of the step's internals, in :data:`MIX_NAMES` order."""
+        mix = self.last_mix
+        achieved = mix.achieved
+        return (achieved[0], achieved[1], achieved[2], achieved[3],
+                1.0 if mix.sat_roll_pitch else 0.0, 1.0 if mix.sat_thrust else 0.0,
+                1.0 if mix.sat_yaw else 0.0, omega_r)
+
+    @cython.cfunc
     def _add_internals(self, cmd: object, omega_r: cython.double) -> cython.void:
         """The mixer's part of the step's internals (after the controller's)."""
-        mix = self.last_mix
         internals = cmd.internals
-        achieved = mix.achieved
-        internals["mix_thrust"] = achieved[0]
-        internals["mix_tau_phi"] = achieved[1]
-        internals["mix_tau_theta"] = achieved[2]
-        internals["mix_tau_psi"] = achieved[3]
-        internals["mix_sat_rp"] = 1.0 if mix.sat_roll_pitch else 0.0
-        internals["mix_sat_thrust"] = 1.0 if mix.sat_thrust else 0.0
-        internals["mix_sat_yaw"] = 1.0 if mix.sat_yaw else 0.0
-        internals["omega_r"] = omega_r
+        v = self._mix_internals(omega_r)
+        names: tuple = MIX_NAMES
+        internals[names[0]] = v[0]
+        internals[names[1]] = v[1]
+        internals[names[2]] = v[2]
+        internals[names[3]] = v[3]
+        internals[names[4]] = v[4]
+        internals[names[5]] = v[5]
+        internals[names[6]] = v[6]
+        internals[names[7]] = v[7]
+
+    # --- the internals as values (the in-process recorder) ----------------------------
+    def takes_internals(self) -> bool:
+        """Whether :meth:`take_internals` serves this controller's ``update(defer=True)``:
+        a built-in sliding-mode controller, whose internals stay in C until asked for."""
+        return (self._hooks.update_deferred is not None
+                and isinstance(self.controller, CascadedSlidingMode))
+
+    def internal_names(self) -> tuple:
+        """The names :meth:`take_internals` writes the values of, in order."""
+        return self.controller.internal_names() + MIX_NAMES
+
+    @cython.ccall
+    @cython.boundscheck(False)
+    @cython.wraparound(False)
+    def take_internals(self, out: cython.double[::1], k: cython.Py_ssize_t
+                       ) -> cython.Py_ssize_t:
+        """The last ``update(defer=True)``'s internals into ``out[k:]`` instead of its
+        command's dict (which stays empty): the same values as :meth:`finish_step` would
+        put there, in :meth:`internal_names` order; the index after them."""
+        if self._pending is None or not self._pending_fill:
+            raise ValueError("take_internals: no deferred step of a controller that takes them")
+        self._pending = None
+        ctrl: CascadedSlidingMode = self.controller
+        k = ctrl.take_internals(out, k)
+        v = self._mix_internals(self._pending_omega_r)
+        out[k] = v[0]
+        out[k + 1] = v[1]
+        out[k + 2] = v[2]
+        out[k + 3] = v[3]
+        out[k + 4] = v[4]
+        out[k + 5] = v[5]
+        out[k + 6] = v[6]
+        out[k + 7] = v[7]
+        return k + 8

@@ -127,6 +127,7 @@ def run_in_process(scenario: Scenario, controller: str | None = None,
     calm: cython.bint = len(dist) == 0  # nothing to apply (sim.server skips it alike)
     still = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     update = stack.update
+    take: cython.bint = stack.takes_internals()
     sample = reference.sample
     interrupted = False
     fault: ControllerFault | None = None
@@ -155,13 +156,17 @@ def run_in_process(scenario: Scenario, controller: str | None = None,
             fb = quad.specific_force_body()
             aw = body_to_world(euler_to_matrix(x[6], x[7], x[8]), fb)
             state = VehicleState(t, pos, vel, (aw[0], aw[1], aw[2] - g), euler, euler_rate)
-            motors, cmd = update(state, ref)
+            motors, cmd = update(state, ref, take)
             d0 = still if calm else apply(quad, t)
             quad.step(dt_phys, motors, d0)
             for j in range(1, n_sub):
                 quad.step(dt_phys, motors, still if calm else apply(quad, t + j * dt_phys))
-            recorder.add(t, pos, vel, euler, euler_rate, ref, cmd.attitude_target, cmd.thrust,
-                         cmd.torque, motors, d0, cmd.internals)
+            if take:  # the internals straight from the controller's C arrays into the table
+                recorder.add_taken(t, pos, vel, euler, euler_rate, ref, cmd.attitude_target,
+                                   cmd.thrust, cmd.torque, motors, d0, stack)
+            else:
+                recorder.add(t, pos, vel, euler, euler_rate, ref, cmd.attitude_target,
+                             cmd.thrust, cmd.torque, motors, d0, cmd.internals)
             if bar is not None and (k + 1) % every == 0:
                 wall = time.perf_counter() - wall0
                 bar.update(round((k + 1) * dt_ctrl - bar.n, 6))

@@ -2,6 +2,8 @@
 # loop cimports RunRecorder: a row is one C call); definitions in result.py.
 cimport cython
 
+from fomav.control.stack cimport ControlStack
+
 
 @cython.final
 cdef class RunRecorder:
@@ -16,4 +18,9 @@ cdef class RunRecorder:
     cdef Py_ssize_t _first
     cpdef add(self, double t, pos, vel, euler, euler_rate, ref, att_target, double thrust,
               torque, motor_cmd, disturbance, internals)
+    cpdef add_taken(self, double t, pos, vel, euler, euler_rate, ref, att_target,
+                    double thrust, torque, motor_cmd, disturbance, ControlStack stack)
+    cdef void _name_internals(self, list names)
+    cdef Py_ssize_t _row(self, double t, pos, vel, euler, euler_rate, ref, att_target,
+                         double thrust, torque, motor_cmd, disturbance)
     cdef void _grow(self)

@@ -18,10 +18,13 @@ from typing import Any
 import cython
 import numpy as np
 
-if cython.compiled:  # the internals' walk in C (borrowed references); the interpreter
-    # walks items()
+if cython.compiled:  # the internals' walk in C (borrowed references; the interpreter
+    # walks items()), and the stack's take_internals a C call
     from cython.cimports.cpython.dict import PyDict_Next
     from cython.cimports.cpython.object import PyObject
+    from cython.cimports.fomav.control.stack import ControlStack
+else:
+    from fomav.control.stack import ControlStack
 
 # Column layout of a recorded row, in RunRecorder.add's order: (series name, width).
 ROW_LAYOUT = (
@@ -102,8 +105,6 @@ class RunRecorder:
         return self._rows
 
     @cython.ccall
-    @cython.boundscheck(False)
-    @cython.wraparound(False)
     def add(self, t: cython.double, pos: Sequence[float], vel: Sequence[float],
             euler: Sequence[float], euler_rate: Sequence[float], ref: Any,
             att_target: Sequence[float], thrust: cython.double, torque: Sequence[float],
@@ -116,8 +117,56 @@ class RunRecorder:
         """
         names = self.internal_names
         if names is None:
-            names = self.internal_names = list(internals)
-            self._iw = len(names)
+            self._name_internals(list(internals))
+            names = self.internal_names
+        n: cython.Py_ssize_t = self._row(t, pos, vel, euler, euler_rate, ref, att_target, thrust,
+                                         torque, motor_cmd, disturbance)
+        table: cython.double[::1] = self._internal_view
+        k: cython.Py_ssize_t = n * self._iw
+        try:
+            if type(internals) is not dict or not _put_in_order(table, k, internals, names):
+                _put(table, k, [internals.get(name, math.nan) for name in names])
+        except TypeError:  # not a number (None reads as NaN, as np.asarray(dtype=float) did)
+            for name in names:
+                v = internals.get(name, math.nan)
+                table[k] = math.nan if v is None else float(v)
+                k += 1
+        self._rows = n + 1  # counted once both parts are in
+
+    @cython.ccall
+    def add_taken(self, t: cython.double, pos: Sequence[float], vel: Sequence[float],
+                  euler: Sequence[float], euler_rate: Sequence[float], ref: Any,
+                  att_target: Sequence[float], thrust: cython.double, torque: Sequence[float],
+                  motor_cmd: Sequence[float], disturbance: Sequence[float],
+                  stack: ControlStack) -> None:
+        """:meth:`add`, the internals taken from ``stack`` (``ControlStack.take_internals``
+        after its ``update(defer=True)``) straight into the table: no dict in between."""
+        if self.internal_names is None:
+            self._name_internals(list(stack.internal_names()))
+        n: cython.Py_ssize_t = self._row(t, pos, vel, euler, euler_rate, ref, att_target, thrust,
+                                         torque, motor_cmd, disturbance)
+        iw: cython.Py_ssize_t = self._iw
+        k: cython.Py_ssize_t = n * iw
+        if stack.take_internals(self._internal_view, k) != k + iw:
+            raise ValueError(f"the stack's internals are not the {iw} of its first step")
+        self._rows = n + 1  # counted once both parts are in
+
+    @cython.cfunc
+    def _name_internals(self, names: list) -> cython.void:
+        """The internals' names, from the first row (their table's width)."""
+        if self._rows:
+            raise ValueError("the internals' names come with the first row")
+        self.internal_names = names
+        self._iw = len(names)
+
+    @cython.cfunc
+    @cython.boundscheck(False)
+    @cython.wraparound(False)
+    def _row(self, t: cython.double, pos: Sequence[float], vel: Sequence[float],
+             euler: Sequence[float], euler_rate: Sequence[float], ref: Any,
+             att_target: Sequence[float], thrust: cython.double, torque: Sequence[float],
+             motor_cmd: Sequence[float], disturbance: Sequence[float]) -> cython.Py_ssize_t:
+        """The row's series at the next free row (room made for it); that row's index."""
         rp, rv = ref.pos, ref.vel
         parts = (pos, vel, euler, euler_rate, rp, rv, att_target, torque, motor_cmd,
                  disturbance)
@@ -144,18 +193,7 @@ class RunRecorder:
         k = _put(data, k + 1, torque)
         k = _put(data, k, motor_cmd)
         _put(data, k, disturbance)
-        iw: cython.Py_ssize_t = self._iw
-        table: cython.double[::1] = self._internal_view
-        k = n * iw
-        try:
-            if type(internals) is not dict or not _put_in_order(table, k, internals, names):
-                _put(table, k, [internals.get(name, math.nan) for name in names])
-        except TypeError:  # not a number (None reads as NaN, as np.asarray(dtype=float) did)
-            for name in names:
-                v = internals.get(name, math.nan)
-                table[k] = math.nan if v is None else float(v)
-                k += 1
-        self._rows = n + 1  # counted once both parts are in
+        return n
 
     @cython.cfunc
     def _grow(self) -> cython.void:

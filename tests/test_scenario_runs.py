@@ -185,3 +185,19 @@ def test_bad_options_exit_2_before_anything_starts(tmp_path, args, needle):
     assert p.returncode == 2, p.stderr
     lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and needle in lines[0] and not out.exists()
+
+
+def test_versions_are_what_importlib_metadata_reads():
+    """metrics.json's versions come from the dist-info folders' names: the library's answer."""
+    from importlib import metadata
+
+    from fomav.scenario.runs import PACKAGES, installed_versions, versions
+
+    found = versions()
+    for name in PACKAGES:
+        assert found[name] == metadata.version(name), name
+    listed = installed_versions()
+    for dist in metadata.distributions():  # every installed project, first on the path
+        key = dist.metadata["Name"].replace("_", "-").replace(".", "-").lower()
+        assert key in listed
+    assert listed["pyyaml"] == metadata.version("PyYAML")

@@ -18,6 +18,7 @@ from __future__ import annotations
 import csv
 import hashlib
 import json
+import os
 import platform
 import re
 import sys
@@ -84,15 +85,46 @@ def prepare_out_dir(path: str | Path) -> Path:
 
 def versions() -> dict[str, str]:
     """Python, platform and the versions of the packages a result depends on."""
-    from importlib import metadata  # only to write a run's metrics.json
-
     out = {"python": platform.python_version(), "platform": platform.platform()}
+    found = installed_versions()
     for name in PACKAGES:
-        try:
-            out[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            out[name] = "not installed"
+        version = found.get(_project_key(name))
+        if version is None:  # not installed as name-version.dist-info: ask the library
+            from importlib import metadata
+
+            try:
+                version = metadata.version(name)
+            except metadata.PackageNotFoundError:
+                version = "not installed"
+        out[name] = version
     return out
+
+
+def installed_versions() -> dict[str, str]:
+    """Installed project (normalized name) -> version, from the names of the
+    ``{name}-{version}.dist-info`` folders on ``sys.path`` (the installed-projects
+    specification names them so; the first on the path wins, as for imports).
+
+    A listing of each path entry: ~1 ms, where importlib.metadata's import and its
+    parse of each project's METADATA cost ~35 ms, a tenth of an in-process run.
+    """
+    out: dict[str, str] = {}
+    for entry in sys.path:
+        try:
+            names = os.listdir(entry or ".")
+        except OSError:  # a zip, a missing folder
+            continue
+        for folder in names:
+            if folder.endswith(".dist-info"):
+                name, _, version = folder[:-len(".dist-info")].partition("-")
+                if version:
+                    out.setdefault(_project_key(name), version)
+    return out
+
+
+def _project_key(name: str) -> str:
+    """A project's name as the packaging specifications compare them (PEP 503)."""
+    return re.sub(r"[-_.]+", "-", name).lower()
 
 
 def _sha256(path: Path) -> str | None:

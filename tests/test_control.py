@@ -237,6 +237,16 @@ def _subclass(name: str) -> type:
     return type(f"My{name}", (_OwnInternals, controller_class(name)), {})
 
 
+def _twin_steps(n: int):
+    """``n`` steps of a slow sway: (state, an equal state of its own, reference)."""
+    for k in range(n):
+        t = k * DT
+        state = (VehicleState(t=t, pos=(0.3 * math.sin(t), 0.1, 0.8), vel=(0.3 * math.cos(t),
+                              0.0, 0.1), euler=(0.02, -0.01, 0.1 * t), euler_rate=(0.0, 0.01, 0.1)))
+        twin = VehicleState(**{f: getattr(state, f) for f in state.__slots__})
+        yield state, twin, Reference(pos=(0.0, 0.0, 1.0), yaw=0.2)
+
+
 @pytest.mark.parametrize("make", [
     *(lambda n=n: load_controller(n, AF, DT) for n in ("foritsm", "feng2014", "pid")),
     *(lambda n=n: _subclass(n)(AF, default_gains(n), DT) for n in ("foritsm", "feng2014")),
@@ -248,14 +258,9 @@ def test_deferred_internals_are_the_same_dict_after_finish_step(make):
     Python subclass (its hooks may read the step) builds them in its update."""
     now, later = ControlStack(make(), AF, DT), ControlStack(make(), AF, DT)
     deferring = type(later.controller).__name__ in ("Foritsm", "Feng2014")
-    for k in range(300):
-        t = k * DT
-        state = (VehicleState(t=t, pos=(0.3 * math.sin(t), 0.1, 0.8), vel=(0.3 * math.cos(t),
-                              0.0, 0.1), euler=(0.02, -0.01, 0.1 * t), euler_rate=(0.0, 0.01, 0.1)))
-        ref = Reference(pos=(0.0, 0.0, 1.0), yaw=0.2)
+    for k, (state, twin, ref) in enumerate(_twin_steps(300)):
         m1, c1 = now.update(state, ref)
-        m2, c2 = later.update(VehicleState(**{f: getattr(state, f) for f in state.__slots__}),
-                              ref, True)
+        m2, c2 = later.update(twin, ref, True)
         if deferring:
             assert c2.internals == {}
         later.finish_step()
@@ -282,14 +287,9 @@ def test_taken_internals_are_the_dicts_names_and_values(name):
     assert taken.takes_internals()
     names = taken.internal_names()
     out = array("d", bytes(8 * (len(names) + 2)))
-    for k in range(300):
-        t = k * DT
-        state = (VehicleState(t=t, pos=(0.3 * math.sin(t), 0.1, 0.8), vel=(0.3 * math.cos(t),
-                              0.0, 0.1), euler=(0.02, -0.01, 0.1 * t), euler_rate=(0.0, 0.01, 0.1)))
-        ref = Reference(pos=(0.0, 0.0, 1.0), yaw=0.2)
+    for k, (state, twin, ref) in enumerate(_twin_steps(300)):
         m1, c1 = now.update(state, ref)
-        m2, c2 = taken.update(VehicleState(**{f: getattr(state, f) for f in state.__slots__}),
-                              ref, True)
+        m2, c2 = taken.update(twin, ref, True)
         assert taken.take_internals(out, 1) == 1 + len(names)
         assert c2.internals == {}
         assert m1 == m2 and c1.thrust == c2.thrust and c1.torque == c2.torque

@@ -258,39 +258,20 @@ def _children(pid: int) -> list[int]:
         return [int(x) for x in f.read().split()]
 
 
-def _pipe_inodes(pid: int, mode: int) -> dict[str, int]:
-    """``pipe:[inode]`` -> fd for the fds >= 3 of ``pid`` open with access ``mode``."""
-    found = {}
-    for fd in os.listdir(f"/proc/{pid}/fd"):
-        try:
-            target = os.readlink(f"/proc/{pid}/fd/{fd}")
-            with open(f"/proc/{pid}/fdinfo/{fd}") as f:
-                flags = int(next(x for x in f if x.startswith("flags:")).split()[1], 8)
-        except (OSError, StopIteration):
-            continue
-        if int(fd) >= 3 and target.startswith("pipe:") and flags & os.O_ACCMODE == mode:
-            found[target] = int(fd)
-    return found
+def _wait_spooled(log: Path, timeout: float = 30.0) -> None:
+    """Wait until the writer has spooled what the FC put in their ring: the FC stopped,
+    the spool no longer grows over several of the writer's looks (logpipe.POLL_S)."""
+    from fomav.fc.logpipe import POLL_S
 
-
-def _wait_pipe_drained(fc_pid: int, writer_pid: int, timeout: float = 30.0) -> None:
-    """Wait until the FC-to-writer pipe holds nothing (read through /proc, not consumed)."""
-    import fcntl
-    import termios
-
-    reads = _pipe_inodes(writer_pid, os.O_RDONLY)
-    (inode,) = set(_pipe_inodes(fc_pid, os.O_WRONLY)) & set(reads)
-    fd = os.open(f"/proc/{writer_pid}/fd/{reads[inode]}", os.O_RDONLY | os.O_NONBLOCK)
-    try:
-        end = time.monotonic() + timeout
-        while True:
-            queued = int.from_bytes(fcntl.ioctl(fd, termios.FIONREAD, b"\0" * 4), "little")
-            if queued == 0:
-                return
-            assert time.monotonic() < end, f"the writer left {queued} bytes in its pipe"
-            time.sleep(0.02)
-    finally:
-        os.close(fd)
+    spool = Path(f"{log}.records")
+    end = time.monotonic() + timeout
+    last, same = -1, 0
+    while same < 4:
+        assert time.monotonic() < end, "the writer kept spooling"
+        time.sleep(2 * POLL_S)
+        size = spool.stat().st_size
+        same = same + 1 if size == last else 0
+        last = size
 
 
 def _wait_complete(path: Path, timeout: float = 20.0) -> dict:
@@ -341,10 +322,10 @@ def test_kill_9_fc_and_writer_leaves_the_records_and_recover_builds_the_log(
         fc_pid = pair.fc.proc.pid
         writers = _children(fc_pid)
         assert len(writers) == 1  # the forked log writer
-        # freeze the FC, let the writer spool what the pipe holds, then kill both, so what
+        # freeze the FC, let the writer spool what the ring holds, then kill both, so what
         # is lost is what the FC still held (at most 10 steps)
         os.kill(fc_pid, signal.SIGSTOP)
-        _wait_pipe_drained(fc_pid, writers[0])
+        _wait_spooled(log)
         os.kill(writers[0], signal.SIGKILL)
         os.kill(fc_pid, signal.SIGKILL)
         progress = _sim_progress(pair)

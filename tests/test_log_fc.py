@@ -465,6 +465,30 @@ def test_hooks_in_process_and_through_the_writer_give_the_same_log(tmp_path: Pat
     assert texts == ["armed", "something happened"]  # armed at step 5, said at step 10
 
 
+def test_metadata_made_by_the_writer_and_the_start_time_is_the_fcs(tmp_path: Path) -> None:
+    """A lockstep log's metadata may be left to the writer process (the FC's start-up does
+    not wait for them), and ``fomav.start_unix_ns`` is when the FC opened the log, not
+    when the writer built the file after the flight."""
+    from types import SimpleNamespace
+
+    from fomav.fc.flightlog import FcLog
+    from fomav.fc.logspool import wait_built
+    from fomav.fc.sources import Home
+
+    path = tmp_path / "f.mcap"
+    t0 = time.time_ns()
+    flog = FcLog.open(path, lambda: {"probe": {"pid": os.getpid()}},
+                      home=Home(47.397742, 8.545594, 488.0), nominal=None,
+                      sim_link=SimpleNamespace(tap=None), detach=True)
+    t1 = time.time_ns()
+    time.sleep(0.3)
+    flog.close(0, {})
+    assert wait_built(path, 30.0) is None
+    meta = open_log(path).metadata
+    assert int(meta["probe"]["pid"]) != os.getpid()  # made in the writer, after the fork
+    assert t0 <= int(meta["fomav"]["start_unix_ns"]) <= t1
+
+
 def test_a_spool_past_its_limit_is_built_and_the_rest_goes_live(tmp_path: Path,
                                                                  monkeypatch) -> None:
     """The lockstep writer spools at most logspool.LIMIT bytes, then builds the file from

@@ -40,7 +40,7 @@ from array import array
 from collections.abc import Iterable, Mapping, Sequence
 from functools import partial
 from pathlib import Path
-from time import perf_counter
+from time import perf_counter, time_ns
 from types import MemberDescriptorType
 from typing import TYPE_CHECKING, Any
 
@@ -51,7 +51,7 @@ from fomav.errors import UserError
 from fomav.fc import logrecords as R
 from fomav.fc.logmeta import command_line, default_log_path, summary_metadata
 from fomav.fc.logpipe import Sink, open_sink
-from fomav.fc.logspec import WriterSpec
+from fomav.fc.logspec import MetadataSource, WriterSpec
 
 if cython.compiled:  # C copies into the buffer, a C walk of the internals (borrowed
     # references); the interpreter copies by slice assignment and walks items()
@@ -198,7 +198,7 @@ class FcLog:
         self._sim_link = None
         self._closed = False
     @classmethod
-    def open(cls, path: Path | None, metadata: Mapping[str, Mapping[str, Any]], *,
+    def open(cls, path: Path | None, metadata: MetadataSource, *,
              home: Home, nominal: float | None, sim_link: SimLink, gcs: FcGcs | None = None,
              process: bool = True, flush_steps: int = FLUSH_STEPS,
              live: tuple[str, int] | None = None, detach: bool = False,
@@ -206,7 +206,9 @@ class FcLog:
         """Start the run's log at ``path`` (parents created; an unwritable path is a
         UserError) and tap the links.
 
-        ``metadata``: MCAP metadata maps (:func:`fomav.fc.logmeta.fc_metadata`);
+        ``metadata``: MCAP metadata maps, or a function that makes them, called by the
+        writer process after the fork (``partial(fomav.fc.logmeta.fc_metadata, ...)``:
+        the FC's start-up does not wait for it);
         ``home``: the world origin (truth is decoded against it); ``nominal``: the
         real-time period in s (None in lockstep); ``sim_link`` and ``gcs``: the links
         whose every datagram is logged, and ``gcs``'s parameters (all at start, then
@@ -223,9 +225,9 @@ class FcLog:
         path = Path(path) if path is not None else None
         if path is not None:
             _touch(path)
-        spec = WriterSpec(str(path) if path is not None else None,
-                          {k: dict(v) for k, v in metadata.items()}, command_line(),
-                          (home.lat, home.lon, home.alt), nominal, writer, live)
+        spec = WriterSpec(str(path) if path is not None else None, metadata, command_line(),
+                          (home.lat, home.lon, home.alt), nominal, writer, live,
+                          start_unix_ns=time_ns())
         # lockstep without a live view: spooled, built after the flight, maybe detached
         spec.spool = process and path is not None and nominal is None and live is None
         spec.detach = detach and spec.spool

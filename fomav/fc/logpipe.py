@@ -366,6 +366,7 @@ def writer_main(src: RingReader, spec: WriterSpec, status_fd: int = -1,
         _close_fds_but({src.end_fd, status_fd, lock_fd})
         os.setpgid(0, 0)  # it may outlive the FC: out of the group the pair's stop kills
         place_writer(spec.nominal is not None)
+        spec.resolve()  # the metadata, if the FC left them to be made here
         if spec.spool:
             _spool_then_build(src, spec)
             return

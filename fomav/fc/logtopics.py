@@ -79,8 +79,9 @@ class LogRecorder:
             from fomav.log.live import LiveServer
 
             live = LiveServer(*spec.live)
+        spec.resolve()
         log = FlightLog(spec.path, metadata=spec.metadata, command_line=spec.command_line,
-                        live=live, **spec.writer)
+                        live=live, start_unix_ns=spec.start_unix_ns, **spec.writer)
         rec = cls(log, Home(*spec.home), spec.nominal)
         rec.live = live
         return rec

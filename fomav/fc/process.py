@@ -27,6 +27,7 @@ import sys
 import time
 from array import array
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -238,8 +239,8 @@ class FlightController:
             from fomav.fc.flightlog import FcLog
             from fomav.fc.logmeta import fc_metadata
 
-            self.flog = FcLog.open(
-                opts.log, fc_metadata(opts, self.airframe, self.rate, self.home),
+            self.flog = FcLog.open(  # the metadata made by the writer, after the fork
+                opts.log, partial(fc_metadata, opts, self.airframe, self.rate, self.home),
                 home=self.home, nominal=self.dt / opts.speed if opts.realtime else None,
                 sim_link=self.link, gcs=self.gcs, live=opts.foxglove,
                 detach=opts.log_detach)

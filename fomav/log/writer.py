@@ -132,7 +132,8 @@ class FlightLog:
     what a crash can lose. ``decode_mavlink=False`` logs raw frames only.
     ``live``: a :class:`fomav.log.live.LiveServer` that serves the same channels to
     Foxglove clients; with ``path=None`` nothing is written to a file and a record
-    no client subscribes to is not built.
+    no client subscribes to is not built. ``start_unix_ns``: the run's start on the
+    wall clock (metadata ``fomav.start_unix_ns``; default: now).
     Thread-safe (one lock); bad frames are counted in :attr:`stats`, not raised.
     """
 
@@ -149,6 +150,7 @@ class FlightLog:
         background: bool = True,
         command_line: Sequence[str] | None = None,
         live: LiveServer | None = None,
+        start_unix_ns: int | None = None,
     ) -> None:
         self.path = Path(path) if path is not None else None
         mcap = None if path is None else McapWriter(
@@ -177,7 +179,7 @@ class FlightLog:
             "version": __version__,
             "format": "fomav-log 1",
             "command_line": " ".join(cmd),
-            "start_unix_ns": str(time.time_ns()),
+            "start_unix_ns": str(time.time_ns() if start_unix_ns is None else start_unix_ns),
         })
         for name, data in (metadata or {}).items():
             self._w.add_metadata(name, {str(k): str(v) for k, v in data.items()})

@@ -7,7 +7,7 @@
    four interleaved in rounds (order alternating): command wall time, the
    log/no-log ratio of each tree.
 2. **The writer's CPU**: a real lockstep flight's FC-to-writer byte stream is
-   captured once (a real pair, the FC's pipe tee'd to a file), then fed to each
+   captured once (a real pair, what the FC hands its writer tee'd to a file), then fed to each
    tree's writer (``LogRecorder``) in fresh processes, alternating: CPU µs per
    500 Hz step (all threads) and file bytes per step.
 3. **The FC's side**: CPU µs per step of ``FcLog`` (tap and ``step``) on the FC's
@@ -78,11 +78,11 @@ _CAPTURE = r'''
 import sys
 import fomav.fc.logpipe as lp
 out = open(sys.argv.pop(1), "wb")
-write = lp.PipeSink.write
+write = lp.RingSink.write
 def tee(self, data):
     out.write(bytes(data))
     return write(self, data)
-lp.PipeSink.write = tee
+lp.RingSink.write = tee
 from fomav.cli import main
 code = main(sys.argv[1:])
 out.close()
@@ -116,7 +116,7 @@ if old:  # its events were [level, text]: drop the speaker's name (not timed)
 c0 = time.process_time()
 rec = LogRecorder.from_spec(spec)
 buf = bytearray()
-for i in range(0, len(data), 4096):  # about what the pipe hands over at once
+for i in range(0, len(data), 4096):  # in 4 KiB pieces
     buf += data[i:i + 4096]
     del buf[:rec.feed(buf)]
 rec.close()

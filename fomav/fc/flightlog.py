@@ -56,7 +56,9 @@ from fomav.fc.logspec import MetadataSource, WriterSpec
 if cython.compiled:  # C copies into the buffer, a C walk of the internals (borrowed
     # references); the interpreter copies by slice assignment and walks items()
     from cython.cimports.cpython.dict import PyDict_Next
-    from cython.cimports.cpython.object import PyObject, PyTypeObject
+    from cython.cimports.cpython.object import PyObject
+    from cython.cimports.cpython.tuple import PyTuple_GET_ITEM
+    from cython.cimports.fomav.fc.slots import fomav_slot_get, fomav_slot_offset
     from cython.cimports.libc.string import memcpy
 
 if TYPE_CHECKING:
@@ -89,14 +91,18 @@ assert R.HDR.format == "<BIQ"  # the header written below by hand
 class _Fields:
     """Reads the named fields of objects: through the member descriptors of their type
     when each name is a plain slot (the dataclasses of :mod:`fomav.control.base`), else by
-    ``getattr``. Compiled, a slot is read by its descriptor's C getter: no attribute
-    lookup (type cache, MRO) per field and step."""
+    ``getattr``. Compiled, a slot is read at its descriptor's offset in the object
+    (:mod:`fomav.fc.slots`): no attribute lookup (type cache, MRO) and no getter call per
+    field and step."""
 
     _names: tuple
     _type: object  # the type learnt last
     _slots: list  # its member descriptors, one per name, or None: getattr
+    _offsets: cython.Py_ssize_t[8]  # compiled: the slots' offsets (at most 8 names)
 
     def __init__(self, *names: str):
+        if len(names) > 8:
+            raise ValueError("_Fields: at most 8 names")
         self._names = names
         self._type = None
         self._slots = None
@@ -110,14 +116,12 @@ class _Fields:
             self._learn(type(obj))
         if self._slots is None:
             return getattr(obj, self._names[i])
-        d = self._slots[i]
-        if cython.compiled:
-            member: type = type(d)
-            value = cython.cast(cython.pointer(PyTypeObject), member).tp_descr_get(
-                d, obj, self._type)
-        else:
-            value = d.__get__(obj, self._type)
-        return value
+        if not cython.compiled:
+            return self._slots[i].__get__(obj, self._type)
+        p = fomav_slot_get(cython.cast(cython.pointer(PyObject), obj), self._offsets[i])
+        if p == cython.NULL:  # unset: the AttributeError the descriptor raises
+            return getattr(obj, self._names[i])
+        return cython.cast(object, p)
 
     @cython.cfunc
     def _learn(self, cls: type) -> cython.void:
@@ -129,11 +133,17 @@ class _Fields:
         if cls.__getattribute__ is not object.__getattribute__ or hasattr(cls, "__getattr__"):
             return
         slots: list = []
+        j: cython.Py_ssize_t = 0
         for name in self._names:
             d = next((c.__dict__[name] for c in cls.__mro__ if name in c.__dict__), None)
             if type(d) is not MemberDescriptorType:
                 return
+            if cython.compiled:
+                self._offsets[j] = fomav_slot_offset(cython.cast(cython.pointer(PyObject), d))
+                if self._offsets[j] < 0:
+                    return
             slots.append(d)
+            j += 1
         self._slots = slots
 
 
@@ -278,7 +288,10 @@ class FcLog:
     @cython.boundscheck(False)
     @cython.wraparound(False)
     def _time(self, p: cython.Py_ssize_t, t_ns: cython.ulonglong) -> cython.void:
-        """The log time of the record at ``p``."""
+        """The log time of the record at ``p`` (little-endian)."""
+        if cython.compiled and not _BIG_ENDIAN:
+            memcpy(cython.address(self._o[p + _T_AT]), cython.address(t_ns), 8)
+            return
         i: cython.int
         for i in range(8):
             self._o[p + _T_AT + i] = (t_ns >> (8 * i)) & 0xFF
@@ -508,14 +521,14 @@ class FcLog:
         i: cython.Py_ssize_t = 0
         name: cython.pointer(PyObject) = cython.NULL
         x: cython.pointer(PyObject) = cython.NULL
+        vals: cython.p_double = cython.address(self._vals[0])  # n > 0: a step has its state
         while PyDict_Next(internals, cython.address(pos), cython.address(name),
                           cython.address(x)):
-            if same and name != cython.cast(cython.pointer(PyObject), keys[i]) \
-                    and cython.cast(object, name) != keys[i]:
+            if same and name != PyTuple_GET_ITEM(keys, i) and cython.cast(object, name) != keys[i]:
                 same = False
             i += 1
             if k < n:
-                self._vals[k] = cython.cast(object, x)
+                vals[k] = cython.cast(object, x)
             k += 1
         self._same_keys = same
         return k

@@ -21,8 +21,9 @@ turns them into topics (:mod:`fomav.fc.logtopics`) of a
 Log time is the sim clock, ``time_usec * 1000``. Crash window: ``kill -9`` of
 the FC loses the records not yet handed over (at most :data:`FLUSH_STEPS`
 steps, or what it holds while the writer lags: ``logpipe.BACKLOG_WAIT``); the
-writer sees the pipe close and finishes the file. If the writer dies too, the
-file ends with its last complete chunk and ``fomav log recover`` mends it.
+writer sees the FC's end of their pipe close, takes what the ring holds and finishes
+the file. If the writer dies too, the file ends with its last complete chunk (a
+lockstep spool: its last complete record) and ``fomav log recover`` mends it.
 
 The per-step part (the taps, :meth:`FcLog.step` and the packing of frames) is part
 of the per-step core (mavshared.compiled): records go straight into one buffer by

@@ -5,12 +5,12 @@ Why: in lockstep both processes of the pair keep a core busy (bounded spins), so
 every µs the writer spends building topics during the flight is a µs the pair
 waits (docs/log.md, "What the log costs the pair"). During a lockstep flight
 the writer therefore only copies the FC's records (:mod:`fomav.fc.logrecords`)
-from its pipe to ``LOG.records`` beside the log; when the pipe closes it
+from their ring to ``LOG.records`` beside the log; when the FC is done it
 builds the MCAP file from them with the same :class:`~fomav.fc.logtopics.LogRecorder`
 that builds it live (real time, the live view), and removes the spool.
 
 The spool is a header (:data:`MAGIC`, the :class:`~fomav.fc.logspec.WriterSpec`
-as JSON) and the record stream as it came over the pipe: what the page cache
+as JSON) and the record stream as it came from the FC: what the page cache
 holds survives a ``kill -9`` of the FC and the writer, and ``fomav log recover
 LOG.records OUT`` builds the log from it (every complete record; a record cut
 by the kill is dropped).
@@ -67,7 +67,7 @@ def build(spool: str | os.PathLike[str], out: str | os.PathLike[str] | None = No
           recorder: LogRecorder | None = None) -> bytes:
     """Build the log of ``spool`` at ``out`` (default: the path it was spooled for), or
     feed it into ``recorder`` (left open); returns what follows the last complete record
-    (a record the pipe or a kill cut)."""
+    (a record a kill cut, or the next read's)."""
     from fomav.fc.logtopics import LogRecorder  # the writer's side, imported to build
 
     with open(spool, "rb") as f:

@@ -88,7 +88,7 @@ class LogRecorder:
 
     def feed(self, buf: bytearray | bytes) -> int:
         """Handle every complete record in ``buf``; returns the bytes used (a record cut
-        by the pipe's chunking waits for the next read)."""
+        by the hand-over's chunking waits for the next read)."""
         off, n, size = 0, len(buf), R.HDR.size
         unpack = R.HDR.unpack_from
         handlers = self._handlers

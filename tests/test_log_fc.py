@@ -258,39 +258,20 @@ def _children(pid: int) -> list[int]:
         return [int(x) for x in f.read().split()]
 
 
-def _pipe_inodes(pid: int, mode: int) -> dict[str, int]:
-    """``pipe:[inode]`` -> fd for the fds >= 3 of ``pid`` open with access ``mode``."""
-    found = {}
-    for fd in os.listdir(f"/proc/{pid}/fd"):
-        try:
-            target = os.readlink(f"/proc/{pid}/fd/{fd}")
-            with open(f"/proc/{pid}/fdinfo/{fd}") as f:
-                flags = int(next(x for x in f if x.startswith("flags:")).split()[1], 8)
-        except (OSError, StopIteration):
-            continue
-        if int(fd) >= 3 and target.startswith("pipe:") and flags & os.O_ACCMODE == mode:
-            found[target] = int(fd)
-    return found
+def _wait_spooled(log: Path, timeout: float = 30.0) -> None:
+    """Wait until the writer has spooled what the FC put in their ring: the FC stopped,
+    the spool no longer grows over several of the writer's looks (logpipe.POLL_S)."""
+    from fomav.fc.logpipe import POLL_S
 
-
-def _wait_pipe_drained(fc_pid: int, writer_pid: int, timeout: float = 30.0) -> None:
-    """Wait until the FC-to-writer pipe holds nothing (read through /proc, not consumed)."""
-    import fcntl
-    import termios
-
-    reads = _pipe_inodes(writer_pid, os.O_RDONLY)
-    (inode,) = set(_pipe_inodes(fc_pid, os.O_WRONLY)) & set(reads)
-    fd = os.open(f"/proc/{writer_pid}/fd/{reads[inode]}", os.O_RDONLY | os.O_NONBLOCK)
-    try:
-        end = time.monotonic() + timeout
-        while True:
-            queued = int.from_bytes(fcntl.ioctl(fd, termios.FIONREAD, b"\0" * 4), "little")
-            if queued == 0:
-                return
-            assert time.monotonic() < end, f"the writer left {queued} bytes in its pipe"
-            time.sleep(0.02)
-    finally:
-        os.close(fd)
+    spool = Path(f"{log}.records")
+    end = time.monotonic() + timeout
+    last, same = -1, 0
+    while same < 4:
+        assert time.monotonic() < end, "the writer kept spooling"
+        time.sleep(2 * POLL_S)
+        size = spool.stat().st_size
+        same = same + 1 if size == last else 0
+        last = size
 
 
 def _wait_complete(path: Path, timeout: float = 20.0) -> dict:
@@ -341,10 +322,10 @@ def test_kill_9_fc_and_writer_leaves_the_records_and_recover_builds_the_log(
         fc_pid = pair.fc.proc.pid
         writers = _children(fc_pid)
         assert len(writers) == 1  # the forked log writer
-        # freeze the FC, let the writer spool what the pipe holds, then kill both, so what
+        # freeze the FC, let the writer spool what the ring holds, then kill both, so what
         # is lost is what the FC still held (at most 10 steps)
         os.kill(fc_pid, signal.SIGSTOP)
-        _wait_pipe_drained(fc_pid, writers[0])
+        _wait_spooled(log)
         os.kill(writers[0], signal.SIGKILL)
         os.kill(fc_pid, signal.SIGKILL)
         progress = _sim_progress(pair)
@@ -482,6 +463,30 @@ def test_hooks_in_process_and_through_the_writer_give_the_same_log(tmp_path: Pat
     assert changes[-1]["value"] == 3.5 and len(changes) == 2  # at start, then the change
     texts = [o["message"] for _, o in ma["/events"]]
     assert texts == ["armed", "something happened"]  # armed at step 5, said at step 10
+
+
+def test_metadata_made_by_the_writer_and_the_start_time_is_the_fcs(tmp_path: Path) -> None:
+    """A lockstep log's metadata may be left to the writer process (the FC's start-up does
+    not wait for them), and ``fomav.start_unix_ns`` is when the FC opened the log, not
+    when the writer built the file after the flight."""
+    from types import SimpleNamespace
+
+    from fomav.fc.flightlog import FcLog
+    from fomav.fc.logspool import wait_built
+    from fomav.fc.sources import Home
+
+    path = tmp_path / "f.mcap"
+    t0 = time.time_ns()
+    flog = FcLog.open(path, lambda: {"probe": {"pid": os.getpid()}},
+                      home=Home(47.397742, 8.545594, 488.0), nominal=None,
+                      sim_link=SimpleNamespace(tap=None), detach=True)
+    t1 = time.time_ns()
+    time.sleep(0.3)
+    flog.close(0, {})
+    assert wait_built(path, 30.0) is None
+    meta = open_log(path).metadata
+    assert int(meta["probe"]["pid"]) != os.getpid()  # made in the writer, after the fork
+    assert t0 <= int(meta["fomav"]["start_unix_ns"]) <= t1
 
 
 def test_a_spool_past_its_limit_is_built_and_the_rest_goes_live(tmp_path: Path,

@@ -79,15 +79,16 @@ class LogRecorder:
             from fomav.log.live import LiveServer
 
             live = LiveServer(*spec.live)
+        spec.resolve()
         log = FlightLog(spec.path, metadata=spec.metadata, command_line=spec.command_line,
-                        live=live, **spec.writer)
+                        live=live, start_unix_ns=spec.start_unix_ns, **spec.writer)
         rec = cls(log, Home(*spec.home), spec.nominal)
         rec.live = live
         return rec
 
     def feed(self, buf: bytearray | bytes) -> int:
         """Handle every complete record in ``buf``; returns the bytes used (a record cut
-        by the pipe's chunking waits for the next read)."""
+        by the hand-over's chunking waits for the next read)."""
         off, n, size = 0, len(buf), R.HDR.size
         unpack = R.HDR.unpack_from
         handlers = self._handlers

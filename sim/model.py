@@ -328,7 +328,8 @@ class Quadrotor:
             (cf * st * cs + sf * ss) * ax + (cf * st * ss - sf * cs) * ay + cf * ct * az,
         )
 
-    def body_rates(self) -> Vec3:
+    @cython.ccall
+    def body_rates(self) -> tuple:
         """Body FLU rates ``(p, q, r)`` from the Euler rates (ZYX kinematics)."""
         s: cython.double[::1] = self.x
         return euler_rates_to_body_rates(s[6], s[7], (s[9], s[10], s[11]))

@@ -49,6 +49,7 @@ if cython.compiled:  # C-level calls (mavshared/*.pxd); the interpreter imports 
         rad_to_cdeg_heading,
     )
     from cython.cimports.mavshared.units import isa_pressure, isa_temperature
+    from cython.cimports.sim.model import Quadrotor
 else:
     from mavshared.frames import (
         euler_paper_to_mav,
@@ -68,6 +69,7 @@ else:
         rad_to_cdeg_heading,
     )
     from mavshared.units import isa_pressure, isa_temperature
+    from sim.model import Quadrotor
 
 Vec3 = tuple[float, float, float]
 
@@ -193,16 +195,33 @@ def snapshot(model: Any) -> Snapshot:
     """Read the model (paper frames NWU/FLU) into MAVLink frames via :mod:`mavshared.frames`.
 
     ``flip_yz`` is :func:`~mavshared.frames.paper_to_ned` and ``flu_to_frd`` (one map).
+    The simulator's :class:`~sim.model.Quadrotor` is read in place (compiled: its C
+    doubles and C calls, sim/model.pxd); any other model through ``state``.
     """
+    if isinstance(model, Quadrotor):
+        quad: Quadrotor = model
+        x: cython.double[::1] = quad.x
+        return _snapshot(x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], x[8],
+                         quad.body_rates(), quad.specific_force_body())
     s = model.state
-    roll, pitch, yaw = euler_paper_to_mav(s[6], s[7], s[8])
+    return _snapshot(s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7], s[8], model.body_rates(),
+                     model.specific_force_body())
+
+
+@cython.cfunc
+def _snapshot(x: cython.double, y: cython.double, z: cython.double, vx: cython.double,
+              vy: cython.double, vz: cython.double, phi: cython.double, theta: cython.double,
+              psi: cython.double, rates: tuple, force: tuple) -> Snapshot:
+    """The :class:`Snapshot` of a model's position, velocity, attitude, body rates (FLU) and
+    specific force (FLU)."""
+    roll, pitch, yaw = euler_paper_to_mav(phi, theta, psi)
     snap: Snapshot = Snapshot.__new__(Snapshot)
-    snap.ned = flip_yz((s[0], s[1], s[2]))
-    snap.vel = flip_yz((s[3], s[4], s[5]))
-    snap.euler = (s[6], s[7], s[8])
+    snap.ned = flip_yz((x, y, z))
+    snap.vel = flip_yz((vx, vy, vz))
+    snap.euler = (phi, theta, psi)
     snap.quat = euler_to_quat(roll, pitch, yaw)
-    snap.rates = flip_yz(model.body_rates())
-    snap.force = flip_yz(model.specific_force_body())
+    snap.rates = flip_yz(rates)
+    snap.force = flip_yz(force)
     snap.n0, snap.n1, snap.n2 = snap.ned
     snap.v0, snap.v1, snap.v2 = snap.vel
     snap.e0, snap.e1, snap.e2 = snap.euler

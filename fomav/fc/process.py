@@ -97,6 +97,31 @@ SEVERITY_LEVEL = {mav.MAV_SEVERITY_EMERGENCY: "fatal", mav.MAV_SEVERITY_ALERT: "
                   mav.MAV_SEVERITY_INFO: "info", mav.MAV_SEVERITY_DEBUG: "debug"}
 
 
+class ReferenceAhead:
+    """A scenario reference whose next sample is computed ahead, off the lockstep step's path.
+
+    The built-in references (``fomav.scenario.reference``, the only kinds a scenario names)
+    are functions of ``t`` alone, so the sample taken after a step's actuator send for the
+    next sensor time (:meth:`prepare`) is the one the commander would take at that step;
+    any other ``t`` (a re-sent or skipped frame) is sampled then, as before.
+    """
+
+    __slots__ = ("reference", "_t", "_ref")
+
+    def __init__(self, reference: Any):
+        self.reference = reference
+        self._t = math.nan
+        self._ref: Any = None
+
+    def prepare(self, t: float) -> None:
+        self._t, self._ref = t, self.reference.sample(t)
+
+    def sample(self, t: float) -> Any:
+        if t == self._t:
+            return self._ref
+        return self.reference.sample(t)
+
+
 @dataclass
 class FcOptions:
     """Everything ``fomav fc`` can be told (CLI flags map one to one)."""
@@ -160,9 +185,14 @@ class FlightController:
         h = opts.home or ((sc.home.lat, sc.home.lon, sc.home.alt) if sc else PX4_HOME)
         self.home = Home(*h)
         # The commander flies the scenario (armed from the start) or waits landed for a GCS.
+        # lockstep: the scenario reference of the next step is sampled while the sim
+        # integrates (ReferenceAhead), not between the sensor frame and the actuator send
+        reference = sc.reference if sc else None
+        self._ahead = ReferenceAhead(reference) if reference is not None and not opts.realtime \
+            else None
         self.gcs = FcGcs(opts.gcs, self.controller,
                          *controller_choice(sc, opts.controller, opts.gains), self.airframe,
-                         self.dt, h, sc.reference if sc else None, opts.quiet)
+                         self.dt, h, self._ahead or reference, opts.quiet)
         self.program = self.gcs.commander
         self._commander_health = self.gcs.health  # filled every step (_health)
         self._noaid = ParamWatch("EKF2_NOAID_TOUT", kind=int)
@@ -190,7 +220,7 @@ class FlightController:
             sc.duration if sc else None)
         # The last control step is k = N - 1 with N = round(duration * rate), as in
         # the in-process loop and the sim's lockstep loop.
-        period_us = round(1e6 / self.rate)
+        period_us = self._period_us = round(1e6 / self.rate)
         self.end_usec = None if self.duration is None else \
             (max(1, round(self.duration * self.rate)) - 1) * period_us
         self.link = SimLink(opts.sim, opts.bind, spin_s=opts.spin_us * 1e-6)
@@ -414,6 +444,8 @@ class FlightController:
             self._dispatch(self.link.take_held())
         if cmd is not None:
             self.stack.finish_step()  # the internals, the memories; the sim integrates meanwhile
+        if self._ahead is not None:  # the next lockstep step's reference, while the sim works
+            self._ahead.prepare((time_usec + self._period_us) * 1e-6)
         self.gcs.after(t, known, cmd, step_us * 1e-6 / self.dt, nav.gps_fix)
         self.counters["steps"] += 1
         if self.opts.progress is not None and t >= self._progress_next:

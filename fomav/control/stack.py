@@ -60,6 +60,7 @@ class ControlStack:
     _pending: object  # the Command whose internals wait for finish_step (update(defer=True))
     _pending_fill: cython.bint  # ... and the controller fills its own part first
     _pending_omega_r: cython.double
+    _pending_mix: object  # the MixResult whose feedback and rotor model wait (update(defer=True))
 
     def __init__(
         self, controller: Controller, airframe: Airframe, dt: float,
@@ -75,11 +76,12 @@ class ControlStack:
         self._seen = False
         self.last_mix = None
         self._pending = None
+        self._pending_mix = None
         self.reset()
 
     def reset(self) -> None:
         """Forget filters and the rotor model (rotors assumed at hover speed)."""
-        self._fill_internals()
+        self._settle()
         self.controller.reset()
         self.derivative.reset()
         af = self.af
@@ -89,7 +91,7 @@ class ControlStack:
 
     def set_controller(self, controller: Controller) -> None:
         """Fly ``controller`` from the next step (a retune in flight, fomav.params.live)."""
-        self._fill_internals()
+        self._settle()
         self.controller = controller
         self._hooks = controller_hooks(controller)
         self._seen = False
@@ -112,6 +114,7 @@ class ControlStack:
     @property
     def omega_r(self) -> float:
         """Ω_r from the modelled rotor speeds, rad/s."""
+        self._advance_pending()
         return self._omega_r()
 
     @cython.cfunc
@@ -134,8 +137,10 @@ class ControlStack:
         (the flight controller's path: nothing before its actuator send reads them),
         which fills them with the same values in the same order; the controller leaves
         its own part to then if it can (:func:`fomav.control.base.defers_internals`).
+        The mixer's saturation feedback to the controller and the rotor model's advance
+        (both for the next step only) wait for :meth:`finish_step` too.
         """
-        self._fill_internals()  # the last step's, if finish_step was not called
+        self._settle()  # the last step's, if finish_step was not called
         state.euler_acc = self.derivative.step(state.euler_rate)  # type: ignore[assignment]
         omega_r: cython.double = self._omega_r()
         state.omega_r = omega_r
@@ -143,14 +148,16 @@ class ControlStack:
         cmd = (self.controller.update(state, ref) if deferred is None
                else deferred(state, ref))
         self._check(cmd, state.t)
-        motors = self._output(cmd, self._omega, omega_r)
+        mix = self._mix(cmd)
         if defer:
+            self._pending_mix = mix
             self._pending = cmd
             self._pending_fill = deferred is not None
             self._pending_omega_r = omega_r
         else:
+            self._advance(mix)
             self._add_internals(cmd, omega_r)
-        return motors, cmd
+        return mix.motors, cmd
 
     @cython.cfunc
     def _check(self, cmd: object, t: cython.double) -> cython.void:
@@ -195,10 +202,24 @@ class ControlStack:
         controller calls this once the actuator frame is sent, so it overlaps
         the simulator's integration instead of adding to the lockstep step.
         """
-        self._fill_internals()
+        self._settle()
         finish = self._hooks.finish_step
         if finish is not None:
             finish()
+
+    @cython.cfunc
+    def _settle(self) -> cython.void:
+        """What the last ``update(defer=True)`` left for after the send: the mixer's feedback
+        and the rotor model, then the internals."""
+        self._advance_pending()
+        self._fill_internals()
+
+    @cython.cfunc
+    def _advance_pending(self) -> cython.void:
+        mix = self._pending_mix
+        if mix is not None:
+            self._pending_mix = None
+            self._advance(mix)
 
     @cython.cfunc
     def _fill_internals(self) -> cython.void:
@@ -227,9 +248,8 @@ class ControlStack:
         the hold once that thrust reaches hover (the vehicle then lifts off).
         Controllers without ``attitude_target`` are only reset.
         """
-        self._fill_internals()
+        self._settle()
         state.euler_acc = self.derivative.step(state.euler_rate)  # type: ignore[assignment]
-        omega = self._omega
         omega_r: cython.double = self._omega_r()
         state.omega_r = omega_r
         ctrl = self.controller
@@ -248,18 +268,26 @@ class ControlStack:
                 ctrl.attitude_target = saved  # type: ignore[attr-defined]
             self._check(cmd, state.t)
         cmd.internals["ground_hold"] = 1.0
-        motors = self._output(cmd, omega, omega_r)
+        mix = self._mix(cmd)
+        self._advance(mix)
         self._add_internals(cmd, omega_r)
-        return motors, cmd
+        return mix.motors, cmd
 
     @cython.cfunc
-    def _output(self, cmd: object, omega: list, omega_r: cython.double) -> list:
-        """Mix, feed the saturation back, advance the rotor model: the motor commands."""
+    def _mix(self, cmd: object) -> object:
+        """The mixer's allocation of ``cmd`` (its ``motors``: the motor commands)."""
         mix = self.mixer.mix(cmd.thrust, cmd.torque)
+        self.last_mix = mix
+        return mix
+
+    @cython.cfunc
+    def _advance(self, mix: object) -> cython.void:
+        """Feed the mixer's saturation back to the controller, advance the rotor model."""
         feedback = self._hooks.feedback
         if feedback is not None:
             feedback(mix.direction)
         lag: cython.double = self._lag
+        omega: list = self._omega
         wanted: list = mix.omega
         n: cython.Py_ssize_t = len(omega)
         if len(wanted) != n:
@@ -272,8 +300,6 @@ class ControlStack:
             w, wc = omega[i], wanted[i]
             new[i] = w + lag * (wc - w)
         self._omega = new
-        self.last_mix = mix
-        return mix.motors
 
     @cython.cfunc
     def _add_internals(self, cmd: object, omega_r: cython.double) -> cython.void:

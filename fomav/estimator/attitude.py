@@ -110,18 +110,12 @@ def initial_attitude(f_body: Vec3, m_body: Vec3, declination: float = 0.0) -> Qu
 @cython.final
 @cython.cclass
 class MahonyFilter:
-    """Explicit complementary filter on SO(3) with gyro-bias estimation."""
+    """Explicit complementary filter on SO(3) with gyro-bias estimation.
 
-    g = cython.declare(cython.double, visibility="readonly")
-    gains = cython.declare(object, visibility="public")
-    declination = cython.declare(cython.double, visibility="readonly")
-    q = cython.declare(tuple, visibility="public")
-    bias = cython.declare(tuple, visibility="public")
-    a_kin = cython.declare(tuple, visibility="public")
-    initialised = cython.declare(cython.bint, visibility="public")
-    _gyro_prev: tuple
-    _mag_x: cython.double  # horizontal world field direction in NWU (x north, y west)
-    _mag_y: cython.double
+    Its attributes are declared in attitude.pxd (``g``, ``declination`` read-only; ``gains``,
+    ``q``, ``bias``, ``a_kin``, ``initialised`` public; ``_mag_x``, ``_mag_y``: the
+    horizontal world field direction in NWU, x north, y west).
+    """
 
     def __init__(self, g: float, gains: MahonyGains | None = None, declination: float = 0.0):
         self.g = g
@@ -144,7 +138,8 @@ class MahonyFilter:
         """World linear acceleration (NWU) to subtract from the accelerometer's view."""
         self.a_kin = tuple(a_world)
 
-    def update(self, dt: float, gyro: Vec3, f_body: Vec3 | None, m_body: Vec3 | None) -> Quat:
+    @cython.ccall
+    def update(self, dt: float, gyro: Vec3, f_body: Vec3 | None, m_body: Vec3 | None) -> tuple:
         """One sample at time t: propagate over ``dt`` (the time since the last sample)
         with the mean gyro of the interval, then correct with accel (and mag) at t.
 
@@ -206,7 +201,8 @@ class MahonyFilter:
         kp: cython.double = gn.kp_acc
         return kp * e0, kp * e1, kp * e2
 
-    def rates(self, gyro: Vec3) -> Vec3:
+    @cython.ccall
+    def rates(self, gyro: Vec3) -> tuple:
         """Bias-corrected body rates (FLU)."""
         b = self.bias
         return (gyro[0] - b[0], gyro[1] - b[1], gyro[2] - b[2])

@@ -14,9 +14,18 @@ from collections.abc import Sequence
 import cython
 
 from fomav.control.base import VehicleState
-from fomav.estimator.attitude import MahonyFilter, MahonyGains
-from fomav.estimator.position import KalmanNoise, PositionFilter
-from fomav.estimator.state import make_state, world_acc
+from fomav.estimator.attitude import MahonyGains
+from fomav.estimator.position import KalmanNoise
+
+if cython.compiled:  # C-level calls into the filters and the state (attitude.pxd,
+    # position.pxd, state.pxd); the interpreter imports the same
+    from cython.cimports.fomav.estimator.attitude import MahonyFilter
+    from cython.cimports.fomav.estimator.position import PositionFilter
+    from cython.cimports.fomav.estimator.state import make_state, world_acc
+else:
+    from fomav.estimator.attitude import MahonyFilter
+    from fomav.estimator.position import PositionFilter
+    from fomav.estimator.state import make_state, world_acc
 
 Vec3 = tuple[float, float, float]
 
@@ -38,19 +47,12 @@ class Estimator:
     already learned) until fixes return. Correcting the tilt with a stale
     kinematic acceleration was what made dead reckoning drift ~12 m in 5 s on
     the helix (docs/fc.md, "GPS loss").
-    """
 
-    g = cython.declare(cython.double, visibility="readonly")
-    attitude = cython.declare(object, visibility="readonly")  # MahonyFilter
-    position = cython.declare(object, visibility="readonly")  # PositionFilter
-    kin_tau = cython.declare(cython.double, visibility="readonly")
-    t = cython.declare(object, visibility="readonly")  # time of the last frame, or None
-    _omega: tuple
-    _acc: tuple
-    _gps_prev: object  # (t, vel) of the last fix, or None
-    _a_kin: tuple
-    _gyro: tuple  # the last gyro sample (held while none comes)
-    _acc_world: tuple  # the last world acceleration, likewise
+    Its attributes are declared in estimator.pxd (C calls into the filters, attitude.pxd
+    and position.pxd): ``t`` is the time of the last frame (or None), ``_gyro`` and
+    ``_acc_world`` the last gyro sample and world acceleration (held while none comes),
+    ``_gps_prev`` ``(t, vel)`` of the last fix (or None).
+    """
 
     def __init__(self, g: float, gains: MahonyGains | None = None,
                  noise: KalmanNoise | None = None, declination: float = 0.0,
@@ -79,15 +81,16 @@ class Estimator:
         """True once attitude and position are initialised (a GPS fix has arrived)."""
         return self.attitude.initialised and self.position.initialised
 
+    @cython.ccall
     def sensor(self, t: float, gyro: Sequence[float] | None, f_body: Sequence[float] | None,
-               mag: Sequence[float] | None, baro_alt: float | None, dt_nominal: float) -> None:
+               mag: Sequence[float] | None, baro_alt: object, dt_nominal: float) -> None:
         """One sensor frame at time ``t``: attitude step, then Kalman prediction and baro.
 
         A sensor the frame does not update is None: the last gyro sample is held
         (nothing else knows the rotation), and without an accelerometer sample the
         attitude goes without its tilt correction and the prediction holds the
         last world acceleration (a held body specific force would turn with the
-        vehicle).
+        vehicle). ``baro_alt``: a float, or None.
         """
         dt = dt_nominal if self.t is None else t - self.t
         if not 0.0 < dt < 1.0:
@@ -108,7 +111,8 @@ class Estimator:
         if baro_alt is not None:
             self.position.baro(baro_alt)
 
-    def gps_lost(self, t: float) -> bool:
+    @cython.ccall
+    def gps_lost(self, t: cython.double) -> cython.bint:
         """A fix was seen, but none for :data:`GPS_STALE` seconds."""
         prev = self._gps_prev
         return prev is not None and t - prev[0] > GPS_STALE
@@ -129,6 +133,7 @@ class Estimator:
         )
         self.attitude.set_kinematic_acc(self._a_kin)
 
+    @cython.ccall
     def state(self) -> VehicleState:
         """The current estimate as the controller's state."""
         return make_state(self.t or 0.0, self.attitude.q, self.position.position(),

@@ -39,18 +39,8 @@ class KalmanNoise:
 @cython.final
 @cython.cclass
 class AxisKF:
-    """``x = [p, v, b]``, ``ẍ = u − b`` with ``u`` the measured world acceleration."""
-
-    p = cython.declare(cython.double, visibility="public")
-    v = cython.declare(cython.double, visibility="public")
-    b = cython.declare(cython.double, visibility="public")
-    P00 = cython.declare(cython.double, visibility="public")
-    P01 = cython.declare(cython.double, visibility="public")
-    P02 = cython.declare(cython.double, visibility="public")
-    P11 = cython.declare(cython.double, visibility="public")
-    P12 = cython.declare(cython.double, visibility="public")
-    P22 = cython.declare(cython.double, visibility="public")
-    noise = cython.declare(object, visibility="public")
+    """``x = [p, v, b]``, ``ẍ = u − b`` with ``u`` the measured world acceleration (its
+    attributes, all public, are declared in position.pxd)."""
 
     def __init__(self, noise: KalmanNoise, p: float = 0.0, v: float = 0.0):
         self.noise = noise
@@ -148,19 +138,12 @@ def steady_covariance(noise: KalmanNoise, rate_hz: float = 500.0, gps_hz: float 
 @cython.final
 @cython.cclass
 class PositionFilter:
-    """Three :class:`AxisKF` in the paper's world frame, plus a baro offset."""
+    """Three :class:`AxisKF` in the paper's world frame, plus a baro offset.
 
-    noise = cython.declare(object, visibility="public")
-    axes = cython.declare(tuple, visibility="readonly")
-    initialised = cython.declare(cython.bint, visibility="public")
-    baro_offset = cython.declare(object, visibility="public")  # baro datum minus GPS altitude
-    _x: AxisKF
-    _y: AxisKF
-    _z: AxisKF
-    _baro_last: object  # float or None
-    _offset_n: cython.long
-    _seed_left: cython.long  # in-flight start: baro samples still dating the datum
-    _seed_k: cython.long
+    Its attributes are declared in position.pxd: ``baro_offset`` (public) is the baro
+    datum minus the GPS altitude, ``_baro_last`` the last baro sample (or None),
+    ``_seed_left`` the baro samples still dating the datum at an in-flight start.
+    """
 
     def __init__(self, noise: KalmanNoise | None = None):
         self.noise = noise or KalmanNoise()
@@ -251,11 +234,14 @@ class PositionFilter:
         else:
             self.baro_offset += max(1.0 / self._offset_n, 0.01) * (d - self.baro_offset)
 
-    def position(self) -> tuple[float, float, float]:
+    @cython.ccall
+    def position(self) -> tuple:
         return (self._x.p, self._y.p, self._z.p)
 
-    def velocity(self) -> tuple[float, float, float]:
+    @cython.ccall
+    def velocity(self) -> tuple:
         return (self._x.v, self._y.v, self._z.v)
 
-    def bias(self) -> tuple[float, float, float]:
+    @cython.ccall
+    def bias(self) -> tuple:
         return (self._x.b, self._y.b, self._z.b)

@@ -25,7 +25,6 @@ from cython.cimports.libc.math import isfinite
 
 from fomav.control.base import VehicleState
 from fomav.estimator.attitude import quat_to_matrix
-from fomav.estimator.estimator import Estimator
 from fomav.estimator.state import make_state, world_acc
 from fomav.estimator.validity import NavStatus, update_nav
 from mavshared import frames as fr
@@ -33,9 +32,12 @@ from mavshared import scaling as sc
 from mavshared.codec import MSG_ODOMETRY
 from mavshared.units import MapProjection
 
-if cython.compiled:  # a C-level call (mavshared/frames.pxd); the interpreter imports the same
+if cython.compiled:  # C-level calls (mavshared/frames.pxd, fomav/estimator/estimator.pxd);
+    # the interpreter imports the same
+    from cython.cimports.fomav.estimator.estimator import Estimator
     from cython.cimports.mavshared.frames import flip_yz as frd_to_flu
 else:
+    from fomav.estimator.estimator import Estimator
     from mavshared.frames import frd_to_flu
 
 Vec3 = tuple[float, float, float]
@@ -79,7 +81,7 @@ class EstimatedSource:
     """The estimator fed from HIL_SENSOR and HIL_GPS (compiled: its ``sensor`` runs every
     step before the actuator send)."""
 
-    est = cython.declare(object, visibility="readonly")  # the Estimator
+    est = cython.declare(Estimator, visibility="readonly")
     home = cython.declare(object, visibility="readonly")
     dt = cython.declare(cython.double, visibility="readonly")
     rejected = cython.declare(object, visibility="public")  # non-finite gyro/accelerometer

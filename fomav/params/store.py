@@ -16,6 +16,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
+import cython
 import yaml
 
 from fomav.errors import UserError
@@ -62,24 +63,37 @@ class Param:
         return int_to_wire(int(self.value)) if self.kind == INT32 else f32(float(self.value))
 
 
+@cython.final
+@cython.cclass
 class ParamWatch:
     """Parameters a step reads, read again only when a value was set since (the store's
     :attr:`~ParamStore.version` moved): a lookup by name every step costs more than the
     check it feeds."""
 
-    __slots__ = ("_names", "_kind", "_seen", "_values")
+    _names: tuple
+    _kind: object
+    _seen: cython.longlong  # the store's version at the last read (-1: none yet)
+    _values: tuple
 
     def __init__(self, *names: str, kind: Callable[[float], float] = float) -> None:
         self._names, self._kind = names, kind
         self._seen = -1
-        self._values: tuple = ()
+        self._values = ()
 
+    @cython.ccall
     def read(self, store: ParamStore) -> tuple:
         """The values of the names, in their order, each as ``kind``."""
-        if store.version != self._seen:
-            self._seen = store.version
-            self._values = tuple(self._kind(store.value(n)) for n in self._names)
+        version: cython.longlong = store.version
+        if version != self._seen:
+            self._seen = version
+            self._values = _read(self._names, self._kind, store)
         return self._values
+
+
+def _read(names: tuple, kind: Callable[[float], float], store: ParamStore) -> tuple:
+    """``kind`` of each named value (a function of its own: a generator in ``read`` would
+    make every call build its closure)."""
+    return tuple(kind(store.value(n)) for n in names)
 
 
 class ParamStore:

@@ -11,3 +11,9 @@ cpdef (double, double, double) body_to_world(r, v)
 cpdef (double, double, double) world_to_body(r, v)
 cpdef (double, double, double) euler_rates_to_body_rates(double phi, double theta, rates)
 cpdef (double, double, double) body_rates_to_euler_rates(double phi, double theta, omega)
+cdef (double, double, double) rotate(double a0, double a1, double a2, double b0, double b1,
+                                     double b2, double c0, double c1, double c2, double x,
+                                     double y, double z)
+cdef (double, double, double) rotate_t(double a0, double a1, double a2, double b0, double b1,
+                                       double b2, double c0, double c1, double c2, double x,
+                                       double y, double z)

@@ -161,11 +161,7 @@ def body_to_world(r: Matrix, v: Vec3) -> tuple[cython.double, cython.double, cyt
     b0, b1, b2 = b
     c0, c1, c2 = c
     x, y, z = v
-    return (
-        a0 * x + a1 * y + a2 * z,
-        b0 * x + b1 * y + b2 * z,
-        c0 * x + c1 * y + c2 * z,
-    )
+    return rotate(a0, a1, a2, b0, b1, b2, c0, c1, c2, x, y, z)
 
 
 @cython.ccall
@@ -188,6 +184,29 @@ def world_to_body(r: Matrix, v: Vec3) -> tuple[cython.double, cython.double, cyt
     b0, b1, b2 = b
     c0, c1, c2 = c
     x, y, z = v
+    return rotate_t(a0, a1, a2, b0, b1, b2, c0, c1, c2, x, y, z)
+
+
+@cython.cfunc
+def rotate(a0: cython.double, a1: cython.double, a2: cython.double, b0: cython.double,
+           b1: cython.double, b2: cython.double, c0: cython.double, c1: cython.double,
+           c2: cython.double, x: cython.double, y: cython.double, z: cython.double
+           ) -> tuple[cython.double, cython.double, cython.double]:
+    """``R v`` for the rows ``a``, ``b``, ``c`` of ``R`` as C doubles (compiled callers
+    that keep their matrix in C: frames.pxd)."""
+    return (
+        a0 * x + a1 * y + a2 * z,
+        b0 * x + b1 * y + b2 * z,
+        c0 * x + c1 * y + c2 * z,
+    )
+
+
+@cython.cfunc
+def rotate_t(a0: cython.double, a1: cython.double, a2: cython.double, b0: cython.double,
+             b1: cython.double, b2: cython.double, c0: cython.double, c1: cython.double,
+             c2: cython.double, x: cython.double, y: cython.double, z: cython.double
+             ) -> tuple[cython.double, cython.double, cython.double]:
+    """``Rᵀ v``, the rows of ``R`` as C doubles (as :func:`rotate`)."""
     return (
         a0 * x + b0 * y + c0 * z,
         a1 * x + b1 * y + c1 * z,

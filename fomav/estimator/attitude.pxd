@@ -21,5 +21,9 @@ cdef class MahonyFilter:
     cdef double _mag_y
     cpdef tuple update(self, double dt, gyro, f_body, m_body)
     cpdef tuple rates(self, gyro)
-    cdef (double, double, double) _acc_error(self, tuple r, f_body)
-    cdef (double, double, double) _mag_error(self, tuple r, m_body)
+    cdef (double, double, double) _acc_error(
+        self, (double, double, double, double, double, double, double, double, double) r,
+        f_body)
+    cdef (double, double, double) _mag_error(
+        self, (double, double, double, double, double, double, double, double, double) r,
+        m_body)

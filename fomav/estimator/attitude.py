@@ -31,9 +31,9 @@ from cython.cimports.libc.math import cos, fabs, isfinite, sin, sqrt
 from mavshared import frames as fr
 
 if cython.compiled:  # C-level calls (mavshared/frames.pxd); the interpreter imports the same
-    from cython.cimports.mavshared.frames import body_to_world, world_to_body
+    from cython.cimports.mavshared.frames import rotate, rotate_t
 else:
-    from mavshared.frames import body_to_world, world_to_body
+    from mavshared.frames import rotate, rotate_t
 
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
@@ -58,10 +58,20 @@ def quat_to_matrix(q: Sequence[float]) -> tuple:
     y: cython.double
     z: cython.double
     w, x, y, z = q
+    m = _matrix(w, x, y, z)
+    return ((m[0], m[1], m[2]), (m[3], m[4], m[5]), (m[6], m[7], m[8]))
+
+
+@cython.cfunc
+def _matrix(w: cython.double, x: cython.double, y: cython.double, z: cython.double
+            ) -> tuple[cython.double, cython.double, cython.double, cython.double,
+                       cython.double, cython.double, cython.double, cython.double,
+                       cython.double]:
+    """:func:`quat_to_matrix`'s rows, one after the other, as C doubles."""
     return (
-        (1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
-        (2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
-        (2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)),
+        1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
+        2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
+        2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y),
     )
 
 
@@ -153,33 +163,48 @@ class MahonyFilter:
             self.reset(f_body, m_body if m_body is not None else (1.0, 0.0, 0.0))
             self._gyro_prev = tuple(gyro)
             return self.q
-        gp, b = self._gyro_prev, self.bias
+        gp: tuple = self._gyro_prev
+        b: tuple = self.bias
         self._gyro_prev = tuple(gyro)
         h: cython.double = dt
-        q = _integrate(self.q, (0.5 * (gp[0] + gyro[0]) - b[0], 0.5 * (gp[1] + gyro[1]) - b[1],
-                                0.5 * (gp[2] + gyro[2]) - b[2]), h)
+        b0: cython.double = b[0]
+        b1: cython.double = b[1]
+        b2: cython.double = b[2]
+        q0: tuple = self.q
+        qw: cython.double
+        qx: cython.double
+        qy: cython.double
+        qz: cython.double
+        qw, qx, qy, qz = _integrate4(q0[0], q0[1], q0[2], q0[3], 0.5 * (gp[0] + gyro[0]) - b0,
+                                     0.5 * (gp[1] + gyro[1]) - b1, 0.5 * (gp[2] + gyro[2]) - b2,
+                                     h)
         gn = self.gains
-        r = quat_to_matrix(q)
+        r = _matrix(qw, qx, qy, qz)
         ex: cython.double = 0.0
         ey: cython.double = 0.0
         ez: cython.double = 0.0
         if f_body is not None:
             ex, ey, ez = self._acc_error(r, f_body)
         kp: cython.double
+        m0: cython.double
+        m1: cython.double
+        m2: cython.double
         if m_body is not None:
-            em = self._mag_error(r, m_body)
+            m0, m1, m2 = self._mag_error(r, m_body)
             kp = gn.kp_mag
-            ex, ey, ez = ex + kp * em[0], ey + kp * em[1], ez + kp * em[2]
+            ex, ey, ez = ex + kp * m0, ey + kp * m1, ez + kp * m2
         # Bias integral: ḃ = -ki e (Mahony's ω̂ = ω - b + kp e).
         lim: cython.double = gn.bias_limit
         k: cython.double = gn.ki * h / max(gn.kp_acc, 1e-9)
-        self.bias = (min(lim, max(-lim, b[0] - k * ex)), min(lim, max(-lim, b[1] - k * ey)),
-                     min(lim, max(-lim, b[2] - k * ez)))
-        self.q = _integrate(q, (ex, ey, ez), h)
+        self.bias = (min(lim, max(-lim, b0 - k * ex)), min(lim, max(-lim, b1 - k * ey)),
+                     min(lim, max(-lim, b2 - k * ez)))
+        self.q = _integrate4(qw, qx, qy, qz, ex, ey, ez, h)
         return self.q
 
     @cython.cfunc
-    def _acc_error(self, r: tuple, f_body: Vec3
+    def _acc_error(self, r: tuple[cython.double, cython.double, cython.double, cython.double,
+                           cython.double, cython.double, cython.double, cython.double,
+                           cython.double], f_body: Vec3
                    ) -> tuple[cython.double, cython.double, cython.double]:
         """Tilt error ``kp_acc (f̂ × ê)``: measured vs expected specific force, gated on norm."""
         gn = self.gains
@@ -187,11 +212,12 @@ class MahonyFilter:
         fy: cython.double = f_body[1]
         fz: cython.double = f_body[2]
         fnorm: cython.double = sqrt(fx**2 + fy**2 + fz**2)
-        a = self.a_kin
-        expected = world_to_body(r, (a[0], a[1], a[2] + self.g))
-        x: cython.double = expected[0]
-        y: cython.double = expected[1]
-        z: cython.double = expected[2]
+        a: tuple = self.a_kin
+        x: cython.double
+        y: cython.double
+        z: cython.double
+        x, y, z = rotate_t(r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8], a[0], a[1],
+                           a[2] + self.g)
         enorm: cython.double = sqrt(x**2 + y**2 + z**2)
         ok_m, mx, my, mz = _unit3(fx, fy, fz)
         ok_e, ux, uy, uz = _unit3(x, y, z)
@@ -208,29 +234,48 @@ class MahonyFilter:
         return (gyro[0] - b[0], gyro[1] - b[1], gyro[2] - b[2])
 
     @cython.cfunc
-    def _mag_error(self, r: tuple, m_body: Vec3
+    def _mag_error(self, r: tuple[cython.double, cython.double, cython.double, cython.double,
+                           cython.double, cython.double, cython.double, cython.double,
+                           cython.double], m_body: Vec3
                    ) -> tuple[cython.double, cython.double, cython.double]:
         """Yaw-only magnetometer error: the horizontal field's heading mismatch."""
-        h = body_to_world(r, m_body)
-        h0: cython.double = h[0]
-        h1: cython.double = h[1]
+        v0: cython.double
+        v1: cython.double
+        v2: cython.double
+        v0, v1, v2 = m_body
+        h0: cython.double
+        h1: cython.double
+        h2: cython.double
+        h0, h1, h2 = rotate(r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8], v0, v1, v2)
         hh: cython.double = math.hypot(h0, h1)  # CPython's hypot (not libm's): the same bits
         if hh < 1e-9:
             return 0.0, 0.0, 0.0
         # Heading error about world z: measured field azimuth vs reference azimuth.
         err_z: cython.double = (h0 * self._mag_y - h1 * self._mag_x) / hh  # sin(measured->ref)
         # World-z error expressed in the body frame.
-        r2 = r[2]
-        return r2[0] * err_z, r2[1] * err_z, r2[2] * err_z
+        return r[6] * err_z, r[7] * err_z, r[8] * err_z
 
 
 @cython.ccall
 def _integrate(q: Sequence[float], w: Sequence[float], dt: cython.double) -> tuple:
     """``q ← q ⊗ exp(ω dt / 2)``, exact for a constant body rate over the step."""
+    qw: cython.double
+    qx: cython.double
+    qy: cython.double
+    qz: cython.double
+    qw, qx, qy, qz = q
     wx: cython.double
     wy: cython.double
     wz: cython.double
     wx, wy, wz = w
+    return _integrate4(qw, qx, qy, qz, wx, wy, wz, dt)
+
+
+@cython.cfunc
+def _integrate4(qw: cython.double, qx: cython.double, qy: cython.double, qz: cython.double,
+                wx: cython.double, wy: cython.double, wz: cython.double, dt: cython.double
+                ) -> tuple[cython.double, cython.double, cython.double, cython.double]:
+    """:func:`_integrate` on C doubles."""
     n: cython.double = sqrt(wx * wx + wy * wy + wz * wz)
     half: cython.double = 0.5 * n * dt
     s: cython.double
@@ -243,11 +288,6 @@ def _integrate(q: Sequence[float], w: Sequence[float], dt: cython.double) -> tup
         dw, dx, dy, dz = cos(half), wx * s, wy * s, wz * s
     else:
         dw, dx, dy, dz = 1.0, 0.5 * wx * dt, 0.5 * wy * dt, 0.5 * wz * dt
-    qw: cython.double
-    qx: cython.double
-    qy: cython.double
-    qz: cython.double
-    qw, qx, qy, qz = q
     rw: cython.double = qw * dw - qx * dx - qy * dy - qz * dz
     rx: cython.double = qw * dx + qx * dw + qy * dz - qz * dy
     ry: cython.double = qw * dy - qx * dz + qy * dw + qz * dx

@@ -5,6 +5,8 @@ cimport cython
 
 
 cpdef tuple quat_to_matrix(q)
+cdef (double, double, double, double, double, double, double, double, double) matrix9(
+    double w, double x, double y, double z)
 
 
 @cython.final

@@ -58,16 +58,17 @@ def quat_to_matrix(q: Sequence[float]) -> tuple:
     y: cython.double
     z: cython.double
     w, x, y, z = q
-    m = _matrix(w, x, y, z)
+    m = matrix9(w, x, y, z)
     return ((m[0], m[1], m[2]), (m[3], m[4], m[5]), (m[6], m[7], m[8]))
 
 
 @cython.cfunc
-def _matrix(w: cython.double, x: cython.double, y: cython.double, z: cython.double
+def matrix9(w: cython.double, x: cython.double, y: cython.double, z: cython.double
             ) -> tuple[cython.double, cython.double, cython.double, cython.double,
                        cython.double, cython.double, cython.double, cython.double,
                        cython.double]:
-    """:func:`quat_to_matrix`'s rows, one after the other, as C doubles."""
+    """:func:`quat_to_matrix`'s rows, one after the other, as C doubles (attitude.pxd:
+    compiled callers cimport it)."""
     return (
         1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
         2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
@@ -179,7 +180,7 @@ class MahonyFilter:
                                      0.5 * (gp[1] + gyro[1]) - b1, 0.5 * (gp[2] + gyro[2]) - b2,
                                      h)
         gn = self.gains
-        r = _matrix(qw, qx, qy, qz)
+        r = matrix9(qw, qx, qy, qz)
         ex: cython.double = 0.0
         ey: cython.double = 0.0
         ez: cython.double = 0.0

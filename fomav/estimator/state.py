@@ -15,15 +15,11 @@ from fomav.control.base import VehicleState
 
 if cython.compiled:  # C-level calls (mavshared/frames.pxd, attitude.pxd); the interpreter
     # imports the same
-    from cython.cimports.fomav.estimator.attitude import quat_to_matrix
-    from cython.cimports.mavshared.frames import (
-        body_rates_to_euler_rates,
-        body_to_world,
-        quat_to_euler,
-    )
+    from cython.cimports.fomav.estimator.attitude import matrix9
+    from cython.cimports.mavshared.frames import body_rates_to_euler_rates, quat_to_euler, rotate
 else:
-    from fomav.estimator.attitude import quat_to_matrix
-    from mavshared.frames import body_rates_to_euler_rates, body_to_world, quat_to_euler
+    from fomav.estimator.attitude import matrix9
+    from mavshared.frames import body_rates_to_euler_rates, quat_to_euler, rotate
 
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
@@ -32,8 +28,21 @@ Quat = tuple[float, float, float, float]
 @cython.ccall
 def world_acc(q: Quat, f_body: Vec3, g: float) -> tuple:
     """World (NWU) linear acceleration ``R f + (0, 0, -g)`` from the specific force (FLU)."""
-    a = body_to_world(quat_to_matrix(q), f_body)
-    return (a[0], a[1], a[2] - g)
+    w: cython.double
+    x: cython.double
+    y: cython.double
+    z: cython.double
+    w, x, y, z = q
+    f0: cython.double
+    f1: cython.double
+    f2: cython.double
+    f0, f1, f2 = f_body
+    r = matrix9(w, x, y, z)
+    a0: cython.double
+    a1: cython.double
+    a2: cython.double
+    a0, a1, a2 = rotate(r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8], f0, f1, f2)
+    return (a0, a1, a2 - g)
 
 
 @cython.ccall

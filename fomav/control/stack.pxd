@@ -20,10 +20,14 @@ cdef class ControlStack:
     cdef object _pending
     cdef bint _pending_fill
     cdef double _pending_omega_r
+    cdef object _pending_mix
     cdef double _omega_r(self)
     cdef void _check(self, object cmd, double t)
+    cdef void _settle(self)
+    cdef void _advance_pending(self)
     cdef void _fill_internals(self)
-    cdef list _output(self, object cmd, list omega, double omega_r)
+    cdef object _mix(self, object cmd)
+    cdef void _advance(self, object mix)
     cdef (double, double, double, double, double, double, double, double) _mix_internals(
         self, double omega_r)
     cdef void _add_internals(self, object cmd, double omega_r)

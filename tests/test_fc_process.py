@@ -360,3 +360,42 @@ def test_a_resent_step_fuses_its_gps_fix_once(fake_sim, tmp_path):
     summary = load_record(rec)[2]["summary"]
     assert summary["gps"] == 4 and summary["stale_gps"] == 3
     assert summary["stale_sensor"] == 3
+
+
+def test_the_record_of_internals_taken_as_values_is_the_dicts():
+    """``FcRecorder.add`` with the internals as (names, values) (the FC's path for the
+    built-in controllers) records what it records from the command's dict, also across a
+    change of controller (a new run of rows with other names)."""
+    from array import array
+
+    from fomav.control import load_controller
+    from fomav.control.airframe import load_airframe
+    from fomav.control.base import Reference, VehicleState
+    from fomav.control.stack import ControlStack
+    from fomav.fc.record import FcRecorder
+
+    af, dt = load_airframe(), 0.002
+    by_dict, by_values = FcRecorder(), FcRecorder()
+    for name in ("foritsm", "feng2014"):
+        now = ControlStack(load_controller(name, af, dt), af, dt)
+        taken = ControlStack(load_controller(name, af, dt), af, dt)
+        names = taken.internal_names()
+        vals = array("d", bytes(8 * len(names)))
+        for k in range(50):
+            t = k * dt
+
+            def state(t: float = t) -> VehicleState:
+                return VehicleState(t=t, pos=(0.2 * math.sin(t), 0.1, 0.9), vel=(0.1, 0.0, 0.0),
+                                    euler=(0.01, 0.0, 0.05 * t), euler_rate=(0.0, 0.01, 0.05))
+            ref = Reference(pos=(0.0, 0.0, 1.0))
+            m1, c1 = now.update(state(), ref)
+            m2, c2 = taken.update(state(), ref, True)
+            taken.take_internals(vals, 0)
+            s = state()
+            by_dict.add(k, True, ref, s, None, c1, m1, 10.0, 0.0)
+            by_values.add(k, True, ref, s, None, c2, m2, 10.0, 0.0, names, vals)
+    a, b = by_dict.internals, by_values.internals
+    assert list(a) == list(b) and len(a) > 60
+    assert all(a[n].tobytes() == b[n].tobytes() for n in a)
+    assert {k: v.tobytes() for k, v in by_dict.arrays().items()} == \
+        {k: v.tobytes() for k, v in by_values.arrays().items()}

@@ -5,10 +5,10 @@ stores (``SHA256``, made by the ``struct``-packing ``FcLog`` of main at f1031a9)
 A scripted run drives every hook the FC uses (sim taps both ways, a GCS frame as a
 memoryview, a parameter set between the taps and the step, events, steps without and
 with a command, a state that is not a dataclass, internals whose names change, a
-non-number internal, a mapping that is not a dict, a record larger than the buffer,
-flushes by step count) in a fresh interpreter, compiled and under
-``FOMAV_PURE_PYTHON=1``. The timing tail's wall clock is replaced by a counter so that the
-bytes are reproducible.
+non-number internal, a mapping that is not a dict, internals taken as values instead
+of a dict, a record larger than the buffer, flushes by step count) in a fresh
+interpreter, compiled and under ``FOMAV_PURE_PYTHON=1``. The timing tail's wall clock is
+replaced by a counter so that the bytes are reproducible.
 """
 
 from __future__ import annotations
@@ -27,6 +27,7 @@ SIZE = 448_051
 
 _SCRIPT = r"""
 import hashlib, itertools, json, sys
+from array import array
 from collections import UserDict
 from dataclasses import fields
 from types import SimpleNamespace
@@ -80,7 +81,12 @@ for k in range(60):
         cmd = Command(1.0 + k, (0.1, 0.2, 0.3 * k), [0.0, 0.01, k * 1.0],
                       UserDict(internals) if k == 40 else internals)
     log._tap("out", bytes([k]) * 20, None)
-    log.step(t, k >= 3, state, ref, cmd, [0.1 * k, 0.2, 0.3, 0.4], 12.5 + k, 0.5, k // 10)
+    taken = {}
+    if cmd is not None and k % 3 == 1 and k != 40:  # as values (take_internals): same bytes
+        taken = {"names": tuple(internals), "values": array("d", internals.values())}
+        cmd = Command(cmd.thrust, cmd.torque, cmd.attitude_target, {})
+    log.step(t, k >= 3, state, ref, cmd, [0.1 * k, 0.2, 0.3, 0.4], 12.5 + k, 0.5, k // 10,
+             **taken)
 log.close(0, {"steps": 60})
 json.dump({"compiled": status()["fomav.fc.flightlog"], "size": len(sink.data),
            "sha256": hashlib.sha256(sink.data).hexdigest()}, sys.stdout)

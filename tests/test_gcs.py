@@ -7,6 +7,7 @@ import math
 import struct
 import time
 
+import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mav
 from test_gcs_support import command, connect, sitl, wait
@@ -192,3 +193,65 @@ def test_signing_rejects_unsigned_and_accepts_signed(tmp_path) -> None:
         m.setup_signing(key, sign_outgoing=True)
         assert command(m, mav.MAV_CMD_DO_SET_SERVO, 1, 1500) == mav.MAV_RESULT_UNSUPPORTED
         m.close()
+
+
+_HOVER = """
+name: gcs-internals
+duration: 3
+mode: lockstep
+vehicle: {vehicle}
+initial_state: {{position: [0.1, 0, 1]}}
+reference: {{type: hover, position: [0, 0, 1]}}
+controller: {{name: {controller}}}
+"""
+
+
+@pytest.mark.parametrize("controller", ["foritsm", "pid"])
+def test_controller_internals_reach_the_gcs_as_recorded(tmp_path, controller) -> None:
+    """FMV_NVF_RATE's DEBUG_VECT and NAMED_VALUE_FLOAT carry the step's internals, the
+    same values the FC's record holds for that step: from the values the built-in
+    sliding-mode controllers hand over (their dicts stay empty) and from PID's dict."""
+    from support import free_port
+
+    from fomav.fc.record import load_record
+    from fomav.scenario.sitl_runner import Pair, PairConfig
+    from sim.vehicle import DEFAULT_VEHICLE
+
+    scn = tmp_path / "hover.yaml"
+    scn.write_text(_HOVER.format(vehicle=DEFAULT_VEHICLE, controller=controller))
+    g = free_port()
+    pair = Pair(PairConfig(scenario=scn, echo=False, start_timeout=30.0, speed=2.0,
+                           fc_record=tmp_path / "fc.npz", fc_extra=["--gcs", f"127.0.0.1:{g}"]))
+    m = connect(g)
+    vects: dict[str, list] = {}
+    floats: dict[str, list] = {}
+    pair.start()
+    try:
+        while not pair.wait(0):
+            msg = m.recv_match(type=["DEBUG_VECT", "NAMED_VALUE_FLOAT"], blocking=True,
+                               timeout=0.1)
+            if msg is None:
+                continue
+            if msg.get_type() == "DEBUG_VECT":
+                vects.setdefault(msg.name, []).append((msg.time_usec, (msg.x, msg.y, msg.z)))
+            else:
+                floats.setdefault(msg.name, []).append((msg.time_boot_ms, msg.value))
+    finally:
+        pair.stop()
+        m.close()
+    series, internals, _ = load_record(tmp_path / "fc.npz")
+    stamps = np.asarray(series["time_usec"])
+    names = {"e_pos": ("e_x", "e_y", "e_z"), "sigma_att": ("sigma_phi", "sigma_theta",
+                                                             "sigma_psi")}
+    if controller == "pid":
+        names = {"e_pos": ("e_x", "e_y", "e_z")}
+        assert "sigma_att" not in vects
+    for vect, keys in names.items():
+        got = vects[vect]
+        assert len(got) >= 10, vect  # 5 Hz over 3 s
+        for usec, xyz in got:  # the message's time: the step's, rounded down to the µs
+            i = int(np.argmin(np.abs(stamps - usec)))
+            assert abs(stamps[i] - usec) <= 1
+            want = tuple(np.float32(internals[k][i]) for k in keys)
+            assert tuple(np.float32(v) for v in xyz) == want, (vect, usec)
+    assert len(floats["sat_thr"]) >= 10 and len(floats["thrust"]) >= 10

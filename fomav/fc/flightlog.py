@@ -407,9 +407,12 @@ class FcLog:
     @cython.wraparound(False)
     def step(self, time_usec: int, armed: bool, state: VehicleState, ref: Reference,
              cmd: Command | None, motors: Sequence[float], compute_us: float,
-             lateness_us: float = 0.0, misses: int = 0) -> None:
+             lateness_us: float = 0.0, misses: int = 0, names: tuple | None = None,
+             values: Any = None) -> None:
         """Pack one control step (call it after the actuator frame was sent);
-        ``misses``: the real-time clock's deadline misses so far."""
+        ``misses``: the real-time clock's deadline misses so far. ``names`` and
+        ``values`` (doubles, as many): the command's internals taken as values
+        (``ControlStack.take_internals``) instead of its dict, the same record."""
         t_ns = time_usec * 1000
         t: cython.ulonglong = t_ns
         self.t_ns = t_ns
@@ -423,26 +426,29 @@ class FcLog:
         n_motors: cython.Py_ssize_t = len(motors)
         n: cython.Py_ssize_t = _N_FIXED + n_motors
         if cmd is not None:
-            fields: _Fields = _CMD
-            d = fields.get(cmd, 3)
-            internals = d if type(d) is dict else dict(d)  # a user controller's mapping
             flags |= _F_CMD
-            n += _N_CMD + len(internals)
+            if names is not None:
+                n += _N_CMD + len(names)
+            else:
+                fields: _Fields = _CMD
+                d = fields.get(cmd, 3)
+                internals = d if type(d) is dict else dict(d)  # a user controller's mapping
+                n += _N_CMD + len(internals)
         if n != len(self._vals):  # the internals' count changed: a record of n doubles
             self._vals = None  # a viewed array cannot be resized
             self._values = array("d", bytes(8 * n))
             self._vals = self._values
         try:
-            k = self._fill(n, state, ref, cmd, internals, motors, compute_us, lateness_us,
-                           period, misses, False)
+            k = self._fill(n, state, ref, cmd, internals, names, values, motors, compute_us,
+                           lateness_us, period, misses, False)
         except TypeError:  # a value that is not a number (a user controller's internal)
-            k = self._fill(n, state, ref, cmd, internals, motors, compute_us, lateness_us,
-                           period, misses, True)
+            k = self._fill(n, state, ref, cmd, internals, names, values, motors, compute_us,
+                           lateness_us, period, misses, True)
         if k != n:
             raise ValueError(f"a step record of {n} values got {k} (torque, attitude target "
                              f"and reference vectors take 3)")
-        if internals is not None and not self._same_keys:
-            self._keys = tuple(internals)
+        if cmd is not None and not self._same_keys:
+            self._keys = names if names is not None else tuple(internals)
             self._put_json(R.K_KEYS, t_ns, self._keys)
         m: cython.Py_ssize_t = 8 * n
         p: cython.Py_ssize_t = self._room(_HDR + 2 + m)
@@ -465,10 +471,12 @@ class FcLog:
     @cython.boundscheck(False)
     @cython.wraparound(False)
     def _fill(self, n: cython.Py_ssize_t, s: Any, r: Any, cmd: Any, internals: dict | None,
-              motors: Any, compute_us: object, lateness_us: object, period: cython.double,
-              misses: object, convert: cython.bint) -> cython.Py_ssize_t:
+              names: tuple | None, values: Any, motors: Any, compute_us: object,
+              lateness_us: object, period: cython.double, misses: object,
+              convert: cython.bint) -> cython.Py_ssize_t:
         """The step's doubles into :attr:`_vals` in K_STEP order (``convert``: through
-        :func:`_as_float`); the count of values given (``n`` at most are written)."""
+        :func:`_as_float`); the count of values given (``n`` at most are written). The
+        internals come as ``names`` and ``values`` or, if ``names`` is None, as the dict."""
         v: cython.double[::1] = self._vals
         k: cython.Py_ssize_t = 0
         S: _Fields = _STATE
@@ -482,11 +490,13 @@ class FcLog:
             k = _put_values(v, k, n, F.get(r, j), convert)
         for j in range(3, 6):  # yaw, yaw_rate, yaw_acc
             k = _put_value(v, k, n, F.get(r, j), convert)
-        if internals is not None:
+        if cmd is not None:
             k = _put_value(v, k, n, C.get(cmd, 0), convert)
             k = _put_values(v, k, n, C.get(cmd, 1), convert)
             k = _put_values(v, k, n, C.get(cmd, 2), convert)
-            if cython.compiled and not convert:
+            if names is not None:
+                k = self._taken(k, n, names, values)
+            elif cython.compiled and not convert:
                 k = self._internals(k, n, internals)
             else:
                 keys: tuple = self._keys
@@ -509,6 +519,22 @@ class FcLog:
             v[k] = period
         k += 1
         return _put_value(v, k, n, misses, convert)
+
+    @cython.cfunc
+    @cython.boundscheck(False)
+    @cython.wraparound(False)
+    def _taken(self, k: cython.Py_ssize_t, n: cython.Py_ssize_t, names: tuple,
+               values: cython.double[::1]) -> cython.Py_ssize_t:
+        """:meth:`_fill`'s copy of internals taken as values (``names`` the same tuple
+        step after step: the names are compared by identity first)."""
+        self._same_keys = names is self._keys or names == self._keys
+        v: cython.double[::1] = self._vals
+        m: cython.Py_ssize_t = len(names)
+        i: cython.Py_ssize_t
+        for i in range(m):
+            if k + i < n:
+                v[k + i] = values[i]
+        return k + m
 
     @cython.cfunc
     @cython.boundscheck(False)

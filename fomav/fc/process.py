@@ -183,6 +183,9 @@ class FlightController:
         self.controller = build_controller(sc, self.airframe, self.dt, opts.controller,
                                            opts.gains)
         self.stack = ControlStack(self.controller, self.airframe, self.dt)
+        self._taker: Any = None  # the controller _take_internals last looked at
+        self._inames: tuple | None = None  # its internals' names if it offers them as values
+        self._ivals = array("d")  # a step's internals taken as values
         h = opts.home or ((sc.home.lat, sc.home.lon, sc.home.alt) if sc else PX4_HOME)
         self.home = Home(*h)
         # The commander flies the scenario (armed from the start) or waits landed for a GCS.
@@ -426,11 +429,13 @@ class FlightController:
         armed = program.armed and not self.failsafe
         idle = program.idle
         cmd: Command | None = None
+        deferred = False
         if armed and ready and not idle:
             if program.ground_hold:
                 motors, cmd = self.stack.hold(state, ref)
-            else:  # its internals filled by finish_step, after the send
+            else:  # its internals taken or filled after the send
                 motors, cmd = self.stack.update(state, ref, True)
+                deferred = True
             self._last_thrust = cmd.thrust
         else:
             n = len(self.airframe.rotors)
@@ -443,11 +448,15 @@ class FlightController:
         step_us = (time.perf_counter() - w0) * 1e6
         if self.link.held:  # this step's truth, read before the send (fomav.link.udp)
             self._dispatch(self.link.take_held())
-        if cmd is not None:
-            self.stack.finish_step()  # the internals, the memories; the sim integrates meanwhile
+        names = None  # this step's internals' names if taken as values (self._ivals)
+        if cmd is not None:  # the internals, the memories: the sim integrates meanwhile
+            if deferred:
+                names = self._take_internals()
+            self.stack.finish_step()
         if self._ahead is not None:  # the next lockstep step's reference, while the sim works
             self._ahead.prepare((time_usec + self._period_us) * 1e-6)
-        self.gcs.after(t, known, cmd, step_us * 1e-6 / self.dt, nav.gps_fix)
+        self.gcs.after(t, known, cmd, step_us * 1e-6 / self.dt, nav.gps_fix,
+                       None if names is None else (names, self._ivals))
         self.counters["steps"] += 1
         if self.opts.progress is not None and t >= self._progress_next:
             self._progress_next = t + self.opts.progress
@@ -455,13 +464,26 @@ class FlightController:
         truth = self._truth_for(time_usec, state)
         if self.recorder is not None:
             self.recorder.add(time_usec, armed, ref, state, truth, cmd, motors, step_us,
-                              lateness_us)
+                              lateness_us, names, self._ivals)
         if self.flog is not None:  # after the actuator send: the sim integrates meanwhile
             self.flog.step(time_usec, armed, state, ref, cmd, motors, step_us, lateness_us,
-                           self.clock.misses if self.opts.realtime else 0)
+                           self.clock.misses if self.opts.realtime else 0, names, self._ivals)
         # The commander holds this step's state and reference until the next step replaces
         # them, before its send; held here too, they are freed after it, now.
         self._step_kept = (state, ref)
+
+    def _take_internals(self) -> tuple | None:
+        """The step's internals into :attr:`_ivals`, their names, when the controller
+        offers them as values (``ControlStack.take_internals``: the built-in ones; the
+        command's dict then stays empty). None: they are in the dict."""
+        stack = self.stack
+        if stack.controller is not self._taker:  # the first step, or a retune's new one
+            self._taker = stack.controller
+            self._inames = stack.internal_names() if stack.takes_internals() else None
+            self._ivals = array("d", bytes(8 * len(self._inames or ())))
+        if self._inames is not None:
+            stack.take_internals(self._ivals, 0)
+        return self._inames
 
     def _health(self, ready: bool, time_usec: int) -> NavStatus:
         """What the commander checks, into :attr:`FcGcs.health`: the estimator, sensor frames

@@ -84,7 +84,10 @@ class FcRecorder:
     @cython.wraparound(False)
     def add(self, time_usec: int, armed: bool, ref: Reference, s: VehicleState,
             truth: tuple[Any, Any, Any] | None, cmd: Command | None, motors: Sequence[float],
-            step_us: float, lateness_us: float) -> None:
+            step_us: float, lateness_us: float, names: tuple | None = None,
+            values: Any = None) -> None:
+        """One row; ``names`` and ``values``: the command's internals taken as values
+        (``ControlStack.take_internals``) instead of its dict, the same row."""
         tp, tv, te = truth if truth is not None else (NAN3, NAN3, NAN3)
         if cmd is None:
             thrust, torque, att, internals = 0.0, (0.0, 0.0, 0.0), NAN3, _NO_INTERNALS
@@ -121,9 +124,28 @@ class FcRecorder:
         data[k] = step_us
         data[k + 1] = lateness_us
         self.n = n + 1
+        if names is not None and cmd is not None:
+            self._add_values(names, values, n)
+            return
         if not isinstance(internals, dict):
             internals = dict(internals)
         self._add_internals(internals, n)
+
+    @cython.cfunc
+    @cython.boundscheck(False)
+    @cython.wraparound(False)
+    def _add_values(self, names: tuple, values: cython.double[::1], row: cython.Py_ssize_t
+                    ) -> cython.void:
+        """:meth:`_add_internals` of internals taken as values (the same tuple of names
+        step after step: compared by identity first)."""
+        if names is not self._keys and names != self._keys:
+            self._new_block(names, row)
+        vals: cython.double[::1] = self._room(row)
+        w: cython.Py_ssize_t = len(names)
+        k: cython.Py_ssize_t = (row - self._first) * w
+        i: cython.Py_ssize_t
+        for i in range(w):
+            vals[k + i] = values[i]
 
     @cython.cfunc
     @cython.boundscheck(False)

@@ -150,10 +150,12 @@ class FcGcs:
         return float(self.params.value("FMV_IDLE"))
 
     def after(self, t: float, state: VehicleState | None, cmd: Command | None,
-              load: float, gps_fix: int) -> None:
+              load: float, gps_fix: int, taken: tuple[tuple, Any] | None = None) -> None:
+        """The step's GCS work after the send; ``taken``: the command's internals as
+        (names, values) when they were taken as values (its dict is empty then)."""
         c = self.commander
         if self.server is not None:
-            self.server.service(t, state, cmd, load, gps_fix, self.dt)
+            self.server.service(t, state, cmd, load, gps_fix, self.dt, taken)
         else:
             while c.events:
                 self._event(*c.events.popleft())

@@ -103,11 +103,14 @@ class GcsServer:
     # --- the per-step entry ------------------------------------------------------
 
     def service(self, t: float, state: Any, command: Any, load: float = 0.0,
-                gps_fix: int = 0, dt: float = 0.0) -> None:
-        """One step: bounded receive, dispatch, then what is due on the simulated clock."""
+                gps_fix: int = 0, dt: float = 0.0, taken: tuple[tuple, Any] | None = None
+                ) -> None:
+        """One step: bounded receive, dispatch, then what is due on the simulated clock.
+        ``taken``: the command's internals as (names, values), its dict being empty."""
         w0 = time.perf_counter()
         s = self.snap
         s.t, s.state, s.command, s.load, s.gps_fix = t, state, command, load, gps_fix
+        s.taken = taken
         thrust = command.thrust if command is not None else 0.0
         s.battery.step(dt, thrust / s.thrust_max, self.cmdr.armed and not self.cmdr.idle)
         now = time.monotonic()

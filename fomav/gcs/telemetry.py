@@ -112,6 +112,7 @@ class Snapshot:
     load: float = 0.0  # fraction of the control period used
     battery: Battery = field(default_factory=Battery)
     gps_fix: int | None = 0  # of the last HIL_GPS within 1 s; None: no GPS (no GPS_RAW_INT)
+    taken: tuple[tuple, Any] | None = None  # the command's internals as (names, values)
 
     @property
     def ms(self) -> int:
@@ -378,7 +379,7 @@ def internals(s: Snapshot) -> list[Any]:
     if cmd is None:
         return []
     out: list[Any] = []
-    d = cmd.internals
+    d = cmd.internals if s.taken is None else dict(zip(*s.taken, strict=True))
     for name, keys in VECTORS:
         if keys[0] in d:
             out.append(mav.MAVLink_debug_vect_message(name.encode(), s.usec,

@@ -8,7 +8,11 @@ cases run as one multi-channel bank (per-channel orders) to keep the file fast;
 
 from __future__ import annotations
 
+import json
 import math
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -372,3 +376,30 @@ def test_log_abs_gamma_against_scipy() -> None:
             ref = float(loggamma(complex(x, y)).real)
             worst = max(worst, abs(log_abs_gamma(complex(x, y)) - ref) / max(1.0, abs(ref)))
     assert worst < 1e-13
+
+
+def test_soe_kernels_kept_on_disk_are_the_built_ones(tmp_path, monkeypatch) -> None:
+    """The disk cache gives back the built kernel bit for bit; a corrupt entry is built
+    again and replaced; a cache that cannot be written changes nothing."""
+    from fomav.fractional import soe
+
+    args = (0.3, 1e-3, 1e4, 1e-9)
+    built = soe._soe_build(*args)
+    monkeypatch.setenv(soe.CACHE_ENV, str(tmp_path / "cache"))
+    cached = soe._soe_cached.__wrapped__  # this process's memory aside
+    assert cached(*args) == built  # built, and kept
+    path = soe._cache_path(*args)
+    assert path is not None and path.exists()
+    assert soe._read_kernel(path) == built
+    out = subprocess.run([sys.executable, "-c", "import json; from fomav.fractional import soe;"
+                          f" print(json.dumps(soe._soe_cached{args!r}))"],
+                         capture_output=True, text=True, check=True,
+                         env={**os.environ, soe.CACHE_ENV: str(tmp_path / "cache")})
+    assert tuple(map(tuple, json.loads(out.stdout))) == built  # another process reads it
+    for junk in ("", "{", '{"s": [], "w": []}', '{"s": ["0x1p+0"], "w": ["nan"]}', "[1, 2]"):
+        path.write_text(junk)
+        assert cached(*args) == built
+        assert soe._read_kernel(path) == built
+    monkeypatch.setenv(soe.CACHE_ENV, str(tmp_path / "a-file"))
+    (tmp_path / "a-file").write_text("not a folder")
+    assert cached(*args) == built

@@ -22,14 +22,25 @@ Phys. 21(3), 2017, who use Gauss-Jacobi plus dyadic Gauss-Legendre instead):
    degree ``2m-1`` in ``s``. The number ``m`` grows until the measured error is met.
 4. The result is checked on a dense log grid of ``[delta, t_max]``; ``ValueError``
    if ``tol`` is not met (e.g. ``tol`` below what float64 can reach).
+
+The construction costs ~2-3 ms a kernel (FORITSM's bank needs five: a tenth of an
+in-process run's fixed cost and of the FC's start-up), so each kernel is also kept on
+disk, its bits exact (``float.hex``), under ``$FOMAV_CACHE_DIR`` or
+``$XDG_CACHE_HOME/fomav`` (``~/.cache/fomav``), in a folder named after this file's
+size and modification time: an edited construction never reads an older one's
+kernels. A missing, unreadable or corrupt entry is built again (and written if the
+folder is writable); the cache never changes a result.
 """
 
 from __future__ import annotations
 
 import cmath
+import json
 import math
+import os
 from collections.abc import Iterator
 from functools import lru_cache
+from pathlib import Path
 
 import numpy as np
 
@@ -117,8 +128,66 @@ def soe_error(s: np.ndarray, w: np.ndarray, beta: float, t: np.ndarray) -> float
     return float(np.max(np.abs((z @ w) * t**beta - 1.0)))
 
 
+CACHE_ENV = "FOMAV_CACHE_DIR"
+
+
 @lru_cache(maxsize=64)
 def _soe_cached(beta: float, delta: float, t_max: float, tol: float) -> tuple[tuple, tuple]:
+    """:func:`_soe_build`'s kernel, from this process's memory, the disk cache or built."""
+    path = _cache_path(beta, delta, t_max, tol)
+    kernel = _read_kernel(path) if path is not None else None
+    if kernel is None:
+        kernel = _soe_build(beta, delta, t_max, tol)
+        if path is not None:
+            _write_kernel(path, kernel)
+    return kernel
+
+
+def _cache_path(beta: float, delta: float, t_max: float, tol: float) -> Path | None:
+    """Where the kernel of these arguments is kept (None: no place for a cache)."""
+    root = os.environ.get(CACHE_ENV)
+    if not root:
+        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"),
+                                                                ".cache")
+        root = os.path.join(base, "fomav")
+    try:
+        st = os.stat(__file__)
+    except OSError:  # a frozen or zipped install: no source to date the construction by
+        return None
+    name = "_".join(x.hex() for x in (beta, delta, t_max, tol))
+    return Path(root, f"soe-{st.st_size}-{st.st_mtime_ns}", f"{name}.json")
+
+
+def _read_kernel(path: Path) -> tuple[tuple, tuple] | None:
+    """The kept kernel, or None where there is none or it is not a kernel."""
+    try:
+        doc = json.loads(path.read_text())
+        s = tuple(float.fromhex(x) for x in doc["s"])
+        w = tuple(float.fromhex(x) for x in doc["w"])
+    except (OSError, ValueError, TypeError, KeyError, AttributeError):
+        return None
+    if not s or len(s) != len(w) or not all(math.isfinite(x) for x in s + w):
+        return None
+    return s, w
+
+
+def _write_kernel(path: Path, kernel: tuple[tuple, tuple]) -> None:
+    """Keep ``kernel`` at ``path`` (whole or not at all: written aside, then renamed)."""
+    s, w = kernel
+    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp.write_text(json.dumps({"s": [x.hex() for x in s], "w": [x.hex() for x in w]}))
+        os.replace(tmp, path)
+    except OSError:  # a read-only home: the next process builds it again
+        try:
+            tmp.unlink()
+        except OSError:
+            pass
+
+
+def _soe_build(beta: float, delta: float, t_max: float, tol: float) -> tuple[tuple, tuple]:
+    """Steps 1-4 of the module doc: the kernel's rates and weights."""
     h = _trapezoid_step(beta, tol)
     lg = math.lgamma(beta)
     x_lo = (math.log(tol / 4.0) + math.lgamma(1.0 + beta)) / beta - math.log(t_max)

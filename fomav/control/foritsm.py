@@ -325,8 +325,7 @@ class Foritsm(CascadedSlidingMode):
         return _SI_NAMES
 
     @cython.ccall
-    @cython.boundscheck(False)
-    @cython.wraparound(False)
+    @cython.wraparound(False)  # bounds checked: a short array raises, never overruns
     def _take_own_internals(self, out: cython.double[::1], k: cython.Py_ssize_t
                             ) -> cython.Py_ssize_t:
         s_i: list = self._s_i

@@ -571,8 +571,7 @@ class CascadedSlidingMode:
         return self._inames
 
     @cython.ccall
-    @cython.boundscheck(False)
-    @cython.wraparound(False)
+    @cython.wraparound(False)  # bounds checked: a short array raises, never overruns
     def take_internals(self, out: cython.double[::1], k: cython.Py_ssize_t
                        ) -> cython.Py_ssize_t:
         """The internals of the last :meth:`update_deferred` into ``out[k:]`` instead of its
@@ -722,8 +721,7 @@ class CascadedSlidingMode:
 
 @cython.cfunc
 @cython.inline
-@cython.boundscheck(False)
-@cython.wraparound(False)
+@cython.wraparound(False)  # bounds checked (take_internals)
 def _take6(out: cython.double[::1], k: cython.Py_ssize_t, values: cython.p_double
            ) -> cython.Py_ssize_t:
     """``out[k:k + 6] = values`` for the six channels; the index after them."""

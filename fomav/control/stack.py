@@ -349,8 +349,7 @@ class ControlStack:
         return self.controller.internal_names() + MIX_NAMES
 
     @cython.ccall
-    @cython.boundscheck(False)
-    @cython.wraparound(False)
+    @cython.wraparound(False)  # bounds checked: a short array raises, never overruns
     def take_internals(self, out: cython.double[::1], k: cython.Py_ssize_t
                        ) -> cython.Py_ssize_t:
         """The last ``update(defer=True)``'s internals into ``out[k:]`` instead of its

@@ -147,7 +147,7 @@ class RunRecorder:
                                          torque, motor_cmd, disturbance)
         iw: cython.Py_ssize_t = self._iw
         k: cython.Py_ssize_t = n * iw
-        if stack.take_internals(self._internal_view, k) != k + iw:
+        if stack.take_internals(self._internal_view, k) != k + iw:  # past the table: IndexError
             raise ValueError(f"the stack's internals are not the {iw} of its first step")
         self._rows = n + 1  # counted once both parts are in
 

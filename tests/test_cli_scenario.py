@@ -62,7 +62,7 @@ def test_json_output_has_every_metric(tmp_path, controller):
     assert (m["sigma_max_after_1s"] is None) == (controller == "pid")
     assert out["controller"] == controller and out["passed"] is True
     assert out["run"]["duration"] == pytest.approx(1.5)
-    assert "s sim" in p.stderr  # the progress bar went to stderr
+    assert "s sim" not in p.stderr  # ~10 ms of flight: shorter than the bar's delay
 
 
 def test_text_table_and_failing_criteria_exit_1(tmp_path):

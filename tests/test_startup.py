@@ -90,7 +90,8 @@ IN_PROCESS_NOT_NEEDED = {"scipy", "numpy.random", "multiprocessing",
 
 
 def test_an_in_process_run_loads_no_log_mavlink_or_figures(tmp_path) -> None:
-    """``fomav scenario run --in-process --no-plots`` with its progress bar, to exit."""
+    """``fomav scenario run --in-process --no-plots`` to exit: the flight (~0.1 s) ends
+    before its progress bar is due, so not even the bar's library (tqdm) loads."""
     out = tmp_path / "run"
     p = subprocess.run([sys.executable, "-X", "importtime", "-m", "fomav", "scenario", "run",
                         str(NOMINAL), "--controller", "foritsm", "--in-process", "--no-plots",
@@ -99,5 +100,5 @@ def test_an_in_process_run_loads_no_log_mavlink_or_figures(tmp_path) -> None:
     assert p.returncode == 0, p.stderr[-2000:]
     loaded = _imported(p.stderr.splitlines())
     assert {"numpy", "fomav.scenario.inprocess", "fomav.fractional.operators"} <= loaded  # flown
-    assert "s sim" in p.stderr and (out / "metrics.json").exists()
-    assert loaded & IN_PROCESS_NOT_NEEDED == set()
+    assert "s sim" not in p.stderr and (out / "metrics.json").exists()
+    assert loaded & (IN_PROCESS_NOT_NEEDED | {"tqdm", "importlib.metadata"}) == set()

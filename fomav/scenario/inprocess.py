@@ -29,6 +29,7 @@ from fomav.control.check import ControllerFault
 from fomav.control.stack import ControlStack
 from fomav.errors import UserError
 from fomav.scenario.events import scenario_events
+from fomav.scenario.progress import FlightBar
 from fomav.scenario.result import RunResult
 from fomav.scenario.schema import Scenario
 from fomav.scenario.simcheck import check_sim_side
@@ -70,20 +71,6 @@ def sim_inputs(scenario: Scenario) -> tuple[VehicleParams, DisturbanceSet]:
     return world.params, world.disturbances
 
 
-def _progress_bar(duration: float, enabled: bool):
-    if not enabled:
-        return None
-    import threading
-
-    from tqdm import tqdm
-
-    # one process, one bar: a thread lock (tqdm's default lock also makes a multiprocessing
-    # one, whose imports cost more than the bar)
-    tqdm.set_lock(threading.RLock())
-    return tqdm(total=round(duration, 3), unit="s", file=sys.stderr, leave=False,
-                bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} s sim [{elapsed}{postfix}]")
-
-
 def run_in_process(scenario: Scenario, controller: str | None = None,
                    gains: str | Path | Mapping[str, Any] | None = None,
                    progress: bool = False, duration: float | None = None) -> RunResult:
@@ -116,7 +103,7 @@ def run_in_process(scenario: Scenario, controller: str | None = None,
     horizon = scenario.duration if duration is None else duration
     n_steps: cython.Py_ssize_t = max(1, round(horizon * rates.control))
     recorder: RunRecorder = RunRecorder(n_steps)
-    bar = _progress_bar(n_steps * dt_ctrl, progress)
+    bar = FlightBar(n_steps * dt_ctrl) if progress else None
     every: cython.Py_ssize_t = max(1, round(PROGRESS_EVERY * rates.control))
     g: cython.double = params.g
     lost_e2: cython.double = LOST_POSITION_ERROR**2
@@ -169,9 +156,8 @@ def run_in_process(scenario: Scenario, controller: str | None = None,
                              cmd.thrust, cmd.torque, motors, d0, cmd.internals)
             if bar is not None and (k + 1) % every == 0:
                 wall = time.perf_counter() - wall0
-                bar.update(round((k + 1) * dt_ctrl - bar.n, 6))
-                bar.set_postfix_str(f"{(k + 1) * dt_ctrl / max(wall, 1e-9):.1f}x real time",
-                                    refresh=False)
+                bar.advance((k + 1) * dt_ctrl,
+                            f"{(k + 1) * dt_ctrl / max(wall, 1e-9):.1f}x real time")
     except KeyboardInterrupt:
         interrupted = True
     except ControllerFault as exc:  # the run ends at that step and fails (its criteria)

@@ -34,6 +34,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from fomav.errors import EXIT_CONTROLLER, UserError
+from fomav.scenario.progress import FlightBar
 from mavshared.address import DEFAULT_HOST, format_hostport
 
 if TYPE_CHECKING:  # numpy and the results load only to merge the records after a flight:
@@ -481,7 +482,7 @@ def run_sitl(scenario: Scenario, controller: str | None = None,
                          log=Path(log) if log is not None else None)
         wall0 = time.perf_counter()
         pair = Pair(cfg)
-        bar = _bar(horizon, progress)
+        bar = FlightBar(horizon, "(SITL)") if progress else None
         interrupted = False
         try:
             pair.start()
@@ -515,16 +516,6 @@ def run_sitl(scenario: Scenario, controller: str | None = None,
         return result
 
 
-def _bar(total: float, enabled: bool) -> Any:
-    if not enabled:
-        return None
-    from tqdm import tqdm
-
-    return tqdm(total=round(total, 3), unit="s", file=sys.stderr, leave=False,
-                bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} s sim (SITL) "
-                           "[{elapsed}{postfix}]")
-
-
 def _sim_time(child: Child | None) -> float | None:
     """The latest simulated time the FC reported (``fc: progress t=...``), if any."""
     if child is None:
@@ -556,10 +547,9 @@ def _wait_with_progress(pair: Pair, limit: float, bar: Any, horizon: float,
             t = _sim_time(pair.fc)
             wall = time.perf_counter() - wall0
             if t is not None:
-                bar.update(round(min(t, horizon) - bar.n, 6))
-                bar.set_postfix_str(f"{t / max(wall, 1e-9):.1f}x real time", refresh=True)
+                bar.advance(t, f"{t / max(wall, 1e-9):.1f}x real time", refresh=True)
     if bar is not None:
-        bar.update(round(horizon - bar.n, 6))
+        bar.advance(horizon, "")
 
 
 def _check_exit(pair: Pair) -> None:

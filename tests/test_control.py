@@ -281,6 +281,9 @@ def test_taken_internals_are_the_dicts_names_and_values(name):
     taken = ControlStack(load_controller(name, AF, DT), AF, DT)
     user = ControlStack(_subclass("foritsm")(AF, default_gains("foritsm"), DT), AF, DT)
     assert not user.takes_internals()
+    promising = type("Mine", (_subclass("foritsm"),), {"DEFERS_INTERNALS": True})
+    user = ControlStack(promising(AF, default_gains("foritsm"), DT), AF, DT)
+    assert not user.takes_internals()  # it defers, but adds internals through the dict
     if name == "pid":
         assert not taken.takes_internals()
         return

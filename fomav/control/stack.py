@@ -340,9 +340,11 @@ class ControlStack:
     # --- the internals as values (the in-process recorder) ----------------------------
     def takes_internals(self) -> bool:
         """Whether :meth:`take_internals` serves this controller's ``update(defer=True)``:
-        a built-in sliding-mode controller, whose internals stay in C until asked for."""
+        a sliding-mode controller that defers its internals (the built-in ones) and adds
+        none of its own through the dict (``_add_internals`` not overridden)."""
+        ctrl = self.controller
         return (self._hooks.update_deferred is not None
-                and isinstance(self.controller, CascadedSlidingMode))
+                and isinstance(ctrl, CascadedSlidingMode) and not _adds_internals(type(ctrl)))
 
     def internal_names(self) -> tuple:
         """The names :meth:`take_internals` writes the values of, in order."""
@@ -370,3 +372,14 @@ class ControlStack:
         out[k + 6] = v[6]
         out[k + 7] = v[7]
         return k + 8
+
+
+def _adds_internals(cls: type) -> bool:
+    """Whether a subclass of CascadedSlidingMode overrides ``_add_internals`` (the dict's
+    hook, which :meth:`ControlStack.take_internals` would pass by)."""
+    for c in cls.__mro__:
+        if c is CascadedSlidingMode:
+            return False
+        if "_add_internals" in vars(c):
+            return True
+    return False

@@ -164,15 +164,21 @@ def main() -> None:
             if only and fn.__name__ not in only:
                 continue
             figures: dict[str, list[float]] = {"base": [], "work": []}
+            paired: list[float] = []  # each round's own ratio: its two runs back to back
             for _ in range(rounds):
+                got = {}
                 for tree, root in (("base", base), ("work", ROOT)):
-                    v = _measure(fn, root)
+                    v = got[tree] = _measure(fn, root)
                     if v is not None:
                         figures[tree].append(v)
+                if got["base"] is not None and got["work"]:
+                    paired.append(got["base"] / got["work"])
             b = statistics.median(figures["base"]) if figures["base"] else float("nan")
             w = statistics.median(figures["work"]) if figures["work"] else float("nan")
             if kind == "speed-up":
-                verdict = f"{b / w:5.2f}x faster (target {target})"
+                by_round = statistics.median(paired) if paired else float("nan")
+                verdict = (f"{b / w:5.2f}x faster (target {target}); the rounds' own ratios: "
+                           f"median {by_round:.2f}x")
             else:
                 verdict = f"(target {target})"
             print(f"  {name:44s} {rev}: {b:7.3f}   now: {w:7.3f}   {verdict}", flush=True)

@@ -356,11 +356,10 @@ def sat_dir(wanted: cython.double, achieved: cython.double, scale: cython.double
 
 # --- the cascaded sliding-mode structure of eqs. (57)-(84) ---------------------
 
-# The internals' names per group and channel: "e_x" ... "sat_psi" (the log's keys)
+# The internals' names, group by group and channel by channel: "e_x" ... "sat_psi" (the
+# log's keys), in the order take_internals writes their values
 _GROUPS = ("e", "de", "S", "sigma", "U0", "U1", "U", "sat")
-INTERNAL_NAMES: tuple[tuple[str, ...], ...] = tuple(
-    tuple(f"{g}_{a}" for a in AXES) for g in _GROUPS)
-_BASE_NAMES: tuple[str, ...] = tuple(n for group in INTERNAL_NAMES for n in group)
+_BASE_NAMES: tuple[str, ...] = tuple(f"{g}_{a}" for g in _GROUPS for a in AXES)
 
 
 @cython.cclass

@@ -521,8 +521,7 @@ class FcLog:
         return _put_value(v, k, n, misses, convert)
 
     @cython.cfunc
-    @cython.boundscheck(False)
-    @cython.wraparound(False)
+    @cython.wraparound(False)  # bounds checked: fewer values than names raise
     def _taken(self, k: cython.Py_ssize_t, n: cython.Py_ssize_t, names: tuple,
                values: cython.double[::1]) -> cython.Py_ssize_t:
         """:meth:`_fill`'s copy of internals taken as values (``names`` the same tuple

@@ -132,8 +132,7 @@ class FcRecorder:
         self._add_internals(internals, n)
 
     @cython.cfunc
-    @cython.boundscheck(False)
-    @cython.wraparound(False)
+    @cython.wraparound(False)  # bounds checked: fewer values than names raise
     def _add_values(self, names: tuple, values: cython.double[::1], row: cython.Py_ssize_t
                     ) -> cython.void:
         """:meth:`_add_internals` of internals taken as values (the same tuple of names

@@ -46,7 +46,7 @@ def _alive(pid: int) -> bool:
 def test_worker_draws_what_plot_run_draws_in_the_same_order(runs, tmp_path: Path) -> None:
     local = plots.plot_run(runs["foritsm"], tmp_path / "local")
     with FigureWorker() as worker:
-        worker.warm()
+        worker.quiet()
         got = worker.plot_run(runs["foritsm"], tmp_path / "worker")
         pid_files = worker.plot_run(runs["pid"], tmp_path / "pid")  # a second job, no σ
         compare = worker.plot_comparison(runs, tmp_path / "cmp")
@@ -58,6 +58,39 @@ def test_worker_draws_what_plot_run_draws_in_the_same_order(runs, tmp_path: Path
     assert "sliding.png" not in {p.name for p in pid_files}
     assert [p.name for p in compare] == [p.name for p in plots.plot_comparison(
         runs, tmp_path / "cmp-local")]
+
+
+def _niceness(pid: int) -> list[int]:
+    """The nice value of each thread of ``pid`` (field 19 of /proc/PID/task/TID/stat)."""
+    out = []
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        try:
+            out.append(int((task / "stat").read_text().split(")")[-1].split()[16]))
+        except (FileNotFoundError, ProcessLookupError):  # the thread just ended
+            pass
+    return out
+
+
+def _polled(check, seconds: float = 20.0) -> bool:
+    end = time.monotonic() + seconds
+    while not check():
+        if time.monotonic() > end:
+            return False
+        time.sleep(0.01)
+    return True
+
+
+def test_the_worker_warms_up_unasked_and_quiet_drops_it_to_nice_19() -> None:
+    with FigureWorker() as worker:
+        pid = worker._proc.pid
+        base = os.getpriority(os.PRIO_PROCESS, 0)  # the test's own (the worker's main thread)
+        assert base < 19
+        assert _polled(lambda: len(_niceness(pid)) == 2)  # the warm-up thread, at base
+        assert _niceness(pid) == [base, base]
+        worker.quiet()  # the import takes > 0.2 s: the thread is still there
+        assert _polled(lambda: sorted(_niceness(pid)) == [base, 19], 5.0)
+        assert _polled(lambda: "ft2font" in Path(f"/proc/{pid}/maps").read_text())
+        assert _polled(lambda: _niceness(pid) == [base])  # done; drawing stays at base
 
 
 def test_a_dead_worker_falls_back_to_drawing_here(runs, tmp_path: Path) -> None:
@@ -81,7 +114,7 @@ def test_a_figure_that_fails_in_the_worker_raises_its_own_error_here(runs, tmp_p
 def test_worker_dies_with_a_killed_runner() -> None:
     code = ("import sys, time\n"
             "from fomav.scenario.figworker import FigureWorker\n"
-            "w = FigureWorker(); w.warm(); print(w._proc.pid, flush=True); time.sleep(60)\n")
+            "w = FigureWorker(); print(w._proc.pid, flush=True); time.sleep(60)\n")
     p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True,
                          cwd=ROOT)
     worker = int(p.stdout.readline())

@@ -17,7 +17,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -97,19 +97,15 @@ def _options(args: argparse.Namespace, scenario: Scenario, names: list[str]) -> 
                         "or --mode realtime)")
 
 
-def fly(scenario: Scenario, controller: str, args: argparse.Namespace,
-        out: Path, on_ready: Callable[[], None] | None = None) -> Any:
+def fly(scenario: Scenario, controller: str, args: argparse.Namespace, out: Path) -> Any:
     """One flight of ``scenario`` with ``controller``: the :class:`RunResult`.
 
-    ``on_ready`` is called when the flight starts (the pair is up, or the loop begins).
     A SITL flight's log may still be being built: :func:`finish_logs` waits for it.
     """
     progress = not args.no_progress
     if args.in_process:
         from fomav.scenario.inprocess import run_in_process
 
-        if on_ready is not None:
-            on_ready()
         return run_in_process(scenario, controller=controller, gains=args.gains,
                               progress=progress)
     from fomav.scenario.runs import LOG_NAME
@@ -118,11 +114,17 @@ def fly(scenario: Scenario, controller: str, args: argparse.Namespace,
     log = None if args.no_log else (args.log or out / LOG_NAME)
     realtime = None if args.mode is None else args.mode == "realtime"
     return run_sitl(scenario, controller=controller, gains=args.gains, progress=progress,
-                    log=log, realtime=realtime, speed=args.speed, on_ready=on_ready,
-                    wait_log=False)
+                    log=log, realtime=realtime, speed=args.speed, wait_log=False)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    # The figure worker first: it imports matplotlib on the other core while this process
+    # imports and checks (a bad input closes it again).
+    with _figures(not args.no_plots) as figures:
+        return _run(args, figures)
+
+
+def _run(args: argparse.Namespace, figures: _figures) -> int:
     from mavshared.heap import startup_heap
 
     with startup_heap():  # imports and pre-flight checks: no GC passes over them, frozen after
@@ -145,26 +147,27 @@ def cmd_run(args: argparse.Namespace) -> int:
     summaries: dict[str, dict[str, Any]] = {}
     results: dict[str, Any] = {}
     interrupted = False
-    with _figures(not args.no_plots) as figures:
-        for name in names:
-            out = prepare_out_dir(root / controller_folder(name)) if len(names) > 1 else root
-            result = fly(scenario, name, args, out, on_ready=figures.warm)
-            summary = summarize(result, scenario)
-            summary["out"] = str(out)
-            write_run(out, scenario, result, summary, plots=not args.no_plots,
-                      figures_by=figures.drawer)
-            summaries[name], results[name] = summary, result
-            if not args.json:
-                print(format_table(summary))
-                print(f"run folder: {out}", file=sys.stderr)
-            if result.meta.get("interrupted"):
-                interrupted = True
-                break
-        if len(summaries) > 1:
-            write_comparison(root, summaries, results, plots=not args.no_plots,
-                             figures_by=figures.drawer)
-            if not args.json:
-                print(f"comparison: {root / 'comparison.md'}", file=sys.stderr)
+    figures.quiet()  # the flights' processes need both cores
+    for name in names:
+        out = prepare_out_dir(root / controller_folder(name)) if len(names) > 1 else root
+        result = fly(scenario, name, args, out)
+        summary = summarize(result, scenario)
+        summary["out"] = str(out)
+        write_run(out, scenario, result, summary, plots=not args.no_plots,
+                  figures_by=figures.drawer)
+        summaries[name], results[name] = summary, result
+        if not args.json:
+            print(format_table(summary))
+            print(f"run folder: {out}", file=sys.stderr)
+        if result.meta.get("interrupted"):
+            interrupted = True
+            break
+    if len(summaries) > 1:
+        write_comparison(root, summaries, results, plots=not args.no_plots,
+                         figures_by=figures.drawer)
+        if not args.json:
+            print(f"comparison: {root / 'comparison.md'}", file=sys.stderr)
+    figures.close()  # it exits while the logs are finished
     log_failed = finish_logs(results.values())
     if args.json:
         doc = next(iter(summaries.values())) if len(names) == 1 else {
@@ -192,7 +195,7 @@ def finish_logs(results: Iterable[Any]) -> bool:
 
 
 class _figures:
-    """The figure worker of a run with figures (warmed once the first flight starts)."""
+    """The figure worker of a run with figures (warming up from the command's start)."""
 
     def __init__(self, enabled: bool) -> None:
         self.drawer: Any = None
@@ -200,19 +203,21 @@ class _figures:
             from fomav.scenario.figworker import FigureWorker
 
             self.drawer = FigureWorker()
-        self._warm = False
 
-    def warm(self) -> None:
-        if self.drawer is not None and not self._warm:
-            self._warm = True
-            self.drawer.warm()
+    def quiet(self) -> None:
+        if self.drawer is not None:
+            self.drawer.quiet()
+
+    def close(self) -> None:
+        if self.drawer is not None:
+            self.drawer.close()
+            self.drawer = None
 
     def __enter__(self) -> _figures:
         return self
 
     def __exit__(self, *exc: Any) -> None:
-        if self.drawer is not None:
-            self.drawer.close()
+        self.close()
 
 
 def _exit_code(scenario: Scenario, summaries: dict[str, dict[str, Any]],

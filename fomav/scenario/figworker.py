@@ -1,13 +1,15 @@
-"""Figures off the critical path: a process that loads matplotlib while the vehicle flies.
+"""Figures off the critical path: a process that loads matplotlib while the runner works.
 
 ``fomav scenario run`` spends as long loading matplotlib as drawing with it.
-:class:`FigureWorker` forks a process before the flight (the CLI has no threads
-yet); :meth:`~FigureWorker.warm` makes it import matplotlib and draw a tiny
-figure (fonts, PNG writer) while the pair flies or the in-process loop runs on
-the other core, in a thread at nice 19 so that it takes only idle time from a
-lockstep pair. After the flight it draws the run's figures in two processes
-(itself and a fork of itself, which shares the run's arrays), each taking the
-next figure, the costliest first, from one pipe of figure numbers.
+:class:`FigureWorker` forks a process at the start of the command (the CLI has no
+threads yet, and has imported little), which at once imports matplotlib and
+draws a tiny figure (fonts, PNG writer) in a thread, at normal priority while
+the runner parses, imports and checks on the other core. :meth:`~FigureWorker.quiet`
+drops that thread to nice 19 before the pair is spawned, so that it takes only
+idle time from the pair's start-up and the lockstep flight. After the flight it
+draws the run's figures in two processes (itself and a fork of itself, which
+shares the run's arrays), each taking the next figure, the costliest first,
+from one pipe of figure numbers.
 
 Whatever goes wrong in the worker (it died, a figure raised), the figures are
 drawn again in the calling process, so a bug shows its usual traceback. The
@@ -17,6 +19,7 @@ the pipe closes, whichever way the runner ended.
 
 from __future__ import annotations
 
+import gc
 import json
 import multiprocessing
 import os
@@ -25,10 +28,10 @@ import threading
 import traceback
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from fomav.scenario.result import RunResult
-from fomav.scenario.sitl_runner import die_with_parent
+if TYPE_CHECKING:  # the worker is forked before the runner imports numpy: it imports its own
+    from fomav.scenario.result import RunResult
 
 # Costliest first (measured: rows of axes and lines; the 3D path), so two processes that
 # each take the next one finish together.
@@ -38,8 +41,9 @@ COMPARE_ORDER = ("path3d", "errors", "path2d", "controls")
 
 
 class FigureWorker:
-    """The worker process; :meth:`plot_run` and :meth:`plot_comparison` as in
-    :mod:`fomav.scenario.plots`, returning the same files in the same order."""
+    """The worker process (warming up from its start); :meth:`plot_run` and
+    :meth:`plot_comparison` as in :mod:`fomav.scenario.plots`, returning the same files
+    in the same order."""
 
     def __init__(self) -> None:
         ctx = multiprocessing.get_context("fork")
@@ -50,9 +54,10 @@ class FigureWorker:
         child.close()
         self._alive = True
 
-    def warm(self) -> None:
-        """Load matplotlib now (call it once the flight has started)."""
-        self._send(("warm",))
+    def quiet(self) -> None:
+        """What is left of the warm-up at nice 19 (call it before the flight's processes
+        start: they need both cores)."""
+        self._send(("quiet",))
 
     def plot_run(self, r: RunResult, out_dir: str | Path) -> list[Path]:
         from fomav.scenario import plots
@@ -112,8 +117,11 @@ class FigureWorker:
 def _serve(conn: Any, parent_end: Any) -> None:
     parent_end.close()  # ours is the only end left open here: EOF once the runner's closes
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    from fomav.scenario.sitl_runner import die_with_parent
+
     die_with_parent()
-    warming: threading.Thread | None = None
+    warming = threading.Thread(target=_warm_quietly, daemon=True)
+    warming.start()  # its native_id is set once start() returns
     while True:
         try:
             msg = conn.recv()
@@ -121,31 +129,39 @@ def _serve(conn: Any, parent_end: Any) -> None:
             return
         if msg is None:
             return
-        if msg[0] == "warm":
-            if warming is None:
-                warming = threading.Thread(target=_warm_quietly, daemon=True)
-                warming.start()
+        if msg[0] == "quiet":
+            if warming.is_alive():
+                _lowest_priority(warming.native_id)
             continue
-        if warming is not None:
-            warming.join()  # drawing needs what it loads; and no thread may run at the fork
+        warming.join()  # drawing needs what it loads; and no thread may run at the fork
         try:
             conn.send(("ok", [str(p) for p in _draw(msg)]))
         except Exception:  # the runner draws again itself and shows the traceback
             conn.send(("error", traceback.format_exc()))
 
 
-def _warm_quietly() -> None:
-    """:func:`_warm` at the lowest priority (nice 19, this thread only: Linux nice is per
-    thread): while the pair flies in lockstep it takes only what the pair leaves idle,
-    and never delays a wake-up of the sim or the FC. Drawing stays at normal priority."""
+def _lowest_priority(tid: int | None) -> None:
+    """Nice 19 for one thread (Linux nice is per thread): it then takes only what the
+    pair leaves idle, and never delays a wake-up of the sim or the FC. Drawing, in the
+    main thread, stays at normal priority."""
     try:
-        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 19)
-    except (OSError, AttributeError):
+        os.setpriority(os.PRIO_PROCESS, tid or 0, 19)
+    except (OSError, AttributeError, TypeError):
         pass
+
+
+def _warm_quietly() -> None:
+    """:func:`_warm` with the cyclic GC off (its passes over the growing heap are ~3 % of
+    the import), then what it built frozen out of the GC's reach (the drawing's own
+    passes walk only what drawing allocates)."""
+    gc.disable()
     try:
         _warm()
     except Exception:  # drawing imports again and reports a real problem
         pass
+    finally:
+        gc.freeze()
+        gc.enable()
 
 
 def _warm() -> None:

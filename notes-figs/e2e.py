@@ -1,0 +1,73 @@
+"""Interleaved end-to-end runs of `fomav scenario run paper-nominal --controller foritsm`
+with the figure worker's phases timed (monotonic clock, shared by the processes).
+
+Usage: python notes-figs/e2e.py ROUNDS TREE [TREE ...]   (each TREE on PYTHONPATH in turn)
+Per run: wall, warm-up [start, end] against the command's start, the job's arrival
+(draw start), draw end, report.md - metrics.json; medians per tree.
+"""
+import json, os, statistics, subprocess, sys, tempfile, time
+from pathlib import Path
+
+HOOK = r'''
+import json, os, sys, time
+T0 = float(os.environ["E2E_T0"])
+OUT = os.environ["E2E_OUT"]
+def note(k, a, b, cpu=None):
+    with open(OUT, "a") as f:
+        f.write(json.dumps({"k": k, "a": a - T0, "b": b - T0, "cpu": cpu}) + "\n")
+import fomav.scenario.figworker as fw
+ow, od = fw._warm, fw._draw
+def w():
+    a = time.monotonic(); c = time.thread_time(); ow(); note("warm", a, time.monotonic(), time.thread_time() - c)
+def d(msg):
+    a = time.monotonic(); c = time.process_time(); r = od(msg); note("draw", a, time.monotonic(), time.process_time() - c); return r
+fw._warm, fw._draw = w, d
+from fomav.cli import main
+code = main(sys.argv[1:])
+note("end", time.monotonic(), time.monotonic())
+sys.exit(code)
+'''
+
+def run(tree: str) -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "run"
+        notes = Path(tmp) / "notes.jsonl"
+        t0 = time.monotonic()
+        env = dict(os.environ, PYTHONPATH=tree, E2E_T0=repr(t0), E2E_OUT=str(notes))
+        p = subprocess.run([sys.executable, "-c", HOOK, "scenario", "run",
+                            f"{tree}/scenarios/paper-nominal.yaml", "--controller", "foritsm",
+                            "--no-progress", "--out", str(out)], env=env, cwd=tree,
+                           capture_output=True, text=True)
+        wall = time.monotonic() - t0
+        if p.returncode != 0:
+            raise RuntimeError(p.stderr[-400:])
+        rows = {}
+        for line in notes.read_text().splitlines():
+            d = json.loads(line)
+            rows[d["k"]] = d
+        fig = (out / "report.md").stat().st_mtime - (out / "metrics.json").stat().st_mtime
+        doc = json.loads((out / "metrics.json").read_text())
+        return {"wall": wall, "flight": doc["run"]["wall_time"], "figures": fig,
+                "share": fig / wall,
+                "warm_start": rows["warm"]["a"], "warm_end": rows["warm"]["b"],
+                "warm_cpu": rows["warm"]["cpu"], "job": rows["draw"]["a"],
+                "draw_wall": rows["draw"]["b"] - rows["draw"]["a"],
+                "draw_cpu": rows["draw"]["cpu"],
+                "warm_left": max(0.0, rows["warm"]["b"] - rows["draw"]["a"])}
+
+def main():
+    rounds = int(sys.argv[1]); trees = sys.argv[2:]
+    res = {t: [] for t in trees}
+    for _ in range(rounds):
+        for t in trees:
+            try:
+                res[t].append(run(t))
+            except RuntimeError as e:
+                print("failed", t, e, file=sys.stderr)
+    print(f"load {os.getloadavg()[0]:.1f}; medians of {rounds} interleaved rounds")
+    keys = list(next(iter(res.values()))[0])
+    print(f"{'':12s}" + "".join(f"{k:>11s}" for k in keys))
+    for t, rows in res.items():
+        print(f"{Path(t).name[:12]:12s}" + "".join(f"{statistics.median(r[k] for r in rows):11.3f}" for k in keys))
+
+main()

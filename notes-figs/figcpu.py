@@ -1,17 +1,21 @@
 """CPU seconds of the figure work in one fresh process: warm-up, then the 7 run figures.
 
-Usage: python notes-figs/figcpu.py RESULT.pkl OUTDIR [--profile SORT]
+Usage: python notes-figs/figcpu.py RESULT.pkl OUTDIR [--profile SORT] [--warm-only]
 (run with PYTHONPATH=<tree> to measure that tree). Prints one JSON line.
 """
 import json, pickle, sys, time
 c0 = time.process_time()
 from fomav.scenario import plots
-from fomav.scenario.figworker import _warm
+from fomav.scenario import figworker as fw
+# as the worker warms up: with the GC off and the heap frozen after, where the tree does
+_warm = fw._warm_quietly if hasattr(fw, "_lowest_priority") else fw._warm
 r = pickle.load(open(sys.argv[1], "rb"))
 out = sys.argv[2]
 c1 = time.process_time()
 _warm()
 c2 = time.process_time()
+if "--warm-only" in sys.argv:
+    sys.exit(0)
 per = {}
 prof = None
 if "--profile" in sys.argv:

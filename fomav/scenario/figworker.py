@@ -168,7 +168,7 @@ def _warm() -> None:
     """Import what drawing needs and draw once: fonts, text layout, 3D axes, PNG writer."""
     import io
 
-    from fomav.plotting import new_figure
+    from fomav.plotting import new_figure, write_png
     from fomav.scenario import plots  # noqa: F401  (matplotlib, mplot3d on first use)
 
     fig = new_figure(2, 2)
@@ -176,7 +176,7 @@ def _warm() -> None:
     ax = fig.add_subplot(1, 2, 2, projection="3d")
     ax.plot([0, 1], [0, 1], [0, 1])
     ax.set_title("x [m]")
-    fig.savefig(io.BytesIO(), format="png")
+    write_png(fig, io.BytesIO())
 
 
 def _draw(msg: tuple) -> list[Path]:

@@ -62,8 +62,26 @@ def save(fig: Any, path: Path, margins: Margins = STACKED) -> Path:
     fig.subplots_adjust(left=margins.left / w, right=1 - margins.right / w,
                         bottom=margins.bottom / h, top=1 - margins.top / h,
                         hspace=margins.hgap / axes_h, wspace=margins.wgap / axes_w)
+    for ax in fig.axes:
+        pin_ticks(ax)
     write_png(fig, path)
     return path
+
+
+def pin_ticks(ax: Any) -> None:
+    """Fix the ticks of a 2D axes with automatic aspect to those its locator puts inside
+    the view (it also places one beyond each end, and each tick drawn or not is a
+    :class:`~matplotlib.axis.Tick` of three lines and two texts built at the draw: a
+    quarter of a figure's drawing). Call it with the data and the layout final."""
+    from matplotlib.ticker import FixedLocator
+
+    if ax.name != "rectilinear" or ax.get_aspect() != "auto":
+        return  # an equal aspect moves the limits at the draw; 3D axes tick their own way
+    for axis in (ax.xaxis, ax.yaxis):
+        lo, hi = sorted(axis.get_view_interval())
+        slack = (hi - lo) * 1e-10  # as the axis itself keeps a tick at the edge
+        locs = [x for x in axis.get_major_locator()() if lo - slack <= x <= hi + slack]
+        axis.set_major_locator(FixedLocator(locs))
 
 
 def write_png(fig: Any, path: Path | BinaryIO) -> None:

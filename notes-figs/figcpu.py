@@ -1,6 +1,6 @@
 """CPU seconds of the figure work in one fresh process: warm-up, then the 7 run figures.
 
-Usage: python notes-figs/figcpu.py RESULT.pkl OUTDIR [--profile SORT] [--warm-only]
+Usage: python notes-figs/figcpu.py RESULT.pkl OUTDIR [--profile SORT] [--warm-only] [--only NAME[,NAME]]
 (run with PYTHONPATH=<tree> to measure that tree). Prints one JSON line.
 """
 import json, pickle, sys, time
@@ -21,7 +21,8 @@ prof = None
 if "--profile" in sys.argv:
     import cProfile
     prof = cProfile.Profile(); prof.enable()
-for name in plots.FIGURES:
+names = sys.argv[sys.argv.index("--only") + 1].split(",") if "--only" in sys.argv else plots.FIGURES
+for name in names:
     c = time.process_time()
     plots.plot_run(r, out, [name])
     per[name] = round(time.process_time() - c, 4)

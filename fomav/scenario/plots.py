@@ -117,7 +117,7 @@ def _paths2d(runs: Mapping[str, RunResult], out: Path, w: list[Path], suffix: st
             ax.plot(p[:, a], p[:, b], label=name)
         ax.set_xlabel(f"{POS[a]} [m]")
         ax.set_ylabel(f"{POS[b]} [m]")
-        ax.set_title(title)
+        ax.set_title(title, y=1.0)  # placed, not moved clear of ticks above (none here)
         ax.set_aspect("equal", adjustable="datalim")
         ax.grid(True, alpha=0.4)
     fig.axes[0].legend(loc="best", fontsize="small")

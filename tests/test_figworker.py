@@ -60,6 +60,28 @@ def test_worker_draws_what_plot_run_draws_in_the_same_order(runs, tmp_path: Path
         runs, tmp_path / "cmp-local")]
 
 
+def _pixels(path: Path) -> bytes:
+    from PIL import Image
+
+    with Image.open(path) as im:
+        return im.convert("RGB").tobytes()
+
+
+def test_a_reused_grid_draws_the_pixels_of_a_fresh_one(runs, tmp_path: Path) -> None:
+    # one plot_run draws position, attitude and controls on one grid, and errors and
+    # disturbances on another (with the event's line and label on each): each the same
+    # pixels as drawn on a figure of its own; so for the worker's groups
+    r = runs["foritsm"]
+    together = plots.plot_run(r, tmp_path / "together")
+    alone = [p for name in plots.FIGURES for p in plots.plot_run(r, tmp_path / "alone", [name])]
+    with FigureWorker() as worker:
+        grouped = worker.plot_run(r, tmp_path / "worker")
+    assert [p.name for p in together] == [p.name for p in alone] == [p.name for p in grouped]
+    assert {"disturbances.png", "controls.png"} <= {p.name for p in together}
+    for a, b, c in zip(together, alone, grouped, strict=True):
+        assert _pixels(a) == _pixels(b) == _pixels(c), a.name
+
+
 def _niceness(pid: int) -> list[int]:
     """The nice value of each thread of ``pid`` (field 19 of /proc/PID/task/TID/stat)."""
     out = []

@@ -33,11 +33,13 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:  # the worker is forked before the runner imports numpy: it imports its own
     from fomav.scenario.result import RunResult
 
-# Costliest first (measured: rows of axes and lines; the 3D path), so two processes that
-# each take the next one finish together.
-RUN_ORDER = ("sliding", "controls", "path3d", "position", "attitude", "path2d", "errors",
-             "disturbances")
-COMPARE_ORDER = ("path3d", "errors", "path2d", "controls")
+# Costliest first, so that two processes each taking the next one finish together; a group
+# is drawn by one process on one reused grid (plots.reusing_grids). Measured on the nominal
+# run, G instructions: controls + position + attitude 1.89 (2.16 each on its own grid),
+# sliding 1.15, path2d 0.77, path3d 0.64, errors 0.58.
+RUN_ORDER = (("controls", "position", "attitude"), ("sliding",), ("path2d",), ("path3d",),
+             ("errors", "disturbances"))
+COMPARE_ORDER = (("path3d",), ("errors",), ("path2d",), ("controls",))
 
 
 class FigureWorker:
@@ -185,24 +187,26 @@ def _draw(msg: tuple) -> list[Path]:
 
     kind, data, out = msg
     if kind == "run":
-        order, table = RUN_ORDER, plots.FIGURES
-
-        def one(name: str) -> list[Path]:
-            return plots.plot_run(data, out, [name])
+        order, table, plot = RUN_ORDER, plots.FIGURES, plots.plot_run
     else:
-        order, table = COMPARE_ORDER, plots.COMPARE_FIGURES
+        order, table, plot = COMPARE_ORDER, plots.COMPARE_FIGURES, plots.plot_comparison
 
-        def one(name: str) -> list[Path]:
-            return plots.plot_comparison(data, out, [name])
-    names = [n for n in order if n in table] + [n for n in table if n not in order]
-    done = _share(names, one)
+    def one(group: Sequence[str]) -> dict[str, list[Path]]:
+        with plots.reusing_grids():
+            return {name: plot(data, out, [name]) for name in group}
+
+    listed = {n for group in order for n in group}
+    groups = [[n for n in g if n in table] for g in order] + [[n] for n in table
+                                                                if n not in listed]
+    done = _share([g for g in groups if g], one)
     return [p for name in table for p in done.get(name, [])]
 
 
-def _share(names: Sequence[str], draw: Callable[[str], list[Path]]) -> dict[str, list[Path]]:
-    """``{name: files}``, each name drawn once by whichever of two processes is free."""
+def _share(groups: Sequence[Sequence[str]], draw: Callable[[Sequence[str]], dict[str, list[Path]]]
+           ) -> dict[str, list[Path]]:
+    """``{name: files}``, each group drawn once by whichever of two processes is free."""
     tickets_r, tickets_w = os.pipe()
-    os.write(tickets_w, bytes(range(len(names))))
+    os.write(tickets_w, bytes(range(len(groups))))
     os.close(tickets_w)
     result_r, result_w = os.pipe()
     pid = os.fork()
@@ -210,7 +214,7 @@ def _share(names: Sequence[str], draw: Callable[[str], list[Path]]) -> dict[str,
         code = 0
         try:
             os.close(result_r)
-            mine = _take(tickets_r, names, draw)
+            mine = _take(tickets_r, groups, draw)
             with os.fdopen(result_w, "w") as f:
                 json.dump({k: [str(p) for p in v] for k, v in mine.items()}, f)
         except BaseException:
@@ -219,7 +223,7 @@ def _share(names: Sequence[str], draw: Callable[[str], list[Path]]) -> dict[str,
             os._exit(code)
     os.close(result_w)
     try:
-        done = _take(tickets_r, names, draw)
+        done = _take(tickets_r, groups, draw)
     finally:
         with os.fdopen(result_r) as f:
             text = f.read()
@@ -231,12 +235,11 @@ def _share(names: Sequence[str], draw: Callable[[str], list[Path]]) -> dict[str,
     return done
 
 
-def _take(tickets: int, names: Sequence[str], draw: Callable[[str], list[Path]]
-          ) -> dict[str, list[Path]]:
+def _take(tickets: int, groups: Sequence[Sequence[str]],
+          draw: Callable[[Sequence[str]], dict[str, list[Path]]]) -> dict[str, list[Path]]:
     done: dict[str, list[Path]] = {}
     while True:
         b = os.read(tickets, 1)  # one byte at a time: each ticket to one process
         if not b:
             return done
-        name = names[b[0]]
-        done[name] = draw(name)
+        done.update(draw(groups[b[0]]))

@@ -7,13 +7,17 @@ controller's ``sigma_*`` internals) and the applied disturbances. Paper frame
 (NWU, z up), SI, angles in degrees on the axes. Lines are reduced to what the
 figure can show (:mod:`fomav.plotting`); matplotlib's ``Agg`` canvas on plain
 ``Figure`` objects (no pyplot state), so plotting is safe in worker threads and
-processes (:mod:`fomav.scenario.figworker` draws them beside the flight).
+processes (:mod:`fomav.scenario.figworker` draws them beside the flight). Within
+one :func:`plot_run` (or :func:`reusing_grids`), figures of the same stacked grid
+are drawn on one figure, emptied between them: its axes and ticks are built once.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Mapping, Sequence
+import threading
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -53,16 +57,63 @@ def _events(r: RunResult) -> list:
     return list(r.meta.get("events") or [])
 
 
+_reuse = threading.local()  # .grids: {(rows, height): (fig, axes)} inside reusing_grids()
+
+
+@contextmanager
+def reusing_grids() -> Iterator[None]:
+    """Inside, a stacked grid drawn before is emptied and drawn on again (building the
+    axes and their ticks was ~20 % of such a figure); this thread only, nestable."""
+    if getattr(_reuse, "grids", None) is not None:
+        yield
+        return
+    _reuse.grids = {}
+    try:
+        yield
+    finally:
+        _reuse.grids = None
+
+
 def _grid(n: int, title: str, height: float = 2.3) -> tuple[object, list]:
-    fig = new_figure(8, height * n + 0.8)
-    axs = [fig.add_subplot(n, 1, i + 1) for i in range(n)]
-    for ax in axs[1:]:
-        ax.sharex(axs[0])
-    for ax in axs:
-        ax.grid(True, alpha=0.4)
-    axs[-1].set_xlabel("t [s]")
+    """``n`` stacked time axes sharing x, a grid on each, titled: built, or one built
+    before inside :func:`reusing_grids`, emptied."""
+    grids = getattr(_reuse, "grids", None)
+    key = (n, height)
+    if grids is not None and key in grids:
+        fig, axs = grids[key]
+        _empty(axs)
+    else:
+        fig = new_figure(8, height * n + 0.8)
+        axs = [fig.add_subplot(n, 1, i + 1) for i in range(n)]
+        for ax in axs[1:]:
+            ax.sharex(axs[0])
+        for ax in axs:
+            ax.grid(True, alpha=0.4)
+        axs[-1].set_xlabel("t [s]")
+        if grids is not None:
+            grids[key] = (fig, axs)
     fig.suptitle(title)
     return fig, axs
+
+
+def _empty(axs: list) -> None:
+    """The axes as :func:`_grid` built them: no lines, texts, legend or y label; a fresh
+    view (an axes left empty keeps it), limits, ticks and the colour cycle automatic."""
+    from matplotlib.ticker import AutoLocator
+
+    for ax in axs:
+        for artist in [*ax.lines, *ax.texts, *ax.collections, *ax.patches]:
+            artist.remove()
+        if ax.get_legend() is not None:
+            ax.get_legend().remove()
+        ax.set_ylabel("")
+        ax.set_prop_cycle(None)
+        ax.relim()
+        ax.set(xlim=(0.0, 1.0), ylim=(0.0, 1.0))  # on x, for all the shared axes
+        ax.xaxis.set_major_locator(AutoLocator())  # pinned by the last save
+        ax.yaxis.set_major_locator(AutoLocator())
+    for ax in axs:  # once every limit is set: setting shared x limits stops their autoscale
+        ax.set_autoscale_on(True)
 
 
 def _position(r: RunResult, out: Path, w: list[Path]) -> None:
@@ -215,8 +266,9 @@ def plot_run(r: RunResult, out_dir: str | Path, names: Sequence[str] | None = No
     written: list[Path] = []
     if len(r) < 2:
         return written
-    for name in FIGURES if names is None else names:
-        FIGURES[name](r, out, written)
+    with reusing_grids():
+        for name in FIGURES if names is None else names:
+            FIGURES[name](r, out, written)
     return written
 
 
@@ -265,6 +317,7 @@ def plot_comparison(runs: Runs, out_dir: str | Path,
     runs = {k: r for k, r in runs.items() if len(r) >= 2}
     if not runs:
         return written
-    for name in COMPARE_FIGURES if names is None else names:
-        COMPARE_FIGURES[name](runs, out, written)
+    with reusing_grids():
+        for name in COMPARE_FIGURES if names is None else names:
+            COMPARE_FIGURES[name](runs, out, written)
     return written

@@ -6,13 +6,15 @@ per pixel column, the first, lowest, highest and last sample (the "M4"
 reduction), which rasterises to the same pixels as the full line; paths keep
 the points that bend them by more than a tenth of a pixel (:func:`thin_path`).
 Figures are plain :class:`~matplotlib.figure.Figure` objects on the Agg canvas
-(no pyplot state), saved as RGB PNG with light compression (:func:`save`).
+(no pyplot state), written as RGB PNG with light compression (:func:`png_rgb`).
 
 numpy only at import: matplotlib loads with the first figure.
 """
 
 from __future__ import annotations
 
+import struct
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, BinaryIO
@@ -21,7 +23,7 @@ import numpy as np
 
 DPI = 100
 # zlib level 1: measured 3-4x faster to encode than the default 6, files ~15 % larger.
-PNG_OPTIONS = {"compress_level": 1, "dpi": (DPI, DPI)}
+PNG_LEVEL = 1
 PATH_TOLERANCE = 2.5e-4  # of the largest axis span: ~0.1 px on the path figures
 
 
@@ -90,21 +92,40 @@ def pin_ticks(ax: Any) -> None:
         axis.set_major_locator(FixedLocator(locs))
 
 
-def write_png(fig: Any, path: Path | BinaryIO) -> None:
-    """Draw ``fig`` on an Agg canvas and write its pixels as an RGB PNG.
-
-    The figures are opaque, so their alpha channel is 255 throughout: without it the
-    encoder filters and compresses a quarter fewer bytes (measured ~30 % less time than
-    ``savefig``'s RGBA PNG, files ~10 % smaller; the same pixels).
-    """
+def write_png(fig: Any, path: str | Path | BinaryIO) -> None:
+    """Draw ``fig`` on an Agg canvas and write its pixels as an RGB PNG (:func:`png_rgb`)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from PIL import Image
 
     canvas = FigureCanvasAgg(fig)
     canvas.draw()
-    size = canvas.get_width_height()
-    Image.frombytes("RGB", size, canvas.buffer_rgba(), "raw", "RGBX").save(
-        path, format="png", **PNG_OPTIONS)
+    data = png_rgb(np.asarray(canvas.buffer_rgba())[:, :, :3])
+    if hasattr(path, "write"):
+        path.write(data)
+    else:
+        Path(path).write_bytes(data)
+
+
+def png_rgb(rgb: np.ndarray) -> bytes:
+    """An RGB image ``(h, w, 3)`` of uint8 as a PNG: rows unfiltered, zlib level 1.
+
+    The figures are opaque (alpha 255 throughout: dropped), and their white ground and
+    flat colours compress as well unfiltered as with the per-row filter search of
+    PIL's encoder (``savefig``'s), which was half of the encoding time: measured on the
+    nominal run's 7 figures 41 ms against 94 ms, 938 kB against 932 kB.
+    """
+    h, w, _ = rgb.shape
+    raw = np.zeros((h, 1 + 3 * w), np.uint8)  # each row: its filter type, 0 (none), then pixels
+    raw[:, 1:] = rgb.reshape(h, 3 * w)
+    per_metre = round(DPI / 0.0254)
+    return b"".join([b"\x89PNG\r\n\x1a\n",
+                     _chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0)),
+                     _chunk(b"pHYs", struct.pack(">IIB", per_metre, per_metre, 1)),
+                     _chunk(b"IDAT", zlib.compress(raw, PNG_LEVEL)),
+                     _chunk(b"IEND", b"")])
+
+
+def _chunk(kind: bytes, data: bytes) -> bytes:
+    return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
 
 
 def _grid_shape(fig: Any) -> tuple[int, int]:

@@ -20,7 +20,7 @@ from support import ROOT, VEHICLE
 from fomav.log import topics as T
 from fomav.log.plot import PLOT_TOPICS, controller_active, default_out_dir, tracking_errors
 from fomav.log.reader import open_log
-from fomav.plotting import envelope, equal_axes_3d, new_figure, thin_path
+from fomav.plotting import DPI, envelope, equal_axes_3d, new_figure, png_rgb, thin_path
 
 HOP = f"""\
 name: hop
@@ -136,3 +136,15 @@ def test_thin_path_stays_within_its_tolerance() -> None:
         w = seg - p[a]
         u = np.clip(w @ v / (v @ v), 0, 1)
         assert np.linalg.norm(w - u[:, None] * v, axis=1).max() <= 1e-3 + 1e-12
+
+
+def test_png_rgb_reads_back_as_the_same_pixels() -> None:
+    from PIL import Image
+
+    rng = np.random.default_rng(2)
+    rgb = rng.integers(0, 256, size=(37, 53, 3), dtype=np.uint8)
+    rgb[:10] = 255  # a white band, as a figure's margins
+    with Image.open(io.BytesIO(png_rgb(rgb))) as im:
+        assert im.mode == "RGB" and im.size == (53, 37)
+        assert np.array_equal(np.asarray(im), rgb)
+        assert im.info["dpi"] == pytest.approx((DPI, DPI), abs=0.01)

@@ -1,0 +1,17 @@
+"""Per-function instruction difference of two callgrind outputs (exclusive): cgdiff.py BASE OTHER [N]."""
+import re, subprocess, sys
+def table(f):
+    out = subprocess.run(["callgrind_annotate", "--inclusive=no", "--threshold=100", f], capture_output=True, text=True).stdout
+    t = {}
+    for line in out.splitlines():
+        m = re.match(r"\s*([\d,]+)\s+\([^)]*\)\s+(.*)$", line)
+        if m and "PROGRAM TOTALS" not in line:
+            name = re.sub(r"\s*\[.*\]$", "", m.group(2)).split("/")[-1]
+            t[name] = t.get(name, 0) + int(m.group(1).replace(",", ""))
+    return t
+a, b = table(sys.argv[1]), table(sys.argv[2])
+d = {k: b.get(k, 0) - a.get(k, 0) for k in set(a) | set(b)}
+tot = sum(d.values())
+print(f"total difference {tot/1e6:.0f} M")
+for k, v in sorted(d.items(), key=lambda kv: -kv[1])[: int(sys.argv[3]) if len(sys.argv) > 3 else 40]:
+    print(f"{v/1e6:8.1f} M {100*v/tot:5.1f}%  {k[:110]}")

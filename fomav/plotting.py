@@ -98,24 +98,26 @@ def write_png(fig: Any, path: str | Path | BinaryIO) -> None:
 
     canvas = FigureCanvasAgg(fig)
     canvas.draw()
-    data = png_rgb(np.asarray(canvas.buffer_rgba())[:, :, :3])
+    data = png_rgb(np.asarray(canvas.buffer_rgba()))
     if hasattr(path, "write"):
         path.write(data)
     else:
         Path(path).write_bytes(data)
 
 
-def png_rgb(rgb: np.ndarray) -> bytes:
-    """An RGB image ``(h, w, 3)`` of uint8 as a PNG: rows unfiltered, zlib level 1.
+def png_rgb(pixels: np.ndarray) -> bytes:
+    """The RGB of an image ``(h, w, 3 or 4)`` of uint8 as a PNG: rows unfiltered, zlib
+    level 1 (an alpha channel is left out).
 
     The figures are opaque (alpha 255 throughout: dropped), and their white ground and
     flat colours compress as well unfiltered as with the per-row filter search of
     PIL's encoder (``savefig``'s), which was half of the encoding time: measured on the
     nominal run's 7 figures 41 ms against 94 ms, 938 kB against 932 kB.
     """
-    h, w, _ = rgb.shape
+    h, w, _ = pixels.shape
     raw = np.zeros((h, 1 + 3 * w), np.uint8)  # each row: its filter type, 0 (none), then pixels
-    raw[:, 1:] = rgb.reshape(h, 3 * w)
+    for c in range(3):  # a channel at a time: ~8x faster than copying the (h, w, 3) view
+        raw[:, 1 + c::3] = pixels[:, :, c]
     per_metre = round(DPI / 0.0254)
     return b"".join([b"\x89PNG\r\n\x1a\n",
                      _chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0)),

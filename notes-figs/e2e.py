@@ -2,8 +2,10 @@
 with the figure worker's phases timed (monotonic clock, shared by the processes).
 
 Usage: python notes-figs/e2e.py ROUNDS TREE [TREE ...]   (each TREE on PYTHONPATH in turn)
-Per run: wall, warm-up [start, end] against the command's start, the job's arrival
-(draw start), draw end, report.md - metrics.json; medians per tree.
+Per run: wall, warm-up [start, end] against the command's start, the job's sending
+and its drawing's start (after the warm-up), what was left of the warm-up when the job
+was sent, the warm-up's CPU when it was dropped to nice 19, report.md - metrics.json;
+medians per tree.
 """
 import json, os, statistics, subprocess, sys, tempfile, time
 from pathlib import Path
@@ -22,6 +24,17 @@ def w():
 def d(msg):
     a = time.monotonic(); c = time.process_time(); r = od(msg); note("draw", a, time.monotonic(), time.process_time() - c); return r
 fw._warm, fw._draw = w, d
+op = fw.FigureWorker.plot_run
+def pr(self, *a, **k):
+    note("send", time.monotonic(), time.monotonic()); return op(self, *a, **k)
+fw.FigureWorker.plot_run = pr
+if hasattr(fw, "_lowest_priority"):
+    ol = fw._lowest_priority
+    def lp(tid):
+        with open(f"/proc/self/task/{tid}/schedstat") as f:
+            cpu = int(f.read().split()[0]) / 1e9
+        note("quiet", time.monotonic(), time.monotonic(), cpu); ol(tid)
+    fw._lowest_priority = lp
 from fomav.cli import main
 code = main(sys.argv[1:])
 note("end", time.monotonic(), time.monotonic())
@@ -53,7 +66,9 @@ def run(tree: str) -> dict:
                 "warm_cpu": rows["warm"]["cpu"], "job": rows["draw"]["a"],
                 "draw_wall": rows["draw"]["b"] - rows["draw"]["a"],
                 "draw_cpu": rows["draw"]["cpu"],
-                "warm_left": max(0.0, rows["warm"]["b"] - rows["draw"]["a"])}
+                "send": rows["send"]["a"],
+                "warm_left": max(0.0, rows["warm"]["b"] - rows["send"]["a"]),
+                "cpu_at_quiet": rows.get("quiet", {}).get("cpu") or 0.0}
 
 def main():
     rounds = int(sys.argv[1]); trees = sys.argv[2:]

@@ -144,7 +144,9 @@ def test_png_rgb_reads_back_as_the_same_pixels() -> None:
     rng = np.random.default_rng(2)
     rgb = rng.integers(0, 256, size=(37, 53, 3), dtype=np.uint8)
     rgb[:10] = 255  # a white band, as a figure's margins
-    with Image.open(io.BytesIO(png_rgb(rgb))) as im:
-        assert im.mode == "RGB" and im.size == (53, 37)
-        assert np.array_equal(np.asarray(im), rgb)
-        assert im.info["dpi"] == pytest.approx((DPI, DPI), abs=0.01)
+    rgba = np.dstack([rgb, np.full(rgb.shape[:2], 255, np.uint8)])  # as the Agg canvas
+    for pixels in (rgb, rgba):
+        with Image.open(io.BytesIO(png_rgb(pixels))) as im:
+            assert im.mode == "RGB" and im.size == (53, 37)
+            assert np.array_equal(np.asarray(im), rgb)
+            assert im.info["dpi"] == pytest.approx((DPI, DPI), abs=0.01)

@@ -92,12 +92,21 @@ def pin_ticks(ax: Any) -> None:
         axis.set_major_locator(FixedLocator(locs))
 
 
+# Glyphs unhinted: FreeType's TrueType hinting program ran for every glyph of every text
+# drawn, 6 % of a figure's drawing (position + path2d: 1.31 -> 1.17 G instructions); the
+# text reads the same, its edges a little softer.
+TEXT_STYLE = {"text.hinting": "no_hinting"}
+
+
 def write_png(fig: Any, path: str | Path | BinaryIO) -> None:
-    """Draw ``fig`` on an Agg canvas and write its pixels as an RGB PNG (:func:`png_rgb`)."""
+    """Draw ``fig`` on an Agg canvas (:data:`TEXT_STYLE`) and write its pixels as an RGB
+    PNG (:func:`png_rgb`)."""
+    import matplotlib
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
     canvas = FigureCanvasAgg(fig)
-    canvas.draw()
+    with matplotlib.rc_context(TEXT_STYLE):
+        canvas.draw()
     data = png_rgb(np.asarray(canvas.buffer_rgba()))
     if hasattr(path, "write"):
         path.write(data)

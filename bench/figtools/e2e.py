@@ -1,45 +1,71 @@
-"""Interleaved end-to-end runs of `fomav scenario run paper-nominal --controller foritsm`
-with the figure worker's phases timed (monotonic clock, shared by the processes).
+"""Interleaved ``fomav scenario run scenarios/paper-nominal.yaml --controller foritsm``
+with the figure worker's phases timed (the monotonic clock, shared by the processes).
 
-Usage: python notes-figs/e2e.py ROUNDS TREE [TREE ...]   (each TREE on PYTHONPATH in turn)
-Per run: wall, warm-up [start, end] against the command's start, the job's sending
-and its drawing's start (after the warm-up), what was left of the warm-up when the job
-was sent, the warm-up's CPU when it was dropped to nice 19, report.md - metrics.json;
-medians per tree.
+``python bench/figtools/e2e.py ROUNDS TREE [TREE ...]`` (each TREE on PYTHONPATH in
+turn, a built tree: its flight runs from it). Per run, against the command's start:
+wall, the flight, figures + report (report.md - metrics.json) and its share, the
+warm-up's start, end and CPU, the job's sending and its drawing's start (after the
+warm-up), the drawing's wall and CPU, what was left of the warm-up when the job was
+sent, and the warm-up's CPU when it was dropped to nice 19; medians per tree.
 """
-import json, os, statistics, subprocess, sys, tempfile, time
+
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
 from pathlib import Path
 
 HOOK = r'''
 import json, os, sys, time
 T0 = float(os.environ["E2E_T0"])
-OUT = os.environ["E2E_OUT"]
+
+
 def note(k, a, b, cpu=None):
-    with open(OUT, "a") as f:
+    with open(os.environ["E2E_OUT"], "a") as f:
         f.write(json.dumps({"k": k, "a": a - T0, "b": b - T0, "cpu": cpu}) + "\n")
+
+
 import fomav.scenario.figworker as fw
-ow, od = fw._warm, fw._draw
-def w():
-    a = time.monotonic(); c = time.thread_time(); ow(); note("warm", a, time.monotonic(), time.thread_time() - c)
-def d(msg):
-    a = time.monotonic(); c = time.process_time(); r = od(msg); note("draw", a, time.monotonic(), time.process_time() - c); return r
-fw._warm, fw._draw = w, d
-op = fw.FigureWorker.plot_run
-def pr(self, *a, **k):
-    note("send", time.monotonic(), time.monotonic()); return op(self, *a, **k)
-fw.FigureWorker.plot_run = pr
+warm, draw, send = fw._warm, fw._draw, fw.FigureWorker.plot_run
+
+
+def timed_warm():
+    a, c = time.monotonic(), time.thread_time()
+    warm()
+    note("warm", a, time.monotonic(), time.thread_time() - c)
+
+
+def timed_draw(msg):
+    a, c = time.monotonic(), time.process_time()
+    files = draw(msg)
+    note("draw", a, time.monotonic(), time.process_time() - c)
+    return files
+
+
+def timed_send(self, *a, **k):
+    note("send", time.monotonic(), time.monotonic())
+    return send(self, *a, **k)
+
+
+fw._warm, fw._draw, fw.FigureWorker.plot_run = timed_warm, timed_draw, timed_send
 if hasattr(fw, "_lowest_priority"):
-    ol = fw._lowest_priority
-    def lp(tid):
+    lower = fw._lowest_priority
+
+    def timed_lower(tid):
         with open(f"/proc/self/task/{tid}/schedstat") as f:
             cpu = int(f.read().split()[0]) / 1e9
-        note("quiet", time.monotonic(), time.monotonic(), cpu); ol(tid)
-    fw._lowest_priority = lp
+        note("quiet", time.monotonic(), time.monotonic(), cpu)
+        lower(tid)
+
+    fw._lowest_priority = timed_lower
 from fomav.cli import main
 code = main(sys.argv[1:])
-note("end", time.monotonic(), time.monotonic())
 sys.exit(code)
 '''
+
 
 def run(tree: str) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
@@ -65,14 +91,14 @@ def run(tree: str) -> dict:
                 "warm_start": rows["warm"]["a"], "warm_end": rows["warm"]["b"],
                 "warm_cpu": rows["warm"]["cpu"], "job": rows["draw"]["a"],
                 "draw_wall": rows["draw"]["b"] - rows["draw"]["a"],
-                "draw_cpu": rows["draw"]["cpu"],
-                "send": rows["send"]["a"],
+                "draw_cpu": rows["draw"]["cpu"], "send": rows["send"]["a"],
                 "warm_left": max(0.0, rows["warm"]["b"] - rows["send"]["a"]),
                 "cpu_at_quiet": rows.get("quiet", {}).get("cpu") or 0.0}
 
-def main():
-    rounds = int(sys.argv[1]); trees = sys.argv[2:]
-    res = {t: [] for t in trees}
+
+def main() -> None:
+    rounds, trees = int(sys.argv[1]), sys.argv[2:]
+    res: dict[str, list[dict]] = {t: [] for t in trees}
     for _ in range(rounds):
         for t in trees:
             try:
@@ -81,8 +107,10 @@ def main():
                 print("failed", t, e, file=sys.stderr)
     print(f"load {os.getloadavg()[0]:.1f}; medians of {rounds} interleaved rounds")
     keys = list(next(iter(res.values()))[0])
-    print(f"{'':12s}" + "".join(f"{k:>11s}" for k in keys))
+    print(f"{'':12s}" + "".join(f"{k[:12]:>13s}" for k in keys))
     for t, rows in res.items():
-        print(f"{Path(t).name[:12]:12s}" + "".join(f"{statistics.median(r[k] for r in rows):11.3f}" for k in keys))
+        cells = "".join(f"{statistics.median(r[k] for r in rows):13.3f}" for k in keys)
+        print(f"{Path(t).name[:12]:12s}" + cells)
+
 
 main()

@@ -309,3 +309,39 @@ def test_finish_step_changes_nothing_but_when_the_work_is_done():
         a, b = lazy.update(st, rf), eager.update(st, rf)
         eager.finish_step()
         assert (a.thrust, a.torque, a.internals) == (b.thrust, b.torque, b.internals), k
+
+
+class DoubledIntegral(Foritsm):
+    """FORITSM whose Python ``_integral`` doubles the compiled one's."""
+
+    def _integral(self, s, sat):
+        return [2.0 * v for v in super()._integral(s, sat)]
+
+
+class Unchanged(Foritsm):
+    """A Python subclass overriding no hook: the compiled hooks' results."""
+
+
+def _hook_run(ctrl, steps: int = 300) -> list[tuple]:
+    return [(r["U0_x"], r["U1_z"], r["sigma_phi"]) for r in run_axis_plant(ctrl, steps)]
+
+
+def test_python_overrides_of_the_hooks_are_called():
+    """The step calls FORITSM's hooks on C doubles unless a Python subclass or the instance
+    overrides ``_integral`` or ``_switching``: those overrides run (and change the flight);
+    a subclass that overrides neither flies bit for bit as FORITSM."""
+    gains = default_gains("foritsm")
+    plain = _hook_run(Foritsm(AF, gains, DT))
+    assert _hook_run(Unchanged(AF, gains, DT)) == plain
+    doubled = _hook_run(DoubledIntegral(AF, gains, DT))
+    assert doubled != plain
+    calls = []
+    one = Foritsm(AF, gains, DT)
+    base = one._switching
+
+    def switching(sigma, sat):
+        calls.append(1)
+        return base(sigma, sat)
+
+    one._switching = switching  # on the instance
+    assert _hook_run(one) == plain and len(calls) == 300

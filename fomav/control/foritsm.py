@@ -35,10 +35,11 @@ from fomav.control.sliding import AXES
 from fomav.fractional import FractionalIntegral
 
 if cython.compiled:  # C-level base class and calls (sliding.pxd, fractional/operators.pxd)
-    from cython.cimports.fomav.control.sliding import CascadedSlidingMode
+    from cython.cimports.cpython.object import PyObject_GenericGetDict
+    from cython.cimports.fomav.control.sliding import CascadedSlidingMode, direction
     from cython.cimports.fomav.fractional.operators import _IntegralHistory
 else:
-    from fomav.control.sliding import CascadedSlidingMode
+    from fomav.control.sliding import CascadedSlidingMode, direction
     from fomav.fractional.operators import _IntegralHistory
 
 _AXIS_BOUNDS: dict[str, tuple[float, float]] = {
@@ -160,17 +161,26 @@ class FractionalBank:
         return np.array(self.filter_list([float(v) for v in eps]))
 
     @cython.ccall
+    def integrals_list(self, x: list) -> tuple:
+        """:meth:`integrals` on and to plain lists."""
+        xc: cython.double[6] = [x[0], x[1], x[2], x[3], x[4], x[5]]
+        s_i: cython.double[6] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+        inner: cython.double[6] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+        self._integrals_into(xc, s_i, inner)
+        return ([s_i[0], s_i[1], s_i[2], s_i[3], s_i[4], s_i[5]],
+                [inner[0], inner[1], inner[2], inner[3], inner[4], inner[5]])
+
+    @cython.cfunc
     @cython.boundscheck(False)
     @cython.wraparound(False)
-    def integrals_list(self, x: list) -> tuple:
-        """:meth:`integrals` on and to plain lists (the controller's path)."""
+    def _integrals_into(self, x: cython.p_double, s_i: cython.p_double,
+                        inner: cython.p_double) -> cython.void:
+        """:meth:`integrals` on six doubles into ``s_i`` and ``inner`` (the controller's path)."""
         self.finish()  # if the caller did not: the memory and this step's g, o
         g, o, v = self._g, self._o, self._v
         i: cython.Py_ssize_t
         xi: cython.double
         si: cython.double
-        s_i: list = [0.0] * 6
-        inner: list = [0.0] * 6
         for i in range(6):
             xi = x[i]
             si = g[i] * xi + o[i]
@@ -178,19 +188,25 @@ class FractionalBank:
             inner[i] = g[6 + i] * si + o[6 + i]
             v[i] = xi
             v[6 + i] = si
-        return s_i, inner
 
     @cython.ccall
-    @cython.boundscheck(False)
-    @cython.wraparound(False)
     def filter_list(self, eps: list) -> list:
         """:meth:`filter` on and to plain lists; advances the bank."""
+        ec: cython.double[6] = [eps[0], eps[1], eps[2], eps[3], eps[4], eps[5]]
+        u: cython.double[6] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+        self._filter_into(ec, u)
+        return [u[0], u[1], u[2], u[3], u[4], u[5]]
+
+    @cython.cfunc
+    @cython.boundscheck(False)
+    @cython.wraparound(False)
+    def _filter_into(self, eps: cython.p_double, u: cython.p_double) -> cython.void:
+        """:meth:`filter` on six doubles into ``u`` (the controller's path); advances the bank."""
         g, o, v = self._g, self._o, self._v
         i: cython.Py_ssize_t
         ei: cython.double
         ui: cython.double
         h: cython.double = self._half_dt
-        u: list = [0.0] * 6
         finite: cython.bint = True
         for i in range(6):
             ei = eps[i]
@@ -206,7 +222,6 @@ class FractionalBank:
             raise ValueError(f"input must be finite, got {list(v)}")
         self._pending = True  # into the memory at finish(); the output came from affine()
         self._n += 1
-        return u
 
 
 @cython.cclass
@@ -242,8 +257,11 @@ class Foritsm(CascadedSlidingMode):
     _lam_c: cython.double[6]
     _gsw: cython.double[6]
     _kf: cython.double[6]
+    _hooks_type: object  # the class _hooks_py was found for
+    _hooks_py: cython.bint  # it overrides _integral or _switching in Python
 
     def __init__(self, airframe: Airframe, gains: Mapping[str, Any], dt: float) -> None:
+        self._hooks_type = None
         ax = [gains["axes"][a] for a in AXES]
         self.alpha = [float(g["alpha"]) for g in ax]
         self.beta = [float(g["beta"]) for g in ax]
@@ -270,14 +288,52 @@ class Foritsm(CascadedSlidingMode):
         """This step's work that only the next step needs (:meth:`FractionalBank.finish`)."""
         self._ops.finish()
 
+    @cython.cfunc
+    def _python_hooks(self) -> cython.bint:
+        """Whether a Python subclass or the instance itself overrides :meth:`_integral` or
+        :meth:`_switching` (then the step calls those, on lists)."""
+        t = type(self)
+        if t is not self._hooks_type:  # the class's answer, once
+            self._hooks_type = t
+            self._hooks_py = (t._integral is not _INTEGRAL
+                              or t._switching is not _SWITCHING)
+        if self._hooks_py:
+            return True
+        d: dict = PyObject_GenericGetDict(self, cython.NULL) if cython.compiled else self.__dict__
+        return len(d) != 0 and ("_integral" in d or "_switching" in d)
+
+    @cython.cfunc
+    def _integral_into(self, s: cython.p_double, sat: list, out: cython.p_double
+                       ) -> cython.void:
+        if self._python_hooks():
+            CascadedSlidingMode._integral_into(self, s, sat, out)
+        else:
+            self._integral_c(s, sat, out)
+
+    @cython.cfunc
+    def _switching_into(self, sigma: cython.p_double, sat: list, out: cython.p_double
+                        ) -> cython.void:
+        if self._python_hooks():
+            CascadedSlidingMode._switching_into(self, sigma, sat, out)
+        else:
+            self._switching_c(sigma, sat, out)
+
     @cython.ccall
     def _integral(self, s: list, sat: list) -> list:
-        """``Λ I^(1-β) S_I`` with ``S_I = I^β sig(S)^α`` (eqs. 17, 65-66; NOTES 1, 7).
+        """``Λ I^(1-β) S_I`` with ``S_I = I^β sig(S)^α`` (eqs. 17, 65-66; NOTES 1, 7)."""
+        sc: cython.double[6] = [s[0], s[1], s[2], s[3], s[4], s[5]]
+        out: cython.double[6] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+        self._integral_c(sc, sat, out)
+        return [out[0], out[1], out[2], out[3], out[4], out[5]]
+
+    @cython.cfunc
+    def _integral_c(self, s: cython.p_double, sat: list, out: cython.p_double) -> cython.void:
+        """:meth:`_integral` on C doubles into ``out``.
 
         Anti-windup: an input that would push a saturated channel further
         (it enters U0 with a minus sign) is replaced by 0.
         """
-        x: list = [0.0] * 6
+        x: cython.double[6] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
         i: cython.Py_ssize_t
         si: cython.double
         a: cython.double
@@ -291,22 +347,31 @@ class Foritsm(CascadedSlidingMode):
                 v = copysign(v, si)
             else:
                 v = si * self._slope[i]
-            d = sat[i]
+            d = direction(sat[i])
             x[i] = v if v * d >= 0.0 else 0.0
-        s_i: list
-        j: list
-        s_i, j = self._ops.integrals_list(x)
-        self._s_i[:] = s_i  # in place: a retune may hold the list
-        out: list = [0.0] * 6
+        s_i: cython.double[6] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+        j: cython.double[6] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+        self._ops._integrals_into(x, s_i, j)
+        keep: list = self._s_i  # in place: a retune may hold the list
+        for i in range(6):
+            keep[i] = s_i[i]
         for i in range(6):
             v = j[i]
             out[i] = self._lam_c[i] * v
-        return out
 
     @cython.ccall
     def _switching(self, sigma: list, sat: list) -> list:
         """``U1 = s^(λ-1)/(s^λ+T) ε``, ``ε = -((Υ_d+Υ_T+ζ_0) sign σ + K_f σ)`` (eqs. 22, 48)."""
-        x: list = [0.0] * 6
+        sc: cython.double[6] = [sigma[0], sigma[1], sigma[2], sigma[3], sigma[4], sigma[5]]
+        out: cython.double[6] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+        self._switching_c(sc, sat, out)
+        return [out[0], out[1], out[2], out[3], out[4], out[5]]
+
+    @cython.cfunc
+    def _switching_c(self, sigma: cython.p_double, sat: list, out: cython.p_double
+                     ) -> cython.void:
+        """:meth:`_switching` on C doubles into ``out``."""
+        x: cython.double[6] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
         i: cython.Py_ssize_t
         si: cython.double
         v: cython.double
@@ -315,9 +380,9 @@ class Foritsm(CascadedSlidingMode):
             si = sigma[i]
             v = -(self._gsw[i] * (1.0 if si > 0.0 else (-1.0 if si < 0.0 else 0.0))
                   + self._kf[i] * si)
-            d = sat[i]
+            d = direction(sat[i])
             x[i] = v if v * d <= 0.0 else 0.0
-        return self._ops.filter_list(x)
+        self._ops._filter_into(x, out)
 
     @cython.ccall
     def _own_internal_names(self) -> tuple:
@@ -336,3 +401,6 @@ class Foritsm(CascadedSlidingMode):
 
 
 _SI_NAMES: tuple[str, ...] = tuple(f"SI_{a}" for a in AXES)
+# the compiled hooks, to tell a Python override from them (Foritsm._python_hooks)
+_INTEGRAL = vars(Foritsm)["_integral"]  # (compiled, Foritsm._integral names the C method)
+_SWITCHING = vars(Foritsm)["_switching"]

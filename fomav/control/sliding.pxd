@@ -19,6 +19,8 @@ cdef class CommandFilter:
     cpdef (double, double, double) output(self, Py_ssize_t i)
     cpdef push(self, values)
 
+cdef double direction(object x) except? -1
+
 cdef class CascadedSlidingMode:
     cdef public object af
     cdef public object gains
@@ -67,6 +69,8 @@ cdef class CascadedSlidingMode:
     cpdef _reset_operators(self)
     cpdef list _integral(self, list s, list sat)
     cpdef list _switching(self, list sigma, list sat)
+    cdef void _integral_into(self, double *s, list sat, double *out)
+    cdef void _switching_into(self, double *sigma, list sat, double *out)
     cpdef tuple _own_internal_names(self)
     cpdef Py_ssize_t _take_own_internals(self, double[::1] out, Py_ssize_t k)
     cpdef _add_internals(self, dict internals)

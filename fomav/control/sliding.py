@@ -354,6 +354,17 @@ def sat_dir(wanted: cython.double, achieved: cython.double, scale: cython.double
     return 0
 
 
+@cython.cfunc
+def direction(x: object) -> cython.double:
+    """A saturation direction (-1, 0, +1; an int or a float) as a double, an int without
+    ``float()``'s call (the hooks' anti-windup tests ``v * d``: the same result)."""
+    n: cython.long
+    if type(x) is int:
+        n = x
+        return n
+    return x
+
+
 # --- the cascaded sliding-mode structure of eqs. (57)-(84) ---------------------
 
 # The internals' names, group by group and channel by channel: "e_x" ... "sat_psi" (the
@@ -503,6 +514,26 @@ class CascadedSlidingMode:
     def _switching(self, sigma: list, sat: list) -> list:
         """``U1`` per channel at this step (inputs ``σ``)."""
         raise NotImplementedError
+
+    @cython.cfunc
+    def _integral_into(self, s: cython.p_double, sat: list, out: cython.p_double
+                       ) -> cython.void:
+        """:meth:`_integral` of the six ``s`` into ``out``: the step's call. A compiled
+        subclass overrides it with the same law on C doubles (FORITSM); here the list hook
+        (a Python subclass's)."""
+        r = self._integral([s[0], s[1], s[2], s[3], s[4], s[5]], sat)
+        i: cython.Py_ssize_t
+        for i in range(6):
+            out[i] = r[i]
+
+    @cython.cfunc
+    def _switching_into(self, sigma: cython.p_double, sat: list, out: cython.p_double
+                        ) -> cython.void:
+        """:meth:`_switching` of the six ``σ`` into ``out``, as :meth:`_integral_into`."""
+        r = self._switching([sigma[0], sigma[1], sigma[2], sigma[3], sigma[4], sigma[5]], sat)
+        i: cython.Py_ssize_t
+        for i in range(6):
+            out[i] = r[i]
 
     @cython.ccall
     def _own_internal_names(self) -> tuple:
@@ -663,14 +694,12 @@ class CascadedSlidingMode:
                       + (self._k1[i] * n1 if e[i] >= 0.0 else -self._k1[i] * n1))
             s[i] = dde[i] + nom[i]  # (57)-(62)
         sat = self._sat_directions()
-        integ_l = self._integral([s[0], s[1], s[2], s[3], s[4], s[5]], sat)
-        integ: cython.double[6] = [integ_l[0], integ_l[1], integ_l[2], integ_l[3],
-                                   integ_l[4], integ_l[5]]
+        integ: cython.double[6] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+        self._integral_into(s, sat, integ)
         sigma: cython.double[6] = [s[0] + integ[0], s[1] + integ[1], s[2] + integ[2],
                                    s[3] + integ[3], s[4] + integ[4], s[5] + integ[5]]
-        u1_l = self._switching([sigma[0], sigma[1], sigma[2], sigma[3], sigma[4], sigma[5]],
-                               sat)  # (22) / (13)
-        u1: cython.double[6] = [u1_l[0], u1_l[1], u1_l[2], u1_l[3], u1_l[4], u1_l[5]]
+        u1: cython.double[6] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+        self._switching_into(sigma, sat, u1)  # (22) / (13)
         u0: cython.double[6] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
         u: cython.double[6] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
         for i in range(6):

@@ -18,6 +18,7 @@ cdef class CommandFilter:
     cdef double _a11, _a12, _a21, _a22, _b1, _b2
     cpdef (double, double, double) output(self, Py_ssize_t i)
     cpdef push(self, values)
+    cdef void _push_one(self, Py_ssize_t i, double u)
 
 cdef double direction(object x) except? -1
 

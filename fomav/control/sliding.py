@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from array import array
+from math import hypot as _hypot  # a module global: no attribute lookup on math per call
 from collections.abc import Mapping, Sequence
 from typing import Any, ClassVar
 
@@ -189,7 +190,7 @@ def _thrust_attitude(
     ay: cython.double = py
     az: cython.double = pz + g
     az = min(max(az, thrust_min / mass), thrust_max / mass)
-    h: cython.double = math.hypot(ax, ay)  # CPython's hypot (not libm's): the same bits
+    h: cython.double = _hypot(ax, ay)  # CPython's hypot (not libm's): the same bits
     hmax: cython.double = az * tan(tilt_max)
     amax: cython.double = thrust_max / mass
     hmax = min(hmax, sqrt(max(amax * amax - az * az, 0.0)))
@@ -262,15 +263,17 @@ class CommandFilter:
     def push(self, values: Sequence[float]) -> None:
         """Advance one step with the raw commands ``values`` held over it."""
         i: cython.Py_ssize_t
-        x: cython.double
-        v: cython.double
-        u: cython.double
         for i in range(len(values)):
-            u = values[i]
-            x, v = self.x[i], self.v[i]
-            self.x[i] = self._a11 * x + self._a12 * v + self._b1 * u
-            self.v[i] = self._a21 * x + self._a22 * v + self._b2 * u
-            self.u[i] = u
+            self._push_one(i, values[i])
+
+    @cython.cfunc
+    def _push_one(self, i: cython.Py_ssize_t, u: cython.double) -> cython.void:
+        """Channel ``i`` of :meth:`push`."""
+        x: cython.double = self.x[i]
+        v: cython.double = self.v[i]
+        self.x[i] = self._a11 * x + self._a12 * v + self._b1 * u
+        self.v[i] = self._a21 * x + self._a22 * v + self._b2 * u
+        self.u[i] = u
 
 
 def _zoh_second_order(
@@ -657,8 +660,8 @@ class CascadedSlidingMode:
         if self._k == 0:  # start the command filter at the measured attitude: e_φ(0) = 0
             cf.reset(euler[:2])
         self._k += 1
-        fphi = cf.output(0)
-        fthe = cf.output(1)
+        fphi: tuple[cython.double, cython.double, cython.double] = cf.output(0)
+        fthe: tuple[cython.double, cython.double, cython.double] = cf.output(1)
         rp: tuple = ref.pos
         rv: tuple = ref.vel
         ra: tuple = ref.acc
@@ -675,7 +678,8 @@ class CascadedSlidingMode:
         ddr: cython.double[6] = [ra[0], ra[1], ra[2], fphi[2], fthe[2], ref.yaw_acc]
         dde: cython.double[6] = [acc[0] - ra[0], acc[1] - ra[1], acc[2] - ra[2],
                                  eacc[0] - fphi[2], eacc[1] - fthe[2], eacc[2] - ref.yaw_acc]
-        drift = self.drift(vel, rates, state.omega_r)
+        drift: tuple[cython.double, cython.double, cython.double, cython.double, cython.double,
+                     cython.double] = self.drift(vel, rates, state.omega_r)
         fd: cython.double[6] = [drift[0], drift[1], drift[2], drift[3], drift[4], drift[5]]
 
         nom: cython.double[6] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
@@ -707,13 +711,20 @@ class CascadedSlidingMode:
             u[i] = u0[i] + u1[i]  # (21), NOTES 1-3
 
         g: cython.double = self._g
+        thrust: cython.double
+        phi_d: cython.double
+        theta_d: cython.double
+        pax: cython.double
+        pay: cython.double
+        paz: cython.double
         thrust, phi_d, theta_d, pax, pay, paz = _thrust_attitude(
             u[0], u[1], u[2], euler[2], self._mass, g,
             self.tilt_max, self.thrust_min, self.thrust_max,
         )
         if self.attitude_target is not None:
             phi_d, theta_d, thrust = self.attitude_target
-        cf.push((phi_d, theta_d))
+        cf._push_one(0, phi_d)  # cf.push((phi_d, theta_d))
+        cf._push_one(1, theta_d)
         jx: cython.double
         jy: cython.double
         jz: cython.double

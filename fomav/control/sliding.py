@@ -21,8 +21,8 @@ from __future__ import annotations
 
 import math
 from array import array
-from math import hypot as _hypot  # a module global: no attribute lookup on math per call
 from collections.abc import Mapping, Sequence
+from math import hypot as _hypot  # a module global: no attribute lookup on math per call
 from typing import Any, ClassVar
 
 import cython

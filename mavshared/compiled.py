@@ -44,6 +44,7 @@ CORE_MODULES: tuple[str, ...] = (
     "mavshared.scaling",
     "mavshared.units",
     "fomav.fractional.operators",
+    "fomav.control.fields",
     "fomav.control.sliding",
     "fomav.control.foritsm",
     "fomav.control.feng2014",

@@ -31,9 +31,12 @@ from cython.cimports.libc.math import asin, atan2, copysign, cos, fabs, sin, sqr
 from fomav.control.airframe import Airframe
 from fomav.control.base import Command, Reference, VehicleState
 
-if cython.compiled:  # C-level calls (mavshared/frames.pxd); the interpreter imports the same
+if cython.compiled:  # C-level calls (mavshared/frames.pxd, fields.pxd); the interpreter
+    # imports the same
+    from cython.cimports.fomav.control.fields import Fields
     from cython.cimports.mavshared.frames import wrap_pi
 else:
+    from fomav.control.fields import Fields
     from mavshared.frames import wrap_pi
 
 AXES: tuple[str, ...] = ("x", "y", "z", "phi", "theta", "psi")
@@ -370,6 +373,11 @@ def direction(x: object) -> cython.double:
 
 # --- the cascaded sliding-mode structure of eqs. (57)-(84) ---------------------
 
+# the step's reads of its state and reference, and its command (fomav.control.fields)
+_STATE = Fields("t", "pos", "vel", "acc", "euler", "euler_rate", "euler_acc", "omega_r")
+_REF = Fields("pos", "vel", "acc", "yaw", "yaw_rate", "yaw_acc")
+_COMMAND = Fields("thrust", "torque", "attitude_target", "internals")
+
 # The internals' names, group by group and channel by channel: "e_x" ... "sat_psi" (the
 # log's keys), in the order take_internals writes their values
 _GROUPS = ("e", "de", "S", "sigma", "U0", "U1", "U", "sat")
@@ -656,30 +664,66 @@ class CascadedSlidingMode:
         if self._pending is not None:  # the last step's, if nobody filled them
             self.fill_internals()
         cf: CommandFilter = self.cmd_filter
-        euler: tuple = state.euler
+        S: Fields = _STATE
+        F: Fields = _REF
+        euler: tuple = S.get(state, 4)
         if self._k == 0:  # start the command filter at the measured attitude: e_φ(0) = 0
             cf.reset(euler[:2])
         self._k += 1
         fphi: tuple[cython.double, cython.double, cython.double] = cf.output(0)
         fthe: tuple[cython.double, cython.double, cython.double] = cf.output(1)
-        rp: tuple = ref.pos
-        rv: tuple = ref.vel
-        ra: tuple = ref.acc
-        pos: tuple = state.pos
-        vel: tuple = state.vel
-        rates: tuple = state.euler_rate
-        acc: tuple = state.acc
-        eacc: tuple = state.euler_acc
-        yaw: cython.double = ref.yaw
-        e: cython.double[6] = [pos[0] - rp[0], pos[1] - rp[1], pos[2] - rp[2],  # (53)-(56)
-                               euler[0] - fphi[0], euler[1] - fthe[0], wrap_pi(euler[2] - yaw)]
-        de: cython.double[6] = [vel[0] - rv[0], vel[1] - rv[1], vel[2] - rv[2],
-                                rates[0] - fphi[1], rates[1] - fthe[1], rates[2] - ref.yaw_rate]
-        ddr: cython.double[6] = [ra[0], ra[1], ra[2], fphi[2], fthe[2], ref.yaw_acc]
-        dde: cython.double[6] = [acc[0] - ra[0], acc[1] - ra[1], acc[2] - ra[2],
-                                 eacc[0] - fphi[2], eacc[1] - fthe[2], eacc[2] - ref.yaw_acc]
+        vel: tuple = S.get(state, 2)
+        rates: tuple = S.get(state, 5)
+        # the fields as C doubles (a read is a load: fomav.control.fields)
+        px: cython.double
+        py: cython.double
+        pz: cython.double
+        vx: cython.double
+        vy: cython.double
+        vz: cython.double
+        ax: cython.double
+        ay: cython.double
+        az: cython.double
+        ph: cython.double
+        th: cython.double
+        ps: cython.double
+        dph: cython.double
+        dth: cython.double
+        dps: cython.double
+        aph: cython.double
+        ath: cython.double
+        aps: cython.double
+        rpx: cython.double
+        rpy: cython.double
+        rpz: cython.double
+        rvx: cython.double
+        rvy: cython.double
+        rvz: cython.double
+        rax: cython.double
+        ray: cython.double
+        raz: cython.double
+        px, py, pz = S.get(state, 1)
+        vx, vy, vz = vel
+        ax, ay, az = S.get(state, 3)
+        ph, th, ps = euler
+        dph, dth, dps = rates
+        aph, ath, aps = S.get(state, 6)
+        rpx, rpy, rpz = F.get(ref, 0)
+        rvx, rvy, rvz = F.get(ref, 1)
+        rax, ray, raz = F.get(ref, 2)
+        ref_yaw = F.get(ref, 3)  # the object itself into the attitude target
+        yaw: cython.double = ref_yaw
+        yaw_rate: cython.double = F.get(ref, 4)
+        yaw_acc: cython.double = F.get(ref, 5)
+        e: cython.double[6] = [px - rpx, py - rpy, pz - rpz,  # (53)-(56)
+                               ph - fphi[0], th - fthe[0], wrap_pi(ps - yaw)]
+        de: cython.double[6] = [vx - rvx, vy - rvy, vz - rvz,
+                                dph - fphi[1], dth - fthe[1], dps - yaw_rate]
+        ddr: cython.double[6] = [rax, ray, raz, fphi[2], fthe[2], yaw_acc]
+        dde: cython.double[6] = [ax - rax, ay - ray, az - raz,
+                                 aph - fphi[2], ath - fthe[2], aps - yaw_acc]
         drift: tuple[cython.double, cython.double, cython.double, cython.double, cython.double,
-                     cython.double] = self.drift(vel, rates, state.omega_r)
+                     cython.double] = self.drift(vel, rates, S.get(state, 7))
         fd: cython.double[6] = [drift[0], drift[1], drift[2], drift[3], drift[4], drift[5]]
 
         nom: cython.double[6] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
@@ -718,7 +762,7 @@ class CascadedSlidingMode:
         pay: cython.double
         paz: cython.double
         thrust, phi_d, theta_d, pax, pay, paz = _thrust_attitude(
-            u[0], u[1], u[2], euler[2], self._mass, g,
+            u[0], u[1], u[2], ps, self._mass, g,
             self.tilt_max, self.thrust_min, self.thrust_max,
         )
         if self.attitude_target is not None:
@@ -755,7 +799,8 @@ class CascadedSlidingMode:
         self._pending = internals
         if not defer:
             self.fill_internals()
-        return Command(thrust, (tx, ty, tz), (phi_d, theta_d, ref.yaw), internals)
+        C: Fields = _COMMAND
+        return C.build(Command, (thrust, (tx, ty, tz), (phi_d, theta_d, ref_yaw), internals))
 
 
 @cython.cfunc

@@ -13,11 +13,13 @@ import cython
 
 from fomav.control.base import VehicleState
 
-if cython.compiled:  # C-level calls (mavshared/frames.pxd, attitude.pxd); the interpreter
-    # imports the same
+if cython.compiled:  # C-level calls (mavshared/frames.pxd, attitude.pxd, fields.pxd); the
+    # interpreter imports the same
+    from cython.cimports.fomav.control.fields import Fields
     from cython.cimports.fomav.estimator.attitude import matrix9
     from cython.cimports.mavshared.frames import body_rates_to_euler_rates, quat_to_euler, rotate
 else:
+    from fomav.control.fields import Fields
     from fomav.estimator.attitude import matrix9
     from mavshared.frames import body_rates_to_euler_rates, quat_to_euler, rotate
 
@@ -50,5 +52,9 @@ def make_state(t: float, q: Quat, pos: Vec3, vel: Vec3, omega: Vec3, acc: Vec3) 
     """Paper-frame state from attitude ``q`` (FLU→NWU), body rates ``omega`` (FLU) and the rest."""
     euler = quat_to_euler(q)
     rates = body_rates_to_euler_rates(euler[0], euler[1], omega)
-    # positional (t, pos, vel, acc, euler, euler_rate): keywords cost ~1 µs, every step
-    return VehicleState(t, pos, vel, acc, euler, rates)
+    # VehicleState(t, pos, vel, acc, euler, euler_rate), its slots filled (fomav.control.fields)
+    s: Fields = _STATE
+    return s.build(VehicleState, (t, pos, vel, acc, euler, rates))
+
+
+_STATE = Fields("t", "pos", "vel", "acc", "euler", "euler_rate", "euler_acc", "omega_r")

@@ -28,8 +28,8 @@ lockstep spool: its last complete record) and ``fomav log recover`` mends it.
 The per-step part (the taps, :meth:`FcLog.step` and the packing of frames) is part
 of the per-step core (mavshared.compiled): records go straight into one buffer by
 typed stores (a frame when its tap sees it, its time stamped at the next step), the
-step's doubles from the objects' slots (:class:`_Fields`) and the internals' dict
-(``PyDict_Next``) into an ``array('d')`` copied in with ``memcpy``; the interpreter
+step's doubles from the objects' slots (:class:`fomav.control.fields.Fields`) and the
+internals' dict (``PyDict_Next``) into an ``array('d')`` copied in with ``memcpy``; the interpreter
 runs the same code with slice copies, ``getattr`` and ``items()``, to the same bytes
 (``tests/test_flightlog_bytes.py``).
 """
@@ -42,7 +42,6 @@ from collections.abc import Iterable, Mapping, Sequence
 from functools import partial
 from pathlib import Path
 from time import perf_counter, time_ns
-from types import MemberDescriptorType
 from typing import TYPE_CHECKING, Any
 
 import cython
@@ -59,8 +58,10 @@ if cython.compiled:  # C copies into the buffer, a C walk of the internals (borr
     from cython.cimports.cpython.dict import PyDict_Next
     from cython.cimports.cpython.object import PyObject
     from cython.cimports.cpython.tuple import PyTuple_GET_ITEM
-    from cython.cimports.fomav.fc.slots import fomav_slot_get, fomav_slot_offset
+    from cython.cimports.fomav.control.fields import Fields
     from cython.cimports.libc.string import memcpy
+else:
+    from fomav.control.fields import Fields
 
 if TYPE_CHECKING:
     from fomav.control.base import Command, Reference, VehicleState
@@ -87,70 +88,9 @@ _F_CMD = cython.declare(cython.int, R.F_CMD)
 assert R.HDR.format == "<BIQ"  # the header written below by hand
 
 
-@cython.final
-@cython.cclass
-class _Fields:
-    """Reads the named fields of objects: through the member descriptors of their type
-    when each name is a plain slot (the dataclasses of :mod:`fomav.control.base`), else by
-    ``getattr``. Compiled, a slot is read at its descriptor's offset in the object
-    (:mod:`fomav.fc.slots`): no attribute lookup (type cache, MRO) and no getter call per
-    field and step."""
-
-    _names: tuple
-    _type: object  # the type learnt last
-    _slots: list  # its member descriptors, one per name, or None: getattr
-    _offsets: cython.Py_ssize_t[8]  # compiled: the slots' offsets (at most 8 names)
-
-    def __init__(self, *names: str):
-        if len(names) > 8:
-            raise ValueError("_Fields: at most 8 names")
-        self._names = names
-        self._type = None
-        self._slots = None
-
-    @cython.cfunc
-    @cython.boundscheck(False)
-    @cython.wraparound(False)
-    def get(self, obj: object, i: cython.Py_ssize_t) -> object:
-        """``getattr(obj, names[i])``."""
-        if type(obj) is not self._type:
-            self._learn(type(obj))
-        if self._slots is None:
-            return getattr(obj, self._names[i])
-        if not cython.compiled:
-            return self._slots[i].__get__(obj, self._type)
-        p = fomav_slot_get(cython.cast(cython.pointer(PyObject), obj), self._offsets[i])
-        if p == cython.NULL:  # unset: the AttributeError the descriptor raises
-            return getattr(obj, self._names[i])
-        return cython.cast(object, p)
-
-    @cython.cfunc
-    def _learn(self, cls: type) -> cython.void:
-        """Whether ``getattr`` on a ``cls`` is its member descriptors' ``__get__`` for every
-        name (found along the MRO as ``getattr`` finds them; no ``__getattribute__`` or
-        ``__getattr__`` of its own)."""
-        self._type = cls
-        self._slots = None
-        if cls.__getattribute__ is not object.__getattribute__ or hasattr(cls, "__getattr__"):
-            return
-        slots: list = []
-        j: cython.Py_ssize_t = 0
-        for name in self._names:
-            d = next((c.__dict__[name] for c in cls.__mro__ if name in c.__dict__), None)
-            if type(d) is not MemberDescriptorType:
-                return
-            if cython.compiled:
-                self._offsets[j] = fomav_slot_offset(cython.cast(cython.pointer(PyObject), d))
-                if self._offsets[j] < 0:
-                    return
-            slots.append(d)
-            j += 1
-        self._slots = slots
-
-
-_STATE = _Fields("pos", "vel", "acc", "euler", "euler_rate", "euler_acc", "omega_r")
-_REF = _Fields("pos", "vel", "acc", "yaw", "yaw_rate", "yaw_acc")
-_CMD = _Fields("thrust", "torque", "attitude_target", "internals")
+_STATE = Fields("pos", "vel", "acc", "euler", "euler_rate", "euler_acc", "omega_r")
+_REF = Fields("pos", "vel", "acc", "yaw", "yaw_rate", "yaw_acc")
+_CMD = Fields("thrust", "torque", "attitude_target", "internals")
 
 
 @cython.final
@@ -430,7 +370,7 @@ class FcLog:
             if names is not None:
                 n += _N_CMD + len(names)
             else:
-                fields: _Fields = _CMD
+                fields: Fields = _CMD
                 d = fields.get(cmd, 3)
                 internals = d if type(d) is dict else dict(d)  # a user controller's mapping
                 n += _N_CMD + len(internals)
@@ -479,9 +419,9 @@ class FcLog:
         internals come as ``names`` and ``values`` or, if ``names`` is None, as the dict."""
         v: cython.double[::1] = self._vals
         k: cython.Py_ssize_t = 0
-        S: _Fields = _STATE
-        F: _Fields = _REF
-        C: _Fields = _CMD
+        S: Fields = _STATE
+        F: Fields = _REF
+        C: Fields = _CMD
         j: cython.Py_ssize_t
         for j in range(6):  # pos, vel, acc, euler, euler_rate, euler_acc
             k = _put_values(v, k, n, S.get(s, j), convert)

@@ -32,13 +32,13 @@ from fomav.control.airframe import Airframe
 class MixResult:
     """Motor commands and what they achieve; ``direction`` is sign(wanted − achieved)."""
 
-    motors = cython.declare(list, visibility="public")
-    omega = cython.declare(list, visibility="public")  # commanded rotor speeds ω_c, rad/s
-    achieved = cython.declare(tuple, visibility="public")  # T, τφ, τθ, τψ
-    direction = cython.declare(tuple, visibility="public")
-    sat_roll_pitch = cython.declare(cython.bint, visibility="public")
-    sat_thrust = cython.declare(cython.bint, visibility="public")
-    sat_yaw = cython.declare(cython.bint, visibility="public")
+    motors: list  # public (mixer.pxd)
+    omega: list  # public (mixer.pxd): commanded rotor speeds ω_c, rad/s
+    achieved: tuple  # public (mixer.pxd): T, τφ, τθ, τψ
+    direction: tuple  # public (mixer.pxd)
+    sat_roll_pitch: cython.bint  # public (mixer.pxd)
+    sat_thrust: cython.bint  # public (mixer.pxd)
+    sat_yaw: cython.bint  # public (mixer.pxd)
 
     @cython.annotation_typing(False)
     def __init__(self, motors: list[float], omega: list[float],
@@ -54,6 +54,20 @@ class MixResult:
                 f"achieved={self.achieved!r}, direction={self.direction!r}, "
                 f"sat_roll_pitch={self.sat_roll_pitch!r}, sat_thrust={self.sat_thrust!r}, "
                 f"sat_yaw={self.sat_yaw!r})")
+
+
+@cython.cfunc
+def _result(motors: list, omega: list, achieved: tuple, direction: tuple,
+            sat_roll_pitch: cython.bint, sat_thrust: cython.bint, sat_yaw: cython.bint
+            ) -> MixResult:
+    """``MixResult(...)`` without the call through its Python ``__init__`` (the step's)."""
+    if not cython.compiled:
+        return MixResult(motors, omega, achieved, direction, sat_roll_pitch, sat_thrust,
+                         sat_yaw)
+    r: MixResult = MixResult.__new__(MixResult)
+    r.motors, r.omega, r.achieved, r.direction = motors, omega, achieved, direction
+    r.sat_roll_pitch, r.sat_thrust, r.sat_yaw = sat_roll_pitch, sat_thrust, sat_yaw
+    return r
 
 
 def allocation_matrix(af: Airframe) -> np.ndarray:
@@ -92,10 +106,10 @@ def _sign(wanted: float, achieved: float, scale: float) -> int:
 class Mixer:
     """Allocator for one airframe; :meth:`mix` per step, :meth:`forward` for checks."""
 
-    af = cython.declare(object, visibility="readonly")
-    n = cython.declare(cython.Py_ssize_t, visibility="readonly")
-    f_min = cython.declare(cython.double, visibility="readonly")
-    f_max = cython.declare(cython.double, visibility="readonly")
+    af: object  # readonly (mixer.pxd)
+    n: cython.Py_ssize_t  # readonly (mixer.pxd)
+    f_min: cython.double  # readonly (mixer.pxd)
+    f_max: cython.double  # readonly (mixer.pxd)
     _a: list  # A's rows
     _cols: list  # the pseudo-inverse's columns (T, τφ, τθ, τψ)
     _scale: tuple
@@ -137,7 +151,8 @@ class Mixer:
                     s = min(s, (hi / t[j] - lo / t[i]) / d)
         return max(s, 0.0)
 
-    def mix(self, thrust: float, torque: Sequence[float]) -> MixResult:
+    @cython.ccall
+    def mix(self, thrust: cython.double, torque: Sequence[float]) -> MixResult:
         """Allocate with priority roll/pitch > thrust > yaw."""
         tp: cython.double
         tt: cython.double
@@ -178,8 +193,8 @@ class Mixer:
                 m = (w - self._wmin) * self._inv_span
                 # clip to [0, 1] (round-off at the limits; NaN stays NaN)
                 motors[i] = m if 0.0 <= m <= 1.0 else min(max(m, 0.0), 1.0)
-            return MixResult(motors, omega, (thrust, tp, tt, ty), (0, 0, 0, 0), False, False,
-                             False)
+            return _result(motors, omega, (thrust, tp, tt, ty), (0, 0, 0, 0), False, False,
+                           False)
         return self._mix_saturated(thrust, torque)
 
     def _mix_saturated(self, thrust: float, torque: Sequence[float]) -> MixResult:
@@ -206,7 +221,5 @@ class Mixer:
         ach = tuple(sum(row[i] * fc[i] for i in range(n)) for row in self._a)
         wanted = (thrust, torque[0], torque[1], torque[2])
         direction = tuple(_sign(wanted[j], ach[j], self._scale[j]) for j in range(4))
-        return MixResult(
-            motors, omega, ach, direction,  # type: ignore[arg-type]
-            sat_roll_pitch=s < 1.0, sat_thrust=direction[0] != 0, sat_yaw=k < 1.0,
-        )
+        return _result(motors, omega, ach, direction,  # type: ignore[arg-type]
+                       s < 1.0, direction[0] != 0, k < 1.0)

@@ -37,14 +37,23 @@ from cython.cimports.libc.math import isfinite
 from fomav.control.airframe import Airframe
 from fomav.control.base import Command, Controller, Reference, VehicleState, controller_hooks
 from fomav.control.check import command_fault, first_command_fault
-from fomav.control.mixer import Mixer
-from fomav.estimator.rate_derivative import DEFAULT_CUTOFF_HZ, RateDerivative
+from fomav.estimator.rate_derivative import DEFAULT_CUTOFF_HZ
 
-if cython.compiled:  # C-level calls of the built-in controllers' take_internals (sliding.pxd)
+if cython.compiled:  # C-level calls: the built-in controllers' take_internals (sliding.pxd),
+    # the mixer, the rate derivative, the dataclasses' fields (fomav.control.fields)
+    from cython.cimports.fomav.control.fields import Fields
+    from cython.cimports.fomav.control.mixer import Mixer, MixResult
     from cython.cimports.fomav.control.sliding import CascadedSlidingMode
+    from cython.cimports.fomav.estimator.rate_derivative import RateDerivative
 else:
+    from fomav.control.fields import Fields
+    from fomav.control.mixer import Mixer, MixResult
     from fomav.control.sliding import CascadedSlidingMode
+    from fomav.estimator.rate_derivative import RateDerivative
 
+# The fields the stack reads and sets (fomav.control.fields)
+_STATE = Fields("t", "pos", "vel", "acc", "euler", "euler_rate", "euler_acc", "omega_r")
+_COMMAND = Fields("thrust", "torque", "attitude_target", "internals")
 # The mixer's internals, after the controller's: what it achieved, its limits, Ω_r.
 MIX_NAMES: tuple[str, ...] = ("mix_thrust", "mix_tau_phi", "mix_tau_theta", "mix_tau_psi",
                               "mix_sat_rp", "mix_sat_thrust", "mix_sat_yaw", "omega_r")
@@ -59,9 +68,9 @@ class ControlStack:
     controller: object  # set_controller() changes it
     af: object
     dt: cython.double
-    mixer: object
-    derivative: object
-    last_mix: object  # MixResult of the last step
+    mixer: Mixer
+    derivative: RateDerivative
+    last_mix: MixResult  # of the last step (None before it)
     _hooks: object  # ControllerHooks of the controller
     _seen: cython.bint  # the controller's first command was checked in full
     _lag: cython.double
@@ -70,7 +79,7 @@ class ControlStack:
     _pending: object  # the Command whose internals wait for finish_step (update(defer=True))
     _pending_fill: cython.bint  # ... and the controller fills its own part first
     _pending_omega_r: cython.double
-    _pending_mix: object  # the MixResult whose feedback and rotor model wait (update(defer=True))
+    _pending_mix: MixResult  # whose feedback and rotor model wait (update(defer=True))
 
     def __init__(
         self, controller: Controller, airframe: Airframe, dt: float,
@@ -151,13 +160,12 @@ class ControlStack:
         (both for the next step only) wait for :meth:`finish_step` too.
         """
         self._settle()  # the last step's, if finish_step was not called
-        state.euler_acc = self.derivative.step(state.euler_rate)  # type: ignore[assignment]
-        omega_r: cython.double = self._omega_r()
-        state.omega_r = omega_r
+        omega_r: cython.double = self._prepare(state)
         deferred = self._hooks.update_deferred if defer else None
         cmd = (self.controller.update(state, ref) if deferred is None
                else deferred(state, ref))
-        self._check(cmd, state.t)
+        S: Fields = _STATE
+        self._check(cmd, S.get(state, 0))
         mix = self._mix(cmd)
         if defer:
             self._pending_mix = mix
@@ -168,6 +176,15 @@ class ControlStack:
             self._advance(mix)
             self._add_internals(cmd, omega_r)
         return mix.motors, cmd
+
+    @cython.cfunc
+    def _prepare(self, state: object) -> cython.double:
+        """``state.euler_acc`` and ``state.omega_r`` filled in (see the module doc); Ω_r."""
+        S: Fields = _STATE
+        S.set(state, 6, self.derivative.step(S.get(state, 5)))
+        omega_r: cython.double = self._omega_r()
+        S.set(state, 7, omega_r)
+        return omega_r
 
     @cython.cfunc
     def _check(self, cmd: object, t: cython.double) -> cython.void:
@@ -183,20 +200,21 @@ class ControlStack:
             self._seen = True
             return
         ok: cython.bint = type(cmd) is Command or isinstance(cmd, Command)
+        C: Fields = _COMMAND
         if ok:
             try:
-                tq = cmd.torque
-                at = cmd.attitude_target
+                tq = C.get(cmd, 1)
+                at = C.get(cmd, 2)
                 if type(tq) is tuple and type(at) is tuple:
                     tt: tuple = tq  # the usual case: items read in place
                     ta: tuple = at
-                    ok = (len(tt) == 3 and len(ta) == 3 and isfinite(cmd.thrust)
+                    ok = (len(tt) == 3 and len(ta) == 3 and isfinite(C.get(cmd, 0))
                           and isfinite(tt[0]) and isfinite(tt[1]) and isfinite(tt[2])
                           and isfinite(ta[0]) and isfinite(ta[1]) and isfinite(ta[2]))
                 else:  # lists, arrays: what the mixer unpacks
                     a, b, c = tq
                     p, q, r = at
-                    ok = (isfinite(cmd.thrust) and isfinite(a) and isfinite(b) and isfinite(c)
+                    ok = (isfinite(C.get(cmd, 0)) and isfinite(a) and isfinite(b) and isfinite(c)
                           and isfinite(p) and isfinite(q) and isfinite(r))
             except (TypeError, ValueError):
                 ok = False
@@ -259,9 +277,7 @@ class ControlStack:
         Controllers without ``attitude_target`` are only reset.
         """
         self._settle()
-        state.euler_acc = self.derivative.step(state.euler_rate)  # type: ignore[assignment]
-        omega_r: cython.double = self._omega_r()
-        state.omega_r = omega_r
+        omega_r: cython.double = self._prepare(state)
         ctrl = self.controller
         ctrl.reset()
         cmd = ctrl.update(state, ref)
@@ -284,14 +300,15 @@ class ControlStack:
         return mix.motors, cmd
 
     @cython.cfunc
-    def _mix(self, cmd: object) -> object:
+    def _mix(self, cmd: object) -> MixResult:
         """The mixer's allocation of ``cmd`` (its ``motors``: the motor commands)."""
-        mix = self.mixer.mix(cmd.thrust, cmd.torque)
+        C: Fields = _COMMAND
+        mix = self.mixer.mix(C.get(cmd, 0), C.get(cmd, 1))
         self.last_mix = mix
         return mix
 
     @cython.cfunc
-    def _advance(self, mix: object) -> cython.void:
+    def _advance(self, mix: MixResult) -> cython.void:
         """Feed the mixer's saturation back to the controller, advance the rotor model."""
         feedback = self._hooks.feedback
         if feedback is not None:

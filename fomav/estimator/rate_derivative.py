@@ -28,9 +28,9 @@ DEFAULT_CUTOFF_HZ = 30.0
 class RateDerivative:
     """Per-channel filtered derivative; the first sample gives 0 (no history yet)."""
 
-    dt = cython.declare(cython.double, visibility="readonly")
-    cutoff_hz = cython.declare(cython.double, visibility="readonly")
-    n = cython.declare(cython.Py_ssize_t, visibility="readonly")
+    dt: cython.double  # readonly (rate_derivative.pxd)
+    cutoff_hz: cython.double  # readonly (rate_derivative.pxd)
+    n: cython.Py_ssize_t  # readonly (rate_derivative.pxd)
     _a: cython.double
     _prev: list  # None before the first sample
     _y: list

@@ -40,6 +40,13 @@ def flip_yz(v: Vec3) -> tuple:
     return (v[0], -v[1], -v[2])
 
 
+@cython.ccall
+def flip3(x: cython.double, y: cython.double, z: cython.double
+          ) -> tuple[cython.double, cython.double, cython.double]:
+    """:func:`flip_yz` of three C doubles (the compiled callers' form: no tuples)."""
+    return (x, -y, -z)
+
+
 ned_to_paper = flip_yz
 paper_to_ned = flip_yz
 frd_to_flu = flip_yz
@@ -127,6 +134,18 @@ quat_paper_to_mav = quat_mav_to_paper
 def euler_to_matrix(phi: cython.double, theta: cython.double,
                     psi: cython.double) -> tuple:
     """``R = Rz(ψ) Ry(θ) Rx(φ)`` as rows (a :data:`Matrix`), body to world (eq. 49's form)."""
+    r: tuple[cython.double, cython.double, cython.double, cython.double, cython.double,
+             cython.double, cython.double, cython.double, cython.double] = \
+        euler_matrix9(phi, theta, psi)
+    return ((r[0], r[1], r[2]), (r[3], r[4], r[5]), (r[6], r[7], r[8]))
+
+
+@cython.ccall
+def euler_matrix9(phi: cython.double, theta: cython.double, psi: cython.double
+                  ) -> tuple[cython.double, cython.double, cython.double, cython.double,
+                             cython.double, cython.double, cython.double, cython.double,
+                             cython.double]:
+    """:func:`euler_to_matrix`'s nine entries row by row, flat (C doubles compiled)."""
     _domain(phi, theta, psi)
     cf: cython.double = cos(phi)
     sf: cython.double = sin(phi)
@@ -134,11 +153,9 @@ def euler_to_matrix(phi: cython.double, theta: cython.double,
     st: cython.double = sin(theta)
     cs: cython.double = cos(psi)
     ss: cython.double = sin(psi)
-    return (
-        (ct * cs, sf * st * cs - cf * ss, cf * st * cs + sf * ss),
-        (ct * ss, sf * st * ss + cf * cs, cf * st * ss - sf * cs),
-        (-st, sf * ct, cf * ct),
-    )
+    return (ct * cs, sf * st * cs - cf * ss, cf * st * cs + sf * ss,
+            ct * ss, sf * st * ss + cf * cs, cf * st * ss - sf * cs,
+            -st, sf * ct, cf * ct)
 
 
 @cython.ccall

@@ -32,11 +32,11 @@ from sim.errors import SimConfigError
 
 if cython.compiled:  # C-level calls (mavshared/*.pxd); the interpreter imports the same functions
     from cython.cimports.mavshared.frames import (
+        euler_matrix9,
         euler_paper_to_mav,
-        euler_to_matrix,
         euler_to_quat,
-        flip_yz,
-        world_to_body,
+        flip3,
+        rotate_t,
     )
     from cython.cimports.mavshared.scaling import (
         deg_to_degE7,
@@ -52,11 +52,11 @@ if cython.compiled:  # C-level calls (mavshared/*.pxd); the interpreter imports 
     from cython.cimports.sim.model import Quadrotor
 else:
     from mavshared.frames import (
+        euler_matrix9,
         euler_paper_to_mav,
-        euler_to_matrix,
         euler_to_quat,
-        flip_yz,
-        world_to_body,
+        flip3,
+        rotate_t,
     )
     from mavshared.scaling import (
         deg_to_degE7,
@@ -167,13 +167,7 @@ class Snapshot:
     (which evaluate eq. 49) are computed once, not once per message.
     """
 
-    ned = cython.declare(tuple, visibility="readonly")  # position about home, m
-    vel = cython.declare(tuple, visibility="readonly")  # NED velocity, m/s
-    euler = cython.declare(tuple, visibility="readonly")  # (φ, θ, ψ) of the paper, rad
-    quat = cython.declare(tuple, visibility="readonly")  # attitude NED/FRD (w, x, y, z)
-    rates = cython.declare(tuple, visibility="readonly")  # body rates FRD, rad/s
-    force = cython.declare(tuple, visibility="readonly")  # specific force FRD, m/s² (hover: -g z)
-    n0: cython.double  # the same as C doubles
+    n0: cython.double  # position about home (NED), m
     n1: cython.double
     n2: cython.double
     v0: cython.double
@@ -188,13 +182,47 @@ class Snapshot:
     f0: cython.double
     f1: cython.double
     f2: cython.double
+    _quat: tuple  # quat, once asked for (the truth frames, after the sensors are out)
+
+    @property
+    def ned(self) -> tuple:
+        """Position about home, NED, m."""
+        return (self.n0, self.n1, self.n2)
+
+    @property
+    def vel(self) -> tuple:
+        """NED velocity, m/s."""
+        return (self.v0, self.v1, self.v2)
+
+    @property
+    def euler(self) -> tuple:
+        """(φ, θ, ψ) of the paper, rad."""
+        return (self.e0, self.e1, self.e2)
+
+    @property
+    def rates(self) -> tuple:
+        """Body rates FRD, rad/s."""
+        return (self.w0, self.w1, self.w2)
+
+    @property
+    def force(self) -> tuple:
+        """Specific force FRD, m/s² (hover: -g z)."""
+        return (self.f0, self.f1, self.f2)
+
+    @property
+    def quat(self) -> tuple:
+        """Attitude NED/FRD ``(w, x, y, z)``."""
+        if self._quat is None:
+            roll, pitch, yaw = euler_paper_to_mav(self.e0, self.e1, self.e2)
+            self._quat = euler_to_quat(roll, pitch, yaw)
+        return self._quat
 
 
 @cython.ccall
 def snapshot(model: Any) -> Snapshot:
     """Read the model (paper frames NWU/FLU) into MAVLink frames via :mod:`mavshared.frames`.
 
-    ``flip_yz`` is :func:`~mavshared.frames.paper_to_ned` and ``flu_to_frd`` (one map).
+    ``flip3`` is :func:`~mavshared.frames.flip_yz` (``paper_to_ned`` and ``flu_to_frd``).
     The simulator's :class:`~sim.model.Quadrotor` is read in place (compiled: its C
     doubles and C calls, sim/model.pxd); any other model through ``state``.
     """
@@ -214,19 +242,21 @@ def _snapshot(x: cython.double, y: cython.double, z: cython.double, vx: cython.d
               psi: cython.double, rates: tuple, force: tuple) -> Snapshot:
     """The :class:`Snapshot` of a model's position, velocity, attitude, body rates (FLU) and
     specific force (FLU)."""
-    roll, pitch, yaw = euler_paper_to_mav(phi, theta, psi)
     snap: Snapshot = Snapshot.__new__(Snapshot)
-    snap.ned = flip_yz((x, y, z))
-    snap.vel = flip_yz((vx, vy, vz))
-    snap.euler = (phi, theta, psi)
-    snap.quat = euler_to_quat(roll, pitch, yaw)
-    snap.rates = flip_yz(rates)
-    snap.force = flip_yz(force)
-    snap.n0, snap.n1, snap.n2 = snap.ned
-    snap.v0, snap.v1, snap.v2 = snap.vel
-    snap.e0, snap.e1, snap.e2 = snap.euler
-    snap.w0, snap.w1, snap.w2 = snap.rates
-    snap.f0, snap.f1, snap.f2 = snap.force
+    r0: cython.double
+    r1: cython.double
+    r2: cython.double
+    g0: cython.double
+    g1: cython.double
+    g2: cython.double
+    r0, r1, r2 = rates
+    g0, g1, g2 = force
+    snap.n0, snap.n1, snap.n2 = flip3(x, y, z)
+    snap.v0, snap.v1, snap.v2 = flip3(vx, vy, vz)
+    snap.e0, snap.e1, snap.e2 = phi, theta, psi
+    snap.w0, snap.w1, snap.w2 = flip3(r0, r1, r2)
+    snap.f0, snap.f1, snap.f2 = flip3(g0, g1, g2)
+    snap._quat = None
     return snap
 
 
@@ -521,10 +551,22 @@ class Sensors:
                 abs_p, diff_p, p_alt, temp, bits, 0)
 
     @cython.cfunc
-    def _true_mag(self, snap: Snapshot) -> tuple:
-        """Earth field in body FRD: ``C Rᵀ C B_ned`` via the paper-frame rotation."""
-        return flip_yz(world_to_body(euler_to_matrix(snap.e0, snap.e1, snap.e2),
-                                     self._field_paper))  # FLU -> FRD
+    def _true_mag(self, snap: Snapshot) -> tuple[cython.double, cython.double, cython.double]:
+        """Earth field in body FRD: ``C Rᵀ C B_ned`` via the paper-frame rotation (the
+        rows of euler_to_matrix, Rᵀ v as world_to_body computes it)."""
+        r: tuple[cython.double, cython.double, cython.double, cython.double, cython.double,
+                 cython.double, cython.double, cython.double, cython.double] = \
+            euler_matrix9(snap.e0, snap.e1, snap.e2)
+        fp: tuple = self._field_paper
+        b0: cython.double
+        b1: cython.double
+        b2: cython.double
+        b0, b1, b2 = fp
+        x: cython.double
+        y: cython.double
+        z: cython.double
+        x, y, z = rotate_t(r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8], b0, b1, b2)
+        return flip3(x, y, z)  # FLU -> FRD
 
     @cython.cfunc
     def _baro(self, z: cython.double, n0: cython.double, n1: cython.double) -> tuple:

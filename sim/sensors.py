@@ -429,17 +429,15 @@ class _Channel:
               j: cython.Py_ssize_t) -> tuple[cython.double, cython.double, cython.double]:
         """Add bias, drift and noise using normals ``j..j+5`` of ``n``; advance the drift."""
         s: cython.double = self._noise
-        out = (
-            x0 + self._b0 + self._w0 + s * n.at(j),
-            x1 + self._b1 + self._w1 + s * n.at(j + 1),
-            x2 + self._b2 + self._w2 + s * n.at(j + 2),
-        )
+        o0: cython.double = x0 + self._b0 + self._w0 + s * n.at(j)
+        o1: cython.double = x1 + self._b1 + self._w1 + s * n.at(j + 1)
+        o2: cython.double = x2 + self._b2 + self._w2 + s * n.at(j + 2)
         if self._walks:
             k: cython.double = self._k
             self._w0 += k * n.at(j + 3)
             self._w1 += k * n.at(j + 4)
             self._w2 += k * n.at(j + 5)
-        return out
+        return o0, o1, o2
 
 
 # --- the sensor suite ----------------------------------------------------------------------

@@ -29,7 +29,7 @@ from fomav.estimator.state import make_state, world_acc
 from fomav.estimator.validity import NavStatus, update_nav
 from mavshared import frames as fr
 from mavshared import scaling as sc
-from mavshared.codec import MSG_ODOMETRY
+from mavshared.codec import MSG_ODOMETRY, HilSensor
 from mavshared.units import MapProjection
 
 if cython.compiled:  # C-level calls (mavshared/frames.pxd, fomav/estimator/estimator.pxd);
@@ -48,6 +48,29 @@ ACC_BITS = 0b111
 GYRO_BITS = 0b111 << 3
 MAG_BITS = 0b111 << 6
 PRESSURE_ALT_BIT = 1 << 11
+# HIL_SENSOR's fields in the codec's tuple (mavshared.codec.HilSensor): their indices
+_I_TIME = cython.declare(cython.Py_ssize_t, HilSensor._fields.index("time_usec"))
+_I_XACC = cython.declare(cython.Py_ssize_t, HilSensor._fields.index("xacc"))
+_I_XGYRO = cython.declare(cython.Py_ssize_t, HilSensor._fields.index("xgyro"))
+_I_XMAG = cython.declare(cython.Py_ssize_t, HilSensor._fields.index("xmag"))
+_I_PALT = cython.declare(cython.Py_ssize_t, HilSensor._fields.index("pressure_alt"))
+_I_BITS = cython.declare(cython.Py_ssize_t, HilSensor._fields.index("fields_updated"))
+assert HilSensor._fields[_I_XACC:_I_XMAG + 3] == (
+    "xacc", "yacc", "zacc", "xgyro", "ygyro", "zgyro", "xmag", "ymag", "zmag")
+
+
+@cython.cfunc
+@cython.inline
+@cython.locals(hot=cython.bint, i=cython.Py_ssize_t, t=tuple)
+def _field(msg: object, hot: bool, i: int, name: str) -> object:
+    """Field ``name`` of a sensor message: item ``i`` of the codec's tuple when ``hot``,
+    else the attribute (pymavlink's, a test's stand-in)."""
+    if hot:
+        t = cython.cast(tuple, msg)  # a tuple subclass: the same layout
+        return t[i]
+    return getattr(msg, name)
+
+
 _ACC = cython.declare(cython.long, ACC_BITS)  # the same as C constants
 _GYRO = cython.declare(cython.long, GYRO_BITS)
 _MAG = cython.declare(cython.long, MAG_BITS)
@@ -106,12 +129,18 @@ class EstimatedSource:
     def ready(self) -> bool:
         return self.est.ready
 
-    @cython.locals(bits=cython.long)
+    @cython.locals(bits=cython.long, hot=cython.bint)
     def sensor(self, msg: Any) -> None:
-        bits = msg.fields_updated
-        gyro: Vec3 | None = frd_to_flu((msg.xgyro, msg.ygyro, msg.zgyro)) \
+        hot = type(msg) is HilSensor  # the codec's tuple: fields read by index (_field)
+        bits = _field(msg, hot, _I_BITS, "fields_updated")
+        gyro: Vec3 | None = frd_to_flu((_field(msg, hot, _I_XGYRO, "xgyro"),
+                                        _field(msg, hot, _I_XGYRO + 1, "ygyro"),
+                                        _field(msg, hot, _I_XGYRO + 2, "zgyro"))) \
             if bits & _GYRO else None
-        f: Vec3 | None = frd_to_flu((msg.xacc, msg.yacc, msg.zacc)) if bits & _ACC else None
+        f: Vec3 | None = frd_to_flu((_field(msg, hot, _I_XACC, "xacc"),
+                                     _field(msg, hot, _I_XACC + 1, "yacc"),
+                                     _field(msg, hot, _I_XACC + 2, "zacc"))) \
+            if bits & _ACC else None
         if (gyro is not None and not _finite(gyro)) or (f is not None and not _finite(f)):
             self.rejected += 1
             return
@@ -121,13 +150,17 @@ class EstimatedSource:
             self.held["accel"] += 1
         m: Vec3 | None = None
         if bits & _MAG:
-            m = frd_to_flu((msg.xmag, msg.ymag, msg.zmag))
+            m = frd_to_flu((_field(msg, hot, _I_XMAG, "xmag"),
+                            _field(msg, hot, _I_XMAG + 1, "ymag"),
+                            _field(msg, hot, _I_XMAG + 2, "zmag")))
             if not _finite(m):
                 m = None
-        baro = msg.pressure_alt - self.home.alt if bits & _BARO else None
+        baro = _field(msg, hot, _I_PALT, "pressure_alt") - self.home.alt \
+            if bits & _BARO else None
         if baro is not None and not isfinite(baro):
             baro = None
-        self.est.sensor(msg.time_usec * 1e-6, gyro, f, m, baro, self.dt)
+        self.est.sensor(_field(msg, hot, _I_TIME, "time_usec") * 1e-6, gyro, f, m, baro,
+                        self.dt)
 
     def gps(self, msg: Any) -> None:
         self.gps_usec, self.gps_fix = msg.time_usec, msg.fix_type

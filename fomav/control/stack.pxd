@@ -24,6 +24,7 @@ cdef class ControlStack:
     cdef bint _pending_fill
     cdef double _pending_omega_r
     cdef MixResult _pending_mix
+    cdef MixResult _spent
     cdef double _omega_r(self)
     cdef double _prepare(self, object state)
     cdef void _check(self, object cmd, double t)

@@ -80,6 +80,7 @@ class ControlStack:
     _pending_fill: cython.bint  # ... and the controller fills its own part first
     _pending_omega_r: cython.double
     _pending_mix: MixResult  # whose feedback and rotor model wait (update(defer=True))
+    _spent: MixResult  # the step before's, released by finish_step
 
     def __init__(
         self, controller: Controller, airframe: Airframe, dt: float,
@@ -94,6 +95,7 @@ class ControlStack:
         self._hooks = controller_hooks(controller)
         self._seen = False
         self.last_mix = None
+        self._spent = None
         self._pending = None
         self._pending_mix = None
         self.reset()
@@ -231,6 +233,7 @@ class ControlStack:
         the simulator's integration instead of adding to the lockstep step.
         """
         self._settle()
+        self._spent = None  # the last step's MixResult freed now, not before the next send
         finish = self._hooks.finish_step
         if finish is not None:
             finish()
@@ -304,6 +307,7 @@ class ControlStack:
         """The mixer's allocation of ``cmd`` (its ``motors``: the motor commands)."""
         C: Fields = _COMMAND
         mix = self.mixer.mix(C.get(cmd, 0), C.get(cmd, 1))
+        self._spent = self.last_mix  # kept until finish_step (freeing it is ~1 k)
         self.last_mix = mix
         return mix
 

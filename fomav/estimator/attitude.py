@@ -24,15 +24,19 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from math import hypot as _hypot  # a module global: no attribute lookup on math per call
 
 import cython
 from cython.cimports.libc.math import cos, fabs, isfinite, sin, sqrt
 
 from mavshared import frames as fr
 
-if cython.compiled:  # C-level calls (mavshared/frames.pxd); the interpreter imports the same
+if cython.compiled:  # C-level calls (mavshared/frames.pxd, fomav/control/fields.pxd); the
+    # interpreter imports the same
+    from cython.cimports.fomav.control.fields import Fields
     from cython.cimports.mavshared.frames import rotate, rotate_t
 else:
+    from fomav.control.fields import Fields
     from mavshared.frames import rotate, rotate_t
 
 Vec3 = tuple[float, float, float]
@@ -48,6 +52,15 @@ class MahonyGains:
     ki: float = 0.05
     acc_gate: float = 0.25  # ignore accel when | |f| - g | / g exceeds this
     bias_limit: float = 0.1  # rad/s, clamp of the gyro bias estimate
+
+
+# the step's reads of its gains (fomav.control.fields: a load each, not a getattr)
+_GAINS = Fields("kp_acc", "kp_mag", "ki", "acc_gate", "bias_limit")
+_KP_ACC = cython.declare(cython.Py_ssize_t, 0)
+_KP_MAG = cython.declare(cython.Py_ssize_t, 1)
+_KI = cython.declare(cython.Py_ssize_t, 2)
+_ACC_GATE = cython.declare(cython.Py_ssize_t, 3)
+_BIAS_LIMIT = cython.declare(cython.Py_ssize_t, 4)
 
 
 @cython.ccall
@@ -171,15 +184,21 @@ class MahonyFilter:
         b0: cython.double = b[0]
         b1: cython.double = b[1]
         b2: cython.double = b[2]
+        p0: cython.double = gp[0]
+        p1: cython.double = gp[1]
+        p2: cython.double = gp[2]
+        w0: cython.double = gyro[0]
+        w1: cython.double = gyro[1]
+        w2: cython.double = gyro[2]
         q0: tuple = self.q
         qw: cython.double
         qx: cython.double
         qy: cython.double
         qz: cython.double
-        qw, qx, qy, qz = _integrate4(q0[0], q0[1], q0[2], q0[3], 0.5 * (gp[0] + gyro[0]) - b0,
-                                     0.5 * (gp[1] + gyro[1]) - b1, 0.5 * (gp[2] + gyro[2]) - b2,
-                                     h)
+        qw, qx, qy, qz = _integrate4(q0[0], q0[1], q0[2], q0[3], 0.5 * (p0 + w0) - b0,
+                                     0.5 * (p1 + w1) - b1, 0.5 * (p2 + w2) - b2, h)
         gn = self.gains
+        G: Fields = _GAINS
         r = matrix9(qw, qx, qy, qz)
         ex: cython.double = 0.0
         ey: cython.double = 0.0
@@ -192,11 +211,13 @@ class MahonyFilter:
         m2: cython.double
         if m_body is not None:
             m0, m1, m2 = self._mag_error(r, m_body)
-            kp = gn.kp_mag
+            kp = G.get(gn, _KP_MAG)
             ex, ey, ez = ex + kp * m0, ey + kp * m1, ez + kp * m2
         # Bias integral: ḃ = -ki e (Mahony's ω̂ = ω - b + kp e).
-        lim: cython.double = gn.bias_limit
-        k: cython.double = gn.ki * h / max(gn.kp_acc, 1e-9)
+        lim: cython.double = G.get(gn, _BIAS_LIMIT)
+        ki: cython.double = G.get(gn, _KI)
+        kpa: cython.double = G.get(gn, _KP_ACC)
+        k: cython.double = ki * h / max(kpa, 1e-9)
         self.bias = (min(lim, max(-lim, b0 - k * ex)), min(lim, max(-lim, b1 - k * ey)),
                      min(lim, max(-lim, b2 - k * ez)))
         self.q = _integrate4(qw, qx, qy, qz, ex, ey, ez, h)
@@ -209,6 +230,7 @@ class MahonyFilter:
                    ) -> tuple[cython.double, cython.double, cython.double]:
         """Tilt error ``kp_acc (f̂ × ê)``: measured vs expected specific force, gated on norm."""
         gn = self.gains
+        G: Fields = _GAINS
         fx: cython.double = f_body[0]
         fy: cython.double = f_body[1]
         fz: cython.double = f_body[2]
@@ -222,10 +244,11 @@ class MahonyFilter:
         enorm: cython.double = sqrt(x**2 + y**2 + z**2)
         ok_m, mx, my, mz = _unit3(fx, fy, fz)
         ok_e, ux, uy, uz = _unit3(x, y, z)
-        if not ok_m or not ok_e or fabs(fnorm - enorm) > gn.acc_gate * self.g:
+        gate: cython.double = G.get(gn, _ACC_GATE)
+        if not ok_m or not ok_e or fabs(fnorm - enorm) > gate * self.g:
             return 0.0, 0.0, 0.0
         e0, e1, e2 = _cross(mx, my, mz, ux, uy, uz)
-        kp: cython.double = gn.kp_acc
+        kp: cython.double = G.get(gn, _KP_ACC)
         return kp * e0, kp * e1, kp * e2
 
     @cython.ccall
@@ -248,7 +271,7 @@ class MahonyFilter:
         h1: cython.double
         h2: cython.double
         h0, h1, h2 = rotate(r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8], v0, v1, v2)
-        hh: cython.double = math.hypot(h0, h1)  # CPython's hypot (not libm's): the same bits
+        hh: cython.double = _hypot(h0, h1)  # CPython's hypot (not libm's): the same bits
         if hh < 1e-9:
             return 0.0, 0.0, 0.0
         # Heading error about world z: measured field azimuth vs reference azimuth.

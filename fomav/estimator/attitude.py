@@ -199,7 +199,9 @@ class MahonyFilter:
                                      0.5 * (p1 + w1) - b1, 0.5 * (p2 + w2) - b2, h)
         gn = self.gains
         G: Fields = _GAINS
-        r = matrix9(qw, qx, qy, qz)
+        r: tuple[cython.double, cython.double, cython.double, cython.double, cython.double,
+                 cython.double, cython.double, cython.double, cython.double] = \
+            matrix9(qw, qx, qy, qz)
         ex: cython.double = 0.0
         ey: cython.double = 0.0
         ez: cython.double = 0.0

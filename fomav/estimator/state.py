@@ -39,7 +39,8 @@ def world_acc(q: Quat, f_body: Vec3, g: float) -> tuple:
     f1: cython.double
     f2: cython.double
     f0, f1, f2 = f_body
-    r = matrix9(w, x, y, z)
+    r: tuple[cython.double, cython.double, cython.double, cython.double, cython.double,
+             cython.double, cython.double, cython.double, cython.double] = matrix9(w, x, y, z)
     a0: cython.double
     a1: cython.double
     a2: cython.double

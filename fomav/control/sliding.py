@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 from array import array
 from collections.abc import Mapping, Sequence
+from math import hypot as _hypot  # a module global: no attribute lookup on math per call
 from typing import Any, ClassVar
 
 import cython
@@ -30,9 +31,12 @@ from cython.cimports.libc.math import asin, atan2, copysign, cos, fabs, sin, sqr
 from fomav.control.airframe import Airframe
 from fomav.control.base import Command, Reference, VehicleState
 
-if cython.compiled:  # C-level calls (mavshared/frames.pxd); the interpreter imports the same
+if cython.compiled:  # C-level calls (mavshared/frames.pxd, fields.pxd); the interpreter
+    # imports the same
+    from cython.cimports.fomav.control.fields import Fields
     from cython.cimports.mavshared.frames import wrap_pi
 else:
+    from fomav.control.fields import Fields
     from mavshared.frames import wrap_pi
 
 AXES: tuple[str, ...] = ("x", "y", "z", "phi", "theta", "psi")
@@ -189,7 +193,7 @@ def _thrust_attitude(
     ay: cython.double = py
     az: cython.double = pz + g
     az = min(max(az, thrust_min / mass), thrust_max / mass)
-    h: cython.double = math.hypot(ax, ay)  # CPython's hypot (not libm's): the same bits
+    h: cython.double = _hypot(ax, ay)  # CPython's hypot (not libm's): the same bits
     hmax: cython.double = az * tan(tilt_max)
     amax: cython.double = thrust_max / mass
     hmax = min(hmax, sqrt(max(amax * amax - az * az, 0.0)))
@@ -262,15 +266,17 @@ class CommandFilter:
     def push(self, values: Sequence[float]) -> None:
         """Advance one step with the raw commands ``values`` held over it."""
         i: cython.Py_ssize_t
-        x: cython.double
-        v: cython.double
-        u: cython.double
         for i in range(len(values)):
-            u = values[i]
-            x, v = self.x[i], self.v[i]
-            self.x[i] = self._a11 * x + self._a12 * v + self._b1 * u
-            self.v[i] = self._a21 * x + self._a22 * v + self._b2 * u
-            self.u[i] = u
+            self._push_one(i, values[i])
+
+    @cython.cfunc
+    def _push_one(self, i: cython.Py_ssize_t, u: cython.double) -> cython.void:
+        """Channel ``i`` of :meth:`push`."""
+        x: cython.double = self.x[i]
+        v: cython.double = self.v[i]
+        self.x[i] = self._a11 * x + self._a12 * v + self._b1 * u
+        self.v[i] = self._a21 * x + self._a22 * v + self._b2 * u
+        self.u[i] = u
 
 
 def _zoh_second_order(
@@ -354,7 +360,23 @@ def sat_dir(wanted: cython.double, achieved: cython.double, scale: cython.double
     return 0
 
 
+@cython.cfunc
+def direction(x: object) -> cython.double:
+    """A saturation direction (-1, 0, +1; an int or a float) as a double, an int without
+    ``float()``'s call (the hooks' anti-windup tests ``v * d``: the same result)."""
+    n: cython.long
+    if type(x) is int:
+        n = x
+        return n
+    return x
+
+
 # --- the cascaded sliding-mode structure of eqs. (57)-(84) ---------------------
+
+# the step's reads of its state and reference, and its command (fomav.control.fields)
+_STATE = Fields("t", "pos", "vel", "acc", "euler", "euler_rate", "euler_acc", "omega_r")
+_REF = Fields("pos", "vel", "acc", "yaw", "yaw_rate", "yaw_acc")
+_COMMAND = Fields("thrust", "torque", "attitude_target", "internals")
 
 # The internals' names, group by group and channel by channel: "e_x" ... "sat_psi" (the
 # log's keys), in the order take_internals writes their values
@@ -504,6 +526,26 @@ class CascadedSlidingMode:
         """``U1`` per channel at this step (inputs ``σ``)."""
         raise NotImplementedError
 
+    @cython.cfunc
+    def _integral_into(self, s: cython.p_double, sat: list, out: cython.p_double
+                       ) -> cython.void:
+        """:meth:`_integral` of the six ``s`` into ``out``: the step's call. A compiled
+        subclass overrides it with the same law on C doubles (FORITSM); here the list hook
+        (a Python subclass's)."""
+        r = self._integral([s[0], s[1], s[2], s[3], s[4], s[5]], sat)
+        i: cython.Py_ssize_t
+        for i in range(6):
+            out[i] = r[i]
+
+    @cython.cfunc
+    def _switching_into(self, sigma: cython.p_double, sat: list, out: cython.p_double
+                        ) -> cython.void:
+        """:meth:`_switching` of the six ``σ`` into ``out``, as :meth:`_integral_into`."""
+        r = self._switching([sigma[0], sigma[1], sigma[2], sigma[3], sigma[4], sigma[5]], sat)
+        i: cython.Py_ssize_t
+        for i in range(6):
+            out[i] = r[i]
+
     @cython.ccall
     def _own_internal_names(self) -> tuple:
         """The names of a compiled subclass's own internals (after ``e_x`` ... ``sat_psi``)."""
@@ -622,29 +664,66 @@ class CascadedSlidingMode:
         if self._pending is not None:  # the last step's, if nobody filled them
             self.fill_internals()
         cf: CommandFilter = self.cmd_filter
-        euler: tuple = state.euler
+        S: Fields = _STATE
+        F: Fields = _REF
+        euler: tuple = S.get(state, 4)
         if self._k == 0:  # start the command filter at the measured attitude: e_φ(0) = 0
             cf.reset(euler[:2])
         self._k += 1
-        fphi = cf.output(0)
-        fthe = cf.output(1)
-        rp: tuple = ref.pos
-        rv: tuple = ref.vel
-        ra: tuple = ref.acc
-        pos: tuple = state.pos
-        vel: tuple = state.vel
-        rates: tuple = state.euler_rate
-        acc: tuple = state.acc
-        eacc: tuple = state.euler_acc
-        yaw: cython.double = ref.yaw
-        e: cython.double[6] = [pos[0] - rp[0], pos[1] - rp[1], pos[2] - rp[2],  # (53)-(56)
-                               euler[0] - fphi[0], euler[1] - fthe[0], wrap_pi(euler[2] - yaw)]
-        de: cython.double[6] = [vel[0] - rv[0], vel[1] - rv[1], vel[2] - rv[2],
-                                rates[0] - fphi[1], rates[1] - fthe[1], rates[2] - ref.yaw_rate]
-        ddr: cython.double[6] = [ra[0], ra[1], ra[2], fphi[2], fthe[2], ref.yaw_acc]
-        dde: cython.double[6] = [acc[0] - ra[0], acc[1] - ra[1], acc[2] - ra[2],
-                                 eacc[0] - fphi[2], eacc[1] - fthe[2], eacc[2] - ref.yaw_acc]
-        drift = self.drift(vel, rates, state.omega_r)
+        fphi: tuple[cython.double, cython.double, cython.double] = cf.output(0)
+        fthe: tuple[cython.double, cython.double, cython.double] = cf.output(1)
+        vel: tuple = S.get(state, 2)
+        rates: tuple = S.get(state, 5)
+        # the fields as C doubles (a read is a load: fomav.control.fields)
+        px: cython.double
+        py: cython.double
+        pz: cython.double
+        vx: cython.double
+        vy: cython.double
+        vz: cython.double
+        ax: cython.double
+        ay: cython.double
+        az: cython.double
+        ph: cython.double
+        th: cython.double
+        ps: cython.double
+        dph: cython.double
+        dth: cython.double
+        dps: cython.double
+        aph: cython.double
+        ath: cython.double
+        aps: cython.double
+        rpx: cython.double
+        rpy: cython.double
+        rpz: cython.double
+        rvx: cython.double
+        rvy: cython.double
+        rvz: cython.double
+        rax: cython.double
+        ray: cython.double
+        raz: cython.double
+        px, py, pz = S.get(state, 1)
+        vx, vy, vz = vel
+        ax, ay, az = S.get(state, 3)
+        ph, th, ps = euler
+        dph, dth, dps = rates
+        aph, ath, aps = S.get(state, 6)
+        rpx, rpy, rpz = F.get(ref, 0)
+        rvx, rvy, rvz = F.get(ref, 1)
+        rax, ray, raz = F.get(ref, 2)
+        ref_yaw = F.get(ref, 3)  # the object itself into the attitude target
+        yaw: cython.double = ref_yaw
+        yaw_rate: cython.double = F.get(ref, 4)
+        yaw_acc: cython.double = F.get(ref, 5)
+        e: cython.double[6] = [px - rpx, py - rpy, pz - rpz,  # (53)-(56)
+                               ph - fphi[0], th - fthe[0], wrap_pi(ps - yaw)]
+        de: cython.double[6] = [vx - rvx, vy - rvy, vz - rvz,
+                                dph - fphi[1], dth - fthe[1], dps - yaw_rate]
+        ddr: cython.double[6] = [rax, ray, raz, fphi[2], fthe[2], yaw_acc]
+        dde: cython.double[6] = [ax - rax, ay - ray, az - raz,
+                                 aph - fphi[2], ath - fthe[2], aps - yaw_acc]
+        drift: tuple[cython.double, cython.double, cython.double, cython.double, cython.double,
+                     cython.double] = self.drift(vel, rates, S.get(state, 7))
         fd: cython.double[6] = [drift[0], drift[1], drift[2], drift[3], drift[4], drift[5]]
 
         nom: cython.double[6] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
@@ -663,14 +742,12 @@ class CascadedSlidingMode:
                       + (self._k1[i] * n1 if e[i] >= 0.0 else -self._k1[i] * n1))
             s[i] = dde[i] + nom[i]  # (57)-(62)
         sat = self._sat_directions()
-        integ_l = self._integral([s[0], s[1], s[2], s[3], s[4], s[5]], sat)
-        integ: cython.double[6] = [integ_l[0], integ_l[1], integ_l[2], integ_l[3],
-                                   integ_l[4], integ_l[5]]
+        integ: cython.double[6] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+        self._integral_into(s, sat, integ)
         sigma: cython.double[6] = [s[0] + integ[0], s[1] + integ[1], s[2] + integ[2],
                                    s[3] + integ[3], s[4] + integ[4], s[5] + integ[5]]
-        u1_l = self._switching([sigma[0], sigma[1], sigma[2], sigma[3], sigma[4], sigma[5]],
-                               sat)  # (22) / (13)
-        u1: cython.double[6] = [u1_l[0], u1_l[1], u1_l[2], u1_l[3], u1_l[4], u1_l[5]]
+        u1: cython.double[6] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+        self._switching_into(sigma, sat, u1)  # (22) / (13)
         u0: cython.double[6] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
         u: cython.double[6] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
         for i in range(6):
@@ -678,13 +755,20 @@ class CascadedSlidingMode:
             u[i] = u0[i] + u1[i]  # (21), NOTES 1-3
 
         g: cython.double = self._g
+        thrust: cython.double
+        phi_d: cython.double
+        theta_d: cython.double
+        pax: cython.double
+        pay: cython.double
+        paz: cython.double
         thrust, phi_d, theta_d, pax, pay, paz = _thrust_attitude(
-            u[0], u[1], u[2], euler[2], self._mass, g,
+            u[0], u[1], u[2], ps, self._mass, g,
             self.tilt_max, self.thrust_min, self.thrust_max,
         )
         if self.attitude_target is not None:
             phi_d, theta_d, thrust = self.attitude_target
-        cf.push((phi_d, theta_d))
+        cf._push_one(0, phi_d)  # cf.push((phi_d, theta_d))
+        cf._push_one(1, theta_d)
         jx: cython.double
         jy: cython.double
         jz: cython.double
@@ -715,7 +799,8 @@ class CascadedSlidingMode:
         self._pending = internals
         if not defer:
             self.fill_internals()
-        return Command(thrust, (tx, ty, tz), (phi_d, theta_d, ref.yaw), internals)
+        C: Fields = _COMMAND
+        return C.build(Command, (thrust, (tx, ty, tz), (phi_d, theta_d, ref_yaw), internals))
 
 
 @cython.cfunc

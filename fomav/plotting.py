@@ -93,8 +93,8 @@ def pin_ticks(ax: Any) -> None:
 
 
 # Glyphs unhinted: FreeType's TrueType hinting program ran for every glyph of every text
-# drawn, 6 % of a figure's drawing (position + path2d: 1.31 -> 1.17 G instructions); the
-# text reads the same, its edges a little softer.
+# drawn, 6 % of the drawing's instructions (position + path2d: 1.31 G hinted, 1.17 G not);
+# the text reads the same, its edges a little softer.
 TEXT_STYLE = {"text.hinting": "no_hinting"}
 
 

@@ -14,7 +14,7 @@ import time
 from fomav.scenario import figworker as fw
 from fomav.scenario import plots
 
-warm = fw._warm_quietly if hasattr(fw, "_lowest_priority") else fw._warm
+warm = fw._warm_frozen if hasattr(fw, "_lowest_priority") else fw._warm
 warm()
 with open(sys.argv[1], "rb") as f:
     data = plots.figure_data(pickle.load(f))

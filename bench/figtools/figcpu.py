@@ -14,7 +14,7 @@ from fomav.scenario import figworker as fw  # noqa: E402
 from fomav.scenario import plots  # noqa: E402
 
 # as the worker warms up: the GC off and the heap frozen after, where the tree does so
-warm = fw._warm_quietly if hasattr(fw, "_lowest_priority") else fw._warm
+warm = fw._warm_frozen if hasattr(fw, "_lowest_priority") else fw._warm
 with open(sys.argv[1], "rb") as f:
     r = pickle.load(f)
 out = sys.argv[2]

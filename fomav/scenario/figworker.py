@@ -3,13 +3,13 @@
 ``fomav scenario run`` spends as long loading matplotlib as drawing with it.
 :class:`FigureWorker` forks a process at the start of the command (the CLI has no
 threads yet, and has imported little), which at once imports matplotlib and
-draws a tiny figure (fonts, PNG writer) in a thread, at normal priority while
+draws a tiny figure (fonts, text layout, 3D axes) in a thread, at normal priority while
 the runner parses, imports and checks on the other core. :meth:`~FigureWorker.quiet`
 drops that thread to nice 19 before the pair is spawned, so that it takes only
 idle time from the pair's start-up and the lockstep flight. After the flight it
 draws the run's figures in two processes (itself and a fork of itself, which
-shares the run's arrays), each taking the next figure, the costliest first,
-from one pipe of figure numbers.
+shares the run's arrays), each taking the next group of figures, the costliest
+first, from one pipe of group numbers.
 
 Whatever goes wrong in the worker (it died, a figure raised), the figures are
 drawn again in the calling process, so a bug shows its usual traceback. The
@@ -122,7 +122,7 @@ def _serve(conn: Any, parent_end: Any) -> None:
     from fomav.scenario.sitl_runner import die_with_parent
 
     die_with_parent()
-    warming = threading.Thread(target=_warm_quietly, daemon=True)
+    warming = threading.Thread(target=_warm_frozen, daemon=True)
     warming.start()  # its native_id is set once start() returns
     while True:
         try:
@@ -152,7 +152,7 @@ def _lowest_priority(tid: int | None) -> None:
         pass
 
 
-def _warm_quietly() -> None:
+def _warm_frozen() -> None:
     """:func:`_warm` with the cyclic GC off (its passes over the growing heap are ~3 % of
     the import), then what it built frozen out of the GC's reach (the drawing's own
     passes walk only what drawing allocates)."""
@@ -167,7 +167,7 @@ def _warm_quietly() -> None:
 
 
 def _warm() -> None:
-    """Import what drawing needs and draw once: fonts, text layout, 3D axes, PNG writer."""
+    """Import what drawing needs and draw once: fonts, text layout, 3D axes, PNG."""
     import io
 
     from fomav.plotting import new_figure, write_png

@@ -6,22 +6,24 @@ per pixel column, the first, lowest, highest and last sample (the "M4"
 reduction), which rasterises to the same pixels as the full line; paths keep
 the points that bend them by more than a tenth of a pixel (:func:`thin_path`).
 Figures are plain :class:`~matplotlib.figure.Figure` objects on the Agg canvas
-(no pyplot state), saved with light PNG compression (:data:`PNG_OPTIONS`).
+(no pyplot state), written as RGB PNG with light compression (:func:`png_rgb`).
 
 numpy only at import: matplotlib loads with the first figure.
 """
 
 from __future__ import annotations
 
+import struct
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import numpy as np
 
 DPI = 100
 # zlib level 1: measured 3-4x faster to encode than the default 6, files ~15 % larger.
-PNG_OPTIONS = {"compress_level": 1}
+PNG_LEVEL = 1
 PATH_TOLERANCE = 2.5e-4  # of the largest axis span: ~0.1 px on the path figures
 
 
@@ -62,8 +64,79 @@ def save(fig: Any, path: Path, margins: Margins = STACKED) -> Path:
     fig.subplots_adjust(left=margins.left / w, right=1 - margins.right / w,
                         bottom=margins.bottom / h, top=1 - margins.top / h,
                         hspace=margins.hgap / axes_h, wspace=margins.wgap / axes_w)
-    fig.savefig(path, dpi=DPI, pil_kwargs=PNG_OPTIONS)
+    for ax in fig.axes:
+        pin_ticks(ax)
+    write_png(fig, path)
     return path
+
+
+def pin_ticks(ax: Any) -> None:
+    """Fix the ticks of a 2D axes to those its locator puts inside the view.
+
+    The locator also places one beyond each end, and each tick, drawn or not, is a
+    :class:`~matplotlib.axis.Tick` of three lines and two texts built at the draw (a
+    quarter of a figure's drawing). Call it with the data and the layout final; an
+    equal aspect moves the limits at the draw, so it is applied here first (the draw
+    applies it again, to the same limits). 3D axes tick their own way.
+    """
+    from matplotlib.ticker import FixedLocator
+
+    if ax.name != "rectilinear":
+        return
+    if ax.get_aspect() != "auto":
+        ax.apply_aspect()
+    for axis in (ax.xaxis, ax.yaxis):
+        lo, hi = sorted(axis.get_view_interval())
+        slack = (hi - lo) * 1e-10  # as the axis itself keeps a tick at the edge
+        locs = [x for x in axis.get_major_locator()() if lo - slack <= x <= hi + slack]
+        axis.set_major_locator(FixedLocator(locs))
+
+
+# Glyphs unhinted: FreeType's TrueType hinting program ran for every glyph of every text
+# drawn, 6 % of the drawing's instructions (position + path2d: 1.31 G hinted, 1.17 G not);
+# the text reads the same, its edges a little softer.
+TEXT_STYLE = {"text.hinting": "no_hinting"}
+
+
+def write_png(fig: Any, path: str | Path | BinaryIO) -> None:
+    """Draw ``fig`` on an Agg canvas (:data:`TEXT_STYLE`) and write its pixels as an RGB
+    PNG (:func:`png_rgb`)."""
+    import matplotlib
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    canvas = FigureCanvasAgg(fig)
+    with matplotlib.rc_context(TEXT_STYLE):
+        canvas.draw()
+    data = png_rgb(np.asarray(canvas.buffer_rgba()))
+    if hasattr(path, "write"):
+        path.write(data)
+    else:
+        Path(path).write_bytes(data)
+
+
+def png_rgb(pixels: np.ndarray) -> bytes:
+    """The RGB of an image ``(h, w, 3 or 4)`` of uint8 as a PNG: rows unfiltered, zlib
+    level 1 (an alpha channel is left out).
+
+    The figures are opaque (alpha 255 throughout: dropped), and their white ground and
+    flat colours compress as well unfiltered as with the per-row filter search of
+    PIL's encoder (``savefig``'s), which was half of the encoding time: measured on the
+    nominal run's 7 figures 41 ms against 94 ms, 938 kB against 932 kB.
+    """
+    h, w, _ = pixels.shape
+    raw = np.zeros((h, 1 + 3 * w), np.uint8)  # each row: its filter type, 0 (none), then pixels
+    for c in range(3):  # a channel at a time: ~8x faster than copying the (h, w, 3) view
+        raw[:, 1 + c::3] = pixels[:, :, c]
+    per_metre = round(DPI / 0.0254)
+    return b"".join([b"\x89PNG\r\n\x1a\n",
+                     _chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0)),
+                     _chunk(b"pHYs", struct.pack(">IIB", per_metre, per_metre, 1)),
+                     _chunk(b"IDAT", zlib.compress(raw, PNG_LEVEL)),
+                     _chunk(b"IEND", b"")])
+
+
+def _chunk(kind: bytes, data: bytes) -> bytes:
+    return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
 
 
 def _grid_shape(fig: Any) -> tuple[int, int]:
@@ -121,6 +194,7 @@ def thin_path(p: np.ndarray, tol: float | None = None) -> np.ndarray:
     if tol is None:
         span = np.ptp(p[finite], axis=0).max() if finite.any() else 0.0
         tol = PATH_TOLERANCE * span
+    tol2 = tol * tol
     keep = ~finite
     edges = np.flatnonzero(np.diff(np.concatenate([[0], finite.astype(np.int8), [0]])))
     for a, b in zip(edges[::2], edges[1::2], strict=True):
@@ -130,20 +204,26 @@ def thin_path(p: np.ndarray, tol: float | None = None) -> np.ndarray:
             i, j = stack.pop()
             if j - i < 2:
                 continue
-            d = _segment_distance(p[i + 1:j], p[i], p[j])
-            m = int(d.argmax())
-            if d[m] > tol:
+            d2 = _segment_distance2(p[i + 1:j], p[i], p[j])
+            m = int(d2.argmax())
+            if d2[m] > tol2:
                 keep[i + 1 + m] = True
                 stack += [(i, i + 1 + m), (i + 1 + m, j)]
     return np.flatnonzero(keep)
 
 
-def _segment_distance(q: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def _segment_distance2(q: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Squared distances of the points ``q`` to the segment ``a``-``b``: |w|² - 2st + s²|v|²
+    with the projection s clipped to the segment (no square roots: ~25 % less time)."""
     v = b - a
     w = q - a
+    ww = np.einsum("ij,ij->i", w, w)
     vv = float(v @ v)
-    s = np.clip(w @ v / vv, 0.0, 1.0) if vv > 0 else np.zeros(len(q))
-    return np.linalg.norm(w - s[:, None] * v, axis=1)
+    if vv <= 0:
+        return ww
+    t = w @ v
+    s = np.clip(t / vv, 0.0, 1.0)
+    return ww - s * (2.0 * t - s * vv)
 
 
 def equal_axes_3d(ax: Any) -> None:

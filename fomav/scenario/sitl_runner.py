@@ -28,7 +28,7 @@ import sys
 import tempfile
 import threading
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -446,8 +446,7 @@ def run_sitl(scenario: Scenario, controller: str | None = None,
              ideal_sensors: bool = False, progress: bool = False,
              duration: float | None = None, timeout: float | None = None,
              log: str | Path | None = None, realtime: bool | None = None,
-             speed: float | None = None,
-             on_ready: Callable[[], None] | None = None, wait_log: bool = True) -> RunResult:
+             speed: float | None = None, wait_log: bool = True) -> RunResult:
     """Fly ``scenario`` through the SITL pair: lockstep as fast as possible, or real time.
 
     Returns the same :class:`RunResult` as the in-process loop (true state from
@@ -456,9 +455,7 @@ def run_sitl(scenario: Scenario, controller: str | None = None,
     at most that many times real time). ``timeout`` bounds the wall time (default: generous).
     ``log``: the FC writes its MCAP flight log there (``meta["log"]``); None: no log.
     Ctrl-C (KeyboardInterrupt) stops both processes cleanly and returns what was
-    recorded so far with ``meta["interrupted"] = True``. ``on_ready`` is called once
-    both processes are up (the flight starts): work meant to overlap the flight but
-    not the pair's start-up (the figure worker's imports) starts there. The log's
+    recorded so far with ``meta["interrupted"] = True``. The log's
     writer finishes the file after the pair (``run.wall_time`` is the flight's);
     ``wait_log=False`` returns without waiting for it: call
     :func:`fomav.fc.logspool.wait_built` on the log before reading it.
@@ -486,8 +483,6 @@ def run_sitl(scenario: Scenario, controller: str | None = None,
         interrupted = False
         try:
             pair.start()
-            if on_ready is not None:
-                on_ready()
             limit = timeout if timeout is not None else 60.0 + 10.0 * horizon / (spd or 1.0)
             _wait_with_progress(pair, limit, bar, horizon, wall0)
         except KeyboardInterrupt:

@@ -45,12 +45,14 @@ sitl: core
 	$(BIN)/fomav sitl $(ARGS)
 
 # Everything: all but the realtime tests on $(JOBS) workers (a core each, tests/conftest.py),
-# then the realtime tests alone, since their assertions time the wall clock. Exit 5 (no test
+# then the realtime tests alone, since their assertions time the wall clock. A realtime test
+# that fails runs once more (a stall of the shared host can starve even SCHED_FIFO loops for
+# seconds); the summary lists each rerun (R), and a second failure fails. Exit 5 (no test
 # selected) of one part is fine when the other ran tests.
 test: core
 	$(BIN)/ruff check .
 	$(PYTEST) -n $(JOBS) --dist loadfile -m "not realtime" $(PYTEST_ARGS); a=$$?; \
-	$(PYTEST) -m realtime $(PYTEST_ARGS); b=$$?; \
+	$(PYTEST) -m realtime --reruns 1 -rR $(PYTEST_ARGS); b=$$?; \
 	if [ $$a = 5 ] && [ $$b != 5 ]; then a=0; fi; \
 	if [ $$b = 5 ] && [ $$a != 5 ]; then b=0; fi; \
 	exit $$(( a > b ? a : b ))

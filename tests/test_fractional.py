@@ -13,6 +13,7 @@ import math
 import os
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -403,3 +404,27 @@ def test_soe_kernels_kept_on_disk_are_the_built_ones(tmp_path, monkeypatch) -> N
     monkeypatch.setenv(soe.CACHE_ENV, str(tmp_path / "a-file"))
     (tmp_path / "a-file").write_text("not a folder")
     assert cached(*args) == built
+
+
+def test_a_new_cache_folder_removes_other_versions_untouched_for_a_week(tmp_path,
+                                                                        monkeypatch) -> None:
+    from fomav.fractional import soe
+
+    root = tmp_path / "cache"
+    stale, recent, other = root / "soe-1-1", root / "soe-2-2", root / "not-soe"
+    for d in (stale, recent, other):
+        d.mkdir(parents=True)
+        (d / "k.json").write_text("{}")
+    week_ago = time.time() - soe.CACHE_KEEP_S - 60
+    for d in (stale, other):
+        os.utime(d, (week_ago, week_ago))
+    monkeypatch.setenv(soe.CACHE_ENV, str(root))
+    args = (0.4, 1e-3, 1e4, 1e-9)
+    assert soe._soe_cached.__wrapped__(*args) == soe._soe_build(*args)
+    path = soe._cache_path(*args)
+    assert path is not None and path.exists()
+    assert not stale.exists()  # another version, untouched for a week
+    assert recent.exists() and other.exists()  # recent, or not the cache's
+    os.utime(path.parent, (week_ago, week_ago))
+    assert soe._soe_cached.__wrapped__(*args) == soe._soe_build(*args)  # read, not made
+    assert path.exists() and recent.exists()

@@ -29,7 +29,9 @@ disk, its bits exact (``float.hex``), under ``$FOMAV_CACHE_DIR`` or
 ``$XDG_CACHE_HOME/fomav`` (``~/.cache/fomav``), in a folder named after this file's
 size and modification time: an edited construction never reads an older one's
 kernels. A missing, unreadable or corrupt entry is built again (and written if the
-folder is writable); the cache never changes a result.
+folder is writable); the cache never changes a result. Each clone or edit makes a new
+folder; when one is made, the other versions' folders left untouched for
+:data:`CACHE_KEEP_S` (a week) are removed.
 """
 
 from __future__ import annotations
@@ -129,6 +131,7 @@ def soe_error(s: np.ndarray, w: np.ndarray, beta: float, t: np.ndarray) -> float
 
 
 CACHE_ENV = "FOMAV_CACHE_DIR"
+CACHE_KEEP_S = 7 * 86400.0  # s: another version's folder untouched this long goes
 
 
 @lru_cache(maxsize=64)
@@ -176,12 +179,33 @@ def _write_kernel(path: Path, kernel: tuple[tuple, tuple]) -> None:
     s, w = kernel
     tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
+        if not path.parent.is_dir():
+            path.parent.mkdir(parents=True, exist_ok=True)
+            _prune_versions(path.parent)
         tmp.write_text(json.dumps({"s": [x.hex() for x in s], "w": [x.hex() for x in w]}))
         os.replace(tmp, path)
     except OSError:  # a read-only home: the next process builds it again
         try:
             tmp.unlink()
+        except OSError:
+            pass
+
+
+def _prune_versions(keep: Path) -> None:
+    """Remove the other ``soe-*`` folders beside ``keep`` untouched for :data:`CACHE_KEEP_S`
+    (a folder in use by an older clone is written again when it next builds a kernel)."""
+    import shutil
+    import time
+
+    old = time.time() - CACHE_KEEP_S
+    try:
+        others = [d for d in keep.parent.glob("soe-*") if d != keep and d.is_dir()]
+    except OSError:
+        return
+    for d in others:
+        try:
+            if d.stat().st_mtime < old:
+                shutil.rmtree(d, ignore_errors=True)
         except OSError:
             pass
 

@@ -63,39 +63,6 @@ class Param:
         return int_to_wire(int(self.value)) if self.kind == INT32 else f32(float(self.value))
 
 
-@cython.final
-@cython.cclass
-class ParamWatch:
-    """Parameters a step reads, read again only when a value was set since (the store's
-    :attr:`~ParamStore.version` moved): a lookup by name every step costs more than the
-    check it feeds."""
-
-    _names: tuple
-    _kind: object
-    _seen: cython.longlong  # the store's version at the last read (-1: none yet)
-    _values: tuple
-
-    def __init__(self, *names: str, kind: Callable[[float], float] = float) -> None:
-        self._names, self._kind = names, kind
-        self._seen = -1
-        self._values = ()
-
-    @cython.ccall
-    def read(self, store: ParamStore) -> tuple:
-        """The values of the names, in their order, each as ``kind``."""
-        version: cython.longlong = store.version
-        if version != self._seen:
-            self._seen = version
-            self._values = _read(self._names, self._kind, store)
-        return self._values
-
-
-def _read(names: tuple, kind: Callable[[float], float], store: ParamStore) -> tuple:
-    """``kind`` of each named value (a function of its own: a generator in ``read`` would
-    make every call build its closure)."""
-    return tuple(kind(store.value(n)) for n in names)
-
-
 class ParamStore:
     """Ordered parameters; index = position in insertion order (the protocol's index)."""
 
@@ -235,3 +202,36 @@ class ParamStore:
                 raise UserError(f"{src}: {err}")
             done.append(name)
         return done
+
+
+@cython.final
+@cython.cclass
+class ParamWatch:
+    """Parameters a step reads, read again only when a value was set since (the store's
+    :attr:`~ParamStore.version` moved): a lookup by name every step costs more than the
+    check it feeds."""
+
+    _names: tuple
+    _kind: object
+    _seen: cython.longlong  # the store's version at the last read (-1: none yet)
+    _values: tuple
+
+    def __init__(self, *names: str, kind: Callable[[float], float] = float) -> None:
+        self._names, self._kind = names, kind
+        self._seen = -1
+        self._values = ()
+
+    @cython.ccall
+    def read(self, store: ParamStore) -> tuple:
+        """The values of the names, in their order, each as ``kind``."""
+        version: cython.longlong = store.version
+        if version != self._seen:
+            self._seen = version
+            self._values = _read(self._names, self._kind, store)
+        return self._values
+
+
+def _read(names: tuple, kind: Callable[[float], float], store: ParamStore) -> tuple:
+    """``kind`` of each named value (a function of its own: a generator in ``read`` would
+    make every call build its closure)."""
+    return tuple(kind(store.value(n)) for n in names)

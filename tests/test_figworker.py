@@ -181,3 +181,32 @@ def test_fomav_fc_loads_only_its_own_command() -> None:
     full = subprocess.run([sys.executable, "-m", "fomav", "--help"], capture_output=True,
                           text=True, cwd=ROOT, timeout=60)
     assert all(c in full.stdout for c in ("scenario", "sweep", "sitl", "fc", "log", "replay"))
+
+
+def test_the_workers_lean_matplotlib_draws_the_pixels_of_the_usual_one(runs, tmp_path):
+    """The worker's matplotlib, without the artists' generated ``set()`` docstrings
+    (``lean_matplotlib``), in a fresh process: the same pixels as the usual import here."""
+    import pickle
+
+    import matplotlib.lines
+
+    from fomav.scenario.figworker import lean_matplotlib
+
+    assert "Properties:" in matplotlib.lines.Line2D.set.__doc__  # the usual import
+    assert not lean_matplotlib()  # matplotlib is loaded here: nothing changes
+    data = tmp_path / "data.pkl"
+    data.write_bytes(pickle.dumps(plots.figure_data(runs["foritsm"])))
+    usual = plots.plot_run(runs["foritsm"], tmp_path / "usual")
+    code = ("import pickle, sys\n"
+            "from fomav.scenario.figworker import lean_matplotlib\n"
+            "assert lean_matplotlib()\n"
+            "from fomav.scenario import plots\n"
+            "import matplotlib.lines\n"
+            "assert 'Properties:' not in (matplotlib.lines.Line2D.set.__doc__ or '')\n"
+            "with open(sys.argv[1], 'rb') as f:\n"
+            "    plots.plot_run(pickle.load(f), sys.argv[2])\n")
+    subprocess.run([sys.executable, "-c", code, str(data), str(tmp_path / "lean")], cwd=ROOT,
+                   check=True, timeout=120)
+    assert len(usual) == 8
+    for p in usual:
+        assert _pixels(tmp_path / "lean" / p.name) == _pixels(p), p.name

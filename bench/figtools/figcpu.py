@@ -22,6 +22,7 @@ c1 = time.process_time()
 warm()
 c2 = time.process_time()
 if "--warm-only" in sys.argv:
+    print(json.dumps({"pre": round(c1 - c0, 4), "warm": round(c2 - c1, 4)}))
     sys.exit(0)
 per = {}
 prof = None

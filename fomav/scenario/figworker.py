@@ -18,7 +18,7 @@ the pipe closes, whichever way the runner ended.
 
 The worker's matplotlib is imported without the artists' generated ``set()``
 signatures and property docstrings (:func:`lean_matplotlib`): nothing in this
-process reads a docstring, and making them is a fifth of the warm-up's CPU.
+process reads a docstring, and making them is over a third of the warm-up's CPU.
 """
 
 from __future__ import annotations
@@ -173,7 +173,7 @@ def _warm_frozen() -> None:
 def lean_matplotlib() -> bool:
     """Import matplotlib without its ``Artist`` subclasses' generated ``set()`` signatures
     and property lists (``kwdoc``): docstrings only, parsed from every setter's
-    docstring, ~0.1 s of the warm-up's ~0.5 s of CPU (``bench/figtools/figcpu.py
+    docstring, ~0.2 s of the warm-up's ~0.5 s of CPU (``bench/figtools/figcpu.py
     --warm-only``). For a process that draws and never shows help. False, and the usual
     import, where matplotlib is already loaded or its internals are not these."""
     import sys

@@ -28,6 +28,7 @@ import json
 import multiprocessing
 import os
 import signal
+import sys
 import threading
 import traceback
 from collections.abc import Callable, Mapping, Sequence
@@ -149,10 +150,13 @@ def _serve(conn: Any, parent_end: Any) -> None:
 def _lowest_priority(tid: int | None) -> None:
     """Nice 19 for one thread (Linux nice is per thread): it then takes only what the
     pair leaves idle, and never delays a wake-up of the sim or the FC. Drawing, in the
-    main thread, stays at normal priority."""
+    main thread, stays at normal priority (a thread without an id is left as it is:
+    ``0`` would be the calling thread, the drawing one)."""
+    if tid is None:
+        return
     try:
-        os.setpriority(os.PRIO_PROCESS, tid or 0, 19)
-    except (OSError, AttributeError, TypeError):
+        os.setpriority(os.PRIO_PROCESS, tid, 19)
+    except (OSError, AttributeError):
         pass
 
 
@@ -176,8 +180,6 @@ def lean_matplotlib() -> bool:
     docstring, ~0.2 s of the warm-up's ~0.5 s of CPU (``bench/figtools/figcpu.py
     --warm-only``). For a process that draws and never shows help. False, and the usual
     import, where matplotlib is already loaded or its internals are not these."""
-    import sys
-
     if "matplotlib.figure" in sys.modules:
         return False
     import matplotlib.artist as artist

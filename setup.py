@@ -14,6 +14,11 @@ from setuptools import setup
 from setuptools.command.build_ext import build_ext
 
 CORE = runpy.run_path(os.path.join("mavshared", "compiled.py"))["CORE_MODULES"]
+# -O1 builds the core in 60 % of -O2's compiler time; these modules alone run measurably
+# more instructions at -O1 (callgrind, a flight in process and in the pair: +10 to +80 % in
+# each), so they keep -O2 (docs/performance.md).
+AT_O2 = frozenset(("fomav.fractional.operators", "fomav.control.sliding", "fomav.control.stack",
+                   "mavshared.frames"))
 NO_COMPILER = ("fomav: no C compiler or Cython here: the per-step core is installed as plain "
                "Python (slower; docs/performance.md)")
 
@@ -28,9 +33,10 @@ def _extensions():
         print(NO_COMPILER, file=sys.stderr)
         return []
     exts = [Extension(name, [name.replace(".", "/") + ".py"],
-                      # bit-identical to the interpreter: no fused multiply-add contraction;
-                      # no debug information (a third of the build time)
-                      extra_compile_args=["-O2", "-ffp-contract=off", "-g0",
+                      # bit-identical to the interpreter at any level: no fused multiply-add
+                      # contraction; no debug information (a third of the build time)
+                      extra_compile_args=["-O2" if name in AT_O2 else "-O1",
+                                          "-ffp-contract=off", "-g0",
                                           # Cython's ctuple returns: false alarms
                                           "-Wno-maybe-uninitialized"])
             for name in CORE]

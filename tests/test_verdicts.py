@@ -222,7 +222,8 @@ def test_sitl_results_on_a_dask_local_cluster(tmp_path):
     (("--controllers", "foritsm,lqr"), "--controllers lqr: unknown"),
     (("--seeds", "0"), "--seeds 0"),
     (("--duration", "-1"), "--duration -1"),
-    (("--scheduler", "tcp://127.0.0.1:9"), "--scheduler tcp://127.0.0.1:9: cannot connect"),
+    (("--scheduler", "tcp://127.0.0.1:9"),  # nothing listens: refused at once, not retried
+     "--scheduler tcp://127.0.0.1:9: cannot connect (connection refused"),
 ], ids=["scenario", "controller", "seeds", "duration", "scheduler"])
 def test_bad_input_one_line_nothing_flown(tmp_path, args, needle):
     out = tmp_path / "r.md"

@@ -21,6 +21,7 @@ import csv
 import itertools
 import multiprocessing as mp
 import os
+import socket
 import sys
 import tempfile
 import time
@@ -253,10 +254,28 @@ def run_dask(instances: Sequence[Instance], in_process: bool,
         raise UserError("--scheduler: Dask is not installed; pip install 'fomav[dask]' "
                         "(dask[distributed])") from None
     try:
+        _refuses(scheduler)
         client = Client(scheduler, timeout="10s")
     except (OSError, TimeoutError, ValueError) as exc:
         raise UserError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
     return _dask_rows(client, instances, in_process)
+
+
+def _refuses(scheduler: str) -> None:
+    """Raise at once where nothing listens at a TCP scheduler's port: Dask's client retries a
+    refused connection until its timeout (a mistyped port cost 10 s). A port that does not
+    answer at all is left to that timeout."""
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    scheme, location = parse_address(scheduler)
+    if scheme != "tcp":
+        return
+    try:
+        socket.create_connection(parse_host_port(location), timeout=10.0).close()
+    except ConnectionRefusedError:
+        raise ConnectionRefusedError("connection refused: no scheduler listens there") from None
+    except OSError:
+        pass  # unreachable or slow: Dask's own timeout and message
 
 
 def _dask_rows(client: Any, instances: Sequence[Instance],

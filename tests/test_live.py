@@ -554,6 +554,7 @@ def flood_while_messages_flow() -> None:
     client.pump(0.5)
     stop.set()
     feeder.join(10)
+    client.pump(0.2)  # what came since: a full queue would hold the close handshake 10 s
     client.close()
     log.close()
     print(json.dumps({"fed_after_flood": fed[0] - before, "status": len(client.got.status),

@@ -45,17 +45,20 @@ sitl: core
 	$(BIN)/fomav sitl $(ARGS)
 
 # Everything: all but the realtime tests on $(JOBS) workers (a core each, tests/conftest.py),
-# then the realtime tests alone, since their assertions time the wall clock. A realtime test
-# that fails runs once more (a stall of the shared host can starve even SCHED_FIFO loops for
-# seconds); the summary lists each rerun (R), and a second failure fails. Exit 5 (no test
-# selected) of one part is fine when the other ran tests.
+# then the realtime tests alone, since their assertions time the wall clock, then the
+# two_at_once ones (ground stations flying the pair in real time, ~40 % of a core each;
+# their assertions are behaviour) two at a time. A realtime test that fails runs once more
+# (a stall of the shared host can starve even SCHED_FIFO loops for seconds); the summary
+# lists each rerun (R), and a second failure fails. Exit 5 (no test selected) of a part is
+# fine when another ran tests.
 test: core
 	$(BIN)/ruff check .
 	$(PYTEST) -n $(JOBS) --dist loadfile -m "not realtime" $(PYTEST_ARGS); a=$$?; \
-	$(PYTEST) -m realtime --reruns 1 -rR $(PYTEST_ARGS); b=$$?; \
-	if [ $$a = 5 ] && [ $$b != 5 ]; then a=0; fi; \
-	if [ $$b = 5 ] && [ $$a != 5 ]; then b=0; fi; \
-	exit $$(( a > b ? a : b ))
+	$(PYTEST) -m "realtime and not two_at_once" --reruns 1 -rR $(PYTEST_ARGS); b=$$?; \
+	$(PYTEST) -n $(JOBS) --dist load -m two_at_once --reruns 1 -rR $(PYTEST_ARGS); c=$$?; \
+	worst=0; ran=0; for x in $$a $$b $$c; do \
+		if [ $$x != 5 ]; then ran=1; if [ $$x -gt $$worst ]; then worst=$$x; fi; fi; done; \
+	if [ $$ran = 0 ]; then worst=5; fi; exit $$worst
 
 # No real processes: under a minute.
 test-fast: core

@@ -37,7 +37,7 @@ from fomav.params.table import build_store, builtin_trees
 
 MAVPROXY = shutil.which("mavproxy.py", path=str(Path(sys.executable).parent)) or \
     shutil.which("mavproxy.py")
-pytestmark = [pytest.mark.gcs, pytest.mark.realtime,
+pytestmark = [pytest.mark.gcs, pytest.mark.realtime, pytest.mark.two_at_once,
               pytest.mark.skipif(MAVPROXY is None, reason="MAVProxy is not installed")]
 
 

@@ -22,7 +22,7 @@ from test_gcs_support import sitl, until  # noqa: E402
 
 from fomav.control.airframe import load_airframe  # noqa: E402
 
-pytestmark = [pytest.mark.gcs, pytest.mark.realtime]
+pytestmark = [pytest.mark.gcs, pytest.mark.realtime, pytest.mark.two_at_once]
 
 
 

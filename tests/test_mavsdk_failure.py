@@ -33,7 +33,7 @@ from test_gcs_support import sitl, until  # noqa: E402
 
 from fomav.log import open_log  # noqa: E402
 
-pytestmark = [pytest.mark.gcs, pytest.mark.realtime]
+pytestmark = [pytest.mark.gcs, pytest.mark.realtime, pytest.mark.two_at_once]
 
 NOAID_TOUT = 5.0  # s, EKF2_NOAID_TOUT's default
 

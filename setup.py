@@ -15,8 +15,8 @@ from setuptools.command.build_ext import build_ext
 
 CORE = runpy.run_path(os.path.join("mavshared", "compiled.py"))["CORE_MODULES"]
 # -O1 builds the core in 60 % of -O2's compiler time; these modules alone run measurably
-# more instructions at -O1 (callgrind, a flight in process and in the pair: +10 to +80 % in
-# each), so they keep -O2 (docs/performance.md).
+# more instructions at -O1 (callgrind, a flight in process and one of the pair: +44 %, +84 %,
+# +140 %, +344 %), so they keep -O2 (docs/performance.md).
 AT_O2 = frozenset(("fomav.fractional.operators", "fomav.control.sliding", "fomav.control.stack",
                    "mavshared.frames"))
 NO_COMPILER = ("fomav: no C compiler or Cython here: the per-step core is installed as plain "

@@ -5,6 +5,7 @@ Kept tiny (2 cores): 1 s flights, 2-8 instances.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import subprocess
 import sys
@@ -130,6 +131,36 @@ def test_sweep_on_a_dask_local_cluster(tmp_path):
     local = list(csv.DictReader(open(_local_reference(tmp_path))))
     # same instances, same numbers, whichever executor flew them
     assert [r["position_rms"] for r in rows] == [r["position_rms"] for r in local]
+
+
+def test_a_scheduler_address_where_a_silent_server_listens_is_a_user_error(monkeypatch):
+    """Dask waits for a scheduler's handshake without a bound (a web server, say, waits
+    for a request line that never comes); the sweep gives up on it."""
+    pytest.importorskip("distributed")
+    import socket
+    import threading
+
+    from fomav.scenario import sweep
+
+    monkeypatch.setattr(sweep, "DASK_CONNECT_S", 1.0)
+    listener = socket.create_server(("127.0.0.1", 0))
+    accepted: list[socket.socket] = []
+
+    def accept() -> None:
+        with contextlib.suppress(OSError):
+            while True:
+                accepted.append(listener.accept()[0])
+
+    threading.Thread(target=accept, daemon=True).start()
+    address = f"tcp://127.0.0.1:{listener.getsockname()[1]}"
+    try:
+        with pytest.raises(UserError, match=f"--scheduler {address}: what answers there is "
+                                            "not a Dask scheduler .no handshake within 2 s"):
+            sweep.run_dask([], True, address)
+    finally:  # the closed sockets end Dask's wait in the abandoned thread
+        listener.close()
+        for conn in accepted:
+            conn.close()
 
 
 def _local_reference(tmp_path: Path) -> Path:

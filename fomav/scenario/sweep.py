@@ -24,6 +24,7 @@ import os
 import socket
 import sys
 import tempfile
+import threading
 import time
 import traceback
 from collections.abc import Callable, Iterable, Iterator, Sequence
@@ -249,33 +250,63 @@ def run_dask(instances: Sequence[Instance], in_process: bool,
     instances name (the same checkout, or a shared file system).
     """
     try:
-        from distributed import Client
+        import distributed  # noqa: F401
     except ImportError:
         raise UserError("--scheduler: Dask is not installed; pip install 'fomav[dask]' "
                         "(dask[distributed])") from None
+    return _dask_rows(_connect(scheduler), instances, in_process)
+
+
+DASK_CONNECT_S = 10.0  # s: to connect, and again for the scheduler's handshake
+
+
+def _connect(scheduler: str) -> Any:
+    """A Dask client of ``scheduler``, or a :class:`UserError` within about twice
+    :data:`DASK_CONNECT_S`: a refused port at once (Dask would retry it until its
+    timeout), and a peer that is not a Dask scheduler (Dask waits for its handshake
+    without a bound: an HTTP server never sends one) once the handshake's time is up."""
+    from distributed import Client
+
+    got: dict[str, Any] = {}
+
+    def connect() -> None:
+        try:
+            got["client"] = Client(scheduler, timeout=f"{DASK_CONNECT_S:g}s")
+        except BaseException as exc:  # noqa: BLE001 - reported by the caller
+            got["error"] = exc
+
     try:
         _refuses(scheduler)
-        client = Client(scheduler, timeout="10s")
-    except (OSError, TimeoutError, ValueError) as exc:
+    except (OSError, ValueError) as exc:
         raise UserError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
-    return _dask_rows(client, instances, in_process)
+    t = threading.Thread(target=connect, name="dask-connect", daemon=True)
+    t.start()
+    t.join(2 * DASK_CONNECT_S)
+    exc = got.get("error")
+    if "client" in got:
+        return got["client"]
+    if isinstance(exc, (OSError, TimeoutError, ValueError)):
+        raise UserError(f"--scheduler {scheduler}: cannot connect ({exc})")
+    what = type(exc).__name__ if exc is not None else \
+        f"no handshake within {2 * DASK_CONNECT_S:g} s"
+    raise UserError(f"--scheduler {scheduler}: what answers there is not a Dask scheduler "
+                    f"({what})")
 
 
 def _refuses(scheduler: str) -> None:
-    """Raise at once where nothing listens at a TCP scheduler's port: Dask's client retries a
-    refused connection until its timeout (a mistyped port cost 10 s). A port that does not
-    answer at all is left to that timeout."""
+    """Raise (an ``OSError``) where a TCP scheduler's port cannot be reached: Dask's client
+    retries a refused connection until its timeout, so a mistyped port cost 10 s."""
     from distributed.comm.addressing import parse_address, parse_host_port
 
     scheme, location = parse_address(scheduler)
     if scheme != "tcp":
         return
     try:
-        socket.create_connection(parse_host_port(location), timeout=10.0).close()
+        socket.create_connection(parse_host_port(location), timeout=DASK_CONNECT_S).close()
     except ConnectionRefusedError:
         raise ConnectionRefusedError("connection refused: no scheduler listens there") from None
-    except OSError:
-        pass  # unreachable or slow: Dask's own timeout and message
+    except TimeoutError:
+        raise TimeoutError(f"no answer within {DASK_CONNECT_S:g} s") from None
 
 
 def _dask_rows(client: Any, instances: Sequence[Instance],

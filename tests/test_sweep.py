@@ -7,13 +7,16 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import socket
 import subprocess
 import sys
+import threading
 from pathlib import Path
 
 import pytest
 
 from fomav.errors import UserError
+from fomav.scenario import sweep
 from fomav.scenario.sweep import expand, run_sweep, seed_note, summary_rows
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -137,11 +140,6 @@ def test_a_scheduler_address_where_a_silent_server_listens_is_a_user_error(monke
     """Dask waits for a scheduler's handshake without a bound (a web server, say, waits
     for a request line that never comes); the sweep gives up on it."""
     pytest.importorskip("distributed")
-    import socket
-    import threading
-
-    from fomav.scenario import sweep
-
     monkeypatch.setattr(sweep, "DASK_CONNECT_S", 1.0)
     listener = socket.create_server(("127.0.0.1", 0))
     accepted: list[socket.socket] = []

@@ -271,20 +271,17 @@ def _connect(scheduler: str) -> Any:
 
     def connect() -> None:
         try:
+            _refuses(scheduler)
             got["client"] = Client(scheduler, timeout=f"{DASK_CONNECT_S:g}s")
-        except BaseException as exc:  # noqa: BLE001 - reported by the caller
+        except BaseException as exc:  # noqa: BLE001 - reported below
             got["error"] = exc
 
-    try:
-        _refuses(scheduler)
-    except (OSError, ValueError) as exc:
-        raise UserError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
     t = threading.Thread(target=connect, name="dask-connect", daemon=True)
     t.start()
     t.join(2 * DASK_CONNECT_S)
-    exc = got.get("error")
     if "client" in got:
         return got["client"]
+    exc = got.get("error")
     if isinstance(exc, (OSError, TimeoutError, ValueError)):
         raise UserError(f"--scheduler {scheduler}: cannot connect ({exc})")
     what = type(exc).__name__ if exc is not None else \

@@ -49,4 +49,5 @@ cdef class Quadrotor:
     cdef (double, double, double, double, double, double) _acc6(self)
     cdef (double, double, double, double, double, double) _free_acc6(self)
     cpdef (double, double, double) specific_force_body(self)
+    cpdef bint finite(self)
     cpdef tuple body_rates(self)

@@ -23,11 +23,12 @@ docs/model.md gives the equations, the choices and the measured accuracy.
 from __future__ import annotations
 
 import dataclasses
+import math
 from array import array
 from collections.abc import Sequence
 
 import cython
-from cython.cimports.libc.math import cos, fabs, sin
+from cython.cimports.libc.math import cos, fabs, isfinite, sin
 
 from sim.rotors import hover_speeds, lag_factor, make_wrench
 from sim.vehicle import VehicleParams
@@ -171,7 +172,11 @@ class Quadrotor:
             c = wc[i]
             w0[i] = c + (w - c) * ef
         self._c.hold(dist)
-        self._c.rk4(self.x, dt, u0, wrench.of_speeds(wh), wrench.of_speeds(w0))
+        try:
+            self._c.rk4(self.x, dt, u0, wrench.of_speeds(wh), wrench.of_speeds(w0))
+        except (ValueError, OverflowError):  # plain Python's math, where C's gives inf or NaN
+            for i in range(12):
+                self.x[i] = math.nan  # the same state either way: not finite (:meth:`finite`)
         self.disturbance = dist
         if self.ground_z is not None:
             self._contact(self.ground_z)
@@ -327,6 +332,23 @@ class Quadrotor:
             (sf * st * cs - cf * ss) * ax + (sf * st * ss + cf * cs) * ay + sf * ct * az,
             (cf * st * cs + sf * ss) * ax + (cf * st * ss - sf * cs) * ay + cf * ct * az,
         )
+
+    @cython.ccall
+    @cython.boundscheck(False)
+    @cython.wraparound(False)
+    def finite(self) -> cython.bint:
+        """Every state value and rotor speed finite: false once the integration has
+        overflowed (or a NaN came out of it), after which no sensor can be modelled."""
+        s: cython.double[::1] = self.x
+        w: cython.double[::1] = self._w
+        i: cython.Py_ssize_t
+        for i in range(12):
+            if not isfinite(s[i]):
+                return False
+        for i in range(self._n):
+            if not isfinite(w[i]):
+                return False
+        return True
 
     @cython.ccall
     def body_rates(self) -> tuple:

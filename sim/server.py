@@ -61,6 +61,11 @@ EXIT_OK = 0
 EXIT_CONFIG = 2  # bad option or file, port in use, bad address
 EXIT_LOST = 3  # the controller went silent after it had answered
 EXIT_NO_PEER = 4  # the controller never appeared within --wait-peer
+EXIT_DIVERGED = 5  # the vehicle's state overflowed: no sensor can be modelled any more
+
+
+class Diverged(Exception):
+    """The model's state is no longer finite (:meth:`Quadrotor.finite`); carries the time."""
 
 # HEARTBEAT of the simulator component (docs/mavlink.md)
 _HB = (codec._mav.MAV_TYPE_GENERIC, codec._mav.MAV_AUTOPILOT_INVALID, 0, 0,
@@ -451,6 +456,8 @@ class SimServer:
             model.step(self.dt, motors, d)
         model.t = (k + 1) * self.period_us * 1e-6  # exact clock, no float accumulation
         self.stats.steps += 1
+        if not model.finite():
+            raise Diverged(model.t)
 
     def _motors(self, m: Any) -> list[float]:
         """``controls[0..n-1]`` if armed, else zeros (and zeros before any frame)."""
@@ -465,12 +472,16 @@ class SimServer:
     # --- the loops -------------------------------------------------------------------
 
     def run(self) -> int:
-        """Serve until the duration, a stop request, or controller loss; return the exit code."""
+        """Serve until the duration, a stop request, controller loss or divergence; its code."""
         host, port = self.address
         self._say(f"sim: ready on {host}:{port}")
         code = EXIT_OK
         try:
             code = self._run_realtime(0) if self.opts.realtime else self._run_lockstep()
+        except Diverged as exc:
+            code = EXIT_DIVERGED
+            print(f"sim: error: the vehicle's state is no longer finite at t = {exc.args[0]:.3f} s "
+                  "(the flight diverged); stopped", file=sys.stderr)
         finally:
             self._finish(code)
         return code

@@ -52,6 +52,10 @@ EXIT_USAGE = 2
 EXIT_CHILD_FAILED = 3
 EXIT_START_TIMEOUT = 4
 EXIT_INTERRUPTED = 130
+# The simulator's exit when its vehicle's state overflowed (sim/server.py, docs/sim.md "Exit
+# codes"): the flight is over and lost, and is scored so, as the in-process loop scores it.
+SIM_EXIT_DIVERGED = 5
+_STATS_LINE = re.compile(r"^\w+: stats \{")  # its counters are named "..._errors"
 
 
 def die_with_parent() -> None:
@@ -146,6 +150,8 @@ class Child:
     def error_line(self) -> str | None:
         """The child's last error line (``... error: ...``), if any."""
         for line in reversed(self.err_lines):
+            if _STATS_LINE.match(line):
+                continue
             if "error" in line or "lost" in line:
                 return line
         return self.err_lines[-1] if self.err_lines else None
@@ -531,6 +537,8 @@ def _wait_with_progress(pair: Pair, limit: float, bar: Any, horizon: float,
             raise PairError(f"did not finish within {limit:g} s", EXIT_CHILD_FAILED)
         if pair.fc is not None and pair.fc.proc.poll() == EXIT_CONTROLLER:
             return  # the run ends with the controller's fault; the caller stops the sim
+        if pair.sim is not None and pair.sim.proc.poll() == SIM_EXIT_DIVERGED:
+            return  # the vehicle is lost; the caller stops the FC, which keeps its record
         if pair.cfg.realtime and pair.sim is not None and pair.sim.proc.poll() == 0:
             # Real time: the simulator owns time and has finished; the FC's last sensor
             # frame may have been lost on a faulty link, so it would wait and fail over.
@@ -549,10 +557,14 @@ def _wait_with_progress(pair: Pair, limit: float, bar: Any, horizon: float,
 
 def _check_exit(pair: Pair) -> None:
     """A child that failed is a UserError; an FC stopped by its controller's fault is not
-    (the run is scored, and fails: ``meta["controller_fault"]``)."""
+    (the run is scored, and fails: ``meta["controller_fault"]``), nor a sim whose vehicle
+    diverged (scored as lost: ``diverged_at``), nor the FC stopped after it."""
+    diverged = pair.sim is not None and pair.sim.proc.returncode == SIM_EXIT_DIVERGED
     for ch in pair.children():
         code = ch.proc.returncode
         if ch is pair.fc and code == EXIT_CONTROLLER:
+            continue
+        if diverged and (ch is pair.sim or code == EXIT_INTERRUPTED):
             continue
         if code not in (0, None):
             line = ch.error_line() or f"exit code {code}"
@@ -588,6 +600,7 @@ def merge_records(sim_path: Path, fc_path: Path, scenario: Scenario, wall: float
 
     with np.load(sim_path, allow_pickle=False) as z:
         sim_t, state, dist = z["t"], z["state"], z["disturbance"]
+        sim_meta = json.loads(str(z["meta"])) if "meta" in z.files else {}
     fc, internals, fc_meta = load_record(fc_path)
     period_us = round(1e6 / scenario.rates.control)
     k_fc = np.rint(fc["time_usec"] / period_us).astype(np.int64)
@@ -623,6 +636,8 @@ def merge_records(sim_path: Path, fc_path: Path, scenario: Scenario, wall: float
         n, fi, si, s, t, ref_pos = cut, fi[:cut], si[:cut], s[:cut], t[:cut], ref_pos[:cut]
     summary = fc_meta.get("summary", {})
     flown = float(t[-1] + 1.0 / scenario.rates.control) if n else 0.0
+    if diverged_at is None and sim_meta.get("exit_code") == SIM_EXIT_DIVERGED:
+        diverged_at = flown  # the state the sim could not go on from: the step after the last
     meta = {
         "scenario": scenario.name,
         "source": str(scenario.source),

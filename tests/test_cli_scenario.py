@@ -100,6 +100,19 @@ def test_without_in_process_flies_the_sitl_pair(tmp_path):
     assert b["position_rms"] < a["position_rms"] < 0.5
 
 
+def test_speed_paces_a_lockstep_flight_without_changing_it(tmp_path):
+    """`--speed` in lockstep, as `fomav sitl --speed` and PX4's PX4_SIM_SPEED_FACTOR: at most
+    that many times real time, and the same flight bit for bit."""
+    path = write(tmp_path, SHORT)
+    common = ("--controller", "pid", "--json", "--no-progress", "--no-log")
+    paced = run(tmp_path, str(path), *common, "--speed", "1")
+    assert paced.returncode == 0, paced.stderr
+    fast = run(tmp_path, str(path), *common)
+    a, b = json.loads(paced.stdout), json.loads(fast.stdout)
+    assert a["metrics"] == b["metrics"] and a["transport"] == "sitl-lockstep"
+    assert a["run"]["wall_time"] >= 0.95 * 1.5 > b["run"]["wall_time"]
+
+
 BAD_SCENARIOS = [
     (None, ["nope.yaml", "not found"]),
     ("name: [x\n", ["s.yaml:2", "not valid YAML"]),

@@ -45,7 +45,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                      help="run folder (default runs/<UTC time>-<scenario name>/)")
     run.add_argument("--mode", choices=MODES, help="SITL: override the scenario's mode")
     run.add_argument("--speed", type=float, help="real time: speed factor (default: the "
-                     "scenario's, else 1)")
+                     "scenario's, else 1); lockstep: at most this many times real time, the "
+                     "same flight (default: as fast as possible)")
     run.add_argument("--no-plots", action="store_true", help="write no figures")
     run.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     run.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
@@ -92,9 +93,6 @@ def _options(args: argparse.Namespace, scenario: Scenario, names: list[str]) -> 
                         "controller's folder; leave --log out with several controllers")
     if args.speed is not None and not 0 < args.speed <= 100:
         raise UserError(f"--speed {args.speed:g}: must be in (0, 100]")
-    if args.speed is not None and (args.mode or scenario.mode) != "realtime":
-        raise UserError("--speed: applies to real time only (the file's 'mode: realtime' "
-                        "or --mode realtime)")
 
 
 def fly(scenario: Scenario, controller: str, args: argparse.Namespace, out: Path) -> Any:

@@ -60,6 +60,17 @@ def test_an_overflowing_flight_is_lost_at_the_same_step_in_sitl_and_in_process(t
 
 
 @pytest.mark.sitl
+@pytest.mark.realtime
+def test_an_overflowing_real_time_flight_is_lost_there_too(tmp_path):
+    """Paced to the wall clock, the FC on its own clock: lost at the sim's step, give or
+    take the FC's last controlled step."""
+    r = run_sitl(load_scenario(_overflowing(tmp_path)), realtime=True)
+    assert r.meta["transport"] == "sitl-realtime"
+    assert r.diverged_at == pytest.approx(LOST_AT, abs=0.011)
+    assert np.all(np.isfinite(r.pos)) and np.all(np.isfinite(r.euler))
+
+
+@pytest.mark.sitl
 @pytest.mark.parametrize("transport", ["--in-process", "--no-log"])
 def test_plain_python_scores_the_overflow_as_the_compiled_core(tmp_path, transport):
     """Both builds, in process and through the pair: lost at 0.502 s, no traceback."""

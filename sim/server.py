@@ -475,7 +475,7 @@ class SimServer:
         """Serve until the duration, a stop request, controller loss or divergence; its code."""
         host, port = self.address
         self._say(f"sim: ready on {host}:{port}")
-        code = EXIT_OK
+        code = 1  # what an exception escaping the loop exits with: the stats and record say so
         try:
             code = self._run_realtime(0) if self.opts.realtime else self._run_lockstep()
         except Diverged as exc:

@@ -176,7 +176,8 @@ def test_in_process_refuses_a_mission(tmp_path):
     (["--controller", "foritsm,foritsm"], "each controller once"),
     (["--controller", "foritsm,nosuch"], "nosuch"),
     (["--controller", "foritsm,pid", "--gains", "g.yaml"], "--gains"),
-    (["--speed", "2"], "real time only"),
+    (["--speed", "0"], "must be in (0, 100]"),  # in lockstep it paces (test_cli_scenario)
+    (["--in-process", "--speed", "2"], "SITL runs only"),
     (["--in-process", "--mode", "realtime"], "SITL runs only"),
 ])
 def test_bad_options_exit_2_before_anything_starts(tmp_path, args, needle):

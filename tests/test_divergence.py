@@ -1,6 +1,6 @@
 """A flight whose model overflows: scored lost at the same time by every transport and build.
 
-A disturbance of 1e300 N m on φ from 0.5 s takes the state to inf in one step. The
+An angular acceleration of 1e300 rad/s² on φ from 0.5 s takes the state to inf in one step. The
 in-process loop stops there (its lost rule fails on NaN); the simulator process stops
 with exit 5 and one line (docs/sim.md, "Exit codes"), and the runner scores the flight
 as lost, as it scores the in-process one. Plain Python's math raises where C's gives

@@ -90,8 +90,8 @@ def options_from_args(args: argparse.Namespace, world: World) -> ServerOptions:
     return ServerOptions(
         bind=args.bind,
         target=args.target,
-        rate=args.rate or world.control_rate or 500,
-        physics_rate=args.physics_rate or world.physics_rate or 1000,
+        rate=_given(args.rate, world.control_rate, 500),  # --rate 0 is an error, not 500
+        physics_rate=_given(args.physics_rate, world.physics_rate, 1000),
         realtime=args.realtime,
         speed=args.speed,
         duration=args.duration if args.duration is not None else world.duration,
@@ -107,6 +107,14 @@ def options_from_args(args: argparse.Namespace, world: World) -> ServerOptions:
         ground=args.ground if args.ground is not None else args.scenario is None,
         quiet=args.quiet,
     )
+
+
+def _given(option: int | None, from_file: int | None, default: int) -> int:
+    """The option when given (even 0, which the options then refuse), else the file's, else
+    the default."""
+    if option is not None:
+        return option
+    return from_file if from_file else default
 
 
 def _build(args: argparse.Namespace) -> SimServer:

@@ -360,6 +360,8 @@ def test_port_in_use_is_one_line_and_exit_2() -> None:
     "args,needle",
     [
         (("--rate", "300"), "--rate: must divide 1000000"),
+        (("--rate", "0"), "--rate: must divide 1000000"),
+        (("--physics-rate", "0"), "--physics-rate: must be >= 1000"),
         (("--rate", "500", "--physics-rate", "1100"), "--physics-rate: must be >= 1000 and a"),
         (("--rate", "500", "--physics-rate", "500"), "--physics-rate: must be >= 1000 and a"),
         (("--bind", "nohost"), "argument --bind: expected HOST:PORT"),

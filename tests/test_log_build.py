@@ -11,12 +11,16 @@ time, publish time, data bytes.
 
 from __future__ import annotations
 
+import random
+import subprocess
+import sys
 import time
 from pathlib import Path
 
 import pytest
 from mcap.reader import make_reader
 
+from fomav.fc import logrecords as R
 from fomav.fc import logspool
 from fomav.fc.logtopics import LogRecorder
 from fomav.log import FlightLog
@@ -81,3 +85,51 @@ def test_the_build_of_a_real_spool_is_the_generic_path_message_for_message(
     assert sum(m[0] == "/fc/control" for m in a) >= 400  # ~1 s of 500 Hz steps
     key = lambda m: (m[0], m[5])  # noqa: E731 - chunking may order topics differently
     assert sorted(a, key=key) == sorted(b, key=key)
+
+
+def _record_offsets(data: bytes) -> list[int]:
+    """Where each record of a spool begins (after its header: MAGIC, length, spec)."""
+    off = len(logspool.MAGIC)
+    off += 4 + int.from_bytes(data[off:off + 4], "little")
+    starts = []
+    while off + R.HDR.size <= len(data):
+        starts.append(off)
+        off += R.HDR.size + R.HDR.unpack_from(data, off)[1]
+    return starts
+
+
+def _recover(spool: Path, out: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "fomav", "log", "recover", str(spool),
+                           str(out)], capture_output=True, text=True, timeout=120)
+
+
+def test_a_corrupt_spool_is_one_line_and_the_log_keeps_what_reads(tmp_path: Path) -> None:
+    """A record of an unknown kind (a corrupt spool): `fomav log recover` exits 2 with one
+    line naming its byte, and the log holds every message of the records before it; 200
+    random byte flips: one line too, never a traceback, a complete log."""
+    spool = _spool_of_a_real_flight(tmp_path)
+    data = spool.read_bytes()
+    good = tmp_path / "good.mcap"
+    assert logspool.build(spool, good) == b""
+    at = _record_offsets(data)[len(_record_offsets(data)) // 2]
+    bad = tmp_path / "kind.records"
+    bad.write_bytes(data[:at] + bytes([250]) + data[at + 1:])
+    p = _recover(bad, tmp_path / "kind.mcap")
+    assert p.returncode == 2 and "Traceback" not in p.stderr, p.stderr
+    (line,) = p.stderr.splitlines()
+    assert f"the record at byte {at} does not read (unknown record kind 250)" in line
+    partial, full = _messages(tmp_path / "kind.mcap"), _messages(good)
+    assert 0 < len(partial) < len(full)
+    key = lambda m: (m[0], m[5], m[7])  # noqa: E731
+    assert set(map(key, partial)) <= set(map(key, full))
+
+    flipped = bytearray(data)
+    rng = random.Random(1)
+    for _ in range(200):
+        flipped[rng.randrange(at // 4, len(data))] = rng.randrange(256)
+    bad.write_bytes(bytes(flipped))
+    p = _recover(bad, tmp_path / "flipped.mcap")
+    assert p.returncode in (0, 2) and "Traceback" not in p.stderr, p.stderr
+    assert len(p.stderr.splitlines()) == (p.returncode == 2)
+    with open(tmp_path / "flipped.mcap", "rb") as f:
+        assert make_reader(f).get_summary() is not None  # finished: summary and footer

@@ -68,14 +68,22 @@ def build(spool: str | os.PathLike[str], out: str | os.PathLike[str] | None = No
     """Build the log of ``spool`` at ``out`` (default: the path it was spooled for), or
     feed it into ``recorder`` (left open); returns what follows the last complete record
     (a record a kill cut, or the next read's)."""
-    from fomav.fc.logtopics import LogRecorder  # the writer's side, imported to build
+    from fomav.fc.logtopics import BadRecord, LogRecorder  # the writer's side, to build
 
     with open(spool, "rb") as f:
         spec = read_spec(f, os.fspath(spool))
+        start = f.tell()
         if out is not None:
             spec.path = os.fspath(out)
         rec = recorder if recorder is not None else LogRecorder.from_spec(spec)
-        rest = feed(lambda: f.read(READ_SIZE), rec)
+        try:
+            rest = feed(lambda: f.read(READ_SIZE), rec)
+        except BadRecord as exc:
+            if recorder is None:
+                rec.close()  # everything before the bad record: nothing readable is lost
+            raise UserError(f"{os.fspath(spool)}: the record at byte {start + exc.at} does "
+                            f"not read ({exc}); {spec.path} holds the flight's records "
+                            "before it") from None
     if recorder is None:
         rec.close()
     return rest
@@ -83,14 +91,25 @@ def build(spool: str | os.PathLike[str], out: str | os.PathLike[str] | None = No
 
 def feed(read: Callable[[], bytes], rec: LogRecorder, pending: bytes = b"") -> bytes:
     """Every record ``read()`` gives, until it gives nothing, into ``rec`` (``pending``:
-    a cut record before them); returns what follows the last complete record."""
+    a cut record before them); returns what follows the last complete record. A record
+    that does not read raises :class:`~fomav.fc.logtopics.BadRecord`, at its offset in
+    what ``read()`` gave."""
+    from fomav.fc.logtopics import BadRecord  # imported with ``rec``'s class already
+
     buf = bytearray(pending)
+    used = -len(buf)  # bytes of the stream before ``buf``, from where ``read`` began
     while True:
         chunk = read()
         if not chunk:
             return bytes(buf)
         buf += chunk
-        del buf[:rec.feed(buf)]
+        try:
+            n = rec.feed(buf)
+        except BadRecord as exc:
+            exc.at += used  # where in what ``read`` gave
+            raise
+        used += n
+        del buf[:n]
 
 
 def error_path(log: str | os.PathLike[str]) -> Path:

@@ -32,6 +32,19 @@ _STEP_TOPICS = (T.STATE, T.REFERENCE, T.MOTORS, T.TIMING, T.POSE_ESTIMATED, T.TF
 _TRUTH_TOPICS = (T.TRUTH, T.POSE_TRUTH, T.TF_TRUTH)
 
 
+class BadRecord(Exception):
+    """A record :meth:`LogRecorder.feed` cannot read (a corrupt spool): at byte ``at`` of
+    the buffer it was given, and why; every record before it is in the log."""
+
+    def __init__(self, at: int, why: str) -> None:
+        super().__init__(why)
+        self.at = at
+
+
+# What a record whose bytes are not what its kind says raises in its handler.
+_UNREADABLE = (struct.error, ValueError, IndexError, KeyError, TypeError, OverflowError)
+
+
 def split_frames(data: bytes) -> list[bytes]:
     """The MAVLink 2 frames of one datagram (the sim packs several into one), by length."""
     out = []
@@ -88,7 +101,8 @@ class LogRecorder:
 
     def feed(self, buf: bytearray | bytes) -> int:
         """Handle every complete record in ``buf``; returns the bytes used (a record cut
-        by the hand-over's chunking waits for the next read)."""
+        by the hand-over's chunking waits for the next read). A record that does not read
+        raises :class:`BadRecord`."""
         off, n, size = 0, len(buf), R.HDR.size
         unpack = R.HDR.unpack_from
         handlers = self._handlers
@@ -99,7 +113,14 @@ class LogRecorder:
                 end = off + size + length
                 if end > n:
                     break
-                handlers[kind](t_ns, bytes(view[off + size:end]))
+                handler = handlers.get(kind)
+                if handler is None:
+                    raise BadRecord(off, f"unknown record kind {kind}")
+                try:
+                    handler(t_ns, bytes(view[off + size:end]))
+                except _UNREADABLE as exc:
+                    raise BadRecord(off, f"record kind {kind} of {length} bytes does not read "
+                                         f"({type(exc).__name__}: {exc})") from None
                 off = end
         finally:
             view.release()

@@ -42,7 +42,7 @@ class BadRecord(Exception):
 
 
 # What a record whose bytes are not what its kind says raises in its handler.
-_UNREADABLE = (struct.error, ValueError, IndexError, KeyError, TypeError, OverflowError)
+_UNREADABLE = (struct.error, ValueError, IndexError, KeyError, TypeError, ArithmeticError)
 
 
 def split_frames(data: bytes) -> list[bytes]:

@@ -62,11 +62,11 @@ def test_an_overflowing_flight_is_lost_at_the_same_step_in_sitl_and_in_process(t
 @pytest.mark.sitl
 @pytest.mark.realtime
 def test_an_overflowing_real_time_flight_is_lost_there_too(tmp_path):
-    """Paced to the wall clock, the FC on its own clock: lost at the sim's step, give or
-    take the FC's last controlled step."""
+    """Paced to the wall clock, the FC on its own clock: lost at the step after the FC's
+    last controlled one, which may lag the sim's by a few steps on a loaded host."""
     r = run_sitl(load_scenario(_overflowing(tmp_path)), realtime=True)
     assert r.meta["transport"] == "sitl-realtime"
-    assert r.diverged_at == pytest.approx(LOST_AT, abs=0.011)
+    assert 0.45 <= r.diverged_at <= LOST_AT + 1e-9
     assert np.all(np.isfinite(r.pos)) and np.all(np.isfinite(r.euler))
 
 

@@ -67,6 +67,7 @@ EXIT_DIVERGED = 5  # the vehicle's state overflowed: no sensor can be modelled a
 class Diverged(Exception):
     """The model's state is no longer finite (:meth:`Quadrotor.finite`); carries the time."""
 
+
 # HEARTBEAT of the simulator component (docs/mavlink.md)
 _HB = (codec._mav.MAV_TYPE_GENERIC, codec._mav.MAV_AUTOPILOT_INVALID, 0, 0,
        codec._mav.MAV_STATE_ACTIVE)

@@ -55,7 +55,6 @@ EXIT_INTERRUPTED = 130
 # The simulator's exit when its vehicle's state overflowed (sim/server.py, docs/sim.md "Exit
 # codes"): the flight is over and lost, and is scored so, as the in-process loop scores it.
 SIM_EXIT_DIVERGED = 5
-_STATS_LINE = re.compile(r"^\w+: stats \{")  # its counters are named "..._errors"
 
 
 def die_with_parent() -> None:
@@ -150,7 +149,7 @@ class Child:
     def error_line(self) -> str | None:
         """The child's last error line (``... error: ...``), if any."""
         for line in reversed(self.err_lines):
-            if _STATS_LINE.match(line):
+            if line.startswith(SIM_STATS):  # its counters are named "..._errors"
                 continue
             if "error" in line or "lost" in line:
                 return line

@@ -30,8 +30,9 @@ Riemann-Liouville integral, product trapezoid, ``f`` piecewise linear::
 
 with kernel ``t^(v-1)``; for ``v = 1`` the kernel is exactly one term (s = 0, w = 1)
 and the scheme is the plain trapezoid rule. The integral's per-step history update
-runs as numpy array operations, or compiled (the per-step core, mavshared.compiled)
-as C loops over the same arrays in the same order (:class:`_IntegralHistory`).
+and the derivative's step run as numpy array operations, or compiled (the per-step
+core, mavshared.compiled) as C loops over the same arrays in the same order
+(:class:`_IntegralHistory`, :class:`_CaputoHistory`).
 
 Fractional filter (paper eq. 22/27/48), ``D^l U + T U = D^(l-1) e``, zero initial
 state. Applying ``I^l`` gives the second-kind Volterra equation
@@ -299,6 +300,19 @@ class _SoeOperator(_Operator):
         self._corr = _start_correction(
             kind, self.order, corrections, exponent, self.dt, self.tol, self.t_max, scheme
         )
+        # The compiled history update (_history), built on first use. Only where np.dot goes
+        # to OpenBLAS's dgemv_t, whose order _advance_rows reproduces: not for one channel or
+        # one SOE term (numpy takes a dot or a scalar product there), nor beyond the first
+        # row block.
+        ch, k = self._state.shape
+        self._kernel_ok = cython.compiled and ch >= 2 and 2 <= k < _BLAS_NBMAX
+        self._kernel = None
+
+    def __getstate__(self) -> dict:
+        """Copies and pickles leave the compiled kernel behind (it views this object's arrays)."""
+        state = self.__dict__.copy()
+        state["_kernel"] = None
+        return state
 
     def reset(self) -> None:
         """Forget all history (the next ``step`` is t = 0 again)."""
@@ -363,6 +377,12 @@ class CaputoDerivative(_SoeOperator):
         self._dd = np.zeros(channels)
         self._start_history(rates, weights, "caputo", corrections, exponent, scheme)
 
+    def _history(self) -> _CaputoHistory | None:
+        """The compiled step on this object's arrays; None when interpreted."""
+        if self._kernel is None and self._kernel_ok and cython.compiled:
+            self._kernel = _CaputoHistory(self)
+        return self._kernel
+
     def reset(self) -> None:
         """Forget all history (the next ``step`` is t = 0 again)."""
         super().reset()
@@ -399,8 +419,11 @@ class CaputoDerivative(_SoeOperator):
     def _step_array(self, u: np.ndarray) -> np.ndarray:
         """Core step on a validated (channels,) array; returns the internal output buffer."""
         out = self._out
+        kern = self._history() if self._n > 0 else None
         if self._n == 0:
             out.fill(0.0)  # Caputo derivative of a signal with finite slope is 0 at t = 0
+        elif kern is not None:
+            kern.step(u, self._n)
         else:
             du = np.subtract(u, self._prev, out=self._du)
             np.multiply(self._gain_l1, du, out=out)
@@ -425,6 +448,88 @@ class CaputoDerivative(_SoeOperator):
         self._prev[:] = u
         self._n += 1
         return out
+
+
+@cython.cfunc
+@cython.boundscheck(False)
+@cython.wraparound(False)
+@cython.initializedcheck(False)
+def _flush_rows(st: cython.double[:, ::1]) -> cython.void:
+    """:func:`_flush_tiny` as a C loop."""
+    c: cython.Py_ssize_t
+    j: cython.Py_ssize_t
+    for c in range(st.shape[0]):
+        for j in range(st.shape[1]):
+            if fabs(st[c, j]) < _TINY:
+                st[c, j] = 0.0
+
+
+@cython.final
+@cython.cclass
+class _CaputoHistory:
+    """:class:`CaputoDerivative`'s step (``n > 0``) as C loops over its own arrays.
+
+    The numpy form's operations in its order: the local part, then the history
+    update and its row sums by :func:`_advance_rows` (np.dot's order), so results
+    are bit-identical. A step without the L1-2 term (the plain L1 scheme, and L1-2's
+    first step) passes ``decay · (-0.0)`` as the third term: adding -0.0 is exact
+    for every double (``decay >= 0``), so the update is numpy's two terms.
+    Built only when compiled.
+    """
+
+    state: cython.double[:, ::1]
+    decay: cython.double[:, ::1]
+    g_d: cython.double[:, ::1]
+    g_dd: cython.double[:, ::1]
+    prev: cython.double[::1]
+    hist: cython.double[::1]
+    out: cython.double[::1]
+    du: cython.double[::1]
+    dd: cython.double[::1]
+    d_prev: cython.double[::1]
+    minus_zero: cython.double[::1]
+    gain: cython.double[::1]
+    gain_q: cython.double[::1]
+    l12: cython.bint
+
+    def __init__(self, op) -> None:  # a CaputoDerivative (defined below)
+        self.state, self.decay = op._state, op._decay
+        self.g_d, self.g_dd = op._g_d, op._g_dd
+        self.prev, self.hist, self.out = op._prev, op._hist, op._out
+        self.du, self.dd, self.d_prev = op._du, op._dd, op._d_prev
+        self.minus_zero = np.full(op.channels, -0.0)
+        self.gain = op._gain_l1
+        self.gain_q = op._gain_l1 * op._q  # the numpy form's (gain_l1 * q) * dd, rounded alike
+        self.l12 = op.scheme == "l1-2"
+
+    @cython.ccall
+    @cython.boundscheck(False)
+    @cython.wraparound(False)
+    @cython.initializedcheck(False)
+    def step(self, u: cython.double[:], n: cython.long) -> None:
+        """``out`` = the derivative at step ``n`` of the finite samples ``u``; the memory
+        advanced (``prev`` is the caller's to update, after its corrections)."""
+        du: cython.double[::1] = self.du
+        dd: cython.double[::1] = self.dd
+        out: cython.double[::1] = self.out
+        three: cython.bint = self.l12 and n >= 2
+        c: cython.Py_ssize_t
+        for c in range(du.shape[0]):
+            du[c] = u[c] - self.prev[c]
+            out[c] = self.gain[c] * du[c]
+            if three:
+                dd[c] = du[c] - self.d_prev[c]
+                out[c] = out[c] + self.gain_q[c] * dd[c]
+            out[c] = out[c] + self.hist[c]
+        if three:
+            _advance_rows(self.state, self.decay, self.g_d, self.g_dd, du, dd, self.hist)
+        else:
+            _advance_rows(self.state, self.decay, self.g_d, self.decay, du, self.minus_zero,
+                          self.hist)
+        if n % _FLUSH_EVERY == 0:
+            _flush_rows(self.state)
+        for c in range(du.shape[0]):
+            self.d_prev[c] = du[c]
 
 
 @cython.final
@@ -463,19 +568,13 @@ class _IntegralHistory:
         """Sample ``f`` (``channels`` finite values) at step ``n`` into the memory."""
         st: cython.double[:, ::1] = self.state
         prev: cython.double[::1] = self.prev
-        ch: cython.Py_ssize_t = prev.shape[0]
-        k: cython.Py_ssize_t = st.shape[1]
         c: cython.Py_ssize_t
-        j: cython.Py_ssize_t
         if n > 0:
             # st = st*decay + g_prev prev + g_new f, summed into hist in the same pass
             _advance_rows(st, self.decay, self.g_prev, self.g_new, prev, f, self.hist)
             if n % _FLUSH_EVERY == 0:
-                for c in range(ch):
-                    for j in range(k):
-                        if fabs(st[c, j]) < _TINY:
-                            st[c, j] = 0.0
-        for c in range(ch):
+                _flush_rows(st)
+        for c in range(prev.shape[0]):
             prev[c] = f[c]
 
     @cython.cfunc
@@ -641,19 +740,6 @@ class FractionalIntegral(_SoeOperator):
         self._c_prev = v * c  # local part: c (v f_(n-1) + f_n)
         self._c_new = c
         self._start_history(rates, weights, "integral", corrections, exponent)
-        # The compiled history update (_history), built on first use. Only where np.dot goes
-        # to OpenBLAS's dgemv_t, whose order _advance_rows reproduces: not for one channel or
-        # one SOE term (numpy takes a dot or a scalar product there), nor beyond the first
-        # row block.
-        ch, k = self._state.shape
-        self._kernel_ok = cython.compiled and ch >= 2 and 2 <= k < _BLAS_NBMAX
-        self._kernel = None
-
-    def __getstate__(self) -> dict:
-        """Copies and pickles leave the compiled kernel behind (it views this object's arrays)."""
-        state = self.__dict__.copy()
-        state["_kernel"] = None
-        return state
 
     def _history(self) -> _IntegralHistory | None:
         """The compiled history update on this object's arrays; None when interpreted."""

@@ -120,14 +120,22 @@ def _one_blas_thread() -> None:
 
 
 def _note_plain_core(command: str) -> None:
-    """One line when the per-step core was installed without a compiler (docs/performance.md).
+    """One line when the per-step core was installed without a compiler, or parts of it
+    were edited since the build (docs/performance.md).
 
     Said by the command a user typed, not by the ``fc``/``sim`` children of a pair.
     """
-    from mavshared.compiled import NOT_BUILT, pure_python_forced, unbuilt
+    from mavshared.compiled import NOT_BUILT, edited, pure_python_forced, runs_as_source, unbuilt
 
-    if command not in ("fc", "sim") and not pure_python_forced() and unbuilt():
+    if command in ("fc", "sim") or pure_python_forced():
+        return
+    if unbuilt():
         print(NOT_BUILT, file=sys.stderr)
+    elif changed := edited():
+        files = ", ".join(name.replace(".", "/") + ".py" for name in changed)
+        print(f"fomav: note: {files} edited since the core was built: {len(runs_as_source())} "
+              "core modules run as plain Python, slower (make core rebuilds them)",
+              file=sys.stderr)
 
 
 if __name__ == "__main__":

@@ -4,16 +4,20 @@ The per-step core (``CORE_MODULES``) is plain, type-annotated Python that
 Cython compiles in pure-Python mode when fomav is installed (``setup.py``):
 each algorithm has one source, and that source also runs unchanged as
 Python. Python's import system prefers the compiled extension beside a
-``.py``; this module's finder overrides that choice in two cases:
+``.py``; this module's finder overrides that choice, once per process at the
+first core import, for all of them (:func:`runs_as_source`):
 
 * ``FOMAV_PURE_PYTHON=1`` in the environment: every core module is imported
   from its ``.py`` (tests compare the two; a debugger can step through it);
-* the ``.py`` is newer than its compiled extension (edited since the last
-  build): the source runs, so an edit is never shadowed by stale machine
-  code. ``make`` rebuilds what is stale;
-* a core module it cimports (``cython.cimports.<module>`` in its source: C-level
-  calls declared in that module's ``.pxd``) runs as source: a compiled module
-  cannot call into a module that is not compiled.
+* a ``.py`` newer than its compiled extension (edited since the last build),
+  or one with no extension: the source runs, so an edit is never shadowed by
+  stale machine code (``make core`` rebuilds what is stale), and so does every
+  core module joined to it by cimports (``cython.cimports.<module>``: C-level
+  calls declared in a ``.pxd``), either way: a compiled module cannot call into
+  one that is not compiled, and a module running as source imports by Python
+  what it cimports compiled, which cannot reach ``cdef`` members. The core's
+  cimports join most of it, so an edit runs most of the core as Python until
+  the rebuild (``fomav`` says so in one line).
 
 It is installed by ``mavshared/__init__.py``, which both sides import before
 any core module. ``python -m mavshared`` prints the state of each.
@@ -76,63 +80,88 @@ def pure_python_forced() -> bool:
 
 
 _CIMPORT = re.compile(r"cython\.cimports\.([\w.]+)")
+_ROOT = Path(__file__).resolve().parents[1]  # the folder holding sim/, mavshared/, fomav/
+
+
+def _files(name: str) -> tuple[Path, Path | None]:
+    """A core module's source and its compiled extension (None: not built)."""
+    source = _ROOT.joinpath(*name.split(".")).with_suffix(".py")
+    ext = (source.with_suffix(suffix) for suffix in importlib.machinery.EXTENSION_SUFFIXES)
+    return source, next((p for p in ext if p.exists()), None)
+
+
+def edited() -> list[str]:
+    """Core modules whose source is newer than their compiled extension (not the unbuilt)."""
+    out = []
+    for name in CORE_MODULES:
+        source, ext = _files(name)
+        if ext is not None and source.exists() and source.stat().st_mtime > ext.stat().st_mtime:
+            out.append(name)
+    return out
+
+
+def _linked(names: set[str]) -> frozenset[str]:
+    """``names`` and every core module joined to one of them by cimports, either way.
+
+    Why both ways: a compiled module cannot call into a module that runs as source
+    (C calls need its compiled types), and a module that runs as source imports by
+    Python what it cimports when compiled, which cannot reach ``cdef`` members.
+    """
+    edges: dict[str, set[str]] = {name: set() for name in CORE_MODULES}
+    for name in CORE_MODULES:
+        source, _ = _files(name)
+        text = source.read_text(encoding="utf-8") if source.exists() else ""
+        for dep in set(_CIMPORT.findall(text)) & edges.keys() - {name}:
+            edges[name].add(dep)
+            edges[dep].add(name)
+    out, todo = set(names), list(names)
+    while todo:
+        for other in edges[todo.pop()] - out:
+            out.add(other)
+            todo.append(other)
+    return frozenset(out)
+
+
+def runs_as_source() -> frozenset[str]:
+    """The core modules that run from their source in this process (nothing is imported)."""
+    if pure_python_forced():
+        return frozenset(CORE_MODULES)
+    unbuilt_or_edited = {name for name in CORE_MODULES
+                         if _files(name)[1] is None and _files(name)[0].exists()}
+    unbuilt_or_edited.update(edited())
+    return _linked(unbuilt_or_edited) if unbuilt_or_edited else frozenset()
 
 
 class _CoreFinder:
     """Finds a core module's compiled extension, or its source where that must win.
 
-    A meta path finder by protocol (``find_spec``): ``importlib.abc`` would cost
-    every process ~10-40 ms of imports (``importlib.resources``, ``tempfile``).
+    Decided once, at the first core import, for all of them (:func:`runs_as_source`):
+    a module imported later cannot change what an earlier one was loaded as. A meta
+    path finder by protocol (``find_spec``): ``importlib.abc`` would cost every process
+    ~10-40 ms of imports (``importlib.resources``, ``tempfile``).
     """
 
-    def __init__(self, pure: bool) -> None:
-        self.pure = pure
-        self._source: dict[str, bool] = {}  # module -> runs as source
+    def __init__(self) -> None:
+        self._source: frozenset[str] | None = None
 
     def find_spec(self, name: str, path=None, target: ModuleType | None = None):
         if name not in CORE_MODULES:
             return None
+        if self._source is None:
+            self._source = runs_as_source()
         spec = importlib.machinery.PathFinder.find_spec(name, path)
         if spec is None or not isinstance(spec.loader, importlib.machinery.ExtensionFileLoader):
             return spec
         source = Path(spec.origin or "").with_name(name.rpartition(".")[2] + ".py")
-        if source.exists() and self._runs_as_source(name, spec, source):
+        if name in self._source and source.exists():
             return importlib.util.spec_from_file_location(name, source)
         return spec
-
-    def _runs_as_source(self, name: str, spec, source: Path) -> bool:
-        known = self._source.get(name)
-        if known is not None:
-            return known
-        self._source[name] = False  # a cycle of cimports decides nothing
-        own = self.pure or source.stat().st_mtime > Path(spec.origin or "").stat().st_mtime
-        deps = {m for m in _CIMPORT.findall(source.read_text(encoding="utf-8"))
-                if m in CORE_MODULES and m != name}
-        result = own or any(self._dep_runs_as_source(m) for m in sorted(deps))
-        self._source[name] = result
-        return result
-
-    def _dep_runs_as_source(self, name: str) -> bool:
-        spec = importlib.machinery.PathFinder.find_spec(
-            name, _parent_path(name))
-        if spec is None or not isinstance(spec.loader, importlib.machinery.ExtensionFileLoader):
-            return True  # not built: its source runs
-        source = Path(spec.origin or "").with_name(name.rpartition(".")[2] + ".py")
-        return source.exists() and self._runs_as_source(name, spec, source)
-
-
-def _parent_path(name: str) -> list[str] | None:
-    """The package ``__path__`` a submodule ``name`` is found on (None: top level)."""
-    parent = name.rpartition(".")[0]
-    if not parent:
-        return None
-    return list(importlib.import_module(parent).__path__)
 
 
 def install() -> None:
     """Put the core finder first on ``sys.meta_path`` (once)."""
     if not any(isinstance(f, _CoreFinder) for f in sys.meta_path):
-        sys.meta_path.insert(0, _CoreFinder(pure_python_forced()))
+        sys.meta_path.insert(0, _CoreFinder())
 
 
 def is_compiled(module: ModuleType) -> bool:

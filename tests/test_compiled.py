@@ -86,24 +86,70 @@ def test_an_edited_source_is_not_shadowed_by_its_stale_build(tmp_path: Path) -> 
     assert out.split() == ["True", "False"]
 
 
+def _edited(source: Path) -> None:
+    """Date ``source`` 10 s after its compiled extension, as an edit after the build."""
+    built = max(p.stat().st_mtime for p in source.parent.glob(source.stem + ".*")
+                if p.suffix in (".so", ".pyd"))
+    os.utime(source, (built + 10, built + 10))
+
+
 def test_a_module_cimporting_an_edited_source_runs_as_source_too(tmp_path: Path) -> None:
-    """sim.sensors calls mavshared.frames at C level: with frames.py edited, both run as
-    Python (the compiled sensors could not call a frames that is not compiled)."""
+    """sim.sensors calls mavshared.frames and mavshared.units at C level: with frames.py
+    edited, all three run as Python (the compiled sensors could not call a frames that is
+    not compiled; the sensors' source could not reach the cdef members of a compiled
+    units); mavshared.codec, joined to none of them, stays compiled."""
     if pure_python_forced() or not _compiler():
         pytest.skip("nothing compiled here")
     for pkg in ("sim", "mavshared"):
         shutil.copytree(ROOT / pkg, tmp_path / pkg)
     src = tmp_path / "mavshared" / "frames.py"
     src.write_text(src.read_text() + "\nEDITED = True\n")
-    os.utime(src, (src.stat().st_mtime + 10, src.stat().st_mtime + 10))
+    _edited(src)
     code = ("import sim.sensors as s, mavshared.frames as f, mavshared.units as u; "
-            "from mavshared.compiled import is_compiled; "
-            "print(f.EDITED, is_compiled(f), is_compiled(s), is_compiled(u), "
+            "import mavshared.codec as c; from mavshared.compiled import is_compiled; "
+            "print(f.EDITED, is_compiled(f), is_compiled(s), is_compiled(u), is_compiled(c), "
             "s.snapshot.__module__)")
     env = _env(False) | {"PYTHONPATH": str(tmp_path)}
     out = subprocess.run([sys.executable, "-c", code], env=env, cwd=tmp_path,
                          capture_output=True, text=True, timeout=60, check=True).stdout
-    assert out.split() == ["True", "False", "False", "True", "sim.sensors"]
+    assert out.split() == ["True", "False", "False", "False", "True", "sim.sensors"]
+
+
+def test_an_edited_controller_flies_as_source_beside_the_compiled_core(
+        tmp_path: Path, compiled_short) -> None:
+    """foritsm.py and the estimator's attitude.py edited, not rebuilt: they and the modules
+    joined to them by cimports run as Python, the rest compiled, and FORITSM flies as
+    compiled (before, the edited FORITSM could not import the compiled sliding mode's
+    C-only members)."""
+    if pure_python_forced() or not _compiler():
+        pytest.skip("nothing compiled here")
+    skip = shutil.ignore_patterns("*.c", "__pycache__")
+    for pkg in ("fomav", "sim", "mavshared", "scenarios"):
+        shutil.copytree(ROOT / pkg, tmp_path / pkg, ignore=skip)
+    (tmp_path / "tests").mkdir()
+    shutil.copy(ROOT / "tests" / "reference_runs.py", tmp_path / "tests")
+    for name in ("fomav/control/foritsm.py", "fomav/estimator/attitude.py"):
+        _edited(tmp_path / name)
+    code = ("import json, sys; import fomav.estimator.estimator; "
+            "from tests.reference_runs import digest; from mavshared.compiled import status; "
+            f"json.dump({{'status': status(), 'digest': digest('paper-nominal', 'foritsm', "
+            f"{SHORT!r})}}, sys.stdout)")
+    env = _env(False) | {"PYTHONPATH": str(tmp_path)}
+    out = json.loads(subprocess.run([sys.executable, "-c", code], env=env, cwd=tmp_path,
+                                    capture_output=True, text=True, timeout=300,
+                                    check=True).stdout)
+    source = {m for m, compiled in out["status"].items() if not compiled}
+    assert {"fomav.control.foritsm", "fomav.estimator.attitude",
+            "fomav.estimator.estimator"} <= source
+    assert {"fomav.control.sliding", "mavshared.frames", "sim.model"} <= source
+    assert {"mavshared.codec", "sim.stochastic", "fomav.scenario.reference"}.isdisjoint(source)
+    assert out["digest"] == compiled_short["paper-nominal/foritsm"]
+    said = subprocess.run([sys.executable, "-m", "fomav", "log", "info", "missing.mcap"],
+                          env=env, cwd=tmp_path, capture_output=True, text=True,
+                          timeout=60).stderr.splitlines()
+    assert said[0] == ("fomav: note: fomav/control/foritsm.py, fomav/estimator/attitude.py "
+                       f"edited since the core was built: {len(source)} core modules run as "
+                       "plain Python, slower (make core rebuilds them)"), said
 
 
 @pytest.fixture(scope="module")
@@ -138,13 +184,14 @@ def test_every_core_module_has_its_build_beside_it() -> None:
     assert unbuilt() == ([] if _compiler() else list(CORE_MODULES))
 
 
-# Fractional integrals of every shape class the compiled history update reproduces np.dot's
-# (OpenBLAS dgemv_t) order for: channels mod 4 and SOE terms K mod 4 all seen, through
-# step(), advance() and affine(out=), across the subnormal flush (every 64 steps).
+# Fractional integrals and Caputo derivatives of every shape class the compiled history
+# updates reproduce np.dot's (OpenBLAS dgemv_t) order for: channels mod 4 and SOE terms K
+# mod 4 all seen, through step(), advance() and affine(out=), across the subnormal flush
+# (every 64 steps); the derivative's schemes, with and without starting corrections.
 _FRACTIONAL = """
 import hashlib, json, sys
 import numpy as np
-from fomav.fractional import FractionalFilter, FractionalIntegral
+from fomav.fractional import CaputoDerivative, FractionalFilter, FractionalIntegral
 h, ks = hashlib.sha256(), set()
 rng = np.random.default_rng(7)
 for ch in (1, 2, 3, 4, 5, 6, 7, 9, 18):
@@ -160,6 +207,16 @@ for ch in (1, 2, 3, 4, 5, 6, 7, 9, 18):
             else:
                 h.update(np.asarray(op.step(x)).tobytes())
         h.update(op._state.tobytes())
+        for scheme, corr in (("l1-2", 0), ("l1", 0), ("l1-2", 2 * (ch in (2, 5)))):
+            d = CaputoDerivative(rng.uniform(0.05, 0.95, ch), 0.002, ch, tol=tol, t_max=t_max,
+                                 scheme=scheme, corrections=corr)
+            ks.add(d._state.shape[1] % 4)
+            for n in range(200):
+                if n == 100:
+                    d.reset()
+                x = rng.normal(size=ch) * 10 ** rng.uniform(-3, 3)
+                h.update(np.asarray(d.step(x)).tobytes() + d._hist.tobytes())
+            h.update(d._state.tobytes())
     f = FractionalFilter(rng.uniform(0.3, 1.0, ch), rng.uniform(0, 5, ch), 0.002, ch)
     for n in range(150):
         h.update(np.asarray(f.step(rng.normal(size=ch))).tobytes())
@@ -168,7 +225,8 @@ json.dump({"sha": h.hexdigest(), "k_mod_4": sorted(ks)}, sys.stdout)
 
 
 def test_fractional_integrals_agree_plain_and_compiled() -> None:
-    """The compiled history update (C loops, np.dot's summation order) is numpy's, bit for bit."""
+    """The compiled history updates (C loops, np.dot's summation order) are numpy's, bit for
+    bit."""
     runs = [json.loads(subprocess.run([sys.executable, "-c", _FRACTIONAL], env=_env(pure),
                                       cwd=ROOT, capture_output=True, text=True, timeout=300,
                                       check=True).stdout) for pure in (True, False)]

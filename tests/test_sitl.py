@@ -211,9 +211,9 @@ def _procs_with(marker: str) -> list[int]:
 
 
 def _sitl(*args: str, **kw) -> subprocess.Popen:
+    kw.setdefault("cwd", REPO)
     return subprocess.Popen([sys.executable, "-m", "fomav", "sitl", *args],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            cwd=REPO, **kw)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
 
 
 @pytest.mark.realtime
@@ -339,22 +339,32 @@ def _wait_for_line(p: subprocess.Popen, text: str, timeout: float = 30.0) -> Non
 
 
 def test_fomav_sitl_port_in_use_is_one_line_and_exit_2(tmp_path):
+    """... and the log named for the flight that did not start is not left in logs/."""
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     s.bind(("127.0.0.1", 0))
     port = s.getsockname()[1]
     marker = str(tmp_path / "x")
     t0 = time.monotonic()
     p = _sitl("--scenario", str(NOMINAL), "--sim-bind", f"127.0.0.1:{port}", "--record-dir",
-              marker)
+              marker, cwd=tmp_path)
     out, err = p.communicate(timeout=30)
     s.close()
     assert p.returncode == 2
+    assert list(tmp_path.glob("logs/*")) == [] and "fomav sitl: flight log" not in out
     lines = err.strip().splitlines()
     assert len(lines) == 1 and "in use" in lines[0] and "Traceback" not in err
     assert lines[0].startswith("fomav: error: --sim-bind: cannot bind UDP")  # the option given
     assert f"held by pid {os.getpid()} (" in lines[0]
     assert lines[0].endswith("give --sim-bind 127.0.0.1:0 for any free port")
     assert time.monotonic() - t0 < 15 and _procs_with(marker) == []
+
+
+def test_default_log_names_are_taken_when_given(tmp_path):
+    """Two pairs started in the same second get two logs: each name is created when given."""
+    from fomav.fc.logmeta import default_log_path
+
+    names = [default_log_path(directory=tmp_path / "logs") for _ in range(3)]
+    assert len(set(names)) == 3 and all(p.exists() and p.stat().st_size == 0 for p in names)
 
 
 def test_fomav_sitl_fc_port_in_use_names_fc_bind(tmp_path):

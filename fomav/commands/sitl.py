@@ -136,12 +136,14 @@ def run(args: argparse.Namespace) -> int:
         stop.append(signum)
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    up = False
     try:
         try:
             pair.start()
         except PairError as exc:
             print(f"fomav: error: sitl: {exc}", file=sys.stderr)
             return exc.code
+        up = True
         if stop:
             return EXIT_INTERRUPTED
         print("fomav sitl: pair up (Ctrl-C stops both); fly another scenario with "
@@ -171,7 +173,10 @@ def run(args: argparse.Namespace) -> int:
         pair.stop()
         for s, h in old.items():
             signal.signal(s, h)
-        _keep_stats(pair, cfg.log)
+        if up:
+            _keep_stats(pair, cfg.log)
+        elif cfg.log is not None and args.log is None:  # no flight: its named log goes
+            cfg.log.unlink(missing_ok=True)
 
 
 def _keep_stats(pair, log: Path | None) -> None:

@@ -39,14 +39,24 @@ LOG_DIR = Path("logs")
 
 
 def default_log_path(tag: str = "fc", directory: Path = LOG_DIR) -> Path:
-    """``logs/2026-12-14T08-30-00Z-fc.mcap`` (UTC now); ``-2``, ``-3``... if it exists."""
+    """``logs/2026-12-14T08-30-00Z-fc.mcap`` (UTC now); ``-2``, ``-3``... if taken.
+
+    The name is taken by creating the file empty, so that two pairs started in the same
+    second never share one; where it cannot be created, the FC's own check says why.
+    """
     stamp = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H-%M-%SZ")
-    path = directory / f"{stamp}-{tag}.mcap"
-    n = 2
-    while path.exists():
-        path = directory / f"{stamp}-{tag}-{n}.mcap"
-        n += 1
-    return path
+    n = 1
+    while True:
+        path = directory / (f"{stamp}-{tag}.mcap" if n == 1 else f"{stamp}-{tag}-{n}.mcap")
+        try:
+            directory.mkdir(parents=True, exist_ok=True)
+            path.open("x").close()
+        except FileExistsError:
+            n += 1
+            continue
+        except OSError:
+            pass
+        return path
 
 
 def command_line(argv: list[str] | None = None) -> list[str]:

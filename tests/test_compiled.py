@@ -187,7 +187,8 @@ def test_every_core_module_has_its_build_beside_it() -> None:
 # Fractional integrals and Caputo derivatives of every shape class the compiled history
 # updates reproduce np.dot's (OpenBLAS dgemv_t) order for: channels mod 4 and SOE terms K
 # mod 4 all seen, through step(), advance() and affine(out=), across the subnormal flush
-# (every 64 steps); the derivative's schemes, with and without starting corrections.
+# (every 64 steps); the derivative's schemes, with and without starting corrections, and
+# its affine(); one channel too, where np.dot is OpenBLAS's ddot.
 _FRACTIONAL = """
 import hashlib, json, sys
 import numpy as np
@@ -215,6 +216,8 @@ for ch in (1, 2, 3, 4, 5, 6, 7, 9, 18):
                 if n == 100:
                     d.reset()
                 x = rng.normal(size=ch) * 10 ** rng.uniform(-3, 3)
+                if n % 3 == 0:
+                    h.update(np.asarray(d.affine()).tobytes())
                 h.update(np.asarray(d.step(x)).tobytes() + d._hist.tobytes())
             h.update(d._state.tobytes())
     f = FractionalFilter(rng.uniform(0.3, 1.0, ch), rng.uniform(0, 5, ch), 0.002, ch)

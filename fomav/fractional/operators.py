@@ -301,11 +301,12 @@ class _SoeOperator(_Operator):
             kind, self.order, corrections, exponent, self.dt, self.tol, self.t_max, scheme
         )
         # The compiled history update (_history), built on first use. Only where np.dot goes
-        # to OpenBLAS's dgemv_t, whose order _advance_rows reproduces: not for one channel or
-        # one SOE term (numpy takes a dot or a scalar product there), nor beyond the first
-        # row block.
+        # to OpenBLAS's dgemv_t, whose order _advance_rows reproduces, or for one channel to
+        # a ddot whose order _ddot_sum reproduces (checked here on this K): not for one SOE
+        # term (numpy takes a scalar product there), nor beyond the first row block.
         ch, k = self._state.shape
-        self._kernel_ok = cython.compiled and ch >= 2 and 2 <= k < _BLAS_NBMAX
+        self._kernel_ok = (cython.compiled and 2 <= k < _BLAS_NBMAX
+                           and (ch >= 2 or _ddot_order_holds(k)))
         self._kernel = None
 
     def __getstate__(self) -> dict:
@@ -398,6 +399,10 @@ class CaputoDerivative(_SoeOperator):
         Why: lets a caller solve implicit equations such as ``D^a y = f(y)`` exactly
         in the newest sample without a trial step.
         """
+        if self.channels == 1 and self._n > 0 and self._corr is None:
+            kern = self._history()
+            if kern is not None:
+                return kern.affine1(self._n)
         if self._n == 0:
             gain = np.zeros(self.channels)
             offset = np.zeros(self.channels)
@@ -489,6 +494,7 @@ class _CaputoHistory:
     d_prev: cython.double[::1]
     minus_zero: cython.double[::1]
     gain: cython.double[::1]
+    q: cython.double[::1]
     gain_q: cython.double[::1]
     l12: cython.bint
 
@@ -498,7 +504,7 @@ class _CaputoHistory:
         self.prev, self.hist, self.out = op._prev, op._hist, op._out
         self.du, self.dd, self.d_prev = op._du, op._dd, op._d_prev
         self.minus_zero = np.full(op.channels, -0.0)
-        self.gain = op._gain_l1
+        self.gain, self.q = op._gain_l1, op._q
         self.gain_q = op._gain_l1 * op._q  # the numpy form's (gain_l1 * q) * dd, rounded alike
         self.l12 = op.scheme == "l1-2"
 
@@ -530,6 +536,19 @@ class _CaputoHistory:
             _flush_rows(self.state)
         for c in range(du.shape[0]):
             self.d_prev[c] = du[c]
+
+    @cython.ccall
+    @cython.boundscheck(False)
+    @cython.wraparound(False)
+    @cython.initializedcheck(False)
+    def affine1(self, n: cython.long) -> tuple:
+        """:meth:`CaputoDerivative.affine` of one channel at step ``n > 0`` (no starting
+        correction), the numpy form's operations in its order."""
+        gain: cython.double
+        if self.l12 and n >= 2:
+            gain = self.gain[0] * (1.0 + self.q[0])
+            return gain, (self.hist[0] - gain * self.prev[0]) - self.gain_q[0] * self.d_prev[0]
+        return self.gain[0], self.hist[0] - self.gain[0] * self.prev[0]
 
 
 @cython.final
@@ -621,6 +640,77 @@ class _IntegralHistory:
 
 
 @cython.cfunc
+def _ddot_sum(x: cython.p_double, n: cython.Py_ssize_t) -> cython.double:
+    """``x[0] + ... + x[n-1]`` in the order of ``np.dot`` of a one-row matrix and ones:
+    OpenBLAS's ``ddot`` with its SkylakeX micro-kernel (kernel/x86_64/ddot.c and
+    ddot_microk_skylakex-2.c, which it runs where AVX-512 is): the first ``n & -16``
+    terms through four accumulators of eight lanes (blocks of 32), each folded to
+    four, then four of four lanes (blocks of 16); per lane ``((a0 + a1) + a2) + a3``,
+    the lanes ``(l0 + l2) + (l1 + l3)``; the rest added left to right. Another
+    kernel sums in another order: :func:`_ddot_order_holds` checks before use."""
+    n16: cython.Py_ssize_t = n & -16
+    n32: cython.Py_ssize_t = n16 & -32
+    a = cython.declare(cython.double[4][4])  # compiled only (C arrays)
+    z = cython.declare(cython.double[8][4])  # C double z[4][8]: the sizes read inside out
+    i: cython.Py_ssize_t = 0
+    m: cython.Py_ssize_t
+    lane: cython.Py_ssize_t
+    for m in range(4):
+        for lane in range(4):
+            a[m][lane] = 0.0
+    if n32:
+        for m in range(4):
+            for lane in range(8):
+                z[m][lane] = 0.0
+        while i < n32:
+            for m in range(4):
+                for lane in range(8):
+                    z[m][lane] += x[i + 8 * m + lane]
+            i += 32
+        for m in range(4):
+            for lane in range(4):
+                a[m][lane] = z[m][lane] + z[m][lane + 4]
+    while i < n16:
+        for m in range(4):
+            for lane in range(4):
+                a[m][lane] += x[i + 4 * m + lane]
+        i += 16
+    for lane in range(4):
+        a[0][lane] = ((a[0][lane] + a[1][lane]) + a[2][lane]) + a[3][lane]
+    dot: cython.double = (a[0][0] + a[0][2]) + (a[0][1] + a[0][3])
+    while i < n:
+        dot += x[i]
+        i += 1
+    return dot
+
+
+_DDOT_ORDER: dict[int, bool] = {}  # K -> whether _ddot_sum is np.dot's order here
+
+
+def _ddot_order_holds(k: int) -> bool:
+    """True when this machine's ``np.dot`` of a (1, K) matrix and ones sums in
+    :func:`_ddot_sum`'s order, on 64 rows of wide-ranging values (sums in another
+    order differ on most of them)."""
+    if k not in _DDOT_ORDER:
+        rng = np.random.default_rng(k)
+        rows = rng.normal(size=(64, k)) * 10.0 ** rng.uniform(-6, 6, size=(64, k))
+        ones, out = np.ones(k), np.empty(1)
+        same = True
+        for row in rows:
+            np.dot(row[None, :], ones, out=out)
+            same = same and _row_sum(row) == out[0]
+        _DDOT_ORDER[k] = same
+    return _DDOT_ORDER[k]
+
+
+@cython.boundscheck(False)
+@cython.wraparound(False)
+def _row_sum(row: cython.double[::1]) -> float:
+    """:func:`_ddot_sum` of a contiguous row (for the check)."""
+    return _ddot_sum(cython.address(row[0]), row.shape[0])
+
+
+@cython.cfunc
 @cython.boundscheck(False)
 @cython.wraparound(False)
 @cython.initializedcheck(False)
@@ -701,7 +791,7 @@ def _advance_rows(st: cython.double[:, ::1], decay: cython.double[:, ::1],
             y = y + (s[nb] + s[nb + 1])
         elif k - nb == 1:
             y = y + s[nb]
-        out[c] = y
+        out[c] = y if ch > 1 else _ddot_sum(s, k)  # one channel: np.dot is a ddot
 
 
 class FractionalIntegral(_SoeOperator):

@@ -9,9 +9,10 @@ first core import, for all of them (:func:`runs_as_source`):
 
 * ``FOMAV_PURE_PYTHON=1`` in the environment: every core module is imported
   from its ``.py`` (tests compare the two; a debugger can step through it);
-* a ``.py`` newer than its compiled extension (edited since the last build),
-  or one with no extension: the source runs, so an edit is never shadowed by
-  stale machine code (``make core`` rebuilds what is stale), and so does every
+* a ``.py`` written over a second after its compiled extension (edited since
+  the last build; an install writes the two a moment apart), or one with no
+  extension: the source runs, so an edit is never shadowed by stale machine
+  code (``make core`` rebuilds what is stale), and so does every
   core module joined to it by cimports (``cython.cimports.<module>``: C-level
   calls declared in a ``.pxd``), either way: a compiled module cannot call into
   one that is not compiled, and a module running as source imports by Python
@@ -90,12 +91,18 @@ def _files(name: str) -> tuple[Path, Path | None]:
     return source, next((p for p in ext if p.exists()), None)
 
 
+# A source is edited when written this much after its extension: an install from a wheel
+# writes each .py a moment after its extension (names in order: .cpython-311-...so < .py).
+EDIT_SLACK_S = 1.0
+
+
 def edited() -> list[str]:
     """Core modules whose source is newer than their compiled extension (not the unbuilt)."""
     out = []
     for name in CORE_MODULES:
         source, ext = _files(name)
-        if ext is not None and source.exists() and source.stat().st_mtime > ext.stat().st_mtime:
+        if (ext is not None and source.exists()
+                and source.stat().st_mtime > ext.stat().st_mtime + EDIT_SLACK_S):
             out.append(name)
     return out
 

@@ -93,6 +93,25 @@ def _edited(source: Path) -> None:
     os.utime(source, (built + 10, built + 10))
 
 
+def test_an_installed_core_runs_compiled(tmp_path: Path) -> None:
+    """An install from a wheel writes each .py a moment after its extension: that is not
+    an edit (before, such an install ran the whole core as plain Python)."""
+    if pure_python_forced() or not _compiler():
+        pytest.skip("nothing compiled here")
+    skip = shutil.ignore_patterns("*.c", "__pycache__")
+    for pkg in ("fomav", "sim", "mavshared"):
+        shutil.copytree(ROOT / pkg, tmp_path / pkg, ignore=skip)
+    for name in CORE_MODULES:
+        source = tmp_path.joinpath(*name.split(".")).with_suffix(".py")
+        (ext,) = [p for p in source.parent.glob(source.stem + ".*") if p.suffix in (".so", ".pyd")]
+        os.utime(source, ns=(ext.stat().st_mtime_ns + 1_000_000,) * 2)  # 1 ms later
+    code = "import json; from mavshared.compiled import status; print(json.dumps(status()))"
+    env = _env(False) | {"PYTHONPATH": str(tmp_path)}
+    out = subprocess.run([sys.executable, "-c", code], env=env, cwd=tmp_path,
+                         capture_output=True, text=True, timeout=60, check=True).stdout
+    assert json.loads(out) == {name: True for name in CORE_MODULES}
+
+
 def test_a_module_cimporting_an_edited_source_runs_as_source_too(tmp_path: Path) -> None:
     """sim.sensors calls mavshared.frames and mavshared.units at C level: with frames.py
     edited, all three run as Python (the compiled sensors could not call a frames that is

@@ -14,13 +14,13 @@ from typing import Any
 
 import yaml
 
+from mavshared.datafiles import data_dir
 from sim.errors import SimConfigError
 
 # libyaml's parser when PyYAML has it: 5-10x faster, the same documents and error marks
 YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
-DEFAULT_VEHICLE = REPO_ROOT / "scenarios" / "vehicles" / "paper-quad.yaml"
+DEFAULT_VEHICLE = data_dir("scenarios") / "vehicles" / "paper-quad.yaml"
 
 ROT_AXES = ("phi", "theta", "psi")
 DRAG_FORMS = ("abs", "square")

@@ -26,6 +26,7 @@ from typing import Any
 
 from fomav.errors import UserError
 from fomav.scenario.schema import load_scenario
+from mavshared.datafiles import data_dir
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIOS = ("paper-nominal", "paper-increasing-amplitude", "paper-increasing-frequency")
@@ -83,7 +84,7 @@ def fly_all(progress: bool) -> dict[str, dict[str, dict[str, Any]]]:
 
     out: dict[str, dict[str, dict[str, Any]]] = {}
     for name in SCENARIOS:
-        scenario = load_scenario(ROOT / "scenarios" / f"{name}.yaml")
+        scenario = load_scenario(data_dir("scenarios") / f"{name}.yaml")
         out[name] = {}
         for c in CONTROLLERS:
             result = run_in_process(scenario, controller=c, progress=progress)
@@ -247,7 +248,7 @@ def disturbance_floor(scenario_name: str) -> tuple[float, float]:
     from fomav.scenario.metrics import iadu
     from sim.disturbances import parse_disturbances
 
-    s = load_scenario(ROOT / "scenarios" / f"{scenario_name}.yaml")
+    s = load_scenario(data_dir("scenarios") / f"{scenario_name}.yaml")
     af = load_airframe(s.vehicle)
     t = np.arange(round(s.duration * s.rates.control)) / s.rates.control
     d = parse_disturbances(s.disturbances, str(s.source)).sample(t)

@@ -19,15 +19,15 @@ from pathlib import Path
 from typing import Any
 
 from fomav.errors import UserError
+from mavshared.datafiles import data_dir
 
-ROOT = Path(__file__).resolve().parents[2]
-DEFAULT_SCENARIO = ROOT / "scenarios" / "paper-nominal.yaml"
+DEFAULT_SCENARIO = data_dir("scenarios") / "paper-nominal.yaml"
 DEFAULT_CONTROLLERS = ("foritsm", "feng2014", "pid")
 # Flights per searched coordinate and start: about what the committed FORITSM gains had
 # (2 passes of 160 flights over its 37 coordinates).
 DEFAULT_PER_COORDINATE = 8
 DEFAULT_SPREAD = 0.2  # docs/runner.md: starts from the whole box did not tune within the budget
-DEFAULT_RESTARTS_DIR = ROOT / "tuning"
+DEFAULT_RESTARTS_DIR = data_dir("tuning")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

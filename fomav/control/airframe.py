@@ -13,9 +13,9 @@ from typing import Any
 
 from fomav.errors import UserError
 from fomav.yamlfile import read_yaml
+from mavshared.datafiles import data_dir
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
-DEFAULT_VEHICLE = REPO_ROOT / "scenarios" / "vehicles" / "paper-quad.yaml"
+DEFAULT_VEHICLE = data_dir("scenarios") / "vehicles" / "paper-quad.yaml"
 
 
 @dataclass(frozen=True, slots=True)

@@ -200,6 +200,9 @@ def sim_stats(pair: Pair) -> dict[str, Any] | None:
 # A child's option under the name the pair's command line gives it (fomav sitl --sim-bind).
 PAIR_OPTIONS = {("sim", "--bind"): "--sim-bind", ("fc", "--bind"): "--fc-bind"}
 FC_SPIN_US = 300.0  # the FC's bounded spin before blocking, one core each (the sim's: 200)
+# The children run the code this process runs: -P keeps the working directory off their
+# sys.path (a checkout there would shadow the installed fomav), -m names the package.
+CHILD_PYTHON = ("-P", "-m")
 
 
 def _sim_endpoint(bind: str) -> tuple[str, int]:
@@ -258,7 +261,7 @@ class Pair:
 
     def sim_argv(self, bind: str | None = None) -> list[str]:
         c = self.cfg
-        argv = [sys.executable, "-m", "sim", "--bind", bind or c.sim_bind, "--quiet",
+        argv = [sys.executable, *CHILD_PYTHON, "sim", "--bind", bind or c.sim_bind, "--quiet",
                 *self._shared_args()]
         if c.ideal_sensors:
             argv.append("--ideal-sensors")
@@ -274,7 +277,8 @@ class Pair:
         """The FC's command line; ``sim`` is the address the sim binds (a wildcard: loopback)."""
         c = self.cfg
         host = DEFAULT_HOST if sim[0] == "0.0.0.0" else sim[0]
-        argv = [sys.executable, "-m", "fomav", "fc", "--sim", format_hostport(host, sim[1]),
+        argv = [sys.executable, *CHILD_PYTHON, "fomav", "fc", "--sim",
+                format_hostport(host, sim[1]),
                 "--bind", c.fc_bind, *self._shared_args()]
         if c.controller:
             argv += ["--controller", c.controller]

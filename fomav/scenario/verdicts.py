@@ -34,9 +34,9 @@ from typing import Any
 from fomav import stats
 from fomav.errors import UserError
 from fomav.scenario.sweep import Instance, instance_tree, make_instance
+from mavshared.datafiles import data_dir
 
-ROOT = Path(__file__).resolve().parents[2]
-SCENARIO_DIR = ROOT / "scenarios"
+SCENARIO_DIR = data_dir("scenarios")
 PAPER_SCENARIOS = ("paper-nominal", "paper-increasing-amplitude", "paper-increasing-frequency")
 CONTROLLERS = ("foritsm", "feng2014", "pid")
 STORED = "stored"

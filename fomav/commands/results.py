@@ -29,6 +29,8 @@ from fomav.scenario.schema import load_scenario
 from mavshared.datafiles import data_dir
 
 ROOT = Path(__file__).resolve().parents[2]
+# an install from a wheel has no docs/ of its own to write into
+DEFAULT_OUT = ROOT / "docs" / "results.md" if (ROOT / "docs").is_dir() else Path("results.md")
 SCENARIOS = ("paper-nominal", "paper-increasing-amplitude", "paper-increasing-frequency")
 CONTROLLERS = ("foritsm", "feng2014", "pid")
 LABELS = {"foritsm": "FORITSM", "feng2014": "Feng 2014", "pid": "PID"}
@@ -51,8 +53,9 @@ SITL_ONLY = ("seeds", "scenarios", "controllers", "duration", "restarts", "jobs"
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("results", help="fly the paper's comparison and write the tables")
-    p.add_argument("--out", default=str(ROOT / "docs" / "results.md"), metavar="FILE",
-                   help="markdown file whose section to write (default docs/results.md)")
+    p.add_argument("--out", default=str(DEFAULT_OUT), metavar="FILE",
+                   help="markdown file whose section to write (default docs/results.md in "
+                        "a source tree, else results.md here)")
     p.add_argument("--transport", choices=("in-process", "sitl"), default="in-process",
                    help="one in-process run per scenario and controller (default), or "
                    "--seeds runs of each through the lockstep SITL pair")

@@ -97,7 +97,8 @@ EDIT_SLACK_S = 1.0
 
 
 def edited() -> list[str]:
-    """Core modules whose source is newer than their compiled extension (not the unbuilt)."""
+    """Core modules whose source was written over ``EDIT_SLACK_S`` after their compiled
+    extension (not the unbuilt)."""
     out = []
     for name in CORE_MODULES:
         source, ext = _files(name)
@@ -133,10 +134,8 @@ def runs_as_source() -> frozenset[str]:
     """The core modules that run from their source in this process (nothing is imported)."""
     if pure_python_forced():
         return frozenset(CORE_MODULES)
-    unbuilt_or_edited = {name for name in CORE_MODULES
-                         if _files(name)[1] is None and _files(name)[0].exists()}
-    unbuilt_or_edited.update(edited())
-    return _linked(unbuilt_or_edited) if unbuilt_or_edited else frozenset()
+    stale = {*unbuilt(), *edited()}
+    return _linked(stale) if stale else frozenset()
 
 
 class _CoreFinder:
@@ -178,16 +177,8 @@ def is_compiled(module: ModuleType) -> bool:
 
 
 def unbuilt() -> list[str]:
-    """Core modules with no compiled extension beside their source (nothing is imported)."""
-    out = []
-    for name in CORE_MODULES:
-        pkg, _, leaf = name.rpartition(".")
-        spec = importlib.util.find_spec(pkg)
-        folders = list(spec.submodule_search_locations or []) if spec else []
-        if not any(Path(f, leaf + suffix).exists() for f in folders
-                   for suffix in importlib.machinery.EXTENSION_SUFFIXES):
-            out.append(name)
-    return out
+    """Core modules with a source and no compiled extension beside it (nothing is imported)."""
+    return [name for name in CORE_MODULES if _files(name)[1] is None and _files(name)[0].exists()]
 
 
 NOT_BUILT = ("fomav: note: the per-step core is not compiled here (no C compiler at install, "

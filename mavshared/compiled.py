@@ -35,6 +35,8 @@ import sys
 from pathlib import Path
 from types import ModuleType
 
+from mavshared.datafiles import TREE
+
 ENV_PURE = "FOMAV_PURE_PYTHON"
 
 # The modules compiled by setup.py: the per-step path of the simulator, the flight
@@ -81,12 +83,11 @@ def pure_python_forced() -> bool:
 
 
 _CIMPORT = re.compile(r"cython\.cimports\.([\w.]+)")
-_ROOT = Path(__file__).resolve().parents[1]  # the folder holding sim/, mavshared/, fomav/
 
 
 def _files(name: str) -> tuple[Path, Path | None]:
     """A core module's source and its compiled extension (None: not built)."""
-    source = _ROOT.joinpath(*name.split(".")).with_suffix(".py")
+    source = TREE.joinpath(*name.split(".")).with_suffix(".py")
     ext = (source.with_suffix(suffix) for suffix in importlib.machinery.EXTENSION_SUFFIXES)
     return source, next((p for p in ext if p.exists()), None)
 
@@ -96,16 +97,25 @@ def _files(name: str) -> tuple[Path, Path | None]:
 EDIT_SLACK_S = 1.0
 
 
-def edited() -> list[str]:
-    """Core modules whose source was written over ``EDIT_SLACK_S`` after their compiled
-    extension (not the unbuilt)."""
-    out = []
+def _stale() -> tuple[list[str], list[str]]:
+    """``(unbuilt, edited)``: core modules with a source and no compiled extension beside
+    it, and those whose source was written over ``EDIT_SLACK_S`` after their extension
+    (one look at the files; nothing is imported)."""
+    unbuilt, edited = [], []
     for name in CORE_MODULES:
         source, ext = _files(name)
-        if (ext is not None and source.exists()
-                and source.stat().st_mtime > ext.stat().st_mtime + EDIT_SLACK_S):
-            out.append(name)
-    return out
+        if not source.exists():
+            continue
+        if ext is None:
+            unbuilt.append(name)
+        elif source.stat().st_mtime > ext.stat().st_mtime + EDIT_SLACK_S:
+            edited.append(name)
+    return unbuilt, edited
+
+
+def edited() -> list[str]:
+    """Core modules edited since their build (:func:`_stale`)."""
+    return _stale()[1]
 
 
 def _linked(names: set[str]) -> frozenset[str]:
@@ -134,7 +144,8 @@ def runs_as_source() -> frozenset[str]:
     """The core modules that run from their source in this process (nothing is imported)."""
     if pure_python_forced():
         return frozenset(CORE_MODULES)
-    stale = {*unbuilt(), *edited()}
+    unbuilt_now, edited_now = _stale()
+    stale = {*unbuilt_now, *edited_now}
     return _linked(stale) if stale else frozenset()
 
 
@@ -177,8 +188,8 @@ def is_compiled(module: ModuleType) -> bool:
 
 
 def unbuilt() -> list[str]:
-    """Core modules with a source and no compiled extension beside it (nothing is imported)."""
-    return [name for name in CORE_MODULES if _files(name)[1] is None and _files(name)[0].exists()]
+    """Core modules with a source and no compiled extension beside it (:func:`_stale`)."""
+    return _stale()[0]
 
 
 NOT_BUILT = ("fomav: note: the per-step core is not compiled here (no C compiler at install, "

@@ -12,13 +12,13 @@ import os
 import sysconfig
 from pathlib import Path
 
-_TREE = Path(__file__).resolve().parents[1]  # the folder holding sim/, mavshared/, fomav/
+TREE = Path(__file__).resolve().parents[1]  # the folder holding sim/, mavshared/, fomav/
 
 
 def data_dir(name: str) -> Path:
     """``scenarios`` or ``tuning``: the source tree's folder, else an install's copy (the
     tree's path when neither exists, so that a missing file is named where expected)."""
-    tree = _TREE / name
+    tree = TREE / name
     if tree.is_dir():
         return tree
     for scheme in (sysconfig.get_default_scheme(), f"{os.name}_user"):

@@ -26,11 +26,10 @@ from typing import Any
 
 from fomav.errors import UserError
 from fomav.scenario.schema import load_scenario
-from mavshared.datafiles import data_dir
+from mavshared.datafiles import TREE, data_dir
 
-ROOT = Path(__file__).resolve().parents[2]
 # an install from a wheel has no docs/ of its own to write into
-DEFAULT_OUT = ROOT / "docs" / "results.md" if (ROOT / "docs").is_dir() else Path("results.md")
+DEFAULT_OUT = TREE / "docs" / "results.md" if (TREE / "docs").is_dir() else Path("results.md")
 SCENARIOS = ("paper-nominal", "paper-increasing-amplitude", "paper-increasing-frequency")
 CONTROLLERS = ("foritsm", "feng2014", "pid")
 LABELS = {"foritsm": "FORITSM", "feng2014": "Feng 2014", "pid": "PID"}
@@ -262,7 +261,7 @@ def disturbance_floor(scenario_name: str) -> tuple[float, float]:
 def _commit() -> str:
     try:
         return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
-                              text=True, cwd=ROOT, timeout=10).stdout.strip() or "unknown"
+                              text=True, cwd=TREE, timeout=10).stdout.strip() or "unknown"
     except (OSError, subprocess.SubprocessError):
         return "unknown"
 

@@ -35,8 +35,6 @@ import sys
 from pathlib import Path
 from types import ModuleType
 
-from mavshared.datafiles import TREE
-
 ENV_PURE = "FOMAV_PURE_PYTHON"
 
 # The modules compiled by setup.py: the per-step path of the simulator, the flight
@@ -83,6 +81,8 @@ def pure_python_forced() -> bool:
 
 
 _CIMPORT = re.compile(r"cython\.cimports\.([\w.]+)")
+# The folder holding sim/, mavshared/, fomav/ (here: setup.py runs this file on its own).
+TREE = Path(__file__).resolve().parents[1]
 
 
 def _files(name: str) -> tuple[Path, Path | None]:

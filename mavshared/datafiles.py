@@ -12,7 +12,7 @@ import os
 import sysconfig
 from pathlib import Path
 
-TREE = Path(__file__).resolve().parents[1]  # the folder holding sim/, mavshared/, fomav/
+from mavshared.compiled import TREE
 
 
 def data_dir(name: str) -> Path:

@@ -226,6 +226,14 @@ def test_bad_bind_is_one_line_and_exit_2(bind, expect):
     assert len(lines) == 1 and expect in lines[0] and "Traceback" not in err
 
 
+@pytest.mark.parametrize("nice", ["20", "-1"])
+def test_a_log_build_nice_out_of_range_is_one_line_and_exit_2(nice):
+    p = start_fc(4560, "--log-build-nice", nice, "--wait-sim", "1")
+    out, err = p.communicate(timeout=20)
+    lines = err.strip().splitlines()
+    assert p.returncode == 2 and len(lines) == 1 and "--log-build-nice" in lines[0]
+
+
 def test_bad_scenario_file_is_one_line_and_exit_2(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("name: x\nduration: -1\n")

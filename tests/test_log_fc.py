@@ -571,3 +571,48 @@ def test_gcs_link_traffic_is_logged_both_ways_and_replays(tmp_path: Path) -> Non
         listener.close()
     logged = b"".join(raw_out)
     assert all(d in logged for d in first)
+
+
+def test_a_detached_spooled_log_is_built_at_the_nice_value_asked(tmp_path: Path) -> None:
+    """``build_nice`` (``fomav fc --log-build-nice``: the scenario runner's flights before
+    its last) reaches the writer: the spool's header carries it, and the writer builds the
+    file at it once the FC is done (its nice read from /proc while it builds)."""
+    from types import SimpleNamespace
+
+    from fomav.control.base import Reference, VehicleState
+    from fomav.fc.flightlog import FcLog
+    from fomav.fc.logspool import wait_built
+    from fomav.fc.sources import Home
+
+    path = tmp_path / "f.mcap"
+    flog = FcLog.open(path, {}, home=Home(47.397742, 8.545594, 488.0), nominal=None,
+                      sim_link=SimpleNamespace(tap=None), detach=True, build_nice=7)
+    state, ref = VehicleState(0.0, (0.0, 0.0, 1.0)), Reference((0.0, 0.0, 1.0))
+    hb = mav.MAVLink_heartbeat_message(2, 12, 0, 0, 4, 3).pack(mav.MAVLink(None, 1, 1))
+    for k in range(40_000):  # enough records for a build of a second or so
+        flog.mavlink("gcs", "out", hb)
+        flog.step(k * 2000, False, state, ref, None, [0.0] * 4, 50.0)
+    with open(spool_path(path), "rb") as f:  # begun by the writer while the records came
+        assert read_spec(f, "spool").build_nice == 7
+    stat = Path(f"/proc/{flog._sink.pid}/stat")
+    start = os.getpriority(os.PRIO_PROCESS, flog._sink.pid)
+    flog.close(0, {"steps": 40_000})
+    seen, end = set(), time.monotonic() + 60.0
+    while 7 not in seen and time.monotonic() < end:
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            break  # reaped
+        if fields[0] in "ZX":
+            break  # exited: the file is built
+        seen.add(int(fields[16]))
+        time.sleep(0.002)
+    assert wait_built(path, 60.0) is None
+    assert start != 7 and 7 in seen, (start, seen)
+
+
+def test_the_pair_asks_for_the_log_build_nice_only_when_it_is_not_0(tmp_path: Path) -> None:
+    sim = ("127.0.0.1", 4560)
+    argv = Pair(PairConfig(log=tmp_path / "a.mcap", log_build_nice=10)).fc_argv(sim)
+    assert argv[argv.index("--log-build-nice") + 1] == "10"
+    assert "--log-build-nice" not in Pair(PairConfig(log=tmp_path / "b.mcap")).fc_argv(sim)

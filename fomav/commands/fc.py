@@ -80,6 +80,9 @@ def add_fc_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--log-detach", action="store_true",
                    help="exit without waiting for the log's writer to finish the file (the "
                    "scenario runner waits for it after its figures; docs/log.md)")
+    p.add_argument("--log-build-nice", type=int, default=0, metavar="N",
+                   help="lockstep: build the log after the flight at nice N, 0-19 (default 0; "
+                   "the scenario runner builds at 10 a log whose build overlaps its next flight)")
     p.add_argument("--progress", type=float, default=None, metavar="S",
                    help="print 'fc: progress t=...' every S sim seconds, even with --quiet "
                    "(the scenario runner's progress bar)")
@@ -99,6 +102,8 @@ def options_from_args(args: argparse.Namespace):
         value = getattr(args, name)
         if value is not None and not value > 0:
             raise UserError(f"--{name.replace('_', '-')} {value:g}: must be > 0")
+    if not 0 <= args.log_build_nice <= 19:
+        raise UserError(f"--log-build-nice {args.log_build_nice}: must be 0-19")
     if args.rate is not None and args.rate > 5000:
         raise UserError(f"--rate {args.rate:g}: at most 5000 Hz")
     home = None
@@ -112,6 +117,7 @@ def options_from_args(args: argparse.Namespace):
     scenario = load_scenario(args.scenario) if args.scenario is not None else None
     return FcOptions(
         log=log_path(args), foxglove=live_address(args), log_detach=args.log_detach,
+        log_build_nice=args.log_build_nice,
         sim=parse_address(args.sim, "--sim"), bind=parse_address(args.bind, "--bind"),
         rate=args.rate, realtime=args.realtime, speed=args.speed, truth=args.truth,
         scenario=scenario, controller=args.controller, gains=args.gains, vehicle=args.vehicle,

@@ -95,10 +95,14 @@ def _options(args: argparse.Namespace, scenario: Scenario, names: list[str]) -> 
         raise UserError(f"--speed {args.speed:g}: must be in (0, 100]")
 
 
-def fly(scenario: Scenario, controller: str, args: argparse.Namespace, out: Path) -> Any:
+def fly(scenario: Scenario, controller: str, args: argparse.Namespace, out: Path,
+        last: bool = True) -> Any:
     """One flight of ``scenario`` with ``controller``: the :class:`RunResult`.
 
-    A SITL flight's log may still be being built: :func:`finish_logs` waits for it.
+    A SITL flight's log may still be being built: :func:`finish_logs` waits for it. The
+    log of a flight that is not the ``last`` is built in the background (nice 10) while
+    the next one flies; the last one's beside the figures, at normal priority (the
+    command waits for it last).
     """
     progress = not args.no_progress
     if args.in_process:
@@ -107,12 +111,13 @@ def fly(scenario: Scenario, controller: str, args: argparse.Namespace, out: Path
         return run_in_process(scenario, controller=controller, gains=args.gains,
                               progress=progress)
     from fomav.scenario.runs import LOG_NAME
-    from fomav.scenario.sitl_runner import run_sitl
+    from fomav.scenario.sitl_runner import BACKGROUND_BUILD_NICE, run_sitl
 
     log = None if args.no_log else (args.log or out / LOG_NAME)
     realtime = None if args.mode is None else args.mode == "realtime"
     return run_sitl(scenario, controller=controller, gains=args.gains, progress=progress,
-                    log=log, realtime=realtime, speed=args.speed, wait_log=False)
+                    log=log, realtime=realtime, speed=args.speed, wait_log=False,
+                    log_build_nice=0 if last else BACKGROUND_BUILD_NICE)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -146,9 +151,9 @@ def _run(args: argparse.Namespace, figures: _figures) -> int:
     results: dict[str, Any] = {}
     interrupted = False
     figures.quiet()  # the flights' processes need both cores
-    for name in names:
+    for i, name in enumerate(names):
         out = prepare_out_dir(root / controller_folder(name)) if len(names) > 1 else root
-        result = fly(scenario, name, args, out)
+        result = fly(scenario, name, args, out, last=i == len(names) - 1)
         summary = summarize(result, scenario)
         summary["out"] = str(out)
         write_run(out, scenario, result, summary, plots=not args.no_plots,

@@ -153,7 +153,7 @@ class FcLog:
              home: Home, nominal: float | None, sim_link: SimLink, gcs: FcGcs | None = None,
              process: bool = True, flush_steps: int = FLUSH_STEPS,
              live: tuple[str, int] | None = None, detach: bool = False,
-             **writer: Any) -> FcLog:
+             build_nice: int = 0, **writer: Any) -> FcLog:
         """Start the run's log at ``path`` (parents created; an unwritable path is a
         UserError) and tap the links.
 
@@ -167,7 +167,8 @@ class FcLog:
         ``live``: the address of the live view (:mod:`fomav.log.live`, served by the
         writer; a taken port is a UserError, no file left); ``path=None`` with ``live``:
         no file; ``detach``: :meth:`close` does not wait for a spooled file to be built
-        (:func:`fomav.fc.logspool.wait_built` does); ``writer``:
+        (:func:`fomav.fc.logspool.wait_built` does); ``build_nice``: the nice value the
+        spooled file is built at after the flight; ``writer``:
         :class:`fomav.log.FlightLog` options.
 
         A lockstep writer process without a live view spools the records and builds the
@@ -182,6 +183,7 @@ class FcLog:
         # lockstep without a live view: spooled, built after the flight, maybe detached
         spec.spool = process and path is not None and nominal is None and live is None
         spec.detach = detach and spec.spool
+        spec.build_nice = build_nice
         try:
             sink = open_sink(spec, process)
         except UserError:

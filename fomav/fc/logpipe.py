@@ -48,9 +48,6 @@ RING_SIZE = 1 << 20  # bytes of the shared ring (what the pipe's buffer held bef
 POLL_S = 0.005  # s between the writer's looks at the ring
 WAIT_S = 0.0005  # s between the FC's looks at a full ring
 LIVE_START_TIMEOUT = 30.0  # s for the writer to import foxglove-sdk and bind (a loaded machine)
-# The spooled log is built after the flight at nice 10: beside the scenario runner's figures
-# and report (nice 0) it takes the CPU they leave, and the runner waits for it last.
-BUILD_NICE = 10
 
 
 class Sink(Protocol):
@@ -431,7 +428,7 @@ def _spool_then_build(src: RingReader, spec: WriterSpec) -> None:
             os.dup2(null, 1)
             os.dup2(null, 2)
             os.close(null)
-        _after_flight(BUILD_NICE)
+        _after_flight(spec.build_nice)
         logspool.build(spool)
         spool.unlink()
         return

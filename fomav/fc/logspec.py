@@ -29,6 +29,7 @@ class WriterSpec:
     live: tuple[str, int] | None = None  # the live view's address (--foxglove), or None
     spool: bool = False  # lockstep: spool the records, build the log after the flight
     detach: bool = False  # the FC does not wait for the file (``fomav fc --log-detach``)
+    build_nice: int = 0  # the spooled file's build after the flight (``--log-build-nice``)
     start_unix_ns: int | None = None  # wall clock at the FC's start (None: when the log opens)
 
     def resolve(self) -> None:

@@ -141,6 +141,7 @@ class FcOptions:
     log: Path | None = None  # MCAP flight log (fomav.fc.flightlog); None: no log
     foxglove: Address | None = None  # the live view's address (fomav.log.live); None: none
     log_detach: bool = False  # exit without waiting for the log's writer (logspool.wait_built)
+    log_build_nice: int = 0  # the nice value of the spooled log's build after the flight
     duration: float | None = None  # sim seconds; default: the scenario's
     sim_timeout: float = 1.0
     lost_exit: float = 2.0
@@ -276,7 +277,7 @@ class FlightController:
                 opts.log, partial(fc_metadata, opts, self.airframe, self.rate, self.home),
                 home=self.home, nominal=self.dt / opts.speed if opts.realtime else None,
                 sim_link=self.link, gcs=self.gcs, live=opts.foxglove,
-                detach=opts.log_detach)
+                detach=opts.log_detach, build_nice=opts.log_build_nice)
             self.gcs.event_hook = self._commander_event
         self.gcs.forward_failure = self._forward_failure  # MAV_CMD_INJECT_FAILURE to the sim
 

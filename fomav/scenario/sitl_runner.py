@@ -174,6 +174,7 @@ class PairConfig:
     sim_record: Path | None = None
     fc_record: Path | None = None
     log: Path | None = None  # the FC's MCAP flight log; None: --no-log
+    log_build_nice: int = 0  # the log's build after the flight (10: another flight follows)
     rt_priority: int | None = None  # real time: SCHED_FIFO priority of both; None: theirs
     # Lockstep placement (docs/sitl.md): True, both on one core without spinning; False,
     # one core each with bounded spins (the faster, measured); None, one core only when
@@ -186,6 +187,12 @@ class PairConfig:
     sim_extra: list[str] = field(default_factory=list)
     fc_extra: list[str] = field(default_factory=list)
 
+
+# The nice value of a flight log's build that overlaps another flight (the scenario runner's
+# flights before its last; ``fomav fc --log-build-nice``): it then takes little from that
+# lockstep pair. Any other log is built at nice 0, beside the runner's figures: the runner
+# waits for it last (docs/log.md, "What the log costs the pair").
+BACKGROUND_BUILD_NICE = 10
 
 SIM_STATS = "sim: stats "  # the sim's last line: its loop counters as one JSON object
 
@@ -291,6 +298,8 @@ class Pair:
         # the FC leaves when its flight ends; the log's writer finishes the file after it
         # (lockstep: builds it from the spool) and wait_log waits for that
         argv += ["--log", str(c.log), "--log-detach"] if c.log is not None else ["--no-log"]
+        if c.log is not None and c.log_build_nice:
+            argv += ["--log-build-nice", str(c.log_build_nice)]
         if self._two_cores():
             argv += ["--spin-us", repr(FC_SPIN_US)]
         return argv + c.fc_extra
@@ -455,7 +464,8 @@ def run_sitl(scenario: Scenario, controller: str | None = None,
              ideal_sensors: bool = False, progress: bool = False,
              duration: float | None = None, timeout: float | None = None,
              log: str | Path | None = None, realtime: bool | None = None,
-             speed: float | None = None, wait_log: bool = True) -> RunResult:
+             speed: float | None = None, wait_log: bool = True,
+             log_build_nice: int = 0) -> RunResult:
     """Fly ``scenario`` through the SITL pair: lockstep as fast as possible, or real time.
 
     Returns the same :class:`RunResult` as the in-process loop (true state from
@@ -467,7 +477,9 @@ def run_sitl(scenario: Scenario, controller: str | None = None,
     recorded so far with ``meta["interrupted"] = True``. The log's
     writer finishes the file after the pair (``run.wall_time`` is the flight's);
     ``wait_log=False`` returns without waiting for it: call
-    :func:`fomav.fc.logspool.wait_built` on the log before reading it.
+    :func:`fomav.fc.logspool.wait_built` on the log before reading it;
+    ``log_build_nice``: the nice value it is built at (10 where another flight follows
+    while it is built, :data:`BACKGROUND_BUILD_NICE`).
     """
     from fomav.scenario.simcheck import check_sim_side
 
@@ -485,7 +497,8 @@ def run_sitl(scenario: Scenario, controller: str | None = None,
                          sim_extra=["--physics-rate", str(scenario.rates.physics),
                                     "--ground" if scenario.ground else "--no-ground"],
                          fc_extra=["--quiet", "--progress", repr(PROGRESS_EVERY)],
-                         log=Path(log) if log is not None else None)
+                         log=Path(log) if log is not None else None,
+                         log_build_nice=log_build_nice)
         wall0 = time.perf_counter()
         pair = Pair(cfg)
         bar = FlightBar(horizon, "(SITL)") if progress else None

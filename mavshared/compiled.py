@@ -72,6 +72,7 @@ CORE_MODULES: tuple[str, ...] = (
     "fomav.fc.sources",
     "fomav.fc.logrecords",
     "fomav.fc.flightlog",
+    "fomav.log.chunk",
 )
 
 

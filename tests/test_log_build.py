@@ -11,6 +11,7 @@ time, publish time, data bytes.
 
 from __future__ import annotations
 
+import os
 import random
 import subprocess
 import sys
@@ -26,6 +27,7 @@ from fomav.fc.logtopics import LogRecorder
 from fomav.log import FlightLog
 from fomav.log.topics import spool_path
 from fomav.scenario.sitl_runner import Pair, PairConfig
+from mavshared.compiled import ENV_PURE
 
 pytestmark = pytest.mark.sitl
 
@@ -98,9 +100,32 @@ def _record_offsets(data: bytes) -> list[int]:
     return starts
 
 
-def _recover(spool: Path, out: Path) -> subprocess.CompletedProcess:
+def _recover(spool: Path, out: Path, pure: bool = False) -> subprocess.CompletedProcess:
+    env = dict(os.environ, **{ENV_PURE: "1"}) if pure else None
     return subprocess.run([sys.executable, "-m", "fomav", "log", "recover", str(spool),
-                           str(out)], capture_output=True, text=True, timeout=120)
+                           str(out)], capture_output=True, text=True, timeout=120, env=env)
+
+
+def test_compiled_and_plain_chunks_hold_the_same_records(tmp_path: Path) -> None:
+    """``fomav.log.chunk`` (message records and raw frames' JSON written in place) gives
+    the records the interpreter's ``struct`` and ``+=`` give: a real flight's spool built
+    by `fomav log recover`, compiled and as plain Python, holds the same messages in the
+    same order (the record bytes: channel, sequence, times, data)."""
+    spool = _spool_of_a_real_flight(tmp_path)
+    a, b = tmp_path / "compiled.mcap", tmp_path / "plain.mcap"
+    for out, pure in ((a, False), (b, True)):
+        p = _recover(spool, out, pure)
+        assert p.returncode == 0, p.stderr
+    ma, mb = _records(a), _records(b)
+    assert len(ma) > 1000 and sum(m[0] == "/mavlink/sim/in/raw" for m in ma) > 400
+    assert ma == mb
+
+
+def _records(path: Path) -> list[tuple]:
+    """Every message record's fields, in file order."""
+    with open(path, "rb") as f:
+        return [(ch.topic, m.channel_id, m.sequence, m.log_time, m.publish_time, m.data)
+                for _, ch, m in make_reader(f).iter_messages(log_time_order=False)]
 
 
 def test_a_corrupt_spool_is_one_line_and_the_log_keeps_what_reads(tmp_path: Path) -> None:

@@ -573,6 +573,12 @@ def test_gcs_link_traffic_is_logged_both_ways_and_replays(tmp_path: Path) -> Non
     assert all(d in logged for d in first)
 
 
+def _children() -> set[int]:
+    """This process's children (every thread's), from /proc."""
+    tasks = Path(f"/proc/{os.getpid()}/task")
+    return {int(p) for t in tasks.iterdir() for p in (t / "children").read_text().split()}
+
+
 def test_a_detached_spooled_log_is_built_at_the_nice_value_asked(tmp_path: Path) -> None:
     """``build_nice`` (``fomav fc --log-build-nice``: the scenario runner's flights before
     its last) reaches the writer: the spool's header carries it, and the writer builds the
@@ -585,8 +591,10 @@ def test_a_detached_spooled_log_is_built_at_the_nice_value_asked(tmp_path: Path)
     from fomav.fc.sources import Home
 
     path = tmp_path / "f.mcap"
+    before = _children()
     flog = FcLog.open(path, {}, home=Home(47.397742, 8.545594, 488.0), nominal=None,
                       sim_link=SimpleNamespace(tap=None), detach=True, build_nice=7)
+    (writer,) = _children() - before  # forked by FcLog.open
     state, ref = VehicleState(0.0, (0.0, 0.0, 1.0)), Reference((0.0, 0.0, 1.0))
     hb = mav.MAVLink_heartbeat_message(2, 12, 0, 0, 4, 3).pack(mav.MAVLink(None, 1, 1))
     for k in range(40_000):  # enough records for a build of a second or so
@@ -594,8 +602,8 @@ def test_a_detached_spooled_log_is_built_at_the_nice_value_asked(tmp_path: Path)
         flog.step(k * 2000, False, state, ref, None, [0.0] * 4, 50.0)
     with open(spool_path(path), "rb") as f:  # begun by the writer while the records came
         assert read_spec(f, "spool").build_nice == 7
-    stat = Path(f"/proc/{flog._sink.pid}/stat")
-    start = os.getpriority(os.PRIO_PROCESS, flog._sink.pid)
+    stat = Path(f"/proc/{writer}/stat")
+    start = os.getpriority(os.PRIO_PROCESS, writer)
     flog.close(0, {"steps": 40_000})
     seen, end = set(), time.monotonic() + 60.0
     while 7 not in seen and time.monotonic() < end:

@@ -42,6 +42,7 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
 from fomav.errors import UserError
+from fomav.log.chunk import raw_json
 from fomav.log.liverelay import Relay
 from mavshared.address import format_hostport
 
@@ -309,6 +310,15 @@ class LiveWriter:
             self.server.time(t_ns)
             for data in datas:
                 log(data, t_ns)
+
+    def add_raw(self, channel_id: int, t_ns: int, frames: list[bytes]) -> None:
+        if self.mcap is not None:
+            self.mcap.add_raw(channel_id, t_ns, frames)
+        has_sinks, log = self._live[channel_id]
+        if has_sinks():
+            self.server.time(t_ns)
+            for frame in frames:
+                log(raw_json(frame), t_ns)
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
         if self.mcap is not None:

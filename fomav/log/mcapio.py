@@ -2,8 +2,9 @@
 
 Why not ``mcap.writer.Writer`` for the hot path: its ``add_message`` costs ~3 µs
 (a dataclass and a record builder per message) and it compresses chunks on the
-caller's thread. Here a message is one ``struct.pack`` appended to a
-``bytearray`` (~0.5 µs) and finished chunks are compressed and written by a
+caller's thread. Here a message is appended in place to the open chunk's
+``bytearray`` (:class:`fomav.log.chunk.OpenChunk`, compiled: a raw frame's message
+built there too) and finished chunks are compressed and written by a
 background thread (zstd and file writes release the GIL). The rare records
 (schema, channel, chunk, indexes, statistics, footer) are serialised by the
 ``mcap`` package's own record classes, so the file is the format the ``mcap``
@@ -29,7 +30,7 @@ import zlib
 from array import array
 from collections import defaultdict
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import BinaryIO
 
 import zstandard
@@ -52,9 +53,9 @@ from mcap.records import (
 )
 from mcap.stream_reader import breakup_chunk
 
+from fomav.log.chunk import OpenChunk
+
 MAGIC = b"\x89MCAP0\r\n"
-_MSG = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequence, log, publish
-_MSG_FIXED = 2 + 4 + 8 + 8
 _REC_HDR = struct.Struct("<BQ")
 _BIG_ENDIAN = sys.byteorder == "big"
 assert array("Q").itemsize == 8
@@ -75,20 +76,6 @@ def _message_index_bytes(channel_id: int, records: array) -> bytes:
         records.byteswap()
     return (struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 2 + 4 + 16 * n, channel_id, 16 * n)
             + records.tobytes())
-
-
-@dataclass
-class _OpenChunk:
-    """The chunk being filled on the caller's thread."""
-
-    buf: bytearray = field(default_factory=bytearray)
-    index: dict[int, array] = field(default_factory=dict)  # channel: log_time, offset, ...
-    t_first: int = 0  # log time of the first message (the chunk's log-time span starts)
-    wall_start: float = 0.0
-    # set when the chunk is closed (from the index: nothing per message)
-    n: int = 0
-    t_min: int = 0
-    t_max: int = 0
 
 
 class McapWriter:
@@ -119,7 +106,7 @@ class McapWriter:
         self._t_end = 0
         self._n_messages = 0
         self._offset = 0
-        self._chunk = _OpenChunk(wall_start=time.monotonic())
+        self._chunk = OpenChunk(time.monotonic())
         self._error: BaseException | None = None
         self._closed = False
         self._write_raw(MAGIC + _record_bytes(Header(profile=profile, library=library)))
@@ -157,25 +144,26 @@ class McapWriter:
 
     def add_messages(self, channel_id: int, t_ns: int, datas: Sequence[bytes]) -> None:
         """Append messages of one channel at one log time (e.g. the frames of a datagram)."""
+        self._open(t_ns).put(channel_id, t_ns, datas)
+        if len(self._chunk.buf) > self._chunk_size:
+            self.flush()
+
+    def add_raw(self, channel_id: int, t_ns: int, frames: list[bytes]) -> None:
+        """One ``fomav.MavlinkRaw`` message (``{"frame":"<base64>"}``) per frame, at one
+        log time."""
+        self._open(t_ns).put_raw(channel_id, t_ns, frames)
+        if len(self._chunk.buf) > self._chunk_size:
+            self.flush()
+
+    def _open(self, t_ns: int) -> OpenChunk:
+        """The chunk a message at ``t_ns`` goes into: the open one, unless it spans the
+        flush interval of log time or wall time already (then closed first)."""
         c = self._chunk
         if c.index and (t_ns - c.t_first >= self._interval_ns
                         or time.monotonic() - c.wall_start >= self._interval_wall):
             self.flush()
             c = self._chunk
-        idx = c.index.get(channel_id)
-        if idx is None:
-            if not c.index:
-                c.t_first = t_ns
-            idx = c.index[channel_id] = array("Q")
-        buf = c.buf
-        pack = _MSG.pack
-        for data in datas:
-            idx.append(t_ns)
-            idx.append(len(buf))
-            buf += pack(5, _MSG_FIXED + len(data), channel_id, 0, t_ns, t_ns)
-            buf += data
-        if len(buf) > self._chunk_size:
-            self.flush()
+        return c
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
         """Write a metadata record (after closing the open chunk, as the format requires)."""
@@ -185,7 +173,7 @@ class McapWriter:
     def flush(self) -> None:
         """Close the open chunk and hand it to the writer thread (no-op when it is empty)."""
         c = self._chunk
-        self._chunk = _OpenChunk(wall_start=time.monotonic())
+        self._chunk = OpenChunk(time.monotonic())
         if not c.index:
             if c.buf:  # schema/channel records only: carry them into the next chunk
                 self._chunk.buf += c.buf
@@ -255,7 +243,7 @@ class McapWriter:
         self._f.write(data)
         self._offset += len(data)
 
-    def _write_chunk(self, c: _OpenChunk) -> None:
+    def _write_chunk(self, c: OpenChunk) -> None:
         raw = bytes(c.buf)
         compressed = self._zstd.compress(raw)
         chunk = Chunk(

@@ -12,7 +12,6 @@ Times are the sim clock in ns (``time_usec * 1000``). Topic names and schemas:
 
 from __future__ import annotations
 
-import binascii
 import fnmatch
 import os
 import sys
@@ -39,7 +38,6 @@ from fomav.log.schemas import (
 )
 from mavshared.codec import Decoder
 
-_B64 = binascii.b2a_base64
 _DUMPS = orjson.dumps
 _OPTS = orjson.OPT_SERIALIZE_NUMPY  # OPT_NON_STR_KEYS (slower) only when a record needs it
 _OPTS_ANY_KEYS = _OPTS | orjson.OPT_NON_STR_KEYS
@@ -295,7 +293,7 @@ class FlightLog:
                     stats["bad_frames"] += 1
                     continue
                 if keep_raw:
-                    raw.append(b'{"frame":"' + _B64(frame, newline=False) + b'"}')
+                    raw.append(frame)
                 if not self._decode:
                     continue
                 mt = types.get(msgid)
@@ -319,7 +317,7 @@ class FlightLog:
                     msg = decoded[0]
                 self._w.add_message(ch.cid, t_ns, dumps(_message_dict(msg, mt.fields)))
             if raw:
-                self._w.add_messages(lk.raw_cid, t_ns, raw)
+                self._w.add_raw(lk.raw_cid, t_ns, raw)
 
     def _link(self, link: str, direction: str) -> _Link:
         ch = self._channel(T.raw_topic(link, direction), "fomav.MavlinkRaw",

@@ -71,6 +71,7 @@ class Diverged(Exception):
 # HEARTBEAT of the simulator component (docs/mavlink.md)
 _HB = (codec._mav.MAV_TYPE_GENERIC, codec._mav.MAV_AUTOPILOT_INVALID, 0, 0,
        codec._mav.MAV_STATE_ACTIVE)
+_CALM = (0.0,) * 6  # D of a world that does nothing (no disturbances, wind or events)
 
 
 @dataclass(slots=True)
@@ -449,11 +450,14 @@ class SimServer:
         model = self.model
         dist = self.world.disturbances
         base = k * self.substeps
-        d0 = dist.apply(model, base * self.dt) if len(dist) else (0.0,) * 6
+        # asked once a step (a Python __len__): an injected failure adds events between steps
+        acting = len(dist) > 0
+        d = dist.apply(model, base * self.dt) if acting else _CALM
         if self.recorder is not None:
-            self.recorder.add(k * self.period_us * 1e-6, model, d0, motors)
+            self.recorder.add(k * self.period_us * 1e-6, model, d, motors)
         for j in range(self.substeps):
-            d = d0 if j == 0 else (dist.apply(model, (base + j) * self.dt) if len(dist) else d0)
+            if j and acting:
+                d = dist.apply(model, (base + j) * self.dt)
             model.step(self.dt, motors, d)
         model.t = (k + 1) * self.period_us * 1e-6  # exact clock, no float accumulation
         self.stats.steps += 1

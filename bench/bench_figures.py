@@ -12,7 +12,11 @@ round (``BENCH_ROUNDS``, default 3), and prints medians with their ratios:
   (SITL pair, log, figures, report), command to exit; **after the flight**: exit minus
   the last write of the flight log (the FC's writer finishes it as the pair ends);
   **figures + report**: ``report.md`` written minus ``metrics.json`` written, and its
-  share of the command's wall time (target at most 15 %).
+  share of the command's wall time (target at most 15 %);
+* **what the figures add**: the command's wall time minus that of the same command with
+  ``--no-plots`` in the same round, and its share of the command: the figures are drawn
+  beside the flight log's build, which the command waits for last, so their own wall
+  time is not all time the command takes longer.
 """
 
 from __future__ import annotations
@@ -63,18 +67,21 @@ def startup(root: Path) -> float:
     return float(out.split()[-1])
 
 
-def scenario_run(root: Path) -> dict[str, float]:
-    """One ``fomav scenario run`` of the nominal scenario: wall, after the flight, figures."""
+def scenario_run(root: Path, plots: bool = True) -> dict[str, float]:
+    """One ``fomav scenario run`` of the nominal scenario: wall, after the flight, figures
+    (``plots=False``: ``--no-plots``, the wall only)."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "run"
         t0 = time.time()
         p = subprocess.run([sys.executable, "-m", "fomav", "scenario", "run",
                             str(root / SCENARIO), "--controller", "foritsm", "--no-progress",
-                            "--out", str(out)], cwd=root, env=_env(root), capture_output=True,
-                           text=True)
+                            "--out", str(out), *([] if plots else ["--no-plots"])], cwd=root,
+                           env=_env(root), capture_output=True, text=True)
         t1 = time.time()
         if p.returncode != 0:
             raise RuntimeError(f"{root}: exit {p.returncode}: {p.stderr.strip()[-500:]}")
+        if not plots:
+            return {"wall_noplots": t1 - t0}
         doc = json.loads((out / "metrics.json").read_text())
         figures = (out / "report.md").stat().st_mtime - (out / "metrics.json").stat().st_mtime
         return {"wall": t1 - t0, "flight": doc["run"]["wall_time"],
@@ -87,7 +94,11 @@ def _round(root: Path, tries: int = 2) -> dict[str, float] | None:
     start-up timeout, a controller declared lost) is tried again, then left out."""
     for _ in range(tries):
         try:
-            return {"startup": startup(root), **scenario_run(root)}
+            row = {"startup": startup(root), **scenario_run(root),
+                   **scenario_run(root, plots=False)}
+            row["added"] = row["wall"] - row["wall_noplots"]
+            row["added_share"] = row["added"] / row["wall"]
+            return row
         except RuntimeError as exc:
             print(f"bench figures: a run failed: {str(exc)[-300:]}", file=sys.stderr)
     return None
@@ -114,7 +125,10 @@ def _report(rows: dict[str, list[dict[str, float]]], rev: str | None) -> None:
                              ("flight", "  the pair's flight (run.wall_time)", "s"),
                              ("after", "  after the flight (log closed to exit)", "s"),
                              ("figures", "  figures + report (metrics.json to report.md)", "s"),
-                             ("share", "  figures + report share of the command", "")):
+                             ("share", "  figures + report share of the command", ""),
+                             ("wall_noplots", "the same --no-plots, command to exit", "s"),
+                             ("added", "  what the figures add (each round's difference)", "s"),
+                             ("added_share", "  ... share of the command", "")):
         w = med("work", key)
         if rev is None:
             print(f"  {label:<48} {w:8.3f} {unit}")

@@ -573,12 +573,6 @@ def test_gcs_link_traffic_is_logged_both_ways_and_replays(tmp_path: Path) -> Non
     assert all(d in logged for d in first)
 
 
-def _children() -> set[int]:
-    """This process's children (every thread's), from /proc."""
-    tasks = Path(f"/proc/{os.getpid()}/task")
-    return {int(p) for t in tasks.iterdir() for p in (t / "children").read_text().split()}
-
-
 def test_a_detached_spooled_log_is_built_at_the_nice_value_asked(tmp_path: Path) -> None:
     """``build_nice`` (``fomav fc --log-build-nice``: the scenario runner's flights before
     its last) reaches the writer: the spool's header carries it, and the writer builds the
@@ -591,10 +585,10 @@ def test_a_detached_spooled_log_is_built_at_the_nice_value_asked(tmp_path: Path)
     from fomav.fc.sources import Home
 
     path = tmp_path / "f.mcap"
-    before = _children()
+    before = set(_children(os.getpid()))
     flog = FcLog.open(path, {}, home=Home(47.397742, 8.545594, 488.0), nominal=None,
                       sim_link=SimpleNamespace(tap=None), detach=True, build_nice=7)
-    (writer,) = _children() - before  # forked by FcLog.open
+    (writer,) = set(_children(os.getpid())) - before  # forked by FcLog.open
     state, ref = VehicleState(0.0, (0.0, 0.0, 1.0)), Reference((0.0, 0.0, 1.0))
     hb = mav.MAVLink_heartbeat_message(2, 12, 0, 0, 4, 3).pack(mav.MAVLink(None, 1, 1))
     for k in range(40_000):  # enough records for a build of a second or so

@@ -38,7 +38,7 @@ import logging
 import re
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any
 
 from fomav.errors import UserError
@@ -297,28 +297,28 @@ class LiveWriter:
     def add_message(self, channel_id: int, t_ns: int, data: bytes) -> None:
         if self.mcap is not None:
             self.mcap.add_message(channel_id, t_ns, data)
-        has_sinks, log = self._live[channel_id]
-        if has_sinks():
-            self.server.time(t_ns)
-            log(data, t_ns)
+        self._send(channel_id, t_ns, (data,))
 
     def add_messages(self, channel_id: int, t_ns: int, datas: Sequence[bytes]) -> None:
         if self.mcap is not None:
             self.mcap.add_messages(channel_id, t_ns, datas)
+        self._send(channel_id, t_ns, datas)
+
+    def add_raw(self, channel_id: int, t_ns: int, frames: list[bytes]) -> None:
+        """Raw frames: the file's messages built by the chunk, the clients' here."""
+        if self.mcap is not None:
+            self.mcap.add_raw(channel_id, t_ns, frames)
+        self._send(channel_id, t_ns, frames, raw_json)
+
+    def _send(self, channel_id: int, t_ns: int, datas: Sequence[bytes],
+              encode: Callable[[bytes], bytes] | None = None) -> None:
+        """``datas`` (each ``encode``-d first, if given) to the channel's live clients, if
+        it has any."""
         has_sinks, log = self._live[channel_id]
         if has_sinks():
             self.server.time(t_ns)
             for data in datas:
-                log(data, t_ns)
-
-    def add_raw(self, channel_id: int, t_ns: int, frames: list[bytes]) -> None:
-        if self.mcap is not None:
-            self.mcap.add_raw(channel_id, t_ns, frames)
-        has_sinks, log = self._live[channel_id]
-        if has_sinks():
-            self.server.time(t_ns)
-            for frame in frames:
-                log(raw_json(frame), t_ns)
+                log(encode(data) if encode is not None else data, t_ns)
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
         if self.mcap is not None:

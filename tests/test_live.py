@@ -51,7 +51,7 @@ REPO = Path(__file__).resolve().parents[1]
 NOMINAL = REPO / "scenarios" / "paper-nominal.yaml"
 PY = sys.executable
 FLIGHT_S = 4.0
-WATCHED = ("/pose/estimated", "/fc/control")
+WATCHED = ("/pose/estimated", "/fc/control", "/mavlink/sim/in/raw")  # raw: LiveWriter.add_raw
 
 
 def free_tcp_port() -> int:
@@ -234,9 +234,12 @@ def test_a_subscriber_receives_the_logs_messages_on_the_logs_clock(watched) -> N
     assert {"e_x", "sigma_x", "U1_x", "thrust"} <= set(control)
     assert client.got.times == sorted(client.got.times)
     assert client.got.times[-1] == msgs["/fc/control"][-1][0]
-    only(live_counts(meta), connections=2, clients=2, subscriptions=2, subscribe_requests=2,
-         unsubscriptions=2)
-    assert ": 2 connections, 2 clients, 2 subscriptions of 2 asked for\n" in out
+    n = len(WATCHED)
+    only(live_counts(meta), connections=2, clients=2, subscriptions=n, subscribe_requests=n,
+         unsubscriptions=n)
+    assert f": 2 connections, 2 clients, {n} subscriptions of {n} asked for\n" in out
+    frame = base64.b64decode(json.loads(client.got.messages["/mavlink/sim/in/raw"][0][1])["frame"])
+    assert frame[0] == 0xFD  # a whole MAVLink 2 frame, as the file holds it
 
 
 @pytest.mark.sitl

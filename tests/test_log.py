@@ -141,6 +141,19 @@ def test_bad_frames_are_counted_not_raised(tmp_path: Path) -> None:
         assert log.stats["bad_frames"] == 2
 
 
+def test_a_frame_given_as_any_bytes_like_value_is_logged_the_same(tmp_path: Path) -> None:
+    """``FlightLog.mavlink`` takes a frame as bytes, bytearray or memoryview (a tap's
+    buffer): its raw message is the same bytes each way."""
+    frame = Encoder(1, 25).heartbeat(2, 12, 0, 0, 3)
+    with FlightLog(tmp_path / "k.mcap", rates={}) as log:
+        for k, kind in enumerate((bytes, bytearray, memoryview)):
+            log.mavlink("sim", "in", k, kind(frame))
+    with open(tmp_path / "k.mcap", "rb") as f:
+        raw = [m.data for _, c, m in make_reader(f).iter_messages()
+               if c.topic == "/mavlink/sim/in/raw"]
+    assert raw == [b'{"frame":"' + base64.b64encode(frame) + b'"}'] * 3
+
+
 def test_frames_of_messages_the_dialect_lacks_are_kept_raw(tmp_path: Path) -> None:
     """PROTOCOL_VERSION (300) is not in pymavlink's common dialect: raw, not 'bad'."""
     from pymavlink.dialects.v20 import common as mav

@@ -68,17 +68,18 @@ class OpenChunk:
 
     @cython.ccall
     def put(self, channel_id: cython.int, t_ns: cython.ulonglong, datas: object) -> None:
-        """Messages of one channel at one log time (e.g. the frames of a datagram)."""
+        """Messages of one channel at one log time (e.g. the frames of a datagram); each a
+        ``bytes``-like value."""
         idx: object = self._channel(channel_id, t_ns)
-        data: bytes
         for data in datas:
-            self._record(idx, channel_id, t_ns, data, False)
+            self._record(idx, channel_id, t_ns, data if type(data) is bytes else bytes(data),
+                         False)
 
     @cython.ccall
     def put_raw(self, channel_id: cython.int, t_ns: cython.ulonglong, frames: list) -> None:
-        """One ``fomav.MavlinkRaw`` message per frame: ``{"frame":"<base64>"}``."""
+        """One ``fomav.MavlinkRaw`` message per frame (``bytes``-like):
+        ``{"frame":"<base64>"}``."""
         idx: object = self._channel(channel_id, t_ns)
-        frame: bytes
         for frame in frames:
             self._record(idx, channel_id, t_ns, b2a_base64(frame, newline=False), True)
 

@@ -287,6 +287,32 @@ _MAX_FRAME = _HLEN2 + 255 + _CRCLEN + _SIGLEN
 _ZEROS = tuple(bytes(n) for n in range(256))  # pads a payload truncated on the wire (interpreter)
 _tuple_new = tuple.__new__
 _LAYOUTS: dict[int, _Layout] = {mid: _Layout(s, HOT_TYPES[mid]) for mid, s in HOT_SPECS.items()}
+# The tables of the other messages a Decoder(numeric=True) decodes, made when first seen
+# (None: pymavlink decodes it).
+_NUMERIC: dict[int, _Layout | None] = {}
+_NUMERIC_CODES = frozenset("QqIiHhBbf")  # what _get reads (no char arrays, no doubles)
+_HEADER_FIELDS = frozenset(("msgid", "sysid", "compid", "seq"))  # the tuples' first four
+
+
+def numeric_layout(msgid: int) -> _Layout | None:
+    """The table of a message of the dialect whose fields are all numbers :func:`_get`
+    reads (no char array, no double), within the tables' sizes, and none of them named as
+    a header field of the tuple (``seq``...); None for any other."""
+    if msgid in _NUMERIC:
+        return _NUMERIC[msgid]
+    cls = _mav.mavlink_map.get(msgid)
+    lay = None
+    if cls is not None:
+        spec = spec_of(cls)
+        codes = re.findall(r"\D", spec.struct.format.lstrip("<"))
+        values = sum(spec.array_lengths[f] or 1 for f in spec.wire_order)
+        if (set(codes) <= _NUMERIC_CODES and len(spec.fieldnames) <= _MAX_FIELDS
+                and values <= _MAX_VALUES and not _HEADER_FIELDS & set(spec.fieldnames)):
+            lay = _Layout(spec, _gen_tuple_type(spec))
+    _NUMERIC[msgid] = lay
+    return lay
+
+
 _L_HEARTBEAT = cython.declare(_Layout, _LAYOUTS[MSG_HEARTBEAT])
 _L_ACTUATORS = cython.declare(_Layout, _LAYOUTS[MSG_HIL_ACTUATOR_CONTROLS])
 _L_SENSOR = cython.declare(_Layout, _LAYOUTS[MSG_HIL_SENSOR])
@@ -605,7 +631,10 @@ class Decoder:
     ``accept_sysids``: if given, frames from other system ids are counted in
     ``stats.foreign_sysid`` and dropped. Signed frames are not verified and are
     dropped (``stats.signed``): the sim link is unsigned. ``stats.seq_lost``
-    estimates frames lost from sequence gaps per ``(sysid, compid)``.
+    estimates frames lost from sequence gaps per ``(sysid, compid)``. ``numeric``:
+    every message whose fields are all numbers (:func:`numeric_layout`) is decoded
+    by the tables too, into its named tuple (the flight log's writer decodes the GCS
+    telemetry so: ~4 µs a message against pymavlink's ~10 µs); the rest by pymavlink.
     """
 
     accept = cython.declare(object, visibility="public")
@@ -616,9 +645,11 @@ class Decoder:
     _seq: cython.int
     _crc_extra: dict
     _hot: dict
+    _numeric: cython.bint
     _pad: bytearray  # a hot payload, zero-padded to its full length (compiled)
 
-    def __init__(self, accept_sysids: Iterable[int] | None = None) -> None:
+    def __init__(self, accept_sysids: Iterable[int] | None = None,
+                 numeric: bool = False) -> None:
         self.accept = frozenset(accept_sysids) if accept_sysids is not None else None
         self.stats = DecoderStats()
         self._mav = _mav.MAVLink(None)
@@ -626,7 +657,8 @@ class Decoder:
         self._key = -1
         self._seq = 0
         self._crc_extra = CRC_EXTRA
-        self._hot = _LAYOUTS
+        self._hot = dict(_LAYOUTS) if numeric else _LAYOUTS
+        self._numeric = numeric
         self._pad = bytearray(256)
 
     def feed(self, datagram: bytes | bytearray | memoryview) -> list[Any]:
@@ -692,6 +724,10 @@ class Decoder:
         st.frames += 1
         self._track_seq(sysid, compid, seq)
         hot = self._hot.get(msgid)
+        if hot is None and self._numeric:
+            hot = numeric_layout(msgid)
+            if hot is not None:
+                self._hot[msgid] = hot
         if hot is not None:
             out.append(_decoded(hot, data, i + _HLEN2, plen, sysid, compid, seq, self._pad))
             st.hot += 1

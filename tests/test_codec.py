@@ -123,6 +123,46 @@ def test_decodes_pymavlink_frames_like_pymavlink(msgid: int) -> None:
     assert dec.stats.hot == 100 and dec.stats.dropped == 0 and dec.stats.seq_lost == 0
 
 
+NUMERIC = sorted(m for m in mav.mavlink_map
+                 if m not in codec.HOT_SPECS and codec.numeric_layout(m) is not None)
+
+
+def test_numeric_tables_cover_the_gcs_telemetry_and_leave_the_rest_to_pymavlink() -> None:
+    names = {mav.mavlink_map[m].msgname for m in NUMERIC}
+    assert {"ATTITUDE", "ATTITUDE_QUATERNION", "GLOBAL_POSITION_INT", "LOCAL_POSITION_NED",
+            "VFR_HUD", "ATTITUDE_TARGET", "GPS_RAW_INT", "SYS_STATUS"} <= names
+    # a char array, a double, a field named as the tuples' header: pymavlink's
+    assert not {"DEBUG_VECT", "NAMED_VALUE_FLOAT", "STATUSTEXT", "MISSION_ITEM"} & names
+    (m,) = codec.Decoder(numeric=True).feed(
+        mav.MAVLink_debug_vect_message(b"v", 1, 0.5, 0.0, 0.0).pack(mav.MAVLink(None, 1, 1)))
+    assert m.get_type() == "DEBUG_VECT" and not isinstance(m, tuple)
+
+
+@pytest.mark.parametrize("msgid", NUMERIC)
+def test_numeric_decoder_reads_pymavlink_frames_as_pymavlink_and_logs_the_same_json(
+        msgid: int) -> None:
+    """``Decoder(numeric=True)`` (the flight log's writer) decodes any message of numbers by
+    the tables: the same values as pymavlink's decode, header ids included, payloads cut
+    by MAVLink 2's trailing-zero truncation too, and the same JSON in the log."""
+    from fomav.log.writer import _message_dict, dumps
+
+    cls = mav.mavlink_map[msgid]
+    rng = random.Random(msgid)
+    values = [random_fields(cls, rng, p) for p in (0.0, 0.3, 0.9, 1.0) * 10]
+    dec, ref = codec.Decoder(numeric=True), mav.MAVLink(None)
+    for frame in pymav_frames(cls, values, 3, 9):
+        (ours,) = dec.feed(frame)
+        theirs = ref.decode(bytearray(frame))
+        assert isinstance(ours, tuple) and ours.get_type() == theirs.get_type()
+        assert (ours.sysid, ours.compid, ours.seq) == (3, 9, theirs.get_seq())
+        for name in cls.fieldnames:
+            ov, tv = getattr(ours, name), getattr(theirs, name)
+            assert (list(ov) if isinstance(ov, tuple) else ov) == tv, name
+        fields = tuple(cls.fieldnames)
+        assert dumps(_message_dict(ours, fields)) == dumps(_message_dict(theirs, fields))
+    assert dec.stats.hot == len(values) and dec.stats.dropped == 0
+
+
 def test_other_messages_go_through_pymavlink_and_share_sequence() -> None:
     enc = codec.Encoder(1, 1)
     dgram = (

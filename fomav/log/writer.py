@@ -165,7 +165,7 @@ class FlightLog:
         self._lock = threading.Lock()
         self._rates = dict(rates or {})
         self._decode = decode_mavlink
-        self._decoder = Decoder()
+        self._decoder = Decoder(numeric=True)  # the GCS telemetry by the tables too
         self._schema_ids: dict[str, int] = {}
         self._channels: dict[str, _Chan] = {}
         self._links: dict[tuple[str, str], _Link] = {}

@@ -125,13 +125,14 @@ def _note_plain_core(command: str) -> None:
 
     Said by the command a user typed, not by the ``fc``/``sim`` children of a pair.
     """
-    from mavshared.compiled import NOT_BUILT, edited, pure_python_forced, runs_as_source, unbuilt
+    from mavshared.compiled import NOT_BUILT, pure_python_forced, runs_as_source, stale
 
     if command in ("fc", "sim") or pure_python_forced():
         return
-    if unbuilt():
+    unbuilt, changed = stale()  # one look at the core's files
+    if unbuilt:
         print(NOT_BUILT, file=sys.stderr)
-    elif changed := edited():
+    elif changed:
         files = ", ".join(name.replace(".", "/") + ".py" for name in changed)
         print(f"fomav: note: {files} edited since the core was built: {len(runs_as_source())} "
               "core modules run as plain Python, slower (make core rebuilds them)",

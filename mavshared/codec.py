@@ -246,8 +246,11 @@ class _Layout:
         self.cls = cls
 
 
+_TUPLE_HEADER = ("msgid", "sysid", "compid", "seq")  # a decoded tuple's first four fields
+
+
 def _gen_tuple_type(spec: MsgSpec) -> type:
-    fields = [("msgid", int), ("sysid", int), ("compid", int), ("seq", int)]
+    fields = [(name, int) for name in _TUPLE_HEADER]
     fields += [(f, Any) for f in spec.fieldnames]
     base = NamedTuple(_camel(spec.name), fields)  # type: ignore[misc]
     name = spec.name
@@ -291,7 +294,6 @@ _LAYOUTS: dict[int, _Layout] = {mid: _Layout(s, HOT_TYPES[mid]) for mid, s in HO
 # (None: pymavlink decodes it).
 _NUMERIC: dict[int, _Layout | None] = {}
 _NUMERIC_CODES = frozenset("QqIiHhBbf")  # what _get reads (no char arrays, no doubles)
-_HEADER_FIELDS = frozenset(("msgid", "sysid", "compid", "seq"))  # the tuples' first four
 
 
 def numeric_layout(msgid: int) -> _Layout | None:
@@ -304,10 +306,13 @@ def numeric_layout(msgid: int) -> _Layout | None:
     lay = None
     if cls is not None:
         spec = spec_of(cls)
-        codes = re.findall(r"\D", spec.struct.format.lstrip("<"))
-        values = sum(spec.array_lengths[f] or 1 for f in spec.wire_order)
-        if (set(codes) <= _NUMERIC_CODES and len(spec.fieldnames) <= _MAX_FIELDS
-                and values <= _MAX_VALUES and not _HEADER_FIELDS & set(spec.fieldnames)):
+        try:
+            codes = _struct_codes(spec.struct.format)  # one a value, arrays expanded
+        except ValueError:  # a char array
+            codes = None
+        if (codes is not None and set(codes) <= _NUMERIC_CODES and len(codes) <= _MAX_VALUES
+                and len(spec.fieldnames) <= _MAX_FIELDS
+                and not set(_TUPLE_HEADER) & set(spec.fieldnames)):
             lay = _Layout(spec, _gen_tuple_type(spec))
     _NUMERIC[msgid] = lay
     return lay

@@ -98,7 +98,7 @@ def _files(name: str) -> tuple[Path, Path | None]:
 EDIT_SLACK_S = 1.0
 
 
-def _stale() -> tuple[list[str], list[str]]:
+def stale() -> tuple[list[str], list[str]]:
     """``(unbuilt, edited)``: core modules with a source and no compiled extension beside
     it, and those whose source was written over ``EDIT_SLACK_S`` after their extension
     (one look at the files; nothing is imported)."""
@@ -112,11 +112,6 @@ def _stale() -> tuple[list[str], list[str]]:
         elif source.stat().st_mtime > ext.stat().st_mtime + EDIT_SLACK_S:
             edited.append(name)
     return unbuilt, edited
-
-
-def edited() -> list[str]:
-    """Core modules edited since their build (:func:`_stale`)."""
-    return _stale()[1]
 
 
 def _linked(names: set[str]) -> frozenset[str]:
@@ -145,9 +140,9 @@ def runs_as_source() -> frozenset[str]:
     """The core modules that run from their source in this process (nothing is imported)."""
     if pure_python_forced():
         return frozenset(CORE_MODULES)
-    unbuilt_now, edited_now = _stale()
-    stale = {*unbuilt_now, *edited_now}
-    return _linked(stale) if stale else frozenset()
+    unbuilt_now, edited_now = stale()
+    behind = {*unbuilt_now, *edited_now}
+    return _linked(behind) if behind else frozenset()
 
 
 class _CoreFinder:
@@ -189,8 +184,8 @@ def is_compiled(module: ModuleType) -> bool:
 
 
 def unbuilt() -> list[str]:
-    """Core modules with a source and no compiled extension beside it (:func:`_stale`)."""
-    return _stale()[0]
+    """Core modules with a source and no compiled extension beside it (:func:`stale`)."""
+    return stale()[0]
 
 
 NOT_BUILT = ("fomav: note: the per-step core is not compiled here (no C compiler at install, "

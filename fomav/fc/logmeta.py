@@ -45,11 +45,14 @@ def default_log_path(tag: str = "fc", directory: Path = LOG_DIR) -> Path:
     second never share one; where it cannot be created, the FC's own check says why.
     """
     stamp = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H-%M-%SZ")
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        pass  # the name is still returned: the FC's check of it says why
     n = 1
     while True:
         path = directory / (f"{stamp}-{tag}.mcap" if n == 1 else f"{stamp}-{tag}-{n}.mcap")
         try:
-            directory.mkdir(parents=True, exist_ok=True)
             path.open("x").close()
         except FileExistsError:
             n += 1

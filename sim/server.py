@@ -131,6 +131,7 @@ class LoopStats:
     foreign_addr: int = 0  # valid frames from an address other than the controller's
     late: int = 0  # real time: a release started more than one period late
     missing: int = 0  # real time: stepped without a fresh actuator frame
+    starved: int = 0  # of those, frames out < half a period before the release: the sim late
     recv_errors: int = 0
     max_wait_ms: float = 0.0
     extra: dict[str, Any] = field(default_factory=dict)
@@ -646,7 +647,7 @@ class SimServer:
                 return EXIT_OK
             if outcome != "ok":
                 return self._report_loss(outcome)
-        t_start = time.monotonic()
+        t_start = sent_at = time.monotonic()
         k = k0 + 1
         while not self.stop_requested:
             release = t_start + (k - k0) * wall_period
@@ -657,12 +658,15 @@ class SimServer:
                 self.stats.late += 1
             if not self._fresh:
                 self.stats.missing += 1
+                if time.monotonic() - sent_at < 0.5 * wall_period:
+                    self.stats.starved += 1
             self._fresh = False
             self._advance(k - 1, self._motors(self.latest))
             if total is not None and k >= total:
                 break
             self._heartbeat()
             self._send(self._frames(k))
+            sent_at = time.monotonic()
             if not lost and time.monotonic() - self._last_actuator_wall > self.opts.loss_timeout:
                 if self.opts.on_loss != "free-run":
                     return self._report_loss("lost")

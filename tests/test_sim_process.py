@@ -414,8 +414,38 @@ def test_realtime_is_paced_by_the_wall_clock(start_sim, controller) -> None:
     assert n == 300
     assert wall >= 0.6 / 2 * 0.95  # not faster than the wall clock times speed
     stats = sim.stats()
-    # most steps had a fresh answer (a loaded machine may miss a few 1 ms deadlines)
-    assert stats["steps"] == 300 and stats["missing"] < 150
+    # most steps that gave the controller time had a fresh answer (a loaded machine may
+    # miss a few 1 ms deadlines); a host that wakes the sim itself late starves the steps
+    # after, which the sim counts apart
+    assert stats["steps"] == 300 and 0 <= stats["starved"] <= stats["missing"]
+    assert stats["missing"] - stats["starved"] < 150
+
+
+@pytest.mark.realtime
+def test_steps_after_the_sim_was_stopped_count_as_starved(start_sim, controller) -> None:
+    """The sim held 0.15 s (SIGSTOP) releases the steps it owes back to back: their
+    answers cannot be fresh, and the sim counts them apart from a slow controller's."""
+    sim = start_sim("--realtime", "--duration", "1.0", "--ideal-sensors")
+    c = controller(sim.port)
+    c.hello()
+    t0 = time.monotonic()
+    held = False
+    while sim.proc.poll() is None and time.monotonic() - t0 < 10:
+        for m in c.recv(0.5):
+            if m.get_type() == "HIL_SENSOR":
+                c.answer(m.time_usec, [HOVER] * 4, flags=0)
+                if not held and m.time_usec >= 300_000:
+                    held = True
+                    os.kill(sim.proc.pid, signal.SIGSTOP)
+                    time.sleep(0.15)
+                    os.kill(sim.proc.pid, signal.SIGCONT)
+    assert held and sim.wait() == 0
+    stats = sim.stats()
+    assert stats["steps"] == 500 and stats["late"] >= 50  # 75 periods of 2 ms owed
+    # the controller keeps up with some of the burst (missing 20-97 in 6 runs): those it
+    # does not are the starved ones (all but 1-7)
+    assert stats["missing"] >= 10 and stats["starved"] >= 0.7 * stats["missing"]
+    assert stats["missing"] - stats["starved"] < 30
 
 
 # --- bad input during a flight -------------------------------------------------------------------

@@ -51,6 +51,60 @@ def test_real_mcap_reader_seeks_with_summary_and_indexes(flight) -> None:
     assert got == flight.gcs_frames  # byte-exact, in order
 
 
+def _chunks(path: Path) -> list:
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader
+
+    with open(path, "rb") as f:
+        return [r for r in StreamReader(f, emit_chunks=True).records if isinstance(r, Chunk)]
+
+
+def test_chunk_records_read_as_mcaps_own_reader_reads_them(flight, tmp_path: Path) -> None:
+    from mcap.stream_reader import breakup_chunk
+    from mcap.writer import CompressionType, Writer
+
+    from fomav.log.mcapio import chunk_records
+
+    other = tmp_path / "mcap-writer.mcap"  # every kind of chunk record, lz4 or none
+    for compression in (CompressionType.NONE, CompressionType.LZ4):
+        with open(other, "wb") as f:
+            w = Writer(f, compression=compression)
+            w.start(profile="", library="mcap")
+            sid = w.register_schema("s", "jsonschema", b"{}")
+            cid = w.register_channel("/a", "json", sid, {"k": "v"})
+            for i in range(50):
+                w.add_message(cid, i, b"{}" * i, i + 1, sequence=i)
+            w.finish()
+        chunks = _chunks(other)
+        assert [c.compression for c in chunks] == [{"NONE": "", "LZ4": "lz4"}[compression.name]]
+        assert chunk_records(chunks[0]) == breakup_chunk(chunks[0], validate_crc=True)
+    chunks = _chunks(flight.path)
+    assert len(chunks) >= 2
+    for chunk in chunks:
+        assert chunk_records(chunk) == breakup_chunk(chunk, validate_crc=True)
+
+
+def test_a_chunk_cut_inside_a_record_or_with_a_bad_crc_reads_nothing(flight) -> None:
+    import dataclasses
+    import zlib
+
+    import zstandard
+    from mcap.stream_reader import CRCValidationError
+
+    from fomav.log.mcapio import chunk_records
+
+    chunk = _chunks(flight.path)[0]
+    data = zstandard.decompress(chunk.data, chunk.uncompressed_size)
+    for cut in (len(data) - 1, len(data) - 30, 5):
+        plain = dataclasses.replace(chunk, compression="", data=data[:cut], uncompressed_size=cut,
+                                    uncompressed_crc=zlib.crc32(data[:cut]))
+        with pytest.raises(ValueError, match="cut by the chunk's end|past the chunk's end"):
+            chunk_records(plain)
+    bad = dataclasses.replace(chunk, uncompressed_crc=chunk.uncompressed_crc ^ 1)
+    with pytest.raises(CRCValidationError):
+        chunk_records(bad)
+
+
 def test_decoded_mavlink_matches_pymavlink_and_its_schema(flight) -> None:
     parser = mav.MAVLink(None)
     log = open_log(flight.path)

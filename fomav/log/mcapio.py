@@ -51,7 +51,7 @@ from mcap.records import (
     Statistics,
     SummaryOffset,
 )
-from mcap.stream_reader import breakup_chunk
+from mcap.stream_reader import get_chunk_data_stream
 
 from fomav.log.chunk import OpenChunk
 
@@ -340,6 +340,41 @@ _READERS = {
 }
 
 
+_MESSAGE_HEAD = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
+
+
+def chunk_records(chunk: Chunk) -> list[McapRecord]:
+    """The schema, channel and message records of ``chunk``, decompressed and its CRC
+    checked by ``mcap`` (``get_chunk_data_stream``).
+
+    Why not ``mcap``'s ``breakup_chunk``: it reads each field of each message from a
+    stream, ~7 µs a message (a 25 s flight's log has ~86,000); here a message's fields
+    are one ``unpack_from`` of the chunk's bytes. A record that runs past the chunk's end
+    raises, as a cut chunk must: none of its records are read.
+    """
+    stream, size = get_chunk_data_stream(chunk, validate_crc=True)
+    data = stream.read(size)
+    records: list[McapRecord] = []
+    pos = 0
+    while pos < size:
+        if pos + 9 > size:
+            raise ValueError("a record header cut by the chunk's end")
+        opcode, length = _REC_HDR.unpack_from(data, pos)
+        body = pos + 9
+        pos = body + length
+        if pos > size:
+            raise ValueError("a record runs past the chunk's end")
+        if opcode == Opcode.MESSAGE:
+            if length < _MESSAGE_HEAD.size:
+                raise ValueError("a message record shorter than its header")
+            cid, seq, log_time, publish_time = _MESSAGE_HEAD.unpack_from(data, body)
+            records.append(Message(channel_id=cid, log_time=log_time, publish_time=publish_time,
+                                   sequence=seq, data=data[body + _MESSAGE_HEAD.size:pos]))
+        elif opcode in (Opcode.SCHEMA, Opcode.CHANNEL):
+            records.append(_READERS[opcode](ReadDataStream(io.BytesIO(data[body:pos])), length))
+    return records
+
+
 class NotMcapError(ValueError):
     """The file does not start with the MCAP magic."""
 
@@ -384,7 +419,7 @@ def scan_records(f: BinaryIO, result: ScanResult) -> Iterator[McapRecord]:
             continue
         try:
             record = reader(ReadDataStream(io.BytesIO(body)), length)
-            inner = breakup_chunk(record, validate_crc=True) if isinstance(record, Chunk) else None
+            inner = chunk_records(record) if isinstance(record, Chunk) else None
         except Exception as exc:  # noqa: BLE001 - a corrupt record ends the readable part
             result.stop_reason = f"corrupt record at byte {offset - 9 - length}: {exc}"
             result.stop_offset = offset - 9 - length

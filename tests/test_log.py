@@ -105,6 +105,27 @@ def test_a_chunk_cut_inside_a_record_or_with_a_bad_crc_reads_nothing(flight) -> 
         chunk_records(bad)
 
 
+def test_a_finished_log_opens_from_its_summary_as_the_scan_opens_it(flight) -> None:
+    from fomav.log.reader import _from_summary, _scanned
+
+    summary, scan = _from_summary(flight.path), _scanned(flight.path)
+    assert summary is not None and summary.complete
+    assert summary == scan  # library, every metadata record, complete
+    assert set(summary.metadata) >= {"fomav", "scenario", "vehicle"}
+
+
+def test_a_corrupt_chunk_of_a_finished_log_is_said_by_info(flight, tmp_path: Path) -> None:
+    chunks = _chunks(flight.path)  # a byte of the second chunk flipped: the first reads
+    raw = bytearray(flight.path.read_bytes())
+    at = raw.index(chunks[1].data[:64]) + 32
+    raw[at] ^= 0xFF
+    bad = tmp_path / "flipped.mcap"
+    bad.write_bytes(bytes(raw))
+    d = info(bad)
+    assert not d["complete"] and "corrupt record" in d["stop_reason"]
+    assert 0 < d["messages"] < info(flight.path)["messages"]
+
+
 def test_decoded_mavlink_matches_pymavlink_and_its_schema(flight) -> None:
     parser = mav.MAVLink(None)
     log = open_log(flight.path)

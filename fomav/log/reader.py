@@ -3,9 +3,11 @@
 Every tool (info, export, plot, recover, replay) opens a log through
 :func:`open_log`, which turns each kind of bad input into one
 :class:`fomav.errors.UserError` line: missing, empty, not MCAP, MCAP written by
-something other than fomav, or cut before the first complete chunk. Messages are
-read record by record (:func:`fomav.log.mcapio.scan_records`), so a file whose
-writer was killed reads up to its last complete chunk.
+something other than fomav, or cut before the first complete chunk. A finished
+log opens from its summary (header, metadata, statistics) without reading a
+chunk; any other file is scanned. Messages are read record by record
+(:func:`fomav.log.mcapio.scan_records`), so a file whose writer was killed reads
+up to its last complete chunk.
 """
 
 from __future__ import annotations
@@ -17,11 +19,12 @@ from pathlib import Path
 from typing import Any
 
 import orjson
+from mcap.reader import SeekingReader
 from mcap.records import Channel, Message, Metadata, Schema
 
 from fomav.errors import UserError
 from fomav.log import topics as T
-from fomav.log.mcapio import NotMcapError, ScanResult, scan_records
+from fomav.log.mcapio import MAGIC, NotMcapError, ScanResult, scan_records
 
 
 @dataclass
@@ -104,6 +107,11 @@ def open_log(path: str | os.PathLike[str]) -> FomavLog:
     """Open and validate a fomav log; raise :class:`UserError` (one line) if it is not one."""
     p = Path(path)
     _check_file(p)
+    return _from_summary(p) or _scanned(p)
+
+
+def _scanned(p: Path) -> FomavLog:
+    """Any file, read from its start to its end or its first bad record."""
     result = ScanResult()
     metadata: dict[str, dict[str, str]] = {}
     any_message = False
@@ -129,3 +137,28 @@ def open_log(path: str | os.PathLike[str]) -> FomavLog:
         raise UserError(f"{p}: fomav log {result.stop_reason} before its first complete chunk; "
                         "no messages to read")
     return FomavLog(p, library, metadata, result.complete, result.stop_reason)
+
+
+def _from_summary(p: Path) -> FomavLog | None:
+    """A finished fomav log opened from its summary by ``mcap``'s seeking reader (header,
+    metadata by their index, the message count), no chunk read; ``None`` for any other
+    file (cut, foreign, no summary, not MCAP), which the scan then reads and names."""
+    try:
+        with open(p, "rb") as f:
+            f.seek(-len(MAGIC), os.SEEK_END)
+            if f.read() != MAGIC:
+                return None
+            f.seek(0)
+            reader = SeekingReader(f)  # reads the leading magic
+            summary = reader.get_summary()
+            if summary is None or summary.statistics is None:
+                return None
+            header = reader.get_header()
+            metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+    except Exception:  # noqa: BLE001 - anything unreadable: the scan says what
+        return None
+    if not header.library.startswith(T.LIBRARY_PREFIX) and T.FOMAV_METADATA not in metadata:
+        return None
+    if summary.statistics.message_count == 0:
+        return None
+    return FomavLog(p, header.library, metadata, complete=True)

@@ -188,9 +188,10 @@ def test_the_workers_lean_matplotlib_draws_the_pixels_of_the_usual_one(runs, tmp
     (``lean_matplotlib``), in a fresh process: the same pixels as the usual import here."""
     import pickle
 
+    import matplotlib.figure  # loaded here whichever tests ran before
     import matplotlib.lines
 
-    from fomav.scenario.figworker import lean_matplotlib
+    from fomav.plotting import lean_matplotlib
 
     assert "Properties:" in matplotlib.lines.Line2D.set.__doc__  # the usual import
     assert not lean_matplotlib()  # matplotlib is loaded here: nothing changes
@@ -198,7 +199,7 @@ def test_the_workers_lean_matplotlib_draws_the_pixels_of_the_usual_one(runs, tmp
     data.write_bytes(pickle.dumps(plots.figure_data(runs["foritsm"])))
     usual = plots.plot_run(runs["foritsm"], tmp_path / "usual")
     code = ("import pickle, sys\n"
-            "from fomav.scenario.figworker import lean_matplotlib\n"
+            "from fomav.plotting import lean_matplotlib\n"
             "assert lean_matplotlib()\n"
             "from fomav.scenario import plots\n"
             "import matplotlib.lines\n"

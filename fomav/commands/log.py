@@ -69,7 +69,9 @@ def _export(args: argparse.Namespace) -> int:
 
 def _plot(args: argparse.Namespace) -> int:
     from fomav.log.plot import default_out_dir, plot
+    from fomav.plotting import lean_matplotlib
 
+    lean_matplotlib()  # this process draws and exits: no artist docstrings to build
     written = plot(args.log, args.out)
     for path in written:
         print(path)

@@ -54,8 +54,8 @@ def lean_matplotlib() -> bool:
     and property lists (``kwdoc``): docstrings only, parsed from every setter's
     docstring, ~0.2 s of the warm-up's ~0.5 s of CPU (``bench/figtools/figcpu.py
     --warm-only``). For a process that draws and never shows help (the figure worker,
-    ``fomav log plot``). False, and the usual import, where matplotlib is already loaded
-    or its internals are not these."""
+    ``fomav log plot``): the process keeps it. False, and the usual import, where
+    matplotlib is already loaded or its internals are not these."""
     if "matplotlib.figure" in sys.modules:
         return False
     import matplotlib.artist as artist

@@ -185,29 +185,30 @@ def test_fomav_fc_loads_only_its_own_command() -> None:
 
 def test_the_workers_lean_matplotlib_draws_the_pixels_of_the_usual_one(runs, tmp_path):
     """The worker's matplotlib, without the artists' generated ``set()`` docstrings
-    (``lean_matplotlib``), in a fresh process: the same pixels as the usual import here."""
+    (``lean_matplotlib``), and the usual import, each in a fresh process (a command run
+    in this one may have made it lean): the same pixels."""
     import pickle
 
-    import matplotlib.figure  # loaded here whichever tests ran before
-    import matplotlib.lines
+    import matplotlib.figure  # noqa: F401 (loaded here, whichever tests ran before)
 
     from fomav.plotting import lean_matplotlib
 
-    assert "Properties:" in matplotlib.lines.Line2D.set.__doc__  # the usual import
     assert not lean_matplotlib()  # matplotlib is loaded here: nothing changes
     data = tmp_path / "data.pkl"
     data.write_bytes(pickle.dumps(plots.figure_data(runs["foritsm"])))
-    usual = plots.plot_run(runs["foritsm"], tmp_path / "usual")
     code = ("import pickle, sys\n"
             "from fomav.plotting import lean_matplotlib\n"
-            "assert lean_matplotlib()\n"
+            "lean = sys.argv[3] == 'lean'\n"
+            "assert lean_matplotlib() if lean else True\n"
             "from fomav.scenario import plots\n"
             "import matplotlib.lines\n"
-            "assert 'Properties:' not in (matplotlib.lines.Line2D.set.__doc__ or '')\n"
+            "assert ('Properties:' in (matplotlib.lines.Line2D.set.__doc__ or '')) != lean\n"
             "with open(sys.argv[1], 'rb') as f:\n"
             "    plots.plot_run(pickle.load(f), sys.argv[2])\n")
-    subprocess.run([sys.executable, "-c", code, str(data), str(tmp_path / "lean")], cwd=ROOT,
-                   check=True, timeout=120)
+    for kind in ("usual", "lean"):
+        subprocess.run([sys.executable, "-c", code, str(data), str(tmp_path / kind), kind],
+                       cwd=ROOT, check=True, timeout=120)
+    usual = sorted((tmp_path / "usual").glob("*.png"))
     assert len(usual) == 8
     for p in usual:
         assert _pixels(tmp_path / "lean" / p.name) == _pixels(p), p.name

@@ -69,14 +69,18 @@ def test_plot_without_out_writes_beside_the_log_and_says_where(hop_log: Path) ->
     assert p.stdout.split() == [str(out / n) for n in ("position.png", "attitude.png",
                                                        "errors.png", "path3d.png",
                                                        "controls.png")]
-    # the command's matplotlib is lean (fomav.plotting.lean_matplotlib); this process's is
-    # the usual one: the same bytes
-    from fomav.log.plot import plot
-
-    usual = plot(hop_log, hop_log.parent / "usual")
-    assert [f.name for f in usual] == [Path(n).name for n in p.stdout.split()]
-    for f in usual:
-        assert f.read_bytes() == (out / f.name).read_bytes(), f.name
+    # the command's matplotlib is lean (fomav.plotting.lean_matplotlib); with the usual
+    # one, in a fresh process: the same bytes
+    usual = hop_log.parent / "usual"
+    code = ("import sys, matplotlib.lines\n"
+            "from fomav.log.plot import plot\n"
+            "assert 'Properties:' in matplotlib.lines.Line2D.set.__doc__\n"
+            "plot(sys.argv[1], sys.argv[2])\n")
+    subprocess.run([sys.executable, "-c", code, str(hop_log), str(usual)], cwd=ROOT,
+                   check=True, timeout=120)
+    assert sorted(f.name for f in usual.glob("*.png")) == sorted(names)
+    for name in names:
+        assert (usual / name).read_bytes() == (out / name).read_bytes(), name
 
 
 def test_tracking_errors_stop_with_the_controller(hop_log: Path) -> None:

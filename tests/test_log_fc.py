@@ -342,6 +342,7 @@ def test_kill_9_fc_and_writer_leaves_the_records_and_recover_builds_the_log(
     assert p.returncode == 0, p.stderr
     assert "from the flight's records" in p.stdout
     d = info(fixed)
+    assert f"built {d['messages']} messages on {len(d['topics'])} topics" in p.stdout
     print(f"kill -9 fc + writer: sim at {progress:.3f} s, recovered log ends at "
           f"{d['end_s']:.3f} s")
     assert d["complete"] and d["messages"] > 1000

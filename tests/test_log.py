@@ -124,6 +124,28 @@ def test_a_corrupt_chunk_of_a_finished_log_is_said_by_info(flight, tmp_path: Pat
     d = info(bad)
     assert not d["complete"] and "corrupt record" in d["stop_reason"]
     assert 0 < d["messages"] < info(flight.path)["messages"]
+    # some topics: only the chunks that hold them are read (/events: the first and last)
+    log, clean = open_log(bad), open_log(flight.path)
+    events = [(m.t_ns, m.data) for m in log.messages(["/events"])]
+    assert events and events == [(m.t_ns, m.data) for m in clean.messages(["/events"])]
+    assert log.complete
+    control = list(log.messages(["/fc/control"]))
+    assert not log.complete and "corrupt record" in log.stop_reason
+    assert 0 < len(control) < len(list(clean.messages(["/fc/control"])))
+
+
+def test_some_topics_of_a_finished_log_read_as_the_scan_reads_them(flight) -> None:
+    from fomav.log.reader import _from_summary, _scanned
+
+    indexed, scanned = _from_summary(flight.path), _scanned(flight.path)
+    topics = sorted({m.topic for m in scanned.messages()})
+    assert len(topics) > 10
+    for wanted in ([t] for t in topics):
+        got = [(m.topic, m.t_ns, m.data, m.schema) for m in indexed.messages(wanted)]
+        assert got and got == [(m.topic, m.t_ns, m.data, m.schema)
+                               for m in scanned.messages(wanted)], wanted
+    pair = ["/events", "/fc/control"]
+    assert [m.t_ns for m in indexed.messages(pair)] == [m.t_ns for m in scanned.messages(pair)]
 
 
 def test_decoded_mavlink_matches_pymavlink_and_its_schema(flight) -> None:

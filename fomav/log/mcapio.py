@@ -375,6 +375,19 @@ def chunk_records(chunk: Chunk) -> list[McapRecord]:
     return records
 
 
+def chunk_at(f: BinaryIO, offset: int, length: int) -> list[McapRecord]:
+    """The records of the chunk record of ``length`` bytes at ``offset`` (a chunk index's
+    place); raises where it does not read, as :func:`chunk_records` does."""
+    f.seek(offset)
+    data = f.read(length)
+    if len(data) < length or length < 9:
+        raise ValueError("the file ends inside the chunk")
+    opcode, size = _REC_HDR.unpack_from(data)
+    if opcode != Opcode.CHUNK or 9 + size != length:
+        raise ValueError("no chunk record where its index says")
+    return chunk_records(Chunk.read(ReadDataStream(io.BytesIO(data[9:]))))
+
+
 class NotMcapError(ValueError):
     """The file does not start with the MCAP magic."""
 

@@ -21,10 +21,11 @@ from typing import Any
 import orjson
 from mcap.reader import SeekingReader
 from mcap.records import Channel, Message, Metadata, Schema
+from mcap.summary import Summary
 
 from fomav.errors import UserError
 from fomav.log import topics as T
-from fomav.log.mcapio import MAGIC, NotMcapError, ScanResult, scan_records
+from fomav.log.mcapio import MAGIC, NotMcapError, ScanResult, chunk_at, scan_records
 
 
 @dataclass
@@ -50,10 +51,18 @@ class FomavLog:
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
     complete: bool = False
     stop_reason: str = ""
+    _summary: Summary | None = field(default=None, compare=False, repr=False)  # finished
 
     def messages(self, topics: Iterable[str] | None = None) -> Iterator[LogMessage]:
-        """Messages in file order (per topic in time order), optionally only ``topics``."""
+        """Messages in file order (per topic in time order), optionally only ``topics``.
+
+        Some topics of a finished log: only the chunks whose index names one of their
+        channels are read (a corrupt chunk of other topics goes unnoticed; all topics,
+        as ``info`` reads them, read every chunk)."""
         wanted = set(topics) if topics is not None else None
+        if wanted is not None and self._summary is not None:
+            yield from self._indexed(wanted)
+            return
         schemas: dict[int, str] = {}
         channels: dict[int, tuple[str, str]] = {}
         result = ScanResult()
@@ -69,6 +78,27 @@ class FomavLog:
                     schemas[rec.id] = rec.name
         self.complete = result.complete
         self.stop_reason = result.stop_reason
+
+    def _indexed(self, wanted: set[str]) -> Iterator[LogMessage]:
+        summary = self._summary
+        schemas = {sid: sc.name for sid, sc in summary.schemas.items()}
+        channels = {cid: (ch.topic, schemas.get(ch.schema_id, ""))
+                    for cid, ch in summary.channels.items() if ch.topic in wanted}
+        with open(self.path, "rb") as f:
+            for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+                if channels.keys().isdisjoint(ci.message_index_offsets):
+                    continue
+                try:
+                    records = chunk_at(f, ci.chunk_start_offset, ci.chunk_length)
+                except Exception as exc:  # noqa: BLE001 - as the scan: the readable part ends
+                    self.complete = False
+                    self.stop_reason = f"corrupt record at byte {ci.chunk_start_offset}: {exc}"
+                    return
+                for rec in records:
+                    if isinstance(rec, Message):
+                        ch = channels.get(rec.channel_id)
+                        if ch is not None:
+                            yield LogMessage(ch[0], rec.log_time, rec.data, ch[1])
 
     def records(self) -> Iterator[Any]:
         """Schema, channel, message and metadata records in file order (for recovery)."""
@@ -161,4 +191,4 @@ def _from_summary(p: Path) -> FomavLog | None:
         return None
     if summary.statistics.message_count == 0:
         return None
-    return FomavLog(p, header.library, metadata, complete=True)
+    return FomavLog(p, header.library, metadata, complete=True, _summary=summary)

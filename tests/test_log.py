@@ -148,6 +148,26 @@ def test_some_topics_of_a_finished_log_read_as_the_scan_reads_them(flight) -> No
     assert [m.t_ns for m in indexed.messages(pair)] == [m.t_ns for m in scanned.messages(pair)]
 
 
+@pytest.mark.parametrize("indexes", ["none", "chunks only"])
+def test_a_finished_log_without_message_indexes_reads_its_topics_by_the_scan(
+        tmp_path: Path, indexes: str) -> None:
+    from mcap.writer import IndexType, Writer
+
+    path = tmp_path / f"{indexes}.mcap"
+    kinds = IndexType.CHUNK if indexes == "chunks only" else IndexType.NONE
+    with open(path, "wb") as f:
+        w = Writer(f, index_types=kinds, chunk_size=200)
+        w.start(profile="", library="fomav 0.1.0")
+        sid = w.register_schema("s", "jsonschema", b"{}")
+        a, b = (w.register_channel(t, "json", sid) for t in ("/a", "/b"))
+        for i in range(40):
+            w.add_message(a if i % 4 else b, i, b'{"i": %d}' % i, i)
+        w.finish()
+    log = open_log(path)
+    assert log.complete
+    assert [m.t_ns for m in log.messages(["/b"])] == list(range(0, 40, 4))
+
+
 def test_decoded_mavlink_matches_pymavlink_and_its_schema(flight) -> None:
     parser = mav.MAVLink(None)
     log = open_log(flight.path)

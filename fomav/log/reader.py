@@ -191,4 +191,8 @@ def _from_summary(p: Path) -> FomavLog | None:
         return None
     if summary.statistics.message_count == 0:
         return None
-    return FomavLog(p, header.library, metadata, complete=True, _summary=summary)
+    # chunks read by their index only where every chunk's index names its channels
+    indexed = bool(summary.chunk_indexes) and all(
+        ci.message_index_offsets for ci in summary.chunk_indexes)
+    return FomavLog(p, header.library, metadata, complete=True,
+                    _summary=summary if indexed else None)

@@ -423,8 +423,9 @@ def test_realtime_is_paced_by_the_wall_clock(start_sim, controller) -> None:
 
 @pytest.mark.realtime
 def test_steps_after_the_sim_was_stopped_count_as_starved(start_sim, controller) -> None:
-    """The sim held 0.15 s (SIGSTOP) releases the steps it owes back to back: their
-    answers cannot be fresh, and the sim counts them apart from a slow controller's."""
+    """The sim held 0.15 s (SIGSTOP) releases the 75 steps it owes back to back, while the
+    controller stays silent 40 ms more: none of them can have a fresh answer, and the sim
+    counts them starved (its own lateness), not as answers the controller missed."""
     sim = start_sim("--realtime", "--duration", "1.0", "--ideal-sensors")
     c = controller(sim.port)
     c.hello()
@@ -439,13 +440,11 @@ def test_steps_after_the_sim_was_stopped_count_as_starved(start_sim, controller)
                     os.kill(sim.proc.pid, signal.SIGSTOP)
                     time.sleep(0.15)
                     os.kill(sim.proc.pid, signal.SIGCONT)
+                    time.sleep(0.04)  # the catch-up takes a few ms
     assert held and sim.wait() == 0
     stats = sim.stats()
     assert stats["steps"] == 500 and stats["late"] >= 50  # 75 periods of 2 ms owed
-    # the controller keeps up with some of the burst (missing 20-97 in 6 runs): those it
-    # does not are the starved ones (all but 1-7)
-    assert stats["missing"] >= 10 and stats["starved"] >= 0.7 * stats["missing"]
-    assert stats["missing"] - stats["starved"] < 30
+    assert 50 <= stats["starved"] <= stats["missing"]
 
 
 # --- bad input during a flight -------------------------------------------------------------------

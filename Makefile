@@ -6,6 +6,9 @@ STAMP   := $(VENV)/.installed
 PYTEST  := $(BIN)/python -m pytest -q
 JOBS    ?= 2
 FAST    := not sitl and not gcs and not realtime
+# The files of the realtime tests (tests/conftest.py fails a run where one sits elsewhere):
+# the real-time parts collect these, not the whole suite (~2 s against ~6 s each).
+RT_FILES := $(if $(PYTEST_ARGS),,$(shell grep -l "mark.realtime" tests/test_*.py))
 
 .PHONY: sitl test test-fast lint bench results verdicts core clean
 
@@ -54,8 +57,8 @@ sitl: core
 test: core
 	$(BIN)/ruff check .
 	$(PYTEST) -n $(JOBS) --dist loadfile -m "not realtime" $(PYTEST_ARGS); a=$$?; \
-	$(PYTEST) -m "realtime and not two_at_once" --reruns 1 -rR $(PYTEST_ARGS); b=$$?; \
-	$(PYTEST) -n $(JOBS) --dist load -m two_at_once --reruns 1 -rR $(PYTEST_ARGS); c=$$?; \
+	$(PYTEST) -m "realtime and not two_at_once" --reruns 1 -rR $(PYTEST_ARGS) $(RT_FILES); b=$$?; \
+	$(PYTEST) -n $(JOBS) --dist load -m two_at_once --reruns 1 -rR $(PYTEST_ARGS) $(RT_FILES); c=$$?; \
 	worst=0; ran=0; for x in $$a $$b $$c; do \
 		if [ $$x != 5 ]; then ran=1; if [ $$x -gt $$worst ]; then worst=$$x; fi; fi; done; \
 	if [ $$ran = 0 ]; then worst=5; fi; exit $$worst

@@ -322,6 +322,25 @@ def test_info_folds_gains_and_shows_bursts_as_count_and_span(
     assert burst["bursty"] and burst["span_s"] == pytest.approx(1.859)
 
 
+def test_flatten_names_each_leaf_in_order_and_empty_containers_add_no_column() -> None:
+    from fomav.log.tools import flatten
+
+    assert flatten(3) == {"value": 3} and flatten([]) == {} and flatten({}) == {}
+    got = flatten({"pose": {"position": {"x": 1, "y": 2}}, "torque": [0.5, [1, {"k": None}]],
+                   "empty": {}, "none": [], "": 7, "t": "s"})
+    assert list(got.items()) == [("pose.position.x", 1), ("pose.position.y", 2),
+                                 ("torque[0]", 0.5), ("torque[1][0]", 1),
+                                 ("torque[1][1].k", None), ("value", 7), ("t", "s")]
+    assert flatten([{"a": 1}], "p") == {"p[0].a": 1}
+
+
+def test_export_lists_the_topics_of_a_finished_log_from_its_statistics(flight) -> None:
+    from fomav.log.reader import _from_summary, _scanned
+
+    topics = _from_summary(flight.path).topics()
+    assert topics == _scanned(flight.path).topics() and "/fc/control" in topics
+
+
 def test_info_export_plot_cli(flight, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     assert cli(["log", "info", str(flight.path), "--json"]) == 0
     d = json.loads(capsys.readouterr().out)

@@ -79,6 +79,14 @@ class FomavLog:
         self.complete = result.complete
         self.stop_reason = result.stop_reason
 
+    def topics(self) -> list[str]:
+        """The topics that hold messages, sorted: a finished log's from its statistics."""
+        summary = self._summary
+        if summary is None:
+            return sorted({m.topic for m in self.messages()})
+        counts = summary.statistics.channel_message_counts
+        return sorted({ch.topic for cid, ch in summary.channels.items() if counts.get(cid)})
+
     def _indexed(self, wanted: set[str]) -> Iterator[LogMessage]:
         summary = self._summary
         schemas = {sid: sc.name for sid, sc in summary.schemas.items()}

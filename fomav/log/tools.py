@@ -166,16 +166,25 @@ def _rate(t: dict[str, Any]) -> str:
 
 def flatten(obj: Any, prefix: str = "") -> dict[str, Any]:
     """Nested dicts to ``a.b`` keys and lists to ``a[0]`` keys, for CSV columns."""
+    if not isinstance(obj, (dict, list)):
+        return {prefix or "value": obj}
     out: dict[str, Any] = {}
-    if isinstance(obj, dict):
-        for k, v in obj.items():
-            out.update(flatten(v, f"{prefix}.{k}" if prefix else str(k)))
-    elif isinstance(obj, list):
-        for i, v in enumerate(obj):
-            out.update(flatten(v, f"{prefix}[{i}]"))
-    else:
-        out[prefix or "value"] = obj
+    _flatten_into(out, obj, prefix)
     return out
+
+
+def _flatten_into(out: dict[str, Any], obj: dict | list, prefix: str) -> None:
+    """Each leaf of ``obj`` into ``out`` (one dict for the whole record, not one a leaf)."""
+    is_dict = isinstance(obj, dict)
+    for k, v in (obj.items() if is_dict else enumerate(obj)):
+        if is_dict:
+            key = f"{prefix}.{k}" if prefix else str(k)
+        else:
+            key = f"{prefix}[{k}]"
+        if isinstance(v, (dict, list)):  # an empty one adds no column
+            _flatten_into(out, v, key)
+        else:
+            out[key or "value"] = v
 
 
 def topic_filename(topic: str, ext: str) -> str:
@@ -184,7 +193,7 @@ def topic_filename(topic: str, ext: str) -> str:
 
 
 def _resolve_topics(log: FomavLog, wanted: Sequence[str] | None) -> list[str]:
-    present = sorted({m.topic for m in log.messages()})
+    present = log.topics()
     if not wanted:
         return present
     missing = [t for t in wanted if t not in present]

@@ -111,6 +111,11 @@ def test_speed_paces_a_lockstep_flight_without_changing_it(tmp_path):
     a, b = json.loads(paced.stdout), json.loads(fast.stdout)
     assert a["metrics"] == b["metrics"] and a["transport"] == "sitl-lockstep"
     assert a["run"]["wall_time"] >= 0.95 * 1.5  # paced: unpaced it takes a fraction of that
+    assert b["run"]["wall_time"] < 0.95 * 1.5
+    # the same pace from the file (`speed` with `mode: lockstep`)
+    by_file = run(tmp_path, str(write(tmp_path, SHORT + "speed: 1\n", "paced.yaml")), *common)
+    c = json.loads(by_file.stdout)
+    assert c["metrics"] == b["metrics"] and c["run"]["wall_time"] >= 0.95 * 1.5
 
 
 BAD_SCENARIOS = [

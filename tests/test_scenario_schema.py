@@ -262,12 +262,17 @@ def test_separate_output_replacing_faults_are_fine(tmp_path):
     check_sim_side(load_scenario(write(tmp_path, text)))  # touching windows, other sensors
 
 
+def test_speed_in_lockstep_is_a_pace_and_unset_by_default(tmp_path):
+    assert load_scenario(write(tmp_path, MINIMAL)).speed is None
+    s = load_scenario(write(tmp_path, MINIMAL + "speed: 2\n"))
+    assert not s.realtime and s.speed == 2.0
+
+
 NEW_BAD = [
     (MINIMAL.replace("reference: {type: hover, position: [0, 0, 1]}\n", ""),
      ["exactly one of 'reference'", "'mission'"]),
     (MINIMAL + "mission: [{type: rtl}]\n", ["exactly one of"]),
     (MINIMAL + "mode: turbo\n", ["s.yaml:4", "mode", "lockstep, realtime"]),
-    (MINIMAL + "speed: 2\n", ["s.yaml:4", "'speed'", "realtime' only"]),
     (MINIMAL + "mode: realtime\nspeed: 0\n", ["'speed'", "> 0"]),
     (MINIMAL + "vehicle_overrides: [mass]\n", ["vehicle_overrides", "mapping"]),
     (MINIMAL + "ground: maybe\n", ["'ground'", "true or false"]),

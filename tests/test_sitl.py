@@ -216,6 +216,54 @@ def _sitl(*args: str, **kw) -> subprocess.Popen:
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
 
 
+def test_a_child_that_has_exited_is_read_to_its_last_line() -> None:
+    """A flight shorter than its start-up check (real time at 4x, one core) ended before
+    the runner had read the FC's ready line: the pair failed to start with "fc exited with
+    code 0". Here the child's ready line comes after 20,000 others and the child has
+    exited when it is looked for (before the fix: missed in 25 of 30 on one core)."""
+    from fomav.scenario.sitl_runner import Child
+
+    code = "import sys; sys.stdout.write('x\\n' * 20000); print('ready')"
+    for _ in range(10):
+        child = Child("x", [sys.executable, "-c", code], 0, False)
+        child.proc.wait(30)
+        assert child.wait_line("ready", time.monotonic() + 10) == "ready"
+        assert child.wait_line("never", time.monotonic() + 10) is None  # at once, not at 10 s
+
+
+def _file_clock(tmp_path: Path, name: str, mode: str, speed: float, duration: float) -> Path:
+    path = short_scenario(tmp_path, duration, name)
+    path.write_text(yaml.safe_dump({**yaml.safe_load(path.read_text()), "mode": mode,
+                                    "speed": speed}))
+    return path
+
+
+def test_fomav_sitl_flies_the_files_mode_and_speed_unless_told_otherwise(tmp_path):
+    """``mode: realtime`` in the file: real time (its ``speed``); ``--lockstep`` overrides."""
+    rt = _file_clock(tmp_path, "rt.yaml", "realtime", 4.0, 1.0)
+    common = ("--sim-bind", "127.0.0.1:0", "--no-log", "--no-gcs", "--no-offboard")
+    for extra, clock in (((), "real time at 500 Hz"), (("--lockstep",), "lockstep at 500 Hz")):
+        p = _sitl("--scenario", str(rt), *common, *extra)
+        out, err = p.communicate(timeout=60)
+        assert p.returncode == 0, (out, err)
+        assert f"{clock}, estimator, scenario" in out, out
+
+
+def test_a_lockstep_files_speed_paces_fomav_sitl(tmp_path):
+    """``speed: 1`` with ``mode: lockstep``: at most real time (PX4_SIM_SPEED_FACTOR); the
+    same file unpaced (``--speed 100``) flies its 2 s in a fraction of that."""
+    ls = _file_clock(tmp_path, "ls.yaml", "lockstep", 1.0, 2.0)
+    common = ("--sim-bind", "127.0.0.1:0", "--no-log", "--no-gcs", "--no-offboard")
+    walls = []
+    for extra in ((), ("--speed", "100")):
+        t0 = time.monotonic()
+        p = _sitl("--scenario", str(ls), *common, *extra)
+        out, err = p.communicate(timeout=60)
+        walls.append(time.monotonic() - t0)
+        assert p.returncode == 0 and "lockstep at 500 Hz" in out, (out, err)
+    assert walls[0] >= 0.95 * 2.0 > walls[1], walls
+
+
 @pytest.mark.realtime
 def test_fomav_sitl_duration_starts_and_stops_both(tmp_path):
     marker = str(tmp_path / "rec")

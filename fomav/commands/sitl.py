@@ -33,12 +33,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     mode = p.add_mutually_exclusive_group()
     mode.add_argument("--lockstep", dest="realtime", action="store_false", default=None,
                       help="sensor timestamps are the clock, as fast as possible (default "
-                           "with --scenario)")
+                           "with --scenario, unless it says mode: realtime)")
     mode.add_argument("--realtime", dest="realtime", action="store_true", default=None,
                       help="both paced to the wall clock (default without --scenario)")
     p.add_argument("--speed", type=float, default=None,
                    help="real time: speed factor (default 1); lockstep: at most this many "
-                        "times real time, the same flight (default: as fast as possible)")
+                        "times real time, the same flight (default: the scenario's speed, "
+                        "else as fast as possible)")
     p.add_argument("--rate", type=int, default=None, metavar="HZ",
                    help="sensor and control rate (default: the scenario's, 500)")
     p.add_argument("--scenario", type=Path, default=None, metavar="FILE",
@@ -88,7 +89,7 @@ def _config(args: argparse.Namespace):
     if args.duration is not None and not args.duration > 0:
         raise UserError(f"--duration {args.duration:g}: must be > 0")
     scenario = args.scenario
-    realtime = args.realtime
+    realtime, speed = args.realtime, args.speed
     gcs_options_from_args(args)  # one-line errors before anything starts
     live = ["--foxglove", args.foxglove] if live_address(args) is not None else []
     if scenario is None:
@@ -100,13 +101,19 @@ def _config(args: argparse.Namespace):
         sim_extra: list[str] = []
     else:
         # one-line error before anything starts; the sim learns the ground rule from us
-        # (missions and take-off/landing sequences start landed: docs/scenarios.md)
-        sim_extra = ["--ground" if load_scenario(scenario).ground else "--no-ground"]
+        # (missions and take-off/landing sequences start landed: docs/scenarios.md), and
+        # the file's mode and speed apply unless the options say otherwise
+        sc = load_scenario(scenario)
+        sim_extra = ["--ground" if sc.ground else "--no-ground"]
+        if realtime is None:
+            realtime = sc.realtime
+        if speed is None:
+            speed = sc.speed
     rec = args.record_dir
     if rec is not None:
         rec.mkdir(parents=True, exist_ok=True)
     return PairConfig(
-        scenario=scenario, realtime=bool(realtime), speed=args.speed, rate=args.rate,
+        scenario=scenario, realtime=bool(realtime), speed=speed, rate=args.rate,
         duration=args.duration, controller=args.controller, gains=args.gains,
         truth=args.truth, ideal_sensors=args.ideal_sensors, sim_bind=args.sim_bind,
         fc_bind=args.fc_bind, sim_record=rec / "sim.npz" if rec else None,

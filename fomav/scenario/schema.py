@@ -135,7 +135,7 @@ class Scenario:
     seed: int = 0
     rates: Rates = Rates()
     mode: str = "lockstep"
-    speed: float = 1.0
+    speed: float | None = None  # real time: 1 unless given; lockstep: a pace if given
     vehicle: Path = Path(DEFAULT_VEHICLE)
     vehicle_overrides: dict[str, Any] = field(default_factory=dict)
     home: Home = Home()
@@ -438,13 +438,10 @@ def parse_key_path(text: str) -> KeyPath:
 
 
 def _cross_checks(ctx: Ctx, top: dict[str, Any], kwargs: dict[str, Any]) -> None:
-    """Rules that tie sections together (one flight, speed only in real time)."""
+    """Rules that tie sections together (one flight: a trajectory or a mission)."""
     if ("reference" in top) == ("mission" in top):
         raise ctx.error((), "give exactly one of 'reference' (a trajectory) or 'mission' "
                         "(items flown by the commander)")
-    if "speed" in top and kwargs.get("mode", "lockstep") != "realtime":
-        raise ctx.error(("speed",), "applies to 'mode: realtime' only (lockstep runs as fast "
-                        "as possible)")
     if "mission" in top:
         kwargs["reference"] = None
         if kwargs.get("ground") is False:

@@ -78,6 +78,7 @@ class Child:
         self.echo = echo
         self.echo_err = False  # until the pair is up: a start-up error is reported once
         self._cond = threading.Condition()
+        self._stdout_read = False  # to its end: an exited child's last lines are in
         env = dict(os.environ, PYTHONUNBUFFERED="1")
 
         def pre() -> None:
@@ -112,6 +113,10 @@ class Child:
                         and not line.startswith(self.hide))
             if echo:
                 print(line, file=sys.stderr if is_err else sys.stdout, flush=True)
+        if not is_err:
+            with self._cond:
+                self._stdout_read = True
+                self._cond.notify_all()
 
     def release_stderr(self) -> None:
         """Start echoing stderr (after start-up), first what was held back."""
@@ -138,7 +143,9 @@ class Child:
                             return m
                 seen = len(self.lines)
                 left = deadline - time.monotonic()
-                if left <= 0 or self.proc.poll() is not None:
+                # exited: None once every line it wrote has been looked at (a short flight
+                # can end before its ready line is read)
+                if left <= 0 or (self._stdout_read and self.proc.poll() is not None):
                     return None
                 self._cond.wait(min(left, 0.05))
 
@@ -486,7 +493,9 @@ def run_sitl(scenario: Scenario, controller: str | None = None,
     check_sim_side(scenario)  # the simulator's half: one line, nothing started
     horizon = scenario.duration if duration is None else duration
     rt = scenario.realtime if realtime is None else realtime
-    spd = (scenario.speed if rt else None) if speed is None else speed
+    spd = scenario.speed if speed is None else speed
+    if rt and spd is None:
+        spd = 1.0
     with tempfile.TemporaryDirectory(prefix="fomav-sitl-") as tmpdir:
         tmp = Path(tmpdir)
         cfg = PairConfig(scenario=scenario.source, rate=scenario.rates.control,

@@ -82,9 +82,9 @@ class FomavLog:
     def topics(self) -> list[str]:
         """The topics that hold messages, sorted: a finished log's from its statistics."""
         summary = self._summary
-        if summary is None:
+        counts = summary.statistics.channel_message_counts if summary is not None else None
+        if not counts:  # not finished, or no per-channel counts written
             return sorted({m.topic for m in self.messages()})
-        counts = summary.statistics.channel_message_counts
         return sorted({ch.topic for cid, ch in summary.channels.items() if counts.get(cid)})
 
     def _indexed(self, wanted: set[str]) -> Iterator[LogMessage]:

@@ -131,6 +131,7 @@ class Child:
     def wait_line(self, pattern: re.Pattern[str] | str, deadline: float) -> re.Match | str | None:
         """The first stdout line matching ``pattern`` before ``deadline`` (monotonic), or None."""
         seen = 0
+        exited_at = None
         with self._cond:
             while True:
                 for line in self.lines[seen:]:
@@ -142,10 +143,16 @@ class Child:
                         if m:
                             return m
                 seen = len(self.lines)
-                left = deadline - time.monotonic()
+                now = time.monotonic()
+                left = deadline - now
+                if left <= 0:
+                    return None
                 # exited: None once every line it wrote has been looked at (a short flight
-                # can end before its ready line is read)
-                if left <= 0 or (self._stdout_read and self.proc.poll() is not None):
+                # can end before its ready line is read), or a second on (a child of its
+                # own, e.g. the log's writer, may hold the pipe open)
+                if exited_at is None and self.proc.poll() is not None:
+                    exited_at = now
+                if exited_at is not None and (self._stdout_read or now - exited_at > 1.0):
                     return None
                 self._cond.wait(min(left, 0.05))
 

@@ -89,7 +89,7 @@ def _config(args: argparse.Namespace):
     if args.duration is not None and not args.duration > 0:
         raise UserError(f"--duration {args.duration:g}: must be > 0")
     scenario = args.scenario
-    realtime, speed = args.realtime, args.speed
+    realtime, speed = args.realtime, args.speed  # with a scenario: its clock under these
     gcs_options_from_args(args)  # one-line errors before anything starts
     live = ["--foxglove", args.foxglove] if live_address(args) is not None else []
     if scenario is None:
@@ -105,10 +105,7 @@ def _config(args: argparse.Namespace):
         # the file's mode and speed apply unless the options say otherwise
         sc = load_scenario(scenario)
         sim_extra = ["--ground" if sc.ground else "--no-ground"]
-        if realtime is None:
-            realtime = sc.realtime
-        if speed is None:
-            speed = sc.speed
+        realtime, speed = sc.clock(realtime, speed)
     rec = args.record_dir
     if rec is not None:
         rec.mkdir(parents=True, exist_ok=True)

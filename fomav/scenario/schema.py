@@ -156,6 +156,14 @@ class Scenario:
     def realtime(self) -> bool:
         return self.mode == "realtime"
 
+    def clock(self, realtime: bool | None = None,
+              speed: float | None = None) -> tuple[bool, float | None]:
+        """``(realtime, speed)`` of a SITL flight: the options given, else the file's; real
+        time at 1x unless a speed is given, lockstep unpaced unless one is."""
+        rt = self.realtime if realtime is None else realtime
+        spd = self.speed if speed is None else speed
+        return rt, (1.0 if rt and spd is None else spd)
+
     def line_of(self, path: str) -> int | None:
         """Line of a key path written like ``disturbances[3].terms[0]`` (sim's messages)."""
         return Ctx(self.source, self.marks).line(parse_key_path(path))

@@ -499,10 +499,7 @@ def run_sitl(scenario: Scenario, controller: str | None = None,
 
     check_sim_side(scenario)  # the simulator's half: one line, nothing started
     horizon = scenario.duration if duration is None else duration
-    rt = scenario.realtime if realtime is None else realtime
-    spd = scenario.speed if speed is None else speed
-    if rt and spd is None:
-        spd = 1.0
+    rt, spd = scenario.clock(realtime, speed)
     with tempfile.TemporaryDirectory(prefix="fomav-sitl-") as tmpdir:
         tmp = Path(tmpdir)
         cfg = PairConfig(scenario=scenario.source, rate=scenario.rates.control,

@@ -654,11 +654,12 @@ class SimServer:
             self._wait_until(release, spin)
             if self.stop_requested:
                 break
-            if time.monotonic() - release > wall_period:
+            now = time.monotonic()
+            if now - release > wall_period:
                 self.stats.late += 1
             if not self._fresh:
                 self.stats.missing += 1
-                if time.monotonic() - sent_at < 0.5 * wall_period:
+                if now - sent_at < 0.5 * wall_period:
                     self.stats.starved += 1
             self._fresh = False
             self._advance(k - 1, self._motors(self.latest))
@@ -667,7 +668,7 @@ class SimServer:
             self._heartbeat()
             self._send(self._frames(k))
             sent_at = time.monotonic()
-            if not lost and time.monotonic() - self._last_actuator_wall > self.opts.loss_timeout:
+            if not lost and sent_at - self._last_actuator_wall > self.opts.loss_timeout:
                 if self.opts.on_loss != "free-run":
                     return self._report_loss("lost")
                 print("sim: controller lost; free-running", file=sys.stderr)

@@ -112,15 +112,16 @@ def _spool_of(path: Path) -> Path | None:
 def _build_from_spool(spool: Path, out: Path) -> int:
     """``fomav log recover`` of a lockstep flight whose log was never built."""
     from fomav.fc.logspool import build
-    from fomav.log.tools import check_new_output, counts
+    from fomav.log.reader import open_log
+    from fomav.log.tools import check_new_output
 
     check_new_output(out, spool, spool.with_suffix(""))
     try:
         cut = build(spool, out)
     except OSError as exc:
         raise UserError(f"{out}: cannot write ({exc.strerror or exc})") from None
-    messages, topics = counts(out)
+    log = open_log(out)  # finished: its summary's statistics, no message read again
     dropped = f"; a cut last record of {len(cut)} bytes dropped" if cut else ""
-    print(f"built {messages} messages on {topics} topics into {out} from the "
-          f"flight's records in {spool}{dropped}")
+    print(f"built {log.message_count()} messages on {len(log.topics())} topics into {out} "
+          f"from the flight's records in {spool}{dropped}")
     return 0

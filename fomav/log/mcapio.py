@@ -388,6 +388,11 @@ def chunk_at(f: BinaryIO, offset: int, length: int) -> list[McapRecord]:
     return chunk_records(Chunk.read(ReadDataStream(io.BytesIO(data[9:]))))
 
 
+def corrupt_reason(offset: int, exc: BaseException) -> str:
+    """Why a reading stopped at the record at ``offset`` (``ScanResult.stop_reason``)."""
+    return f"corrupt record at byte {offset}: {exc}"
+
+
 class NotMcapError(ValueError):
     """The file does not start with the MCAP magic."""
 
@@ -434,7 +439,7 @@ def scan_records(f: BinaryIO, result: ScanResult) -> Iterator[McapRecord]:
             record = reader(ReadDataStream(io.BytesIO(body)), length)
             inner = chunk_records(record) if isinstance(record, Chunk) else None
         except Exception as exc:  # noqa: BLE001 - a corrupt record ends the readable part
-            result.stop_reason = f"corrupt record at byte {offset - 9 - length}: {exc}"
+            result.stop_reason = corrupt_reason(offset - 9 - length, exc)
             result.stop_offset = offset - 9 - length
             return
         if isinstance(record, Header):

@@ -25,7 +25,14 @@ from mcap.summary import Summary
 
 from fomav.errors import UserError
 from fomav.log import topics as T
-from fomav.log.mcapio import MAGIC, NotMcapError, ScanResult, chunk_at, scan_records
+from fomav.log.mcapio import (
+    MAGIC,
+    NotMcapError,
+    ScanResult,
+    chunk_at,
+    corrupt_reason,
+    scan_records,
+)
 
 
 @dataclass
@@ -52,6 +59,7 @@ class FomavLog:
     complete: bool = False
     stop_reason: str = ""
     _summary: Summary | None = field(default=None, compare=False, repr=False)  # finished
+    _by_index: bool = field(default=False, compare=False, repr=False)  # chunks name channels
 
     def messages(self, topics: Iterable[str] | None = None) -> Iterator[LogMessage]:
         """Messages in file order (per topic in time order), optionally only ``topics``.
@@ -60,7 +68,7 @@ class FomavLog:
         channels are read (a corrupt chunk of other topics goes unnoticed; all topics,
         as ``info`` reads them, read every chunk)."""
         wanted = set(topics) if topics is not None else None
-        if wanted is not None and self._summary is not None:
+        if wanted is not None and self._by_index:
             yield from self._indexed(wanted)
             return
         schemas: dict[int, str] = {}
@@ -87,6 +95,12 @@ class FomavLog:
             return sorted({m.topic for m in self.messages()})
         return sorted({ch.topic for cid, ch in summary.channels.items() if counts.get(cid)})
 
+    def message_count(self) -> int:
+        """Messages in the log: a finished log's from its statistics."""
+        if self._summary is not None:
+            return self._summary.statistics.message_count
+        return sum(1 for _ in self.messages())
+
     def _indexed(self, wanted: set[str]) -> Iterator[LogMessage]:
         summary = self._summary
         schemas = {sid: sc.name for sid, sc in summary.schemas.items()}
@@ -100,7 +114,7 @@ class FomavLog:
                     records = chunk_at(f, ci.chunk_start_offset, ci.chunk_length)
                 except Exception as exc:  # noqa: BLE001 - as the scan: the readable part ends
                     self.complete = False
-                    self.stop_reason = f"corrupt record at byte {ci.chunk_start_offset}: {exc}"
+                    self.stop_reason = corrupt_reason(ci.chunk_start_offset, exc)
                     return
                 for rec in records:
                     if isinstance(rec, Message):
@@ -200,7 +214,7 @@ def _from_summary(p: Path) -> FomavLog | None:
     if summary.statistics.message_count == 0:
         return None
     # chunks read by their index only where every chunk's index names its channels
-    indexed = bool(summary.chunk_indexes) and all(
+    by_index = bool(summary.chunk_indexes) and all(
         ci.message_index_offsets for ci in summary.chunk_indexes)
-    return FomavLog(p, header.library, metadata, complete=True,
-                    _summary=summary if indexed else None)
+    return FomavLog(p, header.library, metadata, complete=True, _summary=summary,
+                    _by_index=by_index)

@@ -99,19 +99,6 @@ def info(path: str | os.PathLike[str]) -> dict[str, Any]:
     }
 
 
-def counts(path: str | os.PathLike[str]) -> tuple[int, int]:
-    """Messages and the topics that hold them, of a log this process just finished: its
-    summary's statistics (``mcap``'s seeking reader), not a reading of every message."""
-    from mcap.reader import make_reader
-
-    with open(path, "rb") as f:
-        summary = make_reader(f).get_summary()
-    assert summary is not None and summary.statistics is not None  # McapWriter writes both
-    per_channel = summary.statistics.channel_message_counts
-    topics = {summary.channels[cid].topic for cid, n in per_channel.items() if n}
-    return summary.statistics.message_count, len(topics)
-
-
 def format_info(d: dict[str, Any], full: bool = False) -> str:
     """Human-readable :func:`info`: the topic table after a short metadata section.
 

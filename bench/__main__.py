@@ -2,7 +2,8 @@
 
 ``python -m bench [NAME ...]`` runs only the named ones (``fractional``, ``model``...).
 Benchmarks print ratios measured side by side in one run: these machines are
-shared and noisy, so absolute microseconds are indicative only.
+shared and noisy, so absolute microseconds are indicative only. Every tree measured has
+its bytecode written first (a baseline's export too), as a user's runs have it.
 """
 
 from __future__ import annotations
@@ -24,6 +25,9 @@ def main(argv: list[str]) -> int:
     if unknown:
         print(f"bench: unknown benchmark {unknown[0]!r}; expected one of {names}", file=sys.stderr)
         return 2
+    from bench.bench_inprocess import byte_compile
+
+    byte_compile(Path(__file__).resolve().parents[1])  # the working tree as make core leaves it
     for name in chosen:
         print(f"== bench {name} ==", flush=True)
         importlib.import_module(f"bench.bench_{name}").main()

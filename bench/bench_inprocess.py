@@ -119,7 +119,19 @@ def _export(rev: str, into: Path) -> Path:
         subprocess.run([sys.executable, "setup.py", "-q", "build_ext", "--inplace"], cwd=into,
                        env=dict(os.environ, PYTHONWARNINGS="ignore"), check=True,
                        capture_output=True)
+    byte_compile(into)
     return into
+
+
+def byte_compile(root: Path) -> None:
+    """Write the bytecode of ``root``'s packages, as a user's first run (or ``make core``)
+    does: where ``PYTHONDONTWRITEBYTECODE`` is set (CI, this machine), every process of a
+    tree without it would compile each module it imports anew, and the start-up measured
+    would be the compiler's."""
+    packages = [str(root / p) for p in ("fomav", "sim", "mavshared", "bench")
+                if (root / p).is_dir()]
+    subprocess.run([sys.executable, "-m", "compileall", "-q", *packages], check=True,
+                   capture_output=True)
 
 
 def _child_factor(root: Path, controller: str, control: int) -> float:

@@ -125,7 +125,7 @@ def _export(rev: str, into: Path) -> Path:
 
 def byte_compile(root: Path) -> None:
     """Write the bytecode of ``root``'s packages, as a user's first run (or ``make core``)
-    does: where ``PYTHONDONTWRITEBYTECODE`` is set (CI, this machine), every process of a
+    does: where ``PYTHONDONTWRITEBYTECODE`` is set (as on this machine), every process of a
     tree without it would compile each module it imports anew, and the start-up measured
     would be the compiler's."""
     packages = [str(root / p) for p in ("fomav", "sim", "mavshared", "bench")
